@@ -1,0 +1,254 @@
+"""A finger compiled into arrays: the constant data of its kinematics and statics.
+
+A :class:`Chain` is to a :class:`~softrigid.model.Finger` what Pinocchio's ``Model``
+is to a URDF: everything the solvers need, computed once. It is a sequence of
+*elements*, each a constant-strain rod piece or a revolute joint, with fixed
+transforms between them:
+
+    base -> element 0 -> F_0 -> element 1 -> F_1 -> ... -> element E-1 -> F_{E-1}
+
+Element ``e`` has strain ``xi_e = B_e q_e + xibar_e`` and pose
+``exp(l_e hat(xi_e))`` from its base to its tip. A revolute joint is the element
+``l = 1``, ``B = e_kz``, ``xibar = 0``: ``exp`` is then a rotation by ``q`` about z.
+``F_e`` is the identity between pieces of one joint, and the link (a translation
+by its length along x) after the last piece of a module.
+
+A *frame* is attached to the tip of an element with a constant offset:
+``pose = P_e exp(l_e hat(xi_e)) offset``; element ``-1`` is the finger base.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from .errors import DesignError
+from .model import Finger, RevoluteJoint, SoftJoint
+
+GAUSS_POINTS = 5
+"""Gauss-Legendre points per rod piece for distributed loads (gravity).
+
+Exact for polynomials of degree 9 in X; the integrands are analytic in X with a
+scale set by the piece's bending angle, and for angles up to 2 rad per piece the
+rule errs by < 1e-9 relative (checked against 40 points in the tests)."""
+
+
+def translation(x: float, y: float = 0.0, z: float = 0.0) -> np.ndarray:
+    g = np.eye(4)
+    g[:3, 3] = (x, y, z)
+    return g
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A frame on the chain: ``pose = tip(element) @ offset`` (``element = -1``: base)."""
+
+    element: int
+    offset: np.ndarray = field(default_factory=lambda: np.eye(4))
+    name: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """Compiled, constant data of one finger. Build it with :meth:`from_finger`.
+
+    Array attributes (``E`` elements, ``n`` joint variables):
+
+    * ``base`` (4, 4): finger base pose in the palm frame.
+    * ``lengths`` (E,): element lengths (m; 1 for revolute joints).
+    * ``bases`` list of (6, n_e): strain bases ``B_e``; ``rest_twists`` (E, 6): ``xibar_e``.
+    * ``dof_slices``: slice of q for each element; ``dof_element`` (n,): element of each dof.
+    * ``after`` (E, 4, 4): fixed transform ``F_e`` from element tip to next element base.
+    * ``stiffness`` (n, n): ``K`` (eq. 25); ``rest_q`` (n,): ``q*``.
+    * ``stiffness_groups`` (n,): index of the module each dof belongs to (for scaling K
+      by a per-joint modulus in design searches).
+    * ``mass_per_length`` (E,): rho A of rod pieces (0 for revolute joints).
+    """
+
+    finger: Finger
+    base: np.ndarray
+    lengths: np.ndarray
+    bases: tuple[np.ndarray, ...]
+    rest_twists: np.ndarray
+    dof_slices: tuple[slice, ...]
+    dof_element: np.ndarray
+    after: np.ndarray
+    stiffness: np.ndarray
+    rest_q: np.ndarray
+    stiffness_groups: np.ndarray
+    mass_per_length: np.ndarray
+    element_module: np.ndarray
+    is_revolute: np.ndarray
+    # frames
+    link_frames: tuple[Frame, ...]
+    link_distal_frames: tuple[Frame, ...]
+    tip_frame: Frame
+    # masses: (frame, mass) of links with their centre of mass in the frame's offset
+    link_masses: np.ndarray
+    link_com_frames: tuple[Frame, ...]
+    # tendon
+    tendon_points: tuple[tuple[Frame, np.ndarray], ...]
+    tendon_straight_segments: tuple[tuple[int, int], ...]
+    tendon_pulley_dofs: np.ndarray
+    tendon_pulley_arms: np.ndarray
+    gauss_abscissae: np.ndarray
+    gauss_weights: np.ndarray
+    lower_mask: np.ndarray
+
+    @property
+    def n_elements(self) -> int:
+        return len(self.lengths)
+
+    @property
+    def dof(self) -> int:
+        return len(self.rest_q)
+
+    @property
+    def n_modules(self) -> int:
+        return len(self.finger.modules)
+
+    @classmethod
+    def from_finger(cls, finger: Finger) -> "Chain":
+        lengths, bases, rests, slices, after, blocks, rest_q = [], [], [], [], [], [], []
+        groups, mass_per_length, element_module, is_rev = [], [], [], []
+        link_frames, distal_frames, com_frames, link_masses = [], [], [], []
+        tendon_points: list[tuple[Frame, np.ndarray]] = []
+        straight: list[tuple[int, int]] = []
+        pulley_dofs, pulley_arms = [], []
+        offsets = finger.tendon.offsets
+        anchor = finger.tendon.anchor_module
+        tendon_points.append((Frame(-1, np.eye(4), "palm guide"), np.asarray(finger.tendon.guide)))
+        dof = 0
+        for m, module in enumerate(finger.modules):
+            joint = module.joint
+            if isinstance(joint, SoftJoint):
+                modes = joint.mode_indices
+                basis = np.zeros((6, len(modes)))
+                basis[list(modes), range(len(modes))] = 1.0
+                rest = np.asarray(joint.rest_strain)
+                fixed = rest.copy()
+                fixed[list(modes)] = 0.0
+                piece = joint.length / joint.pieces
+                block = piece * basis.T @ joint.section_stiffness() @ basis
+                for _ in range(joint.pieces):
+                    lengths.append(piece)
+                    bases.append(basis)
+                    rests.append(fixed)
+                    slices.append(slice(dof, dof + len(modes)))
+                    dof += len(modes)
+                    blocks.append(block)
+                    rest_q.append(rest[list(modes)])
+                    groups += [m] * len(modes)
+                    mass_per_length.append(joint.mass_per_length)
+                    element_module.append(m)
+                    is_rev.append(False)
+                    after.append(np.eye(4))
+            elif isinstance(joint, RevoluteJoint):
+                basis = np.zeros((6, 1))
+                basis[2, 0] = 1.0
+                lengths.append(1.0)
+                bases.append(basis)
+                rests.append(np.zeros(6))
+                slices.append(slice(dof, dof + 1))
+                if m <= anchor:
+                    pulley_dofs.append(dof)
+                    pulley_arms.append(offsets[m])
+                dof += 1
+                blocks.append(np.array([[joint.stiffness]]))
+                rest_q.append(np.array([joint.rest_angle]))
+                groups.append(m)
+                mass_per_length.append(0.0)
+                element_module.append(m)
+                is_rev.append(True)
+                after.append(np.eye(4))
+            else:  # pragma: no cover - the model layer only makes these two
+                raise DesignError(f"modules[{m}].joint", f"unknown joint type {type(joint).__name__}")
+            last = len(lengths) - 1
+            link = module.link
+            link_frames.append(Frame(last, np.eye(4), f"link{m}"))
+            if link is not None:
+                after[last] = translation(link.length)
+                distal = Frame(last, translation(link.length), f"link{m}.distal")
+                com_frames.append(Frame(last, translation(*link.center_of_mass), f"link{m}.com"))
+                link_masses.append(link.mass)
+            else:
+                distal = Frame(last, np.eye(4), f"joint{m}.tip")
+            distal_frames.append(distal)
+            if m <= anchor:
+                hole = np.array([0.0, offsets[m], 0.0])
+                proximal_index = len(tendon_points)
+                tendon_points.append((link_frames[-1], hole))
+                if not isinstance(joint, RevoluteJoint):
+                    straight.append((proximal_index - 1, proximal_index))
+                if link is not None:
+                    tendon_points.append((distal, hole))
+                    # the segment through the link is rigid: constant length, no force
+        gauss_x, gauss_w = np.polynomial.legendre.leggauss(GAUSS_POINTS)
+        dof_element = np.concatenate([[e] * (s.stop - s.start) for e, s in enumerate(slices)]).astype(int)
+        stiffness = np.zeros((dof, dof))
+        for s, block in zip(slices, blocks):
+            stiffness[s, s] = block
+        return cls(
+            finger=finger,
+            base=finger.base_pose,
+            lengths=np.asarray(lengths),
+            bases=tuple(bases),
+            rest_twists=np.asarray(rests),
+            dof_slices=tuple(slices),
+            dof_element=dof_element,
+            after=np.asarray(after),
+            stiffness=stiffness,
+            rest_q=np.concatenate(rest_q),
+            stiffness_groups=np.asarray(groups, dtype=int),
+            mass_per_length=np.asarray(mass_per_length),
+            element_module=np.asarray(element_module, dtype=int),
+            is_revolute=np.asarray(is_rev, dtype=bool),
+            link_frames=tuple(link_frames),
+            link_distal_frames=tuple(distal_frames),
+            tip_frame=Frame(distal_frames[-1].element, distal_frames[-1].offset, "tip"),
+            link_masses=np.asarray(link_masses),
+            link_com_frames=tuple(com_frames),
+            tendon_points=tuple(tendon_points),
+            tendon_straight_segments=tuple(straight),
+            tendon_pulley_dofs=np.asarray(pulley_dofs, dtype=int),
+            tendon_pulley_arms=np.asarray(pulley_arms, dtype=float),
+            gauss_abscissae=0.5 * (gauss_x + 1.0),
+            gauss_weights=0.5 * gauss_w,
+            lower_mask=dof_element[None, :] < dof_element[:, None],
+        )
+
+    def module_dofs(self, module: int) -> slice:
+        """Slice of q holding the variables of one module's joint."""
+        elems = np.flatnonzero(self.element_module == module)
+        return slice(self.dof_slices[elems[0]].start, self.dof_slices[elems[-1]].stop)
+
+    def joint_elements(self, module: int) -> np.ndarray:
+        return np.flatnonzero(self.element_module == module)
+
+    def stiffness_for(self, joint_values: Optional[np.ndarray]) -> np.ndarray:
+        """``K`` with each module's joint stiffness scaled by ``joint_values / nominal``.
+
+        ``joint_values`` (..., n_modules): Young's moduli (Pa) of soft joints or spring
+        rates (N*m/rad) of revolute ones; ``None`` gives the nominal ``K`` (n, n).
+        With a fixed Poisson ratio every entry of a soft joint's block scales with E.
+        """
+        if joint_values is None:
+            return self.stiffness
+        values = np.asarray(joint_values, dtype=float)
+        if values.shape[-1] != self.n_modules:
+            raise DesignError("joint_stiffness", f"needs {self.n_modules} values per design, got shape {values.shape}")
+        if np.any(values <= 0) or not np.all(np.isfinite(values)):
+            raise DesignError("joint_stiffness", "moduli and spring rates must be finite and positive")
+        scale = values / self.nominal_joint_values
+        s = scale[..., self.stiffness_groups]
+        return self.stiffness * s[..., :, None]
+
+    @property
+    def nominal_joint_values(self) -> np.ndarray:
+        out = []
+        for module in self.finger.modules:
+            j = module.joint
+            out.append(j.material.youngs_modulus if isinstance(j, SoftJoint) else j.stiffness)
+        return np.asarray(out)

@@ -1,0 +1,192 @@
+"""Kinematics and geometric Jacobians of soft-rigid chains (eqs. 4-10).
+
+:func:`forward` evaluates a :class:`~softrigid.chain.Chain` at joint variables ``q``
+(shape ``(..., n)``, any leading batch axes) and returns a :class:`KinematicState`
+from which poses and Jacobians of any frame or rod cross-section are read.
+
+Jacobians are *geometric*: the spatial Jacobian ``S`` (6 x n) maps ``dq`` to the
+spatial twist ``[w; v]`` of a frame, expressed in the palm frame with ``v`` the
+velocity of the point of the moving body at the palm origin
+(``hat(S dq) = dg g^-1``). The body Jacobian ``Ad_{g^-1} S`` (eq. 10) gives the
+twist in the frame itself. Column ``a`` of ``S``, for a variable of element ``e``,
+is ``Ad_{P_e} T(xi_e, X) B_e[:, a]`` (eq. 8 written in the spatial frame), where
+``P_e`` is the pose of the element's base and ``X`` its full length, or the
+abscissa of the cross-section for the element that holds the frame.
+
+The second derivatives the statics needs come in :meth:`KinematicState.wrench_hessian`:
+``H_ab = W . dS_a/dq_b`` for a spatial wrench ``W``, from
+``dS_a/dq_b = ad(S_b) S_a`` when ``b`` precedes ``a`` in the chain and from the
+derivative of ``T`` (:func:`softrigid.lie.tangent_derivative`) when both belong to
+the same element.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import lie
+from .chain import Chain, Frame
+
+Array = NDArray[np.float64]
+
+
+def _check_q(chain: Chain, q: ArrayLike) -> Array:
+    q = np.asarray(q, dtype=float)
+    if q.ndim == 0 or q.shape[-1] != chain.dof:
+        raise ValueError(f"q must have shape (..., {chain.dof}) for finger {chain.finger.name!r}, got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError("q must be finite")
+    return q
+
+
+def element_twists(chain: Chain, q: Array) -> Array:
+    """Strains ``xi_e = B_e q_e + xibar_e`` of every element, ``(..., E, 6)``."""
+    out = np.broadcast_to(chain.rest_twists, q.shape[:-1] + chain.rest_twists.shape).copy()
+    for e, (basis, s) in enumerate(zip(chain.bases, chain.dof_slices)):
+        out[..., e, :] += q[..., s] @ basis.T
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class KinematicState:
+    """A chain evaluated at ``q``. Batch shape ``...`` is that of ``q[..., 0]``.
+
+    Attributes:
+        chain: the compiled finger.
+        q: (..., n) joint variables.
+        twists: (..., E, 6) element strains.
+        element_bases: (..., E, 4, 4) poses ``P_e`` of element bases (palm frame).
+        element_tips: (..., E, 4, 4) poses of element tips.
+        columns: (..., 6, n) spatial Jacobian columns at full element lengths.
+        tangent_derivatives: per element, (..., n_e, 6, 6) ``dT_e/dq`` along each of
+            its modes (``None`` unless computed with ``derivatives=True``).
+    """
+
+    chain: Chain
+    q: Array
+    twists: Array
+    element_bases: Array
+    element_tips: Array
+    columns: Array
+    tangent_derivatives: Optional[tuple[Array, ...]]
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return self.q.shape[:-1]
+
+    # ------------------------------------------------------------------ frames
+    def pose(self, frame: Frame) -> Array:
+        """Pose (..., 4, 4) of a frame in the palm frame."""
+        if frame.element < 0:
+            return np.broadcast_to(self.chain.base @ frame.offset, self.batch_shape + (4, 4))
+        return self.element_tips[..., frame.element, :, :] @ frame.offset
+
+    def spatial_jacobian(self, frame: Frame) -> Array:
+        """Spatial Jacobian (..., 6, n) of a frame: twist in the palm frame."""
+        mask = self.chain.dof_element <= frame.element
+        return self.columns * mask
+
+    def body_jacobian(self, frame: Frame) -> Array:
+        """Body Jacobian (..., 6, n): twist of the frame expressed in itself (eq. 10)."""
+        return lie.adjoint_inverse(self.pose(frame)) @ self.spatial_jacobian(frame)
+
+    def point_jacobian(self, frame: Frame, point: ArrayLike = (0.0, 0.0, 0.0)) -> Array:
+        """Jacobian (..., 3, n) of the palm-frame velocity of a point given in ``frame``."""
+        p = lie.transform_points(self.pose(frame), np.asarray(point, dtype=float))
+        return _point_jacobian(self.spatial_jacobian(frame), p)
+
+    # ------------------------------------------------------------------ sections
+    def section(self, element: int, abscissa: ArrayLike) -> tuple[Array, Array]:
+        """Pose and spatial Jacobian of cross-sections of one rod element.
+
+        ``abscissa`` (G,) in m along the element, ``0 <= X <= l_e``. Returns poses
+        (..., G, 4, 4) and Jacobians (..., G, 6, n).
+        """
+        pose, jac, _ = self._section(element, np.atleast_1d(np.asarray(abscissa, dtype=float)), False)
+        return pose, jac
+
+    def _section(self, element: int, x: Array, derivatives: bool):
+        chain = self.chain
+        if not 0 <= element < chain.n_elements:
+            raise ValueError(f"element must be in 0..{chain.n_elements - 1}, got {element}")
+        length = chain.lengths[element]
+        if np.any(x < 0) or np.any(x > length * (1 + 1e-12)):
+            raise ValueError(f"abscissa must lie in [0, {length:g}] m for element {element}")
+        xi = self.twists[..., element, None, :]  # (..., 1, 6)
+        base = self.element_bases[..., element, None, :, :]
+        pose = base @ lie.exp(xi, x)
+        s = chain.dof_slices[element]
+        basis = chain.bases[element]
+        own = lie.adjoint(base) @ lie.tangent(xi, x) @ basis  # (..., G, 6, n_e)
+        jac = np.broadcast_to(
+            (self.columns * (chain.dof_element < element))[..., None, :, :], self.batch_shape + (len(x), 6, chain.dof)
+        ).copy()
+        jac[..., s] = own
+        dtan = None
+        if derivatives:
+            dtan = lie.tangent_derivative(xi[..., None, :], basis.T, x[:, None])  # (..., G, n_e, 6, 6)
+        return pose, jac, dtan
+
+    # ------------------------------------------------------------------ second order
+    def wrench_hessian(self, element: int, jacobian: Array, wrench: Array, own_tangent_derivative=None) -> Array:
+        """``H_ab = W . dS_a/dq_b`` (..., n, n) for a spatial wrench on a frame of ``element``.
+
+        ``jacobian`` is that frame's spatial Jacobian (..., 6, n) and ``wrench`` (..., 6)
+        a wrench ``[m; f]`` about the palm origin, held fixed while differentiating.
+        ``own_tangent_derivative`` (..., n_e, 6, 6) replaces the full-length ``dT`` of
+        ``element`` for a cross-section inside it.
+        """
+        chain = self.chain
+        if self.tangent_derivatives is None:
+            raise ValueError("wrench_hessian needs a state computed with derivatives=True")
+        if element < 0:
+            return np.zeros(self.batch_shape + (chain.dof, chain.dof))
+        ads = lie.ad(np.swapaxes(self.columns, -1, -2))  # (..., n, 6, 6) ad(S_b)
+        y = np.einsum("...bji,...j->...bi", ads, wrench)  # ad(S_b)^T W
+        h = np.einsum("...ia,...bi->...ab", jacobian, y)
+        h = h * chain.lower_mask  # keep elem(b) < elem(a)
+        for e in range(element + 1):
+            s = chain.dof_slices[e]
+            dt = own_tangent_derivative if (e == element and own_tangent_derivative is not None) else self.tangent_derivatives[e]
+            w_local = np.einsum("...ji,...j->...i", lie.adjoint(self.element_bases[..., e, :, :]), wrench)
+            h[..., s, s] += np.einsum("...j,...bjk,ka->...ab", w_local, dt, chain.bases[e])
+        return h
+
+
+def _point_jacobian(spatial_jacobian: Array, point: Array) -> Array:
+    """``v + w x p`` for every column: (..., 6, n), (..., 3) -> (..., 3, n)."""
+    w, v = spatial_jacobian[..., :3, :], spatial_jacobian[..., 3:, :]
+    return v - np.cross(point[..., :, None], w, axis=-2)
+
+
+def forward(chain: Chain, q: ArrayLike, derivatives: bool = False) -> KinematicState:
+    """Evaluate the chain at ``q`` (..., n).
+
+    With ``derivatives=True`` the state also holds ``dT/dq`` of every element, needed
+    by :meth:`KinematicState.wrench_hessian` (the solvers' tangent).
+    """
+    q = _check_q(chain, q)
+    batch = q.shape[:-1]
+    twists = element_twists(chain, q)
+    g = lie.exp(twists, chain.lengths)  # (..., E, 4, 4)
+    tan = lie.tangent(twists, chain.lengths)  # (..., E, 6, 6)
+    n_el = chain.n_elements
+    bases = np.empty(batch + (n_el, 4, 4))
+    tips = np.empty(batch + (n_el, 4, 4))
+    columns = np.empty(batch + (6, chain.dof))
+    current = np.broadcast_to(chain.base, batch + (4, 4))
+    for e in range(n_el):
+        bases[..., e, :, :] = current
+        tips[..., e, :, :] = current @ g[..., e, :, :]
+        columns[..., chain.dof_slices[e]] = lie.adjoint(current) @ tan[..., e, :, :] @ chain.bases[e]
+        current = tips[..., e, :, :] @ chain.after[e]
+    dtans = None
+    if derivatives:
+        dtans = tuple(
+            lie.tangent_derivative(twists[..., e, None, :], chain.bases[e].T, chain.lengths[e]) for e in range(n_el)
+        )
+    return KinematicState(chain, q, twists, bases, tips, columns, dtans)

@@ -1,0 +1,310 @@
+"""Immutable descriptions of the parts a finger is built from.
+
+Units are SI throughout (m, kg, Pa, N*m/rad). Every constructor checks its
+fields and raises :class:`softrigid.errors.DesignError` naming the field.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Optional, Union
+
+import numpy as np
+
+from ..errors import DesignError
+from ._checks import finite, non_negative, positive, vector
+
+STRAIN_MODES: tuple[str, ...] = ("kx", "ky", "kz", "px", "py", "pz")
+"""Names of the six strain components, in twist order ``[k; p]``: torsion ``kx``,
+bending ``ky`` and ``kz``, stretch ``px``, shear ``py`` and ``pz``."""
+
+UNIT_STRETCH: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Material:
+    """A linear elastic, isotropic material.
+
+    Attributes:
+        name: label used in design files.
+        youngs_modulus: ``E`` in Pa.
+        shear_modulus: ``G`` in Pa.
+        density: in kg/m^3.
+    """
+
+    name: str
+    youngs_modulus: float
+    shear_modulus: float
+    density: float = 0.0
+
+    def __post_init__(self) -> None:
+        positive("youngs_modulus", self.youngs_modulus, " Pa")
+        positive("shear_modulus", self.shear_modulus, " Pa")
+        non_negative("density", self.density, " kg/m^3")
+        nu = self.poisson_ratio
+        if not -1.0 < nu <= 0.5 + 1e-12:
+            raise DesignError(
+                "shear_modulus",
+                f"gives Poisson ratio E/(2G) - 1 = {nu:.4g}, outside (-1, 0.5] for an isotropic material",
+            )
+
+    @classmethod
+    def from_poisson(cls, name: str, youngs_modulus: float, poisson_ratio: float, density: float = 0.0) -> "Material":
+        """Material with ``G = E / (2 (1 + nu))``."""
+        e = positive("youngs_modulus", youngs_modulus, " Pa")
+        nu = finite("poisson_ratio", poisson_ratio)
+        if not -1.0 < nu <= 0.5:
+            raise DesignError("poisson_ratio", f"must lie in (-1, 0.5], got {nu:g}")
+        return cls(name, e, e / (2.0 * (1.0 + nu)), density)
+
+    @property
+    def poisson_ratio(self) -> float:
+        return self.youngs_modulus / (2.0 * self.shear_modulus) - 1.0
+
+    def with_youngs_modulus(self, youngs_modulus: float) -> "Material":
+        """The same material with another ``E`` and the same Poisson ratio."""
+        return Material.from_poisson(self.name, youngs_modulus, self.poisson_ratio, self.density)
+
+
+def rectangle_torsion_constant(width: float, thickness: float) -> float:
+    """Saint-Venant torsion constant of a solid rectangle (m^4).
+
+    ``J = a b^3 (1/3 - 0.21 (b/a) (1 - b^4 / (12 a^4)))`` with ``a >= b`` the sides
+    (Roark's formula, within 0.5% of the exact series for every aspect ratio).
+    """
+    a, b = max(width, thickness), min(width, thickness)
+    return a * b**3 * (1.0 / 3.0 - 0.21 * (b / a) * (1.0 - b**4 / (12.0 * a**4)))
+
+
+@dataclass(frozen=True)
+class Section:
+    """Cross-section of a soft joint: its area and moments (SI units).
+
+    ``second_moment_z`` resists bending in the local x-y plane (the closing
+    direction, strain ``kz``), ``second_moment_y`` lateral bending (``ky``).
+    ``half_height`` (along local y) and ``half_width`` (along z) bound the section
+    and are used to check tendon holes; they are ``None`` for custom sections.
+    """
+
+    area: float
+    second_moment_y: float
+    second_moment_z: float
+    torsion_constant: float
+    shape: str = "custom"
+    half_height: Optional[float] = None
+    half_width: Optional[float] = None
+
+    def __post_init__(self) -> None:
+        positive("area", self.area, " m^2")
+        positive("second_moment_y", self.second_moment_y, " m^4")
+        positive("second_moment_z", self.second_moment_z, " m^4")
+        positive("torsion_constant", self.torsion_constant, " m^4")
+
+    @classmethod
+    def rectangle(cls, width: float, thickness: float) -> "Section":
+        """Solid rectangle: ``width`` along local z, ``thickness`` along local y (m)."""
+        w = positive("width", width, " m")
+        t = positive("thickness", thickness, " m")
+        return cls(w * t, t * w**3 / 12.0, w * t**3 / 12.0, rectangle_torsion_constant(w, t), "rectangle", t / 2, w / 2)
+
+    @classmethod
+    def circle(cls, diameter: float) -> "Section":
+        """Solid circle of the given diameter (m)."""
+        d = positive("diameter", diameter, " m")
+        i = math.pi * d**4 / 64.0
+        return cls(math.pi * d**2 / 4.0, i, i, 2.0 * i, "circle", d / 2, d / 2)
+
+
+def strain_mode_indices(modes: tuple[str, ...], field_name: str = "strain_modes") -> tuple[int, ...]:
+    """Indices (in ``[k; p]`` order) of named strain modes; checks names and duplicates."""
+    if len(modes) == 0:
+        raise DesignError(field_name, "must name at least one strain mode (of kx ky kz px py pz)")
+    out = []
+    for i, m in enumerate(modes):
+        if m not in STRAIN_MODES:
+            raise DesignError(f"{field_name}[{i}]", f"unknown strain mode {m!r}; known modes: {' '.join(STRAIN_MODES)}")
+        if STRAIN_MODES.index(m) in out:
+            raise DesignError(f"{field_name}[{i}]", f"strain mode {m!r} is listed twice")
+        out.append(STRAIN_MODES.index(m))
+    return tuple(sorted(out))
+
+
+@dataclass(frozen=True)
+class SoftJoint:
+    """A flexible joint: a Cosserat rod along its local x axis (eqs. 1-3, 18).
+
+    Attributes:
+        length: rod length in m.
+        section: its cross-section.
+        material: its material.
+        strain_modes: the free strain components (any subset of ``kx ky kz px py pz``);
+            the others are held at ``rest_strain``.
+        pieces: number of constant-strain pieces along the joint (the paper uses 1).
+        rest_strain: strain ``[k; p]`` of the unloaded joint (1/m and -), default unit
+            stretch ``[0 0 0 1 0 0]`` (straight).
+        name: label used in design files.
+    """
+
+    length: float
+    section: Section
+    material: Material
+    strain_modes: tuple[str, ...] = ("kx", "ky", "kz")
+    pieces: int = 1
+    rest_strain: tuple[float, ...] = UNIT_STRETCH
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        positive("length", self.length, " m")
+        object.__setattr__(self, "strain_modes", tuple(self.strain_modes))
+        strain_mode_indices(self.strain_modes)
+        if not isinstance(self.pieces, (int, np.integer)) or isinstance(self.pieces, bool) or self.pieces < 1:
+            raise DesignError("pieces", f"must be a whole number >= 1, got {self.pieces!r}")
+        object.__setattr__(self, "rest_strain", vector("rest_strain", self.rest_strain, 6))
+        if self.rest_strain[3] <= 0.0:
+            raise DesignError("rest_strain", f"axial stretch (4th component) must be positive, got {self.rest_strain[3]:g}")
+
+    @property
+    def mode_indices(self) -> tuple[int, ...]:
+        return strain_mode_indices(self.strain_modes)
+
+    @property
+    def dof(self) -> int:
+        """Number of joint variables: free modes times pieces."""
+        return len(self.strain_modes) * self.pieces
+
+    def section_stiffness(self) -> np.ndarray:
+        """``Sigma = diag(G Jx, E Jy, E Jz, E A, G A, G A)`` (eq. 18), 6x6, SI units."""
+        e, g, s = self.material.youngs_modulus, self.material.shear_modulus, self.section
+        return np.diag([g * s.torsion_constant, e * s.second_moment_y, e * s.second_moment_z,
+                        e * s.area, g * s.area, g * s.area])
+
+    @property
+    def mass_per_length(self) -> float:
+        """``rho A`` in kg/m."""
+        return self.material.density * self.section.area
+
+    @property
+    def bending_stiffness(self) -> float:
+        """``E Jz / L``: the equivalent rotational stiffness in the closing plane (N*m/rad)."""
+        return self.material.youngs_modulus * self.section.second_moment_z / self.length
+
+    def with_youngs_modulus(self, youngs_modulus: float) -> "SoftJoint":
+        return replace(self, material=self.material.with_youngs_modulus(youngs_modulus))
+
+
+@dataclass(frozen=True)
+class RevoluteJoint:
+    """A lumped pin joint about its local z axis, with a torsion spring.
+
+    Attributes:
+        stiffness: spring rate in N*m/rad.
+        rest_angle: unloaded angle in rad.
+        name: label used in design files.
+
+    A tendon crosses it at a constant moment arm (it wraps a pulley whose radius is
+    the finger's tendon offset at this module): its length changes by ``-r theta``.
+    """
+
+    stiffness: float
+    rest_angle: float = 0.0
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        positive("stiffness", self.stiffness, " N*m/rad")
+        finite("rest_angle", self.rest_angle, " rad")
+
+    @property
+    def dof(self) -> int:
+        return 1
+
+    @property
+    def strain_modes(self) -> tuple[str, ...]:
+        return ("kz",)
+
+    @property
+    def length(self) -> float:
+        return 0.0
+
+    @property
+    def bending_stiffness(self) -> float:
+        return self.stiffness
+
+    def with_stiffness(self, stiffness: float) -> "RevoluteJoint":
+        return replace(self, stiffness=stiffness)
+
+
+Joint = Union[SoftJoint, RevoluteJoint]
+
+
+@dataclass(frozen=True)
+class RigidLink:
+    """A rigid phalanx along its local x axis, from the joint tip to the next joint base.
+
+    Attributes:
+        length: in m.
+        mass: in kg.
+        center_of_mass: in m, in the link's body frame (its proximal end); default
+            mid-length on the axis.
+        inertia: 3x3 inertia about the centre of mass in the body frame (kg*m^2);
+            gravity does not use it, dynamics and exports do. Default: a solid box
+            ``length x height x width``.
+        height: outer size along local y (m): tendon holes must lie inside it.
+        width: outer size along local z (m).
+        name: label used in design files.
+    """
+
+    length: float
+    mass: float = 0.0
+    center_of_mass: Optional[tuple[float, float, float]] = None
+    inertia: Optional[tuple[tuple[float, ...], ...]] = None
+    height: float = 0.016
+    width: float = 0.015
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        positive("length", self.length, " m")
+        non_negative("mass", self.mass, " kg")
+        positive("height", self.height, " m")
+        positive("width", self.width, " m")
+        com = (self.length / 2.0, 0.0, 0.0) if self.center_of_mass is None else self.center_of_mass
+        object.__setattr__(self, "center_of_mass", vector("center_of_mass", com, 3))
+        if self.inertia is None:
+            m, a, b, c = self.mass, self.length, self.height, self.width
+            inertia = np.diag([m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12])
+        else:
+            inertia = np.asarray(self.inertia, dtype=float)
+            if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
+                raise DesignError("inertia", f"must be a finite 3x3 matrix, got shape {inertia.shape}")
+            if not np.allclose(inertia, inertia.T) or np.linalg.eigvalsh(inertia).min() < 0:
+                raise DesignError("inertia", "must be symmetric positive semi-definite")
+        object.__setattr__(self, "inertia", tuple(tuple(float(x) for x in row) for row in inertia))
+
+
+@dataclass(frozen=True)
+class Module:
+    """One module of a finger: a joint, then (optionally) a rigid link."""
+
+    joint: Joint
+    link: Optional[RigidLink] = None
+
+    @property
+    def length(self) -> float:
+        """Rest length along the finger (m)."""
+        joint_length = self.joint.length * (self.joint.rest_strain[3] if isinstance(self.joint, SoftJoint) else 1.0)
+        return joint_length + (self.link.length if self.link is not None else 0.0)
+
+
+__all__ = [
+    "STRAIN_MODES",
+    "UNIT_STRETCH",
+    "Material",
+    "Section",
+    "SoftJoint",
+    "RevoluteJoint",
+    "RigidLink",
+    "Module",
+    "Joint",
+    "rectangle_torsion_constant",
+    "strain_mode_indices",
+]
