@@ -239,9 +239,10 @@ def _relax(m, d, q, vtol, max_steps):
         n += 1
         if np.max(np.abs(d.qvel)) < vtol:
             break
+    vmax = float(np.max(np.abs(d.qvel)))
     d.qvel[:] = 0.0
     mujoco.mj_forward(m, d)
-    return d.qpos.copy(), n, float(np.max(np.abs(d.qvel)))
+    return d.qpos.copy(), n, vmax
 
 
 def solve(
@@ -271,7 +272,7 @@ def solve(
         converged = step < tol
     else:
         q, it, vmax = _relax(m, d, q, 1e-10, 200_000)
-        converged = vmax < 1e-10 or it < 200_000
+        converged = vmax < 1e-10
     wall = time.perf_counter() - t0
     tip_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tip")
     return dict(

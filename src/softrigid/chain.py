@@ -35,6 +35,14 @@ scale set by the piece's bending angle, and for angles up to 2 rad per piece the
 rule errs by < 1e-9 relative (checked against 40 points in the tests)."""
 
 
+def _padded(rows: list[np.ndarray]) -> np.ndarray:
+    """Stack (n_e, 6) arrays into (E, max n_e, 6), zero-padded."""
+    out = np.zeros((len(rows), max(r.shape[0] for r in rows), 6))
+    for e, r in enumerate(rows):
+        out[e, : r.shape[0]] = r
+    return out
+
+
 def translation(x: float, y: float = 0.0, z: float = 0.0) -> np.ndarray:
     g = np.eye(4)
     g[:3, 3] = (x, y, z)
@@ -91,11 +99,13 @@ class Chain:
     # tendon
     tendon_points: tuple[tuple[Frame, np.ndarray], ...]
     tendon_straight_segments: tuple[tuple[int, int], ...]
+    tendon_segment_modules: tuple[int, ...]
     tendon_pulley_dofs: np.ndarray
     tendon_pulley_arms: np.ndarray
     gauss_abscissae: np.ndarray
     gauss_weights: np.ndarray
     lower_mask: np.ndarray
+    padded_bases: np.ndarray
 
     @property
     def n_elements(self) -> int:
@@ -116,6 +126,7 @@ class Chain:
         link_frames, distal_frames, com_frames, link_masses = [], [], [], []
         tendon_points: list[tuple[Frame, np.ndarray]] = []
         straight: list[tuple[int, int]] = []
+        straight_modules: list[int] = []
         pulley_dofs, pulley_arms = [], []
         offsets = finger.tendon.offsets
         anchor = finger.tendon.anchor_module
@@ -182,6 +193,7 @@ class Chain:
                 tendon_points.append((link_frames[-1], hole))
                 if not isinstance(joint, RevoluteJoint):
                     straight.append((proximal_index - 1, proximal_index))
+                    straight_modules.append(m)
                 if link is not None:
                     tendon_points.append((distal, hole))
                     # the segment through the link is rigid: constant length, no force
@@ -212,11 +224,13 @@ class Chain:
             link_com_frames=tuple(com_frames),
             tendon_points=tuple(tendon_points),
             tendon_straight_segments=tuple(straight),
+            tendon_segment_modules=tuple(straight_modules),
             tendon_pulley_dofs=np.asarray(pulley_dofs, dtype=int),
             tendon_pulley_arms=np.asarray(pulley_arms, dtype=float),
             gauss_abscissae=0.5 * (gauss_x + 1.0),
             gauss_weights=0.5 * gauss_w,
             lower_mask=dof_element[None, :] < dof_element[:, None],
+            padded_bases=_padded([b.T for b in bases]),
         )
 
     def module_dofs(self, module: int) -> slice:

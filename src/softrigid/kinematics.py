@@ -13,11 +13,9 @@ is ``Ad_{P_e} T(xi_e, X) B_e[:, a]`` (eq. 8 written in the spatial frame), where
 ``P_e`` is the pose of the element's base and ``X`` its full length, or the
 abscissa of the cross-section for the element that holds the frame.
 
-The second derivatives the statics needs come in :meth:`KinematicState.wrench_hessian`:
-``H_ab = W . dS_a/dq_b`` for a spatial wrench ``W``, from
-``dS_a/dq_b = ad(S_b) S_a`` when ``b`` precedes ``a`` in the chain and from the
-derivative of ``T`` (:func:`softrigid.lie.tangent_derivative`) when both belong to
-the same element.
+The second derivatives (``dS_a/dq_b = ad(S_b) S_a`` when ``b`` precedes ``a`` in
+the chain, the derivative of ``T`` when both belong to one element) are used,
+contracted with wrenches, in :mod:`softrigid.statics`.
 """
 
 from __future__ import annotations
@@ -62,8 +60,6 @@ class KinematicState:
         element_bases: (..., E, 4, 4) poses ``P_e`` of element bases (palm frame).
         element_tips: (..., E, 4, 4) poses of element tips.
         columns: (..., 6, n) spatial Jacobian columns at full element lengths.
-        tangent_derivatives: per element, (..., n_e, 6, 6) ``dT_e/dq`` along each of
-            its modes (``None`` unless computed with ``derivatives=True``).
     """
 
     chain: Chain
@@ -72,7 +68,6 @@ class KinematicState:
     element_bases: Array
     element_tips: Array
     columns: Array
-    tangent_derivatives: Optional[tuple[Array, ...]]
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -106,10 +101,9 @@ class KinematicState:
         ``abscissa`` (G,) in m along the element, ``0 <= X <= l_e``. Returns poses
         (..., G, 4, 4) and Jacobians (..., G, 6, n).
         """
-        pose, jac, _ = self._section(element, np.atleast_1d(np.asarray(abscissa, dtype=float)), False)
-        return pose, jac
+        return self._section(element, np.atleast_1d(np.asarray(abscissa, dtype=float)))
 
-    def _section(self, element: int, x: Array, derivatives: bool):
+    def _section(self, element: int, x: Array):
         chain = self.chain
         if not 0 <= element < chain.n_elements:
             raise ValueError(f"element must be in 0..{chain.n_elements - 1}, got {element}")
@@ -126,36 +120,24 @@ class KinematicState:
             (self.columns * (chain.dof_element < element))[..., None, :, :], self.batch_shape + (len(x), 6, chain.dof)
         ).copy()
         jac[..., s] = own
-        dtan = None
-        if derivatives:
-            dtan = lie.tangent_derivative(xi[..., None, :], basis.T, x[:, None])  # (..., G, n_e, 6, 6)
-        return pose, jac, dtan
+        return pose, jac
 
-    # ------------------------------------------------------------------ second order
-    def wrench_hessian(self, element: int, jacobian: Array, wrench: Array, own_tangent_derivative=None) -> Array:
-        """``H_ab = W . dS_a/dq_b`` (..., n, n) for a spatial wrench on a frame of ``element``.
+    def centerline(self, points_per_element: int = 8) -> Array:
+        """Points (..., P, 3) along the finger's axis, base to tip (for drawing).
 
-        ``jacobian`` is that frame's spatial Jacobian (..., 6, n) and ``wrench`` (..., 6)
-        a wrench ``[m; f]`` about the palm origin, held fixed while differentiating.
-        ``own_tangent_derivative`` (..., n_e, 6, 6) replaces the full-length ``dT`` of
-        ``element`` for a cross-section inside it.
+        Each rod element contributes ``points_per_element`` cross-sections; each link
+        its distal end.
         """
         chain = self.chain
-        if self.tangent_derivatives is None:
-            raise ValueError("wrench_hessian needs a state computed with derivatives=True")
-        if element < 0:
-            return np.zeros(self.batch_shape + (chain.dof, chain.dof))
-        ads = lie.ad(np.swapaxes(self.columns, -1, -2))  # (..., n, 6, 6) ad(S_b)
-        y = np.einsum("...bji,...j->...bi", ads, wrench)  # ad(S_b)^T W
-        h = np.einsum("...ia,...bi->...ab", jacobian, y)
-        h = h * chain.lower_mask  # keep elem(b) < elem(a)
-        for e in range(element + 1):
-            s = chain.dof_slices[e]
-            dt = own_tangent_derivative if (e == element and own_tangent_derivative is not None) else self.tangent_derivatives[e]
-            w_local = np.einsum("...ji,...j->...i", lie.adjoint(self.element_bases[..., e, :, :]), wrench)
-            h[..., s, s] += np.einsum("...j,...bjk,ka->...ab", w_local, dt, chain.bases[e])
-        return h
-
+        pts = [np.broadcast_to(chain.base[:3, 3], self.batch_shape + (3,))[..., None, :]]
+        for e in range(chain.n_elements):
+            if not chain.is_revolute[e]:
+                x = np.linspace(0.0, chain.lengths[e], points_per_element + 1)[1:]
+                pts.append(self.section(e, x)[0][..., :3, 3])
+            else:
+                pts.append(self.element_tips[..., e, None, :3, 3])
+            pts.append(lie.transform_points(self.element_tips[..., e, :, :] @ chain.after[e], np.zeros(3))[..., None, :])
+        return np.concatenate(pts, axis=-2)
 
 def _point_jacobian(spatial_jacobian: Array, point: Array) -> Array:
     """``v + w x p`` for every column: (..., 6, n), (..., 3) -> (..., 3, n)."""
@@ -163,12 +145,8 @@ def _point_jacobian(spatial_jacobian: Array, point: Array) -> Array:
     return v - np.cross(point[..., :, None], w, axis=-2)
 
 
-def forward(chain: Chain, q: ArrayLike, derivatives: bool = False) -> KinematicState:
-    """Evaluate the chain at ``q`` (..., n).
-
-    With ``derivatives=True`` the state also holds ``dT/dq`` of every element, needed
-    by :meth:`KinematicState.wrench_hessian` (the solvers' tangent).
-    """
+def forward(chain: Chain, q: ArrayLike) -> KinematicState:
+    """Evaluate the chain at ``q`` (..., n)."""
     q = _check_q(chain, q)
     batch = q.shape[:-1]
     twists = element_twists(chain, q)
@@ -184,9 +162,4 @@ def forward(chain: Chain, q: ArrayLike, derivatives: bool = False) -> KinematicS
         tips[..., e, :, :] = current @ g[..., e, :, :]
         columns[..., chain.dof_slices[e]] = lie.adjoint(current) @ tan[..., e, :, :] @ chain.bases[e]
         current = tips[..., e, :, :] @ chain.after[e]
-    dtans = None
-    if derivatives:
-        dtans = tuple(
-            lie.tangent_derivative(twists[..., e, None, :], chain.bases[e].T, chain.lengths[e]) for e in range(n_el)
-        )
-    return KinematicState(chain, q, twists, bases, tips, columns, dtans)
+    return KinematicState(chain, q, twists, bases, tips, columns)

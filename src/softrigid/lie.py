@@ -51,6 +51,9 @@ __all__ = [
     "log",
     "tangent",
     "tangent_derivative",
+    "tangent_derivative_contracted",
+    "coad_apply",
+    "cross",
     "transform_points",
     "from_rotation_translation",
 ]
@@ -185,6 +188,24 @@ def ad(xi: ArrayLike) -> Array:
 def coad(xi: ArrayLike) -> Array:
     """Coadjoint of the algebra, ``ad*_xi = -ad_xi^T``, acting on wrenches ``[m; f]``."""
     return -np.swapaxes(ad(xi), -1, -2)
+
+
+def cross(a: ArrayLike, b: ArrayLike) -> Array:
+    """Cross product of 3-vectors along the last axis, broadcasting (faster than np.cross)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def coad_apply(xi: ArrayLike, wrench: ArrayLike) -> Array:
+    """``ad*_xi w = -ad_xi^T w = [k x m + p x f; k x f]`` without forming matrices. ``(..., 6)``."""
+    xi = np.asarray(xi, dtype=float)
+    w = np.asarray(wrench, dtype=float)
+    k, p = xi[..., :3], xi[..., 3:]
+    m, f = w[..., :3], w[..., 3:]
+    return np.concatenate([cross(k, m) + cross(p, f), cross(k, f)], axis=-1)
 
 
 # --------------------------------------------------------------------------- group
@@ -327,3 +348,41 @@ def tangent_derivative(xi: ArrayLike, delta: ArrayLike, length: ArrayLike = 1.0)
     ):
         out = out + (x ** (k + 3) * h * k_dot_delta)[..., None, None] * a + (x ** (k + 1) * f)[..., None, None] * da
     return np.asarray(out)
+
+
+def tangent_derivative_contracted(xi: ArrayLike, wrench: ArrayLike, delta: ArrayLike,
+                                  length: ArrayLike = 1.0) -> Array:
+    """Row vector ``w^T dT(xi, X)[delta]`` (..., 6), without forming ``dT``.
+
+    The same quantity as ``wrench @ tangent_derivative(xi, delta, length)``, computed
+    from row vectors ``r_j = w^T ad^j`` and ``s_j = r_j ad_delta`` (Horner in ``ad``),
+    so that only matrix-vector products are needed. ``xi``, ``wrench``, ``delta``
+    (..., 6) and ``length`` broadcast together.
+    """
+    xi = np.asarray(xi, dtype=float)
+    w = np.asarray(wrench, dtype=float)
+    delta = np.asarray(delta, dtype=float)
+    x = np.asarray(length, dtype=float)
+    t = np.abs(x * np.linalg.norm(xi[..., :3], axis=-1))
+    f = _tangent_coefficients(t)
+    h = _tangent_coefficient_slopes(t)
+    a = ad(xi)
+    ad_delta = ad(delta)
+
+    def times(u, m):  # row vector times matrix
+        return (u[..., None, :] @ m)[..., 0, :]
+
+    r = [w]
+    for _ in range(4):
+        r.append(times(r[-1], a))
+    k_dot_delta = np.einsum("...i,...i->...", xi[..., :3], delta[..., :3])[..., None]
+    out = 0.0
+    for k, hk in enumerate(h, start=1):
+        out = out + (x ** (k + 3) * hk)[..., None] * k_dot_delta * r[k]
+    # sum_k c_k w^T d(ad^k)[delta] = sum_m (sum_j c_{j+m+1} s_j) ad^m
+    c = [(x ** (k + 1) * fk)[..., None] for k, fk in enumerate(f, start=1)]
+    s = [times(r[j], ad_delta) for j in range(4)]
+    acc = c[3] * s[0]
+    for m in (2, 1, 0):
+        acc = times(acc, a) + sum(c[j + m] * s[j] for j in range(4 - m))
+    return out + acc

@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import lie
 from .chain import Chain, Frame
 from .errors import ConvergenceError, DesignError
-from .kinematics import KinematicState, _point_jacobian, forward
+from .kinematics import KinematicState, forward
 
 Array = NDArray[np.float64]
 
@@ -74,20 +74,6 @@ class Wrench:
 
 
 # ============================================================================ forces
-def _dead_force_terms(state: KinematicState, element: int, jac: Array, point: Array, force: Array,
-                      moment: Optional[Array], tangent: bool, own_dt=None):
-    """Generalized force and its q-derivative of a dead wrench at a moving point."""
-    w = np.concatenate([np.cross(point, force) + (0.0 if moment is None else moment), force], axis=-1)
-    q_force = np.einsum("...ia,...i->...a", jac, w)
-    if not tangent:
-        return q_force, None
-    jp = _point_jacobian(jac, point)
-    d = state.wrench_hessian(element, jac, w, own_dt)
-    # dW/dq_b = [Jp_b x F; 0]
-    d += np.einsum("...ia,...ib->...ab", jac[..., :3, :], np.cross(jp, force[..., :, None], axis=-2))
-    return q_force, d
-
-
 def tendon_length(chain: Chain, state: KinematicState) -> Array:
     """Cable length (m) from the palm guide to the anchor, up to a constant, ``(...)``.
 
@@ -103,29 +89,98 @@ def tendon_length(chain: Chain, state: KinematicState) -> Array:
     return length
 
 
-def _tendon_points(chain: Chain, state: KinematicState):
-    out = []
-    for frame, local in chain.tendon_points:
-        out.append((lie.transform_points(state.pose(frame), local), frame))
-    return out
+def tendon_chords(chain: Chain, state: KinematicState) -> Array:
+    """Length (m) of each straight tendon run across a soft joint, (..., n_runs).
 
-
-def _tendon_terms(chain: Chain, state: KinematicState, tension: Array, tangent: bool):
-    batch = state.batch_shape
-    n = chain.dof
-    q_force = np.zeros(batch + (n,))
-    d = np.zeros(batch + (n, n)) if tangent else None
+    ``chain.tendon_segment_modules`` names the module of each run.
+    """
     pts = _tendon_points(chain, state)
-    jacs = {}
+    return np.stack([np.linalg.norm(pts[j][0] - pts[i][0], axis=-1) for i, j in chain.tendon_straight_segments]
+                    or [np.zeros(state.batch_shape)], axis=-1)
 
-    def point_jac(k):
-        if k not in jacs:
-            p, frame = pts[k]
-            s = state.spatial_jacobian(frame)
-            jacs[k] = (s, _point_jacobian(s, p))
-        return jacs[k]
 
+def _diagnose(chain: Chain, q: Array) -> str:
+    """Why a solve may have stopped: tendon holes that (nearly) meet across a joint."""
+    if not chain.tendon_straight_segments:
+        return ""
+    chords = tendon_chords(chain, forward(chain, q))
+    rest = tendon_chords(chain, forward(chain, chain.rest_q))
+    ratio = (chords / rest).reshape(-1, len(rest))
+    worst = np.unravel_index(np.argmin(ratio), ratio.shape)
+    if ratio[worst] > 0.2:
+        return ""
+    module = chain.tendon_segment_modules[worst[1]]
+    return (f"; the tendon holes across joint {module} nearly meet (chord {1e3 * chords.reshape(ratio.shape)[worst]:.2f} mm, "
+            f"{1e3 * rest[worst[1]]:.2f} mm at rest): the joint is bent to about 1/offset, the phalanges would "
+            "collide, and the straight-tendon model has no equilibrium much beyond")
+
+
+def _tendon_points(chain: Chain, state: KinematicState):
+    return [(lie.transform_points(state.pose(frame), local), frame) for frame, local in chain.tendon_points]
+
+
+class _Bins:
+    """Wrenches of forces at points fixed to element tips, summed per element.
+
+    For element ``e`` it holds the spatial wrench ``W`` (about the palm origin), the
+    force ``F`` and ``Phi = sum p F^T`` of the dead forces, and the wrench of the
+    follower loads. Columns of element ``e`` see the suffix sums over ``e' >= e``.
+    """
+
+    def __init__(self, batch: tuple[int, ...], n_elements: int):
+        self.wrench = np.zeros(batch + (n_elements, 6))
+        self.force = np.zeros(batch + (n_elements, 3))
+        self.phi = np.zeros(batch + (n_elements, 3, 3))
+        self.follower = None
+
+    def add_force(self, element: int, point: Array, force: Array, moment: Optional[Array] = None) -> None:
+        if element < 0:  # fixed to the palm: does no work
+            return
+        self.wrench[..., element, :3] += lie.cross(point, force) + (0.0 if moment is None else moment)
+        self.wrench[..., element, 3:] += force
+        self.force[..., element, :] += force
+        self.phi[..., element, :, :] += point[..., :, None] * force[..., None, :]
+
+    def add_follower(self, element: int, wrench: Array) -> None:
+        if self.follower is None:
+            self.follower = np.zeros_like(self.wrench)
+        self.wrench[..., element, :] += wrench
+        self.follower[..., element, :] += wrench
+
+
+def _suffix(a: Array, axis: int) -> Array:
+    return np.flip(np.cumsum(np.flip(a, axis), axis), axis)
+
+
+def _point_jacobian_rows(columns: Array, point: Array) -> Array:
+    """``v + w x p`` for every column, ``(..., 6, n), (..., 3) -> (..., 3, n)``."""
+    return columns[..., 3:, :] + np.swapaxes(lie.cross(np.swapaxes(columns[..., :3, :], -1, -2), point[..., None, :]), -1, -2)
+
+
+def _assemble(chain: Chain, state: KinematicState, tension: Array, gravity: Array, loads: Sequence["Wrench"],
+              tangent: bool):
+    """Generalized forces of tendon, gravity and loads, and their q-derivative.
+
+    Returns ``(tendon, gravity, loads, derivative)``; see the module docstring and
+    ``docs/model.md`` for the formulas.
+    """
+    batch = state.batch_shape
+    n, n_el = chain.dof, chain.n_elements
+    elem = chain.dof_element
+    cols = state.columns
+    omega, vel = cols[..., :3, :], cols[..., 3:, :]
+    parts = {}
+    derivative = np.zeros(batch + (n, n)) if tangent else None
     t = tension[..., None]
+
+    # --- forces at points on element tips, one set of bins per kind of force
+    def bins_for(kind):
+        b = _Bins(batch, n_el)
+        parts[kind] = b
+        return b
+
+    tendon = bins_for("tendon")
+    pts = _tendon_points(chain, state)
     for i, j in chain.tendon_straight_segments:
         (pi, fi), (pj, fj) = pts[i], pts[j]
         delta = pj - pi
@@ -133,87 +188,140 @@ def _tendon_terms(chain: Chain, state: KinematicState, tension: Array, tangent: 
         if np.any(dist <= 1e-12):
             raise ConvergenceError("tendon: two consecutive holes coincide; the cable direction is undefined")
         u = delta / dist
-        (si, jpi), (sj, jpj) = point_jac(i), point_jac(j)
-        dj = jpj - jpi  # (..., 3, n): d(delta)/dq
-        grad = np.einsum("...i,...ia->...a", u, dj)
-        q_force = q_force - t * grad
-        if tangent:
+        tendon.add_force(fj.element, pj, -t * u)
+        tendon.add_force(fi.element, pi, t * u)
+        if tangent:  # the cable turns as the holes move: -T dJ^T (I - u u^T) dJ / d
+            dj = (_point_jacobian_rows(cols * (elem <= fj.element), pj)
+                  - _point_jacobian_rows(cols * (elem <= fi.element), pi))
             proj = np.eye(3) - u[..., :, None] * u[..., None, :]
-            hess = np.einsum("...ia,...ij,...jb->...ab", dj, proj, dj) / dist[..., None]
-            for k, (s, p, frame, sign) in enumerate(((sj, pj, fj, 1.0), (si, pi, fi, -1.0))):
-                _, dk = _dead_force_terms(state, frame.element, s, p, u, None, True)
-                hess = hess + sign * dk
-            d = d - tension[..., None, None] * hess
-    if chain.tendon_pulley_dofs.size:
-        q_force[..., chain.tendon_pulley_dofs] += t * chain.tendon_pulley_arms
-    return q_force, d
+            derivative -= tension[..., None, None] * np.einsum("...ia,...ij,...jb->...ab", dj, proj, dj) / dist[..., None]
 
+    heavy = bins_for("gravity")
+    has_gravity = bool(np.any(gravity))
+    if has_gravity:
+        for frame, mass in zip(chain.link_com_frames, chain.link_masses):
+            if mass:
+                heavy.add_force(frame.element, state.pose(frame)[..., :3, 3], mass * gravity)
 
-def _gravity_terms(chain: Chain, state: KinematicState, gravity: Array, tangent: bool):
-    batch = state.batch_shape
-    n = chain.dof
-    q_force = np.zeros(batch + (n,))
-    d = np.zeros(batch + (n, n)) if tangent else None
-    if not np.any(gravity):
-        return q_force, d
-    for frame, mass in zip(chain.link_com_frames, chain.link_masses):
-        if mass == 0.0:
-            continue
-        jac = state.spatial_jacobian(frame)
-        p = state.pose(frame)[..., :3, 3]
-        qf, dd = _dead_force_terms(state, frame.element, jac, p, mass * gravity, None, tangent)
-        q_force += qf
-        if tangent:
-            d += dd
-    for e in range(chain.n_elements):
-        rho_a = chain.mass_per_length[e]
-        if rho_a == 0.0:
-            continue
-        length = chain.lengths[e]
-        x = chain.gauss_abscissae * length
-        weights = chain.gauss_weights * length * rho_a  # kg per Gauss point
-        pose, jac, own_dt = state._section(e, x, tangent)
-        force = weights[:, None] * gravity[..., None, :]  # (..., G, 3)
-        qf, dd = _dead_force_terms(state, e, jac, pose[..., :3, 3], force, None, tangent, own_dt)
-        q_force += qf.sum(axis=-2)
-        if tangent:
-            d += dd.sum(axis=-3)
-    return q_force, d
-
-
-def _load_terms(chain: Chain, state: KinematicState, loads: Sequence[Wrench], tangent: bool):
-    batch = state.batch_shape
-    n = chain.dof
-    q_force = np.zeros(batch + (n,))
-    d = np.zeros(batch + (n, n)) if tangent else None
+    external = bins_for("loads")
     for load in loads:
-        frame = load.frame
-        jac = state.spatial_jacobian(frame)
-        pose = state.pose(frame)
+        pose = state.pose(load.frame)
         if load.follower:
-            g = pose @ _translation(load.point)
-            w = np.einsum("...ij,...j->...i", lie.coadjoint(g), np.concatenate(
-                np.broadcast_arrays(load.moment, load.force), axis=-1))
-            q_force = q_force + np.einsum("...ia,...i->...a", jac, w)
-            if tangent:
-                dd = state.wrench_hessian(frame.element, jac, w)
-                ads = lie.ad(np.swapaxes(jac, -1, -2))
-                y = np.einsum("...bji,...j->...bi", ads, w)
-                d = d + dd - np.einsum("...ia,...bi->...ab", jac, y)
+            g = pose.copy()
+            g[..., :3, 3] = lie.transform_points(pose, load.point)
+            w = np.concatenate(np.broadcast_arrays(load.moment, load.force), axis=-1)
+            external.add_follower(load.frame.element, np.einsum("...ij,...j->...i", lie.coadjoint(g), w))
         else:
-            p = lie.transform_points(pose, load.point)
-            qf, dd = _dead_force_terms(state, frame.element, jac, p, np.broadcast_to(load.force, p.shape[:-1] + (3,))
-                                       if load.force.ndim == 1 else load.force, load.moment, tangent)
-            q_force = q_force + qf
-            if tangent:
-                d = d + dd
-    return q_force, d
+            external.add_force(load.frame.element, lie.transform_points(pose, load.point),
+                               np.broadcast_to(load.force, batch + (3,)), np.broadcast_to(load.moment, batch + (3,)))
+
+    # --- weight of the rod pieces: Gauss points inside the elements
+    gauss_q = {}
+    if has_gravity:
+        for e in np.flatnonzero(chain.mass_per_length > 0):
+            gauss_q[e] = _rod_weight(chain, state, int(e), gravity, heavy, derivative)
+
+    # --- generalized forces per kind; the derivative of S^T W from all kinds at once
+    for kind, b in parts.items():
+        q_force = np.einsum("...ia,...ai->...a", cols, _suffix(b.wrench, -2)[..., elem, :])
+        if kind == "gravity":
+            for qg in gauss_q.values():
+                q_force = q_force + qg
+        parts[kind] = q_force
+    if tangent:
+        bins = [tendon, heavy, external]
+        _add_wrench_derivative(chain, state, sum(b.wrench for b in bins), sum(b.force for b in bins),
+                               sum(b.phi for b in bins), external.follower, derivative)
+    q_tendon = parts["tendon"]
+    if chain.tendon_pulley_dofs.size:
+        q_tendon = q_tendon.copy()
+        q_tendon[..., chain.tendon_pulley_dofs] += t * chain.tendon_pulley_arms
+    return q_tendon, parts["gravity"], parts["loads"], derivative
 
 
-def _translation(p: Array) -> Array:
-    g = np.eye(4)
-    g[:3, 3] = p
-    return g
+def _add_wrench_derivative(chain: Chain, state: KinematicState, wrench: Array, force: Array, phi: Array,
+                           follower: Optional[Array], derivative: Array) -> None:
+    """Add ``d(S^T W)/dq`` of the binned point forces to ``derivative`` (..., n, n)."""
+    elem = chain.dof_element
+    cols = state.columns
+    omega, vel = cols[..., :3, :], cols[..., 3:, :]
+    maxel = np.maximum(elem[:, None], elem[None, :])
+    w_suf = _suffix(wrench, -2)
+    w_dof = w_suf[..., elem, :]  # (..., n, 6): the wrench each column sees
+    # (a) dS_a/dq_b = ad(S_b) S_a for b before a:  W.ad(S_b)S_a = (ad*(S_a) W).S_b
+    ad_star = lie.coad_apply(np.swapaxes(cols, -1, -2), w_dof)  # (..., n, 6)
+    derivative += np.einsum("...ai,...ib->...ab", ad_star, cols) * chain.lower_mask
+    # (b) same element: w^T dT[B_b] B_a, w the wrench in the element's base frame (all elements at once)
+    w_local = np.einsum("...eji,...ej->...ei", lie.adjoint(state.element_bases), w_suf)
+    c = lie.tangent_derivative_contracted(state.twists[..., None, :], w_local[..., None, :],
+                                          chain.padded_bases, chain.lengths[:, None])  # (..., E, n_max, 6)
+    for e, s in enumerate(chain.dof_slices):
+        basis = chain.bases[e]
+        derivative[..., s, s] += np.swapaxes(c[..., e, : basis.shape[1], :] @ basis, -1, -2)
+    # (c) the points move: sum_p w_a . ((v_b + w_b x p) x F_p) over points beyond both a and b
+    f_suf = _suffix(force, -2)[..., maxel, :]  # (..., n, n, 3)
+    phi_suf = _suffix(phi, -3)[..., maxel, :, :]  # (..., n, n, 3, 3)
+    tr = np.trace(phi_suf, axis1=-2, axis2=-1)
+    derivative += (np.einsum("...ia,...abij,...jb->...ab", omega, phi_suf, omega)
+                   - tr * np.einsum("...ia,...ib->...ab", omega, omega)
+                   - np.einsum("...ia,...abi->...ab", omega,
+                               lie.cross(f_suf, np.swapaxes(vel, -1, -2)[..., None, :, :])))
+    # (d) follower wrenches turn with their frame: dW/dq_b = -ad(S_b)^T W
+    if follower is not None:
+        wf = _suffix(follower, -2)[..., maxel, :]  # (..., n, n, 6)
+        y = lie.coad_apply(np.swapaxes(cols, -1, -2)[..., :, None, :], wf)
+        derivative -= np.einsum("...abi,...ib->...ab", y, cols)
+
+
+def _rod_weight(chain: Chain, state: KinematicState, e: int, gravity: Array, bins: _Bins,
+                derivative: Optional[Array]) -> Array:
+    """Weight of rod element ``e`` by Gauss quadrature.
+
+    Columns of earlier elements see the weight like that of a body on the element's
+    tip: it goes into the bins of element ``e - 1``. The element's own columns are
+    evaluated at each Gauss point; their part of the derivative is added here.
+    Returns the generalized force on all dofs from the own columns (zeros elsewhere).
+    """
+    n = chain.dof
+    elem = chain.dof_element
+    s = chain.dof_slices[e]
+    basis = chain.bases[e]
+    length = chain.lengths[e]
+    x = chain.gauss_abscissae * length
+    mass = chain.gauss_weights * length * chain.mass_per_length[e]
+    xi = state.twists[..., e, None, :]  # (..., 1, 6)
+    base = state.element_bases[..., e, None, :, :]
+    pose = base @ lie.exp(xi, x)
+    p = pose[..., :3, 3]  # (..., G, 3)
+    force = mass[:, None] * gravity[..., None, :]  # (..., G, 3)
+    wrench = np.concatenate([lie.cross(p, force), force], axis=-1)
+    own = lie.adjoint(base) @ lie.tangent(xi, x) @ basis  # (..., G, 6, n_e)
+    if e > 0:
+        bins.wrench[..., e - 1, :] += wrench.sum(axis=-2)
+        bins.force[..., e - 1, :] += force.sum(axis=-2)
+        bins.phi[..., e - 1, :, :] += np.einsum("...gi,...gj->...ij", p, force)
+    q_force = np.zeros(state.batch_shape + (n,))
+    q_force[..., s] = np.einsum("...gia,...gi->...a", own, wrench)
+    if derivative is None:
+        return q_force
+    earlier = state.columns * (elem < e)
+    # J at each Gauss point: earlier columns in full, own columns at X
+    jac = np.broadcast_to(earlier[..., None, :, :], state.batch_shape + (len(x), 6, n)).copy()
+    jac[..., s] = own
+    # (a) a in e, b earlier: (ad*(S^X_a) W).S_b
+    ad_star = lie.coad_apply(np.swapaxes(own, -1, -2), wrench[..., None, :])  # (..., G, n_e, 6)
+    derivative[..., s, :] += np.einsum("...gai,...ib->...ab", ad_star, earlier)
+    # (b) a, b in e: w^T dT(X)[B_b] B_a
+    w_local = np.einsum("...ji,...gj->...gi", lie.adjoint(state.element_bases[..., e, :, :]), wrench)
+    c = lie.tangent_derivative_contracted(xi[..., None, :], w_local[..., None, :], basis.T, x[:, None])
+    derivative[..., s, s] += np.swapaxes(c.sum(axis=-3) @ basis, -1, -2)
+    # (c) the Gauss points move; pairs whose later member is in e
+    jp = _point_jacobian_rows(jac, p)  # (..., G, 3, n)
+    moved = lie.cross(np.swapaxes(jp, -1, -2), force[..., None, :])  # (..., G, n, 3)
+    term = np.einsum("...gia,...gbi->...ab", jac[..., :3, :], moved)
+    in_e = elem == e
+    derivative += term * (in_e[:, None] | in_e[None, :])
+    return q_force
 
 
 @dataclass(frozen=True, eq=False)
@@ -244,21 +352,19 @@ def generalized_forces(chain: Chain, q: ArrayLike, tension: ArrayLike = 0.0, gra
         loads: external wrenches.
         stiffness: ``K`` (..., n, n); default the chain's nominal one.
     """
-    state = forward(chain, q, derivatives=tangent) if state is None else state
+    state = forward(chain, q) if state is None else state
     tension = np.asarray(tension, dtype=float)
     gravity = np.asarray(gravity, dtype=float)
     k = chain.stiffness if stiffness is None else np.asarray(stiffness, dtype=float)
-    batch = np.broadcast_shapes(state.batch_shape, tension.shape, gravity.shape[:-1], k.shape[:-2])
+    batch = np.broadcast_shapes(state.batch_shape, tension.shape, gravity.shape[:-1], k.shape[:-2],
+                                *[np.shape(l.force)[:-1] for l in loads], *[np.shape(l.moment)[:-1] for l in loads])
     if batch != state.batch_shape:
-        state = forward(chain, np.broadcast_to(state.q, batch + (chain.dof,)), derivatives=tangent)
+        state = forward(chain, np.broadcast_to(state.q, batch + (chain.dof,)))
     tension = np.broadcast_to(tension, batch)
+    gravity = np.broadcast_to(gravity, batch + (3,))
     elastic = -np.einsum("...ab,...b->...a", k, state.q - chain.rest_q)
-    tq, td = _tendon_terms(chain, state, tension, tangent)
-    gq, gd = _gravity_terms(chain, state, gravity, tangent)
-    lq, ld = _load_terms(chain, state, loads, tangent)
-    total = None
-    if tangent:
-        total = -np.broadcast_to(k, batch + k.shape[-2:]) + td + gd + ld
+    tq, gq, lq, derivative = _assemble(chain, state, tension, gravity, loads, tangent)
+    total = derivative - k if tangent else None
     return Forces(elastic, tq, gq, lq, total)
 
 
@@ -441,6 +547,7 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
             message = (f"Newton did not converge: the load step fell below {options.min_load_step:g} at load factor "
                        f"{float(np.min(lam[newly_failed])):.4g} (tension {float(np.max(tension[newly_failed] * lam[newly_failed])):.4g} N "
                        f"of {float(np.max(tension[newly_failed])):.4g} N)")
+            message += _diagnose(chain, q[newly_failed])
         failed |= newly_failed
     else:
         if np.any((lam < 1.0) & ~failed):

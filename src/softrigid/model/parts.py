@@ -67,14 +67,17 @@ class Material:
         return Material.from_poisson(self.name, youngs_modulus, self.poisson_ratio, self.density)
 
 
-def rectangle_torsion_constant(width: float, thickness: float) -> float:
-    """Saint-Venant torsion constant of a solid rectangle (m^4).
+def rectangle_torsion_constant(width: float, thickness: float, terms: int = 50) -> float:
+    """Saint-Venant torsion constant of a solid rectangle (m^4), from the exact series.
 
-    ``J = a b^3 (1/3 - 0.21 (b/a) (1 - b^4 / (12 a^4)))`` with ``a >= b`` the sides
-    (Roark's formula, within 0.5% of the exact series for every aspect ratio).
+    ``J = (a b^3 / 3) [1 - (192 / pi^5) (b / a) sum_{n odd} tanh(n pi a / 2b) / n^5]``
+    with ``a >= b`` the sides (Timoshenko & Goodier). 50 odd terms leave a
+    truncation below 1e-9 relative.
     """
     a, b = max(width, thickness), min(width, thickness)
-    return a * b**3 * (1.0 / 3.0 - 0.21 * (b / a) * (1.0 - b**4 / (12.0 * a**4)))
+    n = np.arange(1, 2 * terms, 2, dtype=float)
+    series = np.sum(np.tanh(n * math.pi * a / (2 * b)) / n**5)
+    return a * b**3 / 3.0 * (1.0 - 192.0 / math.pi**5 * (b / a) * series)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,188 @@
+"""Command line: ``softrigid solve | close | demo | validate``.
+
+A design argument is a TOML file or the name of a built-in example
+(``paper_power``, ``paper_pinch``). Errors in a design print ``error: field: reason``
+and exit 1; a solve that does not converge says where it stopped and exits 2.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Optional
+
+import click
+import numpy as np
+
+from .errors import ConvergenceError, DesignError
+
+
+def _load(design: str):
+    from .gripper import CompiledGripper
+    from .io.design import load_design
+
+    try:
+        return CompiledGripper.from_gripper(load_design(design))
+    except DesignError as err:
+        raise click.ClickException(f"{design}: {err}") from None
+
+
+class _Group(click.Group):
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except DesignError as err:
+            raise click.ClickException(str(err)) from None
+
+
+@click.group(cls=_Group)
+@click.version_option(package_name="softrigid")
+def main() -> None:
+    """Modelling and design of soft-rigid modular grippers with screw theory."""
+
+
+def _bending_angles(chain, q) -> list[float]:
+    """Closing angle (rad) of each module's joint: the rotation about local z across it."""
+    from .kinematics import forward
+
+    state = forward(chain, q)
+    out = []
+    for m in range(chain.n_modules):
+        elems = chain.joint_elements(m)
+        g = np.linalg.inv(state.element_bases[elems[0]]) @ state.element_tips[elems[-1]]
+        out.append(float(np.arctan2(g[1, 0], g[0, 0])))
+    return out
+
+
+def _finger_record(name, eq) -> dict:
+    pose = eq.tip_pose
+    return {
+        "name": name,
+        "tension": float(eq.tension),
+        "q": eq.q.tolist(),
+        "tip_position": pose[:3, 3].tolist(),
+        "tip_rotation": pose[:3, :3].tolist(),
+        "converged": bool(eq.converged),
+        "iterations": int(eq.iterations),
+        "residual": float(eq.residual),
+        "stable": bool(eq.stable),
+    }
+
+
+@main.command()
+@click.argument("design")
+@click.option("--tension", type=float, default=1.0, show_default=True, help="Tendon tension (N).")
+@click.option("--tip-force", nargs=3, type=float, default=None, metavar="FX FY FZ",
+              help="Dead force at each fingertip, palm frame (N).")
+@click.option("--tip-moment", nargs=3, type=float, default=None, metavar="MX MY MZ",
+              help="Dead moment at each fingertip, palm frame (N*m).")
+@click.option("--finger", default=None, help="Solve only this finger.")
+@click.option("--no-gravity", is_flag=True, help="Leave gravity out.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def solve(design: str, tension: float, tip_force, tip_moment, finger: Optional[str], no_gravity: bool,
+          as_json: bool) -> None:
+    """Static equilibrium of every finger of DESIGN at one tension."""
+    from .gripper import solve_gripper
+
+    model = _load(design)
+    results = solve_gripper(model, tension, tip_force or None, tip_moment or None, finger, not no_gravity)
+    if as_json:
+        click.echo(json.dumps({"fingers": [_finger_record(n, eq) for n, eq in results.items()]}))
+    else:
+        for name, eq in results.items():
+            chain = eq.chain
+            tip = eq.tip_position * 1e3
+            angles = ", ".join(f"{np.degrees(a):.2f}" for a in _bending_angles(chain, eq.q))
+            click.echo(f"finger {name}: tension {float(eq.tension):.4g} N, "
+                       f"{'converged' if eq.converged else 'NOT converged'} in {int(eq.iterations)} iterations, "
+                       f"residual {float(eq.residual):.2e}, {'stable' if eq.stable else 'UNSTABLE'}")
+            click.echo(f"  fingertip (mm): x {tip[0]:8.3f}  y {tip[1]:8.3f}  z {tip[2]:8.3f}")
+            click.echo(f"  joint closing angles (deg): {angles}")
+    failed = [(n, eq) for n, eq in results.items() if not eq.converged]
+    if failed:
+        for n, eq in failed:
+            click.echo(f"error: finger {n}: {eq.message}", err=True)
+        sys.exit(2)
+
+
+@main.command()
+@click.argument("design")
+@click.option("--tension-max", type=float, required=True, help="Last tension of the sweep (N).")
+@click.option("--steps", type=click.IntRange(1, 100000), default=50, show_default=True, help="Tension steps after 0.")
+@click.option("--finger", default=None, help="Sweep only this finger.")
+@click.option("--no-gravity", is_flag=True, help="Leave gravity out.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write a figure of the closing motion (PNG, and SVG beside it).")
+def close(design: str, tension_max: float, steps: int, finger: Optional[str], no_gravity: bool, as_json: bool,
+          plot: Optional[Path]) -> None:
+    """Closing sweep: equilibria of DESIGN under a tension rising from 0."""
+    from .gripper import closing_sweep
+
+    if tension_max < 0:
+        raise click.BadParameter("a tendon can only pull: must be >= 0 N", param_hint="--tension-max")
+    model = _load(design)
+    gravity = np.zeros(3) if no_gravity else np.asarray(model.gripper.gravity)
+    tensions = np.linspace(0.0, tension_max, steps + 1)
+    sweeps = [closing_sweep(c, tensions, gravity) for c in model.selected(finger)]
+    if as_json:
+        out = {"fingers": [{"name": s.chain.finger.name, "steps": [
+            {"tension": float(t), "q": q.tolist(), "tip_position": p.tolist(), "converged": bool(c)}
+            for t, q, p, c in zip(s.tensions, s.q, s.tip_positions, s.converged)]} for s in sweeps]}
+        click.echo(json.dumps(out))
+    else:
+        for s in sweeps:
+            click.echo(f"finger {s.chain.finger.name}")
+            click.echo("  tension (N)   tip x (mm)   tip y (mm)   tip z (mm)   iterations")
+            for t, p, c, it in zip(s.tensions, s.tip_positions * 1e3, s.converged, s.iterations):
+                click.echo(f"  {t:11.4g}  {p[0]:11.3f}  {p[1]:11.3f}  {p[2]:11.3f}  {int(it):6d}{'' if c else '  NOT converged'}")
+    if plot is not None:
+        from .plotting import plot_closing_comparison
+
+        paths = plot_closing_comparison([(model.gripper.name or design, sweeps)], plot)
+        click.echo(f"wrote {', '.join(map(str, paths))}", err=as_json)
+    failures = [(s.chain.finger.name, s.first_failure()) for s in sweeps if not s.all_converged]
+    for name, why in failures:
+        click.echo(f"error: finger {name}: sweep stopped {why}", err=True)
+    if failures:
+        sys.exit(2)
+
+
+@main.command()
+@click.argument("design")
+def validate(design: str) -> None:
+    """Check DESIGN and print what is wrong, or a summary of it."""
+    model = _load(design)
+    g = model.gripper
+    click.echo(f"{design}: valid design{(' ' + repr(g.name)) if g.name else ''}")
+    click.echo(f"  gravity {list(g.gravity)} m/s^2, actuation {g.actuation}")
+    for chain in model.chains:
+        f = chain.finger
+        click.echo(f"  finger {f.name}: {len(f.modules)} modules, {chain.dof} joint variables, "
+                   f"length {f.length * 1e3:.1f} mm, base at {[round(x * 1e3, 2) for x in f.base_position]} mm")
+        for i, m in enumerate(f.modules):
+            j = m.joint
+            if hasattr(j, "material"):
+                desc = (f"soft joint {j.name or i}: {j.length * 1e3:g} mm, E {j.material.youngs_modulus / 1e6:g} MPa, "
+                        f"modes {' '.join(j.strain_modes)}, {j.pieces} piece(s), k_z = EI/L {j.bending_stiffness:.4g} N*m/rad")
+            else:
+                desc = f"revolute joint {j.name or i}: {j.stiffness:g} N*m/rad"
+            link = f", link {m.link.length * 1e3:g} mm {m.link.mass * 1e3:g} g" if m.link else ", no link"
+            click.echo(f"    module {i}: {desc}{link}, tendon offset {f.tendon.offsets[i] * 1e3:g} mm")
+
+
+@main.command()
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("softrigid-demo"),
+              show_default=True, help="Folder for figures, data and the report.")
+@click.option("--tension-max", type=float, default=3.0, show_default=True, help="Last tension of the sweeps (N).")
+@click.option("--steps", type=click.IntRange(2, 10000), default=60, show_default=True)
+def demo(out: Path, tension_max: float, steps: int) -> None:
+    """The paper's gripper, power and pinch, closing under a rising tension."""
+    from .demo import run_demo
+
+    run_demo(out, tension_max, steps, echo=click.echo)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

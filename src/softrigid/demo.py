@@ -1,0 +1,127 @@
+"""The main job: the paper's gripper in its power and pinch configurations, closing.
+
+Both built-in designs are swept from 0 to ``tension_max``; each sweep is cut where
+the two fingertips meet (their axes closer than one phalanx height: the pads
+touch), since past that the fingers would pass through each other. The printed
+table and the figure show the paper's two behaviours: in the power configuration
+the distal joints bend most and the fingertips curl down toward the palm; in the
+pinch configuration the proximal joint bends most, the finger stays straight and
+the fingertips meet high above the palm.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .gripper import ClosingSweep, CompiledGripper, closing_sweep
+from .io.design import load_design
+
+CONFIGURATIONS = (("power", "paper_power"), ("pinch", "paper_pinch"))
+
+
+def _meeting_step(sweeps: list[ClosingSweep], gap: float) -> int | None:
+    """First step at which the two fingertips are closer than ``gap`` (m)."""
+    if len(sweeps) != 2:
+        return None
+    n = min(len(s.tensions) for s in sweeps)
+    d = np.linalg.norm(sweeps[0].tip_positions[:n] - sweeps[1].tip_positions[:n], axis=-1)
+    hits = np.flatnonzero(d <= gap)
+    return int(hits[0]) if hits.size else None
+
+
+def _cut(sweep: ClosingSweep, stop: int) -> ClosingSweep:
+    k = slice(0, stop + 1)
+    return ClosingSweep(sweep.chain, sweep.tensions[k], sweep.q[k], sweep.converged[k], sweep.stable[k],
+                        sweep.iterations[k], sweep.tip_positions[k], sweep.messages[k])
+
+
+def _tip_curl(sweep: ClosingSweep, step: int) -> float:
+    """Angle (rad) between the fingertip's axis and the finger's rest axis."""
+    from .kinematics import forward
+
+    pose = forward(sweep.chain, sweep.q[step]).pose(sweep.chain.tip_frame)
+    rest = forward(sweep.chain, sweep.chain.rest_q).pose(sweep.chain.tip_frame)
+    return float(np.arccos(np.clip(pose[:3, 0] @ rest[:3, 0], -1.0, 1.0)))
+
+
+def run_demo(out: Path, tension_max: float = 3.0, steps: int = 60, echo: Callable[[str], None] = print) -> dict:
+    """Run the demo, write figures, data and a report into ``out``; return the summary."""
+    from .plotting import plot_closing_comparison
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tensions = np.linspace(0.0, tension_max, steps + 1)
+    configurations, summary = [], {}
+    for label, example in CONFIGURATIONS:
+        model = CompiledGripper.from_gripper(load_design(example))
+        gravity = np.asarray(model.gripper.gravity)
+        sweeps = [closing_sweep(c, tensions, gravity) for c in model.chains]
+        gap = max(m.link.height for m in model.gripper.fingers[0].modules if m.link is not None)
+        meet = _meeting_step(sweeps, gap)
+        stop = min(len(s.tensions) for s in sweeps) - 1 if meet is None else meet
+        sweeps = [_cut(s, stop) for s in sweeps]
+        left = sweeps[0]
+        moduli = [m.joint.material.youngs_modulus / 1e6 for m in model.gripper.fingers[0].modules]
+        summary[label] = {
+            "design": example,
+            "moduli_MPa": moduli,
+            "fingertips_meet": meet is not None,
+            "tension_at_end": float(left.tensions[-1]),
+            "tip_height_at_end_mm": float(left.tip_positions[-1, 1] * 1e3),
+            "lowest_tip_height_mm": float(left.tip_positions[:, 1].min() * 1e3),
+            "tip_curl_at_end_deg": float(np.degrees(_tip_curl(left, -1))),
+            "all_converged": all(s.all_converged for s in sweeps),
+            "fingers": [{"name": s.chain.finger.name, "tension": s.tensions.tolist(),
+                         "tip_position": s.tip_positions.tolist(), "q": s.q.tolist(),
+                         "converged": s.converged.tolist()} for s in sweeps],
+        }
+        configurations.append((f"{label}: E = {', '.join(f'{e:g}' for e in moduli)} MPa", sweeps))
+
+    # ---------------------------------------------------------------- table
+    echo("softrigid demo: the paper's two-finger gripper, one motor, rising tendon tension")
+    echo("left finger fingertip (palm frame, mm); the sweep ends when the fingertips meet\n")
+    for label, _ in CONFIGURATIONS:
+        s = summary[label]
+        f = s["fingers"][0]
+        echo(f"{label} grasp (E = {', '.join(f'{e:g}' for e in s['moduli_MPa'])} MPa)")
+        echo("  tension (N)    tip x     tip y (height)")
+        rows = np.unique(np.linspace(0, len(f["tension"]) - 1, min(8, len(f["tension"]))).round().astype(int))
+        for k in rows:
+            x, y, _ = np.asarray(f["tip_position"][k]) * 1e3
+            echo(f"  {f['tension'][k]:10.3f}  {x:8.2f}  {y:8.2f}")
+    echo("")
+    echo("                                 power      pinch")
+    p, q = summary["power"], summary["pinch"]
+    echo(f"  fingertips meet at (N)      {p['tension_at_end']:8.3f}   {q['tension_at_end']:8.3f}")
+    echo(f"  fingertip height there (mm) {p['tip_height_at_end_mm']:8.2f}   {q['tip_height_at_end_mm']:8.2f}")
+    echo(f"  fingertip curl there (deg)  {p['tip_curl_at_end_deg']:8.2f}   {q['tip_curl_at_end_deg']:8.2f}")
+    verdict = (p["tip_height_at_end_mm"] < q["tip_height_at_end_mm"]) and (p["tip_curl_at_end_deg"] > q["tip_curl_at_end_deg"])
+    echo(f"\n  {'as in the paper' if verdict else 'NOT as in the paper'}: the power fingers curl and bring the "
+         f"fingertips {q['tip_height_at_end_mm'] - p['tip_height_at_end_mm']:.1f} mm nearer the palm; "
+         "the pinch fingers stay straight and meet high above it")
+
+    # ---------------------------------------------------------------- files
+    figures = plot_closing_comparison(configurations, out / "closing.png")
+    (out / "closing.json").write_text(json.dumps(summary, indent=1))
+    report = [
+        "# softrigid demo: power and pinch closing of the paper's gripper", "",
+        "Built-in designs `paper_power` and `paper_pinch` (moduli of eqs. 32-33; geometry, masses and routing",
+        "are documented assumptions in the design files). Tension swept from 0 to",
+        f"{tension_max:g} N in {steps} steps, gravity along palm -y; each sweep stops when the fingertips meet.", "",
+        "| | power | pinch |", "|---|---|---|",
+        f"| moduli (MPa) | {p['moduli_MPa']} | {q['moduli_MPa']} |",
+        f"| tension when the fingertips meet (N) | {p['tension_at_end']:.3f} | {q['tension_at_end']:.3f} |",
+        f"| fingertip height there (mm) | {p['tip_height_at_end_mm']:.2f} | {q['tip_height_at_end_mm']:.2f} |",
+        f"| fingertip curl there (deg) | {p['tip_curl_at_end_deg']:.2f} | {q['tip_curl_at_end_deg']:.2f} |", "",
+        "![closing](closing.png)", "",
+        "The paper (Sec. III, IV.B): in the power grasp the fingertips move toward the palm and the links envelop",
+        "the object; in the pinch grasp the fingertips stay far from the palm.",
+        f"Here: {'reproduced' if verdict else 'NOT reproduced'}.",
+    ]
+    (out / "report.md").write_text("\n".join(report) + "\n")
+    echo(f"\nwrote {', '.join(str(f) for f in figures)}, {out / 'closing.json'}, {out / 'report.md'}")
+    return summary

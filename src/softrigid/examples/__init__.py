@@ -1,0 +1,20 @@
+"""Built-in design files: the paper's two-finger gripper in its two configurations."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+_HERE = Path(__file__).parent
+
+
+def example_names() -> list[str]:
+    """Names of the built-in design files (without ``.toml``)."""
+    return sorted(p.stem for p in _HERE.glob("*.toml"))
+
+
+def example_path(name: str) -> Path:
+    """Path of a built-in design file."""
+    path = _HERE / f"{name}.toml"
+    if not path.exists():
+        raise FileNotFoundError(f"no built-in example {name!r}; available: {', '.join(example_names())}")
+    return path

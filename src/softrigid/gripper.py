@@ -1,0 +1,140 @@
+"""Solvers at the gripper level: every finger under one motor, and closing sweeps.
+
+With an ideal differential every tendon carries the motor's tension; without
+contact between fingers and object each finger's equilibrium is then independent
+of the others, so a gripper solve is one finger solve per finger (each itself
+batched).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .chain import Chain
+from .errors import DesignError
+from .model import Gripper
+from .statics import Equilibrium, SolverOptions, Wrench, solve
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class CompiledGripper:
+    """A gripper with each finger compiled once into a :class:`Chain`."""
+
+    gripper: Gripper
+    chains: tuple[Chain, ...]
+
+    @classmethod
+    def from_gripper(cls, gripper: Gripper) -> "CompiledGripper":
+        return cls(gripper, tuple(Chain.from_finger(f) for f in gripper.fingers))
+
+    def chain(self, name: str) -> Chain:
+        for c in self.chains:
+            if c.finger.name == name:
+                return c
+        self.gripper.finger(name)  # raises a DesignError naming the fingers
+        raise AssertionError  # pragma: no cover
+
+    def selected(self, finger: Optional[str]) -> tuple[Chain, ...]:
+        return self.chains if finger is None else (self.chain(finger),)
+
+
+def tip_loads(chain: Chain, force: Optional[ArrayLike], moment: Optional[ArrayLike]) -> list[Wrench]:
+    """A dead wrench (palm frame) at the fingertip, or nothing."""
+    if force is None and moment is None:
+        return []
+    return [Wrench(chain.tip_frame, force=(0.0, 0.0, 0.0) if force is None else force,
+                   moment=(0.0, 0.0, 0.0) if moment is None else moment)]
+
+
+def solve_gripper(model: CompiledGripper, tension: float | Sequence[float], tip_force: Optional[ArrayLike] = None,
+                  tip_moment: Optional[ArrayLike] = None, finger: Optional[str] = None, gravity: bool = True,
+                  options: SolverOptions = SolverOptions()) -> dict[str, Equilibrium]:
+    """Equilibrium of every finger (or the named one) for a motor tension.
+
+    Args:
+        tension: N; one value (differential), or one per finger (independent).
+        tip_force, tip_moment: dead load at each selected fingertip (N, N*m, palm frame).
+        finger: solve only this finger.
+        gravity: include the gripper's gravity.
+    """
+    tensions = model.gripper.tensions(tension)
+    g = np.asarray(model.gripper.gravity) if gravity else np.zeros(3)
+    out = {}
+    for chain, t in zip(model.chains, tensions):
+        if finger is not None and chain.finger.name != finger:
+            continue
+        out[chain.finger.name] = solve(chain, t, g, tip_loads(chain, tip_force, tip_moment), options=options)
+    if finger is not None and not out:
+        model.gripper.finger(finger)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class ClosingSweep:
+    """Equilibria of one finger along a rising tension.
+
+    Attributes:
+        chain: the finger.
+        tensions: (S,) N.
+        q: (S, ..., n) joint variables.
+        converged, stable: (S, ...).
+        iterations: (S, ...) Newton iterations of each step.
+        tip_positions: (S, ..., 3) fingertip positions in the palm frame (m).
+    """
+
+    chain: Chain
+    tensions: Array
+    q: Array
+    converged: Array
+    stable: Array
+    iterations: Array
+    tip_positions: Array
+    messages: tuple[str, ...]
+
+    @property
+    def all_converged(self) -> bool:
+        return bool(np.all(self.converged))
+
+    def first_failure(self) -> Optional[str]:
+        for t, c, m in zip(self.tensions, self.converged, self.messages):
+            if not np.all(c):
+                return f"at tension {t:.4g} N: {m}"
+        return None
+
+
+def closing_sweep(chain: Chain, tensions: ArrayLike, gravity: ArrayLike = (0.0, 0.0, 0.0),
+                  loads: Sequence[Wrench] = (), joint_values: Optional[ArrayLike] = None,
+                  options: SolverOptions = SolverOptions(), stop_on_failure: bool = True) -> ClosingSweep:
+    """Continuation along ``tensions`` (S,), each step warm-started from the last.
+
+    ``joint_values`` (..., n_modules) sweeps a batch of designs at once. With
+    ``stop_on_failure`` the sweep ends at the first step where any member fails
+    (the arrays then hold only the steps done).
+    """
+    tensions = np.asarray(tensions, dtype=float)
+    if tensions.ndim != 1 or tensions.size == 0:
+        raise DesignError("tensions", "must be a non-empty 1-D sequence of tensions (N)")
+    if np.any(np.diff(tensions) < 0):
+        raise DesignError("tensions", "must not decrease along a closing sweep")
+    q = None
+    qs, conv, stab, its, tips, msgs = [], [], [], [], [], []
+    for t in tensions:
+        eq = solve(chain, t, gravity, loads, joint_values, q0=q, options=options)
+        q = np.where(eq.converged[..., None], eq.q, q if q is not None else eq.q)
+        qs.append(eq.q)
+        conv.append(eq.converged)
+        stab.append(eq.stable)
+        its.append(eq.iterations)
+        tips.append(eq.tip_position)
+        msgs.append(eq.message)
+        if stop_on_failure and not np.all(eq.converged):
+            break
+    n = len(qs)
+    return ClosingSweep(chain, tensions[:n], np.stack(qs), np.stack(conv), np.stack(stab), np.stack(its),
+                        np.stack(tips), tuple(msgs))

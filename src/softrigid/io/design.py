@@ -1,0 +1,209 @@
+"""Design files: a gripper described in TOML, SI units, validated at load time.
+
+Every error names the field path and the reason, e.g.
+``materials.tpu_a.youngs_modulus: must be positive, got -6.22e+06 Pa``. The keys
+are documented in ``docs/design-file.md``; unknown keys are errors (they are
+most often typos).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any, Mapping, Union
+
+from ..errors import DesignError
+from ..model import (
+    Finger,
+    Gripper,
+    Material,
+    Module,
+    RevoluteJoint,
+    RigidLink,
+    Section,
+    SoftJoint,
+    Tendon,
+)
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["load_design", "parse_design", "loads_design", "resolve_design_path"]
+
+_TOP_KEYS = {"name", "description", "gravity", "materials", "joints", "links", "fingers", "actuation", "assumptions"}
+_MATERIAL_KEYS = {"youngs_modulus", "poisson_ratio", "shear_modulus", "density", "description"}
+_SOFT_KEYS = {"type", "length", "material", "section", "strain_modes", "pieces", "rest_strain", "description"}
+_REVOLUTE_KEYS = {"type", "stiffness", "rest_angle", "description"}
+_LINK_KEYS = {"length", "mass", "center_of_mass", "inertia", "height", "width", "description"}
+_FINGER_KEYS = {"name", "base_position", "base_rpy", "modules", "tendon_offset", "tendon_guide", "tendon_anchor"}
+_MODULE_KEYS = {"joint", "link"}
+_ACTUATION_KEYS = {"mode"}
+
+
+def _check_keys(table: Any, allowed: set[str], path: str) -> Mapping[str, Any]:
+    if not isinstance(table, Mapping):
+        raise DesignError(path, f"must be a table, got {type(table).__name__}")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise DesignError(f"{path}.{unknown[0]}" if path else unknown[0],
+                          f"unknown key; allowed here: {', '.join(sorted(allowed))}")
+    return table
+
+
+def _require(table: Mapping[str, Any], key: str, path: str) -> Any:
+    if key not in table:
+        raise DesignError(f"{path}.{key}" if path else key, "is required")
+    return table[key]
+
+
+def _wrap(path: str, build):
+    try:
+        return build()
+    except DesignError as err:
+        raise err.within(path) from None
+
+
+def _material(name: str, t: Mapping[str, Any]) -> Material:
+    path = f"materials.{name}"
+    _check_keys(t, _MATERIAL_KEYS, path)
+    e = _require(t, "youngs_modulus", path)
+    if ("poisson_ratio" in t) == ("shear_modulus" in t):
+        raise DesignError(path, "give exactly one of poisson_ratio or shear_modulus")
+    density = t.get("density", 0.0)
+    if "poisson_ratio" in t:
+        return _wrap(path, lambda: Material.from_poisson(name, e, t["poisson_ratio"], density))
+    return _wrap(path, lambda: Material(name, e, t["shear_modulus"], density))
+
+
+def _section(t: Any, path: str) -> Section:
+    if not isinstance(t, Mapping):
+        raise DesignError(path, "must be a table such as { shape = \"rectangle\", width = ..., thickness = ... }")
+    shape = _require(t, "shape", path)
+    if shape == "rectangle":
+        _check_keys(t, {"shape", "width", "thickness"}, path)
+        return _wrap(path, lambda: Section.rectangle(_require(t, "width", path), _require(t, "thickness", path)))
+    if shape == "circle":
+        _check_keys(t, {"shape", "diameter"}, path)
+        return _wrap(path, lambda: Section.circle(_require(t, "diameter", path)))
+    if shape == "custom":
+        keys = ["area", "second_moment_y", "second_moment_z", "torsion_constant"]
+        _check_keys(t, {"shape", *keys}, path)
+        return _wrap(path, lambda: Section(*[_require(t, k, path) for k in keys]))
+    raise DesignError(f"{path}.shape", f"unknown shape {shape!r}; use rectangle, circle or custom")
+
+
+def _joint(name: str, t: Mapping[str, Any], materials: Mapping[str, Material]):
+    path = f"joints.{name}"
+    kind = t.get("type", "soft") if isinstance(t, Mapping) else None
+    if kind == "soft":
+        _check_keys(t, _SOFT_KEYS, path)
+        mat_name = _require(t, "material", path)
+        if mat_name not in materials:
+            raise DesignError(f"{path}.material", f"unknown material {mat_name!r}; defined: {', '.join(materials) or 'none'}")
+        section = _section(_require(t, "section", path), f"{path}.section")
+        modes = t.get("strain_modes", ["kx", "ky", "kz"])
+        if not isinstance(modes, list):
+            raise DesignError(f"{path}.strain_modes", "must be a list of mode names such as [\"kx\", \"ky\", \"kz\"]")
+        kwargs = dict(length=_require(t, "length", path), section=section, material=materials[mat_name],
+                      strain_modes=tuple(modes), pieces=t.get("pieces", 1), name=name)
+        if "rest_strain" in t:
+            kwargs["rest_strain"] = t["rest_strain"]
+        return _wrap(path, lambda: SoftJoint(**kwargs))
+    if kind == "revolute":
+        _check_keys(t, _REVOLUTE_KEYS, path)
+        return _wrap(path, lambda: RevoluteJoint(_require(t, "stiffness", path), t.get("rest_angle", 0.0), name))
+    if not isinstance(t, Mapping):
+        raise DesignError(path, "must be a table")
+    raise DesignError(f"{path}.type", f"unknown joint type {kind!r}; use \"soft\" or \"revolute\"")
+
+
+def _link(name: str, t: Mapping[str, Any]) -> RigidLink:
+    path = f"links.{name}"
+    _check_keys(t, _LINK_KEYS, path)
+    kwargs = {k: t[k] for k in ("mass", "center_of_mass", "inertia", "height", "width") if k in t}
+    return _wrap(path, lambda: RigidLink(_require(t, "length", path), name=name, **kwargs))
+
+
+def _finger(i: int, t: Mapping[str, Any], joints, links) -> Finger:
+    path = f"fingers[{i}]"
+    _check_keys(t, _FINGER_KEYS, path)
+    name = _require(t, "name", path)
+    mods = _require(t, "modules", path)
+    if not isinstance(mods, list) or not mods:
+        raise DesignError(f"{path}.modules", "must be a non-empty list of { joint = ..., link = ... }")
+    modules = []
+    for k, m in enumerate(mods):
+        mpath = f"{path}.modules[{k}]"
+        _check_keys(m, _MODULE_KEYS, mpath)
+        jname = _require(m, "joint", mpath)
+        if jname not in joints:
+            raise DesignError(f"{mpath}.joint", f"unknown joint {jname!r}; defined: {', '.join(joints) or 'none'}")
+        lname = m.get("link")
+        if lname is not None and lname not in links:
+            raise DesignError(f"{mpath}.link", f"unknown link {lname!r}; defined: {', '.join(links) or 'none'}")
+        modules.append(Module(joints[jname], links[lname] if lname is not None else None))
+    offset = _require(t, "tendon_offset", path)
+    offsets = tuple(offset) if isinstance(offset, list) else (offset,)
+
+    def build():
+        tendon = Tendon(offsets, t.get("tendon_guide"), t.get("tendon_anchor"))
+        return Finger(name, tuple(modules), tendon, t.get("base_position", (0.0, 0.0, 0.0)),
+                      t.get("base_rpy", (0.0, 0.0, 0.0)))
+
+    try:
+        return build()
+    except DesignError as err:
+        field = err.field
+        if field.startswith("offsets"):
+            field = "tendon_offset" + field[len("offsets"):]
+        elif field == "guide":
+            field = "tendon_guide"
+        raise DesignError(f"{path}.{field}", err.reason) from None
+
+
+def parse_design(data: Mapping[str, Any]) -> Gripper:
+    """A :class:`~softrigid.model.Gripper` from the parsed TOML tables."""
+    _check_keys(data, _TOP_KEYS, "")
+    materials = {n: _material(n, t) for n, t in _check_keys(data.get("materials", {}), set(data.get("materials", {})), "materials").items()}
+    joints_t = data.get("joints", {})
+    _check_keys(joints_t, set(joints_t) if isinstance(joints_t, Mapping) else set(), "joints")
+    joints = {n: _joint(n, t, materials) for n, t in joints_t.items()}
+    links_t = data.get("links", {})
+    _check_keys(links_t, set(links_t) if isinstance(links_t, Mapping) else set(), "links")
+    links = {n: _link(n, t) for n, t in links_t.items()}
+    fingers_t = _require(data, "fingers", "")
+    if not isinstance(fingers_t, list) or not fingers_t:
+        raise DesignError("fingers", "must be a non-empty array of tables ([[fingers]])")
+    fingers = tuple(_finger(i, t, joints, links) for i, t in enumerate(fingers_t))
+    actuation = _check_keys(data.get("actuation", {}), _ACTUATION_KEYS, "actuation")
+    return Gripper(fingers, data.get("gravity", (0.0, -9.81, 0.0)), actuation.get("mode", "differential"),
+                   data.get("name", ""))
+
+
+def loads_design(text: str, source: str = "<string>") -> Gripper:
+    """Parse a design from TOML text."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise DesignError("", f"{source} is not valid TOML: {err}") from None
+    return parse_design(data)
+
+
+def resolve_design_path(design: Union[str, Path]) -> Path:
+    """A design file path, or the path of a built-in example given by name."""
+    from ..examples import example_path, example_names
+
+    p = Path(design)
+    if p.exists():
+        return p
+    if str(design) in example_names():
+        return example_path(str(design))
+    raise DesignError("", f"no design file {str(design)!r} (built-in examples: {', '.join(example_names())})")
+
+
+def load_design(design: Union[str, Path]) -> Gripper:
+    """Load and validate a design file (or a built-in example by name)."""
+    path = resolve_design_path(design)
+    return loads_design(path.read_text(), str(path))
