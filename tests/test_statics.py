@@ -63,7 +63,7 @@ def test_small_end_force_and_distributed_weight_match_beam_theory(pieces):
     # Linear limit (deflection/L ~ 1e-4, so nonlinear terms ~1e-8). A constant-strain
     # piece carries the mean bending moment over it; summing exactly gives
     # tip deflection = PL^3/3EI (1 - 1/(4N^2)) for an end force and
-    # wL^4/8EI (1 - 1/(3N^2)) for a uniform weight w (derivation in docs/validation.md).
+    # wL^4/8EI (1 - 1/(3N^2)) for a uniform weight w (derivation in docs/model.md, "Known limits").
     length = 0.1
     chain = rod(length, pieces, ("kz",))
     force = 1e-4 * 3 * EI / length**2

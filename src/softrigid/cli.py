@@ -175,7 +175,7 @@ def validate(design: str) -> None:
 @main.command()
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("softrigid-demo"),
               show_default=True, help="Folder for figures, data and the report.")
-@click.option("--tension-max", type=float, default=3.0, show_default=True, help="Last tension of the sweeps (N).")
+@click.option("--tension-max", type=float, default=2.5, show_default=True, help="Last tension of the sweeps (N).")
 @click.option("--steps", type=click.IntRange(2, 10000), default=60, show_default=True)
 def demo(out: Path, tension_max: float, steps: int) -> None:
     """The paper's gripper, power and pinch, closing under a rising tension."""

@@ -17,26 +17,36 @@ from typing import Callable
 
 import numpy as np
 
-from .gripper import ClosingSweep, CompiledGripper, closing_sweep
+from .gripper import ClosingSweep, CompiledGripper, close_gripper, closing_sweep
 from .io.design import load_design
 
 CONFIGURATIONS = (("power", "paper_power"), ("pinch", "paper_pinch"))
 
 
-def _meeting_step(sweeps: list[ClosingSweep], gap: float) -> int | None:
-    """First step at which the two fingertips are closer than ``gap`` (m)."""
-    if len(sweeps) != 2:
+def fingertips_meet(gap: float) -> Callable[[dict], bool]:
+    """Stop condition for :func:`close_gripper`: two fingertips closer than ``gap`` (m)."""
+
+    def until(equilibria: dict) -> bool:
+        tips = [eq.tip_position for eq in equilibria.values()]
+        return len(tips) == 2 and float(np.linalg.norm(tips[0] - tips[1])) <= gap
+
+    return until
+
+
+TRAVELS_MM = (30, 45, 60, 75)
+
+
+def _height_at_travel(sweep: ClosingSweep, travel: float) -> float | None:
+    """Fingertip height (mm) when it has moved ``travel`` (m) toward the palm centre."""
+    base, inward = sweep.chain.base[:3, 3], sweep.chain.base[:3, 1]
+    moved = (sweep.tip_positions - base) @ inward
+    if moved.max() < travel:
         return None
-    n = min(len(s.tensions) for s in sweeps)
-    d = np.linalg.norm(sweeps[0].tip_positions[:n] - sweeps[1].tip_positions[:n], axis=-1)
-    hits = np.flatnonzero(d <= gap)
-    return int(hits[0]) if hits.size else None
-
-
-def _cut(sweep: ClosingSweep, stop: int) -> ClosingSweep:
-    k = slice(0, stop + 1)
-    return ClosingSweep(sweep.chain, sweep.tensions[k], sweep.q[k], sweep.converged[k], sweep.stable[k],
-                        sweep.iterations[k], sweep.tip_positions[k], sweep.messages[k])
+    k = int(np.argmax(moved >= travel))
+    if k == 0:
+        return float(sweep.tip_positions[0, 1] * 1e3)
+    w = (travel - moved[k - 1]) / (moved[k] - moved[k - 1])
+    return float(((1 - w) * sweep.tip_positions[k - 1, 1] + w * sweep.tip_positions[k, 1]) * 1e3)
 
 
 def _tip_curl(sweep: ClosingSweep, step: int) -> float:
@@ -48,33 +58,33 @@ def _tip_curl(sweep: ClosingSweep, step: int) -> float:
     return float(np.arccos(np.clip(pose[:3, 0] @ rest[:3, 0], -1.0, 1.0)))
 
 
-def run_demo(out: Path, tension_max: float = 3.0, steps: int = 60, echo: Callable[[str], None] = print) -> dict:
+def run_demo(out: Path, tension_max: float = 2.5, steps: int = 60, echo: Callable[[str], None] = print) -> dict:
     """Run the demo, write figures, data and a report into ``out``; return the summary."""
     from .plotting import plot_closing_comparison
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tensions = np.linspace(0.0, tension_max, steps + 1)
-    configurations, summary = [], {}
+    configurations, summary, unobstructed = [], {}, []
     for label, example in CONFIGURATIONS:
         model = CompiledGripper.from_gripper(load_design(example))
-        gravity = np.asarray(model.gripper.gravity)
-        sweeps = [closing_sweep(c, tensions, gravity) for c in model.chains]
         gap = max(m.link.height for m in model.gripper.fingers[0].modules if m.link is not None)
-        meet = _meeting_step(sweeps, gap)
-        stop = min(len(s.tensions) for s in sweeps) - 1 if meet is None else meet
-        sweeps = [_cut(s, stop) for s in sweeps]
+        sweeps = list(close_gripper(model, tensions, until=fingertips_meet(gap)).values())
+        meet = bool(np.linalg.norm(sweeps[0].tip_positions[-1] - sweeps[1].tip_positions[-1]) <= gap)
         left = sweeps[0]
+        free = closing_sweep(model.chains[0], tensions, np.asarray(model.gripper.gravity))
+        unobstructed.append(free)
         moduli = [m.joint.material.youngs_modulus / 1e6 for m in model.gripper.fingers[0].modules]
         summary[label] = {
             "design": example,
             "moduli_MPa": moduli,
-            "fingertips_meet": meet is not None,
+            "fingertips_meet": meet,
             "tension_at_end": float(left.tensions[-1]),
             "tip_height_at_end_mm": float(left.tip_positions[-1, 1] * 1e3),
             "lowest_tip_height_mm": float(left.tip_positions[:, 1].min() * 1e3),
             "tip_curl_at_end_deg": float(np.degrees(_tip_curl(left, -1))),
             "all_converged": all(s.all_converged for s in sweeps),
+            "height_at_travel_mm": {str(d): _height_at_travel(free, d * 1e-3) for d in TRAVELS_MM},
             "fingers": [{"name": s.chain.finger.name, "tension": s.tensions.tolist(),
                          "tip_position": s.tip_positions.tolist(), "q": s.q.tolist(),
                          "converged": s.converged.tolist()} for s in sweeps],
@@ -99,13 +109,20 @@ def run_demo(out: Path, tension_max: float = 3.0, steps: int = 60, echo: Callabl
     echo(f"  fingertips meet at (N)      {p['tension_at_end']:8.3f}   {q['tension_at_end']:8.3f}")
     echo(f"  fingertip height there (mm) {p['tip_height_at_end_mm']:8.2f}   {q['tip_height_at_end_mm']:8.2f}")
     echo(f"  fingertip curl there (deg)  {p['tip_curl_at_end_deg']:8.2f}   {q['tip_curl_at_end_deg']:8.2f}")
-    verdict = (p["tip_height_at_end_mm"] < q["tip_height_at_end_mm"]) and (p["tip_curl_at_end_deg"] > q["tip_curl_at_end_deg"])
-    echo(f"\n  {'as in the paper' if verdict else 'NOT as in the paper'}: the power fingers curl and bring the "
-         f"fingertips {q['tip_height_at_end_mm'] - p['tip_height_at_end_mm']:.1f} mm nearer the palm; "
-         "the pinch fingers stay straight and meet high above it")
+    for d in TRAVELS_MM:
+        hp, hq = p["height_at_travel_mm"][str(d)], q["height_at_travel_mm"][str(d)]
+        fmt = lambda h: f"{h:8.2f}" if h is not None else "     n/a"
+        echo(f"  height after {d:3d} mm travel    {fmt(hp)}   {fmt(hq)}   (one finger closing alone)")
+    pairs = [(p["height_at_travel_mm"][str(d)], q["height_at_travel_mm"][str(d)]) for d in TRAVELS_MM]
+    lower = [hp < hq for hp, hq in pairs if hp is not None and hq is not None]
+    verdict = (p["tip_height_at_end_mm"] < q["tip_height_at_end_mm"]) and (p["tip_curl_at_end_deg"] > q["tip_curl_at_end_deg"]) \
+        and bool(lower) and all(lower)
+    echo(f"\n  {'as in the paper' if verdict else 'NOT as in the paper'}: the power fingers curl, their fingertips "
+         "pointing and moving toward the palm; the pinch fingers stay straight, their fingertips higher "
+         "for the same closing travel")
 
     # ---------------------------------------------------------------- files
-    figures = plot_closing_comparison(configurations, out / "closing.png")
+    figures = plot_closing_comparison(configurations, out / "closing.png", unobstructed)
     (out / "closing.json").write_text(json.dumps(summary, indent=1))
     report = [
         "# softrigid demo: power and pinch closing of the paper's gripper", "",

@@ -9,7 +9,7 @@ batched).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import Callable, Iterator, Optional, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -108,6 +108,31 @@ class ClosingSweep:
         return None
 
 
+def _check_tensions(tensions: ArrayLike) -> Array:
+    tensions = np.asarray(tensions, dtype=float)
+    if tensions.ndim != 1 or tensions.size == 0:
+        raise DesignError("tensions", "must be a non-empty 1-D sequence of tensions (N)")
+    if np.any(np.diff(tensions) < 0):
+        raise DesignError("tensions", "must not decrease along a closing sweep")
+    return tensions
+
+
+def _sweep_steps(chain: Chain, tensions: Array, gravity, loads, joint_values, options) -> Iterator[Equilibrium]:
+    """Equilibria along ``tensions``, each warm-started from the last converged one."""
+    q = None
+    for t in tensions:
+        eq = solve(chain, t, gravity, loads, joint_values, q0=q, options=options)
+        q = eq.q if q is None else np.where(eq.converged[..., None], eq.q, q)
+        yield eq
+
+
+def _collect(chain: Chain, tensions: Array, steps: list[Equilibrium]) -> ClosingSweep:
+    return ClosingSweep(chain, tensions[: len(steps)], np.stack([e.q for e in steps]),
+                        np.stack([e.converged for e in steps]), np.stack([e.stable for e in steps]),
+                        np.stack([e.iterations for e in steps]), np.stack([e.tip_position for e in steps]),
+                        tuple(e.message for e in steps))
+
+
 def closing_sweep(chain: Chain, tensions: ArrayLike, gravity: ArrayLike = (0.0, 0.0, 0.0),
                   loads: Sequence[Wrench] = (), joint_values: Optional[ArrayLike] = None,
                   options: SolverOptions = SolverOptions(), stop_on_failure: bool = True) -> ClosingSweep:
@@ -117,24 +142,32 @@ def closing_sweep(chain: Chain, tensions: ArrayLike, gravity: ArrayLike = (0.0, 
     ``stop_on_failure`` the sweep ends at the first step where any member fails
     (the arrays then hold only the steps done).
     """
-    tensions = np.asarray(tensions, dtype=float)
-    if tensions.ndim != 1 or tensions.size == 0:
-        raise DesignError("tensions", "must be a non-empty 1-D sequence of tensions (N)")
-    if np.any(np.diff(tensions) < 0):
-        raise DesignError("tensions", "must not decrease along a closing sweep")
-    q = None
-    qs, conv, stab, its, tips, msgs = [], [], [], [], [], []
-    for t in tensions:
-        eq = solve(chain, t, gravity, loads, joint_values, q0=q, options=options)
-        q = np.where(eq.converged[..., None], eq.q, q if q is not None else eq.q)
-        qs.append(eq.q)
-        conv.append(eq.converged)
-        stab.append(eq.stable)
-        its.append(eq.iterations)
-        tips.append(eq.tip_position)
-        msgs.append(eq.message)
+    tensions = _check_tensions(tensions)
+    steps = []
+    for eq in _sweep_steps(chain, tensions, gravity, loads, joint_values, options):
+        steps.append(eq)
         if stop_on_failure and not np.all(eq.converged):
             break
-    n = len(qs)
-    return ClosingSweep(chain, tensions[:n], np.stack(qs), np.stack(conv), np.stack(stab), np.stack(its),
-                        np.stack(tips), tuple(msgs))
+    return _collect(chain, tensions, steps)
+
+
+def close_gripper(model: CompiledGripper, tensions: ArrayLike, gravity: bool = True,
+                  until: Optional[Callable[[dict[str, Equilibrium]], bool]] = None,
+                  options: SolverOptions = SolverOptions()) -> dict[str, ClosingSweep]:
+    """Close every finger along the motor tensions (S,), step by step.
+
+    Stops after the step at which ``until(equilibria by finger name)`` is true, or
+    at the first step where a finger fails to converge.
+    """
+    tensions = _check_tensions(tensions)
+    g = np.asarray(model.gripper.gravity) if gravity else np.zeros(3)
+    per_finger = np.stack([model.gripper.tensions(t) for t in tensions], axis=-1)  # (fingers, S)
+    runs = [_sweep_steps(c, t, g, (), None, options) for c, t in zip(model.chains, per_finger)]
+    steps: dict[str, list[Equilibrium]] = {c.finger.name: [] for c in model.chains}
+    for _ in tensions:
+        now = {c.finger.name: next(r) for c, r in zip(model.chains, runs)}
+        for name, eq in now.items():
+            steps[name].append(eq)
+        if not all(np.all(eq.converged) for eq in now.values()) or (until is not None and until(now)):
+            break
+    return {c.finger.name: _collect(c, per, steps[c.finger.name]) for c, per in zip(model.chains, per_finger)}

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -45,10 +45,14 @@ def draw_closing(ax, sweeps: Sequence[ClosingSweep], title: str, color: str, sna
 
 
 def plot_closing_comparison(configurations: Sequence[tuple[str, Sequence[ClosingSweep]]], path: Path,
+                            unobstructed: Optional[Sequence[ClosingSweep]] = None,
                             colors: Sequence[str] = ("tab:blue", "tab:red", "tab:green", "tab:purple")) -> list[Path]:
-    """One panel per configuration, plus fingertip height against tension for all.
+    """One panel per configuration, plus a panel comparing the fingertip paths.
 
-    Writes ``path`` as PNG and the same figure as SVG beside it; returns the paths.
+    The last panel shows the first finger's fingertip height against its travel toward
+    the palm centre: from ``unobstructed`` sweeps (one per configuration, the finger
+    closing alone past the point where it would meet the other) when given, else from
+    the configurations' own sweeps. Writes ``path`` (PNG) and an SVG beside it.
     """
     plt = _pyplot()
     n = len(configurations)
@@ -56,12 +60,19 @@ def plot_closing_comparison(configurations: Sequence[tuple[str, Sequence[Closing
     for ax, (label, sweeps), color in zip(axes, configurations, colors):
         draw_closing(ax, sweeps, label, color)
     ax = axes[-1]
-    for (label, sweeps), color in zip(configurations, colors):
-        s = sweeps[0]
-        ax.plot(s.tensions, s.tip_positions[:, 1] * 1e3, "-", color=color, lw=2, label=f"{label} ({s.chain.finger.name})")
-    ax.set_xlabel("tendon tension (N)")
+    paths = unobstructed if unobstructed is not None else [sweeps[0] for _, sweeps in configurations]
+    for (label, sweeps), free, color in zip(configurations, paths, colors):
+        base = free.chain.base[:3, 3]
+        inward = free.chain.base[:3, 1]  # the finger's closing side, in the palm frame
+        travel = (free.tip_positions - base) @ inward * 1e3
+        ax.plot(travel, free.tip_positions[:, 1] * 1e3, "-", color=color, lw=2, label=label.split(":")[0])
+        met = sweeps[0].tip_positions[-1]
+        ax.plot((met - base) @ inward * 1e3, met[1] * 1e3, "o", color=color, ms=7,
+                label=f"{label.split(':')[0]}: fingertips meet ({sweeps[0].tensions[-1]:.2g} N)")
+    ax.axhline(0.0, color="0.4", lw=3)
+    ax.set_xlabel("fingertip travel toward the palm centre (mm)")
     ax.set_ylabel("fingertip height above the palm (mm)")
-    ax.set_title("distance of the fingertip from the palm")
+    ax.set_title("fingertip paths (one finger closing alone)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     path = Path(path)
