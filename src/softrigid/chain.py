@@ -20,6 +20,7 @@ A *frame* is attached to the tip of an element with a constant offset:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Optional
 
 import numpy as np
@@ -106,6 +107,13 @@ class Chain:
     gauss_weights: np.ndarray
     lower_mask: np.ndarray
     padded_bases: np.ndarray
+
+    @cached_property
+    def kernel_data(self):
+        """The arrays of the compiled kernel (:mod:`softrigid._compiled`), built once."""
+        from ._compiled import kernel_data
+
+        return kernel_data(self)
 
     @property
     def n_elements(self) -> int:

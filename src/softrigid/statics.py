@@ -412,14 +412,19 @@ class SolverOptions:
         initial_load_step: first load-factor increment (1: try the full load at once).
         min_load_step: smallest load-factor increment before giving up.
         line_search: backtrack Newton steps that raise the residual.
+        backend: ``"compiled"`` (numba kernel, :mod:`softrigid._compiled`),
+            ``"numpy"`` (the vectorised reference), or ``"auto"``: compiled where numba
+            is installed and either the batch has ``COMPILED_MIN_BATCH`` members or the
+            kernel is already in numba's disk cache; numpy otherwise.
     """
 
     tolerance: float = 1e-10
-    max_iterations: int = 30
+    max_iterations: int = 25
     max_load_steps: int = 200
     initial_load_step: float = 1.0
     min_load_step: float = 1e-4
     line_search: bool = True
+    backend: str = "auto"
 
 
 @dataclass(frozen=True, eq=False)
@@ -511,56 +516,118 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
     batch = np.broadcast_shapes(tension.shape, gravity.shape[:-1], k.shape[:-2], *load_shapes,
                                 () if q0 is None else np.shape(q0)[:-1])
     n = chain.dof
-    q = np.broadcast_to(chain.rest_q if q0 is None else np.asarray(q0, dtype=float), batch + (n,)).copy()
-    k = np.broadcast_to(k, batch + (n, n))
+    size = int(np.prod(batch, dtype=int))
+    # the solver works on a flat batch of `size` members
+    q = np.broadcast_to(chain.rest_q if q0 is None else np.asarray(q0, dtype=float), batch + (n,)).reshape(size, n).copy()
+    k = np.ascontiguousarray(np.broadcast_to(k, batch + (n, n)).reshape(size, n, n))
     scale = _scale(chain, k)
-    tension = np.broadcast_to(tension, batch)
-    gravity = np.broadcast_to(gravity, batch + (3,))
+    tension = np.ascontiguousarray(np.broadcast_to(tension, batch).reshape(size))
+    gravity = np.ascontiguousarray(np.broadcast_to(gravity, batch + (3,)).reshape(size, 3))
+    flat_loads = [Wrench(l.frame, np.broadcast_to(l.force, batch + (3,)).reshape(size, 3),
+                         np.broadcast_to(l.moment, batch + (3,)).reshape(size, 3), l.point, l.follower) for l in loads]
+    if _use_compiled(options.backend, size):
+        evaluate = _compiled_evaluator(chain, tension, gravity, flat_loads, k)
+    else:
+        def evaluate(idx, q, lam):
+            scaled = [Wrench(l.frame, l.force[idx] * lam[:, None], l.moment[idx] * lam[:, None], l.point, l.follower)
+                      for l in flat_loads]
+            f = generalized_forces(chain, q, tension[idx] * lam, gravity[idx] * lam[:, None], scaled, k[idx], True)
+            return f.residual, f.tangent
 
-    def scaled_loads(lam):
-        return [Wrench(l.frame, l.force * lam[..., None], l.moment * lam[..., None], l.point, l.follower) for l in loads]
-
-    def evaluate(q, lam, tangent=True):
-        f = generalized_forces(chain, q, tension * lam, gravity * lam[..., None], scaled_loads(lam), k, tangent)
-        return f.residual, f.tangent
-
-    lam = np.zeros(batch)
-    step = np.full(batch, options.initial_load_step)
-    iterations = np.zeros(batch, dtype=int)
-    load_steps = np.zeros(batch, dtype=int)
-    failed = np.zeros(batch, dtype=bool)
+    lam = np.zeros(size)
+    step = np.full(size, options.initial_load_step)
+    iterations = np.zeros(size, dtype=int)
+    load_steps = np.zeros(size, dtype=int)
+    failed = np.zeros(size, dtype=bool)
     message = ""
     for _ in range(options.max_load_steps):
-        active = (lam < 1.0) & ~failed
-        if not np.any(active):
+        idx = np.flatnonzero((lam < 1.0) & ~failed)
+        if idx.size == 0:
             break
-        target = np.where(active, np.minimum(lam + step, 1.0), lam)
-        q_new, ok, its = _newton(evaluate, q, target, scale, options, active)
-        iterations += its
-        load_steps += active
-        accept = active & ok
-        q = np.where(accept[..., None], q_new, q)
-        lam = np.where(accept, target, lam)
-        step = np.where(accept, np.minimum(step * 2.0, 1.0), np.where(active, step * 0.5, step))
-        newly_failed = active & ~ok & (step < options.min_load_step)
-        if np.any(newly_failed):
+        target = np.minimum(lam[idx] + step[idx], 1.0)
+        q_new, ok, its = _newton(evaluate, idx, q[idx], target, scale[idx], options)
+        iterations[idx] += its
+        load_steps[idx] += 1
+        q[idx[ok]] = q_new[ok]
+        lam[idx[ok]] = target[ok]
+        step[idx] = np.where(ok, np.minimum(step[idx] * 2.0, 1.0), step[idx] * 0.5)
+        newly = idx[~ok & (step[idx] < options.min_load_step)]
+        if newly.size:
             message = (f"Newton did not converge: the load step fell below {options.min_load_step:g} at load factor "
-                       f"{float(np.min(lam[newly_failed])):.4g} (tension {float(np.max(tension[newly_failed] * lam[newly_failed])):.4g} N "
-                       f"of {float(np.max(tension[newly_failed])):.4g} N)")
-            message += _diagnose(chain, q[newly_failed])
-        failed |= newly_failed
+                       f"{float(np.min(lam[newly])):.4g} (tension {float(np.max(tension[newly] * lam[newly])):.4g} N "
+                       f"of {float(np.max(tension[newly])):.4g} N)")
+            message += _diagnose(chain, q[newly])
+            failed[newly] = True
     else:
         if np.any((lam < 1.0) & ~failed):
             message = f"Newton did not reach the full load in {options.max_load_steps} load steps"
-    r, a = evaluate(q, np.ones(batch))
+    everyone = np.arange(size)
+    r, a = evaluate(everyone, q, np.ones(size))
     rs = np.abs(r * scale).max(axis=-1)
     converged = (lam >= 1.0) & (rs <= options.tolerance)
     kt = -a
     eig = _min_real_eigenvalue(kt)
     if not message and not np.all(converged):
         message = "Newton did not converge to the tolerance"
-    return Equilibrium(chain, q, converged, iterations, load_steps, np.abs(r).max(axis=-1), rs, eig, eig > 0,
-                       np.asarray(tension), message, kt)
+
+    def shaped(x, tail=()):
+        return x.reshape(batch + tail)
+
+    return Equilibrium(chain, shaped(q, (n,)), shaped(converged), shaped(iterations), shaped(load_steps),
+                       shaped(np.abs(r).max(axis=-1)), shaped(rs), shaped(eig), shaped(eig > 0), shaped(tension),
+                       message, shaped(kt, (n, n)))
+
+
+COMPILED_MIN_BATCH = 64
+"""With ``backend="auto"``, batches at least this large use the compiled kernel even
+before it has been compiled (compiling takes ~20 s once; it is cached on disk)."""
+
+
+def _kernel_is_cached() -> bool:
+    """Whether numba has compiled the kernel into its on-disk cache (cheap check, no import)."""
+    from pathlib import Path
+
+    return any((Path(__file__).parent / "__pycache__").glob("_compiled.evaluate_batch-*.nbi"))
+
+
+def _use_compiled(backend: str, size: int) -> bool:
+    if backend not in ("auto", "compiled", "numpy"):
+        raise DesignError("backend", f"unknown backend {backend!r}; use auto, compiled or numpy")
+    if backend == "numpy":
+        return False
+    from importlib.util import find_spec
+
+    if find_spec("numba") is None:
+        if backend == "compiled":
+            raise DesignError("backend", "the compiled backend needs numba: pip install numba")
+        return False
+    return backend == "compiled" or size >= COMPILED_MIN_BATCH or _kernel_is_cached()
+
+
+def _compiled_evaluator(chain: Chain, tension: Array, gravity: Array, loads: Sequence[Wrench], k: Array):
+    """``evaluate(idx, q, lam) -> (r, dr/dq)`` of the members ``idx`` of a flat batch, on the numba kernel."""
+    from ._compiled import evaluate_batch
+
+    data = chain.kernel_data
+    nominal = np.diagonal(chain.stiffness)
+    diag = np.diagonal(k, axis1=-2, axis2=-1)
+    kscale = np.where(nominal != 0, diag / np.where(nominal != 0, nominal, 1.0), 1.0)
+    if any(not np.allclose(l.frame.offset[:3, :3], np.eye(3)) for l in loads):  # pragma: no cover - frames are translations
+        raise DesignError("loads", "the compiled backend takes loads on frames offset by translations only")
+    load_elem = np.array([l.frame.element for l in loads], dtype=np.int64)
+    load_point = np.array([l.frame.offset[:3, 3] + l.point for l in loads], dtype=float).reshape(-1, 3)
+    follower = np.array([l.follower for l in loads], dtype=np.bool_)
+    size = tension.shape[0]
+    lf = np.stack([l.force for l in loads], axis=1) if loads else np.zeros((size, 0, 3))
+    lm = np.stack([l.moment for l in loads], axis=1) if loads else np.zeros((size, 0, 3))
+
+    def evaluate(idx, q, lam):
+        return evaluate_batch(data, np.ascontiguousarray(q), tension[idx] * lam, gravity[idx] * lam[:, None],
+                              np.ascontiguousarray(kscale[idx]), load_elem, load_point,
+                              np.ascontiguousarray(lf[idx] * lam[:, None, None]),
+                              np.ascontiguousarray(lm[idx] * lam[:, None, None]), follower, True)
+
+    return evaluate
 
 
 def _min_real_eigenvalue(kt: Array) -> Array:
@@ -570,47 +637,42 @@ def _min_real_eigenvalue(kt: Array) -> Array:
     return np.linalg.eigvals(kt).real.min(axis=-1)
 
 
-def _newton(evaluate, q, lam, scale, options: SolverOptions, active):
-    """Newton iterations at fixed load factor; returns (q, converged, iterations) per member."""
+def _newton(evaluate, idx, q, lam, scale, options: SolverOptions):
+    """Newton iterations at fixed load factors for the members ``idx`` of the batch.
+
+    ``q`` (m, n) starting points, ``lam`` (m,) load factors, ``scale`` (m, n).
+    Returns ``(q, converged, iterations)``; only members not yet converged are evaluated.
+    """
     q = q.copy()
-    batch = q.shape[:-1]
-    done = ~active
-    its = np.zeros(batch, dtype=int)
-    r, a = evaluate(q, lam)
+    its = np.zeros(len(idx), dtype=int)
+    r, a = evaluate(idx, q, lam)
     norm = np.abs(r * scale).max(axis=-1)
-    done |= norm <= options.tolerance
+    done = (norm <= options.tolerance) | ~np.isfinite(norm)
     for _ in range(options.max_iterations):
-        if np.all(done):
+        act = np.flatnonzero(~done)
+        if act.size == 0:
             break
         try:
-            dq = -np.linalg.solve(a, r[..., None])[..., 0]
+            dq = -np.linalg.solve(a[act], r[act][..., None])[..., 0]
         except np.linalg.LinAlgError:  # a singular tangent somewhere in the batch
-            dq = -np.einsum("...ab,...b->...a", np.linalg.pinv(a), r)
-        dq = np.where(done[..., None] | ~np.isfinite(dq), 0.0, dq)
-        alpha = np.ones(batch)
-        q_try = q + dq
-        r_try, a_try = evaluate(q_try, lam)
-        norm_try = np.abs(r_try * scale).max(axis=-1)
+            dq = -np.einsum("...ab,...b->...a", np.linalg.pinv(a[act]), r[act])
+        dq = np.where(np.isfinite(dq), dq, 0.0)
+        q_try = q[act] + dq
+        r_try, a_try = evaluate(idx[act], q_try, lam[act])
+        n_try = np.abs(r_try * scale[act]).max(axis=-1)
         if options.line_search:
+            alpha = np.ones(act.size)
             for _ in range(8):
-                bad = ~done & ~(norm_try <= norm * (1 - 1e-4 * alpha) + options.tolerance)
-                if not np.any(bad):
+                bad = np.flatnonzero(~(n_try <= norm[act] * (1 - 1e-4 * alpha) + options.tolerance))
+                if bad.size == 0:
                     break
-                alpha = np.where(bad, alpha * 0.5, alpha)
-                q_half = q + alpha[..., None] * dq
-                r_h, a_h = evaluate(q_half, lam)
-                nh = np.abs(r_h * scale).max(axis=-1)
-                q_try = np.where(bad[..., None], q_half, q_try)
-                r_try = np.where(bad[..., None], r_h, r_try)
-                a_try = np.where(bad[..., None, None], a_h, a_try)
-                norm_try = np.where(bad, nh, norm_try)
-        upd = ~done
-        q = np.where(upd[..., None], q_try, q)
-        r = np.where(upd[..., None], r_try, r)
-        a = np.where(upd[..., None, None], a_try, a)
-        norm = np.where(upd, norm_try, norm)
-        its += upd
-        done |= norm <= options.tolerance
-        done |= ~np.isfinite(norm)
-    ok = active & (norm <= options.tolerance) & np.isfinite(norm)
+                alpha[bad] *= 0.5
+                q_half = q[act[bad]] + alpha[bad, None] * dq[bad]
+                r_h, a_h = evaluate(idx[act[bad]], q_half, lam[act[bad]])
+                q_try[bad], r_try[bad], a_try[bad] = q_half, r_h, a_h
+                n_try[bad] = np.abs(r_h * scale[act[bad]]).max(axis=-1)
+        q[act], r[act], a[act], norm[act] = q_try, r_try, a_try, n_try
+        its[act] += 1
+        done[act] = (n_try <= options.tolerance) | ~np.isfinite(n_try)
+    ok = (norm <= options.tolerance) & np.isfinite(norm)
     return q, ok, its

@@ -1,0 +1,125 @@
+"""Benchmark of the soft-rigid statics core (prints figures; not a test).
+
+    python benchmarks/bench_core.py [--batch 10000] [--no-peers]
+
+Problem: one finger of the built-in ``paper_power`` gripper (3 modules, torsion and
+both bendings per joint: 9 variables), tendon tension 2 N, gravity; the peers solve
+the same finger (benchmarks/peers). All timings are wall-clock on this machine, in one
+run, so that the ratios compare like with like.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE / "peers"))
+
+from softrigid import statics  # noqa: E402
+from softrigid.chain import Chain  # noqa: E402
+from softrigid.gripper import closing_sweep  # noqa: E402
+from softrigid.io.design import load_design  # noqa: E402
+
+TENSION = 2.0
+
+
+def timed(fun, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fun()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--batch", type=int, default=10_000)
+    parser.add_argument("--no-peers", action="store_true")
+    args = parser.parse_args()
+
+    gripper = load_design("paper_power")
+    chain = Chain.from_finger(gripper.fingers[0])
+    # the peers' finger lies along +x and closes toward +y: same finger, base at the origin
+    from dataclasses import replace
+
+    finger_x = replace(gripper.fingers[0], base_position=(0.0, 0.0, 0.0), base_rpy=(0.0, 0.0, 0.0))
+    chain_x = Chain.from_finger(finger_x)
+    g = np.asarray(gripper.gravity)
+    rows = []
+
+    t_rest, eq = timed(lambda: statics.solve(chain_x, TENSION, g).raise_if_failed(), 30)
+    rows.append(("softrigid: one equilibrium from rest", t_rest, f"{int(eq.iterations)} Newton iterations"))
+    q_prev = eq.q
+    t_warm, eq_w = timed(lambda: statics.solve(chain_x, TENSION * 1.01, g, q0=q_prev).raise_if_failed(), 30)
+    rows.append(("softrigid: warm-started equilibrium (T + 1%)", t_warm, f"{int(eq_w.iterations)} iterations"))
+
+    rng = np.random.default_rng(0)
+    moduli = rng.uniform(1.5e6, 7.0e6, size=(args.batch, 3))
+    t0 = time.perf_counter()
+    batch = statics.solve(chain, TENSION, g, joint_values=moduli)
+    t_batch = time.perf_counter() - t0
+    rows.append((f"softrigid: {args.batch} designs batched (per equilibrium)", t_batch / args.batch,
+                 f"{args.batch / t_batch:,.0f} equilibria/s, {batch.converged.mean() * 100:.2f}% converged"))
+
+    tensions = np.linspace(0.0, 2.5, 101)
+    t0 = time.perf_counter()
+    sweep = closing_sweep(chain, tensions, g)
+    t_sweep = time.perf_counter() - t0
+    rows.append(("softrigid: 100-step closing sweep (whole)", t_sweep,
+                 f"{'all converged' if sweep.all_converged else 'FAILED'}, "
+                 f"{sweep.iterations.mean():.1f} iterations per step"))
+
+    env = dict(os.environ)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "softrigid.cli", "solve", "paper_power", "--json"], check=True,
+                   capture_output=True, env=env)
+    t_cli = time.perf_counter() - t0
+    rows.append(("command line: `softrigid solve paper_power --json`", t_cli, "process start to exit"))
+
+    peers = []
+    if not args.no_peers:
+        try:
+            import mujoco_finger
+
+            mujoco_finger.solve(TENSION, tuple(g))  # build and cache the model
+            t_mj, r = timed(lambda: mujoco_finger.solve(TENSION, tuple(g), hinge="mid", tendon="spatial"), 30)
+            t_mjw, _ = timed(lambda: mujoco_finger.solve(TENSION * 1.01, tuple(g), q0=r["q"]), 30)
+            peers.append(("MuJoCo lumped hinges (3 dof, FD Newton), from rest", t_mj, t_rest))
+            peers.append(("MuJoCo lumped hinges, warm-started", t_mjw, t_warm))
+        except ImportError as err:
+            print(f"(MuJoCo not installed: {err})")
+        try:
+            import soromox_finger
+
+            t0 = time.perf_counter()
+            r = soromox_finger.solve(TENSION, tuple(g), routing="holes")
+            t_first = time.perf_counter() - t0
+            t_sx, r = timed(lambda: soromox_finger.solve(TENSION, tuple(g), routing="holes"), 20)
+            t_sxw, _ = timed(lambda: soromox_finger.solve(TENSION * 1.01, tuple(g), routing="holes", q0=r["q"]), 20)
+            err = np.abs(np.asarray(r["tip_position"]) - eq.tip_position).max()
+            peers.append((f"soromox PCS (same model, jit Newton), from rest [first call {t_first:.1f} s; "
+                          f"tips agree to {err:.1e} m]", t_sx, t_rest))
+            peers.append(("soromox PCS, warm-started", t_sxw, t_warm))
+        except ImportError as err:
+            print(f"(soromox not installed: {err})")
+
+    print(f"\nsoftrigid statics benchmark ({os.cpu_count()} cores)")
+    for name, t, note in rows:
+        print(f"  {name:58s} {t * 1e3:10.3f} ms   {note}")
+    if peers:
+        print("\npeers on the same finger (ratio = peer time / softrigid time; > 1: softrigid faster)")
+        for name, t, ours in peers:
+            print(f"  {name:58s} {t * 1e3:10.3f} ms   ratio {t / ours:6.2f}")
+
+
+if __name__ == "__main__":
+    main()

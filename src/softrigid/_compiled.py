@@ -1,0 +1,599 @@
+"""Compiled (numba) evaluation of the statics residual and its tangent.
+
+The same formulas as :func:`softrigid.statics._assemble` (which is the readable,
+vectorised reference; ``docs/model.md`` derives them), written as scalar loops over
+one problem and run in parallel over a batch. ``tests/test_compiled.py`` checks that
+both give the same numbers. Used by :func:`softrigid.statics.solve` when numba is
+installed; the first call compiles (cached on disk afterwards).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from . import _series
+from .lie import SERIES_SWITCH
+
+_EXP2 = np.array(_series._EXP2)
+_EXP3 = np.array(_series._EXP3)
+_TCOEF = np.array([_series._T1, _series._T2, _series._T3, _series._T4])
+_DTCOEF = np.array([_series._DT1, _series._DT2, _series._DT3, _series._DT4])
+
+
+class KernelData(NamedTuple):
+    """The chain's constant arrays, in the layout the kernel reads."""
+
+    base: np.ndarray  # (4, 4)
+    lengths: np.ndarray  # (E,)
+    modes: np.ndarray  # (E, 6) int: free mode indices, -1 padded
+    n_modes: np.ndarray  # (E,) int
+    dof_start: np.ndarray  # (E,) int
+    rest: np.ndarray  # (E, 6)
+    after: np.ndarray  # (E, 4, 4)
+    rho_a: np.ndarray  # (E,)
+    dof_element: np.ndarray  # (n,) int
+    rest_q: np.ndarray  # (n,)
+    stiffness: np.ndarray  # (n, n)
+    com_element: np.ndarray  # (C,) int
+    com_point: np.ndarray  # (C, 3) in the element-tip frame
+    com_mass: np.ndarray  # (C,)
+    hole_element: np.ndarray  # (H,) int, -1: on the finger base
+    hole_point: np.ndarray  # (H, 3) in the element-tip (or base) frame
+    seg_i: np.ndarray  # (S,) int
+    seg_j: np.ndarray  # (S,) int
+    pulley_dof: np.ndarray  # (Pu,) int
+    pulley_arm: np.ndarray  # (Pu,)
+    gauss_x: np.ndarray  # (G,) on [0, 1]
+    gauss_w: np.ndarray  # (G,) summing to 1
+
+
+def kernel_data(chain) -> KernelData:
+    modes = -np.ones((chain.n_elements, 6), dtype=np.int64)
+    n_modes = np.zeros(chain.n_elements, dtype=np.int64)
+    for e, basis in enumerate(chain.bases):
+        idx = np.flatnonzero(basis.any(axis=1))
+        modes[e, : len(idx)] = idx
+        n_modes[e] = len(idx)
+    coms = chain.link_com_frames
+    holes = chain.tendon_points
+    return KernelData(
+        base=np.ascontiguousarray(chain.base),
+        lengths=np.ascontiguousarray(chain.lengths, dtype=float),
+        modes=modes,
+        n_modes=n_modes,
+        dof_start=np.array([s.start for s in chain.dof_slices], dtype=np.int64),
+        rest=np.ascontiguousarray(chain.rest_twists),
+        after=np.ascontiguousarray(chain.after),
+        rho_a=np.ascontiguousarray(chain.mass_per_length, dtype=float),
+        dof_element=chain.dof_element.astype(np.int64),
+        rest_q=np.ascontiguousarray(chain.rest_q, dtype=float),
+        stiffness=np.ascontiguousarray(chain.stiffness),
+        com_element=np.array([f.element for f in coms], dtype=np.int64),
+        com_point=np.array([f.offset[:3, 3] for f in coms], dtype=float).reshape(-1, 3),
+        com_mass=np.asarray(chain.link_masses, dtype=float).reshape(-1),
+        hole_element=np.array([f.element for f, _ in holes], dtype=np.int64),
+        hole_point=np.array([f.offset[:3, :3] @ p + f.offset[:3, 3] for f, p in holes], dtype=float).reshape(-1, 3),
+        seg_i=np.array([i for i, _ in chain.tendon_straight_segments], dtype=np.int64),
+        seg_j=np.array([j for _, j in chain.tendon_straight_segments], dtype=np.int64),
+        pulley_dof=chain.tendon_pulley_dofs.astype(np.int64),
+        pulley_arm=np.asarray(chain.tendon_pulley_arms, dtype=float),
+        gauss_x=np.ascontiguousarray(chain.gauss_abscissae),
+        gauss_w=np.ascontiguousarray(chain.gauss_weights),
+    )
+
+
+# ----------------------------------------------------------------------------- scalars
+@njit(cache=True)
+def _horner(table, t2):
+    out = table[-1]
+    for i in range(table.shape[0] - 2, -1, -1):
+        out = out * t2 + table[i]
+    return out
+
+
+@njit(cache=True)
+def _coefficients(t, f, h):
+    """f_k(t), h_k(t) (k = 1..4) into f[0..3], h[0..3]; returns (e2, e3)."""
+    if t < SERIES_SWITCH:
+        t2 = t * t
+        for k in range(4):
+            f[k] = _horner(_TCOEF[k], t2)
+            h[k] = _horner(_DTCOEF[k], t2)
+        return _horner(_EXP2, t2), _horner(_EXP3, t2)
+    c, s = np.cos(t), np.sin(t)
+    f[0] = (4 - 4 * c - t * s) / (2 * t**2)
+    f[1] = (4 * t - 5 * s + t * c) / (2 * t**3)
+    f[2] = (2 - 2 * c - t * s) / (2 * t**4)
+    f[3] = (2 * t - 3 * s + t * c) / (2 * t**5)
+    h[0] = ((3 * s - t * c) / (2 * t**2) - (4 - 4 * c - t * s) / t**3) / t
+    h[1] = ((4 - 4 * c - t * s) / (2 * t**3) - 3 * (4 * t - 5 * s + t * c) / (2 * t**4)) / t
+    h[2] = ((s - t * c) / (2 * t**4) - 2 * (2 - 2 * c - t * s) / t**5) / t
+    h[3] = ((2 - 2 * c - t * s) / (2 * t**5) - 5 * (2 * t - 3 * s + t * c) / (2 * t**6)) / t
+    return (1 - c) / t**2, (t - s) / t**3
+
+
+# ----------------------------------------------------------------------------- vectors
+@njit(cache=True)
+def _cross(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
+def _ad(xi, v, out):
+    """out = ad(xi) v = [k x v_w; p x v_w + k x v_v]."""
+    out[0] = xi[1] * v[2] - xi[2] * v[1]
+    out[1] = xi[2] * v[0] - xi[0] * v[2]
+    out[2] = xi[0] * v[1] - xi[1] * v[0]
+    out[3] = xi[4] * v[2] - xi[5] * v[1] + xi[1] * v[5] - xi[2] * v[4]
+    out[4] = xi[5] * v[0] - xi[3] * v[2] + xi[2] * v[3] - xi[0] * v[5]
+    out[5] = xi[3] * v[1] - xi[4] * v[0] + xi[0] * v[4] - xi[1] * v[3]
+
+
+@njit(cache=True)
+def _coad(xi, w, out):
+    """out = ad*(xi) w = [k x m + p x f; k x f]."""
+    out[0] = xi[1] * w[2] - xi[2] * w[1] + xi[4] * w[5] - xi[5] * w[4]
+    out[1] = xi[2] * w[0] - xi[0] * w[2] + xi[5] * w[3] - xi[3] * w[5]
+    out[2] = xi[0] * w[1] - xi[1] * w[0] + xi[3] * w[4] - xi[4] * w[3]
+    out[3] = xi[1] * w[5] - xi[2] * w[4]
+    out[4] = xi[2] * w[3] - xi[0] * w[5]
+    out[5] = xi[0] * w[4] - xi[1] * w[3]
+
+
+@njit(cache=True)
+def _adjoint_apply(g, v, out):
+    """out = Ad_g v for a twist v."""
+    for i in range(3):
+        out[i] = g[i, 0] * v[0] + g[i, 1] * v[1] + g[i, 2] * v[2]
+    rw0, rw1, rw2 = out[0], out[1], out[2]
+    for i in range(3):
+        out[3 + i] = g[i, 0] * v[3] + g[i, 1] * v[4] + g[i, 2] * v[5]
+    out[3] += g[1, 3] * rw2 - g[2, 3] * rw1
+    out[4] += g[2, 3] * rw0 - g[0, 3] * rw2
+    out[5] += g[0, 3] * rw1 - g[1, 3] * rw0
+
+
+@njit(cache=True)
+def _adjoint_transpose_apply(g, w, out):
+    """out = Ad_g^T w = [R^T (m - u x f); R^T f] for a wrench w."""
+    m0 = w[0] - (g[1, 3] * w[5] - g[2, 3] * w[4])
+    m1 = w[1] - (g[2, 3] * w[3] - g[0, 3] * w[5])
+    m2 = w[2] - (g[0, 3] * w[4] - g[1, 3] * w[3])
+    for i in range(3):
+        out[i] = g[0, i] * m0 + g[1, i] * m1 + g[2, i] * m2
+        out[3 + i] = g[0, i] * w[3] + g[1, i] * w[4] + g[2, i] * w[5]
+
+
+@njit(cache=True)
+def _exp(xi, x, e2, e3, out):
+    """out = exp(x hat(xi)) (eq. 2), given e2 = (1-cos t)/t^2, e3 = (t-sin t)/t^3 at t = x|k|.
+
+    Uses ``k~^3 = -theta^2 k~`` and ``k~^2 = k k^T - theta^2 I`` to avoid matrix products.
+    """
+    k0, k1, k2 = xi[0], xi[1], xi[2]
+    p0, p1, p2 = xi[3], xi[4], xi[5]
+    th2 = k0 * k0 + k1 * k1 + k2 * k2
+    a = x - x**3 * e3 * th2  # coefficient of k~
+    b = x * x * e2  # coefficient of k~^2
+    out[0, 0] = 1.0 + b * (k0 * k0 - th2)
+    out[1, 1] = 1.0 + b * (k1 * k1 - th2)
+    out[2, 2] = 1.0 + b * (k2 * k2 - th2)
+    out[0, 1] = -a * k2 + b * k0 * k1
+    out[1, 0] = a * k2 + b * k0 * k1
+    out[0, 2] = a * k1 + b * k0 * k2
+    out[2, 0] = -a * k1 + b * k0 * k2
+    out[1, 2] = -a * k0 + b * k1 * k2
+    out[2, 1] = a * k0 + b * k1 * k2
+    # x p + x^2 e2 (k x p) + x^3 e3 (k (k.p) - theta^2 p)
+    kp0, kp1, kp2 = k1 * p2 - k2 * p1, k2 * p0 - k0 * p2, k0 * p1 - k1 * p0
+    kdp = k0 * p0 + k1 * p1 + k2 * p2
+    c3 = x**3 * e3
+    out[0, 3] = x * p0 + b * kp0 + c3 * (k0 * kdp - th2 * p0)
+    out[1, 3] = x * p1 + b * kp1 + c3 * (k1 * kdp - th2 * p1)
+    out[2, 3] = x * p2 + b * kp2 + c3 * (k2 * kdp - th2 * p2)
+    out[3, 0] = 0.0
+    out[3, 1] = 0.0
+    out[3, 2] = 0.0
+    out[3, 3] = 1.0
+
+
+@njit(cache=True)
+def _mul44(a, b, out):
+    """out = a @ b for homogeneous matrices (last row 0 0 0 1)."""
+    for i in range(3):
+        for j in range(4):
+            out[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j]
+        out[i, 3] += a[i, 3]
+    out[3, 0] = 0.0
+    out[3, 1] = 0.0
+    out[3, 2] = 0.0
+    out[3, 3] = 1.0
+
+
+@njit(cache=True)
+def _tangent_column(xi, x, f, mode, out, tmp, tmp2):
+    """out = T(xi, x) e_mode = x e + sum_k x^(k+1) f_k ad^k e."""
+    for i in range(6):
+        tmp[i] = 0.0
+        out[i] = 0.0
+    tmp[mode] = 1.0
+    out[mode] = x
+    for k in range(4):
+        _ad(xi, tmp, tmp2)
+        c = x ** (k + 2) * f[k]
+        for i in range(6):
+            tmp[i] = tmp2[i]
+            out[i] += c * tmp[i]
+
+
+@njit(cache=True)
+def _contracted_dt(xi, w, mode, x, f, h, out, r, s, tmp):
+    """out = w^T dT(xi, x)[e_mode]; r (6, 6), s (4, 6), tmp (6,) are workspaces.
+
+    Rows 0-4 of ``r`` hold ``w^T ad^j``; row 5 is scratch.
+    """
+    for i in range(6):
+        r[0, i] = w[i]
+    for j in range(4):
+        _coad(xi, r[j], tmp)
+        for i in range(6):
+            r[j + 1, i] = -tmp[i]
+    delta = r[5]
+    for i in range(6):
+        delta[i] = 0.0
+    delta[mode] = 1.0
+    kd = xi[mode] if mode < 3 else 0.0
+    for j in range(4):
+        _coad(delta, r[j], tmp)
+        for i in range(6):
+            s[j, i] = -tmp[i]
+    c0, c1, c2, c3 = x**2 * f[0], x**3 * f[1], x**4 * f[2], x**5 * f[3]
+    c = (c0, c1, c2, c3)
+    for i in range(6):
+        out[i] = c3 * s[0, i]
+    for m in (2, 1, 0):
+        _coad(xi, out, tmp)
+        for i in range(6):
+            v = 0.0
+            for j in range(4 - m):
+                v += c[j + m] * s[j, i]
+            out[i] = -tmp[i] + v
+    for i in range(6):
+        o = 0.0
+        for k in range(4):
+            o += x ** (k + 4) * h[k] * kd * r[k + 1, i]
+        out[i] += o
+
+
+@njit(cache=True)
+def _add_force(elem, p, force, moment, wb, fb, phib):
+    if elem < 0:
+        return
+    wb[elem, 0] += p[1] * force[2] - p[2] * force[1] + moment[0]
+    wb[elem, 1] += p[2] * force[0] - p[0] * force[2] + moment[1]
+    wb[elem, 2] += p[0] * force[1] - p[1] * force[0] + moment[2]
+    for i in range(3):
+        wb[elem, 3 + i] += force[i]
+        fb[elem, i] += force[i]
+        for j in range(3):
+            phib[elem, i, j] += p[i] * force[j]
+
+
+@njit(cache=True)
+def _point_velocity(cols, a, p, out):
+    """out = v_a + w_a x p for column a."""
+    out[0] = cols[3, a] + cols[1, a] * p[2] - cols[2, a] * p[1]
+    out[1] = cols[4, a] + cols[2, a] * p[0] - cols[0, a] * p[2]
+    out[2] = cols[5, a] + cols[0, a] * p[1] - cols[1, a] * p[0]
+
+
+# ----------------------------------------------------------------------------- one problem
+@njit(cache=True)
+def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, load_follower,
+              tangent, r, a_out):
+    n = q.shape[0]
+    n_el = d.lengths.shape[0]
+    xis = np.zeros((n_el, 6))
+    bases = np.zeros((n_el, 4, 4))
+    tips = np.zeros((n_el, 4, 4))
+    cols = np.zeros((6, n))
+    f = np.zeros(4)
+    h = np.zeros(4)
+    g = np.zeros((4, 4))
+    tmp = np.zeros(6)
+    tmp2 = np.zeros(6)
+    tcol = np.zeros(6)
+    current = d.base.copy()
+    for e in range(n_el):
+        for i in range(6):
+            xis[e, i] = d.rest[e, i]
+        s0 = d.dof_start[e]
+        for m in range(d.n_modes[e]):
+            xis[e, d.modes[e, m]] += q[s0 + m]
+        xi = xis[e]
+        x = d.lengths[e]
+        t = x * np.sqrt(xi[0] ** 2 + xi[1] ** 2 + xi[2] ** 2)
+        e2, e3 = _coefficients(t, f, h)
+        _exp(xi, x, e2, e3, g)
+        bases[e] = current
+        _mul44(current, g, tips[e])
+        for m in range(d.n_modes[e]):
+            _tangent_column(xi, x, f, d.modes[e, m], tcol, tmp, tmp2)
+            _adjoint_apply(current, tcol, tmp)
+            for i in range(6):
+                cols[i, s0 + m] = tmp[i]
+        _mul44(tips[e], d.after[e], current)
+
+    wb = np.zeros((n_el, 6))
+    fb = np.zeros((n_el, 3))
+    phib = np.zeros((n_el, 3, 3))
+    wfb = np.zeros((n_el, 6))
+    for i in range(n):
+        r[i] = 0.0
+        for j in range(n):
+            a_out[i, j] = 0.0
+    zero3 = np.zeros(3)
+    p = np.zeros(3)
+    force = np.zeros(3)
+
+    def point_of(elem, local, out):
+        frame = d.base if elem < 0 else tips[elem]
+        for i in range(3):
+            out[i] = frame[i, 0] * local[0] + frame[i, 1] * local[1] + frame[i, 2] * local[2] + frame[i, 3]
+
+    # tendon
+    n_holes = d.hole_element.shape[0]
+    holes = np.zeros((n_holes, 3))
+    for k in range(n_holes):
+        point_of(d.hole_element[k], d.hole_point[k], holes[k])
+    dj = np.zeros((3, n))
+    u = np.zeros(3)
+    vi = np.zeros(3)
+    vj = np.zeros(3)
+    for k in range(d.seg_i.shape[0]):
+        i_, j_ = d.seg_i[k], d.seg_j[k]
+        ei, ej = d.hole_element[i_], d.hole_element[j_]
+        for i in range(3):
+            u[i] = holes[j_, i] - holes[i_, i]
+        dist = np.sqrt(u[0] ** 2 + u[1] ** 2 + u[2] ** 2)
+        for i in range(3):
+            u[i] /= dist
+        for i in range(3):
+            force[i] = -tension * u[i]
+        _add_force(ej, holes[j_], force, zero3, wb, fb, phib)
+        for i in range(3):
+            force[i] = tension * u[i]
+        _add_force(ei, holes[i_], force, zero3, wb, fb, phib)
+        if tangent:
+            for b in range(n):
+                eb = d.dof_element[b]
+                for i in range(3):
+                    vi[i] = 0.0
+                    vj[i] = 0.0
+                if eb <= ej:
+                    _point_velocity(cols, b, holes[j_], vj)
+                if eb <= ei:
+                    _point_velocity(cols, b, holes[i_], vi)
+                for i in range(3):
+                    dj[i, b] = vj[i] - vi[i]
+            for a in range(n):
+                ua = u[0] * dj[0, a] + u[1] * dj[1, a] + u[2] * dj[2, a]
+                for b in range(n):
+                    ub = u[0] * dj[0, b] + u[1] * dj[1, b] + u[2] * dj[2, b]
+                    dd = dj[0, a] * dj[0, b] + dj[1, a] * dj[1, b] + dj[2, a] * dj[2, b]
+                    a_out[a, b] -= tension * (dd - ua * ub) / dist
+    for k in range(d.pulley_dof.shape[0]):
+        r[d.pulley_dof[k]] += tension * d.pulley_arm[k]
+
+    has_gravity = gravity[0] != 0.0 or gravity[1] != 0.0 or gravity[2] != 0.0
+    if has_gravity:
+        for k in range(d.com_element.shape[0]):
+            if d.com_mass[k] != 0.0:
+                point_of(d.com_element[k], d.com_point[k], p)
+                for i in range(3):
+                    force[i] = d.com_mass[k] * gravity[i]
+                _add_force(d.com_element[k], p, force, zero3, wb, fb, phib)
+
+    wl = np.zeros(6)
+    for k in range(load_elem.shape[0]):
+        el = load_elem[k]
+        if el < 0:
+            continue
+        point_of(el, load_point[k], p)
+        if load_follower[k]:
+            rot = tips[el]
+            for i in range(3):
+                wl[i] = rot[i, 0] * load_moment[k, 0] + rot[i, 1] * load_moment[k, 1] + rot[i, 2] * load_moment[k, 2]
+                wl[3 + i] = rot[i, 0] * load_force[k, 0] + rot[i, 1] * load_force[k, 1] + rot[i, 2] * load_force[k, 2]
+            _cross(p, wl[3:], tmp)
+            for i in range(3):
+                wl[i] += tmp[i]
+            for i in range(6):
+                wb[el, i] += wl[i]
+                wfb[el, i] += wl[i]
+        else:
+            _add_force(el, p, load_force[k], load_moment[k], wb, fb, phib)
+
+    # rod weight, Gauss points inside the elements
+    if has_gravity:
+        n_g = d.gauss_x.shape[0]
+        ws = np.zeros((6, 6))
+        ss = np.zeros((4, 6))
+        pose = np.zeros((4, 4))
+        w = np.zeros(6)
+        wloc = np.zeros(6)
+        own = np.zeros((6, 6))
+        mv = np.zeros((n, 3))
+        cvec = np.zeros(6)
+        for e in range(n_el):
+            if d.rho_a[e] == 0.0:
+                continue
+            xi = xis[e]
+            s0 = d.dof_start[e]
+            ne = d.n_modes[e]
+            for gi in range(n_g):
+                x = d.gauss_x[gi] * d.lengths[e]
+                mass = d.gauss_w[gi] * d.lengths[e] * d.rho_a[e]
+                t = x * np.sqrt(xi[0] ** 2 + xi[1] ** 2 + xi[2] ** 2)
+                e2, e3 = _coefficients(t, f, h)
+                _exp(xi, x, e2, e3, g)
+                _mul44(bases[e], g, pose)
+                for i in range(3):
+                    p[i] = pose[i, 3]
+                    force[i] = mass * gravity[i]
+                _cross(p, force, tmp)
+                for i in range(3):
+                    w[i] = tmp[i]
+                    w[3 + i] = force[i]
+                for m in range(ne):
+                    _tangent_column(xi, x, f, d.modes[e, m], tcol, tmp, tmp2)
+                    _adjoint_apply(bases[e], tcol, tmp)
+                    for i in range(6):
+                        own[i, m] = tmp[i]
+                if e > 0:
+                    _add_force(e - 1, p, force, zero3, wb, fb, phib)
+                for m in range(ne):
+                    acc = 0.0
+                    for i in range(6):
+                        acc += own[i, m] * w[i]
+                    r[s0 + m] += acc
+                if not tangent:
+                    continue
+                # (a) a in e, b earlier
+                for m in range(ne):
+                    _coad(own[:, m], w, tmp)
+                    for b in range(s0):
+                        acc = 0.0
+                        for i in range(6):
+                            acc += tmp[i] * cols[i, b]
+                        a_out[s0 + m, b] += acc
+                # (b) a, b in e
+                _adjoint_transpose_apply(bases[e], w, wloc)
+                for mb in range(ne):
+                    _contracted_dt(xi, wloc, d.modes[e, mb], x, f, h, cvec, ws, ss, tmp)
+                    for ma in range(ne):
+                        a_out[s0 + ma, s0 + mb] += cvec[d.modes[e, ma]]
+                # (c) the point moves: pairs whose later member is in e
+                for b in range(n):
+                    eb = d.dof_element[b]
+                    if eb < e:
+                        _point_velocity(cols, b, p, tmp)
+                    elif eb == e:
+                        _point_velocity(own, b - s0, p, tmp)
+                    else:
+                        tmp[0] = 0.0
+                        tmp[1] = 0.0
+                        tmp[2] = 0.0
+                    _cross(tmp[:3], force, tmp2)
+                    for i in range(3):
+                        mv[b, i] = tmp2[i]
+                for a in range(s0 + ne):
+                    ea = d.dof_element[a]
+                    for b in range(s0 + ne):
+                        if ea != e and d.dof_element[b] != e:
+                            continue
+                        if ea == e:
+                            wa0, wa1, wa2 = own[0, a - s0], own[1, a - s0], own[2, a - s0]
+                        else:
+                            wa0, wa1, wa2 = cols[0, a], cols[1, a], cols[2, a]
+                        a_out[a, b] += wa0 * mv[b, 0] + wa1 * mv[b, 1] + wa2 * mv[b, 2]
+
+    # suffix sums and the tip-attached forces
+    for e in range(n_el - 2, -1, -1):
+        for i in range(6):
+            wb[e, i] += wb[e + 1, i]
+            wfb[e, i] += wfb[e + 1, i]
+        for i in range(3):
+            fb[e, i] += fb[e + 1, i]
+            for j in range(3):
+                phib[e, i, j] += phib[e + 1, i, j]
+    for a in range(n):
+        ea = d.dof_element[a]
+        acc = 0.0
+        for i in range(6):
+            acc += cols[i, a] * wb[ea, i]
+        r[a] += acc
+    if tangent:
+        ws = np.zeros((6, 6))
+        ss = np.zeros((4, 6))
+        cvec = np.zeros(6)
+        wloc = np.zeros(6)
+        col = np.zeros(6)
+        for a in range(n):
+            ea = d.dof_element[a]
+            for i in range(6):
+                col[i] = cols[i, a]
+            # (a) b before a
+            _coad(col, wb[ea], tmp)
+            for b in range(n):
+                if d.dof_element[b] < ea:
+                    acc = 0.0
+                    for i in range(6):
+                        acc += tmp[i] * cols[i, b]
+                    a_out[a, b] += acc
+            # (d) followers
+            for b in range(n):
+                m = max(ea, d.dof_element[b])
+                _coad(col, wfb[m], tmp2)
+                acc = 0.0
+                for i in range(6):
+                    acc += tmp2[i] * cols[i, b]
+                a_out[a, b] -= acc
+            # (c) the points move
+            for b in range(n):
+                m = max(ea, d.dof_element[b])
+                tr = phib[m, 0, 0] + phib[m, 1, 1] + phib[m, 2, 2]
+                acc = 0.0
+                for i in range(3):
+                    for j in range(3):
+                        acc += cols[i, a] * phib[m, i, j] * cols[j, b]
+                acc -= tr * (cols[0, a] * cols[0, b] + cols[1, a] * cols[1, b] + cols[2, a] * cols[2, b])
+                # - w_a . (F x v_b)
+                fx0 = fb[m, 1] * cols[5, b] - fb[m, 2] * cols[4, b]
+                fx1 = fb[m, 2] * cols[3, b] - fb[m, 0] * cols[5, b]
+                fx2 = fb[m, 0] * cols[4, b] - fb[m, 1] * cols[3, b]
+                acc -= cols[0, a] * fx0 + cols[1, a] * fx1 + cols[2, a] * fx2
+                a_out[a, b] += acc
+        # (b) same element
+        for e in range(n_el):
+            _adjoint_transpose_apply(bases[e], wb[e], wloc)
+            s0 = d.dof_start[e]
+            xi = xis[e]
+            x = d.lengths[e]
+            t = x * np.sqrt(xi[0] ** 2 + xi[1] ** 2 + xi[2] ** 2)
+            _coefficients(t, f, h)
+            for mb in range(d.n_modes[e]):
+                _contracted_dt(xi, wloc, d.modes[e, mb], x, f, h, cvec, ws, ss, tmp)
+                for ma in range(d.n_modes[e]):
+                    a_out[s0 + ma, s0 + mb] += cvec[d.modes[e, ma]]
+    # elastic
+    for a in range(n):
+        acc = 0.0
+        for b in range(n):
+            acc += d.stiffness[a, b] * (q[b] - d.rest_q[b])
+            if tangent:
+                a_out[a, b] -= kscale[a] * d.stiffness[a, b]
+        r[a] -= kscale[a] * acc
+
+
+@njit(parallel=True, cache=True)
+def evaluate_batch(d, q, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, load_follower,
+                   tangent):
+    """Residual (B, n) and tangent (B, n, n) of B problems, in parallel.
+
+    ``q`` (B, n), ``tension`` (B,), ``gravity`` (B, 3), ``kscale`` (B, n) row scale of
+    ``K``, loads: ``load_elem`` (L,), ``load_point`` (L, 3) in the element-tip frame,
+    ``load_force``/``load_moment`` (B, L, 3), ``load_follower`` (L,).
+    """
+    batch, n = q.shape
+    r = np.zeros((batch, n))
+    a = np.zeros((batch, n, n))
+    for k in prange(batch):
+        _evaluate(d, q[k], tension[k], gravity[k], kscale[k], load_elem, load_point, load_force[k],
+                  load_moment[k], load_follower, tangent, r[k], a[k])
+    return r, a
