@@ -16,11 +16,14 @@ from numba import njit, prange
 
 from . import _series
 from .lie import SERIES_SWITCH
+from .rod import ROD_SERIES_SWITCH
 
 _EXP2 = np.array(_series._EXP2)
 _EXP3 = np.array(_series._EXP3)
 _TCOEF = np.array([_series._T1, _series._T2, _series._T3, _series._T4])
 _DTCOEF = np.array([_series._DT1, _series._DT2, _series._DT3, _series._DT4])
+_RODCOEF = np.array([_series._ROD_E3, _series._ROD_E4, _series._ROD_D1E3, _series._ROD_D2E3,
+                     _series._ROD_D1E4, _series._ROD_D2E4])
 
 
 class KernelData(NamedTuple):
@@ -46,8 +49,6 @@ class KernelData(NamedTuple):
     seg_j: np.ndarray  # (S,) int
     pulley_dof: np.ndarray  # (Pu,) int
     pulley_arm: np.ndarray  # (Pu,)
-    gauss_x: np.ndarray  # (G,) on [0, 1]
-    gauss_w: np.ndarray  # (G,) summing to 1
 
 
 def kernel_data(chain) -> KernelData:
@@ -80,8 +81,6 @@ def kernel_data(chain) -> KernelData:
         seg_j=np.array([j for _, j in chain.tendon_straight_segments], dtype=np.int64),
         pulley_dof=chain.tendon_pulley_dofs.astype(np.int64),
         pulley_arm=np.asarray(chain.tendon_pulley_arms, dtype=float),
-        gauss_x=np.ascontiguousarray(chain.gauss_abscissae),
-        gauss_w=np.ascontiguousarray(chain.gauss_weights),
     )
 
 
@@ -113,6 +112,75 @@ def _coefficients(t, f, h):
     h[2] = ((s - t * c) / (2 * t**4) - 2 * (2 - 2 * c - t * s) / t**5) / t
     h[3] = ((2 - 2 * c - t * s) / (2 * t**5) - 5 * (2 * t - 3 * s + t * c) / (2 * t**6)) / t
     return (1 - c) / t**2, (t - s) / t**3
+
+
+@njit(cache=True)
+def _rod_moment(xi, l, m, dm, d2m, scratch, order, linear_modes):
+    """First moment m (3,), dm/dxi (3, 6), d2m/dxi2 (3, 6, 6) of a rod piece (softrigid.rod).
+
+    ``order`` 1 skips ``d2m``; without ``linear_modes`` its p-rows and columns are
+    skipped (left as they were). ``scratch`` (30,) is a workspace.
+    """
+    k0, k1, k2 = xi[0], xi[1], xi[2]
+    k = xi[0:3]
+    p = xi[3:6]
+    th2 = k0 * k0 + k1 * k1 + k2 * k2
+    t = l * np.sqrt(th2)
+    sc = scratch[0:6]
+    if t < ROD_SERIES_SWITCH:
+        for i in range(6):
+            sc[i] = _horner(_RODCOEF[i], t * t)
+    else:
+        c, s_ = np.cos(t), np.sin(t)
+        sc[0] = (t - s_) / t**3
+        sc[1] = (t * t / 2 - 1 + c) / t**4
+        sc[2] = (3 * s_ - t * c - 2 * t) / t**5
+        sc[3] = (t * t * s_ + 7 * t * c + 8 * t - 15 * s_) / t**7
+        sc[4] = (4 - t * t - t * s_ - 4 * c) / t**6
+        sc[5] = (4 * t * t - t * t * c + 9 * t * s_ + 24 * c - 24) / t**8
+    a, cc = l**3 * sc[0], l**4 * sc[1]
+    a1, a2, c1, c2 = l**5 * sc[2], l**7 * sc[3], l**6 * sc[4], l**8 * sc[5]
+    kp = k0 * p[0] + k1 * p[1] + k2 * p[2]
+    kxp = scratch[6:9]
+    _cross(k, p, kxp)
+    w = scratch[9:12]
+    for i in range(3):
+        w[i] = k[i] * kp - th2 * p[i]
+        m[i] = l * l / 2 * p[i] + a * kxp[i] + cc * w[i]
+    kk = scratch[12:21].reshape(3, 3)
+    pp = scratch[21:30].reshape(3, 3)
+    kk[0, 0], kk[0, 1], kk[0, 2] = 0.0, -k2, k1
+    kk[1, 0], kk[1, 1], kk[1, 2] = k2, 0.0, -k0
+    kk[2, 0], kk[2, 1], kk[2, 2] = -k1, k0, 0.0
+    pp[0, 0], pp[0, 1], pp[0, 2] = 0.0, -p[2], p[1]
+    pp[1, 0], pp[1, 1], pp[1, 2] = p[2], 0.0, -p[0]
+    pp[2, 0], pp[2, 1], pp[2, 2] = -p[1], p[0], 0.0
+    for i in range(3):
+        for j in range(3):
+            dij = 1.0 if i == j else 0.0
+            dm[i, 3 + j] = l * l / 2 * dij + a * kk[i, j] + cc * (k[i] * k[j] - th2 * dij)
+            dm[i, j] = a1 * kxp[i] * k[j] - a * pp[i, j] + c1 * w[i] * k[j] + cc * (kp * dij + k[i] * p[j] - 2 * p[i] * k[j])
+    if order < 2:
+        return
+    for i in range(3):
+        for j in range(3):
+            dij = 1.0 if i == j else 0.0
+            for q in range(3):
+                dil = 1.0 if i == q else 0.0
+                djl = 1.0 if j == q else 0.0
+                eps = 0.5 * (i - q) * (q - j) * (j - i)  # Levi-Civita epsilon_{i q j}
+                if linear_modes:  # d2m_i / dp_j dk_q
+                    v = (a1 * k[q] * kk[i, j] + a * eps + c1 * k[q] * (k[i] * k[j] - th2 * dij)
+                         + cc * (dil * k[j] + k[i] * djl - 2 * k[q] * dij))
+                    d2m[i, 3 + j, q] = v
+                    d2m[i, q, 3 + j] = v
+                    d2m[i, 3 + j, 3 + q] = 0.0
+                # d2m_i / dk_j dk_q
+                d2m[i, j, q] = (a2 * k[q] * kxp[i] * k[j] - a1 * pp[i, q] * k[j] + a1 * kxp[i] * djl
+                                - a1 * k[q] * pp[i, j] + c2 * k[q] * w[i] * k[j]
+                                + c1 * (dil * kp + k[i] * p[q] - 2 * k[q] * p[i]) * k[j] + c1 * w[i] * djl
+                                + c1 * k[q] * (kp * dij + k[i] * p[j] - 2 * p[i] * k[j])
+                                + cc * (p[q] * dij + dil * p[j] - 2 * p[i] * djl))
 
 
 # ----------------------------------------------------------------------------- vectors
@@ -298,16 +366,37 @@ def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force,
               tangent, r, a_out):
     n = q.shape[0]
     n_el = d.lengths.shape[0]
-    xis = np.zeros((n_el, 6))
-    bases = np.zeros((n_el, 4, 4))
-    tips = np.zeros((n_el, 4, 4))
-    cols = np.zeros((6, n))
-    f = np.zeros(4)
-    h = np.zeros(4)
-    g = np.zeros((4, 4))
-    tmp = np.zeros(6)
-    tmp2 = np.zeros(6)
-    tcol = np.zeros(6)
+    # one buffer for every workspace of this call (views into it cost no allocation)
+    o1 = n_el * 6
+    o2 = o1 + n_el * 16
+    o3 = o2 + n_el * 16
+    o4 = o3 + 6 * n
+    o5 = o4 + n_el * 6
+    o6 = o5 + n_el * 3
+    o7 = o6 + n_el * 9
+    o8 = o7 + n_el * 6
+    o9 = o8 + 3 * n
+    buf = np.zeros(o9 + 400)
+    xis = buf[0:o1].reshape(n_el, 6)
+    bases = buf[o1:o2].reshape(n_el, 4, 4)
+    tips = buf[o2:o3].reshape(n_el, 4, 4)
+    cols = buf[o3:o4].reshape(6, n)
+    wb = buf[o4:o5].reshape(n_el, 6)
+    fb = buf[o5:o6].reshape(n_el, 3)
+    phib = buf[o6:o7].reshape(n_el, 3, 3)
+    wfb = buf[o7:o8].reshape(n_el, 6)
+    dj = buf[o8:o9].reshape(3, n)
+    sv = buf[o9:o9 + 400]
+    f, h, tmp, tmp2, tcol = sv[0:4], sv[4:8], sv[8:14], sv[14:20], sv[20:26]
+    zero3, p, force, u, vi, vj = sv[26:29], sv[29:32], sv[32:35], sv[35:38], sv[38:41], sv[41:44]
+    wl, mom, cvec, wloc, col = sv[44:50], sv[50:53], sv[53:59], sv[59:65], sv[65:71]
+    g = sv[71:87].reshape(4, 4)
+    ws = sv[87:123].reshape(6, 6)
+    ss = sv[123:147].reshape(4, 6)
+    dmom = sv[147:165].reshape(3, 6)
+    d2mom = sv[165:273].reshape(3, 6, 6)
+    dvec = sv[273:291].reshape(6, 3)
+    rod_scratch = sv[291:321]
     current = d.base.copy()
     for e in range(n_el):
         for i in range(6):
@@ -329,17 +418,10 @@ def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force,
                 cols[i, s0 + m] = tmp[i]
         _mul44(tips[e], d.after[e], current)
 
-    wb = np.zeros((n_el, 6))
-    fb = np.zeros((n_el, 3))
-    phib = np.zeros((n_el, 3, 3))
-    wfb = np.zeros((n_el, 6))
     for i in range(n):
         r[i] = 0.0
         for j in range(n):
             a_out[i, j] = 0.0
-    zero3 = np.zeros(3)
-    p = np.zeros(3)
-    force = np.zeros(3)
 
     def point_of(elem, local, out):
         frame = d.base if elem < 0 else tips[elem]
@@ -351,10 +433,6 @@ def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force,
     holes = np.zeros((n_holes, 3))
     for k in range(n_holes):
         point_of(d.hole_element[k], d.hole_point[k], holes[k])
-    dj = np.zeros((3, n))
-    u = np.zeros(3)
-    vi = np.zeros(3)
-    vj = np.zeros(3)
     for k in range(d.seg_i.shape[0]):
         i_, j_ = d.seg_i[k], d.seg_j[k]
         ei, ej = d.hole_element[i_], d.hole_element[j_]
@@ -399,13 +477,14 @@ def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force,
                     force[i] = d.com_mass[k] * gravity[i]
                 _add_force(d.com_element[k], p, force, zero3, wb, fb, phib)
 
-    wl = np.zeros(6)
+    has_follower = False
     for k in range(load_elem.shape[0]):
         el = load_elem[k]
         if el < 0:
             continue
         point_of(el, load_point[k], p)
         if load_follower[k]:
+            has_follower = True
             rot = tips[el]
             for i in range(3):
                 wl[i] = rot[i, 0] * load_moment[k, 0] + rot[i, 1] * load_moment[k, 1] + rot[i, 2] * load_moment[k, 2]
@@ -419,89 +498,44 @@ def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force,
         else:
             _add_force(el, p, load_force[k], load_moment[k], wb, fb, phib)
 
-    # rod weight, Gauss points inside the elements
+    # rod weight: mass rho A l at the centroid c = P_e m(xi_e) / l (exact)
     if has_gravity:
-        n_g = d.gauss_x.shape[0]
-        ws = np.zeros((6, 6))
-        ss = np.zeros((4, 6))
-        pose = np.zeros((4, 4))
-        w = np.zeros(6)
-        wloc = np.zeros(6)
-        own = np.zeros((6, 6))
-        mv = np.zeros((n, 3))
-        cvec = np.zeros(6)
         for e in range(n_el):
             if d.rho_a[e] == 0.0:
                 continue
             xi = xis[e]
             s0 = d.dof_start[e]
             ne = d.n_modes[e]
-            for gi in range(n_g):
-                x = d.gauss_x[gi] * d.lengths[e]
-                mass = d.gauss_w[gi] * d.lengths[e] * d.rho_a[e]
-                t = x * np.sqrt(xi[0] ** 2 + xi[1] ** 2 + xi[2] ** 2)
-                e2, e3 = _coefficients(t, f, h)
-                _exp(xi, x, e2, e3, g)
-                _mul44(bases[e], g, pose)
+            x = d.lengths[e]
+            _rod_moment(xi, x, mom, dmom, d2mom, rod_scratch, 2 if tangent else 1,
+                        d.modes[e, ne - 1] >= 3)
+            be = bases[e]
+            for i in range(3):
+                force[i] = d.rho_a[e] * x * gravity[i]
+                p[i] = (be[i, 0] * mom[0] + be[i, 1] * mom[1] + be[i, 2] * mom[2]) / x + be[i, 3]
+            if e > 0:
+                _add_force(e - 1, p, force, zero3, wb, fb, phib)
+            for ma in range(ne):
+                mode = d.modes[e, ma]
+                acc = 0.0
                 for i in range(3):
-                    p[i] = pose[i, 3]
-                    force[i] = mass * gravity[i]
-                _cross(p, force, tmp)
-                for i in range(3):
-                    w[i] = tmp[i]
-                    w[3 + i] = force[i]
-                for m in range(ne):
-                    _tangent_column(xi, x, f, d.modes[e, m], tcol, tmp, tmp2)
-                    _adjoint_apply(bases[e], tcol, tmp)
-                    for i in range(6):
-                        own[i, m] = tmp[i]
-                if e > 0:
-                    _add_force(e - 1, p, force, zero3, wb, fb, phib)
-                for m in range(ne):
-                    acc = 0.0
-                    for i in range(6):
-                        acc += own[i, m] * w[i]
-                    r[s0 + m] += acc
-                if not tangent:
-                    continue
-                # (a) a in e, b earlier
-                for m in range(ne):
-                    _coad(own[:, m], w, tmp)
-                    for b in range(s0):
-                        acc = 0.0
-                        for i in range(6):
-                            acc += tmp[i] * cols[i, b]
-                        a_out[s0 + m, b] += acc
-                # (b) a, b in e
-                _adjoint_transpose_apply(bases[e], w, wloc)
+                    dvec[ma, i] = (be[i, 0] * dmom[0, mode] + be[i, 1] * dmom[1, mode] + be[i, 2] * dmom[2, mode]) / x
+                    acc += dvec[ma, i] * force[i]
+                r[s0 + ma] += acc
+            if not tangent:
+                continue
+            for ma in range(ne):
+                _cross(dvec[ma], force, tmp)  # d_a x F
+                for b in range(s0):
+                    v = tmp[0] * cols[0, b] + tmp[1] * cols[1, b] + tmp[2] * cols[2, b]
+                    a_out[s0 + ma, b] += v
+                    a_out[b, s0 + ma] += v
                 for mb in range(ne):
-                    _contracted_dt(xi, wloc, d.modes[e, mb], x, f, h, cvec, ws, ss, tmp)
-                    for ma in range(ne):
-                        a_out[s0 + ma, s0 + mb] += cvec[d.modes[e, ma]]
-                # (c) the point moves: pairs whose later member is in e
-                for b in range(n):
-                    eb = d.dof_element[b]
-                    if eb < e:
-                        _point_velocity(cols, b, p, tmp)
-                    elif eb == e:
-                        _point_velocity(own, b - s0, p, tmp)
-                    else:
-                        tmp[0] = 0.0
-                        tmp[1] = 0.0
-                        tmp[2] = 0.0
-                    _cross(tmp[:3], force, tmp2)
+                    acc = 0.0
                     for i in range(3):
-                        mv[b, i] = tmp2[i]
-                for a in range(s0 + ne):
-                    ea = d.dof_element[a]
-                    for b in range(s0 + ne):
-                        if ea != e and d.dof_element[b] != e:
-                            continue
-                        if ea == e:
-                            wa0, wa1, wa2 = own[0, a - s0], own[1, a - s0], own[2, a - s0]
-                        else:
-                            wa0, wa1, wa2 = cols[0, a], cols[1, a], cols[2, a]
-                        a_out[a, b] += wa0 * mv[b, 0] + wa1 * mv[b, 1] + wa2 * mv[b, 2]
+                        fr = force[0] * be[0, i] + force[1] * be[1, i] + force[2] * be[2, i]
+                        acc += fr * d2mom[i, d.modes[e, ma], d.modes[e, mb]]
+                    a_out[s0 + ma, s0 + mb] += acc / x
 
     # suffix sums and the tip-attached forces
     for e in range(n_el - 2, -1, -1):
@@ -519,11 +553,6 @@ def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force,
             acc += cols[i, a] * wb[ea, i]
         r[a] += acc
     if tangent:
-        ws = np.zeros((6, 6))
-        ss = np.zeros((4, 6))
-        cvec = np.zeros(6)
-        wloc = np.zeros(6)
-        col = np.zeros(6)
         for a in range(n):
             ea = d.dof_element[a]
             for i in range(6):
@@ -537,7 +566,7 @@ def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force,
                         acc += tmp[i] * cols[i, b]
                     a_out[a, b] += acc
             # (d) followers
-            for b in range(n):
+            for b in range(n if has_follower else 0):
                 m = max(ea, d.dof_element[b])
                 _coad(col, wfb[m], tmp2)
                 acc = 0.0

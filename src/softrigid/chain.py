@@ -28,14 +28,6 @@ import numpy as np
 from .errors import DesignError
 from .model import Finger, RevoluteJoint, SoftJoint
 
-GAUSS_POINTS = 5
-"""Gauss-Legendre points per rod piece for distributed loads (gravity).
-
-Exact for polynomials of degree 9 in X; the integrands are analytic in X with a
-scale set by the piece's bending angle, and for angles up to 2 rad per piece the
-rule errs by < 1e-9 relative (checked against 40 points in the tests)."""
-
-
 def _padded(rows: list[np.ndarray]) -> np.ndarray:
     """Stack (n_e, 6) arrays into (E, max n_e, 6), zero-padded."""
     out = np.zeros((len(rows), max(r.shape[0] for r in rows), 6))
@@ -103,8 +95,6 @@ class Chain:
     tendon_segment_modules: tuple[int, ...]
     tendon_pulley_dofs: np.ndarray
     tendon_pulley_arms: np.ndarray
-    gauss_abscissae: np.ndarray
-    gauss_weights: np.ndarray
     lower_mask: np.ndarray
     padded_bases: np.ndarray
 
@@ -205,7 +195,6 @@ class Chain:
                 if link is not None:
                     tendon_points.append((distal, hole))
                     # the segment through the link is rigid: constant length, no force
-        gauss_x, gauss_w = np.polynomial.legendre.leggauss(GAUSS_POINTS)
         dof_element = np.concatenate([[e] * (s.stop - s.start) for e, s in enumerate(slices)]).astype(int)
         stiffness = np.zeros((dof, dof))
         for s, block in zip(slices, blocks):
@@ -235,8 +224,6 @@ class Chain:
             tendon_segment_modules=tuple(straight_modules),
             tendon_pulley_dofs=np.asarray(pulley_dofs, dtype=int),
             tendon_pulley_arms=np.asarray(pulley_arms, dtype=float),
-            gauss_abscissae=0.5 * (gauss_x + 1.0),
-            gauss_weights=0.5 * gauss_w,
             lower_mask=dof_element[None, :] < dof_element[:, None],
             padded_bases=_padded([b.T for b in bases]),
         )

@@ -8,7 +8,7 @@ batched).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Iterator, Optional, Sequence
 
 import numpy as np
@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from .chain import Chain
 from .errors import DesignError
 from .model import Gripper
-from .statics import Equilibrium, SolverOptions, Wrench, solve
+from .statics import Equilibrium, SolverOptions, Wrench, resolve_backend, solve
 
 Array = NDArray[np.float64]
 
@@ -143,6 +143,8 @@ def closing_sweep(chain: Chain, tensions: ArrayLike, gravity: ArrayLike = (0.0, 
     (the arrays then hold only the steps done).
     """
     tensions = _check_tensions(tensions)
+    size = 1 if joint_values is None else int(np.prod(np.shape(joint_values)[:-1], dtype=int))
+    options = replace(options, backend=resolve_backend(options.backend, size * len(tensions)))
     steps = []
     for eq in _sweep_steps(chain, tensions, gravity, loads, joint_values, options):
         steps.append(eq)
@@ -160,6 +162,7 @@ def close_gripper(model: CompiledGripper, tensions: ArrayLike, gravity: bool = T
     at the first step where a finger fails to converge.
     """
     tensions = _check_tensions(tensions)
+    options = replace(options, backend=resolve_backend(options.backend, len(model.chains) * len(tensions)))
     g = np.asarray(model.gripper.gravity) if gravity else np.zeros(3)
     per_finger = np.stack([model.gripper.tensions(t) for t in tensions], axis=-1)  # (fingers, S)
     runs = [_sweep_steps(c, t, g, (), None, options) for c, t in zip(model.chains, per_finger)]

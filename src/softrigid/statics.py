@@ -11,8 +11,8 @@ wrench acts on):
 * tendon: at each hole a force ``T u`` along the cable; summed over a finger this
   is ``Q_tendon = -T dl/dq`` with ``l(q)`` the cable length between the palm guide
   and the anchor (a revolute joint adds its pulley term ``T r``);
-* gravity: a dead force ``m g`` at every link's centre of mass and ``rho A g dX``
-  along every rod piece (Gauss-Legendre quadrature);
+* gravity: a dead force ``m g`` at every link's centre of mass and at the centroid
+  of every rod piece (integrated exactly, :mod:`softrigid.rod`);
 * loads: wrenches at any frame, dead (fixed in the palm frame) or follower (fixed
   in the frame they act on).
 
@@ -37,6 +37,7 @@ from . import lie
 from .chain import Chain, Frame
 from .errors import ConvergenceError, DesignError
 from .kinematics import KinematicState, forward
+from .rod import first_moment
 
 Array = NDArray[np.float64]
 
@@ -215,17 +216,17 @@ def _assemble(chain: Chain, state: KinematicState, tension: Array, gravity: Arra
             external.add_force(load.frame.element, lie.transform_points(pose, load.point),
                                np.broadcast_to(load.force, batch + (3,)), np.broadcast_to(load.moment, batch + (3,)))
 
-    # --- weight of the rod pieces: Gauss points inside the elements
-    gauss_q = {}
+    # --- weight of the rod pieces, at their centroids
+    own_weight = {}
     if has_gravity:
         for e in np.flatnonzero(chain.mass_per_length > 0):
-            gauss_q[e] = _rod_weight(chain, state, int(e), gravity, heavy, derivative)
+            own_weight[e] = _rod_weight(chain, state, int(e), gravity, heavy, derivative)
 
     # --- generalized forces per kind; the derivative of S^T W from all kinds at once
     for kind, b in parts.items():
         q_force = np.einsum("...ia,...ai->...a", cols, _suffix(b.wrench, -2)[..., elem, :])
         if kind == "gravity":
-            for qg in gauss_q.values():
+            for qg in own_weight.values():
                 q_force = q_force + qg
         parts[kind] = q_force
     if tangent:
@@ -275,52 +276,41 @@ def _add_wrench_derivative(chain: Chain, state: KinematicState, wrench: Array, f
 
 def _rod_weight(chain: Chain, state: KinematicState, e: int, gravity: Array, bins: _Bins,
                 derivative: Optional[Array]) -> Array:
-    """Weight of rod element ``e`` by Gauss quadrature.
+    """Weight of rod element ``e``: its mass ``rho A l`` at its centroid ``c`` (exact).
 
-    Columns of earlier elements see the weight like that of a body on the element's
-    tip: it goes into the bins of element ``e - 1``. The element's own columns are
-    evaluated at each Gauss point; their part of the derivative is added here.
-    Returns the generalized force on all dofs from the own columns (zeros elsewhere).
+    ``c = P_e m(xi_e) / l`` (:mod:`softrigid.rod`). Columns of earlier elements see a
+    point force at ``c`` fixed to element ``e - 1``'s tip: it goes into those bins.
+    The element's own variables move ``c`` by ``d_a = R_e dm/dxi_a / l``; their terms
+    of the derivative are added here. Returns the generalized force on the own dofs.
     """
-    n = chain.dof
+    from .rod import first_moment_derivatives
+
     elem = chain.dof_element
     s = chain.dof_slices[e]
-    basis = chain.bases[e]
+    modes = np.flatnonzero(chain.bases[e].any(axis=1))
     length = chain.lengths[e]
-    x = chain.gauss_abscissae * length
-    mass = chain.gauss_weights * length * chain.mass_per_length[e]
-    xi = state.twists[..., e, None, :]  # (..., 1, 6)
-    base = state.element_bases[..., e, None, :, :]
-    pose = base @ lie.exp(xi, x)
-    p = pose[..., :3, 3]  # (..., G, 3)
-    force = mass[:, None] * gravity[..., None, :]  # (..., G, 3)
-    wrench = np.concatenate([lie.cross(p, force), force], axis=-1)
-    own = lie.adjoint(base) @ lie.tangent(xi, x) @ basis  # (..., G, 6, n_e)
+    force = chain.mass_per_length[e] * length * gravity  # (..., 3)
+    base = state.element_bases[..., e, :, :]
+    rot = base[..., :3, :3]
+    m, dm, *second_order = first_moment_derivatives(state.twists[..., e, :], length,
+                                                    order=2 if derivative is not None else 1)
+    centroid = np.einsum("...ij,...j->...i", rot, m) / length + base[..., :3, 3]
     if e > 0:
-        bins.wrench[..., e - 1, :] += wrench.sum(axis=-2)
-        bins.force[..., e - 1, :] += force.sum(axis=-2)
-        bins.phi[..., e - 1, :, :] += np.einsum("...gi,...gj->...ij", p, force)
-    q_force = np.zeros(state.batch_shape + (n,))
-    q_force[..., s] = np.einsum("...gia,...gi->...a", own, wrench)
-    if derivative is None:
-        return q_force
-    earlier = state.columns * (elem < e)
-    # J at each Gauss point: earlier columns in full, own columns at X
-    jac = np.broadcast_to(earlier[..., None, :, :], state.batch_shape + (len(x), 6, n)).copy()
-    jac[..., s] = own
-    # (a) a in e, b earlier: (ad*(S^X_a) W).S_b
-    ad_star = lie.coad_apply(np.swapaxes(own, -1, -2), wrench[..., None, :])  # (..., G, n_e, 6)
-    derivative[..., s, :] += np.einsum("...gai,...ib->...ab", ad_star, earlier)
-    # (b) a, b in e: w^T dT(X)[B_b] B_a
-    w_local = np.einsum("...ji,...gj->...gi", lie.adjoint(state.element_bases[..., e, :, :]), wrench)
-    c = lie.tangent_derivative_contracted(xi[..., None, :], w_local[..., None, :], basis.T, x[:, None])
-    derivative[..., s, s] += np.swapaxes(c.sum(axis=-3) @ basis, -1, -2)
-    # (c) the Gauss points move; pairs whose later member is in e
-    jp = _point_jacobian_rows(jac, p)  # (..., G, 3, n)
-    moved = lie.cross(np.swapaxes(jp, -1, -2), force[..., None, :])  # (..., G, n, 3)
-    term = np.einsum("...gia,...gbi->...ab", jac[..., :3, :], moved)
-    in_e = elem == e
-    derivative += term * (in_e[:, None] | in_e[None, :])
+        bins.add_force(e - 1, centroid, force)
+    d_own = np.einsum("...ij,...ja->...ia", rot, dm[..., :, modes]) / length  # (..., 3, n_e)
+    q_force = np.zeros(state.batch_shape + (chain.dof,))
+    q_force[..., s] = np.einsum("...ia,...i->...a", d_own, force)
+    if derivative is not None:
+        # own and earlier: d(F . d_a)/dq_b = w_b . (d_a x F), symmetric
+        earlier = state.columns[..., :3, :] * (elem < e)
+        cross = lie.cross(np.swapaxes(d_own, -1, -2), force[..., None, :])  # (..., n_e, 3)
+        mixed = np.einsum("...ai,...ib->...ab", cross, earlier)
+        derivative[..., s, :] += mixed
+        derivative[..., :, s] += np.swapaxes(mixed, -1, -2)
+        # own and own: F . R_e d2m / l
+        d2m = second_order[0][..., modes, :][..., modes]
+        second = np.einsum("...i,...ij,...jab->...ab", force, rot, d2m) / length
+        derivative[..., s, s] += second
     return q_force
 
 
@@ -387,9 +377,10 @@ def potential_energy(chain: Chain, q: ArrayLike, tension: ArrayLike = 0.0, gravi
         if chain.mass_per_length[e] == 0.0:
             continue
         length = chain.lengths[e]
-        pose, _ = state.section(e, chain.gauss_abscissae * length)
-        w = chain.gauss_weights * length * chain.mass_per_length[e]
-        energy = energy - np.einsum("g,...gi,...i->...", w, pose[..., :3, 3], gravity)
+        base = state.element_bases[..., e, :, :]
+        centroid = np.einsum("...ij,...j->...i", base[..., :3, :3], first_moment(state.twists[..., e, :], length)) / length
+        mass = chain.mass_per_length[e] * length
+        energy = energy - mass * np.einsum("...i,...i->...", centroid + base[..., :3, 3], gravity)
     for load in loads:
         if load.follower or np.any(load.moment):
             raise ValueError("potential_energy: follower loads and dead moments are not conservative")
@@ -414,8 +405,8 @@ class SolverOptions:
         line_search: backtrack Newton steps that raise the residual.
         backend: ``"compiled"`` (numba kernel, :mod:`softrigid._compiled`),
             ``"numpy"`` (the vectorised reference), or ``"auto"``: compiled where numba
-            is installed and either the batch has ``COMPILED_MIN_BATCH`` members or the
-            kernel is already in numba's disk cache; numpy otherwise.
+            is installed, for problems of ``COMPILED_MIN_WORK`` equilibria or more or
+            once the kernel is loaded in the process; numpy otherwise.
     """
 
     tolerance: float = 1e-10
@@ -525,7 +516,7 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
     gravity = np.ascontiguousarray(np.broadcast_to(gravity, batch + (3,)).reshape(size, 3))
     flat_loads = [Wrench(l.frame, np.broadcast_to(l.force, batch + (3,)).reshape(size, 3),
                          np.broadcast_to(l.moment, batch + (3,)).reshape(size, 3), l.point, l.follower) for l in loads]
-    if _use_compiled(options.backend, size):
+    if resolve_backend(options.backend, size) == "compiled":
         evaluate = _compiled_evaluator(chain, tension, gravity, flat_loads, k)
     else:
         def evaluate(idx, q, lam):
@@ -535,6 +526,7 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
             return f.residual, f.tangent
 
     lam = np.zeros(size)
+    r_end, a_end, have_end = np.zeros((size, n)), np.zeros((size, n, n)), np.zeros(size, dtype=bool)
     step = np.full(size, options.initial_load_step)
     iterations = np.zeros(size, dtype=int)
     load_steps = np.zeros(size, dtype=int)
@@ -545,10 +537,12 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
         if idx.size == 0:
             break
         target = np.minimum(lam[idx] + step[idx], 1.0)
-        q_new, ok, its = _newton(evaluate, idx, q[idx], target, scale[idx], options)
+        q_new, ok, its, r_new, a_new = _newton(evaluate, idx, q[idx], target, scale[idx], options)
         iterations[idx] += its
         load_steps[idx] += 1
         q[idx[ok]] = q_new[ok]
+        final = ok & (target >= 1.0)
+        r_end[idx[final]], a_end[idx[final]], have_end[idx[final]] = r_new[final], a_new[final], True
         lam[idx[ok]] = target[ok]
         step[idx] = np.where(ok, np.minimum(step[idx] * 2.0, 1.0), step[idx] * 0.5)
         newly = idx[~ok & (step[idx] < options.min_load_step)]
@@ -561,8 +555,10 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
     else:
         if np.any((lam < 1.0) & ~failed):
             message = f"Newton did not reach the full load in {options.max_load_steps} load steps"
-    everyone = np.arange(size)
-    r, a = evaluate(everyone, q, np.ones(size))
+    missing = np.flatnonzero(~have_end)  # members that did not finish: evaluate them at the full load
+    if missing.size:
+        r_end[missing], a_end[missing] = evaluate(missing, q[missing], np.ones(missing.size))
+    r, a = r_end, a_end
     rs = np.abs(r * scale).max(axis=-1)
     converged = (lam >= 1.0) & (rs <= options.tolerance)
     kt = -a
@@ -578,30 +574,31 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
                        message, shaped(kt, (n, n)))
 
 
-COMPILED_MIN_BATCH = 64
-"""With ``backend="auto"``, batches at least this large use the compiled kernel even
-before it has been compiled (compiling takes ~20 s once; it is cached on disk)."""
+COMPILED_MIN_WORK = 64
+"""With ``backend="auto"``, problems of at least this many equilibria (batch members,
+or steps of a sweep) use the compiled kernel: loading it costs ~0.5 s per process
+(~20 s once, to compile it into numba's disk cache), the numpy reference ~10 ms per
+equilibrium."""
 
 
-def _kernel_is_cached() -> bool:
-    """Whether numba has compiled the kernel into its on-disk cache (cheap check, no import)."""
-    from pathlib import Path
-
-    return any((Path(__file__).parent / "__pycache__").glob("_compiled.evaluate_batch-*.nbi"))
-
-
-def _use_compiled(backend: str, size: int) -> bool:
-    if backend not in ("auto", "compiled", "numpy"):
-        raise DesignError("backend", f"unknown backend {backend!r}; use auto, compiled or numpy")
-    if backend == "numpy":
-        return False
+def compiled_available() -> bool:
     from importlib.util import find_spec
 
-    if find_spec("numba") is None:
-        if backend == "compiled":
-            raise DesignError("backend", "the compiled backend needs numba: pip install numba")
-        return False
-    return backend == "compiled" or size >= COMPILED_MIN_BATCH or _kernel_is_cached()
+    return find_spec("numba") is not None
+
+
+def resolve_backend(backend: str, work: int) -> str:
+    """``"compiled"`` or ``"numpy"`` for a problem of ``work`` equilibria (see SolverOptions)."""
+    if backend not in ("auto", "compiled", "numpy"):
+        raise DesignError("backend", f"unknown backend {backend!r}; use auto, compiled or numpy")
+    if backend == "compiled" and not compiled_available():
+        raise DesignError("backend", "the compiled backend needs numba: pip install numba")
+    if backend != "auto":
+        return backend
+    import sys
+
+    fast = work >= COMPILED_MIN_WORK or "softrigid._compiled" in sys.modules
+    return "compiled" if fast and compiled_available() else "numpy"
 
 
 def _compiled_evaluator(chain: Chain, tension: Array, gravity: Array, loads: Sequence[Wrench], k: Array):
@@ -641,7 +638,8 @@ def _newton(evaluate, idx, q, lam, scale, options: SolverOptions):
     """Newton iterations at fixed load factors for the members ``idx`` of the batch.
 
     ``q`` (m, n) starting points, ``lam`` (m,) load factors, ``scale`` (m, n).
-    Returns ``(q, converged, iterations)``; only members not yet converged are evaluated.
+    Returns ``(q, converged, iterations, residual, tangent)`` at the last iterate; only
+    members not yet converged are evaluated.
     """
     q = q.copy()
     its = np.zeros(len(idx), dtype=int)
@@ -675,4 +673,4 @@ def _newton(evaluate, idx, q, lam, scale, options: SolverOptions):
         its[act] += 1
         done[act] = (n_try <= options.tolerance) | ~np.isfinite(n_try)
     ok = (norm <= options.tolerance) & np.isfinite(norm)
-    return q, ok, its
+    return q, ok, its, r, a
