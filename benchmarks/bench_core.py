@@ -56,23 +56,32 @@ def main() -> None:
     g = np.asarray(gripper.gravity)
     rows = []
 
-    t_rest, eq = timed(lambda: statics.solve(chain_x, TENSION, g).raise_if_failed(), 30)
+    fast = statics.SolverOptions(backend="compiled")
+    reference = statics.SolverOptions(backend="numpy")
+    t0 = time.perf_counter()
+    statics.solve(chain_x, TENSION, g, options=fast)  # loads (or compiles) the kernel
+    rows.append(("softrigid: loading the compiled kernel (once per process)", time.perf_counter() - t0,
+                 "~20 s the very first time: numba compiles it into its disk cache"))
+    t_rest, eq = timed(lambda: statics.solve(chain_x, TENSION, g, options=fast).raise_if_failed(), 30)
     rows.append(("softrigid: one equilibrium from rest", t_rest, f"{int(eq.iterations)} Newton iterations"))
     q_prev = eq.q
-    t_warm, eq_w = timed(lambda: statics.solve(chain_x, TENSION * 1.01, g, q0=q_prev).raise_if_failed(), 30)
+    t_warm, eq_w = timed(lambda: statics.solve(chain_x, TENSION * 1.01, g, q0=q_prev, options=fast)
+                         .raise_if_failed(), 30)
     rows.append(("softrigid: warm-started equilibrium (T + 1%)", t_warm, f"{int(eq_w.iterations)} iterations"))
+    t_np, _ = timed(lambda: statics.solve(chain_x, TENSION, g, options=reference).raise_if_failed(), 10)
+    rows.append(("softrigid, numpy reference backend: from rest", t_np, f"{t_np / t_rest:.0f}x the compiled time"))
 
     rng = np.random.default_rng(0)
     moduli = rng.uniform(1.5e6, 7.0e6, size=(args.batch, 3))
     t0 = time.perf_counter()
-    batch = statics.solve(chain, TENSION, g, joint_values=moduli)
+    batch = statics.solve(chain, TENSION, g, joint_values=moduli, options=fast)
     t_batch = time.perf_counter() - t0
     rows.append((f"softrigid: {args.batch} designs batched (per equilibrium)", t_batch / args.batch,
                  f"{args.batch / t_batch:,.0f} equilibria/s, {batch.converged.mean() * 100:.2f}% converged"))
 
     tensions = np.linspace(0.0, 2.5, 101)
     t0 = time.perf_counter()
-    sweep = closing_sweep(chain, tensions, g)
+    sweep = closing_sweep(chain, tensions, g, options=fast)
     t_sweep = time.perf_counter() - t0
     rows.append(("softrigid: 100-step closing sweep (whole)", t_sweep,
                  f"{'all converged' if sweep.all_converged else 'FAILED'}, "
