@@ -14,7 +14,7 @@ def run(*args):
 
 
 def test_solve_json_has_the_documented_keys_and_agrees_with_the_library():
-    res = run("solve", "paper_power", "--tension", "1.5", "--json")
+    res = run("solve", "paper_power", "--tension", "15", "--json")
     assert res.exit_code == 0, res.output
     out = json.loads(res.output)
     assert [f["name"] for f in out["fingers"]] == ["left", "right"]
@@ -29,7 +29,7 @@ def test_solve_json_has_the_documented_keys_and_agrees_with_the_library():
 
 
 def test_solve_with_tip_load_and_one_finger():
-    res = run("solve", "paper_pinch", "--tension", "0.5", "--tip-force", "0", "-0.5", "0", "--tip-moment", "0", "0.01", "0",
+    res = run("solve", "paper_pinch", "--tension", "5", "--tip-force", "0", "-0.5", "0", "--tip-moment", "0", "0.05", "0",
               "--finger", "right", "--no-gravity", "--json")
     assert res.exit_code == 0, res.output
     fingers = json.loads(res.output)["fingers"]
@@ -40,11 +40,11 @@ def test_solve_with_tip_load_and_one_finger():
 
 def test_close_json_and_plot(tmp_path):
     plot = tmp_path / "closing.png"
-    res = run("close", "paper_power", "--tension-max", "1.0", "--steps", "5", "--json", "--plot", str(plot))
+    res = run("close", "paper_power", "--tension-max", "10", "--steps", "5", "--json", "--plot", str(plot))
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)
     steps = out["fingers"][0]["steps"]
-    assert np.allclose([s["tension"] for s in steps], [0.0, 0.2, 0.4, 0.6, 0.8, 1.0], rtol=0, atol=1e-15)
+    assert np.allclose([s["tension"] for s in steps], [0.0, 2.0, 4.0, 6.0, 8.0, 10.0], rtol=0, atol=1e-14)
     assert all(s["converged"] for s in steps)
     assert plot.exists() and plot.with_suffix(".svg").exists()
 
@@ -60,7 +60,7 @@ def test_validate_reports_a_summary_or_the_error(tmp_path):
 
 
 def test_non_converged_solve_exits_2_and_says_where():
-    res = run("solve", "paper_pinch", "--tension", "6", "--finger", "left")
+    res = run("solve", "paper_pinch", "--tension", "60", "--finger", "left")
     assert res.exit_code == 2
     assert "did not converge" in res.output and "nearly meet" in res.output
 

@@ -34,6 +34,9 @@ class _Group(click.Group):
             return super().invoke(ctx)
         except DesignError as err:
             raise click.ClickException(str(err)) from None
+        except ConvergenceError as err:
+            click.echo(f"error: {err}", err=True)
+            sys.exit(2)
 
 
 @click.group(cls=_Group)
@@ -72,7 +75,7 @@ def _finger_record(name, eq) -> dict:
 
 @main.command()
 @click.argument("design")
-@click.option("--tension", type=float, default=1.0, show_default=True, help="Tendon tension (N).")
+@click.option("--tension", type=float, default=10.0, show_default=True, help="Tendon tension (N).")
 @click.option("--tip-force", nargs=3, type=float, default=None, metavar="FX FY FZ",
               help="Dead force at each fingertip, palm frame (N).")
 @click.option("--tip-moment", nargs=3, type=float, default=None, metavar="MX MY MZ",
@@ -175,7 +178,7 @@ def validate(design: str) -> None:
 @main.command()
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("softrigid-demo"),
               show_default=True, help="Folder for figures, data and the report.")
-@click.option("--tension-max", type=float, default=2.5, show_default=True, help="Last tension of the sweeps (N).")
+@click.option("--tension-max", type=float, default=30.0, show_default=True, help="Last tension of the sweeps (N).")
 @click.option("--steps", type=click.IntRange(2, 10000), default=60, show_default=True)
 def demo(out: Path, tension_max: float, steps: int) -> None:
     """The paper's gripper, power and pinch, closing under a rising tension."""

@@ -33,7 +33,7 @@ def fingertips_meet(gap: float) -> Callable[[dict], bool]:
     return until
 
 
-TRAVELS_MM = (30, 45, 60, 75)
+TRAVELS_MM = (30, 45, 60)
 
 
 def _height_at_travel(sweep: ClosingSweep, travel: float) -> float | None:
@@ -58,7 +58,7 @@ def _tip_curl(sweep: ClosingSweep, step: int) -> float:
     return float(np.arccos(np.clip(pose[:3, 0] @ rest[:3, 0], -1.0, 1.0)))
 
 
-def run_demo(out: Path, tension_max: float = 2.5, steps: int = 60, echo: Callable[[str], None] = print) -> dict:
+def run_demo(out: Path, tension_max: float = 30.0, steps: int = 60, echo: Callable[[str], None] = print) -> dict:
     """Run the demo, write figures, data and a report into ``out``; return the summary."""
     from .plotting import plot_closing_comparison
 

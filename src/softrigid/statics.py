@@ -186,8 +186,9 @@ def _assemble(chain: Chain, state: KinematicState, tension: Array, gravity: Arra
         (pi, fi), (pj, fj) = pts[i], pts[j]
         delta = pj - pi
         dist = np.linalg.norm(delta, axis=-1, keepdims=True)
-        if np.any(dist <= 1e-12):
-            raise ConvergenceError("tendon: two consecutive holes coincide; the cable direction is undefined")
+        # holes that coincide leave the cable direction undefined: NaN, which the solver
+        # treats as a failed step (and reports through _diagnose)
+        dist = np.where(dist > 1e-12, dist, np.nan)
         u = delta / dist
         tendon.add_force(fj.element, pj, -t * u)
         tendon.add_force(fi.element, pi, t * u)
