@@ -89,6 +89,11 @@ class KinematicState:
         """Body Jacobian (..., 6, n): twist of the frame expressed in itself (eq. 10)."""
         return lie.adjoint_inverse(self.pose(frame)) @ self.spatial_jacobian(frame)
 
+    def hybrid_jacobian(self, frame: Frame, point: ArrayLike = (0.0, 0.0, 0.0)) -> Array:
+        """Jacobian (..., 6, n) of ``[w; v]``: angular velocity and velocity of a point given
+        in ``frame``, both in palm-frame coordinates (the fingertip Jacobian of eqs. 26-31)."""
+        return np.concatenate([self.spatial_jacobian(frame)[..., :3, :], self.point_jacobian(frame, point)], axis=-2)
+
     def point_jacobian(self, frame: Frame, point: ArrayLike = (0.0, 0.0, 0.0)) -> Array:
         """Jacobian (..., 3, n) of the palm-frame velocity of a point given in ``frame``."""
         p = lie.transform_points(self.pose(frame), np.asarray(point, dtype=float))

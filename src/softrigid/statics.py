@@ -359,6 +359,11 @@ def generalized_forces(chain: Chain, q: ArrayLike, tension: ArrayLike = 0.0, gra
     return Forces(elastic, tq, gq, lq, total)
 
 
+def tendon_gradient(chain: Chain, q: ArrayLike) -> Array:
+    """``dl/dq`` (..., n): how the tendon length changes with the joint variables (m per unit)."""
+    return -generalized_forces(chain, q, tension=1.0).tendon
+
+
 def potential_energy(chain: Chain, q: ArrayLike, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0, 0.0),
                      loads: Sequence[Wrench] = (), stiffness: Optional[ArrayLike] = None) -> Array:
     """Total potential energy (J) whose negative gradient is the residual, (...).
@@ -436,6 +441,8 @@ class Equilibrium:
         stable: (...) that eigenvalue is positive.
         tension: (...) the tension solved for (N).
         message: why the solver stopped, for non-converged members.
+        tangent_stiffness: (..., n, n) ``-dr/dq`` at the solution.
+        joint_stiffness: (..., n, n) the joint stiffness ``K`` used.
     """
 
     chain: Chain
@@ -450,6 +457,7 @@ class Equilibrium:
     tension: Array
     message: str = ""
     tangent_stiffness: Optional[Array] = field(default=None, repr=False)
+    joint_stiffness: Optional[Array] = field(default=None, repr=False)
 
     @property
     def state(self) -> KinematicState:
@@ -572,7 +580,7 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
 
     return Equilibrium(chain, shaped(q, (n,)), shaped(converged), shaped(iterations), shaped(load_steps),
                        shaped(np.abs(r).max(axis=-1)), shaped(rs), shaped(eig), shaped(eig > 0), shaped(tension),
-                       message, shaped(kt, (n, n)))
+                       message, shaped(kt, (n, n)), shaped(k, (n, n)))
 
 
 COMPILED_MIN_WORK = 64
@@ -626,6 +634,46 @@ def _compiled_evaluator(chain: Chain, tension: Array, gravity: Array, loads: Seq
                               np.ascontiguousarray(lm[idx] * lam[:, None, None]), follower, True)
 
     return evaluate
+
+
+def solve_at_tendon_length(chain: Chain, length: float, gravity: ArrayLike = (0.0, 0.0, 0.0),
+                           loads: Sequence[Wrench] = (), q0: Optional[ArrayLike] = None, tension0: float = 0.0,
+                           options: SolverOptions = SolverOptions()) -> Equilibrium:
+    """Equilibrium with the motor holding the tendon length (position control); one problem.
+
+    Newton on ``r(q, T) = 0``, ``l(q) = length`` for ``q`` and the tension ``T``, with the
+    bordered tangent ``[[dr/dq, -dl/dq], [dl/dq^T, 0]]``. ``length`` is in the units of
+    :func:`tendon_length` (the straight runs plus pulley terms); start from ``q0`` and
+    ``tension0`` (a nearby tension-held equilibrium is a good start). The result's
+    ``tension`` is the tension the motor must hold; a negative one means the tendon
+    would go slack, and is reported as not converged.
+    """
+    n = chain.dof
+    q = np.array(chain.rest_q if q0 is None else q0, dtype=float)
+    t = float(tension0)
+    scale = _scale(chain, chain.stiffness[None])[0]
+    for it in range(1, options.max_iterations + 1):
+        f = generalized_forces(chain, q, t, gravity, loads, tangent=True)
+        a = tendon_gradient(chain, q)
+        gap = float(tendon_length(chain, forward(chain, q))) - length
+        r = f.residual
+        if np.abs(r * scale).max() <= options.tolerance and abs(gap) <= 1e-12 * max(abs(length), 1e-3):
+            break
+        bordered = np.zeros((n + 1, n + 1))
+        bordered[:n, :n], bordered[:n, n], bordered[n, :n] = f.tangent, -a, a
+        step = np.linalg.solve(bordered, -np.concatenate([r, [gap]]))
+        q, t = q + step[:n], t + step[n]
+    else:
+        it = options.max_iterations + 1
+    f = generalized_forces(chain, q, t, gravity, loads, tangent=True)
+    rs = float(np.abs(f.residual * scale).max())
+    converged = it <= options.max_iterations and t >= 0.0
+    message = "" if converged else ("the tendon would go slack (negative tension)" if t < 0
+                                    else f"Newton did not converge in {options.max_iterations} iterations")
+    kt = -f.tangent
+    eig = _min_real_eigenvalue(kt)
+    return Equilibrium(chain, q, np.asarray(converged), np.asarray(it), np.asarray(1), np.asarray(np.abs(f.residual).max()),
+                       np.asarray(rs), np.asarray(eig), np.asarray(eig > 0), np.asarray(t), message, kt, chain.stiffness)
 
 
 def _min_real_eigenvalue(kt: Array) -> Array:
