@@ -73,3 +73,33 @@ def test_demo_writes_figures_data_and_report(tmp_path):
     summary = json.loads((tmp_path / "closing.json").read_text())
     assert summary["power"]["all_converged"] and summary["pinch"]["all_converged"]
     assert "as in the paper" in res.output
+
+
+def test_analyze_json_holds_ellipsoids_and_grasp(tmp_path):
+    res = run("analyze", "paper_power", "--tension", "8", "--contacts", "phalanges", "--contact-stiffness", "1500",
+              "--stiffness", "tension-held", "--json", "--out", str(tmp_path))
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["stiffness_model"] == "tension-held" and len(out["contacts"]) == 8
+    finger = out["fingers"][0]
+    for key in ("manipulability_linear", "manipulability_angular", "force_linear", "force_angular",
+                "stiffness_linear", "stiffness_angular"):
+        assert len(finger[key]["semi_axes"]) == 3 and np.array(finger[key]["axes"]).shape == (3, 3)
+    k = np.array(out["grasp_stiffness"])
+    assert k.shape == (6, 6) and np.allclose(k, k.T) and np.linalg.eigvalsh(k).min() > -1e-9
+    assert np.array(out["grasp_matrix"]).shape == (6, 24) and np.array(out["hand_jacobian"]).shape == (24, 18)
+    assert out["quality"]["isotropy"] <= 1.0
+    assert (tmp_path / "analysis.json").exists() and (tmp_path / "analysis.png").exists()
+
+
+def test_paper_regenerates_section_three(tmp_path):
+    res = run("paper", "--out", str(tmp_path))
+    assert res.exit_code == 0, res.output
+    for name in ("fig3cd_ellipsoids.png", "fig3ef_grasp_stiffness.png", "fig4_twist.png", "report.md", "section3.json"):
+        assert (tmp_path / name).exists(), name
+    summary = json.loads((tmp_path / "section3.json").read_text())
+    assert summary["fig3_power_grasp"]["contacts"] == 8 and summary["fig3_pinch_grasp"]["contacts"] == 2
+    twist = summary["fig4_twist"]
+    assert [round(r["torque"], 3) for r in twist] == [0.0, 0.05, 0.1, 0.15, 0.2]
+    # the twisting torque turns the fingertip monotonically
+    assert np.all(np.diff([r["tip_twist_deg"] for r in twist]) > 0)

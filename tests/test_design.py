@@ -40,7 +40,7 @@ def test_builtin_examples_have_the_papers_moduli():
     ("tendon_offset = 0.006", "tendon_offset = 0.009", "fingers[0].tendon_offset[0]", "leaves the section of link 0"),
     ("tendon_offset = 0.006", "tendon_offset = 0.0", "fingers[0].tendon_offset", "no moment arm"),
     ("tendon_offset = 0.006", "tendon_offset = []", "fingers[0].tendon_offset", "routed through nothing"),
-    ("width = 0.010, thickness = 0.010", "width = 0.010, thickness = 0.0", "joints.stiff.section.thickness", "must be positive"),
+    ("width = 0.015, thickness = 0.008", "width = 0.015, thickness = 0.0", "joints.stiff.section.thickness", "must be positive"),
     ("pieces = 1", "pieces = 0", "joints.stiff.pieces", "whole number >= 1"),
     ('type = "soft"', 'type = "hinge"', "joints.stiff.type", "unknown joint type 'hinge'"),
     ('mode = "differential"', 'mode = "magic"', "actuation.mode", "unknown mode 'magic'"),

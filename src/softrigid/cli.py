@@ -176,6 +176,76 @@ def validate(design: str) -> None:
 
 
 @main.command()
+@click.argument("design")
+@click.option("--tension", type=float, default=10.0, show_default=True, help="Tendon tension (N).")
+@click.option("--contacts", default="fingertips", show_default=True,
+              help="fingertips, phalanges (middle of each phalanx and the fingertips), or finger:link:fraction,...")
+@click.option("--contact-stiffness", type=float, default=1000.0, show_default=True, help="N/m per contact force.")
+@click.option("--contact-model", type=click.Choice(["hard", "soft"]), default="hard", show_default=True)
+@click.option("--object-position", nargs=3, type=float, default=None, metavar="X Y Z",
+              help="Object reference point, palm frame (m); default the centroid of the contacts.")
+@click.option("--stiffness", type=click.Choice(["paper", "tension-held", "length-held"]), default="paper",
+              show_default=True, help="Joint stiffness model of the ellipsoids and the grasp.")
+@click.option("--no-gravity", is_flag=True, help="Leave gravity out.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write analysis.json and a figure into this folder.")
+def analyze(design: str, tension: float, contacts: str, contact_stiffness: float, contact_model: str,
+            object_position, stiffness: str, no_gravity: bool, as_json: bool, out: Optional[Path]) -> None:
+    """Fingertip ellipsoids, grasp matrix, hand Jacobian and grasp stiffness of DESIGN."""
+    from .ellipsoids import fingertip_ellipsoids
+    from .grasp import analyze_grasp, parse_contacts, stiffness_ellipse
+    from .gripper import solve_gripper
+
+    model = _load(design)
+    eqs = solve_gripper(model, tension, gravity=not no_gravity)
+    for name, eq in eqs.items():
+        if not eq.converged:
+            click.echo(f"error: finger {name}: {eq.message}", err=True)
+            sys.exit(2)
+    ellipsoids = {name: fingertip_ellipsoids(eq, stiffness) for name, eq in eqs.items()}
+    grasp = analyze_grasp(model, eqs, parse_contacts(contacts, model), contact_stiffness, contact_model,
+                          object_position or None, stiffness)
+    record = {"stiffness_model": stiffness,
+              "fingers": [{"name": n, "tension": float(eq.tension), "converged": bool(eq.converged),
+                           "stable": bool(eq.stable), "tip_position": eq.tip_position.tolist(),
+                           **ellipsoids[n].to_dict()} for n, eq in eqs.items()],
+              **grasp.to_dict()}
+    if out is not None:
+        from .plotting import plot_analysis
+
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "analysis.json").write_text(json.dumps(record, indent=1))
+        paths = plot_analysis(model, eqs, ellipsoids, grasp, out / "analysis.png")
+        click.echo(f"wrote {out / 'analysis.json'}, {', '.join(map(str, paths))}", err=as_json)
+    if as_json:
+        click.echo(json.dumps(record))
+        return
+    click.echo(f"{design} at {tension:g} N, stiffness model: {stiffness}")
+    for n, e in ellipsoids.items():
+        click.echo(f"finger {n}: fingertip at {np.round(eqs[n].tip_position * 1e3, 2).tolist()} mm")
+        for key, ell in e.all().items():
+            axes = ", ".join("inf" if not np.isfinite(a) else f"{a:.4g}" for a in ell.semi_axes)
+            click.echo(f"  {key:24s} semi-axes {axes}  [{ell.units}]")
+    k, _ = stiffness_ellipse(grasp.grasp_stiffness)
+    click.echo(f"grasp: {len(grasp.contacts)} {contact_model} contacts at {contact_stiffness:g} N/m; "
+               f"sigma_min(G) {grasp.min_singular_value:.4g}, isotropy {grasp.isotropy:.4g}")
+    click.echo(f"  in-plane grasp stiffness (palm x-y): {k[0]:.4g}, {k[1]:.4g} N/m")
+    ku, _ = stiffness_ellipse(grasp.grasp_stiffness_underactuated)
+    click.echo(f"  with the motor locked through the {model.gripper.actuation}: {ku[0]:.4g}, {ku[1]:.4g} N/m")
+
+
+@main.command()
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("softrigid-paper"),
+              show_default=True, help="Folder for the figures and the report.")
+def paper(out: Path) -> None:
+    """Regenerate the paper's Section III figures and a report comparing them with the paper."""
+    from .paper import run_paper
+
+    run_paper(out, echo=click.echo)
+
+
+@main.command()
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("softrigid-demo"),
               show_default=True, help="Folder for figures, data and the report.")
 @click.option("--tension-max", type=float, default=30.0, show_default=True, help="Last tension of the sweeps (N).")

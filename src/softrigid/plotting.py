@@ -82,3 +82,88 @@ def plot_closing_comparison(configurations: Sequence[tuple[str, Sequence[Closing
     fig.savefig(svg)
     plt.close(fig)
     return [path, svg]
+
+
+def ellipsoid_surface(ellipsoid, scale: float, resolution: int = 24):
+    """Mesh (x, y, z) of an ellipsoid drawn ``scale`` times its size around its centre."""
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, resolution), np.linspace(0, np.pi, resolution // 2))
+    sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
+    a = ellipsoid.axes * np.where(np.isfinite(ellipsoid.semi_axes), ellipsoid.semi_axes, 0.0)
+    pts = np.einsum("ij,jkl->ikl", a * scale, sphere) + ellipsoid.center[:, None, None]
+    return pts[0], pts[1], pts[2]
+
+
+def draw_finger_3d(ax, chain, q, color: str, alpha: float = 1.0, label=None) -> None:
+    line = forward(chain, q).centerline() * 1e3
+    ax.plot(line[:, 0], line[:, 1], line[:, 2], "-", color=color, lw=2.5, alpha=alpha, label=label)
+
+
+def draw_ellipsoid_3d(ax, ellipsoid, scale_mm: float, color: str, alpha: float = 0.35) -> None:
+    """Ellipsoid at its centre (mm axes), its largest finite semi-axis drawn ``scale_mm`` long."""
+    finite = ellipsoid.semi_axes[np.isfinite(ellipsoid.semi_axes)]
+    if finite.size == 0 or finite.max() <= 0:
+        return
+    x, y, z = ellipsoid_surface(ellipsoid, scale_mm / finite.max() * 1e-3)
+    ax.plot_surface(x * 1e3, y * 1e3, z * 1e3, color=color, alpha=alpha, linewidth=0)
+
+
+def equal_3d(ax) -> None:
+    """Equal scales on the three axes of a 3D plot (mm), with axis labels."""
+    lims = np.array([ax.get_xlim3d(), ax.get_ylim3d(), ax.get_zlim3d()])
+    centre, half = lims.mean(axis=1), (lims[:, 1] - lims[:, 0]).max() / 2
+    ax.set_xlim3d(centre[0] - half, centre[0] + half)
+    ax.set_ylim3d(centre[1] - half, centre[1] + half)
+    ax.set_zlim3d(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+
+
+def draw_ellipse(ax, matrix2: np.ndarray, color: str, label: str, scale: float = 1.0) -> None:
+    """The ellipse ``{matrix2 u : |u| = 1}`` (a symmetric 2x2 map, e.g. a stiffness block)."""
+    t = np.linspace(0, 2 * np.pi, 200)
+    pts = (matrix2 * scale) @ np.stack([np.cos(t), np.sin(t)])
+    ax.plot(pts[0], pts[1], "-", color=color, lw=2, label=label)
+    ax.fill(pts[0], pts[1], color=color, alpha=0.15)
+
+
+def save(fig, path: Path, svg: bool = True) -> list[Path]:
+    """Save a figure as PNG (and SVG beside it); close it; return the paths."""
+    plt = _pyplot()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    out = [path]
+    if svg:
+        fig.savefig(path.with_suffix(".svg"))
+        out.append(path.with_suffix(".svg"))
+    plt.close(fig)
+    return out
+
+
+def plot_analysis(model, equilibria: dict, ellipsoids: dict, grasp, path: Path) -> list[Path]:
+    """Fingers with their fingertip stiffness (red) and angular manipulability (green)
+    ellipsoids in 3D, and the grasp stiffness ellipse in the palm x-y plane."""
+    plt = _pyplot()
+    fig = plt.figure(figsize=(11, 5), constrained_layout=True)
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    for chain in model.chains:
+        name = chain.finger.name
+        draw_finger_3d(ax, chain, equilibria[name].q, "tab:blue", label=f"finger {name}")
+        draw_ellipsoid_3d(ax, ellipsoids[name].stiffness_angular, 12.0, "tab:red")
+        draw_ellipsoid_3d(ax, ellipsoids[name].manipulability_angular, 12.0, "tab:green")
+    equal_3d(ax)
+    ax.set_title("angular ellipsoids at the fingertips (as Fig. 3 c, d)\nred: stiffness, green: manipulability; "
+                 "largest semi-axis drawn 12 mm")
+    ax2 = fig.add_subplot(1, 2, 2)
+    block = grasp.grasp_stiffness[3:5, 3:5] / 1e3
+    draw_ellipse(ax2, block, "tab:red", f"{grasp.stiffness_model} joints")
+    draw_ellipse(ax2, grasp.grasp_stiffness_underactuated[3:5, 3:5] / 1e3, "tab:purple", "motor locked")
+    ax2.set_aspect("equal")
+    ax2.set_xlabel("k_x (N/mm)")
+    ax2.set_ylabel("k_y (N/mm)")
+    ax2.set_title(f"grasp stiffness in the palm x-y plane ({len(grasp.contacts)} {grasp.contact_model} contacts)")
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=8)
+    return save(fig, path)
