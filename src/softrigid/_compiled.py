@@ -38,8 +38,8 @@ class KernelData(NamedTuple):
     after: np.ndarray  # (E, 4, 4)
     rho_a: np.ndarray  # (E,)
     dof_element: np.ndarray  # (n,) int
-    rest_q: np.ndarray  # (n,)
-    stiffness: np.ndarray  # (n, n)
+    rest_q: np.ndarray  # (m,) element variables at rest
+    stiffness: np.ndarray  # (m, m); zeros for chains with a reduction
     com_element: np.ndarray  # (C,) int
     com_point: np.ndarray  # (C, 3) in the element-tip frame
     com_mass: np.ndarray  # (C,)
@@ -70,8 +70,11 @@ def kernel_data(chain) -> KernelData:
         after=np.ascontiguousarray(chain.after),
         rho_a=np.ascontiguousarray(chain.mass_per_length, dtype=float),
         dof_element=chain.dof_element.astype(np.int64),
-        rest_q=np.ascontiguousarray(chain.rest_q, dtype=float),
-        stiffness=np.ascontiguousarray(chain.stiffness),
+        rest_q=np.ascontiguousarray(chain.element_rest_q, dtype=float),
+        # with a reduction the strain energy lives in the generalized coordinates: the
+        # caller adds it, the kernel computes the other forces on the element variables
+        stiffness=np.ascontiguousarray(chain.stiffness if chain.reduction is None
+                                       else np.zeros((chain.n_element_dof, chain.n_element_dof))),
         com_element=np.array([f.element for f in coms], dtype=np.int64),
         com_point=np.array([f.offset[:3, 3] for f in coms], dtype=float).reshape(-1, 3),
         com_mass=np.asarray(chain.link_masses, dtype=float).reshape(-1),

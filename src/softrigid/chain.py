@@ -60,9 +60,15 @@ class Chain:
     * ``base`` (4, 4): finger base pose in the palm frame.
     * ``lengths`` (E,): element lengths (m; 1 for revolute joints).
     * ``bases`` list of (6, n_e): strain bases ``B_e``; ``rest_twists`` (E, 6): ``xibar_e``.
-    * ``dof_slices``: slice of q for each element; ``dof_element`` (n,): element of each dof.
+    * ``dof_slices``: slice of the element variables for each element; ``dof_element``
+      (m,): element of each element variable.
     * ``after`` (E, 4, 4): fixed transform ``F_e`` from element tip to next element base.
-    * ``stiffness`` (n, n): ``K`` (eq. 25); ``rest_q`` (n,): ``q*``.
+    * ``reduction`` (m, n) or ``None``: element variables ``= reduction @ q`` for
+      polynomial-strain joints (their generalized coordinates are Legendre coefficients,
+      evaluated at the sub-interval midpoints); ``None`` when they are the same (PCS).
+    * ``stiffness`` (n, n): ``K`` (eq. 25, exact strain energy of the polynomial fields);
+      ``rest_q`` (n,): ``q*``; ``dof_length``, ``dof_angular`` (n,): the length over
+      which each variable acts and whether it is a curvature (solver scaling).
     * ``stiffness_groups`` (n,): index of the module each dof belongs to (for scaling K
       by a per-joint modulus in design searches).
     * ``mass_per_length`` (E,): rho A of rod pieces (0 for revolute joints).
@@ -78,6 +84,10 @@ class Chain:
     after: np.ndarray
     stiffness: np.ndarray
     rest_q: np.ndarray
+    element_rest_q: np.ndarray
+    reduction: Optional[np.ndarray]
+    dof_length: np.ndarray
+    dof_angular: np.ndarray
     stiffness_groups: np.ndarray
     mass_per_length: np.ndarray
     element_module: np.ndarray
@@ -111,7 +121,17 @@ class Chain:
 
     @property
     def dof(self) -> int:
+        """Number of generalized coordinates ``q``."""
         return len(self.rest_q)
+
+    @property
+    def n_element_dof(self) -> int:
+        """Number of element strain variables (``reduction @ q``; equal to ``dof`` without reduction)."""
+        return len(self.dof_element)
+
+    def to_elements(self, q: np.ndarray) -> np.ndarray:
+        """Element strain variables (..., m) of generalized coordinates (..., n)."""
+        return q if self.reduction is None else q @ self.reduction.T
 
     @property
     def n_modules(self) -> int:
@@ -120,6 +140,8 @@ class Chain:
     @classmethod
     def from_finger(cls, finger: Finger) -> "Chain":
         lengths, bases, rests, slices, after, blocks, rest_q = [], [], [], [], [], [], []
+        element_rest, red_blocks, dof_length, dof_angular = [], [], [], []
+        reduced = False
         groups, mass_per_length, element_module, is_rev = [], [], [], []
         link_frames, distal_frames, com_frames, link_masses = [], [], [], []
         tendon_points: list[tuple[Frame, np.ndarray]] = []
@@ -139,21 +161,51 @@ class Chain:
                 rest = np.asarray(joint.rest_strain)
                 fixed = rest.copy()
                 fixed[list(modes)] = 0.0
-                piece = joint.length / joint.pieces
-                block = piece * basis.T @ joint.section_stiffness() @ basis
-                for _ in range(joint.pieces):
+                sigma = np.diag(joint.section_stiffness())[list(modes)]
+                polynomial = joint.strain_model == "polynomial"
+                count = joint.substeps if polynomial else joint.pieces
+                piece = joint.length / count
+                for _ in range(count):
                     lengths.append(piece)
                     bases.append(basis)
                     rests.append(fixed)
                     slices.append(slice(dof, dof + len(modes)))
                     dof += len(modes)
-                    blocks.append(block)
-                    rest_q.append(rest[list(modes)])
-                    groups += [m] * len(modes)
+                    element_rest.append(rest[list(modes)])
                     mass_per_length.append(joint.mass_per_length)
                     element_module.append(m)
                     is_rev.append(False)
                     after.append(np.eye(4))
+                if polynomial:
+                    # generalized variables: Legendre coefficients, mode by mode; each
+                    # sub-interval carries the mean of the field over it (exact integrals of
+                    # the basis), so that a constant or pure-moment field is reproduced exactly
+                    u = np.linspace(-1.0, 1.0, count + 1)  # sub-interval ends, u = 2X/L - 1
+                    orders = list(joint.mode_orders.values())
+                    block = np.zeros((count * len(modes), sum(o + 1 for o in orders)))
+                    col = 0
+                    for i, order in enumerate(orders):
+                        for k in range(order + 1):
+                            antiderivative = np.polynomial.legendre.Legendre.basis(k).integ()
+                            values = np.diff(antiderivative(u)) / np.diff(u)
+                            block[i::len(modes), col] = values
+                            blocks.append(np.array([[sigma[i] * joint.length / (2 * k + 1)]]))
+                            rest_q.append(np.array([rest[modes[i]] if k == 0 else 0.0]))
+                            groups.append(m)
+                            dof_length.append(joint.length)
+                            dof_angular.append(modes[i] < 3)
+                            col += 1
+                    red_blocks.append(block)
+                    reduced = True
+                else:
+                    for _ in range(count):
+                        red_blocks.append(np.eye(len(modes)))
+                        for i, mode in enumerate(modes):
+                            blocks.append(np.array([[piece * sigma[i]]]))
+                            rest_q.append(np.array([rest[mode]]))
+                            groups.append(m)
+                            dof_length.append(piece)
+                            dof_angular.append(mode < 3)
             elif isinstance(joint, RevoluteJoint):
                 basis = np.zeros((6, 1))
                 basis[2, 0] = 1.0
@@ -167,7 +219,11 @@ class Chain:
                 dof += 1
                 blocks.append(np.array([[joint.stiffness]]))
                 rest_q.append(np.array([joint.rest_angle]))
+                element_rest.append(np.array([joint.rest_angle]))
+                red_blocks.append(np.eye(1))
                 groups.append(m)
+                dof_length.append(1.0)
+                dof_angular.append(True)
                 mass_per_length.append(0.0)
                 element_module.append(m)
                 is_rev.append(True)
@@ -196,9 +252,10 @@ class Chain:
                     tendon_points.append((distal, hole))
                     # the segment through the link is rigid: constant length, no force
         dof_element = np.concatenate([[e] * (s.stop - s.start) for e, s in enumerate(slices)]).astype(int)
-        stiffness = np.zeros((dof, dof))
-        for s, block in zip(slices, blocks):
-            stiffness[s, s] = block
+        from scipy.linalg import block_diag
+
+        stiffness = block_diag(*blocks)  # diagonal: one entry per generalized variable
+        reduction = block_diag(*red_blocks) if reduced else None
         return cls(
             finger=finger,
             base=finger.base_pose,
@@ -210,6 +267,10 @@ class Chain:
             after=np.asarray(after),
             stiffness=stiffness,
             rest_q=np.concatenate(rest_q),
+            element_rest_q=np.concatenate(element_rest),
+            reduction=reduction,
+            dof_length=np.asarray(dof_length, dtype=float),
+            dof_angular=np.asarray(dof_angular, dtype=bool),
             stiffness_groups=np.asarray(groups, dtype=int),
             mass_per_length=np.asarray(mass_per_length),
             element_module=np.asarray(element_module, dtype=int),

@@ -91,7 +91,7 @@ def joint_metric_scale(chain, metric: str) -> Array:
         raise DesignError("joint_metric", f"unknown metric {metric!r}; use {' or '.join(JOINT_METRICS)}")
     if metric == "strain":
         return np.ones(chain.dof)
-    return np.where(chain.is_revolute, 1.0, chain.lengths)[chain.dof_element]
+    return chain.dof_length.copy()
 
 
 def joint_compliance(eq: Equilibrium, model: str) -> Array:

@@ -42,7 +42,8 @@ def _check_q(chain: Chain, q: ArrayLike) -> Array:
 
 
 def element_twists(chain: Chain, q: Array) -> Array:
-    """Strains ``xi_e = B_e q_e + xibar_e`` of every element, ``(..., E, 6)``."""
+    """Strains ``xi_e = B_e q_e + xibar_e`` of every element, ``(..., E, 6)``, from the
+    element variables ``q`` (..., m) (see :meth:`Chain.to_elements`)."""
     out = np.broadcast_to(chain.rest_twists, q.shape[:-1] + chain.rest_twists.shape).copy()
     for e, (basis, s) in enumerate(zip(chain.bases, chain.dof_slices)):
         out[..., e, :] += q[..., s] @ basis.T
@@ -56,14 +57,17 @@ class KinematicState:
     Attributes:
         chain: the compiled finger.
         q: (..., n) joint variables.
+        q_elements: (..., m) element strain variables (``chain.to_elements(q)``).
         twists: (..., E, 6) element strains.
         element_bases: (..., E, 4, 4) poses ``P_e`` of element bases (palm frame).
         element_tips: (..., E, 4, 4) poses of element tips.
-        columns: (..., 6, n) spatial Jacobian columns at full element lengths.
+        columns: (..., 6, m) spatial Jacobian columns of the element variables, at full
+            element lengths (``@ chain.reduction`` gives them for ``q``).
     """
 
     chain: Chain
     q: Array
+    q_elements: Array
     twists: Array
     element_bases: Array
     element_tips: Array
@@ -83,7 +87,11 @@ class KinematicState:
     def spatial_jacobian(self, frame: Frame) -> Array:
         """Spatial Jacobian (..., 6, n) of a frame: twist in the palm frame."""
         mask = self.chain.dof_element <= frame.element
-        return self.columns * mask
+        return self._reduce(self.columns * mask)
+
+    def _reduce(self, jacobian: Array) -> Array:
+        """Element-variable Jacobian (..., m) to generalized coordinates (..., n)."""
+        return jacobian if self.chain.reduction is None else jacobian @ self.chain.reduction
 
     def body_jacobian(self, frame: Frame) -> Array:
         """Body Jacobian (..., 6, n): twist of the frame expressed in itself (eq. 10)."""
@@ -106,7 +114,8 @@ class KinematicState:
         ``abscissa`` (G,) in m along the element, ``0 <= X <= l_e``. Returns poses
         (..., G, 4, 4) and Jacobians (..., G, 6, n).
         """
-        return self._section(element, np.atleast_1d(np.asarray(abscissa, dtype=float)))
+        pose, jac = self._section(element, np.atleast_1d(np.asarray(abscissa, dtype=float)))
+        return pose, self._reduce(jac)
 
     def _section(self, element: int, x: Array):
         chain = self.chain
@@ -122,7 +131,8 @@ class KinematicState:
         basis = chain.bases[element]
         own = lie.adjoint(base) @ lie.tangent(xi, x) @ basis  # (..., G, 6, n_e)
         jac = np.broadcast_to(
-            (self.columns * (chain.dof_element < element))[..., None, :, :], self.batch_shape + (len(x), 6, chain.dof)
+            (self.columns * (chain.dof_element < element))[..., None, :, :],
+            self.batch_shape + (len(x), 6, chain.n_element_dof),
         ).copy()
         jac[..., s] = own
         return pose, jac
@@ -154,17 +164,18 @@ def forward(chain: Chain, q: ArrayLike) -> KinematicState:
     """Evaluate the chain at ``q`` (..., n)."""
     q = _check_q(chain, q)
     batch = q.shape[:-1]
-    twists = element_twists(chain, q)
+    qe = chain.to_elements(q)
+    twists = element_twists(chain, qe)
     g = lie.exp(twists, chain.lengths)  # (..., E, 4, 4)
     tan = lie.tangent(twists, chain.lengths)  # (..., E, 6, 6)
     n_el = chain.n_elements
     bases = np.empty(batch + (n_el, 4, 4))
     tips = np.empty(batch + (n_el, 4, 4))
-    columns = np.empty(batch + (6, chain.dof))
+    columns = np.empty(batch + (6, chain.n_element_dof))
     current = np.broadcast_to(chain.base, batch + (4, 4))
     for e in range(n_el):
         bases[..., e, :, :] = current
         tips[..., e, :, :] = current @ g[..., e, :, :]
         columns[..., chain.dof_slices[e]] = lie.adjoint(current) @ tan[..., e, :, :] @ chain.bases[e]
         current = tips[..., e, :, :] @ chain.after[e]
-    return KinematicState(chain, q, twists, bases, tips, columns)
+    return KinematicState(chain, q, qe, twists, bases, tips, columns)

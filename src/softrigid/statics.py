@@ -86,7 +86,7 @@ def tendon_length(chain: Chain, state: KinematicState) -> Array:
     for i, j in chain.tendon_straight_segments:
         length = length + np.linalg.norm(pts[j][0] - pts[i][0], axis=-1)
     if chain.tendon_pulley_dofs.size:
-        length = length - state.q[..., chain.tendon_pulley_dofs] @ chain.tendon_pulley_arms
+        length = length - state.q_elements[..., chain.tendon_pulley_dofs] @ chain.tendon_pulley_arms
     return length
 
 
@@ -166,7 +166,7 @@ def _assemble(chain: Chain, state: KinematicState, tension: Array, gravity: Arra
     ``docs/model.md`` for the formulas.
     """
     batch = state.batch_shape
-    n, n_el = chain.dof, chain.n_elements
+    n, n_el = chain.n_element_dof, chain.n_elements
     elem = chain.dof_element
     cols = state.columns
     omega, vel = cols[..., :3, :], cols[..., 3:, :]
@@ -238,6 +238,11 @@ def _assemble(chain: Chain, state: KinematicState, tension: Array, gravity: Arra
     if chain.tendon_pulley_dofs.size:
         q_tendon = q_tendon.copy()
         q_tendon[..., chain.tendon_pulley_dofs] += t * chain.tendon_pulley_arms
+    p = chain.reduction
+    if p is not None:  # element variables -> generalized coordinates
+        q_tendon, parts["gravity"], parts["loads"] = q_tendon @ p, parts["gravity"] @ p, parts["loads"] @ p
+        if derivative is not None:
+            derivative = p.T @ derivative @ p
     return q_tendon, parts["gravity"], parts["loads"], derivative
 
 
@@ -299,7 +304,7 @@ def _rod_weight(chain: Chain, state: KinematicState, e: int, gravity: Array, bin
     if e > 0:
         bins.add_force(e - 1, centroid, force)
     d_own = np.einsum("...ij,...ja->...ia", rot, dm[..., :, modes]) / length  # (..., 3, n_e)
-    q_force = np.zeros(state.batch_shape + (chain.dof,))
+    q_force = np.zeros(state.batch_shape + (chain.n_element_dof,))
     q_force[..., s] = np.einsum("...ia,...i->...a", d_own, force)
     if derivative is not None:
         # own and earlier: d(F . d_a)/dq_b = w_b . (d_a x F), symmetric
@@ -481,11 +486,7 @@ class Equilibrium:
 def _scale(chain: Chain, k: Array) -> Array:
     """Per-dof factor turning a generalized force into a deformation (see SolverOptions)."""
     diag = np.diagonal(k, axis1=-2, axis2=-1)
-    lengths = np.where(chain.is_revolute, 1.0, chain.lengths)[chain.dof_element]
-    angular = np.zeros(chain.dof, dtype=bool)
-    for e, (s, basis) in enumerate(zip(chain.dof_slices, chain.bases)):
-        angular[s] = basis[:3].any(axis=0)
-    return np.where(angular, lengths, 1.0) / diag
+    return np.where(chain.dof_angular, chain.dof_length, 1.0) / diag
 
 
 def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0, 0.0), loads: Sequence[Wrench] = (),
@@ -627,13 +628,26 @@ def _compiled_evaluator(chain: Chain, tension: Array, gravity: Array, loads: Seq
     lf = np.stack([l.force for l in loads], axis=1) if loads else np.zeros((size, 0, 3))
     lm = np.stack([l.moment for l in loads], axis=1) if loads else np.zeros((size, 0, 3))
 
-    def evaluate(idx, q, lam):
-        return evaluate_batch(data, np.ascontiguousarray(q), tension[idx] * lam, gravity[idx] * lam[:, None],
-                              np.ascontiguousarray(kscale[idx]), load_elem, load_point,
+    p = chain.reduction
+    if p is None:
+        def evaluate(idx, q, lam):
+            return evaluate_batch(data, np.ascontiguousarray(q), tension[idx] * lam, gravity[idx] * lam[:, None],
+                                  np.ascontiguousarray(kscale[idx]), load_elem, load_point,
+                                  np.ascontiguousarray(lf[idx] * lam[:, None, None]),
+                                  np.ascontiguousarray(lm[idx] * lam[:, None, None]), follower, True)
+        return evaluate
+
+    ones = np.ones((1, chain.n_element_dof))
+
+    def evaluate_reduced(idx, q, lam):
+        r, a = evaluate_batch(data, np.ascontiguousarray(q @ p.T), tension[idx] * lam, gravity[idx] * lam[:, None],
+                              np.broadcast_to(ones, (len(idx), ones.shape[1])).copy(), load_elem, load_point,
                               np.ascontiguousarray(lf[idx] * lam[:, None, None]),
                               np.ascontiguousarray(lm[idx] * lam[:, None, None]), follower, True)
+        kk = k[idx]
+        return (r @ p - np.einsum("...ab,...b->...a", kk, q - chain.rest_q), p.T @ a @ p - kk)
 
-    return evaluate
+    return evaluate_reduced
 
 
 def solve_at_tendon_length(chain: Chain, length: float, gravity: ArrayLike = (0.0, 0.0, 0.0),

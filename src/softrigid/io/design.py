@@ -34,7 +34,8 @@ __all__ = ["load_design", "parse_design", "loads_design", "resolve_design_path"]
 
 _TOP_KEYS = {"name", "description", "gravity", "materials", "joints", "links", "fingers", "actuation", "assumptions"}
 _MATERIAL_KEYS = {"youngs_modulus", "poisson_ratio", "shear_modulus", "density", "description"}
-_SOFT_KEYS = {"type", "length", "material", "section", "strain_modes", "pieces", "rest_strain", "description"}
+_SOFT_KEYS = {"type", "length", "material", "section", "strain_modes", "pieces", "rest_strain", "description",
+              "strain_model", "order", "substeps"}
 _REVOLUTE_KEYS = {"type", "stiffness", "rest_angle", "description"}
 _LINK_KEYS = {"length", "mass", "center_of_mass", "inertia", "height", "width", "description"}
 _FINGER_KEYS = {"name", "base_position", "base_rpy", "modules", "tendon_offset", "tendon_guide", "tendon_anchor"}
@@ -110,6 +111,9 @@ def _joint(name: str, t: Mapping[str, Any], materials: Mapping[str, Material]):
                       strain_modes=tuple(modes), pieces=t.get("pieces", 1), name=name)
         if "rest_strain" in t:
             kwargs["rest_strain"] = t["rest_strain"]
+        for key in ("strain_model", "order", "substeps"):
+            if key in t:
+                kwargs[key] = dict(t[key]) if isinstance(t[key], Mapping) else t[key]
         return _wrap(path, lambda: SoftJoint(**kwargs))
     if kind == "revolute":
         _check_keys(t, _REVOLUTE_KEYS, path)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Optional, Union
+from typing import Mapping, Optional, Union
 
 import numpy as np
 
@@ -20,6 +20,8 @@ STRAIN_MODES: tuple[str, ...] = ("kx", "ky", "kz", "px", "py", "pz")
 bending ``ky`` and ``kz``, stretch ``px``, shear ``py`` and ``pz``."""
 
 UNIT_STRETCH: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+
+STRAIN_MODELS: tuple[str, ...] = ("pcs", "polynomial")
 
 
 @dataclass(frozen=True)
@@ -143,10 +145,18 @@ class SoftJoint:
         material: its material.
         strain_modes: the free strain components (any subset of ``kx ky kz px py pz``);
             the others are held at ``rest_strain``.
-        pieces: number of constant-strain pieces along the joint (the paper uses 1).
+        pieces: number of constant-strain pieces along the joint (the paper uses 1),
+            for ``strain_model = "pcs"``.
         rest_strain: strain ``[k; p]`` of the unloaded joint (1/m and -), default unit
             stretch ``[0 0 0 1 0 0]`` (straight).
         name: label used in design files.
+        strain_model: ``"pcs"`` (piecewise constant strain, ``pieces`` pieces) or
+            ``"polynomial"``: each free mode is a Legendre polynomial in X of degree
+            ``order`` (one int, or a mapping mode -> degree), the variables being its
+            coefficients; the kinematics are integrated over ``substeps`` sub-intervals,
+            each with the mean strain of the field over it, the strain energy exactly.
+        order: polynomial degree(s) for ``strain_model = "polynomial"``.
+        substeps: sub-intervals of the kinematics quadrature (polynomial model).
     """
 
     length: float
@@ -156,6 +166,9 @@ class SoftJoint:
     pieces: int = 1
     rest_strain: tuple[float, ...] = UNIT_STRETCH
     name: str = ""
+    strain_model: str = "pcs"
+    order: Union[int, Mapping[str, int]] = 1
+    substeps: int = 32
 
     def __post_init__(self) -> None:
         positive("length", self.length, " m")
@@ -166,6 +179,27 @@ class SoftJoint:
         object.__setattr__(self, "rest_strain", vector("rest_strain", self.rest_strain, 6))
         if self.rest_strain[3] <= 0.0:
             raise DesignError("rest_strain", f"axial stretch (4th component) must be positive, got {self.rest_strain[3]:g}")
+        if self.strain_model not in STRAIN_MODELS:
+            raise DesignError("strain_model", f"unknown strain model {self.strain_model!r}; use pcs or polynomial")
+        if self.strain_model == "polynomial":
+            orders = self.mode_orders
+            for m, o in orders.items():
+                if not isinstance(o, (int, np.integer)) or isinstance(o, bool) or o < 0:
+                    raise DesignError(f"order.{m}", f"must be a whole number >= 0, got {o!r}")
+            if isinstance(self.order, Mapping):
+                extra = sorted(set(self.order) - set(self.strain_modes))
+                if extra:
+                    raise DesignError(f"order.{extra[0]}", "is not a free strain mode of this joint")
+            if not isinstance(self.substeps, (int, np.integer)) or isinstance(self.substeps, bool) or self.substeps < 1:
+                raise DesignError("substeps", f"must be a whole number >= 1, got {self.substeps!r}")
+
+    @property
+    def mode_orders(self) -> dict[str, int]:
+        """Polynomial degree of each free mode (in ``[k; p]`` order of the modes)."""
+        names = [STRAIN_MODES[i] for i in self.mode_indices]
+        if isinstance(self.order, Mapping):
+            return {m: self.order.get(m, 0) for m in names}
+        return {m: self.order for m in names}
 
     @property
     def mode_indices(self) -> tuple[int, ...]:
@@ -173,7 +207,9 @@ class SoftJoint:
 
     @property
     def dof(self) -> int:
-        """Number of joint variables: free modes times pieces."""
+        """Number of joint variables: free modes times pieces, or the polynomial coefficients."""
+        if self.strain_model == "polynomial":
+            return sum(o + 1 for o in self.mode_orders.values())
         return len(self.strain_modes) * self.pieces
 
     def section_stiffness(self) -> np.ndarray:
