@@ -21,7 +21,7 @@ def test_solve_json_has_the_documented_keys_and_agrees_with_the_library():
     left, right = out["fingers"]
     assert set(left) == {"name", "tension", "q", "tip_position", "tip_rotation", "converged", "iterations",
                          "residual", "stable"}
-    assert left["converged"] and left["stable"] and len(left["q"]) == 9
+    assert left["converged"] and left["stable"] and len(left["q"]) == 36  # 3 joints x 2 pieces x 6 modes
     rot = np.array(left["tip_rotation"])
     assert np.allclose(rot @ rot.T, np.eye(3), atol=1e-12)
     # the two fingers are mirror images about the palm's x = 0 plane
@@ -87,7 +87,7 @@ def test_analyze_json_holds_ellipsoids_and_grasp(tmp_path):
         assert len(finger[key]["semi_axes"]) == 3 and np.array(finger[key]["axes"]).shape == (3, 3)
     k = np.array(out["grasp_stiffness"])
     assert k.shape == (6, 6) and np.allclose(k, k.T) and np.linalg.eigvalsh(k).min() > -1e-9
-    assert np.array(out["grasp_matrix"]).shape == (6, 24) and np.array(out["hand_jacobian"]).shape == (24, 18)
+    assert np.array(out["grasp_matrix"]).shape == (6, 24) and np.array(out["hand_jacobian"]).shape == (24, 72)
     assert out["quality"]["isotropy"] <= 1.0
     assert (tmp_path / "analysis.json").exists() and (tmp_path / "analysis.png").exists()
 

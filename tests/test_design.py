@@ -22,7 +22,7 @@ def test_builtin_examples_have_the_papers_moduli():
         assert [f.name for f in gripper.fingers] == ["left", "right"]
         for finger in gripper.fingers:
             assert [m.joint.material.youngs_modulus for m in finger.modules] == moduli
-            assert finger.modules[0].joint.strain_modes == ("kx", "ky", "kz")
+            assert finger.modules[0].joint.strain_modes == ("kx", "ky", "kz", "px", "py", "pz")
         assert gripper.actuation == "differential" and gripper.gravity == (0.0, -9.81, 0.0)
     # the two fingers face each other: local y (closing side) points to the palm centre
     left, right = power.fingers
@@ -34,14 +34,14 @@ def test_builtin_examples_have_the_papers_moduli():
     ("youngs_modulus = 6.22e6", "youngs_modulus = -6.22e6", "materials.tpu_622.youngs_modulus", "must be positive"),
     ("poisson_ratio = 0.45\ndensity = 1200.0\n\n[materials.tpu_302]", "poisson_ratio = 0.7\ndensity = 1200.0\n\n[materials.tpu_302]",
      "materials.tpu_622.poisson_ratio", "(-1, 0.5]"),
-    ('strain_modes = ["kx", "ky", "kz"]', 'strain_modes = ["kx", "kq"]', "joints.stiff.strain_modes[1]", "unknown strain mode 'kq'"),
+    ('strain_modes = ["kx", "ky", "kz", "px", "py", "pz"]', 'strain_modes = ["kx", "kq"]', "joints.stiff.strain_modes[1]", "unknown strain mode 'kq'"),
     ('material = "tpu_622"', 'material = "tpu_999"', "joints.stiff.material", "unknown material 'tpu_999'"),
     ('modules = [{ joint = "stiff"', 'modules = [{ joint = "stif"', "fingers[0].modules[0].joint", "unknown joint 'stif'"),
     ("tendon_offset = 0.006", "tendon_offset = 0.009", "fingers[0].tendon_offset[0]", "leaves the section of link 0"),
     ("tendon_offset = 0.006", "tendon_offset = 0.0", "fingers[0].tendon_offset", "no moment arm"),
     ("tendon_offset = 0.006", "tendon_offset = []", "fingers[0].tendon_offset", "routed through nothing"),
     ("width = 0.015, thickness = 0.008", "width = 0.015, thickness = 0.0", "joints.stiff.section.thickness", "must be positive"),
-    ("pieces = 1", "pieces = 0", "joints.stiff.pieces", "whole number >= 1"),
+    ("pieces = 2", "pieces = 0", "joints.stiff.pieces", "whole number >= 1"),
     ('type = "soft"', 'type = "hinge"', "joints.stiff.type", "unknown joint type 'hinge'"),
     ('mode = "differential"', 'mode = "magic"', "actuation.mode", "unknown mode 'magic'"),
     ("mass = 0.005", "mas = 0.005", "links.phalanx.mas", "unknown key"),

@@ -92,7 +92,7 @@ def test_power_grasp_has_eight_contacts_and_is_stiffer_than_the_pinch():
         results[name] = analyze_grasp(model, eqs, contacts, contact_stiffness=2000.0)
     power, pinch = results["paper_power"], results["paper_pinch"]
     assert len(power.contacts) == 8 and len(pinch.contacts) == 2
-    assert power.grasp_matrix.shape == (6, 24) and power.hand_jacobian.shape == (24, 18)
+    assert power.grasp_matrix.shape == (6, 24) and power.hand_jacobian.shape == (24, 72)
     kp, _ = stiffness_ellipse(power.grasp_stiffness)
     kq, _ = stiffness_ellipse(pinch.grasp_stiffness)
     # the paper (Fig. 3 e, f): the pinch ellipse is smaller (it also calls it less isotropic,
@@ -100,7 +100,7 @@ def test_power_grasp_has_eight_contacts_and_is_stiffer_than_the_pinch():
     assert kp.min() > kq.min() and kp.max() > kq.max()
     # the locked motor (through the differential) can only stiffen the grasp
     assert np.all(np.linalg.eigvalsh(power.grasp_stiffness_underactuated - power.grasp_stiffness) > -1e-9)
-    assert grasp_manipulability(power, CompiledGripper.from_gripper(load_design("paper_power"))).shape == (6, 18)
+    assert grasp_manipulability(power, CompiledGripper.from_gripper(load_design("paper_power"))).shape == (6, 72)
 
 
 def test_contact_specs_are_checked():
