@@ -235,6 +235,92 @@ def analyze(design: str, tension: float, contacts: str, contact_stiffness: float
     click.echo(f"  with the motor locked through the {model.gripper.actuation}: {ku[0]:.4g}, {ku[1]:.4g} N/m")
 
 
+def _catalogue(path: Optional[Path]):
+    from .design import SAMPLE_CATALOGUE, load_catalogue
+
+    return SAMPLE_CATALOGUE if path is None else load_catalogue(path)
+
+
+@main.command()
+@click.argument("target")
+@click.option("--catalogue", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
+              help="Infill calibration table (TOML); default: the built-in SAMPLE table.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write design.json, the designed gripper (designed.toml) and print_settings.csv.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def design(target: str, catalogue: Optional[Path], out: Optional[Path], as_json: bool) -> None:
+    """Joint moduli and printable infills of TARGET (a target file, or a built-in one:
+    paper_power_target, paper_pinch_target). Ctrl-C keeps the best design found so far."""
+    from .design import load_targets, synthesize
+    from .examples import target_path
+
+    path = Path(target) if Path(target).exists() else target_path(target)
+    problem = load_targets(path)
+    cat = _catalogue(catalogue)
+    result = synthesize(problem, cat, progress=lambda m: click.echo(m, err=True))
+    record = result.to_dict()
+    record["design"] = str(path)
+    from dataclasses import replace
+
+    base = problem.model.gripper
+    designed = replace(base, fingers=tuple(f.with_joint_stiffness(result.discrete) for f in base.fingers),
+                       name=(base.name or "design") + "-designed")
+    if out is not None:
+        from .io.design import dump_design
+
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "design.json").write_text(json.dumps(record, indent=1))
+        (out / "designed.toml").write_text(dump_design(designed, f"designed by softrigid from {path}"))
+        rows = ["finger,joint,youngs_modulus_MPa," + cat.setting_name]
+        for f in designed.fingers:
+            for i, (e, s) in enumerate(zip(result.discrete, result.infill())):
+                rows.append(f"{f.name},{i},{e / 1e6:.4g},{s:.4g}")
+        (out / "print_settings.csv").write_text("\n".join(rows) + "\n")
+        click.echo(f"wrote {out / 'design.json'}, {out / 'designed.toml'}, {out / 'print_settings.csv'}", err=as_json)
+    if as_json:
+        click.echo(json.dumps(record))
+        return
+    click.echo(f"design of finger {problem.finger!r} of {problem.model.gripper.name or target} ({cat.name})")
+    if cat.note:
+        click.echo(f"  catalogue: {cat.note}")
+    click.echo(f"  analytic first guess (lumped, refs [10], [11]): {np.round(result.initial / 1e6, 3).tolist()} MPa")
+    click.echo(f"  continuous optimum: {np.round(result.continuous / 1e6, 3).tolist()} MPa (cost {result.continuous_cost:.4g})")
+    click.echo(f"  printable ({result.method}): cost {result.discrete_cost:.4g}, {result.evaluated} designs evaluated"
+               + (" (INTERRUPTED)" if result.interrupted else ""))
+    click.echo(f"  joint   E (MPa)   {cat.setting_name}")
+    for i, (e, s) in enumerate(zip(result.discrete, result.infill())):
+        click.echo(f"  {i:5d}  {e / 1e6:8.3f}   {s:8.2f}")
+    for t in record["targets"]:
+        click.echo(f"  target {t['type']}: {t['description']}; achieved {np.round(np.asarray(t['achieved'], dtype=float), 5).tolist()}")
+
+
+@main.command()
+@click.argument("design")
+@click.option("--stl", "fmt", flag_value="stl", help="One STL per part (mm).")
+@click.option("--3mf", "fmt", flag_value="3mf", help="One 3MF with every part and its infill for PrusaSlicer.")
+@click.option("--mjcf", "fmt", flag_value="mjcf", help="A MuJoCo model (lumped hinges, tendons, one motor).")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--catalogue", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
+              help="Infill calibration used to print each joint's modulus (3MF); default the SAMPLE table.")
+def export(design: str, fmt: Optional[str], out: Path, catalogue: Optional[Path]) -> None:
+    """Printable parts or a simulator model of DESIGN."""
+    from . import export as ex
+
+    if fmt is None:
+        raise click.UsageError("choose one of --stl, --3mf or --mjcf")
+    gripper = _load(design).gripper
+    out.mkdir(parents=True, exist_ok=True)
+    if fmt == "stl":
+        paths = ex.export_stl(gripper, out)
+    elif fmt == "3mf":
+        cat = _catalogue(catalogue)
+        paths = [ex.export_3mf(gripper, out, joint_infill=lambda e: float(cat.setting_for(e)))]
+    else:
+        paths = [ex.export_mjcf(gripper, out / f"{gripper.name or 'gripper'}.xml")]
+    for p in paths:
+        click.echo(f"wrote {p}")
+
+
 @main.command()
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("softrigid-paper"),
               show_default=True, help="Folder for the figures and the report.")

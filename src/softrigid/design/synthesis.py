@@ -59,7 +59,7 @@ class DesignResult:
             "continuous_moduli_MPa": (self.continuous / 1e6).tolist(),
             "continuous_cost": self.continuous_cost,
             "moduli_MPa": (self.discrete / 1e6).tolist(),
-            self.catalogue.setting_name: self.infill().tolist(),
+            self.catalogue.setting_name: np.round(self.infill(), 6).tolist(),
             "cost": self.discrete_cost,
             "discrete_method": self.method,
             "designs_evaluated": self.evaluated,

@@ -18,3 +18,18 @@ def example_path(name: str) -> Path:
     if not path.exists():
         raise FileNotFoundError(f"no built-in example {name!r}; available: {', '.join(example_names())}")
     return path
+
+
+def target_names() -> list[str]:
+    """Names of the built-in design-target files."""
+    return sorted(p.stem for p in (_HERE / "targets").glob("*.toml"))
+
+
+def target_path(name: str) -> Path:
+    """Path of a built-in target file (``paper_power_target``, ``paper_pinch_target``)."""
+    path = _HERE / "targets" / f"{name}.toml"
+    if not path.exists():
+        from ..errors import DesignError
+
+        raise DesignError("", f"no target file {name!r} (built-in targets: {', '.join(target_names())})")
+    return path

@@ -12,6 +12,8 @@ import sys
 from pathlib import Path
 from typing import Any, Mapping, Union
 
+import numpy as np
+
 from ..errors import DesignError
 from ..model import (
     Finger,
@@ -30,7 +32,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["load_design", "parse_design", "loads_design", "resolve_design_path"]
+__all__ = ["load_design", "parse_design", "loads_design", "resolve_design_path", "dump_design"]
 
 _TOP_KEYS = {"name", "description", "gravity", "materials", "joints", "links", "fingers", "actuation", "assumptions"}
 _MATERIAL_KEYS = {"youngs_modulus", "poisson_ratio", "shear_modulus", "density", "description"}
@@ -211,3 +213,74 @@ def load_design(design: Union[str, Path]) -> Gripper:
     """Load and validate a design file (or a built-in example by name)."""
     path = resolve_design_path(design)
     return loads_design(path.read_text(), str(path))
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float, np.floating, np.integer)):
+        return repr(float(v)) if isinstance(v, (float, np.floating)) else str(int(v))
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, Mapping):
+        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+
+
+def dump_design(gripper: Gripper, header: str = "") -> str:
+    """A design file (TOML text) for a gripper; :func:`loads_design` reads it back equal."""
+    lines = [f"# {line}" for line in header.splitlines()]
+    lines += [f"name = {_toml_value(gripper.name)}", f"gravity = {_toml_value(gripper.gravity)}", ""]
+    materials, joints, links = {}, {}, {}
+    names = []
+    for f, finger in enumerate(gripper.fingers):
+        row = []
+        for m, module in enumerate(finger.modules):
+            j = module.joint
+            jname = f"{finger.name}_{m}"
+            if isinstance(j, SoftJoint):
+                mat = j.material
+                key = (mat.youngs_modulus, mat.shear_modulus, mat.density)
+                if key not in materials:
+                    materials[key] = f"material_{len(materials)}"
+                s = j.section
+                if s.shape == "rectangle":
+                    section = {"shape": "rectangle", "width": 2 * s.half_width, "thickness": 2 * s.half_height}
+                elif s.shape == "circle":
+                    section = {"shape": "circle", "diameter": 2 * s.half_height}
+                else:
+                    section = {"shape": "custom", "area": s.area, "second_moment_y": s.second_moment_y,
+                               "second_moment_z": s.second_moment_z, "torsion_constant": s.torsion_constant}
+                table = {"type": "soft", "length": j.length, "material": materials[key], "section": section,
+                         "strain_modes": list(j.strain_modes), "pieces": j.pieces, "rest_strain": list(j.rest_strain),
+                         "strain_model": j.strain_model}
+                if j.strain_model == "polynomial":
+                    table.update(order=dict(j.order) if isinstance(j.order, Mapping) else j.order, substeps=j.substeps)
+            else:
+                table = {"type": "revolute", "stiffness": j.stiffness, "rest_angle": j.rest_angle}
+            joints[jname] = table
+            entry = {"joint": jname}
+            if module.link is not None:
+                l = module.link
+                lname = f"{finger.name}_{m}"
+                links[lname] = {"length": l.length, "mass": l.mass, "center_of_mass": list(l.center_of_mass),
+                                "inertia": [list(r) for r in l.inertia], "height": l.height, "width": l.width}
+                entry["link"] = lname
+            row.append(entry)
+        names.append(row)
+    for (e, g, rho), name in materials.items():
+        lines += [f"[materials.{name}]", f"youngs_modulus = {_toml_value(e)}", f"shear_modulus = {_toml_value(g)}",
+                  f"density = {_toml_value(rho)}", ""]
+    for name, t in joints.items():
+        lines += [f"[joints.{name}]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()] + [""]
+    for name, t in links.items():
+        lines += [f"[links.{name}]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()] + [""]
+    for finger, row in zip(gripper.fingers, names):
+        t = finger.tendon
+        lines += ["[[fingers]]", f"name = {_toml_value(finger.name)}", f"base_position = {_toml_value(finger.base_position)}",
+                  f"base_rpy = {_toml_value(finger.base_rpy)}",
+                  "modules = [" + ", ".join(_toml_value(e) for e in row) + "]",
+                  f"tendon_offset = {_toml_value(t.offsets)}", f"tendon_guide = {_toml_value(t.guide)}",
+                  f"tendon_anchor = {t.anchor_module}", ""]
+    lines += ["[actuation]", f"mode = {_toml_value(gripper.actuation)}", ""]
+    return "\n".join(lines)

@@ -1,0 +1,106 @@
+"""Printable catalogue, synthesis from behavioural targets, design files written back."""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from softrigid.chain import Chain
+from softrigid.cli import main
+from softrigid.design import SAMPLE_CATALOGUE, Catalogue, load_targets, parse_targets, synthesize
+from softrigid.design.synthesis import analytic_guess
+from softrigid.design.targets import closing_angles
+from softrigid.errors import DesignError
+from softrigid.examples import target_path
+from softrigid.io.design import dump_design, load_design, loads_design
+from softrigid import statics
+
+PAPER_THREE = Catalogue(SAMPLE_CATALOGUE.setting, SAMPLE_CATALOGUE.youngs_modulus, printable=[20, 40, 100],
+                        name="the paper's three printable moduli")
+
+
+def test_sample_catalogue_holds_the_papers_moduli_and_never_extrapolates():
+    assert np.allclose(SAMPLE_CATALOGUE.modulus([20, 40, 100]), [1.75e6, 3.02e6, 6.22e6], rtol=1e-12)
+    assert np.allclose(SAMPLE_CATALOGUE.setting_for([1.75e6, 3.02e6, 6.22e6]), [20, 40, 100], rtol=1e-12)
+    grid = np.linspace(10, 100, 500)
+    assert np.all(np.diff(SAMPLE_CATALOGUE.modulus(grid)) > 0)  # PCHIP keeps it monotone
+    assert "SAMPLE" in SAMPLE_CATALOGUE.note
+    with pytest.raises(DesignError, match="outside the printable range"):
+        SAMPLE_CATALOGUE.setting_for(8e6)
+    with pytest.raises(DesignError, match="no extrapolation"):
+        SAMPLE_CATALOGUE.modulus(120)
+    with pytest.raises(DesignError, match="strictly monotone"):
+        Catalogue(np.array([10.0, 20, 30]), np.array([1e6, 3e6, 2e6]))
+
+
+def test_analytic_route_inverts_the_lumped_model():
+    # posture target: the lumped planar model gives k_i = T r_i / theta_i exactly
+    problem = parse_targets({"design": "paper_power", "targets": [
+        {"type": "posture", "tension": 8.0, "angles": [0.2, 0.4, 0.4]}]})
+    e = analytic_guess(problem, (1e5, 1e8))
+    joint = problem.chain.finger.modules[0].joint
+    k = e * joint.section.second_moment_z / joint.length
+    assert np.allclose(k * np.array([0.2, 0.4, 0.4]), 8.0 * 0.006, rtol=1e-12)
+
+
+def test_the_papers_power_moduli_come_out_of_their_fingertip_path():
+    result = synthesize(load_targets(target_path("paper_power_target")), PAPER_THREE)
+    assert np.allclose(result.discrete, [6.22e6, 3.02e6, 3.02e6])
+    # the path was made by this design and rounded to 10 um in the file: 9 residuals of at most
+    # 5e-6 m over the 1.05 mm length scale cost at most 9/2 (5e-6/1.05e-3)^2 = 1e-4
+    assert result.discrete_cost < 1e-4
+    # the rounded points leave a shallow valley: the continuous optimum lands within 2%
+    assert np.allclose(result.continuous, [6.22e6, 3.02e6, 3.02e6], rtol=2e-2)
+    assert result.method.startswith("exhaustive") and not result.interrupted
+
+
+def test_the_papers_pinch_moduli_come_out_of_the_pinch_behaviour():
+    result = synthesize(load_targets(target_path("paper_pinch_target")), PAPER_THREE)
+    assert np.allclose(result.discrete, [1.75e6, 6.22e6, 6.22e6])
+    assert np.allclose(result.infill(), [20, 100, 100])
+
+
+def test_posture_target_is_met_by_the_continuous_optimum():
+    problem = parse_targets({"design": "paper_power", "targets": [
+        {"type": "posture", "tension": 8.0, "angles": [0.25, 0.45, 0.4]}]})
+    result = synthesize(problem, SAMPLE_CATALOGUE)
+    eq = statics.solve(problem.chain, 8.0, problem.gravity, joint_values=result.continuous)
+    assert np.allclose(closing_angles(problem.chain, eq.q), [0.25, 0.45, 0.4], atol=1e-4)
+
+
+def test_bad_targets_are_named():
+    with pytest.raises(DesignError, match=r"targets\[0\]\.type"):
+        parse_targets({"design": "paper_power", "targets": [{"type": "grasp everything"}]})
+    with pytest.raises(DesignError, match=r"targets\[0\]\.angles"):
+        parse_targets({"design": "paper_power", "targets": [{"type": "posture", "tension": 1.0, "angles": [0.1]}]})
+    with pytest.raises(DesignError, match=r"targets\[0\]\.points"):
+        parse_targets({"design": "paper_power", "targets": [
+            {"type": "fingertip_path", "tensions": [1.0, 2.0], "points": [[0, 0.1, 0]]}]})
+
+
+def test_design_files_round_trip():
+    gripper = load_design("paper_pinch")
+    again = loads_design(dump_design(gripper))
+    for a, b in zip(gripper.fingers, again.fingers):
+        ca, cb = Chain.from_finger(a), Chain.from_finger(b)
+        assert np.array_equal(ca.stiffness, cb.stiffness) and np.array_equal(ca.base, cb.base)
+        qa = statics.solve(ca, 5.0, gripper.gravity).q
+        qb = statics.solve(cb, 5.0, again.gravity).q
+        assert np.array_equal(qa, qb)
+
+
+def test_design_and_export_commands(tmp_path):
+    cat = tmp_path / "cat.toml"
+    cat.write_text("setting = [20.0, 40.0, 100.0]\nyoungs_modulus = [1.75e6, 3.02e6, 6.22e6]\n")
+    res = CliRunner().invoke(main, ["design", "paper_power_target", "--catalogue", str(cat), "--out", str(tmp_path),
+                                    "--json"])
+    assert res.exit_code == 0, res.output
+    record = json.loads(res.stdout)
+    assert np.allclose(record["moduli_MPa"], [6.22, 3.02, 3.02]) and np.allclose(record["fill_density"], [100, 40, 40])
+    designed = tmp_path / "designed.toml"
+    assert designed.exists() and (tmp_path / "print_settings.csv").read_text().count("\n") == 7
+    res = CliRunner().invoke(main, ["export", str(designed), "--mjcf", "--out", str(tmp_path / "sim")])
+    assert res.exit_code == 0, res.output
+    res = CliRunner().invoke(main, ["export", str(designed), "--out", str(tmp_path)])
+    assert res.exit_code != 0 and "choose one of" in res.output
