@@ -2,9 +2,11 @@
 
     python benchmarks/bench_core.py [--batch 10000] [--no-peers]
 
-Problem: one finger of the built-in ``paper_power`` gripper (3 modules, torsion and
-both bendings per joint: 9 variables), tendon tension 2 N, gravity; the peers solve
-the same finger (benchmarks/peers). All timings are wall-clock on this machine, in one
+Problem: one finger of the built-in ``paper_power`` gripper with the paper's model
+(3 modules, one constant-strain piece each, torsion and both bendings: 9 variables),
+tendon tension 2 N, gravity; the peers solve the same finger (benchmarks/peers; their
+geometry is that of the peers' scripts, 15 x 4 mm joints, within 1e-9 m of softrigid).
+Also the built-in default model (six modes, two pieces: 36 variables). All timings are wall-clock on this machine, in one
 run, so that the ratios compare like with like.
 """
 
@@ -46,13 +48,23 @@ def main() -> None:
     parser.add_argument("--no-peers", action="store_true")
     args = parser.parse_args()
 
-    gripper = load_design("paper_power")
-    chain = Chain.from_finger(gripper.fingers[0])
-    # the peers' finger lies along +x and closes toward +y: same finger, base at the origin
     from dataclasses import replace
 
-    finger_x = replace(gripper.fingers[0], base_position=(0.0, 0.0, 0.0), base_rpy=(0.0, 0.0, 0.0))
+    gripper = load_design("paper_power")
+    default = gripper.fingers[0]
+    # the paper's model (torsion and both bendings, one piece: 9 variables), as the peers solve it
+    # with the peers' joint section (15 x 4 mm, benchmarks/peers), so that all solve one problem
+    from softrigid.model import Section
+
+    peer_section = Section.rectangle(0.015, 0.004)
+    paper = replace(default, modules=tuple(replace(m, joint=replace(m.joint, strain_modes=("kx", "ky", "kz"), pieces=1,
+                                                                    section=peer_section))
+                                           for m in default.modules))
+    chain = Chain.from_finger(paper)
+    # the peers' finger lies along +x and closes toward +y: same finger, base at the origin
+    finger_x = replace(paper, base_position=(0.0, 0.0, 0.0), base_rpy=(0.0, 0.0, 0.0))
     chain_x = Chain.from_finger(finger_x)
+    chain_default = Chain.from_finger(default)
     g = np.asarray(gripper.gravity)
     rows = []
 
@@ -70,6 +82,10 @@ def main() -> None:
     rows.append(("softrigid: warm-started equilibrium (T + 1%)", t_warm, f"{int(eq_w.iterations)} iterations"))
     t_np, _ = timed(lambda: statics.solve(chain_x, TENSION, g, options=reference).raise_if_failed(), 10)
     rows.append(("softrigid, numpy reference backend: from rest", t_np, f"{t_np / t_rest:.0f}x the compiled time"))
+
+    t_def, eq_d = timed(lambda: statics.solve(chain_default, TENSION, g, options=fast).raise_if_failed(), 30)
+    rows.append((f"softrigid: built-in default model ({chain_default.dof} variables), from rest", t_def,
+                 f"{int(eq_d.iterations)} iterations"))
 
     rng = np.random.default_rng(0)
     moduli = rng.uniform(1.5e6, 7.0e6, size=(args.batch, 3))
