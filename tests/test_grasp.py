@@ -112,3 +112,20 @@ def test_contact_specs_are_checked():
         parse_contacts("middle:tip", model)
     with pytest.raises(DesignError, match=r"\[0, 1\]"):
         Contact("left", 0, 1.5)
+
+
+def test_soft_finger_contacts_add_a_torsional_constraint():
+    model = CompiledGripper.from_gripper(load_design("paper_pinch"))
+    eqs = solve_gripper(model, 5.0)
+    contacts = parse_contacts("fingertips", model)
+    hard = analyze_grasp(model, eqs, contacts, contact_stiffness=1500.0)
+    soft = analyze_grasp(model, eqs, contacts, contact_stiffness=1500.0, contact_model="soft")
+    assert hard.grasp_matrix.shape == (6, 6) and soft.grasp_matrix.shape == (6, 8)
+    assert soft.hand_jacobian.shape == (8, 72)
+    # one more spring per contact, in parallel paths: the grasp can only get stiffer
+    assert np.linalg.eigvalsh(soft.grasp_stiffness - hard.grasp_stiffness).min() > -1e-9
+    # the extra column of each soft contact is its normal moment: [n; 0]
+    g = soft.grasp_matrix
+    assert np.allclose(g[:3, 3], soft.contact_normals[0]) and np.allclose(g[3:, 3], 0.0)
+    with pytest.raises(DesignError, match="contact_stiffness"):
+        analyze_grasp(model, eqs, contacts, contact_stiffness=-1.0)
