@@ -10,7 +10,7 @@ from softrigid.chain import Chain
 from softrigid.cli import main
 from softrigid.design import SAMPLE_CATALOGUE, Catalogue, load_targets, parse_targets, synthesize
 from softrigid.design.synthesis import analytic_guess
-from softrigid.design.targets import closing_angles
+from softrigid.kinematics import closing_angles
 from softrigid.errors import DesignError
 from softrigid.examples import target_path
 from softrigid.io.design import dump_design, load_design, loads_design

@@ -45,19 +45,6 @@ def main() -> None:
     """Modelling and design of soft-rigid modular grippers with screw theory."""
 
 
-def _bending_angles(chain, q) -> list[float]:
-    """Closing angle (rad) of each module's joint: the rotation about local z across it."""
-    from .kinematics import forward
-
-    state = forward(chain, q)
-    out = []
-    for m in range(chain.n_modules):
-        elems = chain.joint_elements(m)
-        g = np.linalg.inv(state.element_bases[elems[0]]) @ state.element_tips[elems[-1]]
-        out.append(float(np.arctan2(g[1, 0], g[0, 0])))
-    return out
-
-
 def _finger_record(name, eq) -> dict:
     pose = eq.tip_pose
     return {
@@ -96,7 +83,9 @@ def solve(design: str, tension: float, tip_force, tip_moment, finger: Optional[s
         for name, eq in results.items():
             chain = eq.chain
             tip = eq.tip_position * 1e3
-            angles = ", ".join(f"{np.degrees(a):.2f}" for a in _bending_angles(chain, eq.q))
+            from .kinematics import closing_angles
+
+            angles = ", ".join(f"{np.degrees(a):.2f}" for a in closing_angles(chain, eq.q))
             click.echo(f"finger {name}: tension {float(eq.tension):.4g} N, "
                        f"{'converged' if eq.converged else 'NOT converged'} in {int(eq.iterations)} iterations, "
                        f"residual {float(eq.residual):.2e}, {'stable' if eq.stable else 'UNSTABLE'}")

@@ -179,3 +179,16 @@ def forward(chain: Chain, q: ArrayLike) -> KinematicState:
         columns[..., chain.dof_slices[e]] = lie.adjoint(current) @ tan[..., e, :, :] @ chain.bases[e]
         current = tips[..., e, :, :] @ chain.after[e]
     return KinematicState(chain, q, qe, twists, bases, tips, columns)
+
+
+def closing_angles(chain: Chain, q: ArrayLike) -> Array:
+    """Closing angle (rad) of each module's joint, (..., n_modules): the rotation about the
+    joint's local z from its base to its tip (positive toward the closing side)."""
+    state = forward(chain, q)
+    out = []
+    for m in range(chain.n_modules):
+        elems = chain.joint_elements(m)
+        base, tip = state.element_bases[..., elems[0], :, :], state.element_tips[..., elems[-1], :, :]
+        rel = np.swapaxes(base[..., :3, :3], -1, -2) @ tip[..., :3, :3]
+        out.append(np.arctan2(rel[..., 1, 0], rel[..., 0, 0]))
+    return np.stack(out, axis=-1)

@@ -25,7 +25,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .catalogue import SAMPLE_CATALOGUE, Catalogue
-from .targets import DesignProblem, closing_angles, residuals
+from .targets import DesignProblem, residuals
 
 EXHAUSTIVE_LIMIT = 20_000
 BATCH = 512
@@ -205,4 +205,4 @@ def synthesize(problem: DesignProblem, catalogue: Catalogue = SAMPLE_CATALOGUE,
                         evaluated, method, interrupted, achieved)
 
 
-__all__ = ["synthesize", "analytic_guess", "DesignResult", "closing_angles"]
+__all__ = ["synthesize", "analytic_guess", "DesignResult"]

@@ -46,7 +46,7 @@ from ..chain import Chain
 from ..errors import DesignError
 from ..gripper import CompiledGripper, closing_sweep
 from ..io.design import load_design, resolve_design_path
-from ..kinematics import forward
+from ..kinematics import closing_angles, forward
 from ..statics import SolverOptions, solve
 
 if sys.version_info >= (3, 11):
@@ -182,18 +182,6 @@ def load_targets(path: Union[str, Path]) -> DesignProblem:
     except tomllib.TOMLDecodeError as err:
         raise DesignError("", f"{path} is not valid TOML: {err}") from None
     return parse_targets(data, str(path))
-
-
-def closing_angles(chain: Chain, q: np.ndarray) -> np.ndarray:
-    """Closing angle (rad) of each joint, (..., n_modules): rotation about local z across it."""
-    state = forward(chain, q)
-    out = []
-    for m in range(chain.n_modules):
-        elems = chain.joint_elements(m)
-        base, tip = state.element_bases[..., elems[0], :, :], state.element_tips[..., elems[-1], :, :]
-        rel = np.swapaxes(base[..., :3, :3], -1, -2) @ tip[..., :3, :3]
-        out.append(np.arctan2(rel[..., 1, 0], rel[..., 0, 0]))
-    return np.stack(out, axis=-1)
 
 
 def contact_points(chain: Chain, q: np.ndarray) -> np.ndarray:
