@@ -629,3 +629,141 @@ def evaluate_batch(d, q, tension, gravity, kscale, load_elem, load_point, load_f
         _evaluate(d, q[k], tension[k], gravity[k], kscale[k], load_elem, load_point, load_force[k],
                   load_moment[k], load_follower, tangent, r[k], a[k])
     return r, a
+
+
+# ----------------------------------------------------------------------------- solver
+@njit(cache=True)
+def _scaled_norm(r, scale):
+    out = 0.0
+    for i in range(r.shape[0]):
+        v = abs(r[i] * scale[i])
+        if not v <= out:  # also catches NaN
+            out = v
+    return out
+
+
+@njit(cache=True)
+def _gauss_solve(a, b, work, out):
+    """Solve ``a x = b`` by Gaussian elimination with partial pivoting (small dense systems;
+    LAPACK's per-call overhead dominates at these sizes inside a parallel loop).
+    ``work`` (n, n + 1) is a workspace. Returns False if ``a`` is singular."""
+    n = b.shape[0]
+    for i in range(n):
+        for j in range(n):
+            work[i, j] = a[i, j]
+        work[i, n] = b[i]
+    for c in range(n):
+        p = c
+        big = abs(work[c, c])
+        for i in range(c + 1, n):
+            if abs(work[i, c]) > big:
+                big, p = abs(work[i, c]), i
+        if not big > 0.0:
+            return False
+        if p != c:
+            for j in range(c, n + 1):
+                work[c, j], work[p, j] = work[p, j], work[c, j]
+        inv = 1.0 / work[c, c]
+        for i in range(c + 1, n):
+            f = work[i, c] * inv
+            if f != 0.0:
+                for j in range(c + 1, n + 1):
+                    work[i, j] -= f * work[c, j]
+    for i in range(n - 1, -1, -1):
+        acc = work[i, n]
+        for j in range(i + 1, n):
+            acc -= work[i, j] * out[j]
+        out[i] = acc / work[i, i]
+    return True
+
+
+@njit(cache=True)
+def _solve_one(d, q, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, load_follower,
+               scale, tol, max_iter, max_steps, first_step, min_step, line_steps, r, a):
+    """Newton with line search and load stepping for one problem (as statics.solve)."""
+    n = q.shape[0]
+    lam, step, its, steps = 0.0, first_step, 0, 0
+    qn = q.copy()
+    q_try = np.empty(n)
+    r_try = np.empty(n)
+    a_try = np.empty((n, n))
+    g = np.empty(3)
+    lf = np.empty_like(load_force)
+    lm = np.empty_like(load_moment)
+    dq = np.empty(n)
+    minus_r = np.empty(n)
+    work = np.empty((n, n + 1))
+    while lam < 1.0 and steps < max_steps:
+        target = min(lam + step, 1.0)
+        steps += 1
+        for i in range(3):
+            g[i] = gravity[i] * target
+        for k in range(lf.shape[0]):
+            for i in range(3):
+                lf[k, i] = load_force[k, i] * target
+                lm[k, i] = load_moment[k, i] * target
+        for i in range(n):
+            qn[i] = q[i]
+        _evaluate(d, qn, tension * target, g, kscale, load_elem, load_point, lf, lm, load_follower, True, r, a)
+        norm = _scaled_norm(r, scale)
+        ok = norm <= tol
+        k = 0
+        while not ok and k < max_iter and np.isfinite(norm):
+            for i in range(n):
+                minus_r[i] = -r[i]
+            if not _gauss_solve(a, minus_r, work, dq):  # a singular tangent: this load step fails
+                break
+            alpha = 1.0
+            n_try = np.inf
+            for ls in range(line_steps + 1):
+                for i in range(n):
+                    q_try[i] = qn[i] + alpha * dq[i]
+                _evaluate(d, q_try, tension * target, g, kscale, load_elem, load_point, lf, lm, load_follower, True,
+                          r_try, a_try)
+                n_try = _scaled_norm(r_try, scale)
+                if n_try <= norm * (1 - 1e-4 * alpha) + tol:
+                    break
+                alpha *= 0.5
+            for i in range(n):
+                qn[i] = q_try[i]
+                r[i] = r_try[i]
+                for j in range(n):
+                    a[i, j] = a_try[i, j]
+            norm = n_try
+            k += 1
+            its += 1
+            ok = norm <= tol
+        if ok:
+            for i in range(n):
+                q[i] = qn[i]
+            lam = target
+            step = min(step * 2.0, 1.0)
+        else:
+            step *= 0.5
+            if step < min_step:
+                break
+    if lam < 1.0:  # report the residual of the last accepted state at the full load
+        _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, load_follower, True,
+                  r, a)
+    return lam, its, steps
+
+
+@njit(parallel=True, cache=True)
+def solve_batch(d, q, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, load_follower,
+                scale, tol, max_iter, max_steps, first_step, min_step, line_steps):
+    """Equilibria of B problems in parallel, from starting points ``q`` (B, n), updated in place.
+
+    Returns the load factor reached (B,), iterations (B,), load steps (B,), and the residual
+    (B, n) and tangent (B, n, n) at the last accepted state and the full load.
+    """
+    batch, n = q.shape
+    lam = np.zeros(batch)
+    its = np.zeros(batch, dtype=np.int64)
+    steps = np.zeros(batch, dtype=np.int64)
+    r = np.zeros((batch, n))
+    a = np.zeros((batch, n, n))
+    for k in prange(batch):
+        lam[k], its[k], steps[k] = _solve_one(d, q[k], tension[k], gravity[k], kscale[k], load_elem, load_point,
+                                              load_force[k], load_moment[k], load_follower, scale[k], tol, max_iter,
+                                              max_steps, first_step, min_step, line_steps, r[k], a[k])
+    return lam, its, steps, r, a

@@ -526,7 +526,10 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
     gravity = np.ascontiguousarray(np.broadcast_to(gravity, batch + (3,)).reshape(size, 3))
     flat_loads = [Wrench(l.frame, np.broadcast_to(l.force, batch + (3,)).reshape(size, 3),
                          np.broadcast_to(l.moment, batch + (3,)).reshape(size, 3), l.point, l.follower) for l in loads]
-    if resolve_backend(options.backend, size) == "compiled":
+    backend = resolve_backend(options.backend, size)
+    if backend == "compiled" and chain.reduction is None:
+        return _solve_compiled(chain, batch, q, tension, gravity, flat_loads, k, scale, options)
+    if backend == "compiled":
         evaluate = _compiled_evaluator(chain, tension, gravity, flat_loads, k)
     else:
         def evaluate(idx, q, lam):
@@ -611,22 +614,60 @@ def resolve_backend(backend: str, work: int) -> str:
     return "compiled" if fast and compiled_available() else "numpy"
 
 
-def _compiled_evaluator(chain: Chain, tension: Array, gravity: Array, loads: Sequence[Wrench], k: Array):
-    """``evaluate(idx, q, lam) -> (r, dr/dq)`` of the members ``idx`` of a flat batch, on the numba kernel."""
-    from ._compiled import evaluate_batch
-
-    data = chain.kernel_data
-    nominal = np.diagonal(chain.stiffness)
-    diag = np.diagonal(k, axis1=-2, axis2=-1)
-    kscale = np.where(nominal != 0, diag / np.where(nominal != 0, nominal, 1.0), 1.0)
+def _load_arrays(chain: Chain, loads: Sequence[Wrench], size: int):
     if any(not np.allclose(l.frame.offset[:3, :3], np.eye(3)) for l in loads):  # pragma: no cover - frames are translations
         raise DesignError("loads", "the compiled backend takes loads on frames offset by translations only")
     load_elem = np.array([l.frame.element for l in loads], dtype=np.int64)
     load_point = np.array([l.frame.offset[:3, 3] + l.point for l in loads], dtype=float).reshape(-1, 3)
     follower = np.array([l.follower for l in loads], dtype=np.bool_)
-    size = tension.shape[0]
     lf = np.stack([l.force for l in loads], axis=1) if loads else np.zeros((size, 0, 3))
     lm = np.stack([l.moment for l in loads], axis=1) if loads else np.zeros((size, 0, 3))
+    return load_elem, load_point, follower, np.ascontiguousarray(lf), np.ascontiguousarray(lm)
+
+
+def _kscale(chain: Chain, k: Array) -> Array:
+    nominal = np.diagonal(chain.stiffness)
+    diag = np.diagonal(k, axis1=-2, axis2=-1)
+    return np.ascontiguousarray(np.where(nominal != 0, diag / np.where(nominal != 0, nominal, 1.0), 1.0))
+
+
+def _solve_compiled(chain: Chain, batch, q, tension, gravity, loads, k, scale, options: SolverOptions) -> Equilibrium:
+    """The whole Newton / load-stepping solve inside the numba kernel (chains without reduction)."""
+    from ._compiled import solve_batch
+
+    size, n = q.shape
+    load_elem, load_point, follower, lf, lm = _load_arrays(chain, loads, size)
+    q = np.ascontiguousarray(q)
+    lam, iterations, load_steps, r, a = solve_batch(
+        chain.kernel_data, q, tension, gravity, _kscale(chain, k), load_elem, load_point, lf, lm, follower,
+        np.ascontiguousarray(scale), options.tolerance, options.max_iterations, options.max_load_steps,
+        options.initial_load_step, options.min_load_step, 8 if options.line_search else 0)
+    rs = np.abs(r * scale).max(axis=-1)
+    converged = (lam >= 1.0) & (rs <= options.tolerance)
+    message = ""
+    if not np.all(converged):
+        bad = np.flatnonzero(~converged)
+        message = (f"Newton did not converge: {bad.size} of {size} problems stopped, the first at load factor "
+                   f"{float(lam[bad[0]]):.4g} (tension {float(tension[bad[0]] * lam[bad[0]]):.4g} N of "
+                   f"{float(tension[bad[0]]):.4g} N)") + _diagnose(chain, q[bad])
+    kt = -a
+    eig = _min_real_eigenvalue(kt)
+
+    def shaped(x, tail=()):
+        return x.reshape(batch + tail)
+
+    return Equilibrium(chain, shaped(q, (n,)), shaped(converged), shaped(iterations), shaped(load_steps),
+                       shaped(np.abs(r).max(axis=-1)), shaped(rs), shaped(eig), shaped(eig > 0), shaped(tension),
+                       message, shaped(kt, (n, n)), shaped(k, (n, n)))
+
+
+def _compiled_evaluator(chain: Chain, tension: Array, gravity: Array, loads: Sequence[Wrench], k: Array):
+    """``evaluate(idx, q, lam) -> (r, dr/dq)`` of the members ``idx`` of a flat batch, on the numba kernel."""
+    from ._compiled import evaluate_batch
+
+    data = chain.kernel_data
+    kscale = _kscale(chain, k)
+    load_elem, load_point, follower, lf, lm = _load_arrays(chain, loads, tension.shape[0])
 
     p = chain.reduction
     if p is None:
