@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from softrigid.chain import Chain
-from softrigid.model import Finger, Material, Module, RevoluteJoint, RigidLink, Section, SoftJoint, Tendon
+from softrigid.model import Finger, Material, Module, RigidLink, Section, SoftJoint, Tendon
 
 TPU = Material.from_poisson("tpu", 6.22e6, 0.45, 1200.0)
 SECTION = Section.rectangle(0.015, 0.004)

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from softrigid import statics
 from softrigid.errors import DesignError
 from softrigid.grasp import Contact, analyze_grasp, grasp_manipulability, parse_contacts, stiffness_ellipse
 from softrigid.gripper import CompiledGripper, solve_gripper

@@ -289,11 +289,6 @@ class Chain:
             padded_bases=_padded([b.T for b in bases]),
         )
 
-    def module_dofs(self, module: int) -> slice:
-        """Slice of q holding the variables of one module's joint."""
-        elems = np.flatnonzero(self.element_module == module)
-        return slice(self.dof_slices[elems[0]].start, self.dof_slices[elems[-1]].stop)
-
     def joint_elements(self, module: int) -> np.ndarray:
         return np.flatnonzero(self.element_module == module)
 

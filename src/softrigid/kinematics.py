@@ -21,7 +21,6 @@ contracted with wrenches, in :mod:`softrigid.statics`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray

@@ -28,7 +28,7 @@ carry leading batch axes, and one call solves every member.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional, Sequence, Union
+from typing import Optional, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -169,7 +169,6 @@ def _assemble(chain: Chain, state: KinematicState, tension: Array, gravity: Arra
     n, n_el = chain.n_element_dof, chain.n_elements
     elem = chain.dof_element
     cols = state.columns
-    omega, vel = cols[..., :3, :], cols[..., 3:, :]
     parts = {}
     derivative = np.zeros(batch + (n, n)) if tangent else None
     t = tension[..., None]

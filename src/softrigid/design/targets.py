@@ -36,16 +36,16 @@ stiffnesses as log ratios. The design cost is the weighted sum of squares.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Sequence, Union
+from typing import Optional, Union
 
 import numpy as np
 
 from ..chain import Chain
 from ..errors import DesignError
 from ..gripper import CompiledGripper, closing_sweep
-from ..io.design import load_design, resolve_design_path
+from ..io.design import load_design
 from ..kinematics import closing_angles, forward
 from ..statics import SolverOptions, solve
 
