@@ -104,3 +104,18 @@ def test_design_and_export_commands(tmp_path):
     assert res.exit_code == 0, res.output
     res = CliRunner().invoke(main, ["export", str(designed), "--out", str(tmp_path)])
     assert res.exit_code != 0 and "choose one of" in res.output
+
+
+def test_analytic_sensitivities_match_finite_differences():
+    from softrigid.design.targets import residual_jacobian, residuals
+
+    problem = parse_targets({"design": "paper_power", "targets": [
+        {"type": "fingertip_path", "tensions": [3.0, 6.0], "points": [[-0.03, 0.1, 0.0], [-0.01, 0.09, 0.0]]},
+        {"type": "posture", "tension": 5.0, "angles": [0.1, 0.2, 0.2], "weight": 2.0}]})
+    x = np.log([5e6, 2.5e6, 3.5e6])
+    analytic = residual_jacobian(problem, np.exp(x))
+    h = 1e-5
+    fd = np.stack([(residuals(problem, np.exp(x + h * e)[None])[0][0] - residuals(problem, np.exp(x - h * e)[None])[0][0])
+                   / (2 * h) for e in np.eye(3)], axis=1)
+    # central differences of solves converged to 1e-10: error ~1e-10/h + h^2
+    assert np.allclose(analytic, fd, atol=1e-4 * np.abs(fd).max())

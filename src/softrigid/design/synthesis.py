@@ -7,8 +7,9 @@ Three stages (the paper's route, then the full model, then the printer):
    wanted closing angles (``posture`` targets) directly, and from fingertip targets by a
    least-squares fit of that closed-form model; a fast first guess.
 2. *continuous*: bounded least squares (scipy) on ``log E`` with the full soft-rigid
-   model; the Jacobian of the residuals comes from one batched solve of the design and
-   its ``n`` perturbations (forward differences in ``log E``).
+   model; the Jacobian of the residuals is analytic where the targets allow it (fingertip
+   positions, paths and postures: the equilibrium's sensitivity ``-K_t^-1 K_j (q - q*)``),
+   else from one batched solve of the design and its ``n`` perturbations.
 3. *discrete*: the best combination of printable moduli: exhaustive (batched) when the
    catalogue is small enough, else a neighbourhood search (every single-joint change,
    repeated until none helps) started from every floor/ceiling rounding of the
@@ -25,7 +26,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .catalogue import SAMPLE_CATALOGUE, Catalogue
-from .targets import DesignProblem, residuals
+from .targets import DesignProblem, residual_jacobian, residuals
 
 EXHAUSTIVE_LIMIT = 20_000
 BATCH = 512
@@ -139,6 +140,9 @@ def synthesize(problem: DesignProblem, catalogue: Catalogue = SAMPLE_CATALOGUE,
         return evaluate(np.exp(x)[None])[0]
 
     def jac(x):
+        analytic = residual_jacobian(problem, np.exp(x))
+        if analytic is not None:
+            return analytic
         pts = np.exp(np.vstack([x, x + step * np.eye(n)]))
         r = evaluate(pts)
         return ((r[1:] - r[0]) / step).T

@@ -288,3 +288,55 @@ def residuals(problem: DesignProblem, moduli: np.ndarray) -> tuple[np.ndarray, d
         r = np.where(ok[:, None], r, 1e3)
         parts.append(w * r)
     return np.concatenate(parts, axis=-1), achieved
+
+
+SENSITIVE_TARGETS = ("fingertip_path", "fingertip_position", "posture")
+"""Targets whose residuals have analytic sensitivities to the moduli (through the tangent
+stiffness of the equilibrium); the others are differentiated by finite differences."""
+
+
+def equilibrium_sensitivity(eq, chain: Chain) -> np.ndarray:
+    """``dq/dlog E_j`` (n, n_modules) of one equilibrium, by the implicit function theorem.
+
+    ``r(q, E) = Q(q) - K(E) (q - q*) = 0`` with ``K`` linear in each joint's modulus ``E_j``
+    (rows of module ``j``): ``dr/dlog E_j = -K_j (q - q*)`` and ``dr/dq = -K_t``, so
+    ``dq/dlog E_j = -K_t^-1 K_j (q - q*)``.
+    """
+    dq = eq.q - chain.rest_q
+    k = eq.joint_stiffness
+    cols = []
+    for j in range(chain.n_modules):
+        rows = chain.stiffness_groups == j
+        cols.append(-(k * rows[:, None]) @ dq)
+    return np.linalg.solve(eq.tangent_stiffness, np.stack(cols, axis=1))
+
+
+def residual_jacobian(problem: DesignProblem, moduli: np.ndarray) -> Optional[np.ndarray]:
+    """Analytic ``d residuals / d log E`` (r, n_modules) of one design, or ``None`` when a
+    target has no analytic sensitivity (or a solve fails)."""
+    if any(t.kind not in SENSITIVE_TARGETS for t in problem.targets):
+        return None
+    chain, g = problem.chain, problem.gravity
+    moduli = np.asarray(moduli, dtype=float)
+    blocks = []
+    for t in problem.targets:
+        p = t.params
+        w = np.sqrt(t.weight)
+        tensions = p["tensions"] if t.kind == "fingertip_path" else [p["tension"]]
+        q = None
+        for tension in tensions:
+            eq = solve(chain, tension, g, joint_values=moduli, q0=q, options=DESIGN_SOLVER)
+            if not eq.converged:
+                return None
+            q = eq.q
+            dq = equilibrium_sensitivity(eq, chain)
+            if t.kind == "posture":
+                # the kinematic map q -> closing angles by central differences (no solves)
+                eps = 1e-7
+                dang = np.stack([(closing_angles(chain, q + eps * e) - closing_angles(chain, q - eps * e)) / (2 * eps)
+                                 for e in np.eye(chain.dof)], axis=-1)
+                blocks.append(w * dang @ dq / 0.1)
+            else:
+                jp = forward(chain, q).point_jacobian(chain.tip_frame)
+                blocks.append(w * jp @ dq / problem.length_scale)
+    return np.vstack(blocks)
