@@ -81,3 +81,16 @@ def test_manipulability_and_force_ellipsoids_are_dual():
     # the angle metric: a straight pin-jointed view of the joint bend rates
     jac = ell.jacobian[3:] / np.repeat(eq.chain.lengths, 3)
     assert np.allclose(np.sort(m.semi_axes**2), np.sort(np.linalg.eigvalsh(jac @ jac.T)), rtol=1e-10)
+
+
+def test_projection_of_an_ellipsoid_on_a_plane():
+    from softrigid.ellipsoids import Ellipsoid
+
+    rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # axes: y, -x, z
+    ell = Ellipsoid("e", np.array([1.0, 2.0, 3.0]), np.array([3.0, 2.0, 1.0]), rot, "m")
+    centre, shape = ell.projected(np.array([[1.0, 0, 0], [0, 1.0, 0]]))
+    # semi-axis 3 along y and 2 along x: the shadow on x-y is diag(2^2, 3^2)
+    assert np.allclose(centre, [1.0, 2.0]) and np.allclose(shape, np.diag([4.0, 9.0]))
+    tilted = np.array([[1.0, 0, 0], [0, 1 / np.sqrt(2), 1 / np.sqrt(2)]])
+    _, shape = ell.projected(tilted)
+    assert np.isclose(shape[1, 1], (9.0 + 1.0) / 2)  # y and z semi-axes seen at 45 degrees
