@@ -90,8 +90,10 @@ def test_degree_zero_polynomial_equals_one_constant_strain_piece_and_tangent_is_
                                      [statics.Wrench(chain.tip_frame, force=np.array([[0.1, 0.2, 0.3]]))],
                                      chain.stiffness[None])
     r, t = ev(np.arange(1), q[None], np.ones(1))
-    assert np.allclose(r[0], f.residual, atol=1e-12 * np.abs(f.residual).max())
-    assert np.allclose(t[0], f.tangent, atol=1e-12 * np.abs(f.tangent).max())
+    # P^T A_e P sums over the element variables in two orders of operations: rounding of
+    # ~m eps |A_e| with |A_e| up to ~1e3 |A_q| here
+    assert np.allclose(r[0], f.residual, atol=1e-10 * np.abs(f.residual).max())
+    assert np.allclose(t[0], f.tangent, atol=1e-10 * np.abs(f.tangent).max())
     # Jacobians in generalized coordinates
     state = kinematics.forward(chain, q)
     jac = state.spatial_jacobian(chain.tip_frame)
