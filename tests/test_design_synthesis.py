@@ -119,3 +119,25 @@ def test_analytic_sensitivities_match_finite_differences():
                    / (2 * h) for e in np.eye(3)], axis=1)
     # central differences of solves converged to 1e-10: error ~1e-10/h + h^2
     assert np.allclose(analytic, fd, atol=1e-4 * np.abs(fd).max())
+
+
+def test_stiffness_target_vanishes_at_the_designs_own_stiffness():
+    from softrigid.design.targets import residuals
+    from softrigid.ellipsoids import fingertip_ellipsoids
+
+    gripper = load_design("paper_power")
+    chain = Chain.from_finger(gripper.fingers[0])
+    moduli = np.array([[5e6, 2.5e6, 3.5e6], [2e6, 4e6, 6e6]])
+    batch = statics.solve(chain, 8.0, gripper.gravity, joint_values=moduli)
+    for b in range(2):
+        # a member of a batched result is the single solve of that design
+        single = statics.solve(chain, 8.0, gripper.gravity, joint_values=moduli[b])
+        assert np.allclose(batch.member(b).q, single.q, atol=1e-8)
+    own = fingertip_ellipsoids(statics.solve(chain, 8.0, gripper.gravity, joint_values=moduli[0]),
+                               "tension-held").stiffness_linear.semi_axes
+    problem = parse_targets({"design": "paper_power", "targets": [
+        {"type": "stiffness", "tension": 8.0, "principal": own.tolist()}]})
+    r, achieved = residuals(problem, moduli)
+    assert np.allclose(r[0], 0.0, atol=1e-6)  # log ratios of equal stiffnesses
+    assert np.all(np.abs(r[1]) > 1e-2)  # another design has another stiffness
+    assert np.allclose(achieved[0][0], own, rtol=1e-6)

@@ -145,6 +145,8 @@ def close(design: str, tension_max: float, steps: int, finger: Optional[str], no
 @click.argument("design")
 def validate(design: str) -> None:
     """Check DESIGN and print what is wrong, or a summary of it."""
+    from .model import SoftJoint
+
     model = _load(design)
     g = model.gripper
     click.echo(f"{design}: valid design{(' ' + repr(g.name)) if g.name else ''}")
@@ -155,7 +157,7 @@ def validate(design: str) -> None:
                    f"length {f.length * 1e3:.1f} mm, base at {[round(x * 1e3, 2) for x in f.base_position]} mm")
         for i, m in enumerate(f.modules):
             j = m.joint
-            if hasattr(j, "material"):
+            if isinstance(j, SoftJoint):
                 desc = (f"soft joint {j.name or i}: {j.length * 1e3:g} mm, E {j.material.youngs_modulus / 1e6:g} MPa, "
                         f"modes {' '.join(j.strain_modes)}, {j.pieces} piece(s), k_z = EI/L {j.bending_stiffness:.4g} N*m/rad")
             else:

@@ -204,13 +204,13 @@ def analyze_grasp(model: CompiledGripper, equilibria: dict[str, Equilibrium], co
     offsets = np.cumsum([0] + [c.dof for c in chains])
     index = {c.finger.name: i for i, c in enumerate(chains)}
     points, normals, rows_v, rows_w = [], [], [], []
+    states = {c.finger.name: forward(c, equilibria[c.finger.name].q) for c in chains if c.finger.name in equilibria}
     for contact in contacts:
         if contact.finger not in index:
             model.chain(contact.finger)  # raises, naming the fingers
         i = index[contact.finger]
-        chain, eq = chains[i], equilibria[contact.finger]
+        chain, state = chains[i], states[contact.finger]
         frame, local = _contact_frame(chain, contact)
-        state = forward(chain, eq.q)
         pose = state.pose(frame)
         jac = np.zeros((6, offsets[-1]))
         jac[:, offsets[i]:offsets[i + 1]] = state.hybrid_jacobian(frame, local)

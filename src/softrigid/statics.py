@@ -28,6 +28,7 @@ carry leading batch axes, and one call solves every member.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Optional, Sequence
 
 import numpy as np
@@ -467,9 +468,20 @@ class Equilibrium:
     tangent_stiffness: Optional[Array] = field(default=None, repr=False)
     joint_stiffness: Optional[Array] = field(default=None, repr=False)
 
-    @property
+    @cached_property
     def state(self) -> KinematicState:
+        """Kinematics at the solution (computed once)."""
         return forward(self.chain, self.q)
+
+    def member(self, index) -> "Equilibrium":
+        """One problem of a batched result, as an unbatched Equilibrium (no re-solve)."""
+        def pick(x):
+            return None if x is None else np.asarray(x)[index]
+
+        return Equilibrium(self.chain, pick(self.q), pick(self.converged), pick(self.iterations),
+                           pick(self.load_steps), pick(self.residual), pick(self.scaled_residual),
+                           pick(self.min_stiffness_eigenvalue), pick(self.stable), pick(self.tension), self.message,
+                           pick(self.tangent_stiffness), pick(self.joint_stiffness))
 
     @property
     def tip_pose(self) -> Array:

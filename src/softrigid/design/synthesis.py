@@ -151,11 +151,11 @@ def synthesize(problem: DesignProblem, catalogue: Catalogue = SAMPLE_CATALOGUE,
     x0 = np.log(np.clip(initial, lo, hi))
     try:
         fit = least_squares(fun, x0, jac=jac, bounds=(np.log(lo), np.log(hi)), x_scale="jac", max_nfev=60)
-        x_best = fit.x
+        x_best, continuous_cost = fit.x, float(fit.cost)  # fit.cost = 1/2 sum r^2, as _cost
     except KeyboardInterrupt:
         interrupted, x_best = True, x0
+        continuous_cost = float(_cost(evaluate(np.exp(x0)[None]))[0])
     continuous = np.exp(x_best)
-    continuous_cost = float(_cost(evaluate(continuous[None]))[0])
     say(f"continuous optimum: {np.round(continuous / 1e6, 3).tolist()} MPa, cost {continuous_cost:.4g}")
 
     levels = catalogue.printable_moduli

@@ -252,10 +252,8 @@ def residuals(problem: DesignProblem, moduli: np.ndarray) -> tuple[np.ndarray, d
                 achieved[i] = dist
             else:
                 vals = np.full((batch, 3), np.nan)
-                for b in range(batch):
-                    if eq.converged[b]:
-                        one = solve(chain, p["tension"], g, joint_values=moduli[b], q0=eq.q[b])
-                        vals[b] = fingertip_ellipsoids(one, "tension-held").stiffness_linear.semi_axes
+                for b in np.flatnonzero(eq.converged & eq.stable):
+                    vals[b] = fingertip_ellipsoids(eq.member(b), "tension-held").stiffness_linear.semi_axes
                 finite = np.isfinite(vals)
                 r = np.where(finite, np.log(np.where(finite, vals, 1.0) / p["principal"]), 10.0)
                 achieved[i] = vals
