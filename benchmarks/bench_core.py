@@ -25,9 +25,9 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "peers"))
 
-from softrigid import statics  # noqa: E402
-from softrigid.chain import Chain  # noqa: E402
-from softrigid.gripper import closing_sweep  # noqa: E402
+from softrigid.mechanics import statics  # noqa: E402
+from softrigid.mechanics.chain import Chain  # noqa: E402
+from softrigid.analysis.gripper import closing_sweep  # noqa: E402
 from softrigid.io.design import load_design  # noqa: E402
 
 TENSION = 2.0
@@ -105,7 +105,7 @@ def main() -> None:
 
     env = dict(os.environ)
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "softrigid.cli", "solve", "paper_power", "--json"], check=True,
+    subprocess.run([sys.executable, "-m", "softrigid.app.cli", "solve", "paper_power", "--json"], check=True,
                    capture_output=True, env=env)
     t_cli = time.perf_counter() - t0
     rows.append(("command line: `softrigid solve paper_power --json`", t_cli, "process start to exit"))

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from softrigid.chain import Chain
+from softrigid.mechanics.chain import Chain
 from softrigid.model import Finger, Material, Module, RigidLink, Section, SoftJoint, Tendon
 
 TPU = Material.from_poisson("tpu", 6.22e6, 0.45, 1200.0)

@@ -5,7 +5,7 @@ import json
 import numpy as np
 from click.testing import CliRunner
 
-from softrigid.cli import main
+from softrigid.app.cli import main
 from softrigid.examples import example_path
 
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from softrigid import statics
-from softrigid.chain import Chain
+from softrigid.mechanics import statics
+from softrigid.mechanics.chain import Chain
 from softrigid.model import Finger, Material, Module, RevoluteJoint, RigidLink, Section, SoftJoint, Tendon
 
 from conftest import ALL_MODES, random_q, soft_finger

@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from softrigid.chain import Chain
-from softrigid.cli import main
+from softrigid.mechanics.chain import Chain
+from softrigid.app.cli import main
 from softrigid.design import SAMPLE_CATALOGUE, Catalogue, load_targets, parse_targets, synthesize
 from softrigid.design.synthesis import analytic_guess
-from softrigid.kinematics import closing_angles
+from softrigid.mechanics.kinematics import closing_angles
 from softrigid.errors import DesignError
 from softrigid.examples import target_path
 from softrigid.io.design import dump_design, load_design, loads_design
-from softrigid import statics
+from softrigid.mechanics import statics
 
 PAPER_THREE = Catalogue(SAMPLE_CATALOGUE.setting, SAMPLE_CATALOGUE.youngs_modulus, printable=[20, 40, 100],
                         name="the paper's three printable moduli")
@@ -123,7 +123,7 @@ def test_analytic_sensitivities_match_finite_differences():
 
 def test_stiffness_target_vanishes_at_the_designs_own_stiffness():
     from softrigid.design.targets import residuals
-    from softrigid.ellipsoids import fingertip_ellipsoids
+    from softrigid.analysis.ellipsoids import fingertip_ellipsoids
 
     gripper = load_design("paper_power")
     chain = Chain.from_finger(gripper.fingers[0])

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from softrigid import statics
-from softrigid.chain import Chain
-from softrigid.ellipsoids import fingertip_ellipsoids
+from softrigid.mechanics import statics
+from softrigid.mechanics.chain import Chain
+from softrigid.analysis.ellipsoids import fingertip_ellipsoids
 from softrigid.errors import DesignError
 
 from conftest import SECTION, TPU, rod, soft_finger
@@ -84,7 +84,7 @@ def test_manipulability_and_force_ellipsoids_are_dual():
 
 
 def test_projection_of_an_ellipsoid_on_a_plane():
-    from softrigid.ellipsoids import Ellipsoid
+    from softrigid.analysis.ellipsoids import Ellipsoid
 
     rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # axes: y, -x, z
     ell = Ellipsoid("e", np.array([1.0, 2.0, 3.0]), np.array([3.0, 2.0, 1.0]), rot, "m")

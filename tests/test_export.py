@@ -9,8 +9,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from softrigid import statics
-from softrigid.chain import Chain
+from softrigid.mechanics import statics
+from softrigid.mechanics.chain import Chain
 from softrigid.errors import DesignError
 from softrigid.export import (
     cylinder_volume_deficit,

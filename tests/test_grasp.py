@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from softrigid.errors import DesignError
-from softrigid.grasp import Contact, analyze_grasp, grasp_manipulability, parse_contacts, stiffness_ellipse
-from softrigid.gripper import CompiledGripper, solve_gripper
+from softrigid.analysis.grasp import Contact, analyze_grasp, grasp_manipulability, parse_contacts, stiffness_ellipse
+from softrigid.analysis.gripper import CompiledGripper, solve_gripper
 from softrigid.io.design import load_design
 from softrigid.model import Finger, Gripper, Module, RevoluteJoint, RigidLink, Tendon
 

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from softrigid import kinematics, lie
-from softrigid.chain import Chain
+from softrigid.mechanics import kinematics
+from softrigid.se3 import lie
+from softrigid.mechanics.chain import Chain
 
 from conftest import random_q, rod, soft_finger
 

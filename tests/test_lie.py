@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from softrigid import lie
-from softrigid import _series
+from softrigid.se3 import lie
+from softrigid.se3 import _series
 
 twists = arrays(np.float64, 6, elements=st.floats(-3.0, 3.0))
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from softrigid import statics
-from softrigid.chain import Chain
+from softrigid.mechanics import statics
+from softrigid.mechanics.chain import Chain
 
 from conftest import soft_finger
 

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from softrigid import lie
-from softrigid.rod import ROD_SERIES_SWITCH, first_moment, first_moment_derivatives, rod_scalars
+from softrigid.se3 import lie
+from softrigid.se3.rod import ROD_SERIES_SWITCH, first_moment, first_moment_derivatives, rod_scalars
 
 
 def twist(theta, seed):

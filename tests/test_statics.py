@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from softrigid import kinematics, statics
-from softrigid.chain import Chain
+from softrigid.mechanics import kinematics, statics
+from softrigid.mechanics.chain import Chain
 from softrigid.errors import DesignError
 from softrigid.model import Finger, Module, RevoluteJoint, RigidLink, Tendon
 

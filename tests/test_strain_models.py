@@ -4,8 +4,8 @@ and agreement between the two ways of describing the same joint."""
 import numpy as np
 import pytest
 
-from softrigid import kinematics, statics
-from softrigid.chain import Chain
+from softrigid.mechanics import kinematics, statics
+from softrigid.mechanics.chain import Chain
 from softrigid.errors import DesignError
 from softrigid.io.design import loads_design
 from softrigid.model import Finger, Module, RigidLink, SoftJoint, Tendon

@@ -12,7 +12,7 @@ for k,e in list(f.items()):
         print(f"_D{k} = (" + ", ".join(repr(float(h.coeff(t,2*i))) for i in range(N//2)) + ")")
 
 
-# --- rod first-moment functions (softrigid.rod)
+# --- rod first-moment functions (softrigid.se3.rod)
 e3 = (t - sp.sin(t)) / t**3
 e4 = (t**2 / 2 - 1 + sp.cos(t)) / t**4
 rod = {"E3": e3, "E4": e4}

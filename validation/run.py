@@ -26,8 +26,8 @@ sys.path.insert(0, str(HERE))
 
 import continuum  # noqa: E402
 
-from softrigid import statics  # noqa: E402
-from softrigid.chain import Chain  # noqa: E402
+from softrigid.mechanics import statics  # noqa: E402
+from softrigid.mechanics.chain import Chain  # noqa: E402
 from softrigid.io.design import load_design  # noqa: E402
 from softrigid.model import Finger, Material, Module, Section, SoftJoint, Tendon  # noqa: E402
 

@@ -42,12 +42,12 @@ from typing import Optional, Union
 
 import numpy as np
 
-from ..chain import Chain
+from ..mechanics.chain import Chain
 from ..errors import DesignError
-from ..gripper import CompiledGripper, closing_sweep
+from ..analysis.gripper import CompiledGripper, closing_sweep
 from ..io.design import load_design
-from ..kinematics import closing_angles, forward
-from ..statics import SolverOptions, solve
+from ..mechanics.kinematics import closing_angles, forward
+from ..mechanics.statics import SolverOptions, solve
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -212,7 +212,7 @@ def residuals(problem: DesignProblem, moduli: np.ndarray) -> tuple[np.ndarray, d
 
     Designs whose solves fail get large residuals (1e3 per component), not errors.
     """
-    from ..ellipsoids import fingertip_ellipsoids
+    from ..analysis.ellipsoids import fingertip_ellipsoids
 
     chain, g = problem.chain, problem.gravity
     moduli = np.atleast_2d(np.asarray(moduli, dtype=float))

@@ -15,12 +15,12 @@ from typing import Optional
 import click
 import numpy as np
 
-from .errors import ConvergenceError, DesignError
+from ..errors import ConvergenceError, DesignError
 
 
 def _load(design: str):
-    from .gripper import CompiledGripper
-    from .io.design import load_design
+    from ..analysis.gripper import CompiledGripper
+    from ..io.design import load_design
 
     try:
         return CompiledGripper.from_gripper(load_design(design))
@@ -73,7 +73,7 @@ def _finger_record(name, eq) -> dict:
 def solve(design: str, tension: float, tip_force, tip_moment, finger: Optional[str], no_gravity: bool,
           as_json: bool) -> None:
     """Static equilibrium of every finger of DESIGN at one tension."""
-    from .gripper import solve_gripper
+    from ..analysis.gripper import solve_gripper
 
     model = _load(design)
     results = solve_gripper(model, tension, tip_force or None, tip_moment or None, finger, not no_gravity)
@@ -83,7 +83,7 @@ def solve(design: str, tension: float, tip_force, tip_moment, finger: Optional[s
         for name, eq in results.items():
             chain = eq.chain
             tip = eq.tip_position * 1e3
-            from .kinematics import closing_angles
+            from ..mechanics.kinematics import closing_angles
 
             angles = ", ".join(f"{np.degrees(a):.2f}" for a in closing_angles(chain, eq.q))
             click.echo(f"finger {name}: tension {float(eq.tension):.4g} N, "
@@ -110,7 +110,7 @@ def solve(design: str, tension: float, tip_force, tip_moment, finger: Optional[s
 def close(design: str, tension_max: float, steps: int, finger: Optional[str], no_gravity: bool, as_json: bool,
           plot: Optional[Path]) -> None:
     """Closing sweep: equilibria of DESIGN under a tension rising from 0."""
-    from .gripper import closing_sweep
+    from ..analysis.gripper import closing_sweep
 
     if tension_max < 0:
         raise click.BadParameter("a tendon can only pull: must be >= 0 N", param_hint="--tension-max")
@@ -145,7 +145,7 @@ def close(design: str, tension_max: float, steps: int, finger: Optional[str], no
 @click.argument("design")
 def validate(design: str) -> None:
     """Check DESIGN and print what is wrong, or a summary of it."""
-    from .model import SoftJoint
+    from ..model import SoftJoint
 
     model = _load(design)
     g = model.gripper
@@ -184,9 +184,9 @@ def validate(design: str) -> None:
 def analyze(design: str, tension: float, contacts: str, contact_stiffness: float, contact_model: str,
             object_position, stiffness: str, no_gravity: bool, as_json: bool, out: Optional[Path]) -> None:
     """Fingertip ellipsoids, grasp matrix, hand Jacobian and grasp stiffness of DESIGN."""
-    from .ellipsoids import fingertip_ellipsoids
-    from .grasp import analyze_grasp, parse_contacts, stiffness_ellipse
-    from .gripper import solve_gripper
+    from ..analysis.ellipsoids import fingertip_ellipsoids
+    from ..analysis.grasp import analyze_grasp, parse_contacts, stiffness_ellipse
+    from ..analysis.gripper import solve_gripper
 
     model = _load(design)
     eqs = solve_gripper(model, tension, gravity=not no_gravity)
@@ -227,7 +227,7 @@ def analyze(design: str, tension: float, contacts: str, contact_stiffness: float
 
 
 def _catalogue(path: Optional[Path]):
-    from .design import SAMPLE_CATALOGUE, load_catalogue
+    from ..design import SAMPLE_CATALOGUE, load_catalogue
 
     return SAMPLE_CATALOGUE if path is None else load_catalogue(path)
 
@@ -242,8 +242,8 @@ def _catalogue(path: Optional[Path]):
 def design(target: str, catalogue: Optional[Path], out: Optional[Path], as_json: bool) -> None:
     """Joint moduli and printable infills of TARGET (a target file, or a built-in one:
     paper_power_target, paper_pinch_target). Ctrl-C keeps the best design found so far."""
-    from .design import load_targets, synthesize
-    from .examples import target_path
+    from ..design import load_targets, synthesize
+    from ..examples import target_path
 
     path = Path(target) if Path(target).exists() else target_path(target)
     problem = load_targets(path)
@@ -257,7 +257,7 @@ def design(target: str, catalogue: Optional[Path], out: Optional[Path], as_json:
     designed = replace(base, fingers=tuple(f.with_joint_stiffness(result.discrete) for f in base.fingers),
                        name=(base.name or "design") + "-designed")
     if out is not None:
-        from .io.design import dump_design
+        from ..io.design import dump_design
 
         out.mkdir(parents=True, exist_ok=True)
         (out / "design.json").write_text(json.dumps(record, indent=1))
@@ -295,7 +295,7 @@ def design(target: str, catalogue: Optional[Path], out: Optional[Path], as_json:
               help="Infill calibration used to print each joint's modulus (3MF); default the SAMPLE table.")
 def export(design: str, fmt: Optional[str], out: Path, catalogue: Optional[Path]) -> None:
     """Printable parts or a simulator model of DESIGN."""
-    from . import export as ex
+    from .. import export as ex
 
     if fmt is None:
         raise click.UsageError("choose one of --stl, --3mf or --mjcf")

@@ -35,13 +35,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import block_diag
 
-from . import lie
-from .chain import Frame
+from ..se3 import lie
+from ..mechanics.chain import Frame
 from .ellipsoids import STIFFNESS_MODELS, joint_compliance, joint_metric_scale
-from .errors import DesignError
+from ..errors import DesignError
 from .gripper import CompiledGripper
-from .kinematics import forward
-from .statics import Equilibrium, tendon_gradient
+from ..mechanics.kinematics import forward
+from ..mechanics.statics import Equilibrium, tendon_gradient
 
 Array = NDArray[np.float64]
 

@@ -7,8 +7,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .gripper import ClosingSweep
-from .kinematics import forward
+from ..analysis.gripper import ClosingSweep
+from ..mechanics.kinematics import forward
 
 
 def _pyplot():

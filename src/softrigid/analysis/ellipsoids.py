@@ -32,9 +32,9 @@ from typing import Optional
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import DesignError
-from .kinematics import forward
-from .statics import Equilibrium, tendon_gradient
+from ..errors import DesignError
+from ..mechanics.kinematics import forward
+from ..mechanics.statics import Equilibrium, tendon_gradient
 
 Array = NDArray[np.float64]
 

@@ -25,8 +25,8 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import DesignError
-from .model import Finger, RevoluteJoint, SoftJoint
+from ..errors import DesignError
+from ..model import Finger, RevoluteJoint, SoftJoint
 
 def _padded(rows: list[np.ndarray]) -> np.ndarray:
     """Stack (n_e, 6) arrays into (E, max n_e, 6), zero-padded."""
@@ -111,7 +111,7 @@ class Chain:
     @cached_property
     def kernel_data(self):
         """The arrays of the compiled kernel (:mod:`softrigid._compiled`), built once."""
-        from ._compiled import kernel_data
+        from .compiled import kernel_data
 
         return kernel_data(self)
 

@@ -14,10 +14,10 @@ from typing import Callable, Iterator, Optional, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .chain import Chain
-from .errors import DesignError
-from .model import Gripper
-from .statics import Equilibrium, SolverOptions, Wrench, resolve_backend, solve
+from ..mechanics.chain import Chain
+from ..errors import DesignError
+from ..model import Gripper
+from ..mechanics.statics import Equilibrium, SolverOptions, Wrench, resolve_backend, solve
 
 Array = NDArray[np.float64]
 

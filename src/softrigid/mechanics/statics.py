@@ -34,11 +34,11 @@ from typing import Optional, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import lie
+from ..se3 import lie
 from .chain import Chain, Frame
-from .errors import ConvergenceError, DesignError
+from ..errors import ConvergenceError, DesignError
 from .kinematics import KinematicState, forward
-from .rod import first_moment
+from ..se3.rod import first_moment
 
 Array = NDArray[np.float64]
 
@@ -289,7 +289,7 @@ def _rod_weight(chain: Chain, state: KinematicState, e: int, gravity: Array, bin
     The element's own variables move ``c`` by ``d_a = R_e dm/dxi_a / l``; their terms
     of the derivative are added here. Returns the generalized force on the own dofs.
     """
-    from .rod import first_moment_derivatives
+    from ..se3.rod import first_moment_derivatives
 
     elem = chain.dof_element
     s = chain.dof_slices[e]
@@ -633,7 +633,7 @@ def resolve_backend(backend: str, work: int) -> str:
         return backend
     import sys
 
-    fast = work >= COMPILED_MIN_WORK or "softrigid._compiled" in sys.modules
+    fast = work >= COMPILED_MIN_WORK or "softrigid.mechanics.compiled" in sys.modules
     return "compiled" if fast and compiled_available() else "numpy"
 
 
@@ -656,7 +656,7 @@ def _kscale(chain: Chain, k: Array) -> Array:
 
 def _solve_compiled(chain: Chain, batch, q, tension, gravity, loads, k, scale, options: SolverOptions) -> Equilibrium:
     """The whole Newton / load-stepping solve inside the numba kernel (chains without reduction)."""
-    from ._compiled import solve_batch
+    from .compiled import solve_batch
 
     size, n = q.shape
     load_elem, load_point, follower, lf, lm = _load_arrays(chain, loads, size)
@@ -686,7 +686,7 @@ def _solve_compiled(chain: Chain, batch, q, tension, gravity, loads, k, scale, o
 
 def _compiled_evaluator(chain: Chain, tension: Array, gravity: Array, loads: Sequence[Wrench], k: Array):
     """``evaluate(idx, q, lam) -> (r, dr/dq)`` of the members ``idx`` of a flat batch, on the numba kernel."""
-    from ._compiled import evaluate_batch
+    from .compiled import evaluate_batch
 
     data = chain.kernel_data
     kscale = _kscale(chain, k)

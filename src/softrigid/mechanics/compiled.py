@@ -14,9 +14,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from . import _series
-from .lie import SERIES_SWITCH
-from .rod import ROD_SERIES_SWITCH
+from ..se3 import _series
+from ..se3.lie import SERIES_SWITCH
+from ..se3.rod import ROD_SERIES_SWITCH
 
 _EXP2 = np.array(_series._EXP2)
 _EXP3 = np.array(_series._EXP3)

@@ -21,11 +21,11 @@ from typing import Callable
 import numpy as np
 
 from .demo import CONFIGURATIONS, fingertips_meet
-from .ellipsoids import fingertip_ellipsoids
-from .grasp import analyze_grasp, fingertip_contacts, phalanx_contacts, stiffness_ellipse
-from .gripper import CompiledGripper, close_gripper, tip_loads
-from .io.design import load_design
-from .statics import solve
+from ..analysis.ellipsoids import fingertip_ellipsoids
+from ..analysis.grasp import analyze_grasp, fingertip_contacts, phalanx_contacts, stiffness_ellipse
+from ..analysis.gripper import CompiledGripper, close_gripper, tip_loads
+from ..io.design import load_design
+from ..mechanics.statics import solve
 
 CONTACT_STIFFNESS = 1000.0  # N/m: an assumed pad stiffness (the paper gives none)
 TWIST_TORQUES = np.linspace(0.0, 0.2, 5)  # N*m, Fig. 4

@@ -17,8 +17,8 @@ from typing import Callable
 
 import numpy as np
 
-from .gripper import ClosingSweep, CompiledGripper, close_gripper, closing_sweep
-from .io.design import load_design
+from ..analysis.gripper import ClosingSweep, CompiledGripper, close_gripper, closing_sweep
+from ..io.design import load_design
 
 CONFIGURATIONS = (("power", "paper_power"), ("pinch", "paper_pinch"))
 
@@ -51,7 +51,7 @@ def _height_at_travel(sweep: ClosingSweep, travel: float) -> float | None:
 
 def _tip_curl(sweep: ClosingSweep, step: int) -> float:
     """Angle (rad) between the fingertip's axis and the finger's rest axis."""
-    from .kinematics import forward
+    from ..mechanics.kinematics import forward
 
     pose = forward(sweep.chain, sweep.q[step]).pose(sweep.chain.tip_frame)
     rest = forward(sweep.chain, sweep.chain.rest_q).pose(sweep.chain.tip_frame)

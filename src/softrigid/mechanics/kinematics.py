@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import lie
+from ..se3 import lie
 from .chain import Chain, Frame
 
 Array = NDArray[np.float64]
