@@ -40,12 +40,12 @@ def test_residual_and_tangent_match_the_reference(name):
                             point=[0.01, 0.003, 0.0], follower=True)]
     gravity = np.array([[0.0, -9.81, 0.0], [0.0, 0.0, 0.0], [3.0, -50.0, 1.0], [0.0, -9.81, 0.0]])
     tension = np.array([2.0, 0.5, 1.0, 0.0])
-    k = chain.stiffness_for(np.array([chain.nominal_joint_values * s for s in (1.0, 0.5, 2.0, 1.3)]))
+    values = np.array([chain.nominal_joint_values * s for s in (1.0, 0.5, 2.0, 1.3)])
+    k = chain.stiffness_for(values)
     ref = statics.generalized_forces(chain, q, tension, gravity, loads, k, tangent=True)
-    flat = [statics.Wrench(l.frame, np.broadcast_to(l.force, (4, 3)), np.broadcast_to(l.moment, (4, 3)), l.point,
-                           l.follower) for l in loads]
-    evaluate = statics._compiled_evaluator(chain, tension, gravity, flat, k)
-    r, a = evaluate(np.arange(4), q, np.ones(4))
+    r, a = statics.residual_and_tangent(chain, q, tension, gravity, loads, values, backend="compiled")
+    r_np, a_np = statics.residual_and_tangent(chain, q, tension, gravity, loads, values, backend="numpy")
+    assert np.array_equal(r_np, ref.residual) and np.array_equal(a_np, ref.tangent)
     # the same formulas in another order of operations: agreement to rounding
     assert np.allclose(r, ref.residual, rtol=0, atol=1e-12 * np.abs(ref.residual).max())
     assert np.allclose(a, ref.tangent, rtol=0, atol=1e-12 * np.abs(ref.tangent).max())

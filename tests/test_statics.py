@@ -23,12 +23,12 @@ def fd_jacobian(fun, q, eps=1e-6):
 # ------------------------------------------------------------------ closed forms
 @pytest.mark.parametrize("pieces", [1, 3])
 @pytest.mark.parametrize("turns", [0.25, 0.5, 0.95])
-def test_pure_end_moment_gives_the_exact_arc(pieces, turns):
+def test_pure_end_moment_gives_the_exact_arc(pieces, turns, solve):
     length = 0.1
     chain = rod(length, pieces, ("kx", "ky", "kz"))
     kappa = 2 * np.pi * turns / length
     moment = kappa * EI
-    eq = statics.solve(chain, loads=[statics.Wrench(chain.tip_frame, moment=[0.0, 0.0, moment])]).raise_if_failed()
+    eq = solve(chain, loads=[statics.Wrench(chain.tip_frame, moment=[0.0, 0.0, moment])]).raise_if_failed()
     angle = kappa * length
     expected = [np.sin(angle) / kappa, 2 * np.sin(angle / 2) ** 2 / kappa, 0.0]
     # the constant-strain model is exact here; Newton converges to 1e-10 in curvature*length
@@ -36,14 +36,14 @@ def test_pure_end_moment_gives_the_exact_arc(pieces, turns):
 
 
 @pytest.mark.parametrize("alpha, x_ref, y_ref", [(1.0, 0.94357, 0.30172), (2.0, 0.83936, 0.49346)])
-def test_end_force_converges_to_the_elastica(alpha, x_ref, y_ref):
+def test_end_force_converges_to_the_elastica(alpha, x_ref, y_ref, solve):
     # Bisshopp & Drucker (1945): tip of a cantilever under a dead end load P, PL^2/EI = alpha.
     length = 0.1
     force = alpha * EI / length**2
     errors = []
     for pieces in (1, 2, 4, 8, 16):
         chain = rod(length, pieces, ("kx", "ky", "kz"))
-        eq = statics.solve(chain, loads=[statics.Wrench(chain.tip_frame, force=[0.0, force, 0.0])]).raise_if_failed()
+        eq = solve(chain, loads=[statics.Wrench(chain.tip_frame, force=[0.0, force, 0.0])]).raise_if_failed()
         tip = eq.tip_position / length
         errors.append(tip[1] / y_ref - 1)
         assert abs(tip[2]) < 1e-14
@@ -59,7 +59,7 @@ def test_end_force_converges_to_the_elastica(alpha, x_ref, y_ref):
 
 
 @pytest.mark.parametrize("pieces", [1, 2, 4, 8])
-def test_small_end_force_and_distributed_weight_match_beam_theory(pieces):
+def test_small_end_force_and_distributed_weight_match_beam_theory(pieces, solve):
     # Linear limit (deflection/L ~ 1e-4, so nonlinear terms ~1e-8). A constant-strain
     # piece carries the mean bending moment over it; summing exactly gives
     # tip deflection = PL^3/3EI (1 - 1/(4N^2)) for an end force and
@@ -67,13 +67,13 @@ def test_small_end_force_and_distributed_weight_match_beam_theory(pieces):
     length = 0.1
     chain = rod(length, pieces, ("kz",))
     force = 1e-4 * 3 * EI / length**2
-    eq = statics.solve(chain, loads=[statics.Wrench(chain.tip_frame, force=[0.0, force, 0.0])]).raise_if_failed()
+    eq = solve(chain, loads=[statics.Wrench(chain.tip_frame, force=[0.0, force, 0.0])]).raise_if_failed()
     expected = force * length**3 / (3 * EI) * (1 - 1 / (4 * pieces**2))
     assert eq.tip_position[1] == pytest.approx(expected, rel=1e-6)
 
     heavy = rod(length, pieces, ("kz",), density=1.0)
     w = 1.0 * SECTION.area * 9.81
-    eq = statics.solve(heavy, gravity=GRAVITY).raise_if_failed()
+    eq = solve(heavy, gravity=GRAVITY).raise_if_failed()
     expected = -w * length**4 / (8 * EI) * (1 - 1 / (3 * pieces**2))
     assert eq.tip_position[1] == pytest.approx(expected, rel=1e-6)
 
@@ -83,16 +83,28 @@ def revolute_finger(stiffness=(0.05, 0.03, 0.02), arms=(0.006, 0.005, 0.004), ma
     return Chain.from_finger(Finger("pins", modules, Tendon(arms)))
 
 
-def test_revolute_chain_balances_k_theta_equals_t_r():
+@pytest.fixture(params=["numpy", "compiled"])
+def solve(request):
+    """``statics.solve`` on each backend: every statics test runs on both."""
+    from dataclasses import replace
+
+    def run(*args, options=None, **kwargs):
+        return statics.solve(*args, options=replace(options or statics.SolverOptions(), backend=request.param),
+                             **kwargs)
+
+    return run
+
+
+def test_revolute_chain_balances_k_theta_equals_t_r(solve):
     chain = revolute_finger()
-    eq = statics.solve(chain, tension=3.0).raise_if_failed()
+    eq = solve(chain, tension=3.0).raise_if_failed()
     assert np.allclose(eq.q * [0.05, 0.03, 0.02], 3.0 * np.array([0.006, 0.005, 0.004]), rtol=0, atol=1e-13)
 
 
-def test_revolute_chain_under_gravity_matches_hand_statics():
+def test_revolute_chain_under_gravity_matches_hand_statics(solve):
     # Joint torques from the bent configuration by direct moment balance (not virtual work).
     chain = revolute_finger(stiffness=(0.2, 0.1, 0.05), masses=(0.02, 0.02, 0.02))
-    eq = statics.solve(chain, tension=1.0, gravity=GRAVITY).raise_if_failed()
+    eq = solve(chain, tension=1.0, gravity=GRAVITY).raise_if_failed()
     state = eq.state
     for i in range(3):
         axis_point = state.pose(chain.link_frames[i])[:3, 3]
@@ -103,12 +115,12 @@ def test_revolute_chain_under_gravity_matches_hand_statics():
         assert chain.stiffness[i, i] * eq.q[i] == pytest.approx(torque, abs=1e-12)
 
 
-def test_stability_flag_detects_an_inverted_pendulum():
+def test_stability_flag_detects_an_inverted_pendulum(solve):
     # One pin joint pointing up against gravity: unstable at q = 0 when k < m g c.
     def upright(k):
         modules = (Module(RevoluteJoint(k), RigidLink(0.1, 0.1)),)
         finger = Finger("pendulum", modules, Tendon((0.005,)), base_rpy=(0.0, 0.0, np.pi / 2))
-        return statics.solve(Chain.from_finger(finger), tension=0.0, gravity=GRAVITY)
+        return solve(Chain.from_finger(finger), tension=0.0, gravity=GRAVITY)
 
     critical = 0.1 * 9.81 * 0.05
     soft, stiff = upright(0.5 * critical), upright(2.0 * critical)
@@ -161,23 +173,23 @@ def test_conservative_tangent_is_symmetric(full_chain):
 
 
 # ------------------------------------------------------------------ batches and results
-def test_batched_solve_equals_a_loop(paper_chain):
+def test_batched_solve_equals_a_loop(paper_chain, solve):
     tensions = np.array([[0.5, 1.0, 1.5], [2.0, 2.5, 3.0]])
     moduli = np.array([[6.22e6, 3.02e6, 3.02e6], [1.75e6, 6.22e6, 6.22e6], [3e6, 3e6, 3e6]])
-    batch = statics.solve(paper_chain, tensions[..., None], GRAVITY, joint_values=moduli)
+    batch = solve(paper_chain, tensions[..., None], GRAVITY, joint_values=moduli)
     assert batch.q.shape == (2, 3, 3, 9) and np.all(batch.converged)
     for i, j, k in np.ndindex(2, 3, 3):
-        single = statics.solve(paper_chain, tensions[i, j], GRAVITY, joint_values=moduli[k])
+        single = solve(paper_chain, tensions[i, j], GRAVITY, joint_values=moduli[k])
         assert np.allclose(batch.q[i, j, k], single.q, atol=1e-9)
 
 
-def test_result_reports_convergence_and_bad_input_is_named(paper_chain):
-    eq = statics.solve(paper_chain, tension=2.0, gravity=GRAVITY)
+def test_result_reports_convergence_and_bad_input_is_named(paper_chain, solve):
+    eq = solve(paper_chain, tension=2.0, gravity=GRAVITY)
     assert eq.converged and eq.stable and eq.scaled_residual <= 1e-10 and 1 <= eq.iterations <= 10
     with pytest.raises(DesignError, match="tension"):
-        statics.solve(paper_chain, tension=-1.0)
+        solve(paper_chain, tension=-1.0)
     starved = statics.SolverOptions(max_iterations=1, max_load_steps=3)
-    failed = statics.solve(paper_chain, tension=20.0, options=starved)
+    failed = solve(paper_chain, tension=20.0, options=starved)
     assert not failed.converged and "did not" in failed.message
     with pytest.raises(Exception, match="did not"):
         failed.raise_if_failed()

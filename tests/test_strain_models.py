@@ -86,10 +86,8 @@ def test_degree_zero_polynomial_equals_one_constant_strain_piece_and_tangent_is_
                     - statics.generalized_forces(chain, q - 1e-6 * e, **args).residual) / 2e-6
                    for e in np.eye(chain.dof)], axis=-1)
     assert np.allclose(f.tangent, fd, atol=1e-7 * np.abs(fd).max())
-    ev = statics._compiled_evaluator(chain, np.array([2.0]), np.array([[0, -98.1, 0]]),
-                                     [statics.Wrench(chain.tip_frame, force=np.array([[0.1, 0.2, 0.3]]))],
-                                     chain.stiffness[None])
-    r, t = ev(np.arange(1), q[None], np.ones(1))
+    r, t = statics.residual_and_tangent(chain, q[None], [2.0], [[0, -98.1, 0]],
+                                        [statics.Wrench(chain.tip_frame, force=[0.1, 0.2, 0.3])], backend="compiled")
     # P^T A_e P sums over the element variables in two orders of operations: rounding of
     # ~m eps |A_e| with |A_e| up to ~1e3 |A_q| here
     assert np.allclose(r[0], f.residual, atol=1e-10 * np.abs(f.residual).max())

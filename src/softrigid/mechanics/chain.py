@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Optional
+from typing import NamedTuple, Optional
 
 import numpy as np
 
@@ -107,13 +107,21 @@ class Chain:
     tendon_pulley_arms: np.ndarray
     lower_mask: np.ndarray
     padded_bases: np.ndarray
+    # the same data as flat arrays (the layout every backend reads; see ChainLayout)
+    modes: np.ndarray
+    n_modes: np.ndarray
+    dof_start: np.ndarray
+    com_element: np.ndarray
+    com_point: np.ndarray
+    hole_element: np.ndarray
+    hole_point: np.ndarray
+    run_start: np.ndarray
+    run_end: np.ndarray
 
     @cached_property
-    def kernel_data(self):
-        """The arrays of the compiled kernel (:mod:`softrigid._compiled`), built once."""
-        from .compiled import kernel_data
-
-        return kernel_data(self)
+    def layout(self) -> "ChainLayout":
+        """The chain's flat arrays as one typed tuple, as the compiled backend reads them."""
+        return ChainLayout(**{name: getattr(self, name) for name in ChainLayout._fields})
 
     @property
     def n_elements(self) -> int:
@@ -139,158 +147,27 @@ class Chain:
 
     @classmethod
     def from_finger(cls, finger: Finger) -> "Chain":
-        lengths, bases, rests, slices, after, blocks, rest_q = [], [], [], [], [], [], []
-        element_rest, red_blocks, dof_length, dof_angular = [], [], [], []
-        reduced = False
-        groups, mass_per_length, element_module, is_rev = [], [], [], []
-        link_frames, distal_frames, com_frames, link_masses = [], [], [], []
-        tendon_points: list[tuple[Frame, np.ndarray]] = []
-        straight: list[tuple[int, int]] = []
-        straight_modules: list[int] = []
-        pulley_dofs, pulley_arms = [], []
-        offsets = finger.tendon.offsets
-        anchor = finger.tendon.anchor_module
-        tendon_points.append((Frame(-1, np.eye(4), "palm guide"), np.asarray(finger.tendon.guide)))
-        dof = 0
-        for m, module in enumerate(finger.modules):
-            joint = module.joint
-            if isinstance(joint, SoftJoint):
-                modes = joint.mode_indices
-                basis = np.zeros((6, len(modes)))
-                basis[list(modes), range(len(modes))] = 1.0
-                rest = np.asarray(joint.rest_strain)
-                fixed = rest.copy()
-                fixed[list(modes)] = 0.0
-                sigma = np.diag(joint.section_stiffness())[list(modes)]
-                polynomial = joint.strain_model == "polynomial"
-                count = joint.substeps if polynomial else joint.pieces
-                piece = joint.length / count
-                for _ in range(count):
-                    lengths.append(piece)
-                    bases.append(basis)
-                    rests.append(fixed)
-                    slices.append(slice(dof, dof + len(modes)))
-                    dof += len(modes)
-                    element_rest.append(rest[list(modes)])
-                    mass_per_length.append(joint.mass_per_length)
-                    element_module.append(m)
-                    is_rev.append(False)
-                    after.append(np.eye(4))
-                if polynomial:
-                    # generalized variables: Legendre coefficients, mode by mode; each
-                    # sub-interval carries the mean of the field over it (exact integrals of
-                    # the basis), so that a constant or pure-moment field is reproduced exactly
-                    u = np.linspace(-1.0, 1.0, count + 1)  # sub-interval ends, u = 2X/L - 1
-                    orders = list(joint.mode_orders.values())
-                    block = np.zeros((count * len(modes), sum(o + 1 for o in orders)))
-                    col = 0
-                    for i, order in enumerate(orders):
-                        for k in range(order + 1):
-                            antiderivative = np.polynomial.legendre.Legendre.basis(k).integ()
-                            values = np.diff(antiderivative(u)) / np.diff(u)
-                            block[i::len(modes), col] = values
-                            blocks.append(np.array([[sigma[i] * joint.length / (2 * k + 1)]]))
-                            rest_q.append(np.array([rest[modes[i]] if k == 0 else 0.0]))
-                            groups.append(m)
-                            dof_length.append(joint.length)
-                            dof_angular.append(modes[i] < 3)
-                            col += 1
-                    red_blocks.append(block)
-                    reduced = True
-                else:
-                    for _ in range(count):
-                        red_blocks.append(np.eye(len(modes)))
-                        for i, mode in enumerate(modes):
-                            blocks.append(np.array([[piece * sigma[i]]]))
-                            rest_q.append(np.array([rest[mode]]))
-                            groups.append(m)
-                            dof_length.append(piece)
-                            dof_angular.append(mode < 3)
-            elif isinstance(joint, RevoluteJoint):
-                basis = np.zeros((6, 1))
-                basis[2, 0] = 1.0
-                lengths.append(1.0)
-                bases.append(basis)
-                rests.append(np.zeros(6))
-                slices.append(slice(dof, dof + 1))
-                if m <= anchor:
-                    pulley_dofs.append(dof)
-                    pulley_arms.append(offsets[m])
-                dof += 1
-                blocks.append(np.array([[joint.stiffness]]))
-                rest_q.append(np.array([joint.rest_angle]))
-                element_rest.append(np.array([joint.rest_angle]))
-                red_blocks.append(np.eye(1))
-                groups.append(m)
-                dof_length.append(1.0)
-                dof_angular.append(True)
-                mass_per_length.append(0.0)
-                element_module.append(m)
-                is_rev.append(True)
-                after.append(np.eye(4))
-            else:  # pragma: no cover - the model layer only makes these two
-                raise DesignError(f"modules[{m}].joint", f"unknown joint type {type(joint).__name__}")
-            last = len(lengths) - 1
-            link = module.link
-            link_frames.append(Frame(last, np.eye(4), f"link{m}"))
-            if link is not None:
-                after[last] = translation(link.length)
-                distal = Frame(last, translation(link.length), f"link{m}.distal")
-                com_frames.append(Frame(last, translation(*link.center_of_mass), f"link{m}.com"))
-                link_masses.append(link.mass)
-            else:
-                distal = Frame(last, np.eye(4), f"joint{m}.tip")
-            distal_frames.append(distal)
-            if m <= anchor:
-                hole = np.array([0.0, offsets[m], 0.0])
-                proximal_index = len(tendon_points)
-                tendon_points.append((link_frames[-1], hole))
-                if not isinstance(joint, RevoluteJoint):
-                    straight.append((proximal_index - 1, proximal_index))
-                    straight_modules.append(m)
-                if link is not None:
-                    tendon_points.append((distal, hole))
-                    # the segment through the link is rigid: constant length, no force
-        dof_element = np.concatenate([[e] * (s.stop - s.start) for e, s in enumerate(slices)]).astype(int)
-        from scipy.linalg import block_diag
-
-        stiffness = block_diag(*blocks)  # diagonal: one entry per generalized variable
-        reduction = block_diag(*red_blocks) if reduced else None
-        return cls(
-            finger=finger,
-            base=finger.base_pose,
-            lengths=np.asarray(lengths),
-            bases=tuple(bases),
-            rest_twists=np.asarray(rests),
-            dof_slices=tuple(slices),
-            dof_element=dof_element,
-            after=np.asarray(after),
-            stiffness=stiffness,
-            rest_q=np.concatenate(rest_q),
-            element_rest_q=np.concatenate(element_rest),
-            reduction=reduction,
-            dof_length=np.asarray(dof_length, dtype=float),
-            dof_angular=np.asarray(dof_angular, dtype=bool),
-            stiffness_groups=np.asarray(groups, dtype=int),
-            mass_per_length=np.asarray(mass_per_length),
-            element_module=np.asarray(element_module, dtype=int),
-            is_revolute=np.asarray(is_rev, dtype=bool),
-            link_frames=tuple(link_frames),
-            link_distal_frames=tuple(distal_frames),
-            tip_frame=Frame(distal_frames[-1].element, distal_frames[-1].offset, "tip"),
-            link_masses=np.asarray(link_masses),
-            link_com_frames=tuple(com_frames),
-            tendon_points=tuple(tendon_points),
-            tendon_straight_segments=tuple(straight),
-            tendon_segment_modules=tuple(straight_modules),
-            tendon_pulley_dofs=np.asarray(pulley_dofs, dtype=int),
-            tendon_pulley_arms=np.asarray(pulley_arms, dtype=float),
-            lower_mask=dof_element[None, :] < dof_element[:, None],
-            padded_bases=_padded([b.T for b in bases]),
-        )
+        """Compile a finger: one small builder per concern (elements, stiffness, frames and
+        masses, tendon route), each returning the arrays it owns."""
+        elements = _build_elements(finger)
+        elements = dict(elements)
+        stiffness = _build_stiffness(elements.pop("_stiffness_diagonal"))
+        return cls(finger=finger, base=finger.base_pose, **elements, **stiffness,
+                   **_build_frames(finger, elements), **_build_tendon(finger, elements))
 
     def joint_elements(self, module: int) -> np.ndarray:
         return np.flatnonzero(self.element_module == module)
+
+    def stiffness_scale(self, joint_values: Optional[np.ndarray]) -> np.ndarray:
+        """Row scale of ``K`` (..., n) for per-module ``joint_values`` (see :meth:`stiffness_for`)."""
+        if joint_values is None:
+            return np.ones(self.dof)
+        values = np.asarray(joint_values, dtype=float)
+        if values.shape[-1:] != (self.n_modules,):
+            raise DesignError("joint_stiffness", f"needs {self.n_modules} values per design, got shape {values.shape}")
+        if np.any(values <= 0) or not np.all(np.isfinite(values)):
+            raise DesignError("joint_stiffness", "moduli and spring rates must be finite and positive")
+        return (values / self.nominal_joint_values)[..., self.stiffness_groups]
 
     def stiffness_for(self, joint_values: Optional[np.ndarray]) -> np.ndarray:
         """``K`` with each module's joint stiffness scaled by ``joint_values / nominal``.
@@ -317,3 +194,218 @@ class Chain:
             j = module.joint
             out.append(j.material.youngs_modulus if isinstance(j, SoftJoint) else j.stiffness)
         return np.asarray(out)
+
+
+class ChainLayout(NamedTuple):
+    """The chain's flat arrays, by the names of :class:`Chain`'s attributes (no copy).
+
+    ``E`` elements, ``m`` element variables, ``C`` link masses, ``H`` tendon holes, ``S``
+    straight tendon runs, ``Pu`` pulley (revolute) dofs.
+    """
+
+    base: np.ndarray  # (4, 4)
+    lengths: np.ndarray  # (E,)
+    modes: np.ndarray  # (E, 6) int: free strain-mode indices, -1 padded
+    n_modes: np.ndarray  # (E,) int
+    dof_start: np.ndarray  # (E,) int: first element variable of each element
+    rest_twists: np.ndarray  # (E, 6)
+    after: np.ndarray  # (E, 4, 4)
+    mass_per_length: np.ndarray  # (E,)
+    dof_element: np.ndarray  # (m,) int
+    com_element: np.ndarray  # (C,) int
+    com_point: np.ndarray  # (C, 3) in the element-tip frame
+    link_masses: np.ndarray  # (C,)
+    hole_element: np.ndarray  # (H,) int, -1: on the finger base
+    hole_point: np.ndarray  # (H, 3) in the element-tip (or base) frame
+    run_start: np.ndarray  # (S,) int: hole index at each straight run's start
+    run_end: np.ndarray  # (S,) int: and at its end
+    tendon_pulley_dofs: np.ndarray  # (Pu,) int
+    tendon_pulley_arms: np.ndarray  # (Pu,)
+
+
+@dataclass(frozen=True)
+class _Piece:
+    """One element as a joint type builds it: its length, basis, fixed strain, the stiffness
+    of its variables and their rest values (or ``None`` where a reduction owns them)."""
+
+    length: float
+    basis: np.ndarray  # (6, n_e)
+    fixed: np.ndarray  # (6,)
+    element_rest: np.ndarray  # (n_e,)
+    mass_per_length: float
+    module: int
+    revolute: bool
+
+
+def _soft_elements(joint: SoftJoint, m: int):
+    """Pieces of a soft joint and its generalized coordinates: ``(pieces, reduction block,
+    stiffness diagonal, rest values, dof lengths, dof angular)``."""
+    modes = joint.mode_indices
+    basis = np.zeros((6, len(modes)))
+    basis[list(modes), range(len(modes))] = 1.0
+    rest = np.asarray(joint.rest_strain)
+    fixed = rest.copy()
+    fixed[list(modes)] = 0.0
+    sigma = np.diag(joint.section_stiffness())[list(modes)]
+    polynomial = joint.strain_model == "polynomial"
+    count = joint.substeps if polynomial else joint.pieces
+    piece = joint.length / count
+    pieces = [_Piece(piece, basis, fixed, rest[list(modes)], joint.mass_per_length, m, False) for _ in range(count)]
+    diag, rest_q, dof_length, angular = [], [], [], []
+    if polynomial:
+        # generalized variables: Legendre coefficients, mode by mode; each sub-interval
+        # carries the mean of the field over it (exact integrals of the basis), so that a
+        # constant or pure-moment field is reproduced exactly
+        u = np.linspace(-1.0, 1.0, count + 1)  # sub-interval ends, u = 2X/L - 1
+        orders = list(joint.mode_orders.values())
+        block = np.zeros((count * len(modes), sum(o + 1 for o in orders)))
+        col = 0
+        for i, order in enumerate(orders):
+            for k in range(order + 1):
+                antiderivative = np.polynomial.legendre.Legendre.basis(k).integ()
+                block[i::len(modes), col] = np.diff(antiderivative(u)) / np.diff(u)
+                diag.append(sigma[i] * joint.length / (2 * k + 1))
+                rest_q.append(rest[modes[i]] if k == 0 else 0.0)
+                dof_length.append(joint.length)
+                angular.append(modes[i] < 3)
+                col += 1
+        return pieces, block, diag, rest_q, dof_length, angular
+    for _ in range(count):
+        for i, mode in enumerate(modes):
+            diag.append(piece * sigma[i])
+            rest_q.append(rest[mode])
+            dof_length.append(piece)
+            angular.append(mode < 3)
+    return pieces, None, diag, rest_q, dof_length, angular
+
+
+def _revolute_elements(joint: RevoluteJoint, m: int):
+    """A revolute joint is one element: ``l = 1``, ``B = e_kz``, no fixed strain."""
+    basis = np.zeros((6, 1))
+    basis[2, 0] = 1.0
+    piece = _Piece(1.0, basis, np.zeros(6), np.array([joint.rest_angle]), 0.0, m, True)
+    return [piece], None, [joint.stiffness], [joint.rest_angle], [1.0], [True]
+
+
+ELEMENT_BUILDERS = {SoftJoint: _soft_elements, RevoluteJoint: _revolute_elements}
+"""One builder per joint type: ``builder(joint, module) -> (pieces, reduction block or None,
+stiffness diagonal, rest values, dof lengths, dof angular)`` of its generalized coordinates."""
+
+
+def _build_elements(finger: Finger) -> dict:
+    """Elements, their variables, the generalized coordinates and the reduction between them."""
+    pieces, red_blocks, diag, rest_q, dof_length, angular, groups = [], [], [], [], [], [], []
+    reduced = False
+    for m, module in enumerate(finger.modules):
+        builder = ELEMENT_BUILDERS.get(type(module.joint))
+        if builder is None:  # pragma: no cover - the model layer only makes the registered types
+            raise DesignError(f"modules[{m}].joint", f"unknown joint type {type(module.joint).__name__}")
+        ps, block, d, r, length, ang = builder(module.joint, m)
+        pieces += ps
+        reduced |= block is not None
+        red_blocks += [block] if block is not None else [np.eye(p.basis.shape[1]) for p in ps]
+        diag += d
+        rest_q += r
+        dof_length += length
+        angular += ang
+        groups += [m] * len(d)
+    sizes = [p.basis.shape[1] for p in pieces]
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    modes = -np.ones((len(pieces), 6), dtype=np.int64)
+    for e, p in enumerate(pieces):
+        idx = np.flatnonzero(p.basis.any(axis=1))
+        modes[e, : len(idx)] = idx
+    dof_element = np.repeat(np.arange(len(pieces)), sizes).astype(np.int64)
+    from scipy.linalg import block_diag
+
+    bases = tuple(p.basis for p in pieces)
+    return dict(
+        lengths=np.array([p.length for p in pieces], dtype=float),
+        bases=bases,
+        rest_twists=np.array([p.fixed for p in pieces], dtype=float),
+        dof_slices=tuple(slice(int(s), int(s) + n) for s, n in zip(starts, sizes)),
+        dof_element=dof_element,
+        element_rest_q=np.concatenate([p.element_rest for p in pieces]).astype(float),
+        reduction=block_diag(*red_blocks) if reduced else None,
+        rest_q=np.asarray(rest_q, dtype=float),
+        dof_length=np.asarray(dof_length, dtype=float),
+        dof_angular=np.asarray(angular, dtype=bool),
+        stiffness_groups=np.asarray(groups, dtype=np.int64),
+        mass_per_length=np.array([p.mass_per_length for p in pieces], dtype=float),
+        element_module=np.array([p.module for p in pieces], dtype=np.int64),
+        is_revolute=np.array([p.revolute for p in pieces], dtype=bool),
+        lower_mask=dof_element[None, :] < dof_element[:, None],
+        padded_bases=_padded([b.T for b in bases]),
+        modes=modes,
+        n_modes=np.asarray(sizes, dtype=np.int64),
+        dof_start=starts,
+        _stiffness_diagonal=np.asarray(diag, dtype=float),
+    )
+
+
+def _build_stiffness(diagonal: np.ndarray) -> dict:
+    """``K`` (n, n): diagonal, one entry per generalized variable (eq. 25)."""
+    return dict(stiffness=np.diag(diagonal))
+
+
+def _last_element(elements: dict, module: int) -> int:
+    return int(np.flatnonzero(elements["element_module"] == module)[-1])
+
+
+def _build_frames(finger: Finger, elements: dict) -> dict:
+    """Link frames, the fixed transforms after each element, the link masses."""
+    after = np.repeat(np.eye(4)[None], len(elements["lengths"]), axis=0)
+    link_frames, distal_frames, com_frames, masses = [], [], [], []
+    for m, module in enumerate(finger.modules):
+        last = _last_element(elements, m)
+        link = module.link
+        link_frames.append(Frame(last, np.eye(4), f"link{m}"))
+        if link is not None:
+            after[last] = translation(link.length)
+            distal_frames.append(Frame(last, translation(link.length), f"link{m}.distal"))
+            com_frames.append(Frame(last, translation(*link.center_of_mass), f"link{m}.com"))
+            masses.append(link.mass)
+        else:
+            distal_frames.append(Frame(last, np.eye(4), f"joint{m}.tip"))
+    return dict(
+        after=after,
+        link_frames=tuple(link_frames),
+        link_distal_frames=tuple(distal_frames),
+        tip_frame=Frame(distal_frames[-1].element, distal_frames[-1].offset, "tip"),
+        link_masses=np.asarray(masses, dtype=float),
+        link_com_frames=tuple(com_frames),
+        com_element=np.array([f.element for f in com_frames], dtype=np.int64),
+        com_point=np.array([f.offset[:3, 3] for f in com_frames], dtype=float).reshape(-1, 3),
+    )
+
+
+def _build_tendon(finger: Finger, elements: dict) -> dict:
+    """The tendon route: holes (palm guide, proximal and distal holes of each module up to
+    the anchor), the straight runs across soft joints, the pulley terms of revolute joints."""
+    offsets, anchor = finger.tendon.offsets, finger.tendon.anchor_module
+    points: list[tuple[Frame, np.ndarray]] = [(Frame(-1, np.eye(4), "palm guide"), np.asarray(finger.tendon.guide))]
+    runs, run_modules, pulley_dofs, pulley_arms = [], [], [], []
+    for m, module in enumerate(finger.modules[: anchor + 1]):
+        last = _last_element(elements, m)
+        hole = np.array([0.0, offsets[m], 0.0])
+        revolute = bool(elements["is_revolute"][last])
+        if revolute:
+            pulley_dofs.append(int(elements["dof_start"][last]))
+            pulley_arms.append(offsets[m])
+        else:
+            runs.append((len(points) - 1, len(points)))
+            run_modules.append(m)
+        points.append((Frame(last, np.eye(4), f"link{m}"), hole))
+        if module.link is not None:  # the run through the link is rigid: constant length, no force
+            points.append((Frame(last, translation(module.link.length), f"link{m}.distal"), hole))
+    return dict(
+        tendon_points=tuple(points),
+        tendon_straight_segments=tuple(runs),
+        tendon_segment_modules=tuple(run_modules),
+        tendon_pulley_dofs=np.asarray(pulley_dofs, dtype=np.int64),
+        tendon_pulley_arms=np.asarray(pulley_arms, dtype=float),
+        hole_element=np.array([f.element for f, _ in points], dtype=np.int64),
+        hole_point=np.array([f.offset[:3, :3] @ p + f.offset[:3, 3] for f, p in points], dtype=float).reshape(-1, 3),
+        run_start=np.array([i for i, _ in runs], dtype=np.int64),
+        run_end=np.array([j for _, j in runs], dtype=np.int64),
+    )

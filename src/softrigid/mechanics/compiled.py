@@ -9,12 +9,11 @@ installed; the first call compiles (cached on disk afterwards).
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 from numba import njit, prange
 
 from ..se3 import _series
+from . import driver as _driver
 from ..se3.lie import SERIES_SWITCH
 from ..se3.rod import ROD_SERIES_SWITCH
 
@@ -24,67 +23,6 @@ _TCOEF = np.array([_series._T1, _series._T2, _series._T3, _series._T4])
 _DTCOEF = np.array([_series._DT1, _series._DT2, _series._DT3, _series._DT4])
 _RODCOEF = np.array([_series._ROD_E3, _series._ROD_E4, _series._ROD_D1E3, _series._ROD_D2E3,
                      _series._ROD_D1E4, _series._ROD_D2E4])
-
-
-class KernelData(NamedTuple):
-    """The chain's constant arrays, in the layout the kernel reads."""
-
-    base: np.ndarray  # (4, 4)
-    lengths: np.ndarray  # (E,)
-    modes: np.ndarray  # (E, 6) int: free mode indices, -1 padded
-    n_modes: np.ndarray  # (E,) int
-    dof_start: np.ndarray  # (E,) int
-    rest: np.ndarray  # (E, 6)
-    after: np.ndarray  # (E, 4, 4)
-    rho_a: np.ndarray  # (E,)
-    dof_element: np.ndarray  # (n,) int
-    rest_q: np.ndarray  # (m,) element variables at rest
-    stiffness: np.ndarray  # (m, m); zeros for chains with a reduction
-    com_element: np.ndarray  # (C,) int
-    com_point: np.ndarray  # (C, 3) in the element-tip frame
-    com_mass: np.ndarray  # (C,)
-    hole_element: np.ndarray  # (H,) int, -1: on the finger base
-    hole_point: np.ndarray  # (H, 3) in the element-tip (or base) frame
-    seg_i: np.ndarray  # (S,) int
-    seg_j: np.ndarray  # (S,) int
-    pulley_dof: np.ndarray  # (Pu,) int
-    pulley_arm: np.ndarray  # (Pu,)
-
-
-def kernel_data(chain) -> KernelData:
-    modes = -np.ones((chain.n_elements, 6), dtype=np.int64)
-    n_modes = np.zeros(chain.n_elements, dtype=np.int64)
-    for e, basis in enumerate(chain.bases):
-        idx = np.flatnonzero(basis.any(axis=1))
-        modes[e, : len(idx)] = idx
-        n_modes[e] = len(idx)
-    coms = chain.link_com_frames
-    holes = chain.tendon_points
-    return KernelData(
-        base=np.ascontiguousarray(chain.base),
-        lengths=np.ascontiguousarray(chain.lengths, dtype=float),
-        modes=modes,
-        n_modes=n_modes,
-        dof_start=np.array([s.start for s in chain.dof_slices], dtype=np.int64),
-        rest=np.ascontiguousarray(chain.rest_twists),
-        after=np.ascontiguousarray(chain.after),
-        rho_a=np.ascontiguousarray(chain.mass_per_length, dtype=float),
-        dof_element=chain.dof_element.astype(np.int64),
-        rest_q=np.ascontiguousarray(chain.element_rest_q, dtype=float),
-        # with a reduction the strain energy lives in the generalized coordinates: the
-        # caller adds it, the kernel computes the other forces on the element variables
-        stiffness=np.ascontiguousarray(chain.stiffness if chain.reduction is None
-                                       else np.zeros((chain.n_element_dof, chain.n_element_dof))),
-        com_element=np.array([f.element for f in coms], dtype=np.int64),
-        com_point=np.array([f.offset[:3, 3] for f in coms], dtype=float).reshape(-1, 3),
-        com_mass=np.asarray(chain.link_masses, dtype=float).reshape(-1),
-        hole_element=np.array([f.element for f, _ in holes], dtype=np.int64),
-        hole_point=np.array([f.offset[:3, :3] @ p + f.offset[:3, 3] for f, p in holes], dtype=float).reshape(-1, 3),
-        seg_i=np.array([i for i, _ in chain.tendon_straight_segments], dtype=np.int64),
-        seg_j=np.array([j for _, j in chain.tendon_straight_segments], dtype=np.int64),
-        pulley_dof=chain.tendon_pulley_dofs.astype(np.int64),
-        pulley_arm=np.asarray(chain.tendon_pulley_arms, dtype=float),
-    )
 
 
 # ----------------------------------------------------------------------------- scalars
@@ -365,7 +303,7 @@ def _point_velocity(cols, a, p, out):
 
 # ----------------------------------------------------------------------------- one problem
 @njit(cache=True)
-def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, load_follower,
+def _evaluate(d, q, tension, gravity, load_elem, load_point, load_force, load_moment, load_follower,
               tangent, r, a_out):
     n = q.shape[0]
     n_el = d.lengths.shape[0]
@@ -403,7 +341,7 @@ def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force,
     current = d.base.copy()
     for e in range(n_el):
         for i in range(6):
-            xis[e, i] = d.rest[e, i]
+            xis[e, i] = d.rest_twists[e, i]
         s0 = d.dof_start[e]
         for m in range(d.n_modes[e]):
             xis[e, d.modes[e, m]] += q[s0 + m]
@@ -436,8 +374,8 @@ def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force,
     holes = np.zeros((n_holes, 3))
     for k in range(n_holes):
         point_of(d.hole_element[k], d.hole_point[k], holes[k])
-    for k in range(d.seg_i.shape[0]):
-        i_, j_ = d.seg_i[k], d.seg_j[k]
+    for k in range(d.run_start.shape[0]):
+        i_, j_ = d.run_start[k], d.run_end[k]
         ei, ej = d.hole_element[i_], d.hole_element[j_]
         for i in range(3):
             u[i] = holes[j_, i] - holes[i_, i]
@@ -468,16 +406,16 @@ def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force,
                     ub = u[0] * dj[0, b] + u[1] * dj[1, b] + u[2] * dj[2, b]
                     dd = dj[0, a] * dj[0, b] + dj[1, a] * dj[1, b] + dj[2, a] * dj[2, b]
                     a_out[a, b] -= tension * (dd - ua * ub) / dist
-    for k in range(d.pulley_dof.shape[0]):
-        r[d.pulley_dof[k]] += tension * d.pulley_arm[k]
+    for k in range(d.tendon_pulley_dofs.shape[0]):
+        r[d.tendon_pulley_dofs[k]] += tension * d.tendon_pulley_arms[k]
 
     has_gravity = gravity[0] != 0.0 or gravity[1] != 0.0 or gravity[2] != 0.0
     if has_gravity:
         for k in range(d.com_element.shape[0]):
-            if d.com_mass[k] != 0.0:
+            if d.link_masses[k] != 0.0:
                 point_of(d.com_element[k], d.com_point[k], p)
                 for i in range(3):
-                    force[i] = d.com_mass[k] * gravity[i]
+                    force[i] = d.link_masses[k] * gravity[i]
                 _add_force(d.com_element[k], p, force, zero3, wb, fb, phib)
 
     has_follower = False
@@ -504,7 +442,7 @@ def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force,
     # rod weight: mass rho A l at the centroid c = P_e m(xi_e) / l (exact)
     if has_gravity:
         for e in range(n_el):
-            if d.rho_a[e] == 0.0:
+            if d.mass_per_length[e] == 0.0:
                 continue
             xi = xis[e]
             s0 = d.dof_start[e]
@@ -514,7 +452,7 @@ def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force,
                         d.modes[e, ne - 1] >= 3)
             be = bases[e]
             for i in range(3):
-                force[i] = d.rho_a[e] * x * gravity[i]
+                force[i] = d.mass_per_length[e] * x * gravity[i]
                 p[i] = (be[i, 0] * mom[0] + be[i, 1] * mom[1] + be[i, 2] * mom[2]) / x + be[i, 3]
             if e > 0:
                 _add_force(e - 1, p, force, zero3, wb, fb, phib)
@@ -603,167 +541,89 @@ def _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force,
                 _contracted_dt(xi, wloc, d.modes[e, mb], x, f, h, cvec, ws, ss, tmp)
                 for ma in range(d.n_modes[e]):
                     a_out[s0 + ma, s0 + mb] += cvec[d.modes[e, ma]]
-    # elastic
-    for a in range(n):
-        acc = 0.0
-        for b in range(n):
-            acc += d.stiffness[a, b] * (q[b] - d.rest_q[b])
-            if tangent:
-                a_out[a, b] -= kscale[a] * d.stiffness[a, b]
-        r[a] -= kscale[a] * acc
 
 
 @njit(parallel=True, cache=True)
-def evaluate_batch(d, q, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, load_follower,
+def evaluate_batch(d, q, tension, gravity, load_elem, load_point, load_force, load_moment, load_follower,
                    tangent):
     """Residual (B, n) and tangent (B, n, n) of B problems, in parallel.
 
-    ``q`` (B, n), ``tension`` (B,), ``gravity`` (B, 3), ``kscale`` (B, n) row scale of
-    ``K``, loads: ``load_elem`` (L,), ``load_point`` (L, 3) in the element-tip frame,
+    Forces of tendon, gravity and loads only, on the element variables (the elastic
+    term is the driver evaluator's, :func:`statics_member`). ``q`` (B, m), ``tension``
+    (B,), ``gravity`` (B, 3), loads: ``load_elem`` (L,), ``load_point`` (L, 3) in the element-tip frame,
     ``load_force``/``load_moment`` (B, L, 3), ``load_follower`` (L,).
     """
     batch, n = q.shape
     r = np.zeros((batch, n))
     a = np.zeros((batch, n, n))
     for k in prange(batch):
-        _evaluate(d, q[k], tension[k], gravity[k], kscale[k], load_elem, load_point, load_force[k],
+        _evaluate(d, q[k], tension[k], gravity[k], load_elem, load_point, load_force[k],
                   load_moment[k], load_follower, tangent, r[k], a[k])
     return r, a
 
 
-# ----------------------------------------------------------------------------- solver
+
+
+# ----------------------------------------------------------------------------- the driver's evaluator
 @njit(cache=True)
-def _scaled_norm(r, scale):
-    out = 0.0
-    for i in range(r.shape[0]):
-        v = abs(r[i] * scale[i])
-        if not v <= out:  # also catches NaN
-            out = v
-    return out
+def statics_member(data, k, q, lam, r, a):
+    """Residual and tangent of member ``k`` at ``q`` (n,) and load factor ``lam``: the
+    compiled evaluator of :func:`softrigid.mechanics.driver.drive` for the statics.
 
-
-@njit(cache=True)
-def _gauss_solve(a, b, work, out):
-    """Solve ``a x = b`` by Gaussian elimination with partial pivoting (small dense systems;
-    LAPACK's per-call overhead dominates at these sizes inside a parallel loop).
-    ``work`` (n, n + 1) is a workspace. Returns False if ``a`` is singular."""
-    n = b.shape[0]
-    for i in range(n):
-        for j in range(n):
-            work[i, j] = a[i, j]
-        work[i, n] = b[i]
-    for c in range(n):
-        p = c
-        big = abs(work[c, c])
-        for i in range(c + 1, n):
-            if abs(work[i, c]) > big:
-                big, p = abs(work[i, c]), i
-        if not big > 0.0:
-            return False
-        if p != c:
-            for j in range(c, n + 1):
-                work[c, j], work[p, j] = work[p, j], work[c, j]
-        inv = 1.0 / work[c, c]
-        for i in range(c + 1, n):
-            f = work[i, c] * inv
-            if f != 0.0:
-                for j in range(c + 1, n + 1):
-                    work[i, j] -= f * work[c, j]
-    for i in range(n - 1, -1, -1):
-        acc = work[i, n]
-        for j in range(i + 1, n):
-            acc -= work[i, j] * out[j]
-        out[i] = acc / work[i, i]
-    return True
-
-
-@njit(cache=True)
-def _solve_one(d, q, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, load_follower,
-               scale, tol, max_iter, max_steps, first_step, min_step, line_steps, r, a):
-    """Newton with line search and load stepping for one problem (as statics.solve)."""
-    n = q.shape[0]
-    lam, step, its, steps = 0.0, first_step, 0, 0
-    qn = q.copy()
-    q_try = np.empty(n)
-    r_try = np.empty(n)
-    a_try = np.empty((n, n))
-    g = np.empty(3)
-    lf = np.empty_like(load_force)
-    lm = np.empty_like(load_moment)
-    dq = np.empty(n)
-    minus_r = np.empty(n)
-    work = np.empty((n, n + 1))
-    while lam < 1.0 and steps < max_steps:
-        target = min(lam + step, 1.0)
-        steps += 1
-        for i in range(3):
-            g[i] = gravity[i] * target
-        for k in range(lf.shape[0]):
-            for i in range(3):
-                lf[k, i] = load_force[k, i] * target
-                lm[k, i] = load_moment[k, i] * target
-        for i in range(n):
-            qn[i] = q[i]
-        _evaluate(d, qn, tension * target, g, kscale, load_elem, load_point, lf, lm, load_follower, True, r, a)
-        norm = _scaled_norm(r, scale)
-        ok = norm <= tol
-        k = 0
-        while not ok and k < max_iter and np.isfinite(norm):
-            for i in range(n):
-                minus_r[i] = -r[i]
-            if not _gauss_solve(a, minus_r, work, dq):  # a singular tangent: this load step fails
-                break
-            alpha = 1.0
-            n_try = np.inf
-            for ls in range(line_steps + 1):
-                for i in range(n):
-                    q_try[i] = qn[i] + alpha * dq[i]
-                _evaluate(d, q_try, tension * target, g, kscale, load_elem, load_point, lf, lm, load_follower, True,
-                          r_try, a_try)
-                n_try = _scaled_norm(r_try, scale)
-                if n_try <= norm * (1 - 1e-4 * alpha) + tol:
-                    break
-                alpha *= 0.5
-            for i in range(n):
-                qn[i] = q_try[i]
-                r[i] = r_try[i]
-                for j in range(n):
-                    a[i, j] = a_try[i, j]
-            norm = n_try
-            k += 1
-            its += 1
-            ok = norm <= tol
-        if ok:
-            for i in range(n):
-                q[i] = qn[i]
-            lam = target
-            step = min(step * 2.0, 1.0)
-        else:
-            step *= 0.5
-            if step < min_step:
-                break
-    if lam < 1.0:  # report the residual of the last accepted state at the full load
-        _evaluate(d, q, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, load_follower, True,
-                  r, a)
-    return lam, its, steps
-
-
-@njit(parallel=True, cache=True)
-def solve_batch(d, q, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, load_follower,
-                scale, tol, max_iter, max_steps, first_step, min_step, line_steps):
-    """Equilibria of B problems in parallel, from starting points ``q`` (B, n), updated in place.
-
-    Returns the load factor reached (B,), iterations (B,), load steps (B,), and the residual
-    (B, n) and tangent (B, n, n) at the last accepted state and the full load.
+    ``data`` = (layout, tension (B,), gravity (B, 3), kscale (B, n), load_elem (L,),
+    load_point (L, 3), load_force (B, L, 3), load_moment (B, L, 3), load_follower (L,),
+    reduction (m, n) or (0, 0), stiffness (n, n), rest_q (n,)). The elastic term is
+    ``-kscale_a K_ab (q_b - q*_b)`` in the generalized coordinates; the other forces are
+    evaluated on the element variables ``reduction @ q`` and mapped back by its transpose.
     """
-    batch, n = q.shape
-    lam = np.zeros(batch)
-    its = np.zeros(batch, dtype=np.int64)
-    steps = np.zeros(batch, dtype=np.int64)
-    r = np.zeros((batch, n))
-    a = np.zeros((batch, n, n))
-    for k in prange(batch):
-        lam[k], its[k], steps[k] = _solve_one(d, q[k], tension[k], gravity[k], kscale[k], load_elem, load_point,
-                                              load_force[k], load_moment[k], load_follower, scale[k], tol, max_iter,
-                                              max_steps, first_step, min_step, line_steps, r[k], a[k])
-    return lam, its, steps, r, a
+    d, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, follower, red, stiff, rest_q = data
+    n = q.shape[0]
+    g = np.empty(3)
+    for i in range(3):
+        g[i] = gravity[k, i] * lam
+    lf = load_force[k] * lam
+    lm = load_moment[k] * lam
+    if red.shape[0] == 0:
+        _evaluate(d, q, tension[k] * lam, g, load_elem, load_point, lf, lm, follower, True, r, a)
+    else:
+        m = red.shape[0]
+        qe = red @ q
+        re = np.zeros(m)
+        ae = np.zeros((m, m))
+        _evaluate(d, qe, tension[k] * lam, g, load_elem, load_point, lf, lm, follower, True, re, ae)
+        rr = red.T @ re
+        aa = red.T @ (ae @ red)
+        for i in range(n):
+            r[i] = rr[i]
+            for j in range(n):
+                a[i, j] = aa[i, j]
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            kij = kscale[k, i] * stiff[i, j]
+            acc += kij * (q[j] - rest_q[j])
+            a[i, j] -= kij
+        r[i] -= acc
+
+
+drive = njit(cache=True, nogil=True)(_driver.drive)
+_drive_chunk = njit(cache=True, nogil=True)(_driver.drive_batch)
+
+
+def drive_batch(drive_one, evaluate, linsolve, data, x, scale, settings, first=0, threads=None):
+    """The compiled :func:`softrigid.mechanics.driver.drive_batch`, its members split in
+    contiguous chunks over ``threads`` threads (default: the machine's cores). The
+    members are independent: the result does not depend on the number of threads."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    batch = x.shape[0]
+    threads = max(1, min(threads or os.cpu_count() or 1, batch // 8 or 1))
+    if threads == 1:
+        return _drive_chunk(drive_one, evaluate, linsolve, data, x, scale, settings, first)
+    bounds = np.linspace(0, batch, threads + 1).astype(np.int64)
+    with ThreadPoolExecutor(threads) as pool:
+        parts = list(pool.map(lambda i: _drive_chunk(drive_one, evaluate, linsolve, data, x[bounds[i]:bounds[i + 1]],
+                                                     scale[bounds[i]:bounds[i + 1]], settings,
+                                                     first + bounds[i]), range(threads)))
+    return tuple(np.concatenate([p[j] for p in parts]) for j in range(7))

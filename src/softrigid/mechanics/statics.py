@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..se3 import lie
 from .chain import Chain, Frame
 from ..errors import ConvergenceError, DesignError
+from . import driver
 from .kinematics import KinematicState, forward
 from ..se3.rod import first_moment
 
@@ -401,6 +402,9 @@ def potential_energy(chain: Chain, q: ArrayLike, tension: ArrayLike = 0.0, gravi
 
 
 # ============================================================================ solver
+BACKENDS = ("auto", "compiled", "numpy")
+
+
 @dataclass(frozen=True)
 class SolverOptions:
     """Newton solver settings.
@@ -417,10 +421,13 @@ class SolverOptions:
         predictor: for a batch of designs (``joint_values``) with no ``q0``, start each
             from the solution of the batch's geometric-mean design scaled by the modulus
             ratios (exact for small deflections; ~1.5x fewer Newton iterations).
-        backend: ``"compiled"`` (numba kernel, :mod:`softrigid._compiled`),
-            ``"numpy"`` (the vectorised reference), or ``"auto"``: compiled where numba
-            is installed, for problems of ``COMPILED_MIN_WORK`` equilibria or more or
-            once the kernel is loaded in the process; numpy otherwise.
+        max_evaluations: residual evaluations per problem before giving up (bounds
+            the time a solve that cannot succeed takes).
+        backend: ``"compiled"`` (the numba kernel, :mod:`softrigid.mechanics.compiled`),
+            ``"numpy"`` (the vectorised reference), or ``"auto"``: compiled for problems
+            of ``COMPILED_MIN_WORK`` equilibria or more, numpy otherwise
+            (:func:`backend_for`). Both run the same driver
+            (:mod:`softrigid.mechanics.driver`) and fail the same way.
     """
 
     tolerance: float = 1e-10
@@ -431,6 +438,24 @@ class SolverOptions:
     line_search: bool = True
     backend: str = "auto"
     predictor: bool = True
+    max_evaluations: int = 2000
+
+    def __post_init__(self) -> None:
+        checks = {"tolerance": self.tolerance > 0, "max_iterations": self.max_iterations >= 1,
+                  "max_load_steps": self.max_load_steps >= 1, "initial_load_step": 0 < self.initial_load_step <= 1,
+                  "min_load_step": 0 < self.min_load_step <= 1, "max_evaluations": self.max_evaluations >= 1}
+        for name, ok in checks.items():
+            if not ok:
+                raise DesignError(f"options.{name}", f"out of range: {getattr(self, name)!r}")
+        if self.backend not in BACKENDS:
+            raise DesignError("options.backend", f"unknown backend {self.backend!r}; use {', '.join(BACKENDS)}")
+
+    @property
+    def settings(self) -> tuple:
+        """The driver's settings tuple (:func:`softrigid.mechanics.driver.drive`)."""
+        return (float(self.tolerance), int(self.max_iterations), int(self.max_load_steps),
+                float(self.initial_load_step), float(self.min_load_step), 8 if self.line_search else 0,
+                int(self.max_evaluations))
 
 
 @dataclass(frozen=True, eq=False)
@@ -498,10 +523,10 @@ class Equilibrium:
         return self
 
 
-def _scale(chain: Chain, k: Array) -> Array:
-    """Per-dof factor turning a generalized force into a deformation (see SolverOptions)."""
-    diag = np.diagonal(k, axis1=-2, axis2=-1)
-    return np.where(chain.dof_angular, chain.dof_length, 1.0) / diag
+def _scale(chain: Chain, kscale: Array) -> Array:
+    """Per-dof factor turning a generalized force into a deformation (see SolverOptions),
+    ``(..., n)`` for stiffness row scales ``kscale`` (..., n)."""
+    return np.where(chain.dof_angular, chain.dof_length, 1.0) / (np.diagonal(chain.stiffness) * kscale)
 
 
 def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0, 0.0), loads: Sequence[Wrench] = (),
@@ -522,11 +547,22 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
 
     Returns:
         an :class:`Equilibrium`; check ``converged`` (or call ``raise_if_failed``).
+
+    Every backend runs the one driver (:func:`softrigid.mechanics.driver.drive`) on
+    the flat batch; the backend supplies the evaluation of residual and tangent
+    (:func:`backend_for` says which one runs).
     """
-    k = chain.stiffness_for(None if joint_values is None else np.asarray(joint_values, dtype=float))
+    kscale = chain.stiffness_scale(None if joint_values is None else np.asarray(joint_values, dtype=float))
     tension = np.asarray(tension, dtype=float)
     if np.any(tension < 0) or not np.all(np.isfinite(tension)):
         raise DesignError("tension", "a tendon can only pull: tension must be finite and >= 0 N")
+    gravity = np.asarray(gravity, dtype=float)
+    if gravity.shape[-1:] != (3,) or not np.all(np.isfinite(gravity)):
+        raise DesignError("gravity", f"must be finite with shape (..., 3), got {gravity.shape}")
+    if q0 is not None:
+        q0 = np.asarray(q0, dtype=float)
+        if q0.shape[-1:] != (chain.dof,) or not np.all(np.isfinite(q0)):
+            raise DesignError("q0", f"must be finite with shape (..., {chain.dof})")
     if q0 is None and joint_values is not None and options.predictor and np.ndim(joint_values) > 1 \
             and np.prod(np.shape(joint_values)[:-1]) > 1 and np.ndim(tension) == 0 and not loads:
         values = np.asarray(joint_values, dtype=float)
@@ -535,106 +571,117 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
         if nominal.converged:
             ratio = (mean / values)[..., chain.stiffness_groups]
             q0 = chain.rest_q + (nominal.q - chain.rest_q) * ratio
-    gravity = np.asarray(gravity, dtype=float)
     load_shapes = [np.shape(l.force)[:-1] for l in loads] + [np.shape(l.moment)[:-1] for l in loads]
-    batch = np.broadcast_shapes(tension.shape, gravity.shape[:-1], k.shape[:-2], *load_shapes,
+    batch = np.broadcast_shapes(tension.shape, gravity.shape[:-1], kscale.shape[:-1], *load_shapes,
                                 () if q0 is None else np.shape(q0)[:-1])
     n = chain.dof
     size = int(np.prod(batch, dtype=int))
-    # the solver works on a flat batch of `size` members
-    q = np.broadcast_to(chain.rest_q if q0 is None else np.asarray(q0, dtype=float), batch + (n,)).reshape(size, n).copy()
-    k = np.ascontiguousarray(np.broadcast_to(k, batch + (n, n)).reshape(size, n, n))
-    scale = _scale(chain, k)
+    # the driver works on a flat batch of `size` members
+    q = np.broadcast_to(chain.rest_q if q0 is None else q0, batch + (n,)).reshape(size, n).copy()
+    kscale = np.ascontiguousarray(np.broadcast_to(kscale, batch + (n,)).reshape(size, n))
+    scale = np.ascontiguousarray(_scale(chain, kscale))
     tension = np.ascontiguousarray(np.broadcast_to(tension, batch).reshape(size))
     gravity = np.ascontiguousarray(np.broadcast_to(gravity, batch + (3,)).reshape(size, 3))
     flat_loads = [Wrench(l.frame, np.broadcast_to(l.force, batch + (3,)).reshape(size, 3),
                          np.broadcast_to(l.moment, batch + (3,)).reshape(size, 3), l.point, l.follower) for l in loads]
-    backend = resolve_backend(options.backend, size)
-    if backend == "compiled" and chain.reduction is None:
-        return _solve_compiled(chain, batch, q, tension, gravity, flat_loads, k, scale, options)
+    settings = options.settings
+    backend = backend_for(options.backend, size)
+    evaluate, data = _evaluator(chain, backend, tension, gravity, flat_loads, kscale)
     if backend == "compiled":
-        evaluate = _compiled_evaluator(chain, tension, gravity, flat_loads, k)
-    else:
-        def evaluate(idx, q, lam):
-            scaled = [Wrench(l.frame, l.force[idx] * lam[:, None], l.moment[idx] * lam[:, None], l.point, l.follower)
-                      for l in flat_loads]
-            f = generalized_forces(chain, q, tension[idx] * lam, gravity[idx] * lam[:, None], scaled, k[idx], True)
-            return f.residual, f.tangent
+        from . import compiled
 
-    lam = np.zeros(size)
-    r_end, a_end, have_end = np.zeros((size, n)), np.zeros((size, n, n)), np.zeros(size, dtype=bool)
-    step = np.full(size, options.initial_load_step)
-    iterations = np.zeros(size, dtype=int)
-    load_steps = np.zeros(size, dtype=int)
-    failed = np.zeros(size, dtype=bool)
-    message = ""
-    for _ in range(options.max_load_steps):
-        idx = np.flatnonzero((lam < 1.0) & ~failed)
-        if idx.size == 0:
-            break
-        target = np.minimum(lam[idx] + step[idx], 1.0)
-        q_new, ok, its, r_new, a_new = _newton(evaluate, idx, q[idx], target, scale[idx], options)
-        iterations[idx] += its
-        load_steps[idx] += 1
-        q[idx[ok]] = q_new[ok]
-        final = ok & (target >= 1.0)
-        r_end[idx[final]], a_end[idx[final]], have_end[idx[final]] = r_new[final], a_new[final], True
-        lam[idx[ok]] = target[ok]
-        step[idx] = np.where(ok, np.minimum(step[idx] * 2.0, 1.0), step[idx] * 0.5)
-        newly = idx[~ok & (step[idx] < options.min_load_step)]
-        if newly.size:
-            message = (f"Newton did not converge: the load step fell below {options.min_load_step:g} at load factor "
-                       f"{float(np.min(lam[newly])):.4g} (tension {float(np.max(tension[newly] * lam[newly])):.4g} N "
-                       f"of {float(np.max(tension[newly])):.4g} N)")
-            message += _diagnose(chain, q[newly])
-            failed[newly] = True
+        run, drive_one, linsolve = compiled.drive_batch, compiled.drive, driver.gauss_solve
     else:
-        if np.any((lam < 1.0) & ~failed):
-            message = f"Newton did not reach the full load in {options.max_load_steps} load steps"
-    missing = np.flatnonzero(~have_end)  # members that did not finish: evaluate them at the full load
-    if missing.size:
-        r_end[missing], a_end[missing] = evaluate(missing, q[missing], np.ones(missing.size))
-    r, a = r_end, a_end
+        run, drive_one, linsolve = driver.drive_batch, driver.drive, driver.lapack_solve
+    lam, its, steps, status, cause, r, a = run(drive_one, evaluate, linsolve, data, q, scale, settings, 0)
     rs = np.abs(r * scale).max(axis=-1)
-    converged = (lam >= 1.0) & (rs <= options.tolerance)
+    converged = (status == driver.STATUS_CONVERGED) & (rs <= options.tolerance) & np.all(np.isfinite(q), axis=-1)
+    status = np.where(converged | (status != driver.STATUS_CONVERGED), status, driver.STATUS_NOT_FINITE)
+    message = ""
+    if not np.all(converged):
+        first = int(np.flatnonzero(~converged)[0])
+        what = f"tension {float(tension[first] * lam[first]):.4g} N of {float(tension[first]):.4g} N"
+        message = driver.status_message(status, cause, lam, settings, what) + _diagnose(chain, q[~converged])
     kt = -a
     eig = _min_real_eigenvalue(kt)
-    if not message and not np.all(converged):
-        message = "Newton did not converge to the tolerance"
 
     def shaped(x, tail=()):
         return x.reshape(batch + tail)
 
-    return Equilibrium(chain, shaped(q, (n,)), shaped(converged), shaped(iterations), shaped(load_steps),
+    k = chain.stiffness * kscale[:, :, None]
+    return Equilibrium(chain, shaped(q, (n,)), shaped(converged), shaped(its), shaped(steps),
                        shaped(np.abs(r).max(axis=-1)), shaped(rs), shaped(eig), shaped(eig > 0), shaped(tension),
                        message, shaped(kt, (n, n)), shaped(k, (n, n)))
+
+
+def statics_member(data, k: int, q: Array, lam: float, r: Array, a: Array) -> None:
+    """The numpy reference evaluator of the driver: residual ``r`` (n,) and tangent
+    ``a`` (n, n) of member ``k`` at ``q`` (n,) and load factor ``lam``.
+
+    ``data`` = (chain, tension (B,), gravity (B, 3), loads with (B, 3) arrays, kscale (B, n)).
+    """
+    chain, tension, gravity, loads, kscale = data
+    scaled = [Wrench(l.frame, l.force[k] * lam, l.moment[k] * lam, l.point, l.follower) for l in loads]
+    with np.errstate(all="ignore"):  # non-finite states are the driver's to report
+        f = generalized_forces(chain, q, tension[k] * lam, gravity[k] * lam, scaled,
+                               chain.stiffness * kscale[k][:, None], tangent=True)
+    r[:] = f.residual
+    a[:] = f.tangent
+
+
+def residual_and_tangent(chain: Chain, q: ArrayLike, tension: ArrayLike, gravity: ArrayLike,
+                         loads: Sequence[Wrench] = (), joint_values: Optional[ArrayLike] = None,
+                         backend: str = "numpy") -> tuple[Array, Array]:
+    """What a backend supplies to the driver: ``r`` (B, n) and ``dr/dq`` (B, n, n) of a flat
+    batch ``q`` (B, n), ``tension`` (B,), ``gravity`` (B, 3), loads with (B, 3) arrays,
+    ``joint_values`` (B, n_modules) or None, at the full load, on the named backend."""
+    q = np.ascontiguousarray(np.asarray(q, dtype=float))
+    size = q.shape[0]
+    tension = np.ascontiguousarray(np.broadcast_to(np.asarray(tension, dtype=float), (size,)))
+    gravity = np.ascontiguousarray(np.broadcast_to(np.asarray(gravity, dtype=float), (size, 3)))
+    kscale = np.ascontiguousarray(np.broadcast_to(chain.stiffness_scale(joint_values), (size, chain.dof)))
+    loads = [Wrench(l.frame, np.broadcast_to(l.force, (size, 3)), np.broadcast_to(l.moment, (size, 3)), l.point,
+                    l.follower) for l in loads]
+    r, a = np.zeros((size, chain.dof)), np.zeros((size, chain.dof, chain.dof))
+    evaluate, data = _evaluator(chain, backend_for(backend, size), tension, gravity, loads, kscale)
+    for k in range(size):
+        evaluate(data, k, q[k], 1.0, r[k], a[k])
+    return r, a
+
+
+def _evaluator(chain: Chain, backend: str, tension, gravity, loads, kscale):
+    """The backend's member evaluator and its data, for flat arrays (see :func:`solve`)."""
+    if backend == "compiled":
+        from . import compiled
+
+        data = (chain.layout, tension, gravity, kscale, *_load_arrays(chain, loads, tension.shape[0]),
+                np.zeros((0, 0)) if chain.reduction is None else np.ascontiguousarray(chain.reduction),
+                np.ascontiguousarray(chain.stiffness), np.ascontiguousarray(chain.rest_q))
+        return compiled.statics_member, data
+    return statics_member, (chain, tension, gravity, loads, kscale)
 
 
 COMPILED_MIN_WORK = 64
 """With ``backend="auto"``, problems of at least this many equilibria (batch members,
 or steps of a sweep) use the compiled kernel: loading it costs ~0.5 s per process
-(~20 s once, to compile it into numba's disk cache), the numpy reference ~10 ms per
+(~20 s once, to compile it into numba's disk cache), the numpy reference a few ms per
 equilibrium."""
 
 
-def compiled_available() -> bool:
-    from importlib.util import find_spec
+def backend_for(backend: str, work: int) -> str:
+    """``"compiled"`` or ``"numpy"`` for a problem of ``work`` equilibria.
 
-    return find_spec("numba") is not None
-
-
-def resolve_backend(backend: str, work: int) -> str:
-    """``"compiled"`` or ``"numpy"`` for a problem of ``work`` equilibria (see SolverOptions)."""
+    ``"auto"`` is ``"compiled"`` when ``work >= COMPILED_MIN_WORK`` and ``"numpy"``
+    otherwise: a rule of the problem alone, never of what the process did before.
+    """
     if backend not in ("auto", "compiled", "numpy"):
         raise DesignError("backend", f"unknown backend {backend!r}; use auto, compiled or numpy")
-    if backend == "compiled" and not compiled_available():
-        raise DesignError("backend", "the compiled backend needs numba: pip install numba")
     if backend != "auto":
         return backend
-    import sys
+    return "compiled" if work >= COMPILED_MIN_WORK else "numpy"
 
-    fast = work >= COMPILED_MIN_WORK or "softrigid.mechanics.compiled" in sys.modules
-    return "compiled" if fast and compiled_available() else "numpy"
+
+resolve_backend = backend_for
 
 
 def _load_arrays(chain: Chain, loads: Sequence[Wrench], size: int):
@@ -645,73 +692,7 @@ def _load_arrays(chain: Chain, loads: Sequence[Wrench], size: int):
     follower = np.array([l.follower for l in loads], dtype=np.bool_)
     lf = np.stack([l.force for l in loads], axis=1) if loads else np.zeros((size, 0, 3))
     lm = np.stack([l.moment for l in loads], axis=1) if loads else np.zeros((size, 0, 3))
-    return load_elem, load_point, follower, np.ascontiguousarray(lf), np.ascontiguousarray(lm)
-
-
-def _kscale(chain: Chain, k: Array) -> Array:
-    nominal = np.diagonal(chain.stiffness)
-    diag = np.diagonal(k, axis1=-2, axis2=-1)
-    return np.ascontiguousarray(np.where(nominal != 0, diag / np.where(nominal != 0, nominal, 1.0), 1.0))
-
-
-def _solve_compiled(chain: Chain, batch, q, tension, gravity, loads, k, scale, options: SolverOptions) -> Equilibrium:
-    """The whole Newton / load-stepping solve inside the numba kernel (chains without reduction)."""
-    from .compiled import solve_batch
-
-    size, n = q.shape
-    load_elem, load_point, follower, lf, lm = _load_arrays(chain, loads, size)
-    q = np.ascontiguousarray(q)
-    lam, iterations, load_steps, r, a = solve_batch(
-        chain.kernel_data, q, tension, gravity, _kscale(chain, k), load_elem, load_point, lf, lm, follower,
-        np.ascontiguousarray(scale), options.tolerance, options.max_iterations, options.max_load_steps,
-        options.initial_load_step, options.min_load_step, 8 if options.line_search else 0)
-    rs = np.abs(r * scale).max(axis=-1)
-    converged = (lam >= 1.0) & (rs <= options.tolerance)
-    message = ""
-    if not np.all(converged):
-        bad = np.flatnonzero(~converged)
-        message = (f"Newton did not converge: {bad.size} of {size} problems stopped, the first at load factor "
-                   f"{float(lam[bad[0]]):.4g} (tension {float(tension[bad[0]] * lam[bad[0]]):.4g} N of "
-                   f"{float(tension[bad[0]]):.4g} N)") + _diagnose(chain, q[bad])
-    kt = -a
-    eig = _min_real_eigenvalue(kt)
-
-    def shaped(x, tail=()):
-        return x.reshape(batch + tail)
-
-    return Equilibrium(chain, shaped(q, (n,)), shaped(converged), shaped(iterations), shaped(load_steps),
-                       shaped(np.abs(r).max(axis=-1)), shaped(rs), shaped(eig), shaped(eig > 0), shaped(tension),
-                       message, shaped(kt, (n, n)), shaped(k, (n, n)))
-
-
-def _compiled_evaluator(chain: Chain, tension: Array, gravity: Array, loads: Sequence[Wrench], k: Array):
-    """``evaluate(idx, q, lam) -> (r, dr/dq)`` of the members ``idx`` of a flat batch, on the numba kernel."""
-    from .compiled import evaluate_batch
-
-    data = chain.kernel_data
-    kscale = _kscale(chain, k)
-    load_elem, load_point, follower, lf, lm = _load_arrays(chain, loads, tension.shape[0])
-
-    p = chain.reduction
-    if p is None:
-        def evaluate(idx, q, lam):
-            return evaluate_batch(data, np.ascontiguousarray(q), tension[idx] * lam, gravity[idx] * lam[:, None],
-                                  np.ascontiguousarray(kscale[idx]), load_elem, load_point,
-                                  np.ascontiguousarray(lf[idx] * lam[:, None, None]),
-                                  np.ascontiguousarray(lm[idx] * lam[:, None, None]), follower, True)
-        return evaluate
-
-    ones = np.ones((1, chain.n_element_dof))
-
-    def evaluate_reduced(idx, q, lam):
-        r, a = evaluate_batch(data, np.ascontiguousarray(q @ p.T), tension[idx] * lam, gravity[idx] * lam[:, None],
-                              np.broadcast_to(ones, (len(idx), ones.shape[1])).copy(), load_elem, load_point,
-                              np.ascontiguousarray(lf[idx] * lam[:, None, None]),
-                              np.ascontiguousarray(lm[idx] * lam[:, None, None]), follower, True)
-        kk = k[idx]
-        return (r @ p - np.einsum("...ab,...b->...a", kk, q - chain.rest_q), p.T @ a @ p - kk)
-
-    return evaluate_reduced
+    return load_elem, load_point, np.ascontiguousarray(lf), np.ascontiguousarray(lm), follower
 
 
 def solve_at_tendon_length(chain: Chain, length: float, gravity: ArrayLike = (0.0, 0.0, 0.0),
@@ -719,39 +700,44 @@ def solve_at_tendon_length(chain: Chain, length: float, gravity: ArrayLike = (0.
                            options: SolverOptions = SolverOptions()) -> Equilibrium:
     """Equilibrium with the motor holding the tendon length (position control); one problem.
 
-    Newton on ``r(q, T) = 0``, ``l(q) = length`` for ``q`` and the tension ``T``, with the
+    The one driver on ``x = (q, T)``: ``r(q, T) = 0`` and ``l(q) = l_0 + lam (length - l_0)``
+    (``l_0`` the length at the start, ``lam`` the driver's load factor), with the
     bordered tangent ``[[dr/dq, -dl/dq], [dl/dq^T, 0]]``. ``length`` is in the units of
     :func:`tendon_length` (the straight runs plus pulley terms); start from ``q0`` and
     ``tension0`` (a nearby tension-held equilibrium is a good start). The result's
     ``tension`` is the tension the motor must hold; a negative one means the tendon
-    would go slack, and is reported as not converged.
+    would go slack, and is reported as not converged. Runs interpreted on the numpy
+    reference forces.
     """
     n = chain.dof
     q = np.array(chain.rest_q if q0 is None else q0, dtype=float)
-    t = float(tension0)
-    scale = _scale(chain, chain.stiffness[None])[0]
-    for it in range(1, options.max_iterations + 1):
-        f = generalized_forces(chain, q, t, gravity, loads, tangent=True)
-        a = tendon_gradient(chain, q)
-        gap = float(tendon_length(chain, forward(chain, q))) - length
-        r = f.residual
-        if np.abs(r * scale).max() <= options.tolerance and abs(gap) <= 1e-12 * max(abs(length), 1e-3):
-            break
-        bordered = np.zeros((n + 1, n + 1))
-        bordered[:n, :n], bordered[:n, n], bordered[n, :n] = f.tangent, -a, a
-        step = np.linalg.solve(bordered, -np.concatenate([r, [gap]]))
-        q, t = q + step[:n], t + step[n]
-    else:
-        it = options.max_iterations + 1
+    start = float(tendon_length(chain, forward(chain, q)))
+    gravity = np.asarray(gravity, dtype=float)
+    scale = np.concatenate([_scale(chain, np.ones(n)), [1e-10 / (1e-12 * max(abs(length), 1e-3))]])
+
+    def evaluate(data, k, x, lam, r, a):
+        f = generalized_forces(chain, x[:n], x[n], gravity, loads, tangent=True)
+        grad = tendon_gradient(chain, x[:n])
+        r[:n] = f.residual
+        r[n] = float(tendon_length(chain, forward(chain, x[:n]))) - (start + lam * (length - start))
+        a[:n, :n], a[:n, n], a[n, :n], a[n, n] = f.tangent, -grad, grad, 0.0
+
+    x = np.concatenate([q, [float(tension0)]])[None]
+    settings = options.settings
+    lam, its, steps, status, cause, r, a = driver.drive_batch(driver.drive, evaluate, driver.lapack_solve, None, x,
+                                                              scale[None], settings, 0)
+    q, t = x[0, :n], float(x[0, n])
     f = generalized_forces(chain, q, t, gravity, loads, tangent=True)
-    rs = float(np.abs(f.residual * scale).max())
-    converged = it <= options.max_iterations and t >= 0.0
+    rs = float(np.abs(r[0] * scale).max())
+    converged = bool(status[0] == driver.STATUS_CONVERGED) and rs <= options.tolerance and t >= 0.0
     message = "" if converged else ("the tendon would go slack (negative tension)" if t < 0
-                                    else f"Newton did not converge in {options.max_iterations} iterations")
+                                    else driver.status_message(status, cause, lam, settings,
+                                                               f"tendon length {length:.6g} m"))
     kt = -f.tangent
     eig = _min_real_eigenvalue(kt)
-    return Equilibrium(chain, q, np.asarray(converged), np.asarray(it), np.asarray(1), np.asarray(np.abs(f.residual).max()),
-                       np.asarray(rs), np.asarray(eig), np.asarray(eig > 0), np.asarray(t), message, kt, chain.stiffness)
+    return Equilibrium(chain, q, np.asarray(converged), np.asarray(its[0]), np.asarray(steps[0]),
+                       np.asarray(np.abs(f.residual).max()), np.asarray(rs), np.asarray(eig), np.asarray(eig > 0),
+                       np.asarray(t), message, kt, chain.stiffness)
 
 
 def _min_real_eigenvalue(kt: Array) -> Array:
@@ -759,45 +745,3 @@ def _min_real_eigenvalue(kt: Array) -> Array:
     if sym:
         return np.linalg.eigvalsh(0.5 * (kt + np.swapaxes(kt, -1, -2)))[..., 0]
     return np.linalg.eigvals(kt).real.min(axis=-1)
-
-
-def _newton(evaluate, idx, q, lam, scale, options: SolverOptions):
-    """Newton iterations at fixed load factors for the members ``idx`` of the batch.
-
-    ``q`` (m, n) starting points, ``lam`` (m,) load factors, ``scale`` (m, n).
-    Returns ``(q, converged, iterations, residual, tangent)`` at the last iterate; only
-    members not yet converged are evaluated.
-    """
-    q = q.copy()
-    its = np.zeros(len(idx), dtype=int)
-    r, a = evaluate(idx, q, lam)
-    norm = np.abs(r * scale).max(axis=-1)
-    done = (norm <= options.tolerance) | ~np.isfinite(norm)
-    for _ in range(options.max_iterations):
-        act = np.flatnonzero(~done)
-        if act.size == 0:
-            break
-        try:
-            dq = -np.linalg.solve(a[act], r[act][..., None])[..., 0]
-        except np.linalg.LinAlgError:  # a singular tangent somewhere in the batch
-            dq = -np.einsum("...ab,...b->...a", np.linalg.pinv(a[act]), r[act])
-        dq = np.where(np.isfinite(dq), dq, 0.0)
-        q_try = q[act] + dq
-        r_try, a_try = evaluate(idx[act], q_try, lam[act])
-        n_try = np.abs(r_try * scale[act]).max(axis=-1)
-        if options.line_search:
-            alpha = np.ones(act.size)
-            for _ in range(8):
-                bad = np.flatnonzero(~(n_try <= norm[act] * (1 - 1e-4 * alpha) + options.tolerance))
-                if bad.size == 0:
-                    break
-                alpha[bad] *= 0.5
-                q_half = q[act[bad]] + alpha[bad, None] * dq[bad]
-                r_h, a_h = evaluate(idx[act[bad]], q_half, lam[act[bad]])
-                q_try[bad], r_try[bad], a_try[bad] = q_half, r_h, a_h
-                n_try[bad] = np.abs(r_h * scale[act[bad]]).max(axis=-1)
-        q[act], r[act], a[act], norm[act] = q_try, r_try, a_try, n_try
-        its[act] += 1
-        done[act] = (n_try <= options.tolerance) | ~np.isfinite(n_try)
-    ok = (norm <= options.tolerance) & np.isfinite(norm)
-    return q, ok, its, r, a
