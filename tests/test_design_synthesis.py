@@ -8,12 +8,13 @@ from click.testing import CliRunner
 
 from softrigid.mechanics.chain import Chain
 from softrigid.app.cli import main
-from softrigid.design import SAMPLE_CATALOGUE, Catalogue, load_targets, parse_targets, synthesize
+from softrigid.design import SAMPLE_CATALOGUE, Catalogue, residuals, synthesize
 from softrigid.design.synthesis import analytic_guess
 from softrigid.mechanics.kinematics import closing_angles
 from softrigid.errors import DesignError
 from softrigid.examples import target_path
 from softrigid.io.design import dump_design, load_design, loads_design
+from softrigid.io.targets import load_targets, parse_targets
 from softrigid.mechanics import statics
 
 PAPER_THREE = Catalogue(SAMPLE_CATALOGUE.setting, SAMPLE_CATALOGUE.youngs_modulus, printable=[20, 40, 100],
@@ -141,3 +142,81 @@ def test_stiffness_target_vanishes_at_the_designs_own_stiffness():
     assert np.allclose(r[0], 0.0, atol=1e-6)  # log ratios of equal stiffnesses
     assert np.all(np.abs(r[1]) > 1e-2)  # another design has another stiffness
     assert np.allclose(achieved[0][0], own, rtol=1e-6)
+
+
+PIN_FINGER = """
+name = "pins"
+gravity = [0.0, -9.81, 0.0]
+[joints.pin]
+type = "revolute"
+stiffness = 0.05
+[links.phalanx]
+length = 0.03
+mass = 0.005
+[[fingers]]
+name = "left"
+base_position = [-0.045, 0.0, 0.0]
+base_rpy = [3.141592653589793, 0.0, 1.5707963267948966]
+modules = [{ joint = "pin", link = "phalanx" }, { joint = "pin", link = "phalanx" }, { joint = "pin", link = "phalanx" }]
+tendon_offset = 0.006
+"""
+
+
+def test_design_of_a_finger_with_revolute_joints(tmp_path):
+    # a new user's first try: `softrigid design` on pins with springs used to fail in the analytic
+    # guess (AttributeError: 'RevoluteJoint' object has no attribute 'section')
+    from softrigid.design import designed_gripper, joint_bounds
+    from softrigid.design.synthesis import SPRING_RATE_RANGE
+
+    (tmp_path / "pins.toml").write_text(PIN_FINGER)
+    target = tmp_path / "target.toml"
+    target.write_text('design = "pins.toml"\n[[targets]]\ntype = "posture"\ntension = 2.0\nangles = [0.2, 0.4, 0.4]\n')
+    problem = load_targets(target)
+    lo, hi = joint_bounds(problem, SAMPLE_CATALOGUE)
+    np.testing.assert_allclose([lo, hi], [[0.05 / SPRING_RATE_RANGE] * 3, [0.05 * SPRING_RATE_RANGE] * 3])
+    # the lumped model k_i theta_i = T r_i gives the spring rates themselves
+    np.testing.assert_allclose(analytic_guess(problem, (lo, hi)), 2.0 * 0.006 / np.array([0.2, 0.4, 0.4]), rtol=1e-12)
+    result = synthesize(problem, SAMPLE_CATALOGUE)
+    # no catalogue holds spring rates: they stay continuous, and meet the posture under gravity
+    np.testing.assert_array_equal(result.discrete, result.continuous)
+    eq = statics.solve(problem.chain, 2.0, problem.gravity, joint_values=result.discrete)
+    assert np.allclose(closing_angles(problem.chain, eq.q), [0.2, 0.4, 0.4], atol=1e-6)
+    assert np.all(np.isnan(result.infill()))
+    gripper, rows = designed_gripper(result)
+    assert rows == []  # nothing to print
+    assert [m.joint.stiffness for m in gripper.fingers[0].modules] == pytest.approx(result.discrete.tolist())
+    res = CliRunner().invoke(main, ["design", str(target), "--json", "--out", str(tmp_path / "out")])
+    assert res.exit_code == 0, res.output
+    record = json.loads(res.stdout)
+    assert record["joint_units"] == ["N*m/rad"] * 3 and record["moduli_MPa"] == [None] * 3
+    assert np.allclose(record["joint_values"], result.discrete, rtol=1e-6)
+    again = load_design(tmp_path / "out" / "designed.toml")
+    assert [m.joint.stiffness for m in again.fingers[0].modules] == pytest.approx(result.discrete.tolist(), rel=1e-6)
+
+
+def test_every_target_kind_is_a_registered_class():
+    from softrigid.design import TARGETS, Target
+    from softrigid.design.targets import SENSITIVE_TARGETS, TARGET_TYPES
+
+    assert TARGET_TYPES == ("fingertip_path", "fingertip_position", "posture", "pinch", "power", "stiffness")
+    assert SENSITIVE_TARGETS == ("fingertip_path", "fingertip_position", "posture")
+    assert all(issubclass(cls, Target) and cls.kind == kind for kind, cls in TARGETS.items())
+    tables = {
+        "fingertip_path": {"tensions": [3.0, 6.0], "points": [[-0.03, 0.1, 0.0], [-0.01, 0.09, 0.0]]},
+        "fingertip_position": {"tension": 5.0, "point": [-0.02, 0.1, 0.0]},
+        "posture": {"tension": 5.0, "angles": [0.1, 0.2, 0.2]},
+        "pinch": {"height": 0.1},
+        "power": {"tension": 8.0, "radius": 0.04},
+        "stiffness": {"tension": 8.0, "principal": [30.0, 5000.0, 30.0]},
+    }
+    assert set(tables) == set(TARGETS)
+    problem = parse_targets({"design": "paper_power", "targets": [
+        {"type": kind, "weight": 0.5 + i, **t} for i, (kind, t) in enumerate(tables.items())]})
+    assert [type(t) for t in problem.targets] == [TARGETS[k] for k in tables]
+    assert [t.weight for t in problem.targets] == [0.5 + i for i in range(len(tables))]
+    assert all(isinstance(t.describe(), str) and t.describe() for t in problem.targets)
+    assert problem.targets[-1].principal.tolist() == [5000.0, 30.0, 30.0]  # sorted, largest first
+    r, achieved = residuals(problem, np.array([[6.22e6, 3.02e6, 3.02e6], [3e6, 3e6, 3e6]]))
+    # 2 x 3 path, 3 position, 3 posture, 2 pinch, 4 + 1 power, 3 stiffness residuals per design
+    assert r.shape == (2, 6 + 3 + 3 + 2 + 5 + 3) and np.all(np.isfinite(r))
+    assert set(achieved) == set(range(len(tables)))

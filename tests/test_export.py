@@ -20,14 +20,13 @@ from softrigid.export import (
     lumped_gripper,
     lumped_stiffness,
     mjcf_string,
-    mujoco_equilibrium,
-    mujoco_settle,
     part_meshes,
     resolve_infill,
 )
 from softrigid.export.meshes import MODEL_FILE, PRUSA_CONFIG_FILE
 from softrigid.io.design import load_design
 from softrigid.model import Finger, Gripper, Material, Module, RevoluteJoint, RigidLink, Section, SoftJoint, Tendon
+from validation.mujoco_statics import mujoco_equilibrium, mujoco_settle
 
 DESIGNS = ("paper_power", "paper_pinch")
 TENSIONS = (2.0, 5.0, 8.0)

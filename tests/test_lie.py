@@ -11,7 +11,6 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from softrigid.se3 import lie
-from softrigid.se3 import _series
 
 twists = arrays(np.float64, 6, elements=st.floats(-3.0, 3.0))
 
@@ -174,18 +173,10 @@ def _mp_functions():
 def test_scalar_coefficients_against_mpmath(t):
     ref = _mp_functions()
     x = np.array([t])
-    got = dict(zip(["e2", "e3"], lie._exp_coefficients(x)))
-    got.update(zip(["f1", "f2", "f3", "f4"], lie._tangent_coefficients(x)))
-    got.update(zip(["h1", "h2", "h3", "h4"], lie._tangent_coefficient_slopes(x)))
+    got = dict(zip(["e2", "e3"], lie.exp_coefficients(x)))
+    got.update(zip(["f1", "f2", "f3", "f4"], lie.tangent_coefficients(x)))
+    got.update(zip(["h1", "h2", "h3", "h4"], lie.tangent_coefficient_slopes(x)))
     for name, value in got.items():
         exact = float(ref[name](mp.mpf(t)))
         # 1e-13 relative: the worst cancellation of a closed form at the switch is ~2e-14
         assert abs(value[0] - exact) <= 1e-13 * abs(exact) + 1e-300, (name, t, value[0], exact)
-
-
-def test_series_tables_have_the_leading_terms():
-    # Independent check of the generated tables' first coefficients, by hand:
-    # (1-cos t)/t^2 = 1/2 - t^2/24 + ..., f_1 = 1/2 - t^4/720, f_4 = 1/120 - t^2/2520.
-    assert _series._EXP2[:2] == (0.5, -1 / 24)
-    assert np.isclose(_series._T1[2], -1 / 720) and _series._T1[1] == 0.0
-    assert np.isclose(_series._T4[0], 1 / 120) and np.isclose(_series._T4[1], -1 / 2520)

@@ -5,9 +5,6 @@ both bendings, rigid links, the tendon straight from hole to hole (computed from
 soromox's own kinematics, see benchmarks/peers/NOTES.md), gravity on links and joints.
 """
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -16,14 +13,12 @@ from softrigid.mechanics.chain import Chain
 
 from conftest import soft_finger
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks" / "peers"))
-
 
 @pytest.mark.parametrize("tension", [0.5, 2.0, 4.0])
 @pytest.mark.parametrize("gravity", [(0.0, 0.0, 0.0), (0.0, -9.81, 0.0)])
 def test_same_finger_as_soromox(tension, gravity):
     pytest.importorskip("soromox")
-    soromox_finger = pytest.importorskip("soromox_finger")
+    soromox_finger = pytest.importorskip("benchmarks.peers.soromox_finger")
     peer = soromox_finger.solve(tension, gravity=gravity, routing="holes")
     assert peer["converged"]
     ours = statics.solve(Chain.from_finger(soft_finger()), tension, gravity).raise_if_failed()

@@ -1,15 +1,10 @@
 """A fast subset of validation/run.py: softrigid against the continuum references."""
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "validation"))
-
-import continuum  # noqa: E402
-from run import ALL, BENDING, error, rod_chain, tip  # noqa: E402
+from validation import continuum
+from validation.run import ALL, BENDING, error, rod_chain, tip
 
 
 @pytest.mark.parametrize("alpha", [1.0, 5.0])

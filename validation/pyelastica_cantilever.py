@@ -56,14 +56,14 @@ PyElastica's constitutive law (read from ``elastica/rod/factory_function.py`` an
 from __future__ import annotations
 
 import math
-import os
-import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import continuum  # noqa: E402
+try:  # imported as the package validation
+    from . import continuum
+except ImportError:  # run as a script, ``python validation/pyelastica_cantilever.py``
+    import continuum
 
 import elastica as ea  # noqa: E402
 

@@ -14,22 +14,23 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from softrigid.io.design import load_design
+from softrigid.mechanics import statics
+from softrigid.mechanics.chain import Chain
+from softrigid.model import Finger, Material, Module, Section, SoftJoint, Tendon
+
+try:  # imported as the package: ``import validation.run`` (the tests), ``python -m validation.run``
+    from . import continuum
+except ImportError:  # run as a script, ``python validation/run.py``: its folder is sys.path[0]
+    import continuum
+
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-
-import continuum  # noqa: E402
-
-from softrigid.mechanics import statics  # noqa: E402
-from softrigid.mechanics.chain import Chain  # noqa: E402
-from softrigid.io.design import load_design  # noqa: E402
-from softrigid.model import Finger, Material, Module, Section, SoftJoint, Tendon  # noqa: E402
 
 ALL = ("kx", "ky", "kz", "px", "py", "pz")
 BENDING = ("kx", "ky", "kz")
@@ -174,7 +175,10 @@ def softrigid_at_accuracy(problem: dict, modes, force: np.ndarray, ref: np.ndarr
 def pyelastica_study() -> dict:
     """Wall time for PyElastica to come within 1% of the continuum solution of its own law,
     against softrigid's cheapest model within 0.1% of the linear-law continuum."""
-    import pyelastica_cantilever as pe
+    try:
+        from . import pyelastica_cantilever as pe
+    except ImportError:  # run as a script
+        import pyelastica_cantilever as pe
 
     strip, joint = continuum.slender_strip(), continuum.tpu_joint()
     ours_by_case = {0: (strip, ALL), 1: (joint, ALL)}

@@ -32,7 +32,7 @@ from typing import Optional
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import DesignError
+from ..errors import DesignError, UnstableEquilibriumError
 from ..mechanics.kinematics import forward
 from ..mechanics.statics import Equilibrium, tendon_gradient
 
@@ -105,8 +105,8 @@ def joint_compliance(eq: Equilibrium, model: str) -> Array:
         return np.linalg.inv(eq.joint_stiffness)
     kt = eq.tangent_stiffness
     if not eq.stable:
-        raise DesignError("stiffness", f"the equilibrium is unstable (smallest tangent stiffness eigenvalue "
-                                       f"{float(eq.min_stiffness_eigenvalue):.3g}): it has no {model} compliance")
+        raise UnstableEquilibriumError(f"{model} compliance", float(eq.min_stiffness_eigenvalue),
+                                       f"finger {chain.finger.name!r}")
     c = np.linalg.inv(kt)
     if model == "tension-held":
         return c

@@ -1,4 +1,5 @@
-"""Solvers at the gripper level: every finger under one motor, and closing sweeps.
+"""Solvers at the gripper level: every finger under one motor, and closing sweeps (with their
+stop condition :func:`fingertips_meet`).
 
 With an ideal differential every tendon carries the motor's tension; without
 contact between fingers and object each finger's equilibrium is then independent
@@ -174,3 +175,18 @@ def close_gripper(model: CompiledGripper, tensions: ArrayLike, gravity: bool = T
         if not all(np.all(eq.converged) for eq in now.values()) or (until is not None and until(now)):
             break
     return {c.finger.name: _collect(c, per, steps[c.finger.name]) for c, per in zip(model.chains, per_finger)}
+
+
+def fingertips_meet(gap: float) -> Callable[[dict[str, Equilibrium]], bool]:
+    """Stop condition for :func:`close_gripper`: two fingertips closer than ``gap`` (m).
+
+    The model has no object and no contact between fingers, so past this point the
+    fingers would pass through each other; ``gap`` is typically one phalanx height (the
+    pads touch). With other than two fingers it never stops the sweep.
+    """
+
+    def until(equilibria: dict[str, Equilibrium]) -> bool:
+        tips = [eq.tip_position for eq in equilibria.values()]
+        return len(tips) == 2 and float(np.linalg.norm(tips[0] - tips[1])) <= gap
+
+    return until

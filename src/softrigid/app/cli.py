@@ -1,8 +1,11 @@
 """Command line: ``softrigid solve | close | demo | validate``.
 
 A design argument is a TOML file or the name of a built-in example
-(``paper_power``, ``paper_pinch``). Errors in a design print ``error: field: reason``
-and exit 1; a solve that does not converge says where it stopped and exits 2.
+(``paper_power``, ``paper_pinch``). A failure prints ``error: ...`` (a design error
+``error: DESIGN: field.path: reason``) and exits with one of the codes below (also in
+README.md): a design or command-line error 1, no equilibrium 2, a missing optional
+dependency 3, an output that cannot be written 4, a quantity that needs a stable
+equilibrium asked of an unstable one 5.
 """
 
 from __future__ import annotations
@@ -15,7 +18,30 @@ from typing import Optional
 import click
 import numpy as np
 
-from ..errors import ConvergenceError, DesignError
+from ..errors import ConvergenceError, DesignError, MissingDependencyError, OutputError, UnstableEquilibriumError
+
+EXIT_BAD_INPUT = 1
+"""A design error (the design file, or a value given on the command line) or a usage error."""
+EXIT_NO_EQUILIBRIUM = 2
+"""A solve or a sweep did not converge."""
+EXIT_MISSING_DEPENDENCY = 3
+"""An optional package the command needs is not installed (the message gives the pip command)."""
+EXIT_OUTPUT = 4
+"""An output folder or file cannot be written."""
+EXIT_UNSTABLE = 5
+"""A quantity that exists only at a stable equilibrium (tension- or length-held compliance)
+was asked of an unstable one."""
+
+
+class _Failure(click.ClickException):
+    """``error: message`` on stderr and exit ``code``."""
+
+    def __init__(self, message: str, code: int):
+        super().__init__(message)
+        self.exit_code = code
+
+    def show(self, file=None) -> None:
+        click.echo(f"error: {self.format_message()}", err=True, file=file)
 
 
 def _load(design: str):
@@ -25,18 +51,43 @@ def _load(design: str):
     try:
         return CompiledGripper.from_gripper(load_design(design))
     except DesignError as err:
-        raise click.ClickException(f"{design}: {err}") from None
+        raise _Failure(f"{design}: {err}", EXIT_BAD_INPUT) from None
+
+
+def _out_dir(path: Path) -> Path:
+    """``path`` as an output folder, made if needed (an OutputError if it cannot be)."""
+    from ..export._output import output_dir
+
+    return output_dir(path)
 
 
 class _Group(click.Group):
+    def parse_args(self, ctx, args):
+        try:
+            return super().parse_args(ctx, args)
+        except click.UsageError as err:
+            err.exit_code = EXIT_BAD_INPUT
+            raise
+
     def invoke(self, ctx):
         try:
             return super().invoke(ctx)
+        except click.UsageError as err:  # bad options or arguments: bad input, like a bad design
+            err.exit_code = EXIT_BAD_INPUT
+            raise
         except DesignError as err:
-            raise click.ClickException(str(err)) from None
+            raise _Failure(str(err), EXIT_BAD_INPUT) from None
         except ConvergenceError as err:
-            click.echo(f"error: {err}", err=True)
-            sys.exit(2)
+            raise _Failure(str(err), EXIT_NO_EQUILIBRIUM) from None
+        except MissingDependencyError as err:
+            raise _Failure(str(err), EXIT_MISSING_DEPENDENCY) from None
+        except UnstableEquilibriumError as err:
+            raise _Failure(str(err), EXIT_UNSTABLE) from None
+        except OutputError as err:
+            raise _Failure(str(err), EXIT_OUTPUT) from None
+        except OSError as err:  # a file operation that failed past the checks (disk full, permissions)
+            where = f"{err.filename}: " if err.filename else ""
+            raise _Failure(f"{where}{err.strerror or err}", EXIT_OUTPUT) from None
 
 
 @click.group(cls=_Group)
@@ -130,6 +181,7 @@ def close(design: str, tension_max: float, steps: int, finger: Optional[str], no
             for t, p, c, it in zip(s.tensions, s.tip_positions * 1e3, s.converged, s.iterations):
                 click.echo(f"  {t:11.4g}  {p[0]:11.3f}  {p[1]:11.3f}  {p[2]:11.3f}  {int(it):6d}{'' if c else '  NOT converged'}")
     if plot is not None:
+        _out_dir(plot.parent)
         from .plotting import plot_closing_comparison
 
         paths = plot_closing_comparison([(model.gripper.name or design, sweeps)], plot)
@@ -145,8 +197,6 @@ def close(design: str, tension_max: float, steps: int, finger: Optional[str], no
 @click.argument("design")
 def validate(design: str) -> None:
     """Check DESIGN and print what is wrong, or a summary of it."""
-    from ..model import SoftJoint
-
     model = _load(design)
     g = model.gripper
     click.echo(f"{design}: valid design{(' ' + repr(g.name)) if g.name else ''}")
@@ -156,12 +206,7 @@ def validate(design: str) -> None:
         click.echo(f"  finger {f.name}: {len(f.modules)} modules, {chain.dof} joint variables, "
                    f"length {f.length * 1e3:.1f} mm, base at {[round(x * 1e3, 2) for x in f.base_position]} mm")
         for i, m in enumerate(f.modules):
-            j = m.joint
-            if isinstance(j, SoftJoint):
-                desc = (f"soft joint {j.name or i}: {j.length * 1e3:g} mm, E {j.material.youngs_modulus / 1e6:g} MPa, "
-                        f"modes {' '.join(j.strain_modes)}, {j.pieces} piece(s), k_z = EI/L {j.bending_stiffness:.4g} N*m/rad")
-            else:
-                desc = f"revolute joint {j.name or i}: {j.stiffness:g} N*m/rad"
+            desc = m.joint.describe(str(i))
             link = f", link {m.link.length * 1e3:g} mm {m.link.mass * 1e3:g} g" if m.link else ", no link"
             click.echo(f"    module {i}: {desc}{link}, tendon offset {f.tendon.offsets[i] * 1e3:g} mm")
 
@@ -205,7 +250,7 @@ def analyze(design: str, tension: float, contacts: str, contact_stiffness: float
     if out is not None:
         from .plotting import plot_analysis
 
-        out.mkdir(parents=True, exist_ok=True)
+        _out_dir(out)
         (out / "analysis.json").write_text(json.dumps(record, indent=1))
         paths = plot_analysis(model, eqs, ellipsoids, grasp, out / "analysis.png")
         click.echo(f"wrote {out / 'analysis.json'}, {', '.join(map(str, paths))}", err=as_json)
@@ -227,7 +272,8 @@ def analyze(design: str, tension: float, contacts: str, contact_stiffness: float
 
 
 def _catalogue(path: Optional[Path]):
-    from ..design import SAMPLE_CATALOGUE, load_catalogue
+    from ..design import SAMPLE_CATALOGUE
+    from ..io.catalogue import load_catalogue
 
     return SAMPLE_CATALOGUE if path is None else load_catalogue(path)
 
@@ -242,30 +288,25 @@ def _catalogue(path: Optional[Path]):
 def design(target: str, catalogue: Optional[Path], out: Optional[Path], as_json: bool) -> None:
     """Joint moduli and printable infills of TARGET (a target file, or a built-in one:
     paper_power_target, paper_pinch_target). Ctrl-C keeps the best design found so far."""
-    from ..design import load_targets, synthesize
-    from ..examples import target_path
+    from ..design import designed_gripper, synthesize
+    from ..design.synthesis import format_joint_values
+    from ..io.targets import load_targets, resolve_target_path
 
-    path = Path(target) if Path(target).exists() else target_path(target)
+    path = resolve_target_path(target)
     problem = load_targets(path)
     cat = _catalogue(catalogue)
     result = synthesize(problem, cat, progress=lambda m: click.echo(m, err=True))
     record = result.to_dict()
     record["design"] = str(path)
-    from dataclasses import replace
-
-    base = problem.model.gripper
-    designed = replace(base, fingers=tuple(f.with_joint_stiffness(result.discrete) for f in base.fingers),
-                       name=(base.name or "design") + "-designed")
+    designed, print_rows = designed_gripper(result)
     if out is not None:
         from ..io.design import dump_design
 
-        out.mkdir(parents=True, exist_ok=True)
+        _out_dir(out)
         (out / "design.json").write_text(json.dumps(record, indent=1))
         (out / "designed.toml").write_text(dump_design(designed, f"designed by softrigid from {path}"))
         rows = ["finger,joint,youngs_modulus_MPa," + cat.setting_name]
-        for f in designed.fingers:
-            for i, (e, s) in enumerate(zip(result.discrete, result.infill())):
-                rows.append(f"{f.name},{i},{e / 1e6:.4g},{s:.4g}")
+        rows += [f"{r['finger']},{r['joint']},{r['youngs_modulus_MPa']:.4g},{r[cat.setting_name]:.4g}" for r in print_rows]
         (out / "print_settings.csv").write_text("\n".join(rows) + "\n")
         click.echo(f"wrote {out / 'design.json'}, {out / 'designed.toml'}, {out / 'print_settings.csv'}", err=as_json)
     if as_json:
@@ -274,13 +315,17 @@ def design(target: str, catalogue: Optional[Path], out: Optional[Path], as_json:
     click.echo(f"design of finger {problem.finger!r} of {problem.model.gripper.name or target} ({cat.name})")
     if cat.note:
         click.echo(f"  catalogue: {cat.note}")
-    click.echo(f"  analytic first guess (lumped, refs [10], [11]): {np.round(result.initial / 1e6, 3).tolist()} MPa")
-    click.echo(f"  continuous optimum: {np.round(result.continuous / 1e6, 3).tolist()} MPa (cost {result.continuous_cost:.4g})")
+    joints = problem.joints
+    click.echo(f"  analytic first guess (lumped, refs [10], [11]): {format_joint_values(result.initial, joints)}")
+    click.echo(f"  continuous optimum: {format_joint_values(result.continuous, joints)} (cost {result.continuous_cost:.4g})")
     click.echo(f"  printable ({result.method}): cost {result.discrete_cost:.4g}, {result.evaluated} designs evaluated"
                + (" (INTERRUPTED)" if result.interrupted else ""))
     click.echo(f"  joint   E (MPa)   {cat.setting_name}")
-    for i, (e, s) in enumerate(zip(result.discrete, result.infill())):
-        click.echo(f"  {i:5d}  {e / 1e6:8.3f}   {s:8.2f}")
+    for i, (j, e, s) in enumerate(zip(joints, result.discrete, result.infill())):
+        if j.printed:
+            click.echo(f"  {i:5d}  {e / 1e6:8.3f}   {s:8.2f}")
+        else:
+            click.echo(f"  {i:5d}  {j.kind} joint, not printed: {e:.4g} {j.nominal_unit}")
     for t in record["targets"]:
         click.echo(f"  target {t['type']}: {t['description']}; achieved {np.round(np.asarray(t['achieved'], dtype=float), 5).tolist()}")
 
@@ -300,14 +345,17 @@ def export(design: str, fmt: Optional[str], out: Path, catalogue: Optional[Path]
     if fmt is None:
         raise click.UsageError("choose one of --stl, --3mf or --mjcf")
     gripper = _load(design).gripper
-    out.mkdir(parents=True, exist_ok=True)
+    _out_dir(out)
     if fmt == "stl":
         paths = ex.export_stl(gripper, out)
     elif fmt == "3mf":
         cat = _catalogue(catalogue)
         paths = [ex.export_3mf(gripper, out, joint_infill=lambda e: float(cat.setting_for(e)))]
     else:
-        paths = [ex.export_mjcf(gripper, out / f"{gripper.name or 'gripper'}.xml")]
+        import re
+
+        stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", gripper.name).strip("._") or "gripper"  # a file name, not a path
+        paths = [ex.export_mjcf(gripper, out / f"{stem}.xml")]
     for p in paths:
         click.echo(f"wrote {p}")
 
@@ -319,7 +367,7 @@ def paper(out: Path) -> None:
     """Regenerate the paper's Section III figures and a report comparing them with the paper."""
     from .paper import run_paper
 
-    run_paper(out, echo=click.echo)
+    run_paper(_out_dir(out), echo=click.echo)
 
 
 @main.command()
@@ -331,7 +379,7 @@ def demo(out: Path, tension_max: float, steps: int) -> None:
     """The paper's gripper, power and pinch, closing under a rising tension."""
     from .demo import run_demo
 
-    run_demo(out, tension_max, steps, echo=click.echo)
+    run_demo(_out_dir(out), tension_max, steps, echo=click.echo)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -17,20 +17,10 @@ from typing import Callable
 
 import numpy as np
 
-from ..analysis.gripper import ClosingSweep, CompiledGripper, close_gripper, closing_sweep
+from ..analysis.gripper import ClosingSweep, CompiledGripper, close_gripper, closing_sweep, fingertips_meet
 from ..io.design import load_design
 
 CONFIGURATIONS = (("power", "paper_power"), ("pinch", "paper_pinch"))
-
-
-def fingertips_meet(gap: float) -> Callable[[dict], bool]:
-    """Stop condition for :func:`close_gripper`: two fingertips closer than ``gap`` (m)."""
-
-    def until(equilibria: dict) -> bool:
-        tips = [eq.tip_position for eq in equilibria.values()]
-        return len(tips) == 2 and float(np.linalg.norm(tips[0] - tips[1])) <= gap
-
-    return until
 
 
 TRAVELS_MM = (30, 45, 60)

@@ -8,7 +8,7 @@
   fingertip rising from 0 to 0.2 N*m: configurations and ellipsoids.
 
 The hand configurations come from closing each gripper until its fingertips meet
-(:func:`softrigid.demo.fingertips_meet`); the model has no object, so this stands in
+(:func:`softrigid.analysis.gripper.fingertips_meet`); the model has no object, so this stands in
 for the paper's grasp configurations (its Fig. 3 a, b), which it does not specify.
 """
 
@@ -20,10 +20,10 @@ from typing import Callable
 
 import numpy as np
 
-from .demo import CONFIGURATIONS, fingertips_meet
+from .demo import CONFIGURATIONS
 from ..analysis.ellipsoids import fingertip_ellipsoids
 from ..analysis.grasp import analyze_grasp, fingertip_contacts, phalanx_contacts, stiffness_ellipse
-from ..analysis.gripper import CompiledGripper, close_gripper, tip_loads
+from ..analysis.gripper import CompiledGripper, close_gripper, fingertips_meet, tip_loads
 from ..io.design import load_design
 from ..mechanics.statics import solve
 

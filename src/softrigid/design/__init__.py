@@ -1,8 +1,12 @@
-"""Design: from a wanted behaviour to printable joint moduli (targets, catalogue, synthesis)."""
+"""Design: from a wanted behaviour to printable joint moduli (targets, catalogue, synthesis).
 
-from .catalogue import SAMPLE_CATALOGUE, Catalogue, load_catalogue
-from .synthesis import DesignResult, analytic_guess, synthesize
-from .targets import DesignProblem, Target, load_targets, parse_targets, residuals
+Files are read by :mod:`softrigid.io` (:func:`softrigid.io.targets.load_targets`,
+:func:`softrigid.io.catalogue.load_catalogue`); this layer imports nothing from it.
+"""
 
-__all__ = ["SAMPLE_CATALOGUE", "Catalogue", "load_catalogue", "DesignResult", "analytic_guess", "synthesize",
-           "DesignProblem", "Target", "load_targets", "parse_targets", "residuals"]
+from .catalogue import SAMPLE_CATALOGUE, Catalogue
+from .synthesis import DesignResult, analytic_guess, designed_gripper, joint_bounds, synthesize
+from .targets import TARGETS, DesignProblem, Target, residuals
+
+__all__ = ["SAMPLE_CATALOGUE", "Catalogue", "DesignResult", "analytic_guess", "designed_gripper", "joint_bounds",
+           "synthesize", "TARGETS", "DesignProblem", "Target", "residuals"]

@@ -3,13 +3,12 @@
 The table is the user's measurement for their printer, material and joint geometry; it
 is interpolated monotonically (PCHIP, which preserves monotonicity and never overshoots
 the data) in both directions. Requests outside the table are errors, not extrapolations.
+Catalogue files are read by :func:`softrigid.io.catalogue.load_catalogue`.
 """
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Union
 
 import numpy as np
@@ -17,12 +16,7 @@ from scipy.interpolate import PchipInterpolator
 
 from ..errors import DesignError
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
-__all__ = ["Catalogue", "SAMPLE_CATALOGUE", "load_catalogue"]
+__all__ = ["Catalogue", "SAMPLE_CATALOGUE"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,21 +92,3 @@ SAMPLE_CATALOGUE = Catalogue(
           "20, 40 and 100% infill) and plausible values in between. Calibrate your own printer."),
 )
 
-
-def load_catalogue(path: Union[str, Path]) -> Catalogue:
-    """A catalogue from TOML: ``setting = [...]``, ``youngs_modulus = [...]`` (Pa), optional
-    ``printable = [...]``, ``name``, ``setting_name`` (default ``fill_density``), ``note``."""
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError) as err:
-        raise DesignError("catalogue", f"cannot read {path}: {err}") from None
-    allowed = {"setting", "youngs_modulus", "printable", "name", "setting_name", "note"}
-    extra = sorted(set(data) - allowed)
-    if extra:
-        raise DesignError(f"catalogue.{extra[0]}", f"unknown key; allowed: {', '.join(sorted(allowed))}")
-    for key in ("setting", "youngs_modulus"):
-        if key not in data:
-            raise DesignError(f"catalogue.{key}", "is required")
-    return Catalogue(np.asarray(data["setting"], dtype=float), np.asarray(data["youngs_modulus"], dtype=float),
-                     data.get("printable"), data.get("name", Path(path).stem), data.get("setting_name", "fill_density"),
-                     data.get("note", ""))

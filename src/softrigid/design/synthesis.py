@@ -19,17 +19,21 @@ Three stages (the paper's route, then the full model, then the printer):
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, field
-from typing import Callable, Optional
+from dataclasses import dataclass, field, replace
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..model import Gripper, Joint
 from .catalogue import SAMPLE_CATALOGUE, Catalogue
 from .targets import DesignProblem, residual_jacobian, residuals
 
 EXHAUSTIVE_LIMIT = 20_000
 BATCH = 512
+SPRING_RATE_RANGE = 100.0
+"""A joint that is not printed (a revolute joint's spring) has no catalogue: its spring rate is
+designed within this factor either side of its nominal value, and kept continuous."""
 
 
 @dataclass
@@ -46,21 +50,41 @@ class DesignResult:
     interrupted: bool = False
     achieved: dict = field(default_factory=dict)
 
+    @property
+    def printed(self) -> np.ndarray:
+        """(n_modules,) bool: which joints are printed (their values are catalogue moduli)."""
+        return np.array([j.printed for j in self.problem.joints], dtype=bool)
+
     def infill(self) -> np.ndarray:
-        return self.catalogue.setting_for(self.discrete)
+        """(n_modules,) print setting of each joint's modulus (the catalogue's ``setting_name``),
+        NaN for a joint that is not printed."""
+        out = np.full(len(self.discrete), np.nan)
+        printed = self.printed
+        if printed.any():
+            out[printed] = self.catalogue.setting_for(np.asarray(self.discrete)[printed])
+        return out
 
     def to_dict(self) -> dict:
         problem = self.problem
+        printed = self.printed
+
+        def mpa(values):  # moduli in MPa, None for a joint that has no modulus
+            return [float(v) / 1e6 if p else None for v, p in zip(values, printed)]
+
         out = {
             "design": problem.source,
             "finger": problem.finger,
             "catalogue": {"name": self.catalogue.name, "note": self.catalogue.note,
                           "printable_moduli_MPa": (self.catalogue.printable_moduli / 1e6).tolist()},
-            "analytic_moduli_MPa": (self.initial / 1e6).tolist(),
-            "continuous_moduli_MPa": (self.continuous / 1e6).tolist(),
+            "analytic_moduli_MPa": mpa(self.initial),
+            "continuous_moduli_MPa": mpa(self.continuous),
             "continuous_cost": self.continuous_cost,
-            "moduli_MPa": (self.discrete / 1e6).tolist(),
-            self.catalogue.setting_name: np.round(self.infill(), 6).tolist(),
+            "moduli_MPa": mpa(self.discrete),
+            self.catalogue.setting_name: [float(s) if p else None for s, p in zip(np.round(self.infill(), 6), printed)],
+            "joint_units": [j.nominal_unit for j in problem.joints],
+            "analytic_joint_values": np.asarray(self.initial, dtype=float).tolist(),
+            "continuous_joint_values": np.asarray(self.continuous, dtype=float).tolist(),
+            "joint_values": np.asarray(self.discrete, dtype=float).tolist(),
             "cost": self.discrete_cost,
             "discrete_method": self.method,
             "designs_evaluated": self.evaluated,
@@ -78,51 +102,80 @@ def _cost(r: np.ndarray) -> np.ndarray:
     return 0.5 * np.sum(r * r, axis=-1)
 
 
-def analytic_guess(problem: DesignProblem, bounds: tuple[float, float]) -> np.ndarray:
-    """Moduli from the lumped planar model (refs [10], [11]): ``k_i = T r_i / theta_i``."""
+def joint_bounds(problem: DesignProblem, catalogue: Catalogue) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds (n_modules,) of each joint's nominal value: the catalogue's modulus
+    range (Pa) for a printed joint, a factor :data:`SPRING_RATE_RANGE` either side of the spring
+    rate (N*m/rad) of one that is not."""
+    lo, hi = catalogue.modulus_range
+    values = np.array([j.nominal_value for j in problem.joints])
+    printed = np.array([j.printed for j in problem.joints], dtype=bool)
+    return (np.where(printed, lo, values / SPRING_RATE_RANGE), np.where(printed, hi, values * SPRING_RATE_RANGE))
+
+
+def analytic_guess(problem: DesignProblem, bounds: tuple) -> np.ndarray:
+    """Joint values (n_modules,) from the lumped planar model (refs [10], [11]): each joint a pin
+    of planar stiffness ``k_i`` crossed by the tendon at its offset ``r_i``, ``k_i theta_i = T r_i``.
+
+    A target that fixes the angles (posture) gives ``k_i = T r_i / theta_i`` directly; fingertip
+    targets are fitted by the closed form. Each ``k_i`` becomes the joint's nominal value: a
+    Young's modulus ``E = k L / Iz`` (Pa) for a soft joint, the spring rate (N*m/rad) for a
+    revolute one. ``bounds``: (lo, hi), scalars or (n_modules,), in those units.
+    """
     chain = problem.chain
     finger = chain.finger
-    lengths = np.array([m.joint.length for m in finger.modules])
-    inertia = np.array([m.joint.section.second_moment_z for m in finger.modules])
+    joints = problem.joints
+    n = len(joints)
+    per_stiffness = np.array([float(j.nominal_for_planar_stiffness(1.0)) for j in joints])  # value / k (linear)
     r = np.asarray(finger.tendon.offsets)
-    lo, hi = bounds
+    lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (n,)) for b in bounds)
     for t in problem.targets:
-        if t.kind == "posture":
-            k = t.params["tension"] * r / np.maximum(np.abs(t.params["angles"]), 1e-6)
-            return np.clip(k * lengths / inertia, lo, hi)
+        k = t.lumped_stiffness(r)
+        if k is not None:
+            return np.clip(k * per_stiffness, lo, hi)
     # fingertip targets: fit the lumped model's planar closed form
-    points, tensions = [], []
-    for t in problem.targets:
-        if t.kind == "fingertip_path":
-            points += list(t.params["points"])
-            tensions += list(t.params["tensions"])
-        elif t.kind == "fingertip_position":
-            points.append(t.params["point"])
-            tensions.append(t.params["tension"])
-    if not points:
-        return np.full(chain.n_modules, np.sqrt(lo * hi))
+    pairs = [pair for t in problem.targets for pair in t.fingertip_points()]
+    if not pairs:
+        return np.sqrt(lo * hi)
+    tensions = [tension for tension, _ in pairs]
+    points = np.array([point for _, point in pairs])
     base = chain.base
     seg = np.array([m.length for m in finger.modules])
-    local_pts = (np.asarray(points) - base[:3, 3]) @ base[:3, :3]  # in the finger base frame
+    local_pts = (points - base[:3, 3]) @ base[:3, :3]  # in the finger base frame
 
-    def tips(log_e):
-        k = np.exp(log_e) * inertia / lengths
+    def tips(log_value):
+        k = np.exp(log_value) / per_stiffness
         out = []
         for tension in tensions:
             angles = np.cumsum(tension * r / k)
             out.append([np.sum(seg * np.cos(angles)), np.sum(seg * np.sin(angles))])
         return np.array(out)
 
-    fit = least_squares(lambda x: (tips(x) - local_pts[:, :2]).ravel(), np.full(chain.n_modules, np.log(np.sqrt(lo * hi))),
+    fit = least_squares(lambda x: (tips(x) - local_pts[:, :2]).ravel(), np.log(np.sqrt(lo * hi)),
                         bounds=(np.log(lo), np.log(hi)))
     return np.exp(fit.x)
 
 
+def format_joint_values(values: Sequence[float], joints: Sequence[Joint]) -> str:
+    """Joint values for people: ``[6.22, 3.02, 3.02] MPa`` when every joint has a modulus,
+    else each value with its unit."""
+    values = np.asarray(values, dtype=float)
+    if all(j.nominal_unit == "Pa" for j in joints):
+        return f"{np.round(values / 1e6, 3).tolist()} MPa"
+    return "[" + ", ".join(f"{v / 1e6:.3f} MPa" if j.nominal_unit == "Pa" else f"{v:.4g} {j.nominal_unit}"
+                           for v, j in zip(values, joints)) + "]"
+
+
 def synthesize(problem: DesignProblem, catalogue: Catalogue = SAMPLE_CATALOGUE,
                progress: Optional[Callable[[str], None]] = None) -> DesignResult:
-    """Design the joint moduli of ``problem``'s finger, continuous then printable."""
+    """Design the joint values of ``problem``'s finger, continuous then printable.
+
+    A printed (soft) joint's Young's modulus is bounded by the catalogue and rounded to its
+    printable moduli; a revolute joint's spring rate, which no catalogue holds, is bounded by
+    :func:`joint_bounds` and kept at its continuous optimum.
+    """
     say = progress or (lambda s: None)
-    lo, hi = catalogue.modulus_range
+    joints = problem.joints
+    lo, hi = joint_bounds(problem, catalogue)
     n = problem.chain.n_modules
     evaluated = 0
 
@@ -132,7 +185,7 @@ def synthesize(problem: DesignProblem, catalogue: Catalogue = SAMPLE_CATALOGUE,
         return residuals(problem, moduli)[0]
 
     initial = analytic_guess(problem, (lo, hi))
-    say(f"analytic first guess: {np.round(initial / 1e6, 3).tolist()} MPa")
+    say(f"analytic first guess: {format_joint_values(initial, joints)}")
 
     step = 1e-4
 
@@ -156,15 +209,21 @@ def synthesize(problem: DesignProblem, catalogue: Catalogue = SAMPLE_CATALOGUE,
         interrupted, x_best = True, x0
         continuous_cost = float(_cost(evaluate(np.exp(x0)[None]))[0])
     continuous = np.exp(x_best)
-    say(f"continuous optimum: {np.round(continuous / 1e6, 3).tolist()} MPa, cost {continuous_cost:.4g}")
+    say(f"continuous optimum: {format_joint_values(continuous, joints)}, cost {continuous_cost:.4g}")
 
-    levels = catalogue.printable_moduli
+    # the values each joint may take: the printable moduli, or its continuous optimum
+    levels = [catalogue.printable_moduli if j.printed else np.array([c]) for j, c in zip(joints, continuous)]
+    sizes = [len(level) for level in levels]
+
+    def values(index) -> np.ndarray:
+        return np.array([levels[j][i] for j, i in enumerate(index)])
+
     best, best_cost, method = None, np.inf, ""
-    total = len(levels) ** n
+    total = int(np.prod(sizes))
     try:
         if total <= EXHAUSTIVE_LIMIT and not interrupted:
             method = f"exhaustive over {total} combinations"
-            combos = np.array(list(itertools.product(levels, repeat=n)))
+            combos = np.array(list(itertools.product(*levels)))
             for start in range(0, total, BATCH):
                 chunk = combos[start:start + BATCH]
                 cost = _cost(evaluate(chunk))
@@ -174,34 +233,36 @@ def synthesize(problem: DesignProblem, catalogue: Catalogue = SAMPLE_CATALOGUE,
                 say(f"  {min(start + BATCH, total)}/{total} combinations, best cost {best_cost:.4g}")
         else:
             method = "neighbourhood search from the roundings of the continuous optimum"
-            idx = np.searchsorted(levels, continuous).clip(1, len(levels) - 1)
-            starts = np.array(list(itertools.product(*[(i - 1, i) for i in idx])))
+            idx = [int(np.clip(np.searchsorted(level, c), 1, len(level) - 1)) if len(level) > 1 else 0
+                   for level, c in zip(levels, continuous)]
+            starts = list(itertools.product(*[(i - 1, i) if size > 1 else (0,) for i, size in zip(idx, sizes)]))
             for s in starts:
-                current = s.copy()
-                current_cost = float(_cost(evaluate(levels[current][None]))[0])
+                current = np.array(s)
+                current_cost = float(_cost(evaluate(values(current)[None]))[0])
                 improved = True
                 while improved:
                     improved = False
                     trials = []
                     for j in range(n):
-                        for v in range(len(levels)):
+                        for v in range(sizes[j]):
                             if v != current[j]:
                                 c = current.copy()
                                 c[j] = v
                                 trials.append(c)
-                    trials = np.array(trials)
-                    cost = _cost(evaluate(levels[trials]))
+                    if not trials:
+                        break
+                    cost = _cost(evaluate(np.array([values(t) for t in trials])))
                     k = int(np.argmin(cost))
                     if cost[k] < current_cost - 1e-15:
                         current, current_cost, improved = trials[k], float(cost[k]), True
                 if current_cost < best_cost:
-                    best, best_cost = levels[current], current_cost
-                say(f"  local search from {levels[s] / 1e6} MPa: cost {current_cost:.4g}")
+                    best, best_cost = values(current), current_cost
+                say(f"  local search from {format_joint_values(values(s), joints)}: cost {current_cost:.4g}")
     except KeyboardInterrupt:
         interrupted = True
         say("interrupted: keeping the best design found so far")
     if best is None:
-        best = levels[np.abs(np.log(levels)[None, :] - np.log(continuous)[:, None]).argmin(axis=1)]
+        best = np.array([level[np.abs(np.log(level) - np.log(c)).argmin()] for level, c in zip(levels, continuous)])
         best_cost = float(_cost(evaluate(best[None]))[0])
     _, achieved = residuals(problem, best[None])
     achieved = {i: v[0] for i, v in achieved.items()}
@@ -209,4 +270,26 @@ def synthesize(problem: DesignProblem, catalogue: Catalogue = SAMPLE_CATALOGUE,
                         evaluated, method, interrupted, achieved)
 
 
-__all__ = ["synthesize", "analytic_guess", "DesignResult"]
+def designed_gripper(result: DesignResult) -> tuple[Gripper, list[dict]]:
+    """The base gripper with the design applied, and its print settings.
+
+    Every finger gets the printable joint values of ``result`` (module by module, with
+    :meth:`~softrigid.model.Finger.with_joint_stiffness`); the gripper is named
+    ``<base>-designed``. The rows, one per printed joint of every finger, hold ``finger``,
+    ``joint`` (module index), ``youngs_modulus_MPa`` and the catalogue's setting (e.g.
+    ``fill_density``), in that order; joints that are not printed (revolute) have none.
+    """
+    base = result.problem.model.gripper
+    designed = replace(base, fingers=tuple(f.with_joint_stiffness(result.discrete) for f in base.fingers),
+                       name=(base.name or "design") + "-designed")
+    setting = result.catalogue.setting_name
+    rows = []
+    for f in designed.fingers:
+        for i, (m, s) in enumerate(zip(f.modules, result.infill())):
+            if m.joint.printed:
+                rows.append({"finger": f.name, "joint": i, "youngs_modulus_MPa": m.joint.nominal_value / 1e6,
+                             setting: float(s)})
+    return designed, rows
+
+__all__ = ["synthesize", "analytic_guess", "joint_bounds", "designed_gripper", "format_joint_values",
+           "DesignResult", "SPRING_RATE_RANGE"]

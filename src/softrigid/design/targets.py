@@ -31,57 +31,395 @@ principal = [5000.0, 30.0, 30.0]
 Each target turns a batch of designs into dimensionless residuals (..., r): lengths over
 ``length_scale`` (default the finger length / 100), angles in rad over 0.1 rad,
 stiffnesses as log ratios. The design cost is the weighted sum of squares.
+
+Each ``type`` is a :class:`Target` subclass registered in :data:`TARGETS` (kind -> class):
+it parses its table, computes its residuals and, where it has one, their analytic
+sensitivity. Reading target files (and the base design they name) is
+:mod:`softrigid.io.targets`; :meth:`DesignProblem.from_dict` builds a problem from a
+file's contents and a gripper.
 """
 
 from __future__ import annotations
 
-import sys
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Optional, Union
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Mapping, Optional, Union
 
 import numpy as np
 
-from ..mechanics.chain import Chain
-from ..errors import DesignError
 from ..analysis.gripper import CompiledGripper, closing_sweep
-from ..io.design import load_design
+from ..errors import DesignError
+from ..mechanics.chain import Chain
 from ..mechanics.kinematics import closing_angles, forward
 from ..mechanics.statics import SolverOptions, solve
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from ..model import Gripper, Joint
 
 DESIGN_SOLVER = SolverOptions(max_iterations=15, max_load_steps=12, min_load_step=1e-2)
 """Designs that do not converge quickly are penalised, not chased: a failed solve costs
 at most a few dozen iterations."""
 
-TARGET_TYPES = ("fingertip_path", "fingertip_position", "posture", "pinch", "power", "stiffness")
+
+def _vec(t: Mapping, key: str, path: str, size: Optional[int] = None) -> np.ndarray:
+    if key not in t:
+        raise DesignError(f"{path}.{key}", "is required")
+    a = np.asarray(t[key], dtype=float)
+    if size is not None and a.shape[-1:] != (size,):
+        raise DesignError(f"{path}.{key}", f"must hold {size}-vectors, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise DesignError(f"{path}.{key}", "must be finite")
+    return a
 
 
+def _tension(t: Mapping, path: str) -> float:
+    tension = float(_vec(t, "tension", path))
+    if tension < 0:
+        raise DesignError(f"{path}.tension", "a tendon can only pull: must be >= 0 N")
+    return tension
+
+
+# ============================================================================ the target kinds
 @dataclass(frozen=True, eq=False)
 class Target:
-    """One behavioural target; ``params`` holds its numbers (SI)."""
+    """One behavioural target. A subclass per kind (its ``kind`` is the file's ``type``), each
+    registered in :data:`TARGETS`, knows how to read itself from a file table (:meth:`parse`),
+    its residuals for a batch of designs (:meth:`residual`), their analytic sensitivity to the
+    moduli where it has one (:meth:`sensitivity`, ``has_sensitivity``), and its description
+    (:meth:`describe`). Numbers are SI; ``weight`` multiplies its squared residuals.
+    """
 
-    kind: str
-    params: dict
-    weight: float = 1.0
+    weight: float = field(default=1.0, kw_only=True)
+
+    kind: ClassVar[str] = ""
+    has_sensitivity: ClassVar[bool] = False
+
+    @classmethod
+    def parse(cls, table: Mapping[str, Any], path: str, chain: Chain, weight: float = 1.0) -> "Target":
+        """The target of a ``[[targets]]`` table (``path`` names it in errors: ``targets[0]``)."""
+        raise NotImplementedError
+
+    def residual(self, problem: "DesignProblem", moduli: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Unweighted dimensionless residuals ``r`` (B, k) of a batch of designs ``moduli``
+        (B, n_modules), which designs' solves converged ``ok`` (B,), and what was achieved (B, ...)."""
+        raise NotImplementedError
+
+    def sensitivity(self, problem: "DesignProblem", moduli: np.ndarray) -> Optional[np.ndarray]:
+        """``d residual / d log E`` (k, n_modules) of one design (n_modules,), unweighted, or
+        ``None`` when this kind has none (see ``has_sensitivity``) or a solve fails."""
+        return None
 
     def describe(self) -> str:
-        p = self.params
-        if self.kind == "fingertip_path":
-            return f"fingertip through {len(p['points'])} points at {p['tensions']} N"
-        if self.kind == "fingertip_position":
-            return f"fingertip at {np.round(np.asarray(p['point']) * 1e3, 1).tolist()} mm at {p['tension']:g} N"
-        if self.kind == "posture":
-            return f"joint closing angles {p['angles']} rad at {p['tension']:g} N"
-        if self.kind == "pinch":
-            return f"fingertip meets the mid-plane x = {p['midline'] * 1e3:g} mm at {p['height'] * 1e3:g} mm height"
-        if self.kind == "power":
-            return f"envelop a circle of radius {p['radius'] * 1e3:g} mm at {p['tension']:g} N"
-        return f"fingertip stiffness {p['principal']} N/m at {p['tension']:g} N"
+        """One line for people."""
+        raise NotImplementedError
+
+    def lumped_stiffness(self, offsets: np.ndarray) -> Optional[np.ndarray]:
+        """Planar joint stiffnesses (N*m/rad, (n_modules,)) the lumped planar model reads off this
+        target directly, given the tendon offsets (m), or ``None`` (refs [10], [11])."""
+        return None
+
+    def fingertip_points(self) -> list[tuple[float, np.ndarray]]:
+        """``(tension (N), fingertip point (3,) m, palm frame)`` pairs this target asks for, for the
+        lumped model's fit; empty for targets that ask for no fingertip position."""
+        return []
+
+
+TARGETS: dict[str, type[Target]] = {}
+"""The target kinds by their file ``type``."""
+
+
+def register(cls: type[Target]) -> type[Target]:
+    """Class decorator: add a target kind to :data:`TARGETS` under its ``kind``."""
+    if not cls.kind or cls.kind in TARGETS:
+        raise ValueError(f"target kind {cls.kind!r} is empty or already registered")
+    TARGETS[cls.kind] = cls
+    return cls
+
+
+def _tip_sensitivities(problem: "DesignProblem", moduli: np.ndarray, tensions) -> Optional[list]:
+    """``(equilibrium, dq/dlog E)`` along ``tensions`` (each warm-started from the last), or
+    ``None`` if a solve fails."""
+    chain, g = problem.chain, problem.gravity
+    out, q = [], None
+    for tension in tensions:
+        eq = solve(chain, tension, g, joint_values=moduli, q0=q, options=DESIGN_SOLVER)
+        if not eq.converged:
+            return None
+        q = eq.q
+        out.append((eq, equilibrium_sensitivity(eq, chain)))
+    return out
+
+
+def _tip_jacobian_blocks(problem: "DesignProblem", moduli: np.ndarray, tensions) -> Optional[np.ndarray]:
+    steps = _tip_sensitivities(problem, moduli, tensions)
+    if steps is None:
+        return None
+    chain = problem.chain
+    return np.vstack([forward(chain, eq.q).point_jacobian(chain.tip_frame) @ dq / problem.length_scale
+                      for eq, dq in steps])
+
+
+@register
+@dataclass(frozen=True, eq=False)
+class FingertipPath(Target):
+    """The fingertip passes through ``points`` (S, 3) m at the increasing ``tensions`` (S,) N."""
+
+    tensions: np.ndarray
+    points: np.ndarray
+
+    kind: ClassVar[str] = "fingertip_path"
+    has_sensitivity: ClassVar[bool] = True
+
+    @classmethod
+    def parse(cls, table, path, chain, weight=1.0):
+        tensions = _vec(table, "tensions", path)
+        points = _vec(table, "points", path, 3)
+        if points.shape[0] != tensions.shape[0]:
+            raise DesignError(f"{path}.points", "needs one point per tension")
+        if np.any(np.diff(tensions) <= 0) or tensions[0] < 0:
+            raise DesignError(f"{path}.tensions", "must be positive and increasing")
+        return cls(tensions, points, weight=weight)
+
+    def residual(self, problem, moduli):
+        sweep = closing_sweep(problem.chain, np.r_[0.0, self.tensions], problem.gravity, joint_values=moduli,
+                              options=DESIGN_SOLVER, stop_on_failure=False)
+        tips = np.swapaxes(sweep.tip_positions[1:], 0, 1)  # (B, S, 3)
+        ok = np.all(sweep.converged[1:], axis=0)
+        return ((tips - self.points) / problem.length_scale).reshape(len(moduli), -1), ok, tips
+
+    def sensitivity(self, problem, moduli):
+        return _tip_jacobian_blocks(problem, moduli, self.tensions)
+
+    def describe(self):
+        return f"fingertip through {len(self.points)} points at {self.tensions} N"
+
+    def fingertip_points(self):
+        return list(zip(self.tensions, self.points))
+
+
+@register
+@dataclass(frozen=True, eq=False)
+class FingertipPosition(Target):
+    """The fingertip at ``point`` (3,) m at ``tension`` N."""
+
+    tension: float
+    point: np.ndarray
+
+    kind: ClassVar[str] = "fingertip_position"
+    has_sensitivity: ClassVar[bool] = True
+
+    @classmethod
+    def parse(cls, table, path, chain, weight=1.0):
+        return cls(_tension(table, path), _vec(table, "point", path, 3), weight=weight)
+
+    def residual(self, problem, moduli):
+        eq = solve(problem.chain, self.tension, problem.gravity, joint_values=moduli, options=DESIGN_SOLVER)
+        return (eq.tip_position - self.point) / problem.length_scale, eq.converged, eq.tip_position
+
+    def sensitivity(self, problem, moduli):
+        return _tip_jacobian_blocks(problem, moduli, [self.tension])
+
+    def describe(self):
+        return f"fingertip at {np.round(np.asarray(self.point) * 1e3, 1).tolist()} mm at {self.tension:g} N"
+
+    def fingertip_points(self):
+        return [(self.tension, self.point)]
+
+
+ANGLE_SCALE = 0.1
+"""Angles (rad) in residuals are over this."""
+
+
+@register
+@dataclass(frozen=True, eq=False)
+class Posture(Target):
+    """The joints' closing angles ``angles`` (n_modules,) rad at ``tension`` N."""
+
+    tension: float
+    angles: np.ndarray
+
+    kind: ClassVar[str] = "posture"
+    has_sensitivity: ClassVar[bool] = True
+
+    @classmethod
+    def parse(cls, table, path, chain, weight=1.0):
+        tension = _tension(table, path)
+        angles = _vec(table, "angles", path)
+        if angles.shape != (chain.n_modules,):
+            raise DesignError(f"{path}.angles", f"needs {chain.n_modules} angles (one per joint)")
+        return cls(tension, angles, weight=weight)
+
+    def residual(self, problem, moduli):
+        eq = solve(problem.chain, self.tension, problem.gravity, joint_values=moduli, options=DESIGN_SOLVER)
+        ang = closing_angles(problem.chain, eq.q)
+        return (ang - self.angles) / ANGLE_SCALE, eq.converged, ang
+
+    def sensitivity(self, problem, moduli):
+        steps = _tip_sensitivities(problem, moduli, [self.tension])
+        if steps is None:
+            return None
+        chain = problem.chain
+        (eq, dq), = steps
+        # the kinematic map q -> closing angles by central differences (no solves)
+        eps = 1e-7
+        dang = np.stack([(closing_angles(chain, eq.q + eps * e) - closing_angles(chain, eq.q - eps * e)) / (2 * eps)
+                         for e in np.eye(chain.dof)], axis=-1)
+        return dang @ dq / ANGLE_SCALE
+
+    def describe(self):
+        return f"joint closing angles {self.angles} rad at {self.tension:g} N"
+
+    def lumped_stiffness(self, offsets):
+        # k_i theta_i = T r_i
+        return self.tension * np.asarray(offsets, dtype=float) / np.maximum(np.abs(self.angles), 1e-6)
+
+
+@register
+@dataclass(frozen=True, eq=False)
+class Pinch(Target):
+    """Closing from 0 to the problem's ``tension_max``, the fingertip reaches the palm's mid-plane
+    ``x = midline`` (m) at ``height`` (m), with no point of the finger beyond the fingertip."""
+
+    height: float
+    midline: float = 0.0
+
+    kind: ClassVar[str] = "pinch"
+
+    @classmethod
+    def parse(cls, table, path, chain, weight=1.0):
+        return cls(float(_vec(table, "height", path)), float(table.get("midline", 0.0)), weight=weight)
+
+    def residual(self, problem, moduli):
+        # close until every design's fingertip has reached the mid-plane
+        chain, g, batch = problem.chain, problem.gravity, len(moduli)
+        inward = np.sign(chain.base[0, 1]) or 1.0  # the closing side's palm-x direction
+        heights = np.full(batch, np.nan)
+        beyond = np.zeros(batch)
+        q = None
+        prev_travel = prev_y = None
+        pending = np.ones(batch, dtype=bool)
+        for tension in np.linspace(0.0, problem.tension_max, 81):
+            eq = solve(chain, tension, g, joint_values=moduli, q0=q, options=DESIGN_SOLVER)
+            q = np.where(eq.converged[:, None], eq.q, q if q is not None else eq.q)
+            pending &= eq.converged  # a design that fails before reaching the mid-plane misses it
+            travel = (eq.tip_position[:, 0] - self.midline) * inward  # < 0 before the mid-plane
+            if prev_travel is not None:
+                for b in np.flatnonzero(pending & (travel >= 0)):
+                    f = -prev_travel[b] / (travel[b] - prev_travel[b])
+                    heights[b] = (1 - f) * prev_y[b] + f * eq.tip_position[b, 1]
+                    line = forward(chain, eq.q[b]).centerline()
+                    beyond[b] = max(0.0, float(line[:, 1].max() - eq.tip_position[b, 1]))
+                    pending[b] = False
+            if not pending.any():
+                break
+            prev_travel, prev_y = travel, eq.tip_position[:, 1]
+        ok = np.isfinite(heights)
+        r = np.stack([(np.where(ok, heights, 0.0) - self.height) / problem.length_scale,
+                      beyond / problem.length_scale], axis=-1)
+        return r, ok, heights
+
+    def describe(self):
+        return f"fingertip meets the mid-plane x = {self.midline * 1e3:g} mm at {self.height * 1e3:g} mm height"
+
+
+@register
+@dataclass(frozen=True, eq=False)
+class Power(Target):
+    """At ``tension`` N the phalanges' middles and the fingertip pad lie on a circle of ``radius``
+    m around ``center`` (3,) m (``None``: the best-fitting centre), the fingertip below the centre."""
+
+    tension: float
+    radius: float
+    center: Optional[np.ndarray] = None
+
+    kind: ClassVar[str] = "power"
+
+    @classmethod
+    def parse(cls, table, path, chain, weight=1.0):
+        tension = _tension(table, path)
+        radius = float(_vec(table, "radius", path))
+        center = _vec(table, "center", path, 3) if "center" in table else None
+        return cls(tension, radius, center, weight=weight)
+
+    def residual(self, problem, moduli):
+        chain, batch = problem.chain, len(moduli)
+        eq = solve(chain, self.tension, problem.gravity, joint_values=moduli, options=DESIGN_SOLVER)
+        pts = contact_points(chain, eq.q)
+        if self.center is None:  # the circle that fits the contact points best
+            center = np.stack([_fit_circle(pts[b, :, :2]) for b in range(batch)])
+            center = np.concatenate([center, pts[:, :1, 2]], axis=-1)
+        else:
+            center = np.broadcast_to(self.center, (batch, 3))
+        dist = np.linalg.norm(pts - center[:, None, :], axis=-1)
+        tip_above = np.maximum(0.0, eq.tip_position[:, 1] - center[:, 1])
+        r = np.concatenate([(dist - self.radius) / problem.length_scale, tip_above[:, None] / problem.length_scale],
+                           axis=-1)
+        return r, eq.converged, dist
+
+    def describe(self):
+        return f"envelop a circle of radius {self.radius * 1e3:g} mm at {self.tension:g} N"
+
+
+@register
+@dataclass(frozen=True, eq=False)
+class Stiffness(Target):
+    """Principal values ``principal`` (3,) N/m, decreasing, of the fingertip's linear stiffness
+    (tension-held model) at ``tension`` N; residuals are log ratios."""
+
+    tension: float
+    principal: np.ndarray
+
+    kind: ClassVar[str] = "stiffness"
+
+    @classmethod
+    def parse(cls, table, path, chain, weight=1.0):
+        tension = _tension(table, path)
+        principal = np.sort(_vec(table, "principal", path, 3))[::-1]
+        if np.any(principal <= 0):
+            raise DesignError(f"{path}.principal", "stiffnesses must be positive (N/m)")
+        return cls(tension, principal, weight=weight)
+
+    def residual(self, problem, moduli):
+        from ..analysis.ellipsoids import fingertip_ellipsoids
+
+        eq = solve(problem.chain, self.tension, problem.gravity, joint_values=moduli, options=DESIGN_SOLVER)
+        vals = np.full((len(moduli), 3), np.nan)
+        for b in np.flatnonzero(eq.converged & eq.stable):
+            vals[b] = fingertip_ellipsoids(eq.member(b), "tension-held").stiffness_linear.semi_axes
+        finite = np.isfinite(vals)
+        r = np.where(finite, np.log(np.where(finite, vals, 1.0) / self.principal), 10.0)
+        return r, eq.converged, vals
+
+    def describe(self):
+        return f"fingertip stiffness {self.principal} N/m at {self.tension:g} N"
+
+
+TARGET_TYPES: tuple[str, ...] = tuple(TARGETS)
+"""The file ``type`` of every target kind."""
+
+SENSITIVE_TARGETS: tuple[str, ...] = tuple(k for k, cls in TARGETS.items() if cls.has_sensitivity)
+"""Targets whose residuals have analytic sensitivities to the moduli (through the tangent
+stiffness of the equilibrium); the others are differentiated by finite differences."""
+
+
+def parse_target(table: Mapping[str, Any], path: str, chain: Chain) -> Target:
+    """One ``[[targets]]`` table: its ``type`` picks the kind in :data:`TARGETS`, ``weight`` > 0."""
+    kind = table.get("type")
+    cls = TARGETS.get(kind) if isinstance(kind, str) else None
+    if cls is None:
+        raise DesignError(f"{path}.type", f"unknown target type {kind!r}; use one of {', '.join(TARGETS)}")
+    w = float(table.get("weight", 1.0))
+    if not w > 0:
+        raise DesignError(f"{path}.weight", f"must be positive, got {w:g}")
+    return cls.parse(table, path, chain, w)
+
+
+TARGET_FILE_KEYS = frozenset({"design", "finger", "targets", "length_scale", "tension_max", "description"})
+"""The top-level keys of a target file."""
+
+
+def check_target_keys(data: Mapping[str, Any]) -> None:
+    """Raise a :class:`DesignError` naming the first unknown top-level key of a target file."""
+    extra = sorted(set(data) - TARGET_FILE_KEYS)
+    if extra:
+        raise DesignError(extra[0], f"unknown key; allowed: {', '.join(sorted(TARGET_FILE_KEYS))}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,93 +433,34 @@ class DesignProblem:
     tension_max: float = 40.0
     source: str = ""
 
+    @classmethod
+    def from_dict(cls, gripper: Union[Gripper, CompiledGripper], data: Mapping[str, Any],
+                  source: str = "") -> "DesignProblem":
+        """The problem of a target file's contents (a TOML table) on the base ``gripper``; the
+        file's ``design`` key, which names that gripper, is read by :mod:`softrigid.io.targets`."""
+        check_target_keys(data)
+        model = gripper if isinstance(gripper, CompiledGripper) else CompiledGripper.from_gripper(gripper)
+        finger = data.get("finger", model.chains[0].finger.name)
+        chain = model.chain(finger)
+        items = data.get("targets", [])
+        if not isinstance(items, list) or not items:
+            raise DesignError("targets", "needs at least one [[targets]] table")
+        targets = tuple(parse_target(t, f"targets[{i}]", chain) for i, t in enumerate(items))
+        scale = float(data.get("length_scale", chain.finger.length / 100))
+        return cls(model, finger, targets, scale, float(data.get("tension_max", 40.0)), source)
+
     @property
     def chain(self) -> Chain:
         return self.model.chain(self.finger)
 
     @property
+    def joints(self) -> tuple[Joint, ...]:
+        """The joints of the designed finger, in module order (their nominal values are the unknowns)."""
+        return tuple(m.joint for m in self.model.gripper.finger(self.finger).modules)
+
+    @property
     def gravity(self) -> np.ndarray:
         return np.asarray(self.model.gripper.gravity)
-
-
-def _vec(t: dict, key: str, path: str, size: Optional[int] = None) -> np.ndarray:
-    if key not in t:
-        raise DesignError(f"{path}.{key}", "is required")
-    a = np.asarray(t[key], dtype=float)
-    if size is not None and a.shape[-1:] != (size,):
-        raise DesignError(f"{path}.{key}", f"must hold {size}-vectors, got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise DesignError(f"{path}.{key}", "must be finite")
-    return a
-
-
-def parse_targets(data: dict, source: str = "<targets>") -> DesignProblem:
-    allowed = {"design", "finger", "targets", "length_scale", "tension_max", "description"}
-    extra = sorted(set(data) - allowed)
-    if extra:
-        raise DesignError(extra[0], f"unknown key; allowed: {', '.join(sorted(allowed))}")
-    if "design" not in data:
-        raise DesignError("design", "is required: the base design file (or built-in example) to design")
-    design = data["design"]
-    base = Path(source).parent / design if source and not Path(design).exists() and (Path(source).parent / design).exists() else design
-    model = CompiledGripper.from_gripper(load_design(str(base)))
-    finger = data.get("finger", model.chains[0].finger.name)
-    chain = model.chain(finger)
-    items = data.get("targets", [])
-    if not isinstance(items, list) or not items:
-        raise DesignError("targets", "needs at least one [[targets]] table")
-    targets = []
-    for i, t in enumerate(items):
-        path = f"targets[{i}]"
-        kind = t.get("type")
-        if kind not in TARGET_TYPES:
-            raise DesignError(f"{path}.type", f"unknown target type {kind!r}; use one of {', '.join(TARGET_TYPES)}")
-        w = float(t.get("weight", 1.0))
-        if not w > 0:
-            raise DesignError(f"{path}.weight", f"must be positive, got {w:g}")
-        p: dict = {}
-        if kind == "fingertip_path":
-            p["tensions"] = _vec(t, "tensions", path)
-            p["points"] = _vec(t, "points", path, 3)
-            if p["points"].shape[0] != p["tensions"].shape[0]:
-                raise DesignError(f"{path}.points", "needs one point per tension")
-            if np.any(np.diff(p["tensions"]) <= 0) or p["tensions"][0] < 0:
-                raise DesignError(f"{path}.tensions", "must be positive and increasing")
-        elif kind in ("fingertip_position", "posture", "stiffness", "power"):
-            p["tension"] = float(_vec(t, "tension", path))
-            if p["tension"] < 0:
-                raise DesignError(f"{path}.tension", "a tendon can only pull: must be >= 0 N")
-            if kind == "fingertip_position":
-                p["point"] = _vec(t, "point", path, 3)
-            elif kind == "posture":
-                p["angles"] = _vec(t, "angles", path)
-                if p["angles"].shape != (chain.n_modules,):
-                    raise DesignError(f"{path}.angles", f"needs {chain.n_modules} angles (one per joint)")
-            elif kind == "stiffness":
-                p["principal"] = np.sort(_vec(t, "principal", path, 3))[::-1]
-                if np.any(p["principal"] <= 0):
-                    raise DesignError(f"{path}.principal", "stiffnesses must be positive (N/m)")
-            else:
-                p["radius"] = float(_vec(t, "radius", path))
-                p["center"] = _vec(t, "center", path, 3) if "center" in t else None
-        elif kind == "pinch":
-            p["height"] = float(_vec(t, "height", path))
-            p["midline"] = float(t.get("midline", 0.0))
-        targets.append(Target(kind, p, w))
-    scale = float(data.get("length_scale", chain.finger.length / 100))
-    return DesignProblem(model, finger, tuple(targets), scale, float(data.get("tension_max", 40.0)), source)
-
-
-def load_targets(path: Union[str, Path]) -> DesignProblem:
-    """Read and check a target file."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as err:
-        raise DesignError("", f"cannot read {path}: {err}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise DesignError("", f"{path} is not valid TOML: {err}") from None
-    return parse_targets(data, str(path))
 
 
 def contact_points(chain: Chain, q: np.ndarray) -> np.ndarray:
@@ -207,92 +486,6 @@ def _fit_circle(points: np.ndarray) -> np.ndarray:
     return sol[:2]
 
 
-def residuals(problem: DesignProblem, moduli: np.ndarray) -> tuple[np.ndarray, dict]:
-    """Weighted residuals (B, r) of a batch of designs (B, n_modules), and what was achieved.
-
-    Designs whose solves fail get large residuals (1e3 per component), not errors.
-    """
-    from ..analysis.ellipsoids import fingertip_ellipsoids
-
-    chain, g = problem.chain, problem.gravity
-    moduli = np.atleast_2d(np.asarray(moduli, dtype=float))
-    batch = moduli.shape[0]
-    parts, achieved = [], {}
-    for i, t in enumerate(problem.targets):
-        p = t.params
-        w = np.sqrt(t.weight)
-        if t.kind == "fingertip_path":
-            sweep = closing_sweep(chain, np.r_[0.0, p["tensions"]], g, joint_values=moduli, options=DESIGN_SOLVER,
-                                  stop_on_failure=False)
-            tips = np.swapaxes(sweep.tip_positions[1:], 0, 1)  # (B, S, 3)
-            ok = np.all(sweep.converged[1:], axis=0)
-            r = ((tips - p["points"]) / problem.length_scale).reshape(batch, -1)
-            achieved[i] = tips
-        elif t.kind in ("fingertip_position", "posture", "stiffness", "power"):
-            eq = solve(chain, p["tension"], g, joint_values=moduli, options=DESIGN_SOLVER)
-            ok = eq.converged
-            if t.kind == "fingertip_position":
-                r = (eq.tip_position - p["point"]) / problem.length_scale
-                achieved[i] = eq.tip_position
-            elif t.kind == "posture":
-                ang = closing_angles(chain, eq.q)
-                r = (ang - p["angles"]) / 0.1
-                achieved[i] = ang
-            elif t.kind == "power":
-                pts = contact_points(chain, eq.q)
-                if p["center"] is None:  # the circle that fits the contact points best
-                    center = np.stack([_fit_circle(pts[b, :, :2]) for b in range(batch)])
-                    center = np.concatenate([center, pts[:, :1, 2]], axis=-1)
-                else:
-                    center = np.broadcast_to(p["center"], (batch, 3))
-                dist = np.linalg.norm(pts - center[:, None, :], axis=-1)
-                tip_above = np.maximum(0.0, eq.tip_position[:, 1] - center[:, 1])
-                r = np.concatenate([(dist - p["radius"]) / problem.length_scale,
-                                    tip_above[:, None] / problem.length_scale], axis=-1)
-                achieved[i] = dist
-            else:
-                vals = np.full((batch, 3), np.nan)
-                for b in np.flatnonzero(eq.converged & eq.stable):
-                    vals[b] = fingertip_ellipsoids(eq.member(b), "tension-held").stiffness_linear.semi_axes
-                finite = np.isfinite(vals)
-                r = np.where(finite, np.log(np.where(finite, vals, 1.0) / p["principal"]), 10.0)
-                achieved[i] = vals
-        else:  # pinch: close until every design's fingertip has reached the mid-plane
-            inward = np.sign(chain.base[0, 1]) or 1.0  # the closing side's palm-x direction
-            heights = np.full(batch, np.nan)
-            beyond = np.zeros(batch)
-            q = None
-            prev_travel = prev_y = None
-            pending = np.ones(batch, dtype=bool)
-            for tension in np.linspace(0.0, problem.tension_max, 81):
-                eq = solve(chain, tension, g, joint_values=moduli, q0=q, options=DESIGN_SOLVER)
-                q = np.where(eq.converged[:, None], eq.q, q if q is not None else eq.q)
-                pending &= eq.converged  # a design that fails before reaching the mid-plane misses it
-                travel = (eq.tip_position[:, 0] - p["midline"]) * inward  # < 0 before the mid-plane
-                if prev_travel is not None:
-                    for b in np.flatnonzero(pending & (travel >= 0)):
-                        f = -prev_travel[b] / (travel[b] - prev_travel[b])
-                        heights[b] = (1 - f) * prev_y[b] + f * eq.tip_position[b, 1]
-                        line = forward(chain, eq.q[b]).centerline()
-                        beyond[b] = max(0.0, float(line[:, 1].max() - eq.tip_position[b, 1]))
-                        pending[b] = False
-                if not pending.any():
-                    break
-                prev_travel, prev_y = travel, eq.tip_position[:, 1]
-            ok = np.isfinite(heights)
-            r = np.stack([(np.where(ok, heights, 0.0) - p["height"]) / problem.length_scale,
-                          beyond / problem.length_scale], axis=-1)
-            achieved[i] = heights
-        r = np.where(ok[:, None], r, 1e3)
-        parts.append(w * r)
-    return np.concatenate(parts, axis=-1), achieved
-
-
-SENSITIVE_TARGETS = ("fingertip_path", "fingertip_position", "posture")
-"""Targets whose residuals have analytic sensitivities to the moduli (through the tangent
-stiffness of the equilibrium); the others are differentiated by finite differences."""
-
-
 def equilibrium_sensitivity(eq, chain: Chain) -> np.ndarray:
     """``dq/dlog E_j`` (n, n_modules) of one equilibrium, by the implicit function theorem.
 
@@ -309,32 +502,31 @@ def equilibrium_sensitivity(eq, chain: Chain) -> np.ndarray:
     return np.linalg.solve(eq.tangent_stiffness, np.stack(cols, axis=1))
 
 
+def residuals(problem: DesignProblem, moduli: np.ndarray) -> tuple[np.ndarray, dict]:
+    """Weighted residuals (B, r) of a batch of designs (B, n_modules), and what was achieved
+    (target index -> (B, ...)).
+
+    Designs whose solves fail get large residuals (1e3 per component), not errors.
+    """
+    moduli = np.atleast_2d(np.asarray(moduli, dtype=float))
+    parts, achieved = [], {}
+    for i, t in enumerate(problem.targets):
+        r, ok, achieved[i] = t.residual(problem, moduli)
+        r = np.where(np.asarray(ok)[:, None], r, 1e3)
+        parts.append(np.sqrt(t.weight) * r)
+    return np.concatenate(parts, axis=-1), achieved
+
+
 def residual_jacobian(problem: DesignProblem, moduli: np.ndarray) -> Optional[np.ndarray]:
     """Analytic ``d residuals / d log E`` (r, n_modules) of one design, or ``None`` when a
     target has no analytic sensitivity (or a solve fails)."""
-    if any(t.kind not in SENSITIVE_TARGETS for t in problem.targets):
+    if not all(t.has_sensitivity for t in problem.targets):
         return None
-    chain, g = problem.chain, problem.gravity
     moduli = np.asarray(moduli, dtype=float)
     blocks = []
     for t in problem.targets:
-        p = t.params
-        w = np.sqrt(t.weight)
-        tensions = p["tensions"] if t.kind == "fingertip_path" else [p["tension"]]
-        q = None
-        for tension in tensions:
-            eq = solve(chain, tension, g, joint_values=moduli, q0=q, options=DESIGN_SOLVER)
-            if not eq.converged:
-                return None
-            q = eq.q
-            dq = equilibrium_sensitivity(eq, chain)
-            if t.kind == "posture":
-                # the kinematic map q -> closing angles by central differences (no solves)
-                eps = 1e-7
-                dang = np.stack([(closing_angles(chain, q + eps * e) - closing_angles(chain, q - eps * e)) / (2 * eps)
-                                 for e in np.eye(chain.dof)], axis=-1)
-                blocks.append(w * dang @ dq / 0.1)
-            else:
-                jp = forward(chain, q).point_jacobian(chain.tip_frame)
-                blocks.append(w * jp @ dq / problem.length_scale)
+        block = t.sensitivity(problem, moduli)
+        if block is None:
+            return None
+        blocks.append(np.sqrt(t.weight) * block)
     return np.vstack(blocks)

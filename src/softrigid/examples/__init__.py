@@ -1,4 +1,4 @@
-"""Built-in design files: the paper's two-finger gripper in its two configurations."""
+"""Built-in design files (the paper's two-finger gripper in its two configurations), design targets and scenes."""
 
 from __future__ import annotations
 
@@ -32,4 +32,19 @@ def target_path(name: str) -> Path:
         from ..errors import DesignError
 
         raise DesignError("", f"no target file {name!r} (built-in targets: {', '.join(target_names())})")
+    return path
+
+
+def scene_names() -> list[str]:
+    """Names of the built-in scene files (``paper_power_cylinder``, ``paper_pinch_cube``)."""
+    return sorted(p.stem for p in (_HERE / "scenes").glob("*.toml"))
+
+
+def scene_path(name: str) -> Path:
+    """Path of a built-in scene file; its designs are in ``scenes/designs/``."""
+    path = _HERE / "scenes" / f"{name}.toml"
+    if not path.exists():
+        from ..errors import DesignError
+
+        raise DesignError("", f"no built-in scene {name!r} (built-in scenes: {', '.join(scene_names())})")
     return path

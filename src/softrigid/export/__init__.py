@@ -5,7 +5,8 @@
 * :mod:`.lumped`: :func:`lumped_gripper`, every soft joint replaced by a hinge of
   spring rate ``E Iz / L`` (no extra dependency).
 * :mod:`.mjcf`: :func:`export_mjcf` / :func:`mjcf_string` (no extra dependency to
-  write), :func:`mujoco_equilibrium` and :func:`mujoco_settle` (need ``mujoco``).
+  write). The MuJoCo statics that check the export (``mujoco_equilibrium``,
+  ``mujoco_settle``) are in ``validation/mujoco_statics.py``, outside the package.
 
 Optional dependencies are imported only when a function needs them. See
 ``docs/export.md``.
@@ -26,12 +27,12 @@ from .meshes import (
     resolve_infill,
     soft_joint_mesh,
 )
-from .mjcf import MujocoEquilibrium, export_mjcf, mjcf_string, mujoco_equilibrium, mujoco_settle
+from .mjcf import export_mjcf, mjcf_string
 
 __all__ = [
     "HINGE_PLACEMENTS", "lumped_finger", "lumped_gripper", "lumped_stiffness",
     "DEFAULT_HOLE_DIAMETER", "DEFAULT_SECTIONS", "PartMesh", "TendonHole", "boolean_engine_available",
     "cylinder_volume_deficit", "export_3mf", "export_stl", "link_mesh", "part_meshes", "resolve_infill",
     "soft_joint_mesh",
-    "MujocoEquilibrium", "export_mjcf", "mjcf_string", "mujoco_equilibrium", "mujoco_settle",
+    "export_mjcf", "mjcf_string",
 ]

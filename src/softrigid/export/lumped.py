@@ -42,23 +42,20 @@ from typing import Optional
 import numpy as np
 
 from ..errors import DesignError
-from ..model import Finger, Gripper, Module, RevoluteJoint, RigidLink, SoftJoint
+from ..model import Finger, Gripper, Joint, Module, RevoluteJoint, RigidLink, SoftJoint
 from ..model.assembly import rotation_from_rpy
 
 __all__ = ["HINGE_PLACEMENTS", "lumped_stiffness", "lumped_finger", "lumped_gripper"]
 
 HINGE_PLACEMENTS = ("base", "mid")
 
-# rest-strain components a hinge about z can represent: kz (rest angle) and px (length)
-_REPRESENTABLE = (2, 3)
 
-
-def lumped_stiffness(joint: SoftJoint) -> float:
-    """Spring rate ``E Iz / L`` (N*m/rad) of the hinge that replaces a soft joint.
-
-    ``Iz = joint.section.second_moment_z`` (m^4) resists bending in the closing plane.
+def lumped_stiffness(joint: Joint) -> float:
+    """Spring rate (N*m/rad) of the hinge that replaces a joint: ``E Iz / L`` for a soft joint
+    (``Iz = joint.section.second_moment_z``, m^4, resists bending in the closing plane), the
+    spring rate of a revolute one (:attr:`~softrigid.model.SoftJoint.planar_stiffness`).
     """
-    return joint.material.youngs_modulus * joint.section.second_moment_z / joint.length
+    return joint.planar_stiffness
 
 
 class _Piece:
@@ -97,24 +94,11 @@ def _joint_piece(joint: SoftJoint, start: float, length: float) -> _Piece:
     return _Piece(rho * s.area * length, (start + length / 2.0, 0.0, 0.0), inertia)
 
 
-def _hinge(joint, path: str) -> RevoluteJoint:
-    if isinstance(joint, RevoluteJoint):
-        return joint
-    if "kz" not in joint.strain_modes:
-        raise DesignError(f"{path}.strain_modes", "has no kz: a joint that cannot bend in the closing plane "
-                                                  "has no hinge about local z to lump it into")
-    rest = np.asarray(joint.rest_strain)
-    other = [i for i in range(6) if i not in _REPRESENTABLE and rest[i] != (1.0 if i == 3 else 0.0)]
-    if other:
-        names = ("kx", "ky", "kz", "px", "py", "pz")
-        raise DesignError(f"{path}.rest_strain", f"has a non-zero {names[other[0]]} = {rest[other[0]]:g}: a hinge about "
-                                                 "local z can only carry a rest curvature kz (and a rest stretch px)")
-    return RevoluteJoint(lumped_stiffness(joint), float(rest[2] * joint.length), joint.name)
-
-
-def _length(joint) -> float:
-    """Rest length (m) of a joint along the finger (0 for a revolute joint)."""
-    return joint.length * joint.rest_strain[3] if isinstance(joint, SoftJoint) else 0.0
+def _hinge(joint: Joint, path: str) -> RevoluteJoint:
+    try:
+        return joint.as_hinge()
+    except DesignError as err:
+        raise err.within(path) from None
 
 
 def _link_size(module: Module, following: Optional[Module], path: str) -> tuple[float, float]:
@@ -126,9 +110,9 @@ def _link_size(module: Module, following: Optional[Module], path: str) -> tuple[
     if module.link is not None:
         return module.link.height, module.link.width
     for m in (module, following):
-        j = m.joint if m is not None else None
-        if isinstance(j, SoftJoint) and j.section.half_height is not None and j.section.half_width is not None:
-            return 2.0 * j.section.half_height, 2.0 * j.section.half_width
+        size = m.joint.outer_size if m is not None else None
+        if size is not None:
+            return size
     raise DesignError(f"{path}.link", "is missing and the joint has no outer size (a custom section or a revolute "
                                       "joint): the lumped module needs a link to carry its geometry")
 
@@ -157,10 +141,9 @@ def lumped_finger(finger: Finger, hinge: str = "base", include_joint_mass: bool 
         raise DesignError("hinge", f"unknown hinge placement {hinge!r}; use one of {', '.join(HINGE_PLACEMENTS)}")
     mods = finger.modules
     n = len(mods)
-    joint_len = [_length(m.joint) for m in mods]
+    joint_len = [m.joint.rest_length for m in mods]  # 0 for a revolute joint
     # where module i's hinge sits, measured from the base of module i's joint
-    split = [(0.5 if hinge == "mid" and isinstance(m.joint, SoftJoint) else 0.0) * joint_len[i]
-             for i, m in enumerate(mods)]
+    split = [(0.5 if hinge == "mid" else 0.0) * length for length in joint_len]
     modules = []
     for i, module in enumerate(mods):
         path = f"modules[{i}]"
@@ -175,7 +158,7 @@ def lumped_finger(finger: Finger, hinge: str = "base", include_joint_mass: bool 
             link = module.link
             pieces.append(_Piece(link.mass, np.asarray(link.center_of_mass) + (before, 0.0, 0.0), link.inertia))
         if include_joint_mass:
-            if isinstance(joint, SoftJoint) and before > 0.0:
+            if before > 0.0:  # the part of a soft joint after its hinge
                 pieces.append(_joint_piece(joint, 0.0, before))
             if after > 0.0:
                 pieces.append(_joint_piece(mods[i + 1].joint, before + link_len, after))

@@ -13,9 +13,11 @@ finger's local axes, so the part's design dimensions read directly off the mesh.
   with the tendon channel, a cylindrical hole (diameter ``hole_diameter``, default
   1.5 mm) along x through the whole link at local ``y = tendon offset`` of its module,
   ``z = 0``. Links past the tendon's anchor carry no tendon and get no hole. The hole
-  is cut with trimesh's boolean difference on the ``manifold3d`` engine; without it
-  the box is left whole and the hole is recorded in :attr:`PartMesh.holes` with
-  ``cut=False`` (drill it, or install ``manifold3d``).
+  is cut with trimesh's boolean difference on the ``manifold3d`` engine (a dependency of
+  softrigid; if it is missing the export refuses with a
+  :class:`~softrigid.errors.MissingDependencyError`). With ``cut_holes=False`` the box
+  is left whole and the hole is only recorded in :attr:`PartMesh.holes` with
+  ``cut=False`` (to be drilled).
 
 Cylinders are regular ``sections``-gons inscribed in the circle (trimesh's
 ``creation.cylinder``), so a cylinder of radius ``r`` and length ``L`` has the volume
@@ -30,7 +32,6 @@ from __future__ import annotations
 
 import math
 import re
-import warnings
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,7 +40,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from ..errors import DesignError
+from ..errors import DesignError, MissingDependencyError
+from ._output import output_dir, writing
 from ..model import Gripper, RigidLink, SoftJoint
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -74,13 +76,17 @@ PRUSA_CONFIG_FILE = "Metadata/Slic3r_PE_model.config"
 _CORE_NS = "http://schemas.microsoft.com/3dmanufacturing/core/2015/02"
 _SLIC3RPE_NS = "http://schemas.slic3r.org/3mf/2017/06"
 _ROUND_OFF = 1e-9
+_BOOLEAN_ROUND_OFF = 3 * 2.0**-23
+"""Relative volume error of a boolean result: manifold3d returns float32 vertices, each
+coordinate rounded by up to 2^-24 of itself, so each extent of a part by up to 2^-23 of
+its size and the volume by up to 3 * 2^-23 (3.6e-7) of itself."""
 
 
 def _trimesh():
     try:
         import trimesh
-    except ImportError:  # pragma: no cover - depends on the environment
-        raise ImportError("the mesh export needs trimesh: pip install trimesh manifold3d") from None
+    except ImportError:
+        raise MissingDependencyError("trimesh", "pip install trimesh manifold3d", "the mesh export") from None
     return trimesh
 
 
@@ -153,6 +159,11 @@ class PartMesh:
         """``mesh.volume - analytic_volume`` (mm^3)."""
         return float(self.mesh.volume) - self.analytic_volume
 
+    @property
+    def _round_off(self) -> float:
+        """Relative round-off of the mesh volume: float64, or float32 where a boolean cut it."""
+        return _ROUND_OFF + (_BOOLEAN_ROUND_OFF if any(h.cut for h in self.holes) else 0.0)
+
     def check(self) -> "PartMesh":
         """Raise ``ValueError`` (naming the part) unless the mesh is a watertight solid of the analytic volume."""
         m = self.mesh
@@ -160,7 +171,7 @@ class PartMesh:
             raise ValueError(f"{self.name}: mesh is not a closed, consistently wound solid "
                              f"(watertight={m.is_watertight}, winding consistent={m.is_winding_consistent})")
         if abs(self.volume_error) > self.volume_tolerance or \
-                abs(float(m.volume) - self.tessellated_volume) > _ROUND_OFF * abs(self.tessellated_volume):
+                abs(float(m.volume) - self.tessellated_volume) > self._round_off * abs(self.tessellated_volume):
             raise ValueError(f"{self.name}: mesh volume {float(m.volume):.6f} mm^3 differs from the analytic "
                              f"{self.analytic_volume:.6f} mm^3 by more than {self.volume_tolerance:.3g} mm^3")
         return self
@@ -226,8 +237,8 @@ def link_mesh(link: RigidLink, hole_offset: Optional[float], hole_diameter: floa
         hole_offset: local y of the tendon channel (m), ``None`` for no channel.
         hole_diameter: channel diameter (m).
         sections: sides of the channel's polygon.
-        cut_holes: ``True``: cut the channel (needs ``manifold3d``), ``False``: only
-            record it, ``None``: cut it if the boolean engine is installed.
+        cut_holes: ``True`` or ``None`` (default): cut the channel (needs ``manifold3d``),
+            ``False``: only record it.
         name: part name used in errors.
 
     Returns:
@@ -235,7 +246,7 @@ def link_mesh(link: RigidLink, hole_offset: Optional[float], hole_diameter: floa
 
     Raises:
         DesignError: a channel that breaks through the link's side, or a bad diameter.
-        ImportError: ``cut_holes=True`` without ``manifold3d``.
+        MissingDependencyError: (an ``ImportError``) cutting without ``manifold3d``.
     """
     trimesh = _trimesh()
     sections = _sections(sections)
@@ -255,12 +266,10 @@ def link_mesh(link: RigidLink, hole_offset: Optional[float], hole_diameter: floa
     if r >= width / 2.0:
         raise DesignError("hole_diameter", f"{2 * r:g} mm is wider than link {name} ({width:g} mm)")
     if cut_holes is None:
-        cut_holes = boolean_engine_available()
-        if not cut_holes:
-            warnings.warn("manifold3d is not installed: tendon channels are recorded in PartMesh.holes but not cut "
-                          "(pip install manifold3d)", RuntimeWarning, stacklevel=3)
-    elif cut_holes and not boolean_engine_available():
-        raise ImportError("cutting tendon channels needs trimesh's manifold engine: pip install manifold3d")
+        cut_holes = True
+    if cut_holes and not boolean_engine_available():  # never a link without its channel, silently
+        raise MissingDependencyError("manifold3d", "pip install manifold3d",
+                                     "cutting the tendon channels (trimesh's boolean engine)")
     hole = TendonHole(y, 0.0, 2 * r, length, bool(cut_holes))
     if not cut_holes:
         return mesh, volume, tolerance, volume, (hole,)
@@ -269,6 +278,7 @@ def link_mesh(link: RigidLink, hole_offset: Optional[float], hole_diameter: floa
     cut = trimesh.boolean.difference([mesh, drill], engine="manifold")
     deficit = cylinder_volume_deficit(r, length, sections)
     analytic = volume - math.pi * r * r * length
+    tolerance += _BOOLEAN_ROUND_OFF * volume  # the boolean's float32 vertices
     return cut, analytic, tolerance + deficit, analytic + deficit, (hole,)
 
 
@@ -294,7 +304,7 @@ def part_meshes(gripper: Gripper, hole_diameter: float = DEFAULT_HOLE_DIAMETER, 
         for i, module in enumerate(finger.modules):
             path = f"fingers[{f}].modules[{i}]"
             joint = module.joint
-            if isinstance(joint, SoftJoint):
+            if joint.printed:  # a soft joint; a revolute one (a pin) is not printed
                 try:
                     mesh, volume, tol, exact = soft_joint_mesh(joint, sections, "joint")
                 except DesignError as err:
@@ -330,12 +340,13 @@ def export_stl(gripper: Gripper, out_dir: Union[str, Path], hole_diameter: float
     finger from 0 to its length, y to the closing side, z across). Returns the paths in
     part order; ``out_dir`` is created if needed.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    parts = part_meshes(gripper, hole_diameter, sections, cut_holes)
+    out = output_dir(out_dir)
     paths = []
-    for part in part_meshes(gripper, hole_diameter, sections, cut_holes):
+    for part in parts:
         path = out / f"{part.name}.stl"
-        part.mesh.export(str(path), file_type="stl")
+        with writing(path):
+            part.mesh.export(str(path), file_type="stl")
         paths.append(path)
     return paths
 
@@ -549,10 +560,9 @@ def export_3mf(gripper: Gripper, out_dir: Union[str, Path], infill: Optional[Map
         raise DesignError("spacing", f"must be a non-negative gap in mm, got {spacing!r}")
     shifts = _layout(parts, float(spacing), bed_center)
     title = gripper.name or "gripper"
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(out_dir)
     path = out / (filename or f"{_safe(title)}.3mf")
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as z:
+    with writing(path), zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as z:
         z.writestr("[Content_Types].xml", _CONTENT_TYPES)
         z.writestr("_rels/.rels", _RELS)
         z.writestr(MODEL_FILE, _model_xml(parts, shifts, title))

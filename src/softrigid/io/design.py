@@ -15,7 +15,9 @@ from typing import Any, Mapping, Union
 import numpy as np
 
 from ..errors import DesignError
+from ._shapes import parse_shape, shape_table
 from ..model import (
+    Palm,
     Finger,
     Gripper,
     Material,
@@ -34,7 +36,10 @@ else:  # pragma: no cover
 
 __all__ = ["load_design", "parse_design", "loads_design", "resolve_design_path", "dump_design"]
 
-_TOP_KEYS = {"name", "description", "gravity", "materials", "joints", "links", "fingers", "actuation", "assumptions"}
+_TOP_KEYS = {"name", "description", "gravity", "materials", "joints", "links", "fingers", "actuation", "assumptions",
+             "palm"}
+_PALM_KEYS = {"position", "rpy", "description"}
+_PALM_SHAPES = ("box", "sphere", "cylinder", "capsule", "plane")
 _MATERIAL_KEYS = {"youngs_modulus", "poisson_ratio", "shear_modulus", "density", "description"}
 _SOFT_KEYS = {"type", "length", "material", "section", "strain_modes", "pieces", "rest_strain", "description",
               "strain_model", "order", "substeps"}
@@ -47,12 +52,51 @@ _ACTUATION_KEYS = {"mode"}
 
 def _check_keys(table: Any, allowed: set[str], path: str) -> Mapping[str, Any]:
     if not isinstance(table, Mapping):
-        raise DesignError(path, f"must be a table, got {type(table).__name__}")
+        raise DesignError(path, f"must be a table, got {_kind(table)}")
     unknown = sorted(set(table) - allowed)
     if unknown:
         raise DesignError(f"{path}.{unknown[0]}" if path else unknown[0],
                           f"unknown key; allowed here: {', '.join(sorted(allowed))}")
     return table
+
+
+def _kind(value: Any) -> str:
+    """What a TOML value is, for people."""
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, Mapping):
+        return "a table"
+    if isinstance(value, str):
+        return "text"
+    if isinstance(value, (int, float)):
+        return "a number"
+    return f"a {type(value).__name__}"  # dates and times
+
+
+def _name(value: Any, path: str, what: str = "a name") -> str:
+    """A name (non-empty text): of a material, joint, link, finger, shape or mode."""
+    if not isinstance(value, str):
+        raise DesignError(path, f"must be {what}, got {_kind(value)}")
+    if not value.strip():
+        raise DesignError(path, f"must be {what}, got an empty string")
+    return value
+
+
+def _text(table: Mapping[str, Any], key: str, path: str, default: str = "") -> str:
+    value = table.get(key, default)
+    if not isinstance(value, str):
+        raise DesignError(f"{path}.{key}" if path else key, f"must be text, got {_kind(value)}")
+    return value
+
+
+def _tables(data: Mapping[str, Any], key: str) -> Mapping[str, Any]:
+    """A top-level table of named tables (``[materials.x]``), empty if absent."""
+    t = data.get(key, {})
+    if not isinstance(t, Mapping):
+        raise DesignError(key, f"must be a table of named {key} ([{key}.<name>]), got {_kind(t)}")
+    return t
 
 
 def _require(table: Mapping[str, Any], key: str, path: str) -> Any:
@@ -71,6 +115,7 @@ def _wrap(path: str, build):
 def _material(name: str, t: Mapping[str, Any]) -> Material:
     path = f"materials.{name}"
     _check_keys(t, _MATERIAL_KEYS, path)
+    _text(t, "description", path)
     e = _require(t, "youngs_modulus", path)
     if ("poisson_ratio" in t) == ("shear_modulus" in t):
         raise DesignError(path, "give exactly one of poisson_ratio or shear_modulus")
@@ -82,33 +127,46 @@ def _material(name: str, t: Mapping[str, Any]) -> Material:
 
 def _section(t: Any, path: str) -> Section:
     if not isinstance(t, Mapping):
-        raise DesignError(path, "must be a table such as { shape = \"rectangle\", width = ..., thickness = ... }")
-    shape = _require(t, "shape", path)
+        raise DesignError(path, "must be a table such as { shape = \"rectangle\", width = ..., thickness = ... }, "
+                                f"got {_kind(t)}")
+    shape = _name(_require(t, "shape", path), f"{path}.shape", "a shape name (rectangle, circle or custom)")
     if shape == "rectangle":
         _check_keys(t, {"shape", "width", "thickness"}, path)
-        return _wrap(path, lambda: Section.rectangle(_require(t, "width", path), _require(t, "thickness", path)))
+        width, thickness = _require(t, "width", path), _require(t, "thickness", path)
+        return _wrap(path, lambda: Section.rectangle(width, thickness))
     if shape == "circle":
         _check_keys(t, {"shape", "diameter"}, path)
-        return _wrap(path, lambda: Section.circle(_require(t, "diameter", path)))
+        diameter = _require(t, "diameter", path)
+        return _wrap(path, lambda: Section.circle(diameter))
     if shape == "custom":
         keys = ["area", "second_moment_y", "second_moment_z", "torsion_constant"]
         _check_keys(t, {"shape", *keys}, path)
-        return _wrap(path, lambda: Section(*[_require(t, k, path) for k in keys]))
+        values = [_require(t, k, path) for k in keys]
+        return _wrap(path, lambda: Section(*values))
     raise DesignError(f"{path}.shape", f"unknown shape {shape!r}; use rectangle, circle or custom")
 
 
 def _joint(name: str, t: Mapping[str, Any], materials: Mapping[str, Material]):
     path = f"joints.{name}"
-    kind = t.get("type", "soft") if isinstance(t, Mapping) else None
+    if not isinstance(t, Mapping):
+        raise DesignError(path, f"must be a table, got {_kind(t)}")
+    kind = _name(t.get("type", "soft"), f"{path}.type", "a joint type (\"soft\" or \"revolute\")")
+    if kind in ("soft", "revolute"):
+        _check_keys(t, _SOFT_KEYS if kind == "soft" else _REVOLUTE_KEYS, path)
+        _text(t, "description", path)
     if kind == "soft":
-        _check_keys(t, _SOFT_KEYS, path)
-        mat_name = _require(t, "material", path)
+        mat_name = _name(_require(t, "material", path), f"{path}.material", "a material name")
         if mat_name not in materials:
             raise DesignError(f"{path}.material", f"unknown material {mat_name!r}; defined: {', '.join(materials) or 'none'}")
         section = _section(_require(t, "section", path), f"{path}.section")
         modes = t.get("strain_modes", ["kx", "ky", "kz"])
         if not isinstance(modes, list):
-            raise DesignError(f"{path}.strain_modes", "must be a list of mode names such as [\"kx\", \"ky\", \"kz\"]")
+            raise DesignError(f"{path}.strain_modes", "must be a list of mode names such as [\"kx\", \"ky\", \"kz\"], "
+                                                      f"got {_kind(modes)}")
+        for i, mode in enumerate(modes):
+            _name(mode, f"{path}.strain_modes[{i}]", "a strain mode name (kx ky kz px py pz)")
+        if "strain_model" in t:
+            _name(t["strain_model"], f"{path}.strain_model", "a strain model name (pcs or polynomial)")
         kwargs = dict(length=_require(t, "length", path), section=section, material=materials[mat_name],
                       strain_modes=tuple(modes), pieces=t.get("pieces", 1), name=name)
         if "rest_strain" in t:
@@ -118,24 +176,24 @@ def _joint(name: str, t: Mapping[str, Any], materials: Mapping[str, Material]):
                 kwargs[key] = dict(t[key]) if isinstance(t[key], Mapping) else t[key]
         return _wrap(path, lambda: SoftJoint(**kwargs))
     if kind == "revolute":
-        _check_keys(t, _REVOLUTE_KEYS, path)
-        return _wrap(path, lambda: RevoluteJoint(_require(t, "stiffness", path), t.get("rest_angle", 0.0), name))
-    if not isinstance(t, Mapping):
-        raise DesignError(path, "must be a table")
+        stiffness = _require(t, "stiffness", path)
+        return _wrap(path, lambda: RevoluteJoint(stiffness, t.get("rest_angle", 0.0), name))
     raise DesignError(f"{path}.type", f"unknown joint type {kind!r}; use \"soft\" or \"revolute\"")
 
 
 def _link(name: str, t: Mapping[str, Any]) -> RigidLink:
     path = f"links.{name}"
     _check_keys(t, _LINK_KEYS, path)
+    _text(t, "description", path)
     kwargs = {k: t[k] for k in ("mass", "center_of_mass", "inertia", "height", "width") if k in t}
-    return _wrap(path, lambda: RigidLink(_require(t, "length", path), name=name, **kwargs))
+    length = _require(t, "length", path)
+    return _wrap(path, lambda: RigidLink(length, name=name, **kwargs))
 
 
 def _finger(i: int, t: Mapping[str, Any], joints, links) -> Finger:
     path = f"fingers[{i}]"
     _check_keys(t, _FINGER_KEYS, path)
-    name = _require(t, "name", path)
+    name = _name(_require(t, "name", path), f"{path}.name", "a finger name")
     mods = _require(t, "modules", path)
     if not isinstance(mods, list) or not mods:
         raise DesignError(f"{path}.modules", "must be a non-empty list of { joint = ..., link = ... }")
@@ -143,10 +201,12 @@ def _finger(i: int, t: Mapping[str, Any], joints, links) -> Finger:
     for k, m in enumerate(mods):
         mpath = f"{path}.modules[{k}]"
         _check_keys(m, _MODULE_KEYS, mpath)
-        jname = _require(m, "joint", mpath)
+        jname = _name(_require(m, "joint", mpath), f"{mpath}.joint", "a joint name")
         if jname not in joints:
             raise DesignError(f"{mpath}.joint", f"unknown joint {jname!r}; defined: {', '.join(joints) or 'none'}")
         lname = m.get("link")
+        if lname is not None:
+            _name(lname, f"{mpath}.link", "a link name")
         if lname is not None and lname not in links:
             raise DesignError(f"{mpath}.link", f"unknown link {lname!r}; defined: {', '.join(links) or 'none'}")
         modules.append(Module(joints[jname], links[lname] if lname is not None else None))
@@ -169,23 +229,28 @@ def _finger(i: int, t: Mapping[str, Any], joints, links) -> Finger:
         raise DesignError(f"{path}.{field}", err.reason) from None
 
 
+def _palm(t: Any) -> Palm:
+    """The ``[palm]`` table: a shape (no meshes: a design file names no other file) and its pose."""
+    shape = parse_shape(t, "palm", _PALM_KEYS, allowed=_PALM_SHAPES)
+    _text(t, "description", "palm")
+    return _wrap("palm", lambda: Palm(shape, t.get("position", (0.0, 0.0, 0.0)), t.get("rpy", (0.0, 0.0, 0.0))))
+
+
 def parse_design(data: Mapping[str, Any]) -> Gripper:
     """A :class:`~softrigid.model.Gripper` from the parsed TOML tables."""
     _check_keys(data, _TOP_KEYS, "")
-    materials = {n: _material(n, t) for n, t in _check_keys(data.get("materials", {}), set(data.get("materials", {})), "materials").items()}
-    joints_t = data.get("joints", {})
-    _check_keys(joints_t, set(joints_t) if isinstance(joints_t, Mapping) else set(), "joints")
-    joints = {n: _joint(n, t, materials) for n, t in joints_t.items()}
-    links_t = data.get("links", {})
-    _check_keys(links_t, set(links_t) if isinstance(links_t, Mapping) else set(), "links")
-    links = {n: _link(n, t) for n, t in links_t.items()}
+    name, _ = _text(data, "name", ""), _text(data, "description", "")
+    materials = {n: _material(n, t) for n, t in _tables(data, "materials").items()}
+    joints = {n: _joint(n, t, materials) for n, t in _tables(data, "joints").items()}
+    links = {n: _link(n, t) for n, t in _tables(data, "links").items()}
     fingers_t = _require(data, "fingers", "")
     if not isinstance(fingers_t, list) or not fingers_t:
         raise DesignError("fingers", "must be a non-empty array of tables ([[fingers]])")
     fingers = tuple(_finger(i, t, joints, links) for i, t in enumerate(fingers_t))
     actuation = _check_keys(data.get("actuation", {}), _ACTUATION_KEYS, "actuation")
-    return Gripper(fingers, data.get("gravity", (0.0, -9.81, 0.0)), actuation.get("mode", "differential"),
-                   data.get("name", ""))
+    mode = _name(actuation.get("mode", "differential"), "actuation.mode", "an actuation mode (differential or independent)")
+    palm = _palm(data["palm"]) if "palm" in data else None
+    return Gripper(fingers, data.get("gravity", (0.0, -9.81, 0.0)), mode, name, palm)
 
 
 def loads_design(text: str, source: str = "<string>") -> Gripper:
@@ -212,7 +277,13 @@ def resolve_design_path(design: Union[str, Path]) -> Path:
 def load_design(design: Union[str, Path]) -> Gripper:
     """Load and validate a design file (or a built-in example by name)."""
     path = resolve_design_path(design)
-    return loads_design(path.read_text(), str(path))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise DesignError("", f"{path} is not a text (UTF-8) file: {err.reason} at byte {err.start}") from None
+    except OSError as err:
+        raise DesignError("", f"cannot read {path}: {err.strerror or err}") from None
+    return loads_design(text, str(path))
 
 
 def _toml_value(v) -> str:
@@ -238,7 +309,7 @@ def dump_design(gripper: Gripper, header: str = "") -> str:
         for m, module in enumerate(finger.modules):
             j = module.joint
             jname = f"{finger.name}_{m}"
-            if isinstance(j, SoftJoint):
+            if j.kind == "soft":
                 mat = j.material
                 key = (mat.youngs_modulus, mat.shear_modulus, mat.density)
                 if key not in materials:
@@ -283,4 +354,7 @@ def dump_design(gripper: Gripper, header: str = "") -> str:
                   f"tendon_offset = {_toml_value(t.offsets)}", f"tendon_guide = {_toml_value(t.guide)}",
                   f"tendon_anchor = {t.anchor_module}", ""]
     lines += ["[actuation]", f"mode = {_toml_value(gripper.actuation)}", ""]
+    if gripper.palm is not None:
+        lines += ["[palm]"] + [f"{k} = {_toml_value(v)}" for k, v in shape_table(gripper.palm.shape).items()]
+        lines += [f"position = {_toml_value(gripper.palm.position)}", f"rpy = {_toml_value(gripper.palm.rpy)}", ""]
     return "\n".join(lines)

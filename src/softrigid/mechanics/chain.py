@@ -189,11 +189,8 @@ class Chain:
 
     @property
     def nominal_joint_values(self) -> np.ndarray:
-        out = []
-        for module in self.finger.modules:
-            j = module.joint
-            out.append(j.material.youngs_modulus if isinstance(j, SoftJoint) else j.stiffness)
-        return np.asarray(out)
+        """(n_modules,) each joint's nominal value: Young's modulus (Pa) or spring rate (N*m/rad)."""
+        return np.asarray([module.joint.nominal_value for module in self.finger.modules], dtype=float)
 
 
 class ChainLayout(NamedTuple):

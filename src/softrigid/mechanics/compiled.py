@@ -606,8 +606,9 @@ def statics_member(data, k, q, lam, r, a):
         r[i] -= acc
 
 
-drive = njit(cache=True, nogil=True)(_driver.drive)
-_drive_chunk = njit(cache=True, nogil=True)(_driver.drive_batch)
+drive = njit(nogil=True)(_driver.drive)  # not cached: numba cannot re-pickle a cache index whose
+# signatures hold function-typed arguments from an earlier process (ReferenceError)
+_drive_chunk = njit(nogil=True)(_driver.drive_batch)
 
 
 def drive_batch(drive_one, evaluate, linsolve, data, x, scale, settings, first=0, threads=None):

@@ -1,6 +1,6 @@
 """Model layer: immutable design descriptions of parts, fingers and grippers."""
 
-from .assembly import ACTUATION_MODES, Finger, Gripper, Tendon, rotation_from_rpy
+from .assembly import ACTUATION_MODES, Finger, Gripper, Palm, Tendon, rotation_from_rpy
 from .parts import (
     STRAIN_MODES,
     UNIT_STRETCH,
@@ -16,7 +16,7 @@ from .parts import (
 )
 
 __all__ = [
-    "ACTUATION_MODES", "Finger", "Gripper", "Tendon", "rotation_from_rpy", "STRAIN_MODES", "UNIT_STRETCH",
+    "ACTUATION_MODES", "Finger", "Gripper", "Palm", "Tendon", "rotation_from_rpy", "STRAIN_MODES", "UNIT_STRETCH",
     "Joint", "Material", "Module", "RevoluteJoint", "RigidLink", "Section", "SoftJoint",
     "rectangle_torsion_constant", "strain_mode_indices",
 ]

@@ -9,7 +9,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..errors import DesignError
-from ._checks import finite, vector
+from ..geometry import Shape, check_shape
+from ._checks import MAX_ACCELERATION, MAX_LENGTH, MAX_ORIENTATION, finite, name as _name, vector
 from .parts import Module, RevoluteJoint, SoftJoint
 
 
@@ -35,12 +36,12 @@ class Tendon:
     anchor_module: Optional[int] = None
 
     def __post_init__(self) -> None:
-        offsets = tuple(finite(f"offsets[{i}]", o, " m") for i, o in enumerate(self.offsets))
+        offsets = tuple(finite(f"offsets[{i}]", o, " m", MAX_LENGTH) for i, o in enumerate(self.offsets))
         if not offsets:
             raise DesignError("offsets", "the tendon is routed through nothing: no module holes are given")
         object.__setattr__(self, "offsets", offsets)
         guide = (0.0, offsets[0], 0.0) if self.guide is None else self.guide
-        object.__setattr__(self, "guide", vector("guide", guide, 3))
+        object.__setattr__(self, "guide", vector("guide", guide, 3, MAX_LENGTH, " m"))
 
 
 def rotation_from_rpy(rpy: Sequence[float]) -> np.ndarray:
@@ -71,12 +72,13 @@ class Finger:
     base_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
+        _name("name", self.name)
         modules = tuple(self.modules)
         if not modules:
             raise DesignError("modules", "a finger needs at least one module")
         object.__setattr__(self, "modules", modules)
-        object.__setattr__(self, "base_position", vector("base_position", self.base_position, 3))
-        object.__setattr__(self, "base_rpy", vector("base_rpy", self.base_rpy, 3))
+        object.__setattr__(self, "base_position", vector("base_position", self.base_position, 3, MAX_LENGTH, " m"))
+        object.__setattr__(self, "base_rpy", vector("base_rpy", self.base_rpy, 3, MAX_ORIENTATION, " rad"))
         self._check_tendon()
 
     def _check_tendon(self) -> None:
@@ -88,7 +90,7 @@ class Finger:
         if len(t.offsets) != n:
             raise DesignError("tendon_offset", f"gives {len(t.offsets)} offsets for {n} modules")
         anchor = n - 1 if t.anchor_module is None else t.anchor_module
-        if not isinstance(anchor, (int, np.integer)) or not 0 <= anchor < n:
+        if not isinstance(anchor, (int, np.integer)) or isinstance(anchor, (bool, np.bool_)) or not 0 <= anchor < n:
             raise DesignError("tendon_anchor", f"must be a module index in 0..{n - 1}, got {t.anchor_module!r}")
         object.__setattr__(self, "tendon", replace(t, anchor_module=int(anchor)))
         for i, (m, off) in enumerate(zip(self.modules[: anchor + 1], t.offsets)):
@@ -127,17 +129,49 @@ class Finger:
         return sum(m.length for m in self.modules)
 
     def with_joint_stiffness(self, values: Sequence[float]) -> "Finger":
-        """The same finger with each joint's Young's modulus (soft, Pa) or stiffness (revolute, N*m/rad)."""
+        """The same finger with each joint's nominal value replaced: its Young's modulus (soft, Pa)
+        or spring rate (revolute, N*m/rad); ``values`` (n_modules,)."""
         if len(values) != len(self.modules):
             raise DesignError("values", f"needs one value per module ({len(self.modules)}), got {len(values)}")
         modules = []
         for m, v in zip(self.modules, values):
-            j = m.joint.with_youngs_modulus(v) if isinstance(m.joint, SoftJoint) else m.joint.with_stiffness(v)
-            modules.append(replace(m, joint=j))
+            modules.append(replace(m, joint=m.joint.with_nominal_value(float(v))))
         return replace(self, modules=tuple(modules))
 
 
 ACTUATION_MODES = ("differential", "independent")
+
+
+@dataclass(frozen=True)
+class Palm:
+    """The palm's solid: a geometry shape posed in the palm frame.
+
+    Attributes:
+        shape: a :mod:`softrigid.geometry` shape (a box in the built-in designs).
+        position: of the shape's frame in the palm frame (m).
+        rpy: its orientation, ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (rad).
+    """
+
+    shape: Shape
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        check_shape(self.shape, "shape")
+        object.__setattr__(self, "position", vector("position", self.position, 3, MAX_LENGTH, " m"))
+        object.__setattr__(self, "rpy", vector("rpy", self.rpy, 3, MAX_ORIENTATION, " rad"))
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return rotation_from_rpy(self.rpy)
+
+    @property
+    def pose(self) -> np.ndarray:
+        """4x4 pose of the shape in the palm frame."""
+        g = np.eye(4)
+        g[:3, :3] = self.rotation
+        g[:3, 3] = self.position
+        return g
 
 
 @dataclass(frozen=True)
@@ -150,12 +184,14 @@ class Gripper:
         actuation: ``"differential"``: one motor, equal tension in every tendon;
             ``"independent"``: a tension per finger.
         name: label.
+        palm: the palm's solid (for contact), or ``None``.
     """
 
     fingers: tuple[Finger, ...]
     gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)
     actuation: str = "differential"
     name: str = ""
+    palm: Optional[Palm] = None
 
     def __post_init__(self) -> None:
         fingers = tuple(self.fingers)
@@ -166,9 +202,13 @@ class Gripper:
         for i, n in enumerate(names):
             if names.index(n) != i:
                 raise DesignError(f"fingers[{i}].name", f"{n!r} is used by another finger")
-        object.__setattr__(self, "gravity", vector("gravity", self.gravity, 3))
-        if self.actuation not in ACTUATION_MODES:
+        object.__setattr__(self, "gravity", vector("gravity", self.gravity, 3, MAX_ACCELERATION, " m/s^2"))
+        if not isinstance(self.name, str):
+            raise DesignError("name", f"must be text, got {self.name!r}")
+        if not isinstance(self.actuation, str) or self.actuation not in ACTUATION_MODES:
             raise DesignError("actuation.mode", f"unknown mode {self.actuation!r}; use one of {', '.join(ACTUATION_MODES)}")
+        if self.palm is not None and not isinstance(self.palm, Palm):
+            raise DesignError("palm", f"must be a Palm (a shape and its pose), got {type(self.palm).__name__}")
 
     def finger(self, name: str) -> Finger:
         for f in self.fingers:

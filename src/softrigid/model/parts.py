@@ -8,12 +8,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Mapping, Optional, Union
+from typing import ClassVar, Mapping, Optional, Union
 
 import numpy as np
 
 from ..errors import DesignError
-from ._checks import finite, non_negative, positive, vector
+from ._checks import (MAX_ANGLE, MAX_DENSITY, MAX_LENGTH, MAX_MASS, MAX_MODULUS, MAX_SPRING, MAX_STRAIN, MAX_WHOLE,
+                      MIN_LENGTH, MIN_MODULUS, MIN_SPRING, finite, kind_of, length as _length, matrix, non_negative,
+                      positive, vector, whole)
 
 STRAIN_MODES: tuple[str, ...] = ("kx", "ky", "kz", "px", "py", "pz")
 """Names of the six strain components, in twist order ``[k; p]``: torsion ``kx``,
@@ -41,9 +43,9 @@ class Material:
     density: float = 0.0
 
     def __post_init__(self) -> None:
-        positive("youngs_modulus", self.youngs_modulus, " Pa")
-        positive("shear_modulus", self.shear_modulus, " Pa")
-        non_negative("density", self.density, " kg/m^3")
+        positive("youngs_modulus", self.youngs_modulus, " Pa", MIN_MODULUS, MAX_MODULUS)
+        positive("shear_modulus", self.shear_modulus, " Pa", MIN_MODULUS, MAX_MODULUS)
+        non_negative("density", self.density, " kg/m^3", MAX_DENSITY)
         nu = self.poisson_ratio
         if not -1.0 < nu <= 0.5 + 1e-12:
             raise DesignError(
@@ -54,10 +56,12 @@ class Material:
     @classmethod
     def from_poisson(cls, name: str, youngs_modulus: float, poisson_ratio: float, density: float = 0.0) -> "Material":
         """Material with ``G = E / (2 (1 + nu))``."""
-        e = positive("youngs_modulus", youngs_modulus, " Pa")
+        e = positive("youngs_modulus", youngs_modulus, " Pa", MIN_MODULUS, MAX_MODULUS)
         nu = finite("poisson_ratio", poisson_ratio)
         if not -1.0 < nu <= 0.5:
             raise DesignError("poisson_ratio", f"must lie in (-1, 0.5], got {nu:g}")
+        if e / (2.0 * (1.0 + nu)) > MAX_MODULUS:
+            raise DesignError("poisson_ratio", f"{nu:g} gives a shear modulus E / (2 (1 + nu)) above {MAX_MODULUS:g} Pa")
         return cls(name, e, e / (2.0 * (1.0 + nu)), density)
 
     @property
@@ -101,22 +105,22 @@ class Section:
     half_width: Optional[float] = None
 
     def __post_init__(self) -> None:
-        positive("area", self.area, " m^2")
-        positive("second_moment_y", self.second_moment_y, " m^4")
-        positive("second_moment_z", self.second_moment_z, " m^4")
-        positive("torsion_constant", self.torsion_constant, " m^4")
+        positive("area", self.area, " m^2", MIN_LENGTH**2, MAX_LENGTH**2)
+        positive("second_moment_y", self.second_moment_y, " m^4", MIN_LENGTH**4, MAX_LENGTH**4)
+        positive("second_moment_z", self.second_moment_z, " m^4", MIN_LENGTH**4, MAX_LENGTH**4)
+        positive("torsion_constant", self.torsion_constant, " m^4", MIN_LENGTH**4, MAX_LENGTH**4)
 
     @classmethod
     def rectangle(cls, width: float, thickness: float) -> "Section":
         """Solid rectangle: ``width`` along local z, ``thickness`` along local y (m)."""
-        w = positive("width", width, " m")
-        t = positive("thickness", thickness, " m")
+        w = _length("width", width)
+        t = _length("thickness", thickness)
         return cls(w * t, t * w**3 / 12.0, w * t**3 / 12.0, rectangle_torsion_constant(w, t), "rectangle", t / 2, w / 2)
 
     @classmethod
     def circle(cls, diameter: float) -> "Section":
         """Solid circle of the given diameter (m)."""
-        d = positive("diameter", diameter, " m")
+        d = _length("diameter", diameter)
         i = math.pi * d**4 / 64.0
         return cls(math.pi * d**2 / 4.0, i, i, 2.0 * i, "circle", d / 2, d / 2)
 
@@ -127,6 +131,9 @@ def strain_mode_indices(modes: tuple[str, ...], field_name: str = "strain_modes"
         raise DesignError(field_name, "must name at least one strain mode (of kx ky kz px py pz)")
     out = []
     for i, m in enumerate(modes):
+        if not isinstance(m, str):
+            raise DesignError(f"{field_name}[{i}]", f"must be a strain mode name (of {' '.join(STRAIN_MODES)}), "
+                                                    f"got {kind_of(m)}")
         if m not in STRAIN_MODES:
             raise DesignError(f"{field_name}[{i}]", f"unknown strain mode {m!r}; known modes: {' '.join(STRAIN_MODES)}")
         if STRAIN_MODES.index(m) in out:
@@ -171,27 +178,34 @@ class SoftJoint:
     substeps: int = 32
 
     def __post_init__(self) -> None:
-        positive("length", self.length, " m")
+        _length("length", self.length)
+        if isinstance(self.strain_modes, str) or not hasattr(self.strain_modes, "__iter__") or hasattr(self.strain_modes, "keys"):
+            raise DesignError("strain_modes", f"must be a list of mode names such as [\"kx\", \"ky\", \"kz\"], "
+                                              f"got {kind_of(self.strain_modes)}")
         object.__setattr__(self, "strain_modes", tuple(self.strain_modes))
         strain_mode_indices(self.strain_modes)
-        if not isinstance(self.pieces, (int, np.integer)) or isinstance(self.pieces, bool) or self.pieces < 1:
-            raise DesignError("pieces", f"must be a whole number >= 1, got {self.pieces!r}")
-        object.__setattr__(self, "rest_strain", vector("rest_strain", self.rest_strain, 6))
+        whole("pieces", self.pieces, 1, MAX_WHOLE["pieces"])
+        object.__setattr__(self, "rest_strain", vector("rest_strain", self.rest_strain, 6, MAX_STRAIN))
         if self.rest_strain[3] <= 0.0:
             raise DesignError("rest_strain", f"axial stretch (4th component) must be positive, got {self.rest_strain[3]:g}")
-        if self.strain_model not in STRAIN_MODELS:
+        if not MIN_LENGTH <= self.length * self.rest_strain[3] <= MAX_LENGTH:
+            raise DesignError("rest_strain", f"axial stretch (4th component) {self.rest_strain[3]:g} makes the rest length "
+                                             f"L * px = {self.length * self.rest_strain[3]:g} m, outside "
+                                             f"{MIN_LENGTH:g} .. {MAX_LENGTH:g} m")
+        if not isinstance(self.strain_model, str) or self.strain_model not in STRAIN_MODELS:
             raise DesignError("strain_model", f"unknown strain model {self.strain_model!r}; use pcs or polynomial")
         if self.strain_model == "polynomial":
+            if not isinstance(self.order, (int, np.integer, Mapping)) or isinstance(self.order, bool):
+                raise DesignError("order", f"must be a whole number >= 0 or a table such as {{ kz = 3, kx = 1 }}, "
+                                           f"got {kind_of(self.order)} ({self.order!r})")
             orders = self.mode_orders
             for m, o in orders.items():
-                if not isinstance(o, (int, np.integer)) or isinstance(o, bool) or o < 0:
-                    raise DesignError(f"order.{m}", f"must be a whole number >= 0, got {o!r}")
+                whole("order" if not isinstance(self.order, Mapping) else f"order.{m}", o, 0, MAX_WHOLE["order"])
             if isinstance(self.order, Mapping):
                 extra = sorted(set(self.order) - set(self.strain_modes))
                 if extra:
                     raise DesignError(f"order.{extra[0]}", "is not a free strain mode of this joint")
-            if not isinstance(self.substeps, (int, np.integer)) or isinstance(self.substeps, bool) or self.substeps < 1:
-                raise DesignError("substeps", f"must be a whole number >= 1, got {self.substeps!r}")
+            whole("substeps", self.substeps, 1, MAX_WHOLE["substeps"])
 
     @property
     def mode_orders(self) -> dict[str, int]:
@@ -225,11 +239,85 @@ class SoftJoint:
 
     @property
     def bending_stiffness(self) -> float:
-        """``E Jz / L``: the equivalent rotational stiffness in the closing plane (N*m/rad)."""
-        return self.material.youngs_modulus * self.section.second_moment_z / self.length
+        """``E Jz / L``: the equivalent rotational stiffness in the closing plane (N*m/rad).
+
+        The same as :attr:`planar_stiffness`."""
+        return self.planar_stiffness
 
     def with_youngs_modulus(self, youngs_modulus: float) -> "SoftJoint":
+        """The same joint of another material modulus ``E`` (Pa), same Poisson ratio."""
         return replace(self, material=self.material.with_youngs_modulus(youngs_modulus))
+
+    # ------------------------------------------------------------------ the joint protocol
+    # (shared with RevoluteJoint: the layers above dispatch on these, not on the type)
+    kind: ClassVar[str] = "soft"
+    """The design-file ``type`` of this joint."""
+    nominal_quantity: ClassVar[str] = "youngs_modulus"
+    """What :attr:`nominal_value` is: the material's Young's modulus."""
+    nominal_unit: ClassVar[str] = "Pa"
+    printed: ClassVar[bool] = True
+    """A printed flexure: a solid part whose modulus comes from the print settings."""
+
+    @property
+    def rest_length(self) -> float:
+        """Length along the finger of the unloaded joint, ``L * px*`` (m, scalar)."""
+        return self.length * self.rest_strain[3]
+
+    @property
+    def nominal_value(self) -> float:
+        """The joint's design value: its Young's modulus ``E`` (Pa, scalar).
+
+        Batched solves scale each joint's stiffness by ``value / nominal_value``."""
+        return self.material.youngs_modulus
+
+    def with_nominal_value(self, value: float) -> "SoftJoint":
+        """A new joint with the Young's modulus replaced by ``value`` (Pa), same Poisson ratio."""
+        return self.with_youngs_modulus(value)
+
+    @property
+    def planar_stiffness(self) -> float:
+        """Lumped planar stiffness ``E Iz / L`` (N*m/rad, scalar): the end moment that bends the
+        joint by one radian in the closing plane (local x-y), ``Iz = section.second_moment_z``."""
+        return self.material.youngs_modulus * self.section.second_moment_z / self.length
+
+    def nominal_for_planar_stiffness(self, stiffness: Union[float, np.ndarray]) -> Union[float, np.ndarray]:
+        """The Young's modulus (Pa) giving lumped planar stiffness(es) ``stiffness`` (N*m/rad):
+        ``E = k L / Iz``; any shape, element-wise."""
+        return np.asarray(stiffness, dtype=float) * self.length / self.section.second_moment_z
+
+    @property
+    def outer_size(self) -> Optional[tuple[float, float]]:
+        """Outer height (local y) and width (local z) of the joint's solid (m), or ``None`` for a
+        custom section (it has no outer shape)."""
+        s = self.section
+        if s.half_height is None or s.half_width is None:
+            return None
+        return 2.0 * s.half_height, 2.0 * s.half_width
+
+    def as_hinge(self) -> "RevoluteJoint":
+        """The pin joint that lumps this joint: spring rate :attr:`planar_stiffness`, rest angle
+        ``kz* L`` (rad), same name.
+
+        Raises:
+            DesignError: ``strain_modes`` without ``kz`` (nothing bends in the closing plane),
+            ``rest_strain`` with a component other than ``kz``/``px`` (a hinge about local z
+            cannot carry it).
+        """
+        if "kz" not in self.strain_modes:
+            raise DesignError("strain_modes", "has no kz: a joint that cannot bend in the closing plane "
+                                              "has no hinge about local z to lump it into")
+        rest = np.asarray(self.rest_strain)
+        other = [i for i in (0, 1, 4, 5) if rest[i] != 0.0]
+        if other:
+            raise DesignError("rest_strain", f"has a non-zero {STRAIN_MODES[other[0]]} = {rest[other[0]]:g}: a hinge "
+                                             "about local z can only carry a rest curvature kz (and a rest stretch px)")
+        return RevoluteJoint(self.planar_stiffness, float(rest[2] * self.length), self.name)
+
+    def describe(self, label: str = "") -> str:
+        """One line for people: type, name (or ``label``), length, modulus, modes, stiffness."""
+        return (f"soft joint {self.name or label}: {self.length * 1e3:g} mm, E {self.material.youngs_modulus / 1e6:g} MPa, "
+                f"modes {' '.join(self.strain_modes)}, {self.pieces} piece(s), "
+                f"k_z = EI/L {self.planar_stiffness:.4g} N*m/rad")
 
 
 @dataclass(frozen=True)
@@ -250,8 +338,8 @@ class RevoluteJoint:
     name: str = ""
 
     def __post_init__(self) -> None:
-        positive("stiffness", self.stiffness, " N*m/rad")
-        finite("rest_angle", self.rest_angle, " rad")
+        positive("stiffness", self.stiffness, " N*m/rad", MIN_SPRING, MAX_SPRING)
+        finite("rest_angle", self.rest_angle, " rad", MAX_ANGLE)
 
     @property
     def dof(self) -> int:
@@ -267,13 +355,66 @@ class RevoluteJoint:
 
     @property
     def bending_stiffness(self) -> float:
+        """The spring rate (N*m/rad); the same as :attr:`planar_stiffness`."""
         return self.stiffness
 
     def with_stiffness(self, stiffness: float) -> "RevoluteJoint":
+        """The same joint with another spring rate (N*m/rad)."""
         return replace(self, stiffness=stiffness)
+
+    # ------------------------------------------------------------------ the joint protocol
+    kind: ClassVar[str] = "revolute"
+    """The design-file ``type`` of this joint."""
+    nominal_quantity: ClassVar[str] = "stiffness"
+    """What :attr:`nominal_value` is: the spring rate."""
+    nominal_unit: ClassVar[str] = "N*m/rad"
+    printed: ClassVar[bool] = False
+    """A pin with a spring: not a printed part, no print setting."""
+
+    @property
+    def rest_length(self) -> float:
+        """Length along the finger (m): 0, a pin has none."""
+        return 0.0
+
+    @property
+    def nominal_value(self) -> float:
+        """The joint's design value: its spring rate (N*m/rad, scalar)."""
+        return self.stiffness
+
+    def with_nominal_value(self, value: float) -> "RevoluteJoint":
+        """A new joint with the spring rate replaced by ``value`` (N*m/rad)."""
+        return self.with_stiffness(value)
+
+    @property
+    def planar_stiffness(self) -> float:
+        """Lumped planar stiffness (N*m/rad, scalar): the spring rate itself."""
+        return self.stiffness
+
+    def nominal_for_planar_stiffness(self, stiffness: Union[float, np.ndarray]) -> Union[float, np.ndarray]:
+        """The spring rate(s) (N*m/rad) giving planar stiffness(es) ``stiffness``: the same numbers."""
+        return np.asarray(stiffness, dtype=float)
+
+    @property
+    def outer_size(self) -> Optional[tuple[float, float]]:
+        """``None``: a pin has no solid of its own."""
+        return None
+
+    def as_hinge(self) -> "RevoluteJoint":
+        """The pin joint that lumps this joint: itself."""
+        return self
+
+    def describe(self, label: str = "") -> str:
+        """One line for people: type, name (or ``label``), spring rate."""
+        return f"revolute joint {self.name or label}: {self.stiffness:g} N*m/rad"
 
 
 Joint = Union[SoftJoint, RevoluteJoint]
+"""A joint of a module. Both types answer the same questions, so that code above the model
+never tests their type: ``kind`` (design-file type), ``rest_length`` (m), ``nominal_value``
+(``nominal_quantity`` in ``nominal_unit``: Young's modulus in Pa, or spring rate in N*m/rad),
+``with_nominal_value(v)``, ``planar_stiffness`` (N*m/rad) and its inverse
+``nominal_for_planar_stiffness(k)``, ``printed``, ``outer_size``, ``as_hinge()``, ``dof``,
+``strain_modes`` and ``describe()``."""
 
 
 @dataclass(frozen=True)
@@ -302,19 +443,17 @@ class RigidLink:
     name: str = ""
 
     def __post_init__(self) -> None:
-        positive("length", self.length, " m")
-        non_negative("mass", self.mass, " kg")
-        positive("height", self.height, " m")
-        positive("width", self.width, " m")
+        _length("length", self.length)
+        non_negative("mass", self.mass, " kg", MAX_MASS)
+        _length("height", self.height)
+        _length("width", self.width)
         com = (self.length / 2.0, 0.0, 0.0) if self.center_of_mass is None else self.center_of_mass
-        object.__setattr__(self, "center_of_mass", vector("center_of_mass", com, 3))
+        object.__setattr__(self, "center_of_mass", vector("center_of_mass", com, 3, MAX_LENGTH, " m"))
         if self.inertia is None:
             m, a, b, c = self.mass, self.length, self.height, self.width
             inertia = np.diag([m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12])
         else:
-            inertia = np.asarray(self.inertia, dtype=float)
-            if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
-                raise DesignError("inertia", f"must be a finite 3x3 matrix, got shape {inertia.shape}")
+            inertia = matrix("inertia", self.inertia, (3, 3), MAX_MASS * MAX_LENGTH**2)
             if not np.allclose(inertia, inertia.T) or np.linalg.eigvalsh(inertia).min() < 0:
                 raise DesignError("inertia", "must be symmetric positive semi-definite")
         object.__setattr__(self, "inertia", tuple(tuple(float(x) for x in row) for row in inertia))
@@ -330,8 +469,7 @@ class Module:
     @property
     def length(self) -> float:
         """Rest length along the finger (m)."""
-        joint_length = self.joint.length * (self.joint.rest_strain[3] if isinstance(self.joint, SoftJoint) else 1.0)
-        return joint_length + (self.link.length if self.link is not None else 0.0)
+        return self.joint.rest_length + (self.link.length if self.link is not None else 0.0)
 
 
 __all__ = [

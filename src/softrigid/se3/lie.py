@@ -21,7 +21,7 @@ Conventions (the project's, and the paper's):
 Scalar coefficients (``(1 - cos t)/t**2`` and the like) lose digits to
 cancellation as ``t = X * |k| -> 0``. Each is evaluated from its closed form for
 ``t >= SERIES_SWITCH`` and from its Taylor series (13 terms in ``t**2``,
-coefficients in :mod:`softrigid._series`) below. At ``t = 1.5`` the closed forms
+coefficients in :mod:`softrigid.se3._series`) below. At ``t = 1.5`` the closed forms
 of the derivative coefficients lose at most ~2e-14 (relative) to cancellation
 and the truncated series errs by less than 1e-16; ``tests/test_lie.py`` checks
 both branches against 50-digit mpmath values on either side of the switch.
@@ -37,6 +37,9 @@ from . import _series
 
 __all__ = [
     "SERIES_SWITCH",
+    "exp_coefficients",
+    "tangent_coefficients",
+    "tangent_coefficient_slopes",
     "skew",
     "unskew",
     "hat",
@@ -96,15 +99,17 @@ def _switched(t: Array, closed, coefficients: tuple[float, ...]) -> Array:
     return np.where(small, _polyval_t2(t * t, coefficients), closed(safe, c, s))
 
 
-def _exp_coefficients(t: Array) -> tuple[Array, Array]:
-    """``(1 - cos t)/t^2`` and ``(t - sin t)/t^3``."""
+def exp_coefficients(t: Array) -> tuple[Array, Array]:
+    """``(1 - cos t)/t^2`` and ``(t - sin t)/t^3`` at ``t >= 0`` (any shape, same shape out):
+    the scalars of :func:`exp`, series below :data:`SERIES_SWITCH`, closed forms above."""
     e2 = _switched(t, lambda t, c, s: (1.0 - c) / t**2, _series._EXP2)
     e3 = _switched(t, lambda t, c, s: (t - s) / t**3, _series._EXP3)
     return e2, e3
 
 
-def _tangent_coefficients(t: Array) -> tuple[Array, Array, Array, Array]:
-    """``f_k(t)`` with ``T = X I + sum_k X^(k+1) f_k(X theta) ad^k``, k = 1..4."""
+def tangent_coefficients(t: Array) -> tuple[Array, Array, Array, Array]:
+    """``f_k(t)``, k = 1..4, with ``T = X I + sum_k X^(k+1) f_k(X theta) ad^k`` (:func:`tangent`),
+    at ``t >= 0`` (any shape, same shape out)."""
     f1 = _switched(t, lambda t, c, s: (4 - 4 * c - t * s) / (2 * t**2), _series._T1)
     f2 = _switched(t, lambda t, c, s: (4 * t - 5 * s + t * c) / (2 * t**3), _series._T2)
     f3 = _switched(t, lambda t, c, s: (2 - 2 * c - t * s) / (2 * t**4), _series._T3)
@@ -112,8 +117,9 @@ def _tangent_coefficients(t: Array) -> tuple[Array, Array, Array, Array]:
     return f1, f2, f3, f4
 
 
-def _tangent_coefficient_slopes(t: Array) -> tuple[Array, Array, Array, Array]:
-    """``h_k(t) = f_k'(t) / t``, k = 1..4 (the derivatives of the ``f_k``)."""
+def tangent_coefficient_slopes(t: Array) -> tuple[Array, Array, Array, Array]:
+    """``h_k(t) = f_k'(t) / t``, k = 1..4 (the derivatives of the :func:`tangent_coefficients`),
+    at ``t >= 0`` (any shape, same shape out)."""
     h1 = _switched(
         t,
         lambda t, c, s: ((3 * s - t * c) / (2 * t**2) - (4 - 4 * c - t * s) / t**3) / t,
@@ -266,7 +272,7 @@ def exp(xi: ArrayLike, length: ArrayLike = 1.0) -> Array:
     m = hat(xi)
     m2 = m @ m
     t = np.asarray(length, dtype=float) * np.linalg.norm(xi[..., :3], axis=-1)
-    e2, e3 = _exp_coefficients(np.abs(t))
+    e2, e3 = exp_coefficients(np.abs(t))
     return np.eye(4) + x * m + (x**2 * e2[..., None, None]) * m2 + (x**3 * e3[..., None, None]) * (m2 @ m)
 
 
@@ -316,7 +322,7 @@ def tangent(xi: ArrayLike, length: ArrayLike = 1.0) -> Array:
     t = np.abs(x * np.linalg.norm(xi[..., :3], axis=-1))
     powers = _ad_powers(ad(xi))
     out = x[..., None, None] * np.eye(6)
-    for k, (f, a) in enumerate(zip(_tangent_coefficients(t), powers), start=1):
+    for k, (f, a) in enumerate(zip(tangent_coefficients(t), powers), start=1):
         out = out + (x ** (k + 1) * f)[..., None, None] * a
     return out
 
@@ -344,7 +350,7 @@ def tangent_derivative(xi: ArrayLike, delta: ArrayLike, length: ArrayLike = 1.0)
     k_dot_delta = np.einsum("...i,...i->...", xi[..., :3], delta[..., :3])
     out = 0.0
     for k, (f, h, a, da) in enumerate(
-        zip(_tangent_coefficients(t), _tangent_coefficient_slopes(t), powers, dpowers), start=1
+        zip(tangent_coefficients(t), tangent_coefficient_slopes(t), powers, dpowers), start=1
     ):
         out = out + (x ** (k + 3) * h * k_dot_delta)[..., None, None] * a + (x ** (k + 1) * f)[..., None, None] * da
     return np.asarray(out)
@@ -364,8 +370,8 @@ def tangent_derivative_contracted(xi: ArrayLike, wrench: ArrayLike, delta: Array
     delta = np.asarray(delta, dtype=float)
     x = np.asarray(length, dtype=float)
     t = np.abs(x * np.linalg.norm(xi[..., :3], axis=-1))
-    f = _tangent_coefficients(t)
-    h = _tangent_coefficient_slopes(t)
+    f = tangent_coefficients(t)
+    h = tangent_coefficient_slopes(t)
     a = ad(xi)
     ad_delta = ad(delta)
 

@@ -14,7 +14,7 @@ with no quadrature.
 
 Functions of ``theta = |k|`` enter the derivatives through ``A1 = A'/theta`` and
 ``A2 = A1'/theta`` (likewise ``C``). Below ``t = l theta = 3`` they come from Taylor
-series (22 terms, :mod:`softrigid._series`), above from closed forms, whose
+series (22 terms, :mod:`softrigid.se3._series`), above from closed forms, whose
 cancellation error at ``t = 3`` is below 1e-14 relative (checked in ``tests/test_rod.py``
 against mpmath).
 """

@@ -1,0 +1,1 @@
+"""Benchmarks and peer codes (not part of the installed package); see ``benchmarks/peers``."""

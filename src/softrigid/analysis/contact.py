@@ -1,0 +1,681 @@
+"""Frictional contact statics of a gripper and its objects: quasi-static, path-following.
+
+The unknowns of one step are every finger's ``q``, the displacement of every free
+object and three multipliers per contact candidate (normal force ``lambda_n`` and two
+friction forces ``lambda_t``, in N, on the second body ``B`` of the pair, along the
+normal ``n`` from ``A`` to ``B`` and two tangents). The equations:
+
+* each finger: ``r_f(q_f) + sum_c J_c^T f_c = 0`` (the finger's own forces from the
+  solver's backend, the contact forces as dead point loads at the contact points);
+* each free object: the balance of its weight, the external load and the contact
+  forces (force and moment about its origin);
+* each contact, Alart-Curnier's semismooth complementarity: normal
+  ``lambda_n - max(0, lambda_n - rho (g + c lambda_n)) = 0`` (``g`` the exact signed
+  distance of the two bodies, ``c`` a compliance: 1e-9 m/N by default, so that
+  penetration stays under 1e-7 m at 100 N while a redundant set of contacts between
+  two rigid bodies keeps a unique solution; the compliant model sets ``c = 1/k``) and
+  friction ``lambda_t - proj_{|.| <= mu lambda_n}(lambda_t - rho (s + c lambda_t)) = 0``
+  with ``s`` the slip of B's contact point relative to A's over the step, in the
+  tangent plane fixed at the start of the step (incremental Coulomb friction: stick
+  or slip per contact, so the result depends on the path).
+
+The steps are solved by the one driver (:mod:`softrigid.mechanics.driver`,
+interpreted), with its load stepping inside each step. Contacts are found, not
+assumed: before a step, every body pair closer than ``margin`` becomes a candidate
+(its closest points, and the corners of a phalanx box near the other body, which give
+flat faces their area); after it, any new overlap adds candidates and the step is
+solved again.
+
+Bodies: each phalanx (a box ``length x height x width`` on its link frame), each
+soft-joint piece (the convex hull of the rectangular sections at its ends and middle:
+the section swept along the deformed rod), the palm, the objects. Free objects move
+in the gripper plane and across it (three translations and the rotation about the
+plane's normal): point contacts in one plane cannot hold the two tilts, which are kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import DesignError
+from ..geometry import Box, ConvexMesh, Shape, Sphere, bounding_radius, distance
+from ..mechanics import driver
+from ..mechanics.chain import Chain, Frame
+from ..mechanics.kinematics import KinematicState, forward
+from ..mechanics.statics import SolverOptions, Wrench, _evaluator, _scale, tendon_gradient, tendon_length
+from .gripper import CompiledGripper
+
+Array = NDArray[np.float64]
+
+
+# ============================================================================ inputs
+@dataclass(frozen=True, eq=False)
+class Solid:
+    """An object or the palm: a shape at a pose, fixed or free.
+
+    ``pose`` (4, 4) palm frame; ``mass`` kg and ``center_of_mass`` (3,) in its frame.
+    """
+
+    name: str
+    shape: Shape
+    pose: Array
+    fixed: bool = True
+    mass: float = 0.0
+    center_of_mass: Array = field(default_factory=lambda: np.zeros(3))
+
+
+@dataclass(frozen=True)
+class ContactOptions:
+    """Settings of the contact solve.
+
+    Attributes:
+        friction: Coulomb coefficient.
+        compliance: m/N: ``g >= -c lambda_n`` (see the module docstring); the compliant
+            model of soft objects is ``1 / stiffness``.
+        margin: m: pairs closer than this at the start of a step are candidates.
+        rho: N/m: Alart-Curnier's augmentation (any positive value; the solution does
+            not depend on it).
+        max_rounds: re-solves of a step when new overlaps appear.
+        solver: the driver's settings.
+    """
+
+    friction: float = 0.5
+    compliance: float = 1e-9
+    margin: float = 2e-3
+    rho: float = 1e4
+    max_rounds: int = 6
+    solver: SolverOptions = SolverOptions(tolerance=1e-9, max_iterations=40, initial_load_step=1.0,
+                                          min_load_step=1.0 / 64, max_evaluations=1500, backend="compiled")
+
+
+# ============================================================================ bodies
+@dataclass(frozen=True, eq=False)
+class _Body:
+    """A body of a finger (``finger >= 0``), an object (``solid >= 0``) or the palm."""
+
+    label: str  # "link:i", "joint:i", an object's name, "palm"
+    finger: int = -1
+    module: int = -1
+    element: int = -1  # the finger element whose tip frame carries the body
+    solid: int = -1
+    kind: str = ""  # "link", "joint", "solid"
+    size: Optional[Array] = None  # link box size
+    first: bool = False  # the finger's first joint: touches the palm at its root by design
+
+
+def _finger_bodies(chains: Sequence[Chain]) -> list[_Body]:
+    out = []
+    for f, chain in enumerate(chains):
+        for m, module in enumerate(chain.finger.modules):
+            for e in chain.joint_elements(m):
+                if not chain.is_revolute[e]:
+                    out.append(_Body(f"joint:{m}", f, m, int(e), kind="joint", first=(m == 0)))
+            if module.link is not None:
+                link = module.link
+                out.append(_Body(f"link:{m}", f, m, chain.link_frames[m].element, kind="link",
+                                 size=np.array([link.length, link.height, link.width])))
+    return out
+
+
+def _joint_section(chain: Chain, e: int) -> tuple[float, float]:
+    joint = chain.finger.modules[int(chain.element_module[e])].joint
+    section = getattr(joint, "section", None)
+    thickness = float(getattr(section, "thickness", 0.0) or 0.0)
+    width = float(getattr(section, "width", 0.0) or 0.0)
+    if not thickness or not width:  # a circle or custom section: a square of equal area
+        side = float(np.sqrt(getattr(section, "area", 1e-6)))
+        thickness, width = thickness or side, width or side
+    return thickness, width
+
+
+def _body_geometry(body: _Body, chain: Optional[Chain], state: Optional[KinematicState], solids) -> tuple:
+    """``(shape, pose)`` of a body in the palm frame, and its attachment pose."""
+    if body.kind == "solid":
+        s = solids[body.solid]
+        return s.shape, s.pose
+    if body.kind == "link":
+        pose = state.pose(chain.link_frames[body.module])
+        centre = pose.copy()
+        centre[:3, 3] = pose[:3, :3] @ np.array([body.size[0] / 2, 0.0, 0.0]) + pose[:3, 3]
+        return Box(tuple(body.size)), centre
+    e = body.element
+    thickness, width = _joint_section(chain, e)
+    # the piece's section swept along its chord: a box between its end sections, on the
+    # mid-section frame (the arc's sag, l^2 kappa / 8, is within the section's rounding)
+    poses, _ = state.section(e, np.array([0.0, 0.5, 1.0]) * chain.lengths[e])
+    chord = float(np.linalg.norm(poses[2, :3, 3] - poses[0, :3, 3]))
+    centre = poses[1].copy()
+    centre[:3, 3] = 0.5 * (poses[0, :3, 3] + poses[2, :3, 3])
+    return Box((max(chord, 1e-6), thickness, width)), centre
+
+
+# ============================================================================ contacts
+@dataclass(frozen=True, eq=False)
+class _Candidate:
+    a: _Body
+    b: _Body
+    corner: Optional[Array]  # a's box corner (link frame coordinates) for a point contact, or None
+    tangents: Array  # (2, 3) fixed over the step
+    start_a: Array  # (3,) a's contact point at the start of the step (palm frame)
+    start_b: Array
+    local_a: Array  # (3,) the same material points, in the attachment frames
+    local_b: Array
+
+
+@dataclass(frozen=True)
+class ContactRecord:
+    """One contact of a solved step (palm frame, SI units).
+
+    ``finger`` is the finger touching (or ``""`` for an object on the palm), ``body``
+    its part (``"link:i"``, ``"joint:i"``), ``object`` what it touches (an object's
+    name, ``"palm"`` or another finger's name). ``normal`` points from the finger to the
+    object; the forces are those on the object; ``state`` is ``"stick"``, ``"slip"`` or
+    ``"open"``.
+    """
+
+    finger: str
+    body: str
+    object: str
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    gap: float
+    normal_force: float
+    friction_force: float
+    state: str
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in ("finger", "body", "object", "point", "normal", "gap", "normal_force",
+                                                "friction_force", "state")}
+
+
+def _tangents(n: Array) -> Array:
+    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    t1 = np.cross(n, helper)
+    t1 /= np.linalg.norm(t1)
+    return np.stack([t1, np.cross(n, t1)])
+
+
+class _LazyGeometry(dict):
+    """Body geometry computed on first use (``geo[id(body)] -> (shape, pose)``)."""
+
+    def __init__(self, problem, states, solids):
+        super().__init__()
+        self.bodies = {id(b): b for b in problem.fingers + problem.solid_bodies}
+        self.problem, self.states, self.solids = problem, states, solids
+
+    def __missing__(self, key):
+        body = self.bodies[key]
+        chain = self.problem.chains[body.finger] if body.finger >= 0 else None
+        state = self.states[body.finger] if body.finger >= 0 else None
+        value = self[key] = _body_geometry(body, chain, state, self.solids)
+        return value
+
+
+class ContactProblem:
+    """The gripper, its solids and the contact candidates, as one system of unknowns.
+
+    ``x = [q_0, ..., q_{F-1}, u_0, ..., u_{O-1}, lambda_0, ...]`` with ``u`` = (translation
+    (3,) m, rotation about the plane normal, rad) of each free solid relative to its pose
+    at the start of the step.
+    """
+
+    def __init__(self, gripper: CompiledGripper, solids: Sequence[Solid], options: ContactOptions,
+                 gravity: Optional[Array] = None):
+        self.gripper = gripper
+        self.chains = gripper.chains
+        self.solids = list(solids)
+        self.options = options
+        self.gravity = np.asarray(gripper.gripper.gravity if gravity is None else gravity, dtype=float)
+        self.fingers = _finger_bodies(self.chains)
+        self.solid_bodies = [_Body(s.name, solid=i, kind="solid") for i, s in enumerate(self.solids)]
+        zs = [c.base[:3, 2] for c in self.chains]
+        self.axis = zs[0] / np.linalg.norm(zs[0])
+        self.dof = [c.dof for c in self.chains]
+        self.q_start = np.concatenate([[0], np.cumsum(self.dof)]).astype(int)
+        self.free = [i for i, s in enumerate(self.solids) if not s.fixed]
+        self.n_q = int(self.q_start[-1])
+        self.n_u = 4 * len(self.free)
+        self.candidates: list[_Candidate] = []
+        self.tensions = np.zeros(len(self.chains))
+        self.external = np.zeros((len(self.solids), 3))  # external force at each solid's centre of mass (N)
+        self.start_poses = [s.pose.copy() for s in self.solids]
+
+    # ------------------------------------------------------------------ unknowns
+    @property
+    def size(self) -> int:
+        return self.n_q + self.n_u + 3 * len(self.candidates)
+
+    def split(self, x: Array):
+        qs = [x[self.q_start[f]:self.q_start[f + 1]] for f in range(len(self.chains))]
+        u = x[self.n_q:self.n_q + self.n_u].reshape(-1, 4)
+        lam = x[self.n_q + self.n_u:].reshape(-1, 3)
+        return qs, u, lam
+
+    def solid_poses(self, u: Array) -> list[Array]:
+        poses = [p.copy() for p in self.start_poses]
+        for k, i in enumerate(self.free):
+            rot = _axis_rotation(self.axis, u[k, 3])
+            g = self.start_poses[i].copy()
+            g[:3, :3] = rot @ g[:3, :3]
+            g[:3, 3] = rot @ (g[:3, 3] - g[:3, 3]) + g[:3, 3] + u[k, :3]
+            poses[i] = g
+        return poses
+
+    def with_poses(self, poses) -> list[Solid]:
+        return [Solid(s.name, s.shape, p, s.fixed, s.mass, s.center_of_mass) for s, p in zip(self.solids, poses)]
+
+    # ------------------------------------------------------------------ geometry
+    def _geometry(self, states, solids):
+        return _LazyGeometry(self, states, solids)
+
+    def _pairs(self):
+        for a in self.fingers:
+            for b in self.solid_bodies:
+                if self.solids[b.solid].name == "palm" and a.first and a.kind == "joint":
+                    continue
+                yield a, b
+            for a2 in self.fingers:
+                if a2.finger > a.finger:
+                    yield a, a2
+        for i, a in enumerate(self.solid_bodies):
+            for b in self.solid_bodies[i + 1:]:
+                if not (self.solids[a.solid].fixed and self.solids[b.solid].fixed):
+                    yield a, b
+
+    def _attachment(self, body: _Body, states, solids) -> Array:
+        if body.kind == "solid":
+            return solids[body.solid].pose
+        return states[body.finger].element_tips[body.element]
+
+    def detect(self, x: Array, margin: float, dedupe: bool = True) -> list[_Candidate]:
+        """Candidates at ``x``: every body pair closer than ``margin`` (closest points, and
+        the near corners of phalanx boxes)."""
+        qs, u, _ = self.split(x)
+        states = [forward(c, q) for c, q in zip(self.chains, qs)]
+        solids = self.with_poses(self.solid_poses(u))
+        geo = self._geometry(states, solids)
+        found = []
+        for a, b in self._pairs():
+            sa, ga = geo[id(a)]
+            sb, gb = geo[id(b)]
+            reach = bounding_radius(sa) + bounding_radius(sb) + margin
+            ca = ga[:3, 3] if not isinstance(sa, ConvexMesh) else sa.vertices.mean(axis=0)
+            cb = gb[:3, 3] if not isinstance(sb, ConvexMesh) else sb.vertices.mean(axis=0)
+            if np.linalg.norm(ca - cb) > reach + 1e-9 and not _unbounded(sa, sb):
+                continue
+            prox = _witness(sa, ga, sb, gb)
+            if prox.gap > margin:
+                continue
+            corners = []
+            if isinstance(sa, Box):
+                half = np.asarray(sa.size) / 2
+                for c in np.array(np.meshgrid(*[[-1, 1]] * 3, indexing="ij")).reshape(3, -1).T * half:
+                    p = ga[:3, :3] @ c + ga[:3, 3]
+                    pc = distance(_POINT, _at(p), sb, gb)
+                    if pc.gap <= margin:
+                        corners.append((c, pc))
+            # a corner as near as the closest points: they lie on one edge or face (a corner
+            # or line contact), which the corners carry
+            near_corner = any(pc.gap <= prox.gap + 1e-8 for _, pc in corners)
+            if not near_corner or not dedupe:
+                found.append(self._candidate(a, b, None, prox, states, solids))
+            for c, pc in corners:
+                found.append(self._candidate(a, b, c, pc, states, solids))
+        return found
+
+    def _candidate(self, a, b, corner, prox, states, solids) -> _Candidate:
+        ga, gb = self._attachment(a, states, solids), self._attachment(b, states, solids)
+        return _Candidate(a, b, corner, _tangents(prox.normal), prox.point_a.copy(), prox.point_b.copy(),
+                          _local(ga, prox.point_a), _local(gb, prox.point_b))
+
+    # ------------------------------------------------------------------ residual
+    def _point_jacobian(self, body: _Body, point: Array, states, poses) -> tuple[slice, Array]:
+        """Columns of ``x`` and the (3, k) Jacobian of the palm-frame velocity of a point of ``body``."""
+        if body.kind == "solid":
+            if body.solid not in self.free:
+                return slice(0, 0), np.zeros((3, 0))
+            k = self.free.index(body.solid)
+            j = np.zeros((3, 4))
+            j[:, :3] = np.eye(3)
+            j[:, 3] = np.cross(self.axis, point - poses[body.solid][:3, 3])
+            return slice(self.n_q + 4 * k, self.n_q + 4 * k + 4), j
+        state = states[body.finger]
+        tip = state.element_tips[body.element]
+        local = _local(tip, point)
+        jac = state.point_jacobian(Frame(body.element), local)
+        f = body.finger
+        return slice(self.q_start[f], self.q_start[f + 1]), jac
+
+    def evaluate(self, data, member, x, lam, r, a):
+        """The driver's evaluator: residual and Jacobian at load factor ``lam`` of the step.
+
+        A state the geometry cannot measure (a deep overlap in a trial step) gets a NaN
+        residual: the driver then shortens the step."""
+        try:
+            self._evaluate(x, lam, r, a)
+        except (RuntimeError, ValueError, FloatingPointError):
+            r[:] = np.nan
+
+    def _evaluate(self, x, lam, r, a):
+        o = self.options
+        qs, u, mult = self.split(x)
+        tension = self.tension_from + lam * (self.tensions - self.tension_from)
+        external = self.external_from + lam * (self.external - self.external_from)
+        states = [forward(c, q) for c, q in zip(self.chains, qs)]
+        poses = self.solid_poses(u)
+        solids = self.with_poses(poses)
+        geo = _LazyGeometry(self, states, solids)
+        r[:] = 0.0
+        a[:] = 0.0
+        loads = [[] for _ in self.chains]
+        base = self.n_q + self.n_u
+        for c, cand in enumerate(self.candidates):
+            row = base + 3 * c
+            sa, ga = geo[id(cand.a)]
+            sb, gb = geo[id(cand.b)]
+            if cand.corner is not None:
+                pa = ga[:3, :3] @ cand.corner + ga[:3, 3]
+                prox = distance(_POINT, _at(pa), sb, gb)
+            else:
+                prox = _witness(sa, ga, sb, gb)
+            n = prox.normal
+            basis = np.stack([n, cand.tangents[0], cand.tangents[1]], axis=1)  # (3, 3): columns n, t1, t2
+            force_b = basis @ mult[c]
+            # the tracked material points give the slip; the witness points carry the forces
+            ta, tb = self._attachment(cand.a, states, solids), self._attachment(cand.b, states, solids)
+            ma, mb = _world(ta, cand.local_a), _world(tb, cand.local_b)
+            slip = cand.tangents @ ((mb - ma) - (cand.start_b - cand.start_a))
+            cols_a, ja = self._point_jacobian(cand.a, prox.point_a, states, poses)
+            cols_b, jb = self._point_jacobian(cand.b, prox.point_b, states, poses)
+            mcols_a, mja = self._point_jacobian(cand.a, ma, states, poses)
+            mcols_b, mjb = self._point_jacobian(cand.b, mb, states, poses)
+            for body, point, sign, cols, jac in ((cand.a, prox.point_a, -1.0, cols_a, ja),
+                                                 (cand.b, prox.point_b, 1.0, cols_b, jb)):
+                if body.kind == "solid":
+                    if body.solid in self.free:
+                        r[cols] += sign * jac.T @ force_b
+                        a[cols, row:row + 3] += sign * jac.T @ basis
+                        k = self.free.index(body.solid)
+                        arm = point - poses[body.solid][:3, 3]
+                        # the moment arm turns with the solid: d(axis . (arm x F))/dphi
+                        a[cols.start + 3, cols.start + 3] += sign * self.axis @ np.cross(np.cross(self.axis, arm), force_b)
+                else:
+                    f = body.finger
+                    tip = states[f].element_tips[body.element]
+                    loads[f].append(Wrench(Frame(body.element), force=sign * force_b, point=_local(tip, point)))
+                    a[cols, row:row + 3] += sign * jac.T @ basis
+            # complementarity rows
+            lam_n, lam_t = mult[c, 0], mult[c, 1:]
+            comp = o.compliance
+            gap_rows = np.zeros(self.size)
+            gap_rows[cols_b] += n @ jb
+            gap_rows[cols_a] -= n @ ja
+            z_n = lam_n - o.rho * (prox.gap + comp * lam_n)
+            if z_n > 0.0:  # closed: rho (g + c lambda_n) = 0
+                r[row] = o.rho * (prox.gap + comp * lam_n)
+                a[row] = o.rho * gap_rows
+                a[row, row] += o.rho * comp
+            else:  # open: lambda_n = 0
+                r[row] = lam_n
+                a[row, row] = 1.0
+            slip_rows = np.zeros((2, self.size))
+            slip_rows[:, mcols_b] += cand.tangents @ mjb
+            slip_rows[:, mcols_a] -= cand.tangents @ mja
+            z = lam_t - o.rho * (slip + comp * lam_t)
+            bound = o.friction * max(lam_n, 0.0)
+            nz = float(np.linalg.norm(z))
+            t_rows = slice(row + 1, row + 3)
+            if bound <= 0.0:  # no normal force or no friction: lambda_t = 0
+                r[t_rows] = lam_t
+                a[t_rows, t_rows] = np.eye(2)
+            elif nz <= bound:  # stick: rho (s + c lambda_t) = 0
+                r[t_rows] = o.rho * (slip + comp * lam_t)
+                a[t_rows] = o.rho * slip_rows
+                a[t_rows, t_rows] += o.rho * comp * np.eye(2)
+            else:  # slip: lambda_t = bound z / |z|
+                e = z / nz
+                r[t_rows] = lam_t - bound * e
+                dz = np.zeros((2, self.size))
+                dz[:, t_rows] = np.eye(2)
+                dz -= o.rho * slip_rows
+                dz[:, t_rows] -= o.rho * comp * np.eye(2)
+                de = (np.eye(2) - np.outer(e, e)) / nz @ dz
+                a[t_rows, t_rows] += np.eye(2)
+                a[t_rows] -= bound * de
+                if lam_n > 0.0:
+                    a[t_rows, row] -= o.friction * e
+        # fingers: their own forces with the contact forces as dead point loads
+        for f, chain in enumerate(self.chains):
+            s = slice(self.q_start[f], self.q_start[f + 1])
+            rf, af = _finger_forces(chain, qs[f], tension[f], self.gravity, loads[f], o.solver.backend)
+            r[s] += rf
+            a[s, s] += af
+        # free solids: weight and external load at the centre of mass
+        for k, i in enumerate(self.free):
+            s = self.solids[i]
+            cols = slice(self.n_q + 4 * k, self.n_q + 4 * k + 4)
+            g = poses[i]
+            com = g[:3, :3] @ s.center_of_mass + g[:3, 3]
+            load = s.mass * self.gravity + external[i]
+            arm = com - g[:3, 3]
+            r[cols.start:cols.start + 3] += load
+            r[cols.start + 3] += self.axis @ np.cross(arm, load)
+            a[cols.start + 3, cols.start + 3] += self.axis @ np.cross(np.cross(self.axis, arm), load)
+
+    def scale(self) -> Array:
+        """Residual scales: joint rows as the finger solver; object rows per N (1e-6 m/N),
+        contact rows to m (``1/rho``: the tolerance is then a gap or a slip in m)."""
+        parts = [_scale(c, np.ones(c.dof)) for c in self.chains]
+        parts.append(np.full(self.n_u, 1e-6))
+        parts.append(np.full(3 * len(self.candidates), 1.0 / self.options.rho))
+        return np.concatenate(parts)
+
+
+_POINT = Sphere(1e-9)
+
+
+def _witness(sa, ga, sb, gb):
+    """Signed distance of two bodies with a unique witness point: where the gap is the same
+    along the body's local z (parallel features, as in a planar grasp), the witness is
+    moved to the body's mid-plane ``z = 0`` so that it does not wander along the width."""
+    prox = distance(sa, ga, sb, gb)
+    if not isinstance(sa, Box):
+        return prox
+    z = ga[:3, 2]
+    shift = -float(z @ (prox.point_a - ga[:3, 3])) * z
+    if abs(shift @ z) < 1e-12:
+        return prox
+    moved = distance(_POINT, _at(prox.point_a + shift), sb, gb)
+    if abs(moved.gap - prox.gap) > 1e-9:
+        return prox
+    return type(prox)(prox.gap, prox.point_a + shift, prox.point_b + shift, prox.normal)
+
+
+def _at(p: Array) -> Array:
+    g = np.eye(4)
+    g[:3, 3] = p
+    return g
+
+
+def _unbounded(a, b) -> bool:
+    from ..geometry import Plane
+
+    return isinstance(a, Plane) or isinstance(b, Plane)
+
+
+def _local(g: Array, p: Array) -> Array:
+    return g[:3, :3].T @ (p - g[:3, 3])
+
+
+def _world(g: Array, p: Array) -> Array:
+    return g[:3, :3] @ p + g[:3, 3]
+
+
+def _axis_rotation(axis: Array, angle: float) -> Array:
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+
+
+def _finger_forces(chain: Chain, q: Array, tension: float, gravity: Array, loads: list, backend: str):
+    """Residual and tangent of one finger (the solver's backend evaluator, one member)."""
+    size = 1
+    flat = [Wrench(l.frame, np.asarray(l.force, dtype=float)[None], np.zeros((1, 3)), l.point, False) for l in loads]
+    evaluate, data = _evaluator(chain, backend, np.array([tension], dtype=float), gravity[None].astype(float), flat,
+                                np.ones((size, chain.dof)))
+    r, a = np.zeros(chain.dof), np.zeros((chain.dof, chain.dof))
+    evaluate(data, 0, np.ascontiguousarray(q), 1.0, r, a)
+    return r, a
+
+
+# ============================================================================ stepping
+def _key(c: _Candidate):
+    other = (c.b.kind, c.b.solid, c.b.finger, c.b.label)
+    return (c.a.kind, c.a.solid, c.a.finger, c.a.label, c.a.element, other, c.b.element,
+            None if c.corner is None else tuple(np.round(c.corner, 9)))
+
+
+@dataclass(frozen=True, eq=False)
+class StepResult:
+    """One solved step: motor tension, per-finger tension and travel, contacts, solid poses."""
+
+    tension: float
+    converged: bool
+    message: str
+    finger_tensions: Array
+    tendon_travel: Array
+    q: tuple[Array, ...]
+    tip_positions: Array
+    contacts: tuple[ContactRecord, ...]
+    solid_poses: tuple[Array, ...]
+    max_penetration: float
+
+
+class ContactSolver:
+    """Path-following quasi-static solves of a gripper with its solids (see the module docstring).
+
+    Keeps the state between steps: the fingers' ``q``, the solids' poses, the
+    candidates and their multipliers (warm start), so that friction follows the path.
+    """
+
+    def __init__(self, gripper: CompiledGripper, solids: Sequence[Solid], options: ContactOptions = ContactOptions()):
+        if options.friction < 0 or not np.isfinite(options.friction):
+            raise DesignError("contact.friction", "must be finite and >= 0")
+        if not options.compliance > 0:
+            raise DesignError("contact.compliance", "must be > 0 m/N")
+        self.problem = ContactProblem(gripper, solids, options)
+        p = self.problem
+        self.q = [c.rest_q.copy() for c in p.chains]
+        self.multipliers: dict = {}
+        self.rest_lengths = np.array([float(tendon_length(c, forward(c, c.rest_q))) for c in p.chains])
+        self.problem.tension_from = np.zeros(len(p.chains))
+        self.problem.external_from = np.zeros((len(p.solids), 3))
+
+    def _x(self, candidates) -> Array:
+        p = self.problem
+        lam = [self.multipliers.get(_key(c), np.zeros(3)) for c in candidates]
+        return np.concatenate(self.q + [np.zeros(p.n_u)] + [np.asarray(l) for l in lam])
+
+    def step(self, tensions: Array, external: Optional[Array] = None) -> StepResult:
+        """Go from the current state to finger tensions ``tensions`` (F,) N and external
+        forces ``external`` (O, 3) N on the solids; returns the new state (also kept)."""
+        p, o = self.problem, self.problem.options
+        p.tension_from, p.external_from = p.tensions.copy(), p.external.copy()
+        p.tensions = np.asarray(tensions, dtype=float)
+        p.external = p.external if external is None else np.asarray(external, dtype=float)
+        margin = o.margin
+        message = ""
+        ok = False
+        x = None
+        for _ in range(o.max_rounds):
+            p.candidates = []
+            start = np.concatenate(self.q + [np.zeros(p.n_u)])
+            p.candidates = p.detect(start, margin, dedupe=(margin == o.margin))
+            x = self._x(p.candidates)
+            lam, its, steps, status, cause, r, a = driver.drive_batch(
+                driver.drive, p.evaluate, driver.lapack_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
+            x = x  # updated in place by the driver through the view
+            ok = bool(status[0] == driver.STATUS_CONVERGED)
+            if not ok:
+                message = driver.status_message(status, cause, lam, o.solver.settings,
+                                                f"tension {float(np.max(p.tensions)):.4g} N")
+                break
+            worst = self._overlap(x)
+            if worst >= -1e-6:
+                break
+            margin *= 2.0  # something the candidates missed closed in the step: look wider
+        else:
+            ok, message = False, f"new overlaps kept appearing after {o.max_rounds} rounds of contact detection"
+        if not ok:  # keep the last good state; report it
+            p.tensions, p.external = p.tension_from.copy(), p.external_from.copy()
+            return self._result(np.concatenate(self.q + [np.zeros(p.n_u)] + [np.zeros(3 * len(p.candidates))]),
+                                False, message, record=False)
+        return self._result(x, True, "", record=True)
+
+    def _overlap(self, x: Array) -> float:
+        """The most negative gap at ``x`` over every body pair (0 if none overlaps)."""
+        p = self.problem
+        found = p.detect(x, 0.0, dedupe=False)
+        qs, u, _ = p.split(np.concatenate([x[:p.n_q + p.n_u], np.zeros(0)]))
+        states = [forward(c, q) for c, q in zip(p.chains, qs)]
+        solids = p.with_poses(p.solid_poses(u))
+        geo = p._geometry(states, solids)
+        worst = 0.0
+        keys = {_key(c) for c in p.candidates}
+        for c in found:
+            sa, ga = geo[id(c.a)]
+            sb, gb = geo[id(c.b)]
+            if c.corner is not None:
+                prox = distance(_POINT, _at(ga[:3, :3] @ c.corner + ga[:3, 3]), sb, gb)
+            else:
+                prox = _witness(sa, ga, sb, gb)
+            if _key(c) in keys and prox.gap >= -1e-6:
+                continue
+            worst = min(worst, prox.gap)
+        return worst
+
+    def _result(self, x: Array, converged: bool, message: str, record: bool) -> StepResult:
+        p = self.problem
+        qs, u, mult = p.split(x)
+        poses = p.solid_poses(u)
+        states = [forward(c, q) for c, q in zip(p.chains, qs)]
+        solids = p.with_poses(poses)
+        geo = p._geometry(states, solids)
+        contacts = []
+        worst = 0.0
+        names = [c.finger.name for c in p.chains]
+        for c, cand in enumerate(p.candidates if record else []):
+            lam_n, lam_t = float(mult[c, 0]), mult[c, 1:]
+            sa, ga = geo[id(cand.a)]
+            sb, gb = geo[id(cand.b)]
+            if cand.corner is not None:
+                prox = distance(_POINT, _at(ga[:3, :3] @ cand.corner + ga[:3, 3]), sb, gb)
+            else:
+                prox = _witness(sa, ga, sb, gb)
+            worst = min(worst, prox.gap)
+            if lam_n <= 1e-9:
+                continue
+            ft = float(np.linalg.norm(lam_t))
+            state = "slip" if ft >= p.options.friction * lam_n * (1 - 1e-6) and p.options.friction > 0 else "stick"
+            if cand.a.kind == "solid":
+                finger, body = "", cand.a.label
+            else:
+                finger, body = names[cand.a.finger], cand.a.label
+            other = names[cand.b.finger] if cand.b.kind != "solid" else cand.b.label
+            contacts.append(ContactRecord(finger, body, other, tuple(float(v) for v in prox.point_a),
+                                          tuple(float(v) for v in prox.normal), float(prox.gap), lam_n, ft, state))
+            self.multipliers[_key(cand)] = mult[c].copy()
+        if record:
+            keys = {_key(c) for c in p.candidates}
+            self.multipliers = {k: v for k, v in self.multipliers.items() if k in keys}
+            self.q = [q.copy() for q in qs]
+            p.start_poses = [g.copy() for g in poses]
+            p.solids = p.with_poses(poses)
+        travel = self.rest_lengths - np.array([float(tendon_length(c, s)) for c, s in zip(p.chains, states)])
+        tips = np.array([s.pose(c.tip_frame)[:3, 3] for c, s in zip(p.chains, states)])
+        return StepResult(float(np.max(p.tensions)) if len(p.tensions) else 0.0, converged, message, p.tensions.copy(),
+                          travel, tuple(q.copy() for q in qs), tips, tuple(contacts), tuple(g.copy() for g in poses),
+                          float(-worst))

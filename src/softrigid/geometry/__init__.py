@@ -1,0 +1,31 @@
+"""Geometry layer: convex shapes, their mass properties, and signed distances between them.
+
+It knows nothing of fingers. Shapes (:mod:`.shapes`) are frozen, validated dataclasses
+in their own frame; :func:`distance` (:mod:`.proximity`) gives the signed distance,
+witness points and normal of two posed shapes (closed forms for spheres, planes and
+capsule pairs, ``coal``'s GJK/EPA for the other convex pairs).
+"""
+
+from .proximity import Proximity, distance, distances, method
+from .shapes import (
+    SHAPE_TYPES,
+    Box,
+    Capsule,
+    ConvexMesh,
+    Cylinder,
+    Plane,
+    Shape,
+    Sphere,
+    bounding_radius,
+    centroid,
+    check_shape,
+    inertia,
+    support,
+    volume,
+)
+
+__all__ = [
+    "Sphere", "Cylinder", "Capsule", "Box", "Plane", "ConvexMesh", "Shape", "SHAPE_TYPES", "check_shape",
+    "volume", "centroid", "inertia", "bounding_radius", "support",
+    "Proximity", "distance", "distances", "method",
+]

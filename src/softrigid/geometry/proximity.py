@@ -1,0 +1,371 @@
+"""Signed distance, witness points and contact normal between two posed convex shapes.
+
+:func:`distance` uses closed forms where they are exact and cheap (every pair with a
+sphere or a plane, capsule-capsule, and sphere-sphere) and ``coal``'s GJK/EPA for
+the other convex pairs (box, cylinder, capsule, convex mesh), with tolerances tight
+enough for 1e-9 m (see ``tests/test_geometry.py``).
+
+Poses are 4x4 homogeneous transforms from the shape's frame to the world.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from ..errors import DesignError
+from . import _cylinder as _cyl
+from .shapes import Box, Capsule, ConvexMesh, Cylinder, Plane, Shape, Sphere, bounding_radius, check_shape, support
+
+
+@dataclass(frozen=True)
+class Proximity:
+    """The signed distance between two shapes and where it is attained.
+
+    Attributes:
+        gap: signed distance (m): > 0 apart (their distance), < 0 overlapping (minus the
+            penetration depth: the shortest translation that separates them).
+        point_a: witness point on a's surface (3,), world frame.
+        point_b: witness point on b's surface (3,), world frame.
+        normal: unit (3,), from a to b: translating b by ``s * normal`` changes the gap
+            by ``s`` to first order (it is the gradient of the gap w.r.t. b's position).
+
+    ``point_b - point_a = gap * normal`` (up to round-off).
+    """
+
+    gap: float
+    point_a: np.ndarray
+    point_b: np.ndarray
+    normal: np.ndarray
+
+    def swapped(self) -> "Proximity":
+        """The same proximity seen from b to a."""
+        return Proximity(self.gap, self.point_b, self.point_a, -self.normal)
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _pose(g, field: str) -> np.ndarray:
+    g = np.asarray(g, dtype=float)
+    if g.shape != (4, 4) or not np.all(np.isfinite(g)):
+        raise DesignError(field, f"must be a finite 4x4 homogeneous transform, got shape {g.shape}")
+    return g
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _perpendicular(v: np.ndarray) -> np.ndarray:
+    """A unit vector perpendicular to ``v`` (any, deterministic)."""
+    a = np.zeros(3)
+    a[int(np.argmin(np.abs(v)))] = 1.0
+    return _unit(np.cross(v, a))
+
+
+# point-to-shape signed distances in the shape's frame: (sd, closest surface point, outward unit normal)
+
+
+def _point_box(p: np.ndarray, half: np.ndarray):
+    q = np.clip(p, -half, half)
+    d = p - q
+    n = float(np.linalg.norm(d))
+    if n > 0.0:
+        return n, q, d / n
+    # inside (or on the surface): the nearest face
+    depth = half - np.abs(p)
+    i = int(np.argmin(depth))
+    s = 1.0 if p[i] >= 0.0 else -1.0
+    q = p.copy()
+    q[i] = s * half[i]
+    normal = np.zeros(3)
+    normal[i] = s
+    return -float(depth[i]), q, normal
+
+
+def _point_cylinder(p: np.ndarray, radius: float, half_length: float):
+    rho = math.hypot(p[0], p[1])
+    radial = np.array([p[0] / rho, p[1] / rho, 0.0]) if rho > 0.0 else np.array([1.0, 0.0, 0.0])
+    dr, dz = rho - radius, abs(p[2]) - half_length
+    sz = 1.0 if p[2] >= 0.0 else -1.0
+    if dr <= 0.0 and dz <= 0.0:  # inside: the nearer of the side and the end face
+        if -dr < -dz:
+            q = np.array([radius * radial[0], radius * radial[1], p[2]])
+            return dr, q, radial
+        q = np.array([p[0], p[1], sz * half_length])
+        return dz, q, np.array([0.0, 0.0, sz])
+    rq = min(rho, radius)
+    q = np.array([rq * radial[0], rq * radial[1], sz * min(abs(p[2]), half_length)])
+    d = p - q
+    n = float(np.linalg.norm(d))
+    return n, q, d / n
+
+
+def _segment_point(p: np.ndarray, half_length: float) -> np.ndarray:
+    return np.array([0.0, 0.0, min(max(p[2], -half_length), half_length)])
+
+
+def _point_capsule(p: np.ndarray, radius: float, half_length: float):
+    s = _segment_point(p, half_length)
+    d = p - s
+    n = float(np.linalg.norm(d))
+    normal = d / n if n > 0.0 else np.array([1.0, 0.0, 0.0])
+    return n - radius, s + radius * normal, normal
+
+
+def _closest_segments(p1, d1, p2, d2):
+    """Closest points of segments ``p1 + s d1`` and ``p2 + t d2``, s, t in [0, 1] (Ericson, 5.1.9)."""
+    r = p1 - p2
+    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
+    c, b = d1 @ r, d1 @ d2
+    denom = a * e - b * b
+    s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > 1e-14 * a * e else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        t, s = 0.0, min(max(-c / a, 0.0), 1.0)
+    elif t > 1.0:
+        t, s = 1.0, min(max((b - c) / a, 0.0), 1.0)
+    return p1 + s * d1, p2 + t * d2
+
+
+# ----------------------------------------------------------------------------- closed forms
+# each returns (gap, point_a, point_b, normal) in the world frame for (a, ga, b, gb)
+
+
+def _sphere_sphere(a: Sphere, ga, b: Sphere, gb):
+    ca, cb = ga[:3, 3], gb[:3, 3]
+    d = cb - ca
+    n = float(np.linalg.norm(d))
+    normal = d / n if n > 0.0 else np.array([1.0, 0.0, 0.0])
+    return n - a.radius - b.radius, ca + a.radius * normal, cb - b.radius * normal, normal
+
+
+def _sphere_other(a: Sphere, ga, b, gb):
+    """A sphere against a box, cylinder or capsule: the signed distance of its centre, less its radius."""
+    rb, tb = gb[:3, :3], gb[:3, 3]
+    c = ga[:3, 3]
+    p = rb.T @ (c - tb)
+    if isinstance(b, Box):
+        sd, q, n = _point_box(p, b.half)
+    elif isinstance(b, Cylinder):
+        sd, q, n = _point_cylinder(p, b.radius, b.length / 2)
+    else:
+        sd, q, n = _point_capsule(p, b.radius, b.length / 2)
+    nw = rb @ n  # outward normal of b, toward the sphere's centre
+    return sd - a.radius, c - a.radius * nw, rb @ q + tb, -nw
+
+
+def _capsule_capsule(a: Capsule, ga, b: Capsule, gb):
+    za, zb = ga[:3, 2], gb[:3, 2]
+    p1, p2 = ga[:3, 3] - za * (a.length / 2), gb[:3, 3] - zb * (b.length / 2)
+    qa, qb = _closest_segments(p1, za * a.length, p2, zb * b.length)
+    d = qb - qa
+    n = float(np.linalg.norm(d))
+    if n > 0.0:
+        normal = d / n
+    else:  # crossing axes: perpendicular to both (any if parallel)
+        c = np.cross(za, zb)
+        normal = _unit(c) if np.linalg.norm(c) > 1e-12 else _perpendicular(za)
+    return n - a.radius - b.radius, qa + a.radius * normal, qb - b.radius * normal, normal
+
+
+def _plane_other(a: Plane, ga, b, gb):
+    """The half-space of ``a`` against any bounded convex ``b``: b's point deepest along -n."""
+    n, o = ga[:3, 2], ga[:3, 3]
+    rb, tb = gb[:3, :3], gb[:3, 3]
+    deepest = rb @ support(b, rb.T @ (-n)) + tb
+    gap = float(n @ (deepest - o))
+    return gap, deepest - gap * n, deepest, n
+
+
+# ----------------------------------------------------------------------------- coal
+
+
+_TOLERANCES = (1e-12, 1e-9, 1e-6)
+"""GJK/EPA tolerances tried in turn: coal's EPA fails now and then (returns -DBL_MAX) at tight
+tolerances on curved shapes; its defaults (1e-6) give errors of ~1e-7 m."""
+_HINT_TOLERANCES = (1e-9, 1e-6)  # where coal's answer is only a starting point
+
+
+@lru_cache(maxsize=1024)
+def _coal_geometry(shape: Shape):
+    import coal
+
+    if isinstance(shape, Sphere):
+        return coal.Sphere(shape.radius)
+    if isinstance(shape, Box):
+        return coal.Box(*shape.size)
+    if isinstance(shape, Cylinder):
+        return coal.Cylinder(shape.radius, shape.length)
+    if isinstance(shape, Capsule):
+        return coal.Capsule(shape.radius, shape.length)
+    if isinstance(shape, ConvexMesh):
+        points = coal.StdVec_Vec3s()
+        points.extend(list(shape.vertices))
+        triangles = coal.StdVec_Triangle()
+        triangles.extend([coal.Triangle(int(i), int(j), int(k)) for i, j, k in shape.faces])
+        return coal.Convex(points, triangles)
+    raise DesignError("shape", f"no coal geometry for {type(shape).__name__}")  # pragma: no cover
+
+
+@lru_cache(maxsize=8)
+def _coal_request(tolerance: float):
+    import coal
+
+    req = coal.DistanceRequest()
+    req.enable_signed_distance = True
+    req.gjk_tolerance = tolerance
+    req.epa_tolerance = tolerance
+    req.gjk_max_iterations = 1000
+    req.epa_max_iterations = 1000
+    return req
+
+
+def _coal_pair(a: Shape, ga, b: Shape, gb, tolerances=_TOLERANCES):
+    import coal
+
+    oa, ob = _coal_geometry(a), _coal_geometry(b)
+    ta, tb = coal.Transform3s(ga[:3, :3], ga[:3, 3]), coal.Transform3s(gb[:3, :3], gb[:3, 3])
+    bound = 10.0 * (bounding_radius(a) + bounding_radius(b) + float(np.linalg.norm(ga[:3, 3] - gb[:3, 3])))
+    for tol in tolerances:
+        res = coal.DistanceResult()
+        gap = coal.distance(oa, ta, ob, tb, _coal_request(tol), res)
+        pa, pb = np.array(res.getNearestPoint1()), np.array(res.getNearestPoint2())
+        normal = np.array(res.normal)
+        nn = float(np.linalg.norm(normal))
+        if abs(gap) < bound and np.all(np.isfinite(pa)) and np.all(np.isfinite(pb)) and abs(nn - 1.0) < 1e-6:
+            return float(gap), pa, pb, normal / nn
+    raise RuntimeError(f"coal could not compute the distance between {a!r} and {b!r} (gap {gap})")  # pragma: no cover
+
+
+# ----------------------------------------------------------------------------- polytope-cylinder
+
+_BOX_SIGNS = np.array([[sx, sy, sz] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sz in (-1.0, 1.0)])
+_BOX_EDGES = np.array([(i, j) for i in range(8) for j in range(i + 1, 8) if bin(i ^ j).count("1") == 1])
+
+
+@lru_cache(maxsize=256)
+def _mesh_features(mesh: ConvexMesh):
+    f = mesh.faces
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    edges = np.unique(e, axis=0)
+    v = mesh.vertices
+    normals = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    normals = normals / np.linalg.norm(normals, axis=1)[:, None]
+    return edges, normals
+
+
+def _polytope(shape, g, near: np.ndarray):
+    """World vertices, edges, face normals and inflation radius of a box, mesh or capsule (segment + radius).
+
+    For large meshes only the features within reach of ``near`` (coal's witness point) are kept.
+    """
+    rot, t = g[:3, :3], g[:3, 3]
+    if isinstance(shape, Box):
+        return (_BOX_SIGNS * shape.half) @ rot.T + t, _BOX_EDGES, rot.T.copy(), 0.0
+    if isinstance(shape, Capsule):
+        z = rot[:, 2] * (shape.length / 2)
+        return np.array([t - z, t + z]), np.array([[0, 1]]), np.zeros((0, 3)), shape.radius
+    edges, normals = _mesh_features(shape)
+    v = shape.vertices @ rot.T + t
+    normals = normals @ rot.T
+    if len(v) > 64:
+        reach = 0.02 * float(np.ptp(v, axis=0).max()) + 1e-4
+        close = np.linalg.norm(v - near, axis=1) <= reach
+        keep_e = close[edges].any(axis=1)
+        keep_f = close[shape.faces].any(axis=1)
+        if close.sum() >= 1:
+            index = np.full(len(v), -1)
+            index[close | np.isin(np.arange(len(v)), edges[keep_e].ravel())] = 0
+            used = np.flatnonzero(index == 0)
+            index[used] = np.arange(len(used))
+            return v[used], index[edges[keep_e]], normals[keep_f], 0.0
+    return v, edges, normals, 0.0
+
+
+def _polytope_cylinder(a, ga, b: Cylinder, gb):
+    """Box, mesh or capsule ``a`` against the cylinder ``b``: coal, made exact by :mod:`._cylinder`."""
+    gap_c, pa_c, pb_c, n_c = _coal_pair(a, ga, b, gb, _HINT_TOLERANCES)
+    rb, tb = gb[:3, :3], gb[:3, 3]
+    v, edges, normals, inflate = _polytope(a, ga, pa_c)
+    vl = (v - tb) @ rb
+    reach = 0.3 * min(b.radius, b.length / 2)
+    gap_core, n = _cyl.polytope_cylinder(vl, edges, normals @ rb, b.radius, b.length / 2, rb.T @ n_c,
+                                         near_a=rb.T @ (pa_c - tb), near_b=rb.T @ (pb_c - tb), reach=reach)
+    gap = gap_core - inflate
+    if not gap >= gap_c - 1e-6:  # pragma: no cover - a missed feature pair: keep coal's answer
+        return gap_c, pa_c, pb_c, n_c
+    tol = 1e-12 * max(b.radius, b.length, float(np.ptp(vl, axis=0).max()))
+    q = _cyl.cylinder_support(-n, b.radius, b.length / 2, 1e-12)
+    if q is not None:
+        pb_l = q
+        pa_l = q - gap * n
+    else:
+        vertex = _cyl.polytope_support(vl, n, tol)
+        if vertex is not None:
+            pa_l = vertex + inflate * n
+        else:  # face or edge on a flat or straight feature: coal's point, put on a's support plane
+            pa0 = rb.T @ (pa_c - tb)
+            pa_l = pa0 + ((vl @ n).max() + inflate - n @ pa0) * n
+        pb_l = pa_l + gap * n
+    return gap, rb @ pa_l + tb, rb @ pb_l + tb, rb @ n
+
+
+# ----------------------------------------------------------------------------- dispatch
+
+
+_CLOSED = {
+    (Sphere, Sphere): _sphere_sphere,
+    (Sphere, Box): _sphere_other,
+    (Sphere, Cylinder): _sphere_other,
+    (Sphere, Capsule): _sphere_other,
+    (Capsule, Capsule): _capsule_capsule,
+    (Plane, Sphere): _plane_other,
+    (Plane, Box): _plane_other,
+    (Plane, Cylinder): _plane_other,
+    (Plane, Capsule): _plane_other,
+    (Plane, ConvexMesh): _plane_other,
+    (Box, Cylinder): _polytope_cylinder,
+    (ConvexMesh, Cylinder): _polytope_cylinder,
+    (Capsule, Cylinder): _polytope_cylinder,
+}
+
+
+def method(a: Shape, b: Shape) -> str:
+    """``"closed form"`` or ``"coal"``: how :func:`distance` computes this pair."""
+    ta, tb = type(check_shape(a, "a")), type(check_shape(b, "b"))
+    if ta is Plane and tb is Plane:
+        raise DesignError("b", "the distance between two planes is not defined")
+    return "closed form" if (ta, tb) in _CLOSED or (tb, ta) in _CLOSED else "coal"
+
+
+def distance(a: Shape, pose_a, b: Shape, pose_b) -> Proximity:
+    """Signed distance, witness points and normal of shape ``a`` at ``pose_a`` and ``b`` at ``pose_b``.
+
+    Poses are (4, 4) world-from-shape transforms. See :class:`Proximity`.
+    """
+    ga, gb = _pose(pose_a, "pose_a"), _pose(pose_b, "pose_b")
+    ta, tb = type(check_shape(a, "a")), type(check_shape(b, "b"))
+    f = _CLOSED.get((ta, tb))
+    if f is not None:
+        return Proximity(*f(a, ga, b, gb))
+    f = _CLOSED.get((tb, ta))
+    if f is not None:
+        gap, pb, pa, n = f(b, gb, a, ga)
+        return Proximity(gap, pa, pb, -n)
+    if ta is Plane and tb is Plane:
+        raise DesignError("b", "the distance between two planes is not defined")
+    return Proximity(*_coal_pair(a, ga, b, gb))
+
+
+def distances(pairs: Iterable[Sequence]) -> list[Proximity]:
+    """:func:`distance` of each ``(a, pose_a, b, pose_b)`` in ``pairs``."""
+    return [distance(a, ga, b, gb) for a, ga, b, gb in pairs]
+
+
+__all__ = ["Proximity", "distance", "distances", "method"]

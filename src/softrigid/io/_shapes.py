@@ -1,0 +1,122 @@
+"""Geometry shapes in TOML tables (a design file's ``[palm]``, a scene's ``[[objects]]``).
+
+A table names its ``shape`` and that shape's parameters::
+
+    shape = "sphere"    radius = ...
+    shape = "cylinder"  radius = ...  length = ...     # axis: local z
+    shape = "capsule"   radius = ...  length = ...     # segment along local z
+    shape = "box"       size = [x, y, z]               # full edge lengths
+    shape = "plane"                                    # the half-space z <= 0 of its frame
+    shape = "mesh"      file = "part.stl"  scale = 1.0 # convex hull; path relative to the file
+
+Every error names its field (``objects[0].radius: must be positive, got -0.04 m``);
+keys of another shape are errors.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping, Optional
+
+from ..errors import DesignError
+from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Plane, Shape, Sphere
+
+SHAPE_KEYS: dict[str, tuple[str, ...]] = {
+    "sphere": ("radius",),
+    "cylinder": ("radius", "length"),
+    "capsule": ("radius", "length"),
+    "box": ("size",),
+    "plane": (),
+    "mesh": ("file", "scale"),
+}
+_REQUIRED = {"mesh": ("file",)}
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _kind(value: Any) -> str:
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, Mapping):
+        return "a table"
+    if isinstance(value, str):
+        return "text"
+    if isinstance(value, (int, float)):
+        return "a number"
+    return f"a {type(value).__name__}"
+
+
+def check_keys(table: Any, allowed: set[str], path: str) -> Mapping[str, Any]:
+    """``table`` if it is a table with no key outside ``allowed``; else a DesignError naming the key."""
+    if not isinstance(table, Mapping):
+        raise DesignError(path, f"must be a table, got {_kind(table)}")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise DesignError(_join(path, unknown[0]), f"unknown key; allowed here: {', '.join(sorted(allowed))}")
+    return table
+
+
+def shape_name(table: Mapping[str, Any], path: str, allowed: tuple[str, ...] = tuple(SHAPE_KEYS)) -> str:
+    if "shape" not in table:
+        raise DesignError(_join(path, "shape"), f"is required: one of {', '.join(allowed)}")
+    name = table["shape"]
+    if not isinstance(name, str) or name not in allowed:
+        shown = repr(name) if isinstance(name, str) else _kind(name)
+        raise DesignError(_join(path, "shape"), f"unknown shape {shown}; use one of {', '.join(allowed)}")
+    return name
+
+
+def parse_shape(table: Mapping[str, Any], path: str, other_keys: set[str], base_dir: Optional[Path] = None,
+                allowed: tuple[str, ...] = tuple(SHAPE_KEYS)) -> Shape:
+    """The shape a table describes; its keys must be the shape's or in ``other_keys``.
+
+    ``base_dir``: where a mesh ``file`` is looked for when relative.
+    """
+    if not isinstance(table, Mapping):
+        raise DesignError(path, f"must be a table, got {_kind(table)}")
+    name = shape_name(table, path, allowed)
+    check_keys(table, {"shape", *SHAPE_KEYS[name], *other_keys}, path)
+    for key in SHAPE_KEYS[name]:
+        if key not in table and key not in ("scale",):
+            raise DesignError(_join(path, key), f"is required for a {name}")
+    try:
+        if name == "sphere":
+            return Sphere(table["radius"])
+        if name in ("cylinder", "capsule"):
+            return (Cylinder if name == "cylinder" else Capsule)(table["radius"], table["length"])
+        if name == "box":
+            size = table["size"]
+            if not isinstance(size, list):
+                raise DesignError("size", f"must be a list of 3 edge lengths (m), got {_kind(size)}")
+            return Box(tuple(size))
+        if name == "plane":
+            return Plane()
+        file = table["file"]
+        if not isinstance(file, str) or not file.strip():
+            raise DesignError("file", f"must be a file name, got {_kind(file)}")
+        p = Path(file)
+        if not p.is_absolute() and base_dir is not None:
+            p = Path(base_dir) / p
+        return ConvexMesh.from_file(p, table.get("scale", 1.0))
+    except DesignError as err:
+        raise err.within(path) if path else err from None
+
+
+def shape_table(shape: Shape) -> dict[str, Any]:
+    """The TOML keys of a shape (a mesh cannot be written back: it has no file)."""
+    if isinstance(shape, Sphere):
+        return {"shape": "sphere", "radius": shape.radius}
+    if isinstance(shape, Cylinder):
+        return {"shape": "cylinder", "radius": shape.radius, "length": shape.length}
+    if isinstance(shape, Capsule):
+        return {"shape": "capsule", "radius": shape.radius, "length": shape.length}
+    if isinstance(shape, Box):
+        return {"shape": "box", "size": list(shape.size)}
+    if isinstance(shape, Plane):
+        return {"shape": "plane"}
+    raise DesignError("shape", f"a {type(shape).__name__} cannot be written to a TOML table")
+

@@ -1,0 +1,376 @@
+"""Scenes: a gripper, the objects around it, the contact law and the drive.
+
+Immutable, validated descriptions (the solver that uses them is elsewhere). Every
+constructor raises :class:`softrigid.errors.DesignError` naming the field.
+
+:func:`rest_bodies` poses the gripper's solids (palm, soft-joint and phalanx boxes) at the
+rest shape, and :func:`start_overlaps` / :func:`check_clear` find objects that start
+inside one of them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from ..se3.lie import exp as _exp
+from ..errors import DesignError
+from ..geometry import Box, Cylinder, Plane, Shape, centroid, check_shape, distance, inertia as solid_inertia
+from ._checks import (
+    MAX_LENGTH, MAX_MASS, MAX_ORIENTATION, matrix, name as _name, non_negative, positive, text, vector, whole,
+)
+from .assembly import Gripper, rotation_from_rpy
+from .parts import RevoluteJoint, SoftJoint
+
+RESERVED_NAMES = ("palm",)
+CONTACT_MODELS = ("rigid", "compliant")
+CONTROLS = ("tension", "position")
+MAX_FRICTION = 10.0
+MAX_STEPS = 100_000
+OVERLAP_TOLERANCE = 1e-9
+"""Overlap (m) below which an object merely touches a body at the start."""
+
+
+def _pose(position, rotation) -> np.ndarray:
+    g = np.eye(4)
+    g[:3, :3] = rotation
+    g[:3, 3] = position
+    return g
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """A rigid object in the scene.
+
+    Attributes:
+        name: unique in the scene, not a finger's name, not ``"palm"``.
+        shape: a :mod:`softrigid.geometry` shape in the object's frame.
+        position: of the object frame in the palm frame (m).
+        rpy: its orientation, ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (rad); see :attr:`rotation`.
+        fixed: held in place (``True``) or free.
+        mass: kg; required (> 0) for a free object, default 0 for a fixed one.
+        center_of_mass: object frame (m); default the shape's centroid.
+        inertia: 3x3 about the centre of mass, object axes (kg m^2); default the uniform solid
+            of the shape and mass (about its centroid).
+    """
+
+    name: str
+    shape: Shape
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    fixed: bool = True
+    mass: Optional[float] = None
+    center_of_mass: Optional[tuple[float, float, float]] = None
+    inertia: Optional[tuple[tuple[float, float, float], ...]] = None
+
+    def __post_init__(self) -> None:
+        _name("name", self.name, "an object name")
+        check_shape(self.shape, "shape")
+        object.__setattr__(self, "position", vector("position", self.position, 3, MAX_LENGTH, " m"))
+        object.__setattr__(self, "rpy", vector("rpy", self.rpy, 3, MAX_ORIENTATION, " rad"))
+        if not isinstance(self.fixed, (bool, np.bool_)):
+            raise DesignError("fixed", f"must be true or false, got {self.fixed!r}")
+        object.__setattr__(self, "fixed", bool(self.fixed))
+        plane = isinstance(self.shape, Plane)
+        if plane and not self.fixed:
+            raise DesignError("fixed", "a plane (a half-space) cannot be free: it has no finite mass")
+        if self.fixed:
+            mass = 0.0 if self.mass is None else non_negative("mass", self.mass, " kg", MAX_MASS)
+        elif self.mass is None:
+            raise DesignError("mass", "is required for a free object (fixed = false): its mass in kg, > 0")
+        else:
+            mass = positive("mass", self.mass, " kg", upper=MAX_MASS)
+        object.__setattr__(self, "mass", mass)
+        if self.center_of_mass is None:
+            com = (0.0, 0.0, 0.0) if plane else tuple(float(x) for x in centroid(self.shape))
+        else:
+            com = vector("center_of_mass", self.center_of_mass, 3, MAX_LENGTH, " m")
+        object.__setattr__(self, "center_of_mass", com)
+        if self.inertia is None:
+            i = np.zeros((3, 3)) if plane else solid_inertia(self.shape, mass)
+        else:
+            i = matrix("inertia", self.inertia, (3, 3))
+            scale = max(float(np.abs(i).max()), 1e-300)
+            if not np.allclose(i, i.T, rtol=0.0, atol=1e-9 * scale):
+                raise DesignError("inertia", "must be symmetric")
+            i = 0.5 * (i + i.T)
+            eig = np.linalg.eigvalsh(i)
+            if eig.min() < -1e-12 * scale:
+                raise DesignError("inertia", f"must be positive semi-definite (principal moments {eig.tolist()} kg m^2)")
+            if not self.fixed and eig.min() <= 0.0:
+                raise DesignError("inertia", "must be positive definite for a free object")
+            if eig[2] > eig[0] + eig[1] + 1e-9 * scale:
+                raise DesignError("inertia", f"principal moments {eig.tolist()} kg m^2 break the triangle inequality "
+                                             "(I3 <= I1 + I2): no body has them")
+        object.__setattr__(self, "inertia", tuple(tuple(float(x) for x in row) for row in i))
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """3x3 rotation of the object frame in the palm frame."""
+        return rotation_from_rpy(self.rpy)
+
+    @property
+    def pose(self) -> np.ndarray:
+        """4x4 pose of the object frame in the palm frame."""
+        return _pose(self.position, self.rotation)
+
+    @property
+    def inertia_matrix(self) -> np.ndarray:
+        return np.array(self.inertia)
+
+
+@dataclass(frozen=True)
+class ContactSettings:
+    """The contact law between every pair of bodies.
+
+    Attributes:
+        friction: Coulomb coefficient, >= 0.
+        model: ``"rigid"`` (exact complementarity: no penetration) or ``"compliant"``
+            (a normal spring of ``stiffness``).
+        stiffness: N/m, the compliant model only.
+    """
+
+    friction: float
+    model: str = "rigid"
+    stiffness: Optional[float] = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "friction", non_negative("friction", self.friction, "", MAX_FRICTION))
+        if not isinstance(self.model, str) or self.model not in CONTACT_MODELS:
+            raise DesignError("model", f"unknown contact model {self.model!r}; use one of {', '.join(CONTACT_MODELS)}")
+        if self.model == "compliant":
+            if self.stiffness is None:
+                raise DesignError("stiffness", "is required for the compliant model (N/m, > 0)")
+            object.__setattr__(self, "stiffness", positive("stiffness", self.stiffness, " N/m", upper=1e12))
+        elif self.stiffness is not None:
+            raise DesignError("stiffness", "is used by the compliant model only (model = \"compliant\")")
+
+
+@dataclass(frozen=True)
+class Motor:
+    """The drive of the tendons and the loading path of a closing.
+
+    Attributes:
+        control: ``"tension"`` (the tendon tension is commanded, up to ``tension_max``) or
+            ``"position"`` (the tendon travel is commanded, up to ``travel_max``).
+        tension_max: N, tension control.
+        travel_max: m of tendon pulled in, position control.
+        steps: load steps from rest to the maximum (quasi-static: friction depends on the path).
+        pulley_radius: m, optional: documents the drive (tension = torque / radius).
+        stall_torque: N m, optional; with ``pulley_radius``, ``tension_max`` may not exceed
+            the stall tension ``stall_torque / pulley_radius``.
+    """
+
+    control: str
+    tension_max: Optional[float] = None
+    travel_max: Optional[float] = None
+    steps: int = 40
+    pulley_radius: Optional[float] = None
+    stall_torque: Optional[float] = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.control, str) or self.control not in CONTROLS:
+            raise DesignError("control", f"unknown control {self.control!r}; use one of {', '.join(CONTROLS)}")
+        own, other = ("tension_max", "travel_max") if self.control == "tension" else ("travel_max", "tension_max")
+        if getattr(self, other) is not None:
+            raise DesignError(other, f"is not used with control = \"{self.control}\" (give {own})")
+        if getattr(self, own) is None:
+            raise DesignError(own, f"is required with control = \"{self.control}\"")
+        if self.control == "tension":
+            object.__setattr__(self, "tension_max", positive("tension_max", self.tension_max, " N", upper=1e6))
+        else:
+            object.__setattr__(self, "travel_max", positive("travel_max", self.travel_max, " m", upper=MAX_LENGTH))
+        object.__setattr__(self, "steps", whole("steps", self.steps, 1, MAX_STEPS))
+        if self.pulley_radius is not None:
+            object.__setattr__(self, "pulley_radius", positive("pulley_radius", self.pulley_radius, " m", upper=MAX_LENGTH))
+        if self.stall_torque is not None:
+            object.__setattr__(self, "stall_torque", positive("stall_torque", self.stall_torque, " N*m", upper=1e6))
+        stall = self.stall_tension
+        if stall is not None and self.tension_max is not None and self.tension_max > stall:
+            raise DesignError("tension_max", f"{self.tension_max:g} N exceeds the drive's stall tension "
+                                             f"stall_torque / pulley_radius = {stall:g} N")
+
+    @property
+    def stall_tension(self) -> Optional[float]:
+        """``stall_torque / pulley_radius`` (N), if both are given."""
+        if self.stall_torque is None or self.pulley_radius is None:
+            return None
+        return self.stall_torque / self.pulley_radius
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A gripper, the objects, the contact law and the drive.
+
+    Object names are unique and differ from the fingers' names and ``"palm"``.
+    """
+
+    gripper: Gripper
+    objects: tuple[SceneObject, ...]
+    contact: ContactSettings
+    motor: Motor
+    name: str = ""
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.gripper, Gripper):
+            raise DesignError("design", f"must be a Gripper, got {type(self.gripper).__name__}")
+        objects = tuple(self.objects)
+        for i, o in enumerate(objects):
+            if not isinstance(o, SceneObject):
+                raise DesignError(f"objects[{i}]", f"must be a SceneObject, got {type(o).__name__}")
+        object.__setattr__(self, "objects", objects)
+        fingers = [f.name for f in self.gripper.fingers]
+        names = [o.name for o in objects]
+        for i, n in enumerate(names):
+            if names.index(n) != i:
+                raise DesignError(f"objects[{i}].name", f"{n!r} is used by another object")
+            if n in fingers:
+                raise DesignError(f"objects[{i}].name", f"{n!r} is the name of a finger")
+            if n in RESERVED_NAMES:
+                raise DesignError(f"objects[{i}].name", f"{n!r} is reserved for the gripper's palm")
+        if not isinstance(self.contact, ContactSettings):
+            raise DesignError("contact", f"must be ContactSettings, got {type(self.contact).__name__}")
+        if not isinstance(self.motor, Motor):
+            raise DesignError("motor", f"must be a Motor, got {type(self.motor).__name__}")
+        text("name", self.name)
+        text("description", self.description)
+
+    def object(self, name: str) -> SceneObject:
+        for o in self.objects:
+            if o.name == name:
+                return o
+        raise DesignError("object", f"no object named {name!r}; objects: {', '.join(o.name for o in self.objects) or 'none'}")
+
+
+# ----------------------------------------------------------------------------- rest shape
+
+
+@dataclass(frozen=True)
+class Body:
+    """A solid of the gripper at its rest shape, in the palm frame.
+
+    ``kind`` is ``"palm"``, ``"joint"`` or ``"link"``; ``finger`` and ``module`` say whose
+    (``None`` for the palm); ``label`` names it for people (``finger "left" link 0``).
+    """
+
+    label: str
+    kind: str
+    finger: Optional[str]
+    module: Optional[int]
+    shape: Shape
+    pose: np.ndarray
+
+
+_X_FROM_Z = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # Ry(90 deg): local z -> x
+
+
+def _joint_shape(joint: SoftJoint, length: float) -> Optional[tuple[Shape, np.ndarray]]:
+    """The solid of a soft-joint piece of ``length`` along local x, and its offset from the piece centre."""
+    s = joint.section
+    if s.half_height is None or s.half_width is None:
+        return None  # a custom section has no known outline
+    if s.shape == "circle":
+        return Cylinder(s.half_height, length), _X_FROM_Z
+    return Box((length, 2.0 * s.half_height, 2.0 * s.half_width)), np.eye(3)
+
+
+def rest_bodies(gripper: Gripper, max_piece_angle: float = math.radians(5.0)) -> tuple[Body, ...]:
+    """The palm and every finger's soft-joint and phalanx solids at the rest shape, palm frame.
+
+    A phalanx is a box ``length x height x width`` from its proximal end along local x. A
+    soft joint is a box ``length x thickness x width`` (a cylinder for a circular section)
+    along its local x; a joint with a curved rest strain (rest curvature, shear) is split
+    into pieces along the rest arc ``exp(X rest_strain)``, each bending at most
+    ``max_piece_angle``, each a straight box of the piece's length (an approximation of the
+    curved solid, exact for straight joints). Revolute joints turn by their rest angle and
+    have no solid; joints with a custom section have none either.
+    """
+    bodies: list[Body] = []
+    if gripper.palm is not None:
+        bodies.append(Body("palm", "palm", None, None, gripper.palm.shape, gripper.palm.pose))
+    for finger in gripper.fingers:
+        g = finger.base_pose
+        for m, module in enumerate(finger.modules):
+            joint = module.joint
+            if isinstance(joint, RevoluteJoint):
+                g = g @ _exp(np.array([0.0, 0.0, joint.rest_angle, 0.0, 0.0, 0.0]))
+            elif isinstance(joint, SoftJoint):
+                rest = np.asarray(joint.rest_strain, dtype=float)
+                angle = float(np.linalg.norm(rest[:3])) * joint.length
+                straight = angle == 0.0 and rest[4] == 0.0 and rest[5] == 0.0
+                pieces = max(1, math.ceil(angle / max_piece_angle))
+                step = joint.length / pieces
+                piece_length = step * float(np.linalg.norm(rest[3:]))
+                for k in range(pieces):
+                    solid = _joint_shape(joint, piece_length)
+                    if solid is None:
+                        break
+                    centre = g @ _exp(rest, (k + 0.5) * step)
+                    if not straight:  # align the piece with its chord
+                        a, b = g @ _exp(rest, k * step), g @ _exp(rest, (k + 1) * step)
+                        centre = _chord_frame(a, b, centre)
+                    offset = np.eye(4)
+                    offset[:3, :3] = solid[1]
+                    bodies.append(Body(f'finger "{finger.name}" joint {m}' + (f" piece {k}" if pieces > 1 else ""),
+                                       "joint", finger.name, m, solid[0], centre @ offset))
+                g = g @ _exp(rest, joint.length)
+            link = module.link
+            if link is not None:
+                centre = g.copy()
+                centre[:3, 3] += g[:3, 0] * (link.length / 2)
+                bodies.append(Body(f'finger "{finger.name}" link {m}', "link", finger.name, m,
+                                   Box((link.length, link.height, link.width)), centre))
+                g = g.copy()
+                g[:3, 3] += g[:3, 0] * link.length
+    return tuple(bodies)
+
+
+def _chord_frame(a: np.ndarray, b: np.ndarray, mid: np.ndarray) -> np.ndarray:
+    """A frame at the chord's midpoint, x along the chord a -> b, y as close as can be to mid's y."""
+    x = b[:3, 3] - a[:3, 3]
+    x = x / np.linalg.norm(x)
+    y = mid[:3, 1] - (mid[:3, 1] @ x) * x
+    y = y / np.linalg.norm(y)
+    out = np.eye(4)
+    out[:3, :3] = np.column_stack([x, y, np.cross(x, y)])
+    out[:3, 3] = 0.5 * (a[:3, 3] + b[:3, 3])
+    return out
+
+
+def start_overlaps(scene: Scene, tolerance: float = OVERLAP_TOLERANCE) -> list[tuple[int, str, float]]:
+    """``(object index, what it overlaps, overlap in m)`` of every object that starts inside a body.
+
+    The bodies are the gripper's at rest (:func:`rest_bodies`) and the objects listed
+    before it; an overlap is a signed distance below ``-tolerance``.
+    """
+    bodies = [(b.label, b.shape, b.pose) for b in rest_bodies(scene.gripper)]
+    found = []
+    for i, o in enumerate(scene.objects):
+        g = o.pose
+        for label, shape, pose in bodies:
+            if isinstance(shape, Plane) and isinstance(o.shape, Plane):
+                continue  # two half-spaces always overlap unless parallel: not a start error
+            gap = distance(shape, pose, o.shape, g).gap
+            if gap < -tolerance:
+                found.append((i, label, -gap))
+        bodies.append((f'object "{o.name}"', o.shape, g))
+    return found
+
+
+def check_clear(scene: Scene, tolerance: float = OVERLAP_TOLERANCE) -> Scene:
+    """``scene`` if no object starts inside a body; else a DesignError naming both (the deepest overlap)."""
+    overlaps = start_overlaps(scene, tolerance)
+    if overlaps:
+        first = min(i for i, _, _ in overlaps)
+        i, label, depth = max((x for x in overlaps if x[0] == first), key=lambda x: x[2])
+        raise DesignError(f"objects[{i}]", f'"{scene.objects[i].name}" starts inside {label} '
+                                           f"(overlap {depth * 1e3:.3g} mm)")
+    return scene
+
+
+__all__ = ["SceneObject", "ContactSettings", "Motor", "Scene", "Body", "rest_bodies", "start_overlaps",
+           "check_clear", "CONTACT_MODELS", "CONTROLS", "RESERVED_NAMES"]

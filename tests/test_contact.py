@@ -1,0 +1,52 @@
+"""Frictional contact statics (softrigid.analysis.contact) against independent references.
+
+The reference (validation/contact_reference.py, which imports nothing from softrigid)
+solves the same planar finger on the same fixed cylinder as a constrained minimum of
+the total potential energy (SLSQP, forces = the KKT multipliers, polished to machine
+precision). The contact solver here is a semismooth Newton on Alart-Curnier's residual
+with a compliance of 1e-9 m/N: it penetrates by c * lambda < 1e-9 m at these forces.
+"""
+
+import numpy as np
+import pytest
+
+from softrigid.analysis.contact import ContactOptions, ContactSolver, Solid
+from softrigid.analysis.gripper import CompiledGripper
+from softrigid.geometry import Cylinder
+from softrigid.model import Finger, Gripper, Module, RevoluteJoint, RigidLink, Tendon
+from validation import contact_reference as cr
+
+K, D, L, H, R = 0.05, 0.004, 0.03, 0.01, 0.01  # N*m/rad, m (tendon arm), link length and height, radius
+
+
+def pin_finger_on_cylinder(centre, friction=0.0):
+    finger = Finger("f", (Module(RevoluteJoint(K), RigidLink(L, 0.0, height=H, width=0.01)),) * 2, Tendon((D,)))
+    gripper = CompiledGripper.from_gripper(Gripper((finger,), gravity=(0.0, 0.0, 0.0)))
+    pose = np.eye(4)
+    pose[:3, 3] = (*centre, 0.0)
+    return ContactSolver(gripper, [Solid("can", Cylinder(R, 0.05), pose, True)], ContactOptions(friction=friction))
+
+
+@pytest.mark.parametrize("centre, tip_tol, force_tol", [
+    ((0.05, 0.035), 1e-8, 1e-6),   # the distal phalanx's corner (its edge across the width) on the cylinder
+    ((0.055, 0.03), 1e-8, 1e-6),
+    ((0.045, 0.03), 2e-7, 1e-3),   # the cylinder on the phalanx's face
+])
+def test_frictionless_pin_finger_equals_the_constrained_energy_minimum(centre, tip_tol, force_tol):
+    tension = 4.0
+    ref = cr.solve_equilibrium(cr.Finger((cr.Module(cr.PinJoint(K), cr.Link(L, H)),) * 2, D, tension),
+                               [cr.Circle(R, center=centre)], joint_contacts=False, steps=8)
+    assert ref.success and len(ref.contacts) == 1
+    solver = pin_finger_on_cylinder(centre)
+    for t in np.linspace(tension / 8, tension, 8):  # the same path: the answer is path-independent without friction
+        result = solver.step(np.array([t]))
+        assert result.converged, result.message
+    assert result.max_penetration < 1e-6
+    assert np.allclose(result.tip_positions[0, :2], ref.fingertips[0], rtol=0, atol=tip_tol)
+    assert all(c.body == "link:1" and c.object == "can" for c in result.contacts)
+    total = sum(c.normal_force for c in result.contacts)
+    assert abs(total - ref.contacts[0].force) <= force_tol * ref.contacts[0].force
+    # the normal points from the finger to the cylinder, in the plane
+    normal = np.array(result.contacts[0].normal)
+    assert abs(normal[2]) < 1e-9 and np.dot(normal[:2], np.array(centre) - np.array(result.contacts[0].point[:2])) > 0
+
