@@ -377,6 +377,7 @@ def test_distances_batch_and_method():
     out = distances(pairs)
     assert [round(p.gap, 12) for p in out] == [0.03, 0.02]
     assert method(Sphere(1), Box((1, 1, 1))) == "closed form" and method(BOX, BOX) == "coal"
+    assert method(Cylinder(1, 1), BOX) == "exact candidates"
     with pytest.raises(DesignError) as err:
         distance(Sphere(1), np.eye(3), Sphere(1), np.eye(4))
     assert err.value.field == "pose_a"

@@ -263,7 +263,8 @@ def _mesh_features(mesh: ConvexMesh):
 def _polytope(shape, g, near: np.ndarray):
     """World vertices, edges, face normals and inflation radius of a box, mesh or capsule (segment + radius).
 
-    For large meshes only the features within reach of ``near`` (coal's witness point) are kept.
+    For large meshes only the features within reach of ``near`` (coal's witness point, if
+    given) are kept.
     """
     rot, t = g[:3, :3], g[:3, 3]
     if isinstance(shape, Box):
@@ -274,7 +275,7 @@ def _polytope(shape, g, near: np.ndarray):
     edges, normals = _mesh_features(shape)
     v = shape.vertices @ rot.T + t
     normals = normals @ rot.T
-    if len(v) > 64:
+    if len(v) > 64 and near is not None:
         reach = 0.02 * float(np.ptp(v, axis=0).max()) + 1e-4
         close = np.linalg.norm(v - near, axis=1) <= reach
         keep_e = close[edges].any(axis=1)
@@ -289,17 +290,25 @@ def _polytope(shape, g, near: np.ndarray):
 
 
 def _polytope_cylinder(a, ga, b: Cylinder, gb):
-    """Box, mesh or capsule ``a`` against the cylinder ``b``: coal, made exact by :mod:`._cylinder`."""
-    gap_c, pa_c, pb_c, n_c = _coal_pair(a, ga, b, gb, _HINT_TOLERANCES)
+    """Box, mesh or capsule ``a`` against the cylinder ``b``, exact by :mod:`._cylinder`.
+
+    coal is called first only for large meshes (its witness points select the features
+    worth trying), and for the witness points where neither support is unique (a face or
+    a straight edge flat on a disc or along the side).
+    """
     rb, tb = gb[:3, :3], gb[:3, 3]
-    v, edges, normals, inflate = _polytope(a, ga, pa_c)
+    large = isinstance(a, ConvexMesh) and len(a.vertices) > 64
+    coal = _coal_pair(a, ga, b, gb, _HINT_TOLERANCES) if large else None
+    v, edges, normals, inflate = _polytope(a, ga, coal[1] if large else None)
     vl = (v - tb) @ rb
-    reach = 0.3 * min(b.radius, b.length / 2)
-    gap_core, n = _cyl.polytope_cylinder(vl, edges, normals @ rb, b.radius, b.length / 2, rb.T @ n_c,
-                                         near_a=rb.T @ (pa_c - tb), near_b=rb.T @ (pb_c - tb), reach=reach)
+    if large:
+        gap_core, n = _cyl.polytope_cylinder(vl, edges, normals @ rb, b.radius, b.length / 2, rb.T @ coal[3],
+                                             rb.T @ (coal[1] - tb), rb.T @ (coal[2] - tb), 0.3 * min(b.radius, b.length / 2))
+    else:
+        gap_core, n = _cyl.polytope_cylinder(vl, edges, normals @ rb, b.radius, b.length / 2)
     gap = gap_core - inflate
-    if not gap >= gap_c - 1e-6:  # pragma: no cover - a missed feature pair: keep coal's answer
-        return gap_c, pa_c, pb_c, n_c
+    if coal is not None and not gap >= coal[0] - 1e-6:  # pragma: no cover - a missed feature pair: keep coal's
+        return coal
     tol = 1e-12 * max(b.radius, b.length, float(np.ptp(vl, axis=0).max()))
     q = _cyl.cylinder_support(-n, b.radius, b.length / 2, 1e-12)
     if q is not None:
@@ -310,7 +319,8 @@ def _polytope_cylinder(a, ga, b: Cylinder, gb):
         if vertex is not None:
             pa_l = vertex + inflate * n
         else:  # face or edge on a flat or straight feature: coal's point, put on a's support plane
-            pa0 = rb.T @ (pa_c - tb)
+            coal = coal or _coal_pair(a, ga, b, gb, _HINT_TOLERANCES)
+            pa0 = rb.T @ (coal[1] - tb)
             pa_l = pa0 + ((vl @ n).max() + inflate - n @ pa0) * n
         pb_l = pa_l + gap * n
     return gap, rb @ pa_l + tb, rb @ pb_l + tb, rb @ n
@@ -337,11 +347,15 @@ _CLOSED = {
 
 
 def method(a: Shape, b: Shape) -> str:
-    """``"closed form"`` or ``"coal"``: how :func:`distance` computes this pair."""
+    """How :func:`distance` computes this pair: ``"closed form"``, ``"exact candidates"``
+    (polytope-cylinder: :mod:`._cylinder`) or ``"coal"`` (GJK/EPA)."""
     ta, tb = type(check_shape(a, "a")), type(check_shape(b, "b"))
     if ta is Plane and tb is Plane:
         raise DesignError("b", "the distance between two planes is not defined")
-    return "closed form" if (ta, tb) in _CLOSED or (tb, ta) in _CLOSED else "coal"
+    f = _CLOSED.get((ta, tb), _CLOSED.get((tb, ta)))
+    if f is _polytope_cylinder:
+        return "exact candidates"
+    return "closed form" if f is not None else "coal"
 
 
 def distance(a: Shape, pose_a, b: Shape, pose_b) -> Proximity:
