@@ -193,3 +193,15 @@ def test_result_reports_convergence_and_bad_input_is_named(paper_chain, solve):
     assert not failed.converged and "did not" in failed.message
     with pytest.raises(Exception, match="did not"):
         failed.raise_if_failed()
+
+
+def test_a_non_finite_state_is_reported_not_raised(solve):
+    """A rest stretch of 1e-12 (past the model's checks) makes the rod singular: both
+    backends report no equilibrium with a non-finite stability measure, neither raises."""
+    from softrigid.io.design import load_design
+
+    finger = load_design("paper_power").fingers[0]
+    object.__setattr__(finger.modules[0].joint, "rest_strain", (0, 0, 0, 1e-12, 0, 0))
+    eq = solve(Chain.from_finger(finger), 5.0, GRAVITY,
+               options=statics.SolverOptions(max_load_steps=6, max_iterations=15))
+    assert not eq.converged and "did not converge" in eq.message

@@ -22,8 +22,8 @@ normal ``n`` from ``A`` to ``B`` and two tangents). The equations:
 The steps are solved by the one driver (:mod:`softrigid.mechanics.driver`,
 interpreted), with its load stepping inside each step. Contacts are found, not
 assumed: before a step, every body pair closer than ``margin`` becomes a candidate
-(its closest points, and the corners of a phalanx box near the other body, which give
-flat faces their area); after it, any new overlap adds candidates and the step is
+(its closest points; where the gap is the same across a body's width, as between a
+phalanx and a cylinder in a planar grasp, the two ends of that line instead); after it, any new overlap adds candidates and the step is
 solved again.
 
 Bodies: each phalanx (a box ``length x height x width`` on its link frame), each
@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import DesignError
-from ..geometry import Box, ConvexMesh, Shape, Sphere, bounding_radius, distance
+from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Shape, Sphere, bounding_radius, distance
 from ..mechanics import driver
 from ..mechanics.chain import Chain, Frame
 from ..mechanics.kinematics import KinematicState, forward
@@ -158,7 +158,7 @@ def _body_geometry(body: _Body, chain: Optional[Chain], state: Optional[Kinemati
 class _Candidate:
     a: _Body
     b: _Body
-    corner: Optional[Array]  # a's box corner (link frame coordinates) for a point contact, or None
+    side: int  # 0: the closest points; -1 / +1: an end of a line contact across a's width
     tangents: Array  # (2, 3) fixed over the step
     start_a: Array  # (3,) a's contact point at the start of the step (palm frame)
     start_b: Array
@@ -291,9 +291,9 @@ class ContactProblem:
             return solids[body.solid].pose
         return states[body.finger].element_tips[body.element]
 
-    def detect(self, x: Array, margin: float, dedupe: bool = True) -> list[_Candidate]:
-        """Candidates at ``x``: every body pair closer than ``margin`` (closest points, and
-        the near corners of phalanx boxes)."""
+    def detect(self, x: Array, margin: float) -> list[_Candidate]:
+        """Candidates at ``x``: every body pair closer than ``margin``: its closest points,
+        or the two ends of a line contact across the width."""
         qs, u, _ = self.split(x)
         states = [forward(c, q) for c, q in zip(self.chains, qs)]
         solids = self.with_poses(self.solid_poses(u))
@@ -307,29 +307,18 @@ class ContactProblem:
             cb = gb[:3, 3] if not isinstance(sb, ConvexMesh) else sb.vertices.mean(axis=0)
             if np.linalg.norm(ca - cb) > reach + 1e-9 and not _unbounded(sa, sb):
                 continue
-            prox = _witness(sa, ga, sb, gb)
+            prox = distance(sa, ga, sb, gb)
             if prox.gap > margin:
                 continue
-            corners = []
-            if isinstance(sa, Box):
-                half = np.asarray(sa.size) / 2
-                for c in np.array(np.meshgrid(*[[-1, 1]] * 3, indexing="ij")).reshape(3, -1).T * half:
-                    p = ga[:3, :3] @ c + ga[:3, 3]
-                    pc = distance(_POINT, _at(p), sb, gb)
-                    if pc.gap <= margin:
-                        corners.append((c, pc))
-            # a corner as near as the closest points: they lie on one edge or face (a corner
-            # or line contact), which the corners carry
-            near_corner = any(pc.gap <= prox.gap + 1e-8 for _, pc in corners)
-            if not near_corner or not dedupe:
-                found.append(self._candidate(a, b, None, prox, states, solids))
-            for c, pc in corners:
-                found.append(self._candidate(a, b, c, pc, states, solids))
+            if _line_contact(sa, ga, sb, gb, prox):
+                found += [self._candidate(a, b, side, _contact(sa, ga, sb, gb, side), states, solids) for side in (-1, 1)]
+            else:
+                found.append(self._candidate(a, b, 0, prox, states, solids))
         return found
 
-    def _candidate(self, a, b, corner, prox, states, solids) -> _Candidate:
+    def _candidate(self, a, b, side, prox, states, solids) -> _Candidate:
         ga, gb = self._attachment(a, states, solids), self._attachment(b, states, solids)
-        return _Candidate(a, b, corner, _tangents(prox.normal), prox.point_a.copy(), prox.point_b.copy(),
+        return _Candidate(a, b, side, _tangents(prox.normal), prox.point_a.copy(), prox.point_b.copy(),
                           _local(ga, prox.point_a), _local(gb, prox.point_b))
 
     # ------------------------------------------------------------------ residual
@@ -377,11 +366,7 @@ class ContactProblem:
             row = base + 3 * c
             sa, ga = geo[id(cand.a)]
             sb, gb = geo[id(cand.b)]
-            if cand.corner is not None:
-                pa = ga[:3, :3] @ cand.corner + ga[:3, 3]
-                prox = distance(_POINT, _at(pa), sb, gb)
-            else:
-                prox = _witness(sa, ga, sb, gb)
+            prox = _contact(sa, ga, sb, gb, cand.side)
             n = prox.normal
             basis = np.stack([n, cand.tangents[0], cand.tangents[1]], axis=1)  # (3, 3): columns n, t1, t2
             force_b = basis @ mult[c]
@@ -478,21 +463,40 @@ class ContactProblem:
 _POINT = Sphere(1e-9)
 
 
-def _witness(sa, ga, sb, gb):
-    """Signed distance of two bodies with a unique witness point: where the gap is the same
-    along the body's local z (parallel features, as in a planar grasp), the witness is
-    moved to the body's mid-plane ``z = 0`` so that it does not wander along the width."""
+def _half_width(shape) -> float:
+    """Half the extent of a body along its local z (its width across the gripper plane)."""
+    if isinstance(shape, Box):
+        return 0.5 * float(shape.size[2])
+    if isinstance(shape, (Cylinder, Capsule)):
+        return 0.5 * float(shape.length)
+    return 0.0
+
+
+def _line_contact(sa, ga, sb, gb, prox) -> bool:
+    """Whether the gap stays the same along a's width through its closest point (parallel
+    features: a line contact across the width, as in a planar grasp)."""
+    h = _half_width(sa)
+    if h <= 0.0:
+        return False
+    z = ga[:3, 2]
+    mid = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z
+    # within a tilt of 1 mrad across the width (each end then gets its own exact gap)
+    return all(abs(distance(_POINT, _at(mid + s * h * z), sb, gb).gap - prox.gap) <= 1e-3 * h for s in (-1.0, 1.0))
+
+
+def _contact(sa, ga, sb, gb, side: int):
+    """Gap, witness points and normal of one contact: the closest points (``side = 0``) or
+    one end of a line contact across a's width (``side = -1, +1``): the closest points
+    moved to that edge of a, with b's own closest point and normal to it. The line's
+    ends follow the closest points along a's length: no switching between corners and
+    faces as a phalanx rolls on an object."""
     prox = distance(sa, ga, sb, gb)
-    if not isinstance(sa, Box):
+    if side == 0:
         return prox
     z = ga[:3, 2]
-    shift = -float(z @ (prox.point_a - ga[:3, 3])) * z
-    if abs(shift @ z) < 1e-12:
-        return prox
-    moved = distance(_POINT, _at(prox.point_a + shift), sb, gb)
-    if abs(moved.gap - prox.gap) > 1e-9:
-        return prox
-    return type(prox)(prox.gap, prox.point_a + shift, prox.point_b + shift, prox.normal)
+    point = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z + side * _half_width(sa) * z
+    edge = distance(_POINT, _at(point), sb, gb)
+    return type(prox)(edge.gap, point, edge.point_b, edge.normal)
 
 
 def _at(p: Array) -> Array:
@@ -535,7 +539,7 @@ def _finger_forces(chain: Chain, q: Array, tension: float, gravity: Array, loads
 def _key(c: _Candidate):
     other = (c.b.kind, c.b.solid, c.b.finger, c.b.label)
     return (c.a.kind, c.a.solid, c.a.finger, c.a.label, c.a.element, other, c.b.element,
-            None if c.corner is None else tuple(np.round(c.corner, 9)))
+            c.side)
 
 
 @dataclass(frozen=True, eq=False)
@@ -593,7 +597,7 @@ class ContactSolver:
         for _ in range(o.max_rounds):
             p.candidates = []
             start = np.concatenate(self.q + [np.zeros(p.n_u)])
-            p.candidates = p.detect(start, margin, dedupe=(margin == o.margin))
+            p.candidates = p.detect(start, margin)
             x = self._x(p.candidates)
             lam, its, steps, status, cause, r, a = driver.drive_batch(
                 driver.drive, p.evaluate, driver.lapack_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
@@ -618,7 +622,7 @@ class ContactSolver:
     def _overlap(self, x: Array) -> float:
         """The most negative gap at ``x`` over every body pair (0 if none overlaps)."""
         p = self.problem
-        found = p.detect(x, 0.0, dedupe=False)
+        found = p.detect(x, 0.0)
         qs, u, _ = p.split(np.concatenate([x[:p.n_q + p.n_u], np.zeros(0)]))
         states = [forward(c, q) for c, q in zip(p.chains, qs)]
         solids = p.with_poses(p.solid_poses(u))
@@ -628,10 +632,7 @@ class ContactSolver:
         for c in found:
             sa, ga = geo[id(c.a)]
             sb, gb = geo[id(c.b)]
-            if c.corner is not None:
-                prox = distance(_POINT, _at(ga[:3, :3] @ c.corner + ga[:3, 3]), sb, gb)
-            else:
-                prox = _witness(sa, ga, sb, gb)
+            prox = _contact(sa, ga, sb, gb, c.side)
             if _key(c) in keys and prox.gap >= -1e-6:
                 continue
             worst = min(worst, prox.gap)
@@ -651,10 +652,7 @@ class ContactSolver:
             lam_n, lam_t = float(mult[c, 0]), mult[c, 1:]
             sa, ga = geo[id(cand.a)]
             sb, gb = geo[id(cand.b)]
-            if cand.corner is not None:
-                prox = distance(_POINT, _at(ga[:3, :3] @ cand.corner + ga[:3, 3]), sb, gb)
-            else:
-                prox = _witness(sa, ga, sb, gb)
+            prox = _contact(sa, ga, sb, gb, cand.side)
             worst = min(worst, prox.gap)
             if lam_n <= 1e-9:
                 continue

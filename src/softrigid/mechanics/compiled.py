@@ -606,25 +606,55 @@ def statics_member(data, k, q, lam, r, a):
         r[i] -= acc
 
 
-drive = njit(nogil=True)(_driver.drive)  # not cached: numba cannot re-pickle a cache index whose
-# signatures hold function-typed arguments from an earlier process (ReferenceError)
-_drive_chunk = njit(nogil=True)(_driver.drive_batch)
+def _bind(function, name: str, bound: dict, calls: dict):
+    """The source of a driver function, compiled again with some of its function
+    parameters bound to module-level compiled functions (``bound``: parameter -> function;
+    ``calls``: call text -> its replacement). The algorithm is the driver's own text;
+    only its signature changes. Function-typed arguments are avoided because numba's
+    disk cache cannot save an index holding them once an earlier process wrote it
+    (``ReferenceError: underlying object has vanished``)."""
+    import inspect
+    import textwrap
+
+    source = textwrap.dedent(inspect.getsource(function))
+    header = source[: source.index(":\n") + 2]
+    params = header[header.index("(") + 1: header.rindex(")")].split(",")
+    kept = [q.strip() for q in params if q.strip() not in bound]
+    source = f"def {name}({', '.join(kept)}):\n" + source[len(header):]
+    for old, new in calls.items():
+        if old not in source:  # pragma: no cover - the driver's text changed
+            raise AssertionError(f"the driver no longer calls {old!r}")
+        source = source.replace(old, new)
+    first_line = inspect.getsourcelines(function)[1]
+    namespace = dict(vars(_driver), **bound)
+    # keep the driver's file and line numbers, so that tracebacks and numba's cache point at it
+    exec(compile("\n" * (first_line - 1) + source, _driver.__file__, "exec"), namespace)
+    return namespace[name]
 
 
-def drive_batch(drive_one, evaluate, linsolve, data, x, scale, settings, first=0, threads=None):
-    """The compiled :func:`softrigid.mechanics.driver.drive_batch`, its members split in
-    contiguous chunks over ``threads`` threads (default: the machine's cores). The
-    members are independent: the result does not depend on the number of threads."""
+drive = njit(cache=True, nogil=True)(_bind(_driver.drive, "drive_statics",
+                                           {"evaluate": statics_member, "linsolve": _driver.gauss_solve}, {}))
+"""The driver compiled with the statics evaluator and the small dense solver bound:
+``drive(data, member, x, scale, settings, r, a)``."""
+_drive_chunk = njit(cache=True, nogil=True)(_bind(
+    _driver.drive_batch, "drive_batch_statics", {"drive_one": drive, "evaluate": None, "linsolve": None},
+    {"drive_one(evaluate, linsolve, data,": "drive_one(data,"}))
+
+
+def drive_batch(data, x, scale, settings, first=0, threads=None):
+    """The compiled :func:`softrigid.mechanics.driver.drive_batch` of the statics, its
+    members split in contiguous chunks over ``threads`` threads (default: the machine's
+    cores; the kernel releases the GIL). The members are independent: the result does
+    not depend on the number of threads."""
     import os
     from concurrent.futures import ThreadPoolExecutor
 
     batch = x.shape[0]
     threads = max(1, min(threads or os.cpu_count() or 1, batch // 8 or 1))
     if threads == 1:
-        return _drive_chunk(drive_one, evaluate, linsolve, data, x, scale, settings, first)
+        return _drive_chunk(data, x, scale, settings, first)
     bounds = np.linspace(0, batch, threads + 1).astype(np.int64)
     with ThreadPoolExecutor(threads) as pool:
-        parts = list(pool.map(lambda i: _drive_chunk(drive_one, evaluate, linsolve, data, x[bounds[i]:bounds[i + 1]],
-                                                     scale[bounds[i]:bounds[i + 1]], settings,
-                                                     first + bounds[i]), range(threads)))
+        parts = list(pool.map(lambda i: _drive_chunk(data, x[bounds[i]:bounds[i + 1]], scale[bounds[i]:bounds[i + 1]],
+                                                     settings, first + bounds[i]), range(threads)))
     return tuple(np.concatenate([p[j] for p in parts]) for j in range(7))

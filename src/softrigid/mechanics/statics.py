@@ -590,10 +590,10 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
     if backend == "compiled":
         from . import compiled
 
-        run, drive_one, linsolve = compiled.drive_batch, compiled.drive, driver.gauss_solve
+        lam, its, steps, status, cause, r, a = compiled.drive_batch(data, q, scale, settings, 0)
     else:
-        run, drive_one, linsolve = driver.drive_batch, driver.drive, driver.lapack_solve
-    lam, its, steps, status, cause, r, a = run(drive_one, evaluate, linsolve, data, q, scale, settings, 0)
+        lam, its, steps, status, cause, r, a = driver.drive_batch(driver.drive, evaluate, driver.lapack_solve, data, q,
+                                                                  scale, settings, 0)
     rs = np.abs(r * scale).max(axis=-1)
     converged = (status == driver.STATUS_CONVERGED) & (rs <= options.tolerance) & np.all(np.isfinite(q), axis=-1)
     status = np.where(converged | (status != driver.STATUS_CONVERGED), status, driver.STATUS_NOT_FINITE)
@@ -741,6 +741,15 @@ def solve_at_tendon_length(chain: Chain, length: float, gravity: ArrayLike = (0.
 
 
 def _min_real_eigenvalue(kt: Array) -> Array:
+    """Smallest real part of the eigenvalues of each (n, n) matrix; NaN where it is not finite."""
+    finite = np.all(np.isfinite(kt), axis=(-2, -1))
+    if not np.all(finite):
+        out = np.full(kt.shape[:-2], np.nan)
+        if np.any(finite):
+            out[finite] = _min_real_eigenvalue(kt[finite])
+        return out
+    if kt.size == 0:
+        return np.zeros(kt.shape[:-2])
     sym = np.allclose(kt, np.swapaxes(kt, -1, -2), rtol=1e-9, atol=1e-12 * np.abs(kt).max())
     if sym:
         return np.linalg.eigvalsh(0.5 * (kt + np.swapaxes(kt, -1, -2)))[..., 0]
