@@ -30,7 +30,7 @@ def pin_finger_on_cylinder(centre, friction=0.0):
 @pytest.mark.parametrize("centre, tip_tol, force_tol", [
     ((0.05, 0.035), 1e-8, 1e-6),   # the distal phalanx's corner (its edge across the width) on the cylinder
     ((0.055, 0.03), 1e-8, 1e-6),
-    ((0.045, 0.03), 2e-7, 1e-3),   # the cylinder on the phalanx's face
+    ((0.045, 0.03), 1e-8, 1e-6),   # the cylinder on the phalanx face (the witness polished along the face)
 ])
 def test_frictionless_pin_finger_equals_the_constrained_energy_minimum(centre, tip_tol, force_tol):
     tension = 4.0

@@ -89,7 +89,8 @@ class ContactOptions:
     rho: float = 1e4
     max_rounds: int = 6
     solver: SolverOptions = SolverOptions(tolerance=1e-9, max_iterations=40, initial_load_step=1.0,
-                                          min_load_step=1.0 / 64, max_evaluations=1500, backend="compiled")
+                                          min_load_step=1.0 / 64, max_evaluations=1500, backend="compiled",
+                                          line_search_memory=5)
 
 
 # ============================================================================ bodies
@@ -491,12 +492,48 @@ def _contact(sa, ga, sb, gb, side: int):
     ends follow the closest points along a's length: no switching between corners and
     faces as a phalanx rolls on an object."""
     prox = distance(sa, ga, sb, gb)
-    if side == 0:
+    if side == 0 and not isinstance(sa, Box):
         return prox
     z = ga[:3, 2]
     point = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z + side * _half_width(sa) * z
+    if isinstance(sa, Box):
+        point = _polish(sa, ga, sb, gb, point, prox.normal)
     edge = distance(_POINT, _at(point), sb, gb)
+    if side == 0 and edge.gap > prox.gap + 1e-9:  # the polish left the closest point: keep the library's
+        return prox
     return type(prox)(edge.gap, point, edge.point_b, edge.normal)
+
+
+def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4):
+    """The point of ``box``'s surface nearest to ``sb`` along the face through ``point``.
+
+    The library's witness point on a flat face is fixed only to ~1e-5 m near contact
+    (the gap is quadratic in it); the point gap along the face's in-plane direction
+    ``t = z x n`` is minimised by Newton steps with a central-difference slope, within
+    the face, so that contact forces act at the right place."""
+    rot, origin = ga[:3, :3], ga[:3, 3]
+    half = 0.5 * np.asarray(box.size)
+    t_local = rot.T @ np.cross(ga[:3, 2], normal)
+    if np.linalg.norm(t_local) < 1e-9:
+        return point
+    t_local /= np.linalg.norm(t_local)
+    local = rot.T @ (point - origin)
+
+    def gap(s):
+        p = np.clip(local + s * t_local, -half, half)
+        return distance(_POINT, _at(rot @ p + origin), sb, gb).gap
+
+    s, h = 0.0, 1e-5 * float(half.max())
+    for _ in range(iterations):
+        g0, gp, gm = gap(s), gap(s + h), gap(s - h)
+        slope, curve = (gp - gm) / (2 * h), (gp - 2 * g0 + gm) / h ** 2
+        if curve <= 1e-12 or abs(slope) < 1e-14:
+            break
+        step = -slope / curve
+        if gap(s + step) >= g0:
+            break
+        s += step
+    return rot @ np.clip(local + s * t_local, -half, half) + origin
 
 
 def _at(p: Array) -> Array:

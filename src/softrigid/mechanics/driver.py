@@ -108,12 +108,15 @@ def drive(evaluate, linsolve, data, member, x, scale, settings, r, a):
     """Solve one member from ``x`` (n,), updated in place to the last accepted state.
 
     ``settings`` = (tolerance, max_iterations, max_load_steps, first_step, min_step,
-    line_steps, max_evaluations). On return ``r``, ``a`` hold the residual and
+    line_steps, max_evaluations, memory). The line search accepts a step that lowers the
+    scaled residual below the largest of the last ``memory`` ones (1: monotone; more:
+    the non-monotone rule of Grippo, Lampariello and Lucidi, which lets semismooth
+    Newton cross the kinks of complementarity residuals). On return ``r``, ``a`` hold the residual and
     Jacobian at ``x`` and the full load. Returns ``(lam, iterations, load_steps,
     status, cause)``: the load factor reached, Newton iterations and load steps used,
     a ``STATUS_*`` code and the ``CAUSE_*`` of the last failed step.
     """
-    tol, max_iter, max_steps, first_step, min_step, line_steps, max_evals = settings
+    tol, max_iter, max_steps, first_step, min_step, line_steps, max_evals, memory = settings
     n = x.shape[0]
     lam, step, its, steps, evals = 0.0, first_step, 0, 0, 0
     status, cause = STATUS_CONVERGED, CAUSE_NONE
@@ -124,6 +127,7 @@ def drive(evaluate, linsolve, data, member, x, scale, settings, r, a):
     dx = np.empty(n)
     minus_r = np.empty(n)
     work = np.empty((n, n + 1))
+    history = np.empty(max(memory, 1))
     while lam < 1.0:
         if steps >= max_steps:
             status = STATUS_MAX_LOAD_STEPS
@@ -141,6 +145,8 @@ def drive(evaluate, linsolve, data, member, x, scale, settings, r, a):
         ok = norm <= tol
         k = 0
         step_cause = CAUSE_NONE
+        for i in range(history.shape[0]):
+            history[i] = norm
         while not ok:
             if not np.isfinite(norm):
                 step_cause = CAUSE_NOT_FINITE
@@ -155,13 +161,14 @@ def drive(evaluate, linsolve, data, member, x, scale, settings, r, a):
                 break
             alpha = 1.0
             n_try = np.inf
+            reference = history.max()
             for ls in range(line_steps + 1):
                 for i in range(n):
                     x_try[i] = xn[i] + alpha * dx[i]
                 evaluate(data, member, x_try, target, r_try, a_try)
                 evals += 1
                 n_try = scaled_norm(r_try, scale)
-                if n_try <= norm * (1 - 1e-4 * alpha) + tol:
+                if n_try <= reference * (1 - 1e-4 * alpha) + tol:
                     break
                 alpha *= 0.5
             for i in range(n):
@@ -170,6 +177,7 @@ def drive(evaluate, linsolve, data, member, x, scale, settings, r, a):
                 for j in range(n):
                     a[i, j] = a_try[i, j]
             norm = n_try
+            history[k % history.shape[0]] = norm
             k += 1
             its += 1
             ok = norm <= tol
@@ -235,7 +243,7 @@ def status_message(status: np.ndarray, cause: np.ndarray, lam: np.ndarray, setti
         return ""
     first = int(bad[0])
     s, c, l = int(status[first]), int(np.asarray(cause).reshape(-1)[first]), float(np.asarray(lam).reshape(-1)[first])
-    _, max_iter, max_steps, _, min_step, _, max_evals = settings
+    _, max_iter, max_steps, _, min_step, _, max_evals, _ = settings
     where = f"at load factor {l:.4g}" + (f" ({what})" if what else "")
     if s == STATUS_STEP_UNDERFLOW:
         text = f"Newton did not converge: the load step fell below {min_step:g} {where}"

@@ -423,6 +423,8 @@ class SolverOptions:
             ratios (exact for small deflections; ~1.5x fewer Newton iterations).
         max_evaluations: residual evaluations per problem before giving up (bounds
             the time a solve that cannot succeed takes).
+        line_search_memory: 1: a Newton step must lower the residual; M > 1: it must
+            lower the largest of the last M (non-monotone; the contact solver's default).
         backend: ``"compiled"`` (the numba kernel, :mod:`softrigid.mechanics.compiled`),
             ``"numpy"`` (the vectorised reference), or ``"auto"``: compiled for problems
             of ``COMPILED_MIN_WORK`` equilibria or more, numpy otherwise
@@ -439,11 +441,13 @@ class SolverOptions:
     backend: str = "auto"
     predictor: bool = True
     max_evaluations: int = 2000
+    line_search_memory: int = 1
 
     def __post_init__(self) -> None:
         checks = {"tolerance": self.tolerance > 0, "max_iterations": self.max_iterations >= 1,
                   "max_load_steps": self.max_load_steps >= 1, "initial_load_step": 0 < self.initial_load_step <= 1,
-                  "min_load_step": 0 < self.min_load_step <= 1, "max_evaluations": self.max_evaluations >= 1}
+                  "min_load_step": 0 < self.min_load_step <= 1, "max_evaluations": self.max_evaluations >= 1,
+                  "line_search_memory": 1 <= self.line_search_memory <= 64}
         for name, ok in checks.items():
             if not ok:
                 raise DesignError(f"options.{name}", f"out of range: {getattr(self, name)!r}")
@@ -455,7 +459,7 @@ class SolverOptions:
         """The driver's settings tuple (:func:`softrigid.mechanics.driver.drive`)."""
         return (float(self.tolerance), int(self.max_iterations), int(self.max_load_steps),
                 float(self.initial_load_step), float(self.min_load_step), 8 if self.line_search else 0,
-                int(self.max_evaluations))
+                int(self.max_evaluations), int(self.line_search_memory))
 
 
 @dataclass(frozen=True, eq=False)
