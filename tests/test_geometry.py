@@ -7,6 +7,8 @@
   is bracketed between an inscribed and a circumscribed polygonal prism (finely sampled
   around the contact): the true signed distance lies between the two. A capsule is its
   segment inflated by its radius (sd = sd(segment) - radius);
+* two cylinders: the support-function form of the signed distance, max over unit n of
+  -h_a(n) - h_b(-n), by a dense search of directions and Nelder-Mead;
 * normals: the finite-difference gradient of the gap w.r.t. translating b.
 """
 
@@ -337,6 +339,57 @@ def test_mesh_and_capsule_cylinder_brute_force():
         _check(p, low - cap.radius, high - cap.radius, 1e-12)
 
 
+def _cylinder_support(n, g, cyl):
+    """Support function of a posed cylinder along the rows of n (|n x axis|: no cancellation near the axis)."""
+    axis = g[:3, 2]
+    return n @ g[:3, 3] + cyl.radius * np.linalg.norm(np.cross(n, axis), axis=-1) + cyl.length / 2 * np.abs(n @ axis)
+
+
+def support_form_reference(a, ga, b, gb, directions=20000, starts=6):
+    """max over unit n of -h_a(n) - h_b(-n): a Fibonacci grid of directions, then Nelder-Mead from the best."""
+    from scipy.optimize import minimize
+
+    i = np.arange(directions) + 0.5
+    phi, theta = np.arccos(1 - 2 * i / directions), np.pi * (1 + 5**0.5) * i
+    grid = np.c_[np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)]
+    f = lambda n: -_cylinder_support(n, ga, a) - _cylinder_support(-n, gb, b)  # noqa: E731
+    values = f(grid)
+    best = -np.inf
+    for k in np.argsort(-values)[:starts]:
+        n0 = grid[k]
+        e1 = np.cross(n0, [1, 0, 0] if abs(n0[0]) < 0.9 else [0, 1, 0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(n0, e1)
+
+        def unit(x):
+            n = n0 + x[0] * e1 + x[1] * e2
+            return n / np.linalg.norm(n)
+
+        r = minimize(lambda x: -f(unit(x)[None])[0], [0.0, 0.0], method="Nelder-Mead",
+                     options=dict(xatol=1e-13, fatol=1e-17, maxiter=4000, initial_simplex=[[0, 0], [0.02, 0], [0, 0.02]]))
+        best = max(best, -r.fun)
+    return best
+
+
+def test_cylinder_cylinder_against_the_support_form():
+    """Two cylinders: no polytope to brute-force; the signed distance is max_n -h_a(n) - h_b(-n), found
+    here by a dense search of directions and a local optimiser (independent of the candidates)."""
+    a, b = Cylinder(0.01, 0.03), Cylinder(0.015, 0.01)
+    rng = np.random.default_rng(70)
+    for target in (2e-3, 1e-6, 0.0, -1e-6, -1e-3, -4e-3) * 2:
+        ga, gb = pose(rng, 0.0), pose(rng, 0.03)
+        gb = place(a, ga, b, gb, target)
+        p = distance(a, ga, b, gb)
+        assert p.gap == pytest.approx(support_form_reference(a, ga, b, gb), abs=1e-12)
+        np.testing.assert_allclose(p.point_b - p.point_a, p.gap * p.normal, atol=1e-12)
+    # parallel axes side by side, and coaxial end to end
+    g = translation([0.03, 0.0, 0.0])
+    assert distance(a, np.eye(4), b, g).gap == pytest.approx(0.005, abs=1e-15)
+    g = translation([0.0, 0.0, 0.025])
+    p = distance(a, np.eye(4), b, g)
+    assert p.gap == pytest.approx(0.005, abs=1e-15) and np.allclose(p.normal, [0, 0, 1])
+
+
 # ----------------------------------------------------------------------------- normals
 
 
@@ -344,6 +397,7 @@ def test_mesh_and_capsule_cylinder_brute_force():
     (BOX, Cylinder(0.01, 0.03)), (BOX, Box((0.01, 0.02, 0.03))), (BOX, Capsule(0.005, 0.02)), (BOX, Sphere(0.01)),
     (Cylinder(0.01, 0.03), Sphere(0.01)), (Plane(), Cylinder(0.01, 0.03)), (BOX, random_mesh(2)),
     (Capsule(0.004, 0.02), Capsule(0.006, 0.01)), (random_mesh(3), Cylinder(0.015, 0.01)),
+    (Cylinder(0.01, 0.03), Cylinder(0.015, 0.01)),
 ])
 def test_normal_is_the_gradient_of_the_gap(pair):
     a, b = pair
@@ -377,7 +431,7 @@ def test_distances_batch_and_method():
     out = distances(pairs)
     assert [round(p.gap, 12) for p in out] == [0.03, 0.02]
     assert method(Sphere(1), Box((1, 1, 1))) == "closed form" and method(BOX, BOX) == "coal"
-    assert method(Cylinder(1, 1), BOX) == "exact candidates"
+    assert method(Cylinder(1, 1), BOX) == "exact candidates" == method(Cylinder(1, 1), Cylinder(1, 2))
     with pytest.raises(DesignError) as err:
         distance(Sphere(1), np.eye(3), Sphere(1), np.eye(4))
     assert err.value.field == "pose_a"

@@ -35,7 +35,7 @@ plane's normal): point contacts in one plane cannot hold the two tilts, which ar
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Optional, Sequence
 
 import numpy as np
@@ -241,19 +241,26 @@ class ContactProblem:
         self.n_q = int(self.q_start[-1])
         self.n_u = 4 * len(self.free)
         self.candidates: list[_Candidate] = []
+        self.position = False  # motor control: False tension, True position (sum of travels held)
+        self.travel = 0.0
+        self.travel_from = 0.0
+        self.rest_lengths = np.array([float(tendon_length(c, forward(c, c.rest_q))) for c in self.chains])
         self.tensions = np.zeros(len(self.chains))
         self.external = np.zeros((len(self.solids), 3))  # external force at each solid's centre of mass (N)
+        self.external_moment = np.zeros(len(self.solids))  # and moment about the plane's normal (N*m)
+        self.external_moment_from = np.zeros(len(self.solids))
         self.start_poses = [s.pose.copy() for s in self.solids]
 
     # ------------------------------------------------------------------ unknowns
     @property
     def size(self) -> int:
-        return self.n_q + self.n_u + 3 * len(self.candidates)
+        return self.n_q + self.n_u + 3 * len(self.candidates) + int(self.position)
 
     def split(self, x: Array):
         qs = [x[self.q_start[f]:self.q_start[f + 1]] for f in range(len(self.chains))]
         u = x[self.n_q:self.n_q + self.n_u].reshape(-1, 4)
-        lam = x[self.n_q + self.n_u:].reshape(-1, 3)
+        end = self.n_q + self.n_u + 3 * len(self.candidates)
+        lam = x[self.n_q + self.n_u:end].reshape(-1, 3)
         return qs, u, lam
 
     def solid_poses(self, u: Array) -> list[Array]:
@@ -353,7 +360,10 @@ class ContactProblem:
     def _evaluate(self, x, lam, r, a):
         o = self.options
         qs, u, mult = self.split(x)
-        tension = self.tension_from + lam * (self.tensions - self.tension_from)
+        if self.position:  # the differential: one tension in every tendon, the unknown x[-1]
+            tension = np.full(len(self.chains), x[-1])
+        else:
+            tension = self.tension_from + lam * (self.tensions - self.tension_from)
         external = self.external_from + lam * (self.external - self.external_from)
         states = [forward(c, q) for c, q in zip(self.chains, qs)]
         poses = self.solid_poses(u)
@@ -440,6 +450,14 @@ class ContactProblem:
             rf, af = _finger_forces(chain, qs[f], tension[f], self.gravity, loads[f], o.solver.backend)
             r[s] += rf
             a[s, s] += af
+            if self.position:  # d r_f / d T = -dl_f/dq; the travel row: sum of l_rest - l(q)
+                unit = _finger_forces(chain, qs[f], 1.0, np.zeros(3), [], o.solver.backend)[0] - \
+                    _finger_forces(chain, qs[f], 0.0, np.zeros(3), [], o.solver.backend)[0]
+                a[s, -1] += unit
+                a[-1, s] += unit
+                r[-1] += self.rest_lengths[f] - float(tendon_length(chain, states[f]))
+        if self.position:
+            r[-1] -= self.travel_from + lam * (self.travel - self.travel_from)
         # free solids: weight and external load at the centre of mass
         for k, i in enumerate(self.free):
             s = self.solids[i]
@@ -450,6 +468,7 @@ class ContactProblem:
             arm = com - g[:3, 3]
             r[cols.start:cols.start + 3] += load
             r[cols.start + 3] += self.axis @ np.cross(arm, load)
+            r[cols.start + 3] += self.external_moment_from[i] + lam * (self.external_moment[i] - self.external_moment_from[i])
             a[cols.start + 3, cols.start + 3] += self.axis @ np.cross(np.cross(self.axis, arm), load)
 
     def scale(self) -> Array:
@@ -458,6 +477,8 @@ class ContactProblem:
         parts = [_scale(c, np.ones(c.dof)) for c in self.chains]
         parts.append(np.full(self.n_u, 1e-6))
         parts.append(np.full(3 * len(self.candidates), 1.0 / self.options.rho))
+        if self.position:
+            parts.append([1.0])  # the travel, m
         return np.concatenate(parts)
 
 
@@ -611,26 +632,88 @@ class ContactSolver:
         p = self.problem
         self.q = [c.rest_q.copy() for c in p.chains]
         self.multipliers: dict = {}
-        self.rest_lengths = np.array([float(tendon_length(c, forward(c, c.rest_q))) for c in p.chains])
+        self.rest_lengths = p.rest_lengths
+        self.finger_tensions = np.zeros(len(p.chains))
         self.problem.tension_from = np.zeros(len(p.chains))
         self.problem.external_from = np.zeros((len(p.solids), 3))
+
+    def hold(self, held: bool, names: Optional[Sequence[str]] = None) -> None:
+        """Hold the named solids in place (``held=True``, as a hand placing an object for
+        the closing) or release them (free to move, as the scene says), at their current pose."""
+        p = self.problem
+        chosen = set(names) if names is not None else {s.name for s in p.solids if s.name != "palm"}
+        p.solids = [replace(s, fixed=held) if s.name in chosen else s for s in p.solids]
+        p.free = [i for i, s in enumerate(p.solids) if not s.fixed]
+        p.n_u = 4 * len(p.free)
+
+    def release(self, names: Sequence[str]) -> StepResult:
+        """Release held solids: the fixture's reaction (what held them, found from their
+        balance at the current state) is ramped to zero over one step, so that each finds
+        its equilibrium in the grasp continuously."""
+        p = self.problem
+        x = self._x(p.candidates)
+        self.hold(False, names)
+        x = np.concatenate([x[:p.n_q], np.zeros(p.n_u), x[p.n_q:]])
+        r, a = np.zeros(p.size), np.zeros((p.size, p.size))
+        p.tension_from = p.tensions = self.finger_tensions.copy()
+        p.external_from = p.external.copy()
+        p.external_moment_from = p.external_moment.copy()
+        p._evaluate(x, 1.0, r, a)
+        for k, i in enumerate(p.free):
+            rows = r[p.n_q + 4 * k:p.n_q + 4 * k + 4]
+            p.external[i] -= rows[:3]
+            p.external_moment[i] -= rows[3]
+        p.external_moment_from = p.external_moment.copy()
+        target = p.external.copy()
+        for i in p.free:
+            target[i] = 0.0
+        goal_moment = p.external_moment.copy()
+        goal_moment[p.free] = 0.0
+        return self.step(tensions=self.finger_tensions.copy(), external=target, external_moment=goal_moment)
 
     def _x(self, candidates) -> Array:
         p = self.problem
         lam = [self.multipliers.get(_key(c), np.zeros(3)) for c in candidates]
-        return np.concatenate(self.q + [np.zeros(p.n_u)] + [np.asarray(l) for l in lam])
+        tail = [np.array([float(np.max(self.finger_tensions))])] if p.position else []
+        return np.concatenate(self.q + [np.zeros(p.n_u)] + [np.asarray(l) for l in lam] + tail)
 
-    def step(self, tensions: Array, external: Optional[Array] = None) -> StepResult:
-        """Go from the current state to finger tensions ``tensions`` (F,) N and external
-        forces ``external`` (O, 3) N on the solids; returns the new state (also kept)."""
+    @property
+    def travel(self) -> float:
+        """Sum of the fingers' tendon travels (m) at the current state: what a position-
+        controlled motor holds through the differential."""
+        p = self.problem
+        return float(np.sum(p.rest_lengths - [float(tendon_length(c, forward(c, q))) for c, q in zip(p.chains, self.q)]))
+
+    def step(self, tensions: Optional[Array] = None, external: Optional[Array] = None,
+             travel: Optional[float] = None, external_moment: Optional[Array] = None) -> StepResult:
+        """Go from the current state to new motor and load values; returns the new state
+        (also kept as the start of the next step).
+
+        Tension control: ``tensions`` (F,) N, each finger's tendon tension (with the
+        differential all equal: a finger that meets the object stops, the others go on
+        closing). Position control: ``travel`` (m), the sum of the tendon travels that the
+        motor holds; the fingers share it by equilibrium under one tension, solved for.
+        ``external`` (O, 3) N: forces on the solids at their centres of mass.
+        """
         p, o = self.problem, self.problem.options
-        p.tension_from, p.external_from = p.tensions.copy(), p.external.copy()
-        p.tensions = np.asarray(tensions, dtype=float)
+        if (tensions is None) == (travel is None):
+            raise DesignError("motor", "give either the tensions (tension control) or the travel (position control)")
+        p.tension_from, p.external_from = self.finger_tensions.copy(), p.external.copy()
+        p.position = travel is not None
+        if p.position:
+            p.travel_from, p.travel = self.travel, float(travel)
+            p.tensions = self.finger_tensions.copy()
+        else:
+            p.tensions = np.broadcast_to(np.asarray(tensions, dtype=float), (len(p.chains),)).copy()
         p.external = p.external if external is None else np.asarray(external, dtype=float)
+        p.external_moment_from = p.external_moment.copy()
+        if external_moment is not None:
+            p.external_moment = np.asarray(external_moment, dtype=float)
         margin = o.margin
         message = ""
         ok = False
         x = None
+        what = (f"travel {1e3 * p.travel:.4g} mm" if p.position else f"tension {float(np.max(p.tensions)):.4g} N")
         for _ in range(o.max_rounds):
             p.candidates = []
             start = np.concatenate(self.q + [np.zeros(p.n_u)])
@@ -638,11 +721,12 @@ class ContactSolver:
             x = self._x(p.candidates)
             lam, its, steps, status, cause, r, a = driver.drive_batch(
                 driver.drive, p.evaluate, driver.lapack_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
-            x = x  # updated in place by the driver through the view
             ok = bool(status[0] == driver.STATUS_CONVERGED)
             if not ok:
-                message = driver.status_message(status, cause, lam, o.solver.settings,
-                                                f"tension {float(np.max(p.tensions)):.4g} N")
+                message = driver.status_message(status, cause, lam, o.solver.settings, what)
+                break
+            if p.position and x[-1] < 0.0:
+                ok, message = False, f"the tendons would go slack (tension {x[-1]:.4g} N) at {what}"
                 break
             worst = self._overlap(x)
             if worst >= -1e-6:
@@ -652,8 +736,14 @@ class ContactSolver:
             ok, message = False, f"new overlaps kept appearing after {o.max_rounds} rounds of contact detection"
         if not ok:  # keep the last good state; report it
             p.tensions, p.external = p.tension_from.copy(), p.external_from.copy()
-            return self._result(np.concatenate(self.q + [np.zeros(p.n_u)] + [np.zeros(3 * len(p.candidates))]),
-                                False, message, record=False)
+            p.external_moment = p.external_moment_from.copy()
+            if p.position:
+                p.travel = p.travel_from
+            p.candidates = []
+            last = np.concatenate(self.q + [np.zeros(p.n_u)] + ([self.finger_tensions[:1]] if p.position else []))
+            return self._result(last, False, message, record=False)
+        if p.position:
+            p.tensions = np.full(len(p.chains), x[-1])
         return self._result(x, True, "", record=True)
 
     def _overlap(self, x: Array) -> float:
@@ -707,6 +797,7 @@ class ContactSolver:
             keys = {_key(c) for c in p.candidates}
             self.multipliers = {k: v for k, v in self.multipliers.items() if k in keys}
             self.q = [q.copy() for q in qs]
+            self.finger_tensions = p.tensions.copy()
             p.start_poses = [g.copy() for g in poses]
             p.solids = p.with_poses(poses)
         travel = self.rest_lengths - np.array([float(tendon_length(c, s)) for c, s in zip(p.chains, states)])

@@ -37,7 +37,7 @@ from scipy.linalg import block_diag
 
 from ..se3 import lie
 from ..mechanics.chain import Frame
-from .ellipsoids import STIFFNESS_MODELS, joint_compliance, joint_metric_scale
+from .ellipsoids import DEFAULT_JOINT_METRIC, STIFFNESS_MODELS, joint_compliance, joint_metric_factor
 from ..errors import DesignError
 from .gripper import CompiledGripper
 from ..mechanics.kinematics import forward
@@ -274,11 +274,12 @@ def stiffness_ellipse(k: Array, plane: tuple[int, int] = (0, 1)) -> tuple[Array,
     return w[::-1], v[:, ::-1]
 
 
-def grasp_manipulability(analysis: GraspAnalysis, model: CompiledGripper, metric: str = "angle") -> Array:
+def grasp_manipulability(analysis: GraspAnalysis, model: CompiledGripper, metric: str = DEFAULT_JOINT_METRIC) -> Array:
     """Object twists from unit joint rates through rigid contacts: ``(G^T)^+ J_h W^-1/2``, (6, N).
 
-    Its singular values are the semi-axes of the grasp's manipulability ellipsoid (in the
-    joint metric of :mod:`softrigid.ellipsoids`).
+    Its singular values are the semi-axes of the grasp's manipulability ellipsoid in the
+    joint metric ``W`` of :mod:`softrigid.analysis.ellipsoids` (``"section"``, ``"angle"``,
+    ``"energy"`` with each finger's nominal joint stiffness, or ``"paper"``).
     """
-    scale = np.concatenate([joint_metric_scale(c, metric) for c in model.chains])
-    return np.linalg.pinv(analysis.grasp_matrix.T) @ (analysis.hand_jacobian / scale)
+    factor = block_diag(*[joint_metric_factor(c, metric) for c in model.chains])
+    return np.linalg.pinv(analysis.grasp_matrix.T) @ (analysis.hand_jacobian @ factor)

@@ -222,14 +222,20 @@ def validate(design: str) -> None:
               help="Object reference point, palm frame (m); default the centroid of the contacts.")
 @click.option("--stiffness", type=click.Choice(["paper", "tension-held", "length-held"]), default="paper",
               show_default=True, help="Joint stiffness model of the ellipsoids and the grasp.")
+@click.option("--joint-metric", type=click.Choice(["section", "angle", "energy", "paper"]), default="section",
+              show_default=True,
+              help="Unit of joint motion of the manipulability and force ellipsoids: section (bending angles, "
+                   "shear and stretch over the section's radius of gyration: rad-equivalents), angle (bending "
+                   "angles, shear and stretch in m: mixed), energy (dq^T K dq, per sqrt(J)), paper (raw q).")
 @click.option("--no-gravity", is_flag=True, help="Leave gravity out.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write analysis.json and a figure into this folder.")
 def analyze(design: str, tension: float, contacts: str, contact_stiffness: float, contact_model: str,
-            object_position, stiffness: str, no_gravity: bool, as_json: bool, out: Optional[Path]) -> None:
+            object_position, stiffness: str, joint_metric: str, no_gravity: bool, as_json: bool,
+            out: Optional[Path]) -> None:
     """Fingertip ellipsoids, grasp matrix, hand Jacobian and grasp stiffness of DESIGN."""
-    from ..analysis.ellipsoids import fingertip_ellipsoids
+    from ..analysis.ellipsoids import JOINT_METRIC_DEFINITIONS, fingertip_ellipsoids
     from ..analysis.grasp import analyze_grasp, parse_contacts, stiffness_ellipse
     from ..analysis.gripper import solve_gripper
 
@@ -239,10 +245,11 @@ def analyze(design: str, tension: float, contacts: str, contact_stiffness: float
         if not eq.converged:
             click.echo(f"error: finger {name}: {eq.message}", err=True)
             sys.exit(2)
-    ellipsoids = {name: fingertip_ellipsoids(eq, stiffness) for name, eq in eqs.items()}
+    ellipsoids = {name: fingertip_ellipsoids(eq, stiffness, joint_metric) for name, eq in eqs.items()}
     grasp = analyze_grasp(model, eqs, parse_contacts(contacts, model), contact_stiffness, contact_model,
                           object_position or None, stiffness)
-    record = {"stiffness_model": stiffness,
+    record = {"stiffness_model": stiffness, "joint_metric": joint_metric,
+              "joint_metric_definition": JOINT_METRIC_DEFINITIONS[joint_metric],
               "fingers": [{"name": n, "tension": float(eq.tension), "converged": bool(eq.converged),
                            "stable": bool(eq.stable), "tip_position": eq.tip_position.tolist(),
                            **ellipsoids[n].to_dict()} for n, eq in eqs.items()],
@@ -258,6 +265,7 @@ def analyze(design: str, tension: float, contacts: str, contact_stiffness: float
         click.echo(json.dumps(record))
         return
     click.echo(f"{design} at {tension:g} N, stiffness model: {stiffness}")
+    click.echo(f"joint metric: {joint_metric} ({JOINT_METRIC_DEFINITIONS[joint_metric]})")
     for n, e in ellipsoids.items():
         click.echo(f"finger {n}: fingertip at {np.round(eqs[n].tip_position * 1e3, 2).tolist()} mm")
         for key, ell in e.all().items():
@@ -276,6 +284,127 @@ def _catalogue(path: Optional[Path]):
     from ..io.catalogue import load_catalogue
 
     return SAMPLE_CATALOGUE if path is None else load_catalogue(path)
+
+
+def _scene(scene: str):
+    from ..io.scene import load_scene
+
+    try:
+        return load_scene(scene)
+    except DesignError as err:
+        raise _Failure(f"{scene}: {err}", EXIT_BAD_INPUT) from None
+
+
+def _contact_line(c) -> str:
+    who = f"{c.finger} {c.body}" if c.finger else c.body
+    return (f"    {who:>16} on {c.object:<10} N = {c.normal_force:8.4f} N, friction {c.friction_force:8.4f} N "
+            f"({c.state}), gap {c.gap * 1e6:+.3f} um")
+
+
+@main.command()
+@click.argument("scene")
+@click.option("--tension-max", type=float, default=None, help="Last motor tension (N); default the scene's.")
+@click.option("--travel-max", type=float, default=None, help="Position control: last total tendon travel (m).")
+@click.option("--steps", type=click.IntRange(1, 10000), default=None, help="Motor steps; default the scene's.")
+@click.option("--friction", type=float, default=None, help="Coulomb coefficient; default the scene's.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write grasp.json, the figures and report.md here.")
+def grasp(scene: str, tension_max: Optional[float], travel_max: Optional[float], steps: Optional[int],
+          friction: Optional[float], as_json: bool, out: Optional[Path]) -> None:
+    """Close the gripper of SCENE on its objects, with contact, friction and the differential."""
+    from ..analysis.grasping import close_on
+
+    model = _scene(scene)
+    _, result = close_on(model, tension_max=tension_max, steps=steps, friction=friction, travel_max=travel_max)
+    data = result.as_dict()
+    if out is not None:
+        folder = _out_dir(out)
+        (folder / "grasp.json").write_text(json.dumps(data, indent=1))
+        from .plotting import plot_grasp
+
+        written = plot_grasp(model, result, folder)
+        (folder / "report.md").write_text(_grasp_report(model, result))
+        written = ["grasp.json", *written, "report.md"]
+    if as_json:
+        click.echo(json.dumps(data))
+    else:
+        last = result.steps[-1]
+        click.echo(f"scene {model.name or scene}: {len(result.steps)} steps ({result.control} control), "
+                   f"{'all converged' if result.converged else 'stopped: ' + last.message}")
+        good = [s for s in result.steps if s.converged]
+        if good:
+            s = good[-1]
+            click.echo(f"  last equilibrium at tension {s.tension:.4g} N, penetration {s.max_penetration * 1e6:.3g} um")
+            for f, name in enumerate(result.finger_names):
+                tip = 1e3 * s.tip_positions[f]
+                click.echo(f"  finger {name}: tension {s.finger_tensions[f]:.4g} N, tendon travel "
+                           f"{1e3 * s.tendon_travel[f]:.3f} mm, fingertip [{tip[0]:.2f}, {tip[1]:.2f}, {tip[2]:.2f}] mm")
+            for c in s.contacts:
+                click.echo(_contact_line(c))
+        if out is not None:
+            click.echo(f"wrote {', '.join(str(folder / w) for w in written)}")
+    if not result.converged:
+        sys.exit(EXIT_NO_EQUILIBRIUM)
+
+
+def _grasp_report(model, result) -> str:
+    lines = [f"# Grasp: {model.name}", "", model.description or "", "",
+             f"{len(result.steps)} steps, {result.control} control; "
+             f"{'all converged' if result.converged else 'stopped: ' + result.steps[-1].message}.", "",
+             "| tension (N) | " + " | ".join(f"{n} travel (mm)" for n in result.finger_names) +
+             " | contacts | total normal force (N) | penetration (um) |",
+             "|---|" + "---|" * len(result.finger_names) + "---|---|---|"]
+    for s in result.steps:
+        if not s.converged:
+            continue
+        lines.append(f"| {s.tension:.4g} | " + " | ".join(f"{1e3 * t:.3f}" for t in s.tendon_travel) +
+                     f" | {len(s.contacts)} | {sum(c.normal_force for c in s.contacts):.4g} | "
+                     f"{s.max_penetration * 1e6:.3g} |")
+    lines += ["", "Forces on the objects, normals from the finger to the object, palm frame, SI units.", ""]
+    return "\n".join(lines)
+
+
+@main.command()
+@click.argument("scene")
+@click.option("--direction", nargs=3, type=float, required=True, metavar="DX DY DZ",
+              help="Direction of the force on the object (palm frame).")
+@click.option("--hold", type=click.Choice(["torque", "position"]), default="torque", show_default=True,
+              help="After closing the motor keeps its torque, or holds its position (non-backdrivable).")
+@click.option("--object", "object_name", default=None, help="The object to load (default: the first free one).")
+@click.option("--friction", type=float, default=None, help="Coulomb coefficient; default the scene's.")
+@click.option("--step", "force_step", type=float, default=1.0, show_default=True, help="Force increment (N).")
+@click.option("--max-force", type=float, default=500.0, show_default=True, help="Stop the search here (N).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write resist.json and report.md here.")
+def resist(scene: str, direction, hold: str, object_name: Optional[str], friction: Optional[float],
+           force_step: float, max_force: float, as_json: bool, out: Optional[Path]) -> None:
+    """Close on SCENE, then raise a force on the object along a direction until the grasp fails."""
+    from ..analysis.grasping import resist as run
+
+    model = _scene(scene)
+    if not force_step > 0 or not max_force > 0:
+        raise DesignError("step", "the force step and the largest force must be positive")
+    result = run(model, direction, hold=hold, object_name=object_name, friction=friction, force_step=force_step,
+                 max_force=max_force)
+    data = result.as_dict()
+    if out is not None:
+        folder = _out_dir(out)
+        (folder / "resist.json").write_text(json.dumps(data, indent=1))
+        rows = "\n".join(f"| {h['force']:.4g} | " + ", ".join(f"{1e3 * v:.4f}" for v in h["object_displacement"]) + " |"
+                         for h in result.history)
+        (folder / "report.md").write_text(
+            f"# Resistance: {model.name}\n\nDirection {list(result.direction)}, motor held by {hold}: largest force "
+            f"{result.max_force:.4g} N, failure: {result.failure}.\n\n| force (N) | object displacement (mm) |\n"
+            f"|---|---|\n{rows}\n")
+    if as_json:
+        click.echo(json.dumps(data))
+    else:
+        click.echo(f"scene {model.name or scene}: largest force {result.max_force:.4g} N along "
+                   f"{np.round(result.direction, 4).tolist()} (motor holding its {hold}); failure: {result.failure}")
+        if result.message:
+            click.echo(f"  the first step it did not hold: {result.message}")
 
 
 @main.command()

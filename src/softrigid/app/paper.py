@@ -30,6 +30,7 @@ from ..mechanics.statics import solve
 CONTACT_STIFFNESS = 1000.0  # N/m: an assumed pad stiffness (the paper gives none)
 TWIST_TORQUES = np.linspace(0.0, 0.2, 5)  # N*m, Fig. 4
 TWIST_TENSION = 8.0  # N, the fixed tension of Fig. 4 (the paper gives none)
+JOINT_METRIC = "section"  # joint rates as bending angles (shear and stretch, which turn no tip, as rad-equivalents)
 
 
 def _angle_to(axis: np.ndarray, reference: np.ndarray) -> float:
@@ -67,7 +68,7 @@ def run_paper(out: Path, echo: Callable[[str], None] = print) -> dict:
         snaps = np.unique(np.linspace(0, len(left.tensions) - 1, 5).round().astype(int))
         for k, s in enumerate(snaps):
             eq = solve(chain, left.tensions[s], model.gripper.gravity, q0=left.q[s]).raise_if_failed()
-            ell = fingertip_ellipsoids(eq, "paper")
+            ell = fingertip_ellipsoids(eq, "paper", JOINT_METRIC)
             tip_z = eq.tip_pose[:3, 2]
             stiff, manip = ell.stiffness_angular, ell.manipulability_angular
             local = {name: eq.tip_pose[:3, i] for i, name in enumerate("xyz")}
@@ -130,7 +131,7 @@ def run_paper(out: Path, echo: Callable[[str], None] = print) -> dict:
         eq = solve(chain, TWIST_TENSION, model.gripper.gravity, tip_loads(chain, None, torque * axis), q0=q)
         eq.raise_if_failed()
         q = eq.q
-        ell = fingertip_ellipsoids(eq, "paper")
+        ell = fingertip_ellipsoids(eq, "paper", JOINT_METRIC)
         twist = float(np.degrees(np.arctan2(eq.tip_pose[:3, 2] @ np.cross(axis, chain.base[:3, 2]),
                                             eq.tip_pose[:3, 2] @ chain.base[:3, 2])))
         rows.append({"torque": float(torque), "tip_position_mm": (eq.tip_position * 1e3).tolist(),
@@ -167,7 +168,8 @@ def _report(s: dict) -> str:
         "Built-in designs `paper_power` and `paper_pinch` (moduli of eqs. 32-33; geometry, masses and routing are",
         "documented assumptions in the design files). The hand configurations are those where the closing",
         "fingertips meet; contact stiffness " f"{s['contact_stiffness_N_per_m']:g} N/m (assumed). Ellipsoids use the",
-        "joint stiffness K, as the paper does (eqs. 27, 31); joint rates are measured as bending angles.", "",
+        "joint stiffness K, as the paper does (eqs. 27, 31); joint rates are measured as bending angles (the",
+        f"`{JOINT_METRIC}` joint metric; the angular manipulability is the same in the `angle` one).", "",
         "## Fig. 3 c, d: angular manipulability and stiffness along the closing", "",
         "![ellipsoids](fig3cd_ellipsoids.png)", "",
         "| configuration | tension (N) | manipulability semi-axes (rad/rad) | stiffness semi-axes (N*m/rad) | stiffest axis |",
@@ -186,8 +188,10 @@ def _report(s: dict) -> str:
         f"Here: NOT reproduced. The stiffest rotation is about the fingertip's local {last_pinch['stiffness_major_axis_nearest_local']} "
         f"axis in the pinch configuration and about local {last_power['stiffness_major_axis_nearest_local']} in the power one",
         "(the lateral bending of the 15 mm wide joints, 3.5 times stiffer than the closing bending about z), and the",
-        "angular manipulability is isotropic (sqrt 3 per joint-angle unit): each joint frees all three rotations",
-        "(kx, ky, kz), so the tip turns equally readily about any axis. The paper's ellipsoids depend on its",
+        "angular manipulability is isotropic (about "
+        f"{last_power['manipulability_angular'][0]:.3g} rad per rad, the square root of the number of constant-strain",
+        "pieces): each piece frees all three rotations (kx, ky, kz), so the tip turns equally readily about any",
+        "axis. The paper's ellipsoids depend on its",
         "joint sections and strain modes, which it does not give; with another section or `strain_modes` in the",
         "design files the same command shows their effect.",
         "",

@@ -167,3 +167,110 @@ def plot_analysis(model, equilibria: dict, ellipsoids: dict, grasp, path: Path) 
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=8)
     return save(fig, path)
+
+
+# ----------------------------------------------------------------------------- grasps
+def _box_outline(pose: np.ndarray, size) -> np.ndarray:
+    """(5, 2) outline in the palm x-y plane of a box's mid-section (size = full edges)."""
+    hx, hy = 0.5 * size[0], 0.5 * size[1]
+    local = np.array([[-hx, -hy, 0, 1], [hx, -hy, 0, 1], [hx, hy, 0, 1], [-hx, hy, 0, 1], [-hx, -hy, 0, 1]])
+    return (pose @ local.T).T[:, :2]
+
+
+def finger_outlines(chain, q) -> list[np.ndarray]:
+    """Outlines (palm x-y, m) of a finger's phalanges and soft-joint pieces, as solids."""
+    from ..mechanics.chain import translation
+
+    state = forward(chain, q)
+    out = []
+    for m, module in enumerate(chain.finger.modules):
+        joint = module.joint
+        section = getattr(joint, "section", None)
+        thickness = float(getattr(section, "thickness", 0.0) or 0.0) or 0.004
+        for e in chain.joint_elements(m):
+            if chain.is_revolute[e]:
+                continue
+            poses, _ = state.section(e, np.linspace(0.0, chain.lengths[e], 5))
+            top = [(g @ np.array([0, thickness / 2, 0, 1]))[:2] for g in poses]
+            bottom = [(g @ np.array([0, -thickness / 2, 0, 1]))[:2] for g in poses][::-1]
+            out.append(np.array(top + bottom + top[:1]))
+        if module.link is not None:
+            link = module.link
+            pose = state.pose(chain.link_frames[m]) @ translation(link.length / 2)
+            out.append(_box_outline(pose, (link.length, link.height)))
+    return out
+
+
+def _shape_outline(shape, pose) -> np.ndarray:
+    from ..geometry import Box, Capsule, Cylinder, Sphere
+
+    if isinstance(shape, Box):
+        return _box_outline(pose, shape.size)
+    if isinstance(shape, (Sphere, Cylinder, Capsule)):
+        t = np.linspace(0, 2 * np.pi, 64)
+        return pose[:2, 3] + shape.radius * np.stack([np.cos(t), np.sin(t)], axis=1)
+    vertices = getattr(shape, "vertices", None)
+    if vertices is not None:
+        from scipy.spatial import ConvexHull
+
+        pts = (pose[:3, :3] @ np.asarray(vertices).T).T[:, :2] + pose[:2, 3]
+        hull = ConvexHull(pts)
+        return pts[list(hull.vertices) + [hull.vertices[0]]]
+    return np.zeros((0, 2))
+
+
+def plot_grasp(scene, grasp, folder: Path, snapshots: int = 3) -> list[str]:
+    """Figures of a grasp: the gripper plane face-on at a few steps, bodies drawn as
+    solids, the objects, and the contact forces on the objects as arrows (their scale
+    stated); and the tendon travel and contact forces along the closing."""
+    from ..mechanics.chain import Chain
+
+    plt = _pyplot()
+    chains = [Chain.from_finger(f) for f in scene.gripper.fingers]
+    good = [s for s in grasp.steps if s.converged]
+    if not good:
+        return []
+    picks = [good[int(round(i))] for i in np.linspace(0, len(good) - 1, min(snapshots, len(good)))]
+    fig, axes = plt.subplots(1, len(picks), figsize=(4.2 * len(picks), 4.4), squeeze=False)
+    biggest = max((c.normal_force for s in picks for c in s.contacts), default=0.0)
+    scale = 0.02 / biggest if biggest > 0 else 0.0  # the largest force drawn 20 mm long
+    palm = getattr(scene.gripper, "palm", None)
+    for ax, s in zip(axes[0], picks):
+        if palm is not None:
+            o = _shape_outline(palm.shape, palm.pose) * 1e3
+            ax.fill(o[:, 0], o[:, 1], color="0.8", lw=0.5, ec="0.4")
+        for i, obj in enumerate(scene.objects):
+            o = _shape_outline(obj.shape, s.solid_poses[i]) * 1e3
+            ax.fill(o[:, 0], o[:, 1], color="#f2d7a0", ec="#a0783c", lw=1.0, alpha=0.9)
+        for f, chain in enumerate(chains):
+            for outline in finger_outlines(chain, s.q[f]):
+                o = outline * 1e3
+                ax.fill(o[:, 0], o[:, 1], color=f"C{f}", alpha=0.55, ec=f"C{f}", lw=0.8)
+        for c in s.contacts:
+            p, n = np.array(c.point) * 1e3, np.array(c.normal)
+            ax.annotate("", xy=p[:2] + 1e3 * scale * c.normal_force * n[:2], xytext=p[:2],
+                        arrowprops=dict(arrowstyle="->", color="crimson", lw=1.2))
+        ax.set_aspect("equal")
+        ax.set_title(f"tension {s.tension:.3g} N, {len(s.contacts)} contacts", fontsize=9)
+        ax.set_xlabel("palm x (mm)")
+        ax.set_ylabel("palm y (mm)")
+    fig.suptitle(f"{scene.name}: gripper plane face-on; arrows: contact forces on the objects "
+                 f"({biggest:.3g} N drawn 20 mm long)" if biggest else f"{scene.name}: gripper plane face-on",
+                 fontsize=9)
+    fig.tight_layout()
+    written = [p.name for p in save(fig, folder / "grasp.png")]
+    plt.close(fig)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6))
+    tension = [s.tension for s in good]
+    for f, name in enumerate(grasp.finger_names):
+        a1.plot(tension, [1e3 * s.tendon_travel[f] for s in good], label=name)
+    a1.set_xlabel("motor tension (N)")
+    a1.set_ylabel("tendon travel (mm)")
+    a1.legend()
+    a2.plot(tension, [sum(c.normal_force for c in s.contacts if c.finger) for s in good])
+    a2.set_xlabel("motor tension (N)")
+    a2.set_ylabel("total finger contact force (N)")
+    fig.tight_layout()
+    written += [p.name for p in save(fig, folder / "grasp_closing.png")]
+    plt.close(fig)
+    return written

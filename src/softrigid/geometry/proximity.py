@@ -18,7 +18,6 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from ..errors import DesignError
-from . import _cylinder as _cyl
 from .shapes import Box, Capsule, ConvexMesh, Cylinder, Plane, Shape, Sphere, bounding_radius, check_shape, support
 
 
@@ -296,6 +295,8 @@ def _polytope_cylinder(a, ga, b: Cylinder, gb):
     worth trying), and for the witness points where neither support is unique (a face or
     a straight edge flat on a disc or along the side).
     """
+    from . import _cylinder as _cyl  # numba: imported on first use
+
     rb, tb = gb[:3, :3], gb[:3, 3]
     large = isinstance(a, ConvexMesh) and len(a.vertices) > 64
     coal = _coal_pair(a, ga, b, gb, _HINT_TOLERANCES) if large else None
@@ -326,6 +327,31 @@ def _polytope_cylinder(a, ga, b: Cylinder, gb):
     return gap, rb @ pa_l + tb, rb @ pb_l + tb, rb @ n
 
 
+def _cylinder_cylinder(a: Cylinder, ga, b: Cylinder, gb):
+    """Two cylinders, exact by :mod:`._cylinder` (coal only for witness points of flat or straight contacts)."""
+    from . import _cylinder as _cyl  # numba: imported on first use
+
+    rb, tb = gb[:3, :3], gb[:3, 3]
+    c, u = rb.T @ (ga[:3, 3] - tb), rb.T @ ga[:3, 2]
+    gap, n = _cyl.cylinder_cylinder(c, u, a.radius, a.length / 2, b.radius, b.length / 2)
+    q = _cyl.cylinder_support(-n, b.radius, b.length / 2, 1e-12)
+    if q is not None:
+        pb_l = q
+        pa_l = q - gap * n
+    else:
+        ra = np.column_stack([_perpendicular(u), np.cross(u, _perpendicular(u)), u])  # A's axes in B's frame
+        qa = _cyl.cylinder_support(ra.T @ n, a.radius, a.length / 2, 1e-12)
+        if qa is not None:
+            pa_l = ra @ qa + c
+        else:
+            coal = _coal_pair(a, ga, b, gb, _HINT_TOLERANCES)
+            pa0 = rb.T @ (coal[1] - tb)
+            h_a = n @ c + a.radius * float(np.linalg.norm(np.cross(n, u))) + a.length / 2 * abs(n @ u)
+            pa_l = pa0 + (h_a - n @ pa0) * n
+        pb_l = pa_l + gap * n
+    return gap, rb @ pa_l + tb, rb @ pb_l + tb, rb @ n
+
+
 # ----------------------------------------------------------------------------- dispatch
 
 
@@ -343,6 +369,7 @@ _CLOSED = {
     (Box, Cylinder): _polytope_cylinder,
     (ConvexMesh, Cylinder): _polytope_cylinder,
     (Capsule, Cylinder): _polytope_cylinder,
+    (Cylinder, Cylinder): _cylinder_cylinder,
 }
 
 
@@ -353,7 +380,7 @@ def method(a: Shape, b: Shape) -> str:
     if ta is Plane and tb is Plane:
         raise DesignError("b", "the distance between two planes is not defined")
     f = _CLOSED.get((ta, tb), _CLOSED.get((tb, ta)))
-    if f is _polytope_cylinder:
+    if f is _polytope_cylinder or f is _cylinder_cylinder:
         return "exact candidates"
     return "closed form" if f is not None else "coal"
 

@@ -1,0 +1,223 @@
+"""Grasping a scene: close the gripper on its objects, then load a held object until the
+grasp fails (:mod:`softrigid.analysis.contact` does the statics of each step).
+
+* :func:`close_on` follows the motor along the scene's closing: in tension control every
+  tendon carries the motor's tension through the differential (a finger that meets the
+  object stops, the other goes on closing); in position control the motor holds the sum
+  of the tendon travels and the fingers share it by equilibrium under one tension.
+* :func:`resist` then holds the motor (its torque, or its position for a
+  non-backdrivable drive) and raises an external force on the object along a direction,
+  step by step with bisection at the first failure, and says how the grasp failed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Optional, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import DesignError
+from ..model.scene import Scene
+from .contact import ContactOptions, ContactSolver, Solid, StepResult
+from .gripper import CompiledGripper
+
+Array = NDArray[np.float64]
+
+
+def solver_for(scene: Scene, friction: Optional[float] = None, options: Optional[ContactOptions] = None) -> ContactSolver:
+    """A :class:`ContactSolver` for the scene: its gripper, objects and palm, its contact law."""
+    contact = scene.contact
+    mu = contact.friction if friction is None else float(friction)
+    if not np.isfinite(mu) or mu < 0:
+        raise DesignError("friction", f"must be finite and >= 0, got {mu!r}")
+    base = options or ContactOptions()
+    compliance = base.compliance
+    if contact.model == "compliant":
+        compliance = 1.0 / float(contact.stiffness)
+    options = replace(base, friction=mu, compliance=compliance)
+    solids = []
+    for o in scene.objects:
+        solids.append(Solid(o.name, o.shape, o.pose, o.fixed, float(o.mass or 0.0), np.asarray(o.center_of_mass)))
+    palm = getattr(scene.gripper, "palm", None)
+    if palm is not None:
+        solids.append(Solid("palm", palm.shape, palm.pose, True))
+    return ContactSolver(CompiledGripper.from_gripper(scene.gripper), solids, options)
+
+
+@dataclass(frozen=True, eq=False)
+class Grasp:
+    """The steps of a closing (or of a load history) on a scene."""
+
+    finger_names: tuple[str, ...]
+    object_names: tuple[str, ...]
+    control: str
+    steps: tuple[StepResult, ...]
+
+    @property
+    def converged(self) -> bool:
+        return all(s.converged for s in self.steps)
+
+    def as_dict(self) -> dict:
+        """The JSON layout of ``softrigid grasp --json``."""
+        return {"steps": [step_dict(self, s) for s in self.steps]}
+
+
+def step_dict(grasp: Grasp, s: StepResult) -> dict:
+    return {
+        "tension": float(s.tension),
+        "converged": bool(s.converged),
+        **({"message": s.message} if s.message else {}),
+        "fingers": [{"name": name, "tension": float(s.finger_tensions[f]), "tendon_travel": float(s.tendon_travel[f]),
+                     "q": [float(v) for v in s.q[f]], "tip_position": [float(v) for v in s.tip_positions[f]]}
+                    for f, name in enumerate(grasp.finger_names)],
+        "contacts": [c.as_dict() for c in s.contacts],
+        "objects": [{"name": name, "position": [float(v) for v in s.solid_poses[i][:3, 3]],
+                     "rotation": [[float(v) for v in row] for row in s.solid_poses[i][:3, :3]]}
+                    for i, name in enumerate(grasp.object_names)],
+    }
+
+
+def close_on(scene: Scene, tension_max: Optional[float] = None, steps: Optional[int] = None,
+             friction: Optional[float] = None, travel_max: Optional[float] = None,
+             solver: Optional[ContactSolver] = None) -> tuple[ContactSolver, Grasp]:
+    """Close the scene's gripper along its motor (or the given ``tension_max`` N /
+    ``travel_max`` m, in ``steps``); stops at the first step without equilibrium (which
+    is reported, the state staying at the last good one)."""
+    motor = scene.motor
+    steps = int(motor.steps if steps is None else steps)
+    if not 1 <= steps <= 10_000:
+        raise DesignError("steps", f"must be in 1..10000, got {steps}")
+    solver = solver or solver_for(scene, friction)
+    # the objects are held in place while the fingers close on them (as a hand places them
+    # for a test); resist() releases the scene's free objects
+    solver.hold(True)
+    names = tuple(f.name for f in scene.gripper.fingers)
+    objects = tuple(o.name for o in scene.objects)
+    position = (travel_max is not None) or (tension_max is None and motor.control == "position")
+    results = []
+    if position:
+        top = float(motor.travel_max if travel_max is None else travel_max)
+        if not np.isfinite(top) or top <= 0:
+            raise DesignError("travel_max", f"must be a positive travel in m, got {top!r}")
+        for travel in np.linspace(top / steps, top, steps):
+            results.append(solver.step(travel=travel))
+            if not results[-1].converged:
+                break
+    else:
+        top = float(motor.tension_max if tension_max is None else tension_max)
+        if not np.isfinite(top) or top <= 0:
+            raise DesignError("tension_max", f"must be a positive tension in N, got {top!r}")
+        for t in np.linspace(top / steps, top, steps):
+            results.append(solver.step(tensions=scene.gripper.tensions(t)))
+            if not results[-1].converged:
+                break
+    return solver, Grasp(names, objects, "position" if position else "tension", tuple(results))
+
+
+FAILURES = ("slip", "finger opening", "ejected", "loss of equilibrium", "none")
+
+
+@dataclass(frozen=True, eq=False)
+class Resistance:
+    """How much a grasp holds along a direction, and how it failed.
+
+    ``max_force`` N: the largest external force held (on top of the object's weight);
+    ``failure``: one of :data:`FAILURES` (``"none"``: held up to the search's limit);
+    ``history``: the force, the object's displacement (m, palm frame) and the contacts at
+    every held step.
+    """
+
+    direction: Array
+    hold: str
+    max_force: float
+    failure: str
+    message: str
+    history: tuple[dict, ...]
+
+    def as_dict(self) -> dict:
+        return {"direction": [float(v) for v in self.direction], "hold": self.hold, "max_force": float(self.max_force),
+                "failure": self.failure, "message": self.message, "history": list(self.history)}
+
+
+def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", object_name: Optional[str] = None,
+           friction: Optional[float] = None, force_step: float = 1.0, resolution: float = 0.05,
+           max_force: float = 500.0, max_steps: int = 400, closing: Optional[tuple[ContactSolver, Grasp]] = None
+           ) -> Resistance:
+    """Close on the scene, hold the motor, raise a force on the object along ``direction``.
+
+    ``hold``: ``"torque"`` (the motor keeps its tension) or ``"position"`` (it keeps the
+    sum of the travels: a non-backdrivable drive). The force rises by ``force_step`` N,
+    halved at each failure down to ``resolution`` N; at most ``max_steps`` solves and
+    ``max_force`` N.
+    """
+    d = np.asarray(direction, dtype=float)
+    if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
+        raise DesignError("direction", "must be three finite numbers, not all zero")
+    d = d / np.linalg.norm(d)
+    if hold not in ("torque", "position"):
+        raise DesignError("hold", f"must be torque or position, got {hold!r}")
+    free = [i for i, o in enumerate(scene.objects) if not o.fixed]
+    names = [o.name for o in scene.objects]
+    if object_name is not None:
+        if object_name not in names:
+            raise DesignError("object", f"no object {object_name!r} in the scene (objects: {', '.join(names)})")
+        target = names.index(object_name)
+        if target not in free:
+            raise DesignError("object", f"object {object_name!r} is fixed: only a free object can be pulled")
+    elif free:
+        target = free[0]
+    else:
+        raise DesignError("objects", "the scene has no free object to load")
+    solver, grasp = closing or close_on(scene, friction=friction)
+    if not grasp.steps or not grasp.steps[-1].converged:
+        last = grasp.steps[-1].message if grasp.steps else "no step"
+        return Resistance(d, hold, 0.0, "loss of equilibrium", f"the closing failed: {last}", ())
+    travel = solver.travel
+    tensions = solver.finger_tensions.copy()
+    released = solver.release([o.name for o in scene.objects if not o.fixed])
+    if not released.converged:
+        return Resistance(d, hold, 0.0, "loss of equilibrium", f"the released object finds no equilibrium: "
+                          f"{released.message}", ())
+    start = released.solid_poses[target][:3, 3].copy()
+    # a load step the grasp cannot hold has no equilibrium: give up on it sooner
+    solver.problem.options = replace(solver.problem.options,
+                                     solver=replace(solver.problem.options.solver, max_evaluations=300))
+
+    n_obj = len(solver.problem.solids)
+    history: list[dict] = []
+    force, step, last_ok = 0.0, float(force_step), released
+    message = ""
+    for _ in range(max_steps):
+        if force >= max_force or step < resolution:
+            break
+        trial = min(force + step, max_force)
+        external = np.zeros((n_obj, 3))
+        external[target] = trial * d
+        res = solver.step(travel=travel, external=external) if hold == "position" else \
+            solver.step(tensions=tensions, external=external)
+        if res.converged:
+            force, last_ok = trial, res
+            history.append({"force": trial,
+                            "object_displacement": [float(v) for v in res.solid_poses[target][:3, 3] - start],
+                            "contacts": [c.as_dict() for c in res.contacts]})
+        else:
+            message = res.message
+            step *= 0.5
+    failure = "none" if force >= max_force else _failure(last_ok, names[target], scene, start, target)
+    return Resistance(d, hold, force, failure, message, tuple(history))
+
+
+def _failure(last: StepResult, target: str, scene: Scene, start: Array, index: int) -> str:
+    """How the grasp failed, judged from the last state it held."""
+    fingers = [f.name for f in scene.gripper.fingers]
+    touching = [c for c in last.contacts if c.object == target and c.finger]
+    if not touching:
+        return "ejected"
+    if any(not any(c.finger == f for c in touching) for f in fingers):
+        return "finger opening"
+    mu = scene.contact.friction
+    if any(c.state == "slip" or c.friction_force >= 0.95 * mu * c.normal_force for c in touching):
+        return "slip"
+    return "loss of equilibrium"

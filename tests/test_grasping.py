@@ -1,0 +1,75 @@
+"""Closing on objects through the differential, and the loads a grasp holds (softrigid.analysis.grasping)."""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from softrigid.analysis.grasping import close_on, resist
+from softrigid.app.cli import main
+from softrigid.examples import scene_path
+from softrigid.io.scene import load_scene, loads_scene
+
+
+def off_centre_scene(dx: float, control: str = "tension") -> object:
+    """The built-in power cylinder scene, its cylinder moved ``dx`` toward the left finger and held."""
+    text = scene_path("paper_power_cylinder").read_text()
+    text = text.replace("position = [0.0, 0.0425, 0.0]", f"position = [{dx}, 0.0425, 0.0]")
+    text = text.replace('design = "designs/paper_power_wide.toml"',
+                        f'design = "{scene_path("paper_power_cylinder").parent / "designs" / "paper_power_wide.toml"}"')
+    if control == "position":
+        text = text.replace('control = "tension"', 'control = "position"').replace("tension_max = 12.0", "travel_max = 0.007")
+    return loads_scene(text)
+
+
+def test_grasp_json_follows_the_contract():
+    res = CliRunner().invoke(main, ["grasp", "paper_power_cylinder", "--tension-max", "8", "--steps", "8", "--json"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.output)
+    step = data["steps"][-1]
+    assert set(step) >= {"tension", "converged", "fingers", "contacts", "objects"}
+    assert set(step["fingers"][0]) == {"name", "tension", "tendon_travel", "q", "tip_position"}
+    assert step["contacts"], "the fingers reach the cylinder by 8 N"
+    assert set(step["contacts"][0]) == {"finger", "body", "object", "point", "normal", "gap", "normal_force",
+                                        "friction_force", "state"}
+    assert set(step["objects"][0]) == {"name", "position", "rotation"}
+    for c in step["contacts"]:
+        assert c["gap"] > -1e-6 and c["normal_force"] > 0 and c["friction_force"] <= 0.5 * c["normal_force"] * (1 + 1e-9)
+        assert c["body"].split(":")[0] in ("link", "joint") and c["object"] == "cylinder"
+
+
+def test_differential_off_centre_object_is_met_by_one_finger_then_both():
+    """Tension control: every tendon carries the motor's tension; the finger that meets
+    the object first stops (its travel grows less), the other goes on closing."""
+    _, grasp = close_on(off_centre_scene(-0.004), tension_max=12.0, steps=24)
+    assert grasp.converged
+    first = [next((k for k, s in enumerate(grasp.steps) if any(c.finger == f for c in s.contacts)), None)
+             for f in grasp.finger_names]
+    left, right = first
+    assert left is not None and right is not None and left < right
+    for s in grasp.steps:
+        assert np.allclose(s.finger_tensions, s.tension)  # the differential: equal tensions
+        assert s.max_penetration < 1e-6
+    last = grasp.steps[-1]
+    assert last.tendon_travel[0] < last.tendon_travel[1]  # the blocked finger travels less
+
+
+def test_position_control_shares_the_travel_by_equilibrium():
+    _, grasp = close_on(off_centre_scene(-0.004, "position"), steps=7)
+    assert grasp.converged and grasp.control == "position"
+    for k, s in enumerate(grasp.steps, start=1):
+        assert abs(s.tendon_travel.sum() - 0.007 * k / 7) < 1e-9  # the motor holds the sum
+        assert np.allclose(s.finger_tensions, s.finger_tensions[0]) and s.finger_tensions[0] > 0
+    assert grasp.steps[-1].finger_tensions[0] > grasp.steps[0].finger_tensions[0]
+
+
+def test_a_pinch_pulled_out_of_its_plane_holds_at_most_friction_times_the_normal_forces():
+    """The bound of Coulomb friction: along the fingers' width (palm z), nothing but the
+    friction forces resist, so the force held never exceeds mu * sum of normal forces."""
+    scene = load_scene("paper_pinch_cube")
+    held = resist(scene, (0.0, 0.0, 1.0), force_step=0.1, resolution=0.02)
+    assert held.failure == "slip" and held.max_force > 0
+    last = held.history[-1]["contacts"]
+    normal = sum(c["normal_force"] for c in last if c["finger"])
+    assert held.max_force <= scene.contact.friction * normal * (1 + 1e-6)
