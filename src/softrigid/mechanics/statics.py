@@ -589,7 +589,7 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
     flat_loads = [Wrench(l.frame, np.broadcast_to(l.force, batch + (3,)).reshape(size, 3),
                          np.broadcast_to(l.moment, batch + (3,)).reshape(size, 3), l.point, l.follower) for l in loads]
     settings = options.settings
-    backend = backend_for(options.backend, size)
+    backend = backend_for(options.backend, size, chain.n_element_dof)
     evaluate, data = _evaluator(chain, backend, tension, gravity, flat_loads, kscale)
     if backend == "compiled":
         from . import compiled
@@ -672,17 +672,25 @@ or steps of a sweep) use the compiled kernel: loading it costs ~0.5 s per proces
 equilibrium."""
 
 
-def backend_for(backend: str, work: int) -> str:
-    """``"compiled"`` or ``"numpy"`` for a problem of ``work`` equilibria.
+def backend_for(backend: str, work: int, variables: int = 0) -> str:
+    """``"compiled"`` or ``"numpy"`` for a problem of ``work`` equilibria of ``variables``
+    element variables each.
 
-    ``"auto"`` is ``"compiled"`` when ``work >= COMPILED_MIN_WORK`` and ``"numpy"``
-    otherwise: a rule of the problem alone, never of what the process did before.
+    ``"auto"`` is ``"compiled"`` when ``work >= COMPILED_MIN_WORK`` or ``variables >
+    COMPILED_MIN_VARIABLES`` (a polynomial joint or many pieces: the numpy reference
+    then costs tens of ms per evaluation), and ``"numpy"`` otherwise: a rule of the
+    problem alone, never of what the process did before.
     """
     if backend not in ("auto", "compiled", "numpy"):
         raise DesignError("backend", f"unknown backend {backend!r}; use auto, compiled or numpy")
     if backend != "auto":
         return backend
-    return "compiled" if work >= COMPILED_MIN_WORK else "numpy"
+    return "compiled" if work >= COMPILED_MIN_WORK or variables > COMPILED_MIN_VARIABLES else "numpy"
+
+
+COMPILED_MIN_VARIABLES = 72
+"""With ``backend="auto"``, chains of more element variables than this use the compiled
+kernel whatever the batch (the built-in examples have 36)."""
 
 
 resolve_backend = backend_for
