@@ -626,14 +626,16 @@ def _bind(function, name: str, bound: dict, calls: dict):
             raise AssertionError(f"the driver no longer calls {old!r}")
         source = source.replace(old, new)
     first_line = inspect.getsourcelines(function)[1]
-    namespace = dict(vars(_driver), **bound)
+    namespace = dict(vars(_driver), scaled_norm=scaled_norm, gauss_solve=gauss_solve, **bound)
     # keep the driver's file and line numbers, so that tracebacks and numba's cache point at it
     exec(compile("\n" * (first_line - 1) + source, _driver.__file__, "exec"), namespace)
     return namespace[name]
 
 
+scaled_norm = njit(cache=True, nogil=True)(_driver.scaled_norm)
+gauss_solve = njit(cache=True, nogil=True)(_driver.gauss_solve)
 drive = njit(cache=True, nogil=True)(_bind(_driver.drive, "drive_statics",
-                                           {"evaluate": statics_member, "linsolve": _driver.gauss_solve}, {}))
+                                           {"evaluate": statics_member, "linsolve": gauss_solve}, {}))
 """The driver compiled with the statics evaluator and the small dense solver bound:
 ``drive(data, member, x, scale, settings, r, a)``."""
 _drive_chunk = njit(cache=True, nogil=True)(_bind(

@@ -3,7 +3,8 @@
 Written once, in the subset of Python that numba compiles, and run two ways:
 
 * compiled (``numba.njit``) with a compiled evaluator, by the ``"compiled"`` backend;
-* interpreted (the plain Python functions below) with any Python evaluator: the
+* interpreted (the plain Python functions below: importing this module imports no
+  numba) with any Python evaluator: the
   ``"numpy"`` reference backend, and problems assembled in Python on top of the
   finger forces (contact, position control).
 
@@ -28,7 +29,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from numba import njit
 
 STATUS_CONVERGED = 0
 STATUS_STEP_UNDERFLOW = 1
@@ -43,7 +43,6 @@ CAUSE_NOT_FINITE = 2
 CAUSE_ITERATIONS = 3
 
 
-@njit(cache=True)
 def scaled_norm(r, scale):
     """``max |r_i scale_i|``, NaN-safe (a NaN gives NaN)."""
     out = 0.0
@@ -54,7 +53,6 @@ def scaled_norm(r, scale):
     return out
 
 
-@njit(cache=True)
 def gauss_solve(a, b, work, out):
     """Solve ``a out = b`` by Gaussian elimination with partial pivoting.
 
