@@ -648,10 +648,12 @@ def drive_batch(data, x, scale, settings, first=0, threads=None):
     members split in contiguous chunks over ``threads`` threads (default: the machine's
     cores; the kernel releases the GIL). The members are independent: the result does
     not depend on the number of threads."""
+    batch = x.shape[0]
+    if batch < 16 or threads == 1:
+        return _drive_chunk(data, x, scale, settings, first)
     import os
     from concurrent.futures import ThreadPoolExecutor
 
-    batch = x.shape[0]
     threads = max(1, min(threads or os.cpu_count() or 1, batch // 8 or 1))
     if threads == 1:
         return _drive_chunk(data, x, scale, settings, first)

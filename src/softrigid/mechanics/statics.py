@@ -762,7 +762,8 @@ def _min_real_eigenvalue(kt: Array) -> Array:
         return out
     if kt.size == 0:
         return np.zeros(kt.shape[:-2])
-    sym = np.allclose(kt, np.swapaxes(kt, -1, -2), rtol=1e-9, atol=1e-12 * np.abs(kt).max())
+    big = np.abs(kt).max()
+    sym = np.abs(kt - np.swapaxes(kt, -1, -2)).max() <= 1e-12 * big + 1e-9 * big
     if sym:
         return np.linalg.eigvalsh(0.5 * (kt + np.swapaxes(kt, -1, -2)))[..., 0]
     return np.linalg.eigvals(kt).real.min(axis=-1)
