@@ -404,6 +404,7 @@ class ContactProblem:
                     tip = states[f].element_tips[body.element]
                     loads[f].append(Wrench(Frame(body.element), force=sign * force_b, point=_local(tip, point)))
                     a[cols, row:row + 3] += sign * jac.T @ basis
+            self._rolling(cand, sa, ga, sb, gb, prox, force_b, states, poses, a)
             # complementarity rows
             lam_n, lam_t = mult[c, 0], mult[c, 1:]
             comp = o.compliance
@@ -471,6 +472,63 @@ class ContactProblem:
             r[cols.start + 3] += self.external_moment_from[i] + lam * (self.external_moment[i] - self.external_moment_from[i])
             a[cols.start + 3, cols.start + 3] += self.axis @ np.cross(np.cross(self.axis, arm), load)
 
+    def _angular_jacobian(self, body: _Body, states) -> tuple[slice, Array]:
+        """Columns of ``x`` and the (3, k) Jacobian of the body's angular velocity."""
+        if body.kind == "solid":
+            if body.solid not in self.free:
+                return slice(0, 0), np.zeros((3, 0))
+            k = self.free.index(body.solid)
+            j = np.zeros((3, 4))
+            j[:, 3] = self.axis
+            return slice(self.n_q + 4 * k, self.n_q + 4 * k + 4), j
+        f = body.finger
+        jac = states[f].spatial_jacobian(Frame(body.element))[:3]
+        return slice(self.q_start[f], self.q_start[f + 1]), jac
+
+    def _rolling(self, cand, sa, ga, sb, gb, prox, force_b, states, poses, a) -> None:
+        """The contact point slides on a flat face of body a as a rolls on a curved b
+        (radius rho along the face's tangent t): ``ds = t.(v_b - v_a) + rho (n x t).(w_b - w_a)``
+        (the rolling kinematics of a flat face on a curved surface). The forces then act
+        at a moving point: their moments change by ``ds (t x F)``, on both bodies."""
+        if not isinstance(sa, Box) or cand.a.kind == "solid":
+            return
+        rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal)
+        if rho is None:
+            return
+        n = prox.normal
+        t = np.cross(ga[:3, 2], n)
+        if np.linalg.norm(t) < 1e-9:
+            return
+        t /= np.linalg.norm(t)
+        local = ga[:3, :3].T @ (prox.point_a - ga[:3, 3])
+        half = 0.5 * np.asarray(sa.size)
+        along = ga[:3, :3].T @ t
+        i = int(np.argmax(np.abs(along)))
+        if abs(local[i]) >= half[i] * (1 - 1e-9):  # at an edge of the face: the point stays there
+            return
+        ds = np.zeros(self.size)
+        cols_a, ja = self._point_jacobian(cand.a, prox.point_a, states, poses)
+        cols_b, jb = self._point_jacobian(cand.b, prox.point_b, states, poses)
+        wcols_a, wa = self._angular_jacobian(cand.a, states)
+        wcols_b, wb = self._angular_jacobian(cand.b, states)
+        nt = np.cross(n, t)
+        ds[cols_b] += t @ jb
+        ds[cols_a] -= t @ ja
+        ds[wcols_b] += rho * (nt @ wb)
+        ds[wcols_a] -= rho * (nt @ wa)
+        for body, sign in ((cand.a, -1.0), (cand.b, 1.0)):
+            moment = np.cross(t, sign * force_b)  # d(moment)/ds of the force on this body
+            wcols, w = self._angular_jacobian(body, states)
+            if w.shape[1]:
+                a[wcols] += np.outer(w.T @ moment, ds)
+        # the normal is a's face normal: it turns with a, and the normal force with it
+        lam_n = float(force_b @ n)
+        skew = np.array([[0, -n[2], n[1]], [n[2], 0, -n[0]], [-n[1], n[0], 0]])
+        if wa.shape[1]:
+            a[cols_a, wcols_a] += ja.T @ (lam_n * skew) @ wa
+            if jb.shape[1]:
+                a[cols_b, wcols_a] -= jb.T @ (lam_n * skew) @ wa
+
     def scale(self) -> Array:
         """Residual scales: joint rows as the finger solver; object rows per N (1e-6 m/N),
         contact rows to m (``1/rho``: the tolerance is then a gap or a slip in m)."""
@@ -483,6 +541,31 @@ class ContactProblem:
 
 
 _POINT = Sphere(1e-9)
+
+
+def _radius_along(shape, pose, point, z_a, normal) -> Optional[float]:
+    """Radius of curvature (m) of ``shape``'s surface at ``point`` along the tangent
+    ``z_a x normal``; None where it is flat (a face) or not known."""
+    t = np.cross(z_a, normal)
+    if np.linalg.norm(t) < 1e-12:
+        return None
+    t /= np.linalg.norm(t)
+    if isinstance(shape, Sphere):
+        return float(shape.radius)
+    if isinstance(shape, (Cylinder, Capsule)):
+        axis = pose[:3, 2]
+        height = float(axis @ (point - pose[:3, 3]))
+        if isinstance(shape, Cylinder) and abs(height) >= 0.5 * shape.length * (1 - 1e-9):
+            return None  # on a flat end
+        if isinstance(shape, Capsule) and abs(height) > 0.5 * shape.length:
+            return float(shape.radius)  # on a spherical cap
+        across = 1.0 - float(t @ axis) ** 2
+        return float(shape.radius) / across if across > 1e-9 else None
+    if isinstance(shape, Box):  # on an edge or a corner: a sharp one (radius 0); on a face: flat
+        local = np.abs(pose[:3, :3].T @ (point - pose[:3, 3]))
+        on = local >= 0.5 * np.asarray(shape.size) * (1 - 1e-6)
+        return 0.0 if on.sum() >= 2 else None
+    return None
 
 
 def _half_width(shape) -> float:

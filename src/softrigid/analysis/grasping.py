@@ -143,14 +143,16 @@ class Resistance:
 
 def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", object_name: Optional[str] = None,
            friction: Optional[float] = None, force_step: float = 1.0, resolution: float = 0.05,
+           relative: float = 0.01,
            max_force: float = 500.0, max_steps: int = 400, closing: Optional[tuple[ContactSolver, Grasp]] = None
            ) -> Resistance:
     """Close on the scene, hold the motor, raise a force on the object along ``direction``.
 
     ``hold``: ``"torque"`` (the motor keeps its tension) or ``"position"`` (it keeps the
     sum of the travels: a non-backdrivable drive). The force rises by ``force_step`` N,
-    halved at each failure down to ``resolution`` N; at most ``max_steps`` solves and
-    ``max_force`` N.
+    the step doubled after each load held and halved after each one not held, until it
+    is below ``resolution`` N or ``relative`` of the force held: the largest force held
+    is then known to within that step. At most ``max_steps`` solves and ``max_force`` N.
     """
     d = np.asarray(direction, dtype=float)
     if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
@@ -183,14 +185,14 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
     start = released.solid_poses[target][:3, 3].copy()
     # a load step the grasp cannot hold has no equilibrium: give up on it sooner
     solver.problem.options = replace(solver.problem.options,
-                                     solver=replace(solver.problem.options.solver, max_evaluations=300))
+                                     solver=replace(solver.problem.options.solver, max_evaluations=200))
 
     n_obj = len(solver.problem.solids)
     history: list[dict] = []
     force, step, last_ok = 0.0, float(force_step), released
     message = ""
     for _ in range(max_steps):
-        if force >= max_force or step < resolution:
+        if force >= max_force or step < max(resolution, relative * force):
             break
         trial = min(force + step, max_force)
         external = np.zeros((n_obj, 3))
@@ -199,6 +201,7 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
             solver.step(tensions=tensions, external=external)
         if res.converged:
             force, last_ok = trial, res
+            step *= 2.0  # the force grows geometrically until the grasp fails, then bisects
             history.append({"force": trial,
                             "object_displacement": [float(v) for v in res.solid_poses[target][:3, 3] - start],
                             "contacts": [c.as_dict() for c in res.contacts]})
