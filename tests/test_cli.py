@@ -93,7 +93,7 @@ def test_analyze_json_holds_ellipsoids_and_grasp(tmp_path):
 
 
 def test_paper_regenerates_section_three(tmp_path):
-    res = run("paper", "--out", str(tmp_path))
+    res = run("paper", "--out", str(tmp_path), "--no-table-1")
     assert res.exit_code == 0, res.output
     for name in ("fig3cd_ellipsoids.png", "fig3ef_grasp_stiffness.png", "fig4_twist.png", "report.md", "section3.json"):
         assert (tmp_path / name).exists(), name

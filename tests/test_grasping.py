@@ -19,7 +19,7 @@ def off_centre_scene(dx: float, control: str = "tension") -> object:
     text = text.replace('design = "designs/paper_power_wide.toml"',
                         f'design = "{scene_path("paper_power_cylinder").parent / "designs" / "paper_power_wide.toml"}"')
     if control == "position":
-        text = text.replace('control = "tension"', 'control = "position"').replace("tension_max = 12.0", "travel_max = 0.007")
+        text = text.replace('control = "tension"', 'control = "position"').replace("tension_max = 12.0", "travel_max = 0.012")
     return loads_scene(text)
 
 
@@ -56,10 +56,10 @@ def test_differential_off_centre_object_is_met_by_one_finger_then_both():
 
 
 def test_position_control_shares_the_travel_by_equilibrium():
-    _, grasp = close_on(off_centre_scene(-0.004, "position"), steps=7)
+    _, grasp = close_on(off_centre_scene(-0.004, "position"), steps=12)
     assert grasp.converged and grasp.control == "position"
     for k, s in enumerate(grasp.steps, start=1):
-        assert abs(s.tendon_travel.sum() - 0.007 * k / 7) < 1e-9  # the motor holds the sum
+        assert abs(s.tendon_travel.sum() - 0.012 * k / 12) < 1e-9  # the motor holds the sum
         assert np.allclose(s.finger_tensions, s.finger_tensions[0]) and s.finger_tensions[0] > 0
     assert grasp.steps[-1].finger_tensions[0] > grasp.steps[0].finger_tensions[0]
 
@@ -73,3 +73,23 @@ def test_a_pinch_pulled_out_of_its_plane_holds_at_most_friction_times_the_normal
     last = held.history[-1]["contacts"]
     normal = sum(c["normal_force"] for c in last if c["finger"])
     assert held.max_force <= scene.contact.friction * normal * (1 + 1e-6)
+
+
+def test_table_one_reports_measured_predicted_and_ratio(monkeypatch):
+    """The report section's arithmetic (the predictions themselves are the resist tests above)."""
+    from softrigid.app import table1
+
+    def fake(scene, direction, tension, friction=None):
+        return {"tension": tension, "friction": 0.5 if friction is None else friction,
+                "max_force": 2.0 * tension, "failure": "slip"}
+
+    monkeypatch.setattr(table1, "_predict", fake)
+    table = table1.predict_table_one(echo=lambda _: None)
+    keys = [r["key"] for r in table["rows"]]
+    assert keys == ["power_payload", "power_horizontal", "pinch_horizontal", "power_in_plane"]
+    power = table["rows"][0]
+    assert [p["tension"] for p in power["tension_sweep"]] == [12.0, 24.0, 48.0]
+    assert [p["friction"] for p in power["friction_sweep"]] == [0.3, 0.8]
+    text = table1.table_one_markdown(table)
+    assert "| power grasp, payload (pull away from the palm) | 43 | 24 | 0.558 | slip | 12 |" in text
+    assert "0.06 / 0.12 / 0.24" in text  # the motor torque of 12 N on 5, 10, 20 mm pulleys

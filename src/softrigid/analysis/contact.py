@@ -241,6 +241,7 @@ class ContactProblem:
         self.n_q = int(self.q_start[-1])
         self.n_u = 4 * len(self.free)
         self.candidates: list[_Candidate] = []
+        self._radii: dict = {}
         self.position = False  # motor control: False tension, True position (sum of travels held)
         self.travel = 0.0
         self.travel_from = 0.0
@@ -294,6 +295,29 @@ class ContactProblem:
                 if not (self.solids[a.solid].fixed and self.solids[b.solid].fixed):
                     yield a, b
 
+    def _sphere(self, body: _Body, states, solids) -> tuple[Array, float]:
+        """A sphere (centre, radius) holding the body, from its attachment frame only."""
+        key = id(body)
+        radius = self._radii.get(key)
+        if body.kind == "solid":
+            solid = solids[body.solid]
+            if radius is None:
+                from ..geometry import Plane
+
+                radius = self._radii[key] = np.inf if isinstance(solid.shape, Plane) else \
+                    bounding_radius(solid.shape) + (float(np.linalg.norm(solid.shape.vertices.mean(axis=0)))
+                                                    if isinstance(solid.shape, ConvexMesh) else 0.0)
+            return solid.pose[:3, 3], radius
+        chain = self.chains[body.finger]
+        if radius is None:
+            if body.kind == "link":
+                extent = float(np.linalg.norm([body.size[0], body.size[1] / 2, body.size[2] / 2]))
+            else:
+                thickness, width = _joint_section(chain, body.element)
+                extent = float(chain.lengths[body.element] + np.hypot(thickness / 2, width / 2))
+            radius = self._radii[key] = extent
+        return states[body.finger].element_tips[body.element][:3, 3], radius
+
     def _attachment(self, body: _Body, states, solids) -> Array:
         if body.kind == "solid":
             return solids[body.solid].pose
@@ -308,13 +332,13 @@ class ContactProblem:
         geo = self._geometry(states, solids)
         found = []
         for a, b in self._pairs():
+            # a cheap sphere test on the attachment frames first (no body geometry)
+            ca, ra = self._sphere(a, states, solids)
+            cb, rb = self._sphere(b, states, solids)
+            if np.linalg.norm(ca - cb) > ra + rb + margin + 1e-9:
+                continue
             sa, ga = geo[id(a)]
             sb, gb = geo[id(b)]
-            reach = bounding_radius(sa) + bounding_radius(sb) + margin
-            ca = ga[:3, 3] if not isinstance(sa, ConvexMesh) else sa.vertices.mean(axis=0)
-            cb = gb[:3, 3] if not isinstance(sb, ConvexMesh) else sb.vertices.mean(axis=0)
-            if np.linalg.norm(ca - cb) > reach + 1e-9 and not _unbounded(sa, sb):
-                continue
             prox = distance(sa, ga, sb, gb)
             if prox.gap > margin:
                 continue

@@ -28,7 +28,7 @@ SynGrasp orders wrenches ``[force; moment]``: ``P K_grasp P^T`` with
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Optional, Sequence
 
 import numpy as np
@@ -41,7 +41,7 @@ from .ellipsoids import DEFAULT_JOINT_METRIC, STIFFNESS_MODELS, joint_compliance
 from ..errors import DesignError
 from .gripper import CompiledGripper
 from ..mechanics.kinematics import forward
-from ..mechanics.statics import Equilibrium, tendon_gradient
+from ..mechanics.statics import Equilibrium, Wrench, generalized_forces, tendon_gradient
 
 Array = NDArray[np.float64]
 
@@ -57,19 +57,24 @@ class Contact:
         link: module index of the phalanx (``-1``: the last one).
         fraction: position along the link, 0 (proximal end) to 1 (distal end).
         surface: on the closing-side surface (``y = height / 2``) when true, else on the axis.
+        across: position across the link's width, -1 (``z = -width / 2``) to 1
+            (``z = width / 2``); 0 the middle (the two ends of a line contact are -1 and 1).
     """
 
     finger: str
     link: int = -1
     fraction: float = 1.0
     surface: bool = True
+    across: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.fraction <= 1.0:
             raise DesignError("contact.fraction", f"must lie in [0, 1], got {self.fraction:g}")
+        if not -1.0 <= self.across <= 1.0:
+            raise DesignError("contact.across", f"must lie in [-1, 1], got {self.across:g}")
 
     def label(self) -> str:
-        return f"{self.finger}:{self.link}:{self.fraction:g}"
+        return f"{self.finger}:{self.link}:{self.fraction:g}" + (f":{self.across:g}" if self.across else "")
 
 
 def fingertip_contacts(model: CompiledGripper) -> list[Contact]:
@@ -87,7 +92,7 @@ def phalanx_contacts(model: CompiledGripper) -> list[Contact]:
 
 
 def parse_contacts(spec: str, model: CompiledGripper) -> list[Contact]:
-    """``"fingertips"``, ``"phalanges"`` or a list ``finger:link:fraction[,...]`` (``finger:tip``)."""
+    """``"fingertips"``, ``"phalanges"`` or a list ``finger:link:fraction[:across][,...]`` (``finger:tip``)."""
     if spec == "fingertips":
         return fingertip_contacts(model)
     if spec == "phalanges":
@@ -98,8 +103,9 @@ def parse_contacts(spec: str, model: CompiledGripper) -> list[Contact]:
         try:
             if len(parts) == 2 and parts[1] == "tip":
                 out.append(Contact(parts[0], -1, 1.0))
-            elif len(parts) == 3:
-                out.append(Contact(parts[0], int(parts[1]), float(parts[2])))
+            elif len(parts) in (3, 4):
+                out.append(Contact(parts[0], int(parts[1]), float(parts[2]),
+                                   across=float(parts[3]) if len(parts) == 4 else 0.0))
             else:
                 raise ValueError
         except ValueError:
@@ -119,7 +125,9 @@ def _contact_frame(chain, contact: Contact) -> tuple[Frame, Array]:
     frame = chain.link_frames[link]
     length = module.link.length if module.link is not None else 0.0
     height = module.link.height if module.link is not None else 0.0
-    return frame, np.array([contact.fraction * length, height / 2 if contact.surface else 0.0, 0.0])
+    width = module.link.width if module.link is not None else 0.0
+    return frame, np.array([contact.fraction * length, height / 2 if contact.surface else 0.0,
+                            contact.across * width / 2])
 
 
 @dataclass(frozen=True)
@@ -137,6 +145,14 @@ class GraspAnalysis:
     grasp_stiffness: Array  # (6, 6)
     grasp_stiffness_underactuated: Array  # (6, 6), motor locked through the actuation
     singular_values: Array  # of G, descending
+    # computed contacts (:func:`analyze_step`); zero / empty for assumed ones
+    geometric_stiffness: Array = field(default_factory=lambda: np.zeros((6, 6)))  # added to both stiffnesses
+    geometric_material: Optional[Array] = None  # (6, 6) forces fixed at material points (unsymmetrized)
+    geometric_rolling: Optional[Array] = None  # (6, 6) the contacts rolling on curved surfaces (unsymmetrized)
+    contact_forces: Optional[Array] = None  # (nc, 3) on the object, palm frame
+    contact_wrench: Optional[Array] = None  # (6,) their net wrench about the object point
+    rolling_contacts: tuple[str, ...] = ()  # per contact: the features, or why it was left at material points
+    finger_residuals: Optional[dict] = None  # max |r| of each finger's balance with the contact forces (N*m, N)
 
     @property
     def min_singular_value(self) -> float:
@@ -160,6 +176,22 @@ class GraspAnalysis:
             "grasp_stiffness_underactuated": self.grasp_stiffness_underactuated.tolist(),
             "quality": {"min_singular_value": self.min_singular_value, "isotropy": self.isotropy,
                         "singular_values": self.singular_values.tolist()},
+            **({} if self.contact_forces is None else self._computed_dict()),
+        }
+
+    def _computed_dict(self) -> dict:
+        return {
+            "computed_contacts": [c.to_dict() for c in self.contacts],
+            "contact_wrench": self.contact_wrench.tolist(),
+            "geometric_stiffness": {
+                "added": self.geometric_stiffness.tolist(),
+                "material_points": self.geometric_material.tolist(),
+                "rolling": self.geometric_rolling.tolist(),
+                "rolling_contacts": list(self.rolling_contacts),
+                "note": "included in grasp_stiffness and grasp_stiffness_underactuated: the symmetric part of "
+                        "material_points + rolling",
+            },
+            "finger_residuals": self.finger_residuals,
         }
 
 
@@ -196,30 +228,46 @@ def analyze_grasp(model: CompiledGripper, equilibria: dict[str, Equilibrium], co
         torsional_stiffness: N*m/rad about the normal of soft-finger contacts; default
             ``contact_stiffness * (5 mm)^2`` (a contact patch of 5 mm radius).
     """
-    if contact_stiffness <= 0:
-        raise DesignError("contact_stiffness", f"must be positive, got {contact_stiffness:g} N/m")
-    if stiffness not in STIFFNESS_MODELS:
-        raise DesignError("stiffness", f"unknown model {stiffness!r}; use one of {', '.join(STIFFNESS_MODELS)}")
     chains = list(model.chains)
-    offsets = np.cumsum([0] + [c.dof for c in chains])
     index = {c.finger.name: i for i, c in enumerate(chains)}
-    points, normals, rows_v, rows_w = [], [], [], []
     states = {c.finger.name: forward(c, equilibria[c.finger.name].q) for c in chains if c.finger.name in equilibria}
+    attachments, points, normals = [], [], []
     for contact in contacts:
         if contact.finger not in index:
             model.chain(contact.finger)  # raises, naming the fingers
         i = index[contact.finger]
-        chain, state = chains[i], states[contact.finger]
-        frame, local = _contact_frame(chain, contact)
-        pose = state.pose(frame)
-        jac = np.zeros((6, offsets[-1]))
-        jac[:, offsets[i]:offsets[i + 1]] = state.hybrid_jacobian(frame, local)
+        frame, local = _contact_frame(chains[i], contact)
+        pose = states[contact.finger].pose(frame)
+        attachments.append((i, frame, local))
         points.append(lie.transform_points(pose, local))
         normals.append(pose[:3, 1])
-        rows_v.append(jac[3:])
-        rows_w.append(normals[-1] @ jac[:3])
     points, normals = np.array(points), np.array(normals)
     origin = points.mean(axis=0) if object_position is None else np.asarray(object_position, dtype=float)
+    return _grasp_analysis(model, equilibria, tuple(contacts), attachments, points, normals, origin,
+                           contact_stiffness, contact_model, stiffness, torsional_stiffness)
+
+
+def _grasp_analysis(model: CompiledGripper, equilibria, contacts: tuple, attachments, points: Array, normals: Array,
+                    origin: Array, contact_stiffness: float, contact_model: str, stiffness: str,
+                    torsional_stiffness: Optional[float], geometric: Optional[Array] = None, **extra) -> GraspAnalysis:
+    """The analysis of contacts attached at ``(finger index or -1 for a fixed body, frame, local point)``:
+    ``K = G (K_c^-1 + J_h C_q J_h^T)^-1 G^T + geometric``."""
+    if not contact_stiffness > 0:
+        raise DesignError("contact_stiffness", f"must be positive, got {contact_stiffness:g} N/m")
+    if stiffness not in STIFFNESS_MODELS:
+        raise DesignError("stiffness", f"unknown model {stiffness!r}; use one of {', '.join(STIFFNESS_MODELS)}")
+    if not len(points):
+        raise DesignError("contacts", "no contact given")
+    chains = list(model.chains)
+    offsets = np.cumsum([0] + [c.dof for c in chains])
+    states = {i: forward(c, equilibria[c.finger.name].q) for i, c in enumerate(chains) if c.finger.name in equilibria}
+    rows_v, rows_w = [], []
+    for (i, frame, local), n in zip(attachments, normals):
+        jac = np.zeros((6, offsets[-1]))
+        if i >= 0:  # a fixed body (the palm) moves with nothing
+            jac[:, offsets[i]:offsets[i + 1]] = states[i].hybrid_jacobian(frame, local)
+        rows_v.append(jac[3:])
+        rows_w.append(n @ jac[:3])
     g = grasp_matrix(points, normals, origin, contact_model)
     if contact_model == "hard":
         jh = np.vstack(rows_v)
@@ -239,8 +287,9 @@ def analyze_grasp(model: CompiledGripper, equilibria: dict[str, Equilibrium], co
         k_locked = k_grasp
     else:
         k_locked = _series(g, kc, jh, _constrained(cq, _tendon_constraints(model, equilibria, offsets)))
-    return GraspAnalysis(tuple(contacts), points, normals, origin, contact_model, stiffness, g, jh, k_grasp, k_locked,
-                         np.linalg.svd(g, compute_uv=False))
+    geo = np.zeros((6, 6)) if geometric is None else geometric
+    return GraspAnalysis(contacts, points, normals, origin, contact_model, stiffness, g, jh, k_grasp + geo,
+                         k_locked + geo, np.linalg.svd(g, compute_uv=False), geometric_stiffness=geo, **extra)
 
 
 def _series(g: Array, kc: Array, jh: Array, cq: Array) -> Array:
@@ -283,3 +332,435 @@ def grasp_manipulability(analysis: GraspAnalysis, model: CompiledGripper, metric
     """
     factor = block_diag(*[joint_metric_factor(c, metric) for c in model.chains])
     return np.linalg.pinv(analysis.grasp_matrix.T) @ (analysis.hand_jacobian @ factor)
+
+
+# ============================================================================ computed contacts
+#
+# The analysis at the contacts a grasp solve found (softrigid.analysis.grasping.close_on):
+# their points, normals and forces, the fingers' tangent stiffness under those forces,
+# and the stiffness the contact forces add by themselves (geometric stiffness).
+
+
+@dataclass(frozen=True, eq=False)
+class ComputedContact:
+    """A contact of a solved grasp step, with its force vector and where it is attached.
+
+    ``finger``/``body``: the touching side (``""``/a solid's name for a solid), ``object`` the
+    other side; ``normal`` from the touching side to ``object``; ``force`` (3,) N on ``object``
+    (normal and friction), palm frame; ``frame`` (3, 3) the contact frame, columns ``[n, t1, t2]``.
+    ``attachments``: per side, ``(finger index, element, point in the element's tip frame)`` or
+    ``None`` for a solid; ``shapes``: per side, ``(shape, pose)`` as the contact solver sees it.
+    """
+
+    finger: str
+    body: str
+    object: str
+    point: Array
+    normal: Array
+    gap: float
+    normal_force: float
+    friction_force: float
+    state: str
+    force: Array
+    frame: Array
+    attachments: tuple
+    shapes: tuple
+    friction_source: str = "record"  # "record", "finger balance" or "none" (the friction direction unknown)
+    object_body: str = ""  # the object's body ("link:i", "joint:i") when it is a finger
+
+    def label(self) -> str:
+        return f"{self.finger}:{self.body}" if self.finger else self.body
+
+    def flipped(self) -> "ComputedContact":
+        """The same contact seen from ``object`` (``object`` touching ``finger:body``)."""
+        finger = self.object if self.attachments[1] is not None else ""
+        return ComputedContact(finger, self.object_body if finger else self.object,
+                               self.finger or self.body, self.point, -self.normal, self.gap, self.normal_force,
+                               self.friction_force, self.state, -self.force,
+                               np.stack([-self.frame[:, 0], self.frame[:, 2], self.frame[:, 1]], axis=1),
+                               self.attachments[::-1], self.shapes[::-1], self.friction_source,
+                               self.body if self.finger else "")
+
+    def to_dict(self) -> dict:
+        return {"finger": self.finger, "body": self.body, "object": self.object, "point": self.point.tolist(),
+                "normal": self.normal.tolist(), "gap": self.gap, "normal_force": self.normal_force,
+                "friction_force": self.friction_force, "state": self.state, "force": self.force.tolist(),
+                "frame": self.frame.T.tolist(), "friction_source": self.friction_source}
+
+
+def _tangent_basis(n: Array) -> Array:
+    """(3, 2) an orthonormal basis of the plane normal to ``n`` (the contact solver's convention)."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    t1 = np.cross(n, helper)
+    t1 /= np.linalg.norm(t1)
+    return np.stack([t1, np.cross(n, t1)], axis=1)
+
+
+def _box_distance(shape, pose: Array, p: Array) -> float:
+    local = pose[:3, :3].T @ (p - pose[:3, 3])
+    return float(np.linalg.norm(np.maximum(np.abs(local) - 0.5 * np.asarray(shape.size), 0.0)))
+
+
+def computed_contacts(solver, step) -> tuple[ComputedContact, ...]:
+    """The contacts of a solved step of :class:`~softrigid.analysis.contact.ContactSolver`
+    (``close_on(scene)[1].steps[i]``), with their force vectors and attachments.
+
+    The friction force's direction is not in the step's records (its magnitude is): it is
+    recovered from the fingers' balance at the step, ``r_f(q_f) + sum_c J_c^T f_c = 0``
+    (the finger's own forces and the contact forces as dead point loads), a least-squares
+    solve for the tangential components of every frictional contact on a finger, then scaled
+    to the recorded magnitude. Components no finger balance sees (opposite frictions along
+    the line joining two contacts on one rigid phalanx) come out as zero (minimum norm). A
+    record that carries its force vector (``record.force``) is taken as it is.
+    """
+    from .contact import _body_geometry, _finger_bodies  # the solver's own bodies (no public accessor yet)
+
+    p = solver.problem
+    chains = list(p.chains)
+    names = [c.finger.name for c in chains]
+    states = [forward(c, np.asarray(q, dtype=float)) for c, q in zip(chains, step.q)]
+    bodies = _finger_bodies(chains)
+    geometry = {id(b): _body_geometry(b, chains[b.finger], states[b.finger], None) for b in bodies}
+    solids = {s.name: (s.shape, np.asarray(pose)) for s, pose in zip(p.solids, step.solid_poses)}
+
+    def side(finger: int, label: Optional[str], point: Array):
+        options = [b for b in bodies if b.finger == finger and (label is None or b.label == label)]
+        if not options:
+            raise DesignError("contacts", f"finger {names[finger]!r} has no body {label!r}")
+        body = min(options, key=lambda b: _box_distance(*geometry[id(b)], point))
+        tip = states[finger].element_tips[body.element]
+        return (finger, int(body.element), tip[:3, :3].T @ (point - tip[:3, 3])), geometry[id(body)], body.label
+
+    out, others = [], []
+    for rec in step.contacts:
+        point, n = np.asarray(rec.point, dtype=float), np.asarray(rec.normal, dtype=float)
+        point_b = point + float(rec.gap) * n
+        if rec.finger:
+            att_a, geo_a, _ = side(names.index(rec.finger), rec.body, point)
+        else:
+            att_a, geo_a = None, solids[rec.body]
+        if rec.object in names:
+            att_b, geo_b, other_label = side(names.index(rec.object), None, point_b)
+        else:
+            att_b, geo_b, other_label = None, solids[rec.object], rec.object
+        given = getattr(rec, "force", None)
+        force = float(rec.normal_force) * n if given is None else np.asarray(given, dtype=float)
+        source = "record" if given is not None or rec.friction_force == 0 else "none"
+        t = _tangent_basis(n)
+        out.append(ComputedContact(rec.finger, rec.body, rec.object, point, n, float(rec.gap),
+                                   float(rec.normal_force), float(rec.friction_force), rec.state, force,
+                                   np.column_stack([n, t]), (att_a, att_b), (geo_a, geo_b), source,
+                                   other_label if att_b is not None else ""))
+    return tuple(_recover_friction(p, step, states, out))
+
+
+def _finger_loads(contacts: Sequence[ComputedContact], finger: int) -> list[Wrench]:
+    """The contact forces on one finger as dead point loads at their material points."""
+    loads = []
+    for c in contacts:
+        for k, sign in ((0, -1.0), (1, 1.0)):  # the force on object (side 1) is f; on side 0, -f
+            att = c.attachments[k]
+            if att is not None and att[0] == finger:
+                loads.append(Wrench(Frame(att[1]), force=sign * c.force, point=att[2]))
+    return loads
+
+
+def _recover_friction(problem, step, states, contacts: list) -> list:
+    unknown = [i for i, c in enumerate(contacts)
+               if c.friction_source == "none" and any(a is not None for a in c.attachments)]
+    if not unknown:
+        return contacts
+    contacts = list(contacts)
+    chains = list(problem.chains)
+    blocks_a, blocks_b = [], []
+    for f, chain in enumerate(chains):
+        forces = generalized_forces(chain, step.q[f], float(step.finger_tensions[f]), problem.gravity,
+                                    _finger_loads(contacts, f), state=states[f])
+        cols = np.zeros((chain.dof, 2 * len(unknown)))
+        for k, c in enumerate(contacts[i] for i in unknown):
+            for s, sign in ((0, -1.0), (1, 1.0)):
+                att = c.attachments[s]
+                if att is not None and att[0] == f:
+                    jac = states[f].point_jacobian(Frame(att[1]), att[2])
+                    cols[:, 2 * k:2 * k + 2] += sign * jac.T @ c.frame[:, 1:]
+        blocks_a.append(cols)
+        blocks_b.append(-forces.residual)
+    x = np.linalg.lstsq(np.vstack(blocks_a), np.concatenate(blocks_b), rcond=1e-10)[0]
+    for k, i in enumerate(unknown):
+        c = contacts[i]
+        friction = c.frame[:, 1:] @ x[2 * k:2 * k + 2]
+        size = float(np.linalg.norm(friction))
+        if size > 0:
+            friction *= c.friction_force / size
+        contacts[i] = replace(c, force=c.force + friction, friction_source="finger balance")
+    return contacts
+
+
+def step_equilibria(solver, step, contacts: Optional[Sequence[ComputedContact]] = None
+                    ) -> tuple[dict[str, Equilibrium], dict[str, float]]:
+    """Each finger's equilibrium at the step: its ``q`` and tension, the tangent stiffness
+    ``K_t = -dr/dq`` with every contact force on it as a dead point load (at the contact's
+    material point of the finger), and ``max |r|`` of its balance (N*m, N: how well the
+    contact forces balance it)."""
+    p = solver.problem
+    contacts = computed_contacts(solver, step) if contacts is None else contacts
+    eqs, residuals = {}, {}
+    for f, chain in enumerate(p.chains):
+        q = np.asarray(step.q[f], dtype=float)
+        tension = float(step.finger_tensions[f])
+        forces = generalized_forces(chain, q, tension, p.gravity, _finger_loads(contacts, f), tangent=True)
+        kt = -forces.tangent
+        low = float(np.min(np.linalg.eigvals(kt).real))
+        residual = float(np.max(np.abs(forces.residual)))
+        eqs[chain.finger.name] = Equilibrium(chain, q, np.asarray(True), np.asarray(0), np.asarray(0),
+                                             np.asarray(residual), np.asarray(np.nan), np.asarray(low),
+                                             np.asarray(low > 0), np.asarray(tension), "", kt, chain.stiffness)
+        residuals[chain.finger.name] = residual
+    return eqs, residuals
+
+
+# ---------------------------------------------------------------------------- surface features
+@dataclass(frozen=True)
+class Feature:
+    """The local shape of a body's surface at a contact point.
+
+    ``kind``: ``"smooth"`` (``curvature`` (3, 3) 1/m: the shape operator ``d nu / ds`` of the
+    outward normal ``nu`` in the tangent plane, positive for a convex surface), ``"face"``
+    (flat), ``"edge"`` (straight, along the unit ``direction``) or ``"corner"``.
+    """
+
+    kind: str
+    curvature: Optional[Array] = None
+    direction: Optional[Array] = None
+
+    def describe(self) -> str:
+        if self.kind == "smooth":
+            k = np.linalg.eigvalsh(self.curvature)
+            return "smooth (radii " + ", ".join("inf" if v < 1e-9 else f"{1e3 / v:.4g} mm" for v in k[k > -1] if v >= 0)[:60] + ")"
+        return self.kind
+
+
+def surface_feature(shape, pose: Array, point: Array, outward: Array, tol: float = 1e-6) -> Optional[Feature]:
+    """The :class:`Feature` of ``shape`` (at ``pose``) at its surface point ``point`` (palm frame)
+    with outward normal ``outward``; ``None`` for a shape it does not know."""
+    from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Plane, Sphere
+
+    rot, centre = pose[:3, :3], pose[:3, 3]
+    local = rot.T @ (np.asarray(point, dtype=float) - centre)
+    nu = np.asarray(outward, dtype=float)
+    tangent = np.eye(3) - np.outer(nu, nu)
+    if isinstance(shape, Sphere):
+        return Feature("smooth", tangent / shape.radius)
+    if isinstance(shape, Plane):
+        return Feature("face")
+    if isinstance(shape, (Cylinder, Capsule)):
+        axis = rot[:, 2]
+        half, radius = 0.5 * shape.length, shape.radius
+        radial = rot @ np.array([local[0], local[1], 0.0])
+        around = np.cross(axis, radial if np.linalg.norm(radial) > 1e-12 else nu)
+        around = around / np.linalg.norm(around) if np.linalg.norm(around) > 1e-12 else None
+        if isinstance(shape, Capsule):
+            if abs(local[2]) >= half:  # a hemispherical end
+                return Feature("smooth", tangent / radius)
+            return Feature("smooth", np.outer(around, around) / radius)
+        side = abs(np.linalg.norm(local[:2]) - radius) <= tol
+        cap = abs(abs(local[2]) - half) <= tol
+        if side and cap and around is not None:  # the rim, taken as straight along its tangent
+            return Feature("edge", direction=around)
+        if side and around is not None:
+            return Feature("smooth", np.outer(around, around) / radius)
+        return Feature("face")
+    if isinstance(shape, Box):
+        active = np.abs(np.abs(local) - 0.5 * np.asarray(shape.size)) <= tol
+        if active.sum() == 2:
+            return Feature("edge", direction=rot[:, int(np.flatnonzero(~active)[0])])
+        return Feature("corner") if active.sum() == 3 else Feature("face")
+    if isinstance(shape, ConvexMesh):
+        v = np.asarray(shape.vertices, dtype=float)
+        tri = v[np.asarray(shape.faces)]
+        normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        normals /= np.linalg.norm(normals, axis=1)[:, None]
+        on = np.abs(np.einsum("ij,ij->i", normals, local - tri[:, 0])) <= tol
+        planes: list[Array] = []
+        for m in normals[on]:
+            if all(abs(m @ k) < 1 - 1e-9 for k in planes):
+                planes.append(m)
+        if len(planes) == 2:
+            e = np.cross(planes[0], planes[1])
+            return Feature("edge", direction=rot @ (e / np.linalg.norm(e)))
+        return Feature("corner") if len(planes) >= 3 else Feature("face")
+    return None
+
+
+def _feature_rows(feature: Feature, t: Array) -> tuple[Array, Array]:
+    """``(A, B)`` (2, 2) with ``A ds = B dnu``: how the contact point's shift ``ds`` on a body and
+    its outward normal's change ``dnu`` (both tangent, in the basis ``t`` (3, 2)) are tied."""
+    if feature.kind == "smooth":
+        return t.T @ feature.curvature @ t, np.eye(2)
+    if feature.kind == "face":
+        return np.zeros((2, 2)), np.eye(2)
+    if feature.kind == "corner":
+        return np.eye(2), np.zeros((2, 2))
+    e = t.T @ feature.direction
+    e = e / np.linalg.norm(e)
+    # an edge: the point slides along it only, the normal turns about it only
+    return np.array([[-e[1], e[0]], [0.0, 0.0]]), np.array([[0.0, 0.0], [-e[0], -e[1]]])
+
+
+# ---------------------------------------------------------------------------- geometric stiffness
+def material_geometric_stiffness(points: Array, forces: Array, origin: Array) -> Array:
+    """``K_geo`` (6, 6) of contact forces of fixed directions at material points of the object.
+
+    The forces ``f_c`` (on the object) act at points ``p_c``; the object turns by ``dphi``
+    and moves by ``dx`` about ``o`` (twist ``u = [dphi; dx]``). The points move with it,
+    ``r_c = p_c - o -> r_c + dphi x r_c``, the forces keep magnitude and direction, so the
+    net force ``F = sum f_c`` does not change and the moment about the (moving) ``o``
+
+        ``M = sum r_c x f_c  ->  dM = sum (dphi x r_c) x f_c = sum [f_c]x [r_c]x dphi``.
+
+    The external wrench that holds the object displaced is ``dw_ext = -dW_contacts``:
+
+        ``K_geo = [[sum_c ((f_c . r_c) I - r_c f_c^T), 0], [0, 0]]``
+
+    (``[f]x [r]x = r f^T - (f . r) I``). Its antisymmetric part is ``[M]x / 2``: zero when the
+    contact moments balance about ``o`` (a conservative, balanced set of forces: the
+    Hessian of a potential); the analysis adds the symmetric part. Forces pressing
+    inward (``f . r < 0``, squeezing) give a negative term: a rigid body squeezed between
+    dead forces at material points is unstable to rotation (a pencil held at its ends).
+    """
+    k = np.zeros((6, 6))
+    for p, f in zip(np.asarray(points, dtype=float), np.asarray(forces, dtype=float)):
+        r = p - origin
+        k[:3, :3] += (f @ r) * np.eye(3) - np.outer(r, f)
+    return k
+
+
+def rolling_geometric_stiffness(point: Array, normal: Array, force: Array, normal_force: float, origin: Array,
+                                finger: Feature, obj: Feature) -> Optional[Array]:
+    """The change of ``K_geo`` (6, 6) when the contact rolls and slides on curved surfaces
+    (the other body held), beyond :func:`material_geometric_stiffness`; ``None`` where the
+    contact kinematics is singular (flat on flat, a line on a flat: the contact jumps).
+
+    Derivation (first order, contact kept). The object (outward normal ``nu = -n`` at the
+    contact, ``n`` from the other body to the object) moves by ``u = [dphi; dx]`` about
+    ``o``; its material contact point by ``v_c = dx + dphi x r`` (``r = p - o``). The contact
+    point shifts on the object by ``ds_o`` and on the other body by ``ds_f`` (tangent), the
+    other body's normal changes by ``dn``, the object's own (material) normal by ``dnu``:
+
+    * the contact points stay together: ``ds_f - ds_o = P_t v_c``;
+    * the normals stay opposite: ``n + dn = -(nu + dphi x nu + dnu)``, so ``dn + dnu = dphi x n``;
+    * each surface ties the shift to its normal's change (:class:`Feature`): a smooth
+      surface ``dnu = S ds`` (``S`` its curvature), a face ``dnu = 0``, an edge ``ds``
+      along it and ``dnu`` about it, a corner ``ds = 0``.
+
+    Eight linear equations for the four tangent 2-vectors. The force keeps its normal
+    magnitude along the turning normal, the friction fixed in space (as the contact
+    solver's tangents over a step), ``df = lambda_n dn``, and acts at the object's contact
+    point, ``dr = dphi x r + ds_o``. Then ``dM = dr x f + r x df``, ``dF = df``, and the
+    rolling term is ``-[dM; dF]/du`` minus the material one. Checks: a sphere on a face, or
+    a cylinder on a phalanx edge spun about its axis, has a normal force through its
+    centre, so its total ``K_geo`` is zero (the rolling term cancels the material one); a
+    corner on a flat object face has a force that turns with the object.
+    """
+    n = np.asarray(normal, dtype=float)
+    r = np.asarray(point, dtype=float) - origin
+    f = np.asarray(force, dtype=float)
+    t = _tangent_basis(n)
+    af, bf = _feature_rows(finger, t)
+    ao, bo = _feature_rows(obj, t)
+    m, rhs = np.zeros((8, 8)), np.zeros((8, 6))
+    m[0:2, 0:2], m[0:2, 2:4] = np.eye(2), -np.eye(2)
+    rhs[0:2, :3], rhs[0:2, 3:] = t.T @ -lie.skew(r), t.T
+    m[2:4, 0:2], m[2:4, 4:6] = af, -bf
+    m[4:6, 2:4], m[4:6, 6:8] = ao, -bo
+    m[6:8, 4:6], m[6:8, 6:8] = np.eye(2), np.eye(2)
+    rhs[6:8, :3] = t.T @ -lie.skew(n)
+    s = np.linalg.svd(m, compute_uv=False)
+    if s[-1] <= 1e-9 * s[0]:
+        return None
+    z = np.linalg.solve(m, rhs)
+    ds_o, dn = t @ z[2:4], t @ z[4:6]
+    dw = np.zeros((6, 6))
+    dw[:3] = -lie.skew(f) @ ds_o + normal_force * lie.skew(r) @ dn
+    dw[3:] = normal_force * dn
+    return -dw
+
+
+def _object_index(solver, name: Optional[str], contacts: Sequence[ComputedContact]) -> str:
+    p = solver.problem
+    objects = [s.name for s in p.solids if s.name != "palm"]
+    if name is not None:
+        if name not in objects:
+            raise DesignError("object", f"no object {name!r} in the scene (objects: {', '.join(objects)})")
+        return name
+    for o in objects:
+        if any(c.object == o or (not c.finger and c.body == o) for c in contacts):
+            return o
+    raise DesignError("contacts", "no object is touched at this step")
+
+
+def analyze_step(solver, step, object_name: Optional[str] = None, contact_stiffness: float = 1000.0,
+                 contact_model: str = "hard", stiffness: str = "tension-held",
+                 torsional_stiffness: Optional[float] = None, rolling: bool = True) -> GraspAnalysis:
+    """Grasp analysis at the contacts, normals and forces of a solved grasp step.
+
+    ``solver, grasp = close_on(scene); analyze_step(solver, grasp.steps[-1])``. The contacts
+    on the object (``object_name``, default the first one touched) are those the solve found,
+    at their points, with contact frames ``[n, t1, t2]`` from their normals (``n`` from the
+    finger, or a fixed solid such as the palm, to the object); the hand Jacobian is the
+    velocity of each finger's material contact point; the fingers' joint compliance is
+    that of their equilibrium at the step (:func:`step_equilibria`: the tangent stiffness with
+    the contact forces as dead loads, ``"tension-held"``; ``"length-held"`` the tendons held;
+    ``"paper"`` the joint stiffness alone). The object reference point is the object's
+    frame origin (its centre). ``K_grasp`` and the locked-motor version then add the
+    symmetric part of the contact forces' own stiffness, :func:`material_geometric_stiffness`
+    plus (``rolling=True``) :func:`rolling_geometric_stiffness` at every contact whose two
+    surfaces it can describe: condensing the fingers out of the linearized system of object,
+    contact springs and fingers (the finger side of the forces is in ``K_t``) gives exactly
+    ``G (K_c^-1 + J_h K_t^-1 J_h^T)^-1 G^T + K_geo`` for forces at material points; the
+    rolling term holds the fingers still (its coupling with the fingers' motion is left out).
+    """
+    contacts = computed_contacts(solver, step)
+    eqs, residuals = step_equilibria(solver, step, contacts)
+    name = _object_index(solver, object_name, contacts)
+    used = []
+    for c in contacts:
+        if c.object == name:
+            used.append(c)
+        elif not c.finger and c.body == name:
+            used.append(c.flipped())
+    if not used:
+        raise DesignError("contacts", f"nothing touches {name!r} at this step")
+    solid = [i for i, s in enumerate(solver.problem.solids) if s.name == name][0]
+    origin = np.asarray(step.solid_poses[solid], dtype=float)[:3, 3].copy()
+    points = np.array([c.point for c in used])
+    normals = np.array([c.normal for c in used])
+    forces = np.array([c.force for c in used])
+    attachments = [(-1, None, None) if c.attachments[0] is None else
+                   (c.attachments[0][0], Frame(c.attachments[0][1]), c.attachments[0][2]) for c in used]
+    k_material = material_geometric_stiffness(points, forces, origin)
+    k_rolling = np.zeros((6, 6))
+    notes = []
+    for c in used:
+        (shape_f, pose_f), (shape_o, pose_o) = c.shapes
+        point_o = c.point + c.gap * c.normal
+        feat_f = surface_feature(shape_f, pose_f, c.point, c.normal)
+        feat_o = surface_feature(shape_o, pose_o, point_o, -c.normal)
+        if not rolling:
+            notes.append("material points (rolling off)")
+            continue
+        if feat_f is None or feat_o is None:
+            notes.append("material points (a shape without a curvature model)")
+            continue
+        k = rolling_geometric_stiffness(point_o, c.normal, c.force, c.normal_force, origin, feat_f, feat_o)
+        if k is None:
+            notes.append(f"material points ({feat_f.kind} on {feat_o.kind}: no rolling kinematics)")
+            continue
+        k_rolling += k
+        notes.append(f"{feat_f.kind} on {feat_o.kind}")
+    geo = k_material + k_rolling
+    wrench = np.concatenate([np.sum(np.cross(points - origin, forces), axis=0), forces.sum(axis=0)])
+    return _grasp_analysis(solver.problem.gripper, eqs, tuple(used), attachments, points, normals, origin,
+                           contact_stiffness, contact_model, stiffness, torsional_stiffness, 0.5 * (geo + geo.T),
+                           geometric_material=k_material, geometric_rolling=k_rolling, contact_forces=forces,
+                           contact_wrench=wrench, rolling_contacts=tuple(notes), finger_residuals=residuals)

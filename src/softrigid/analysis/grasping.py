@@ -185,7 +185,7 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
     start = released.solid_poses[target][:3, 3].copy()
     # a load step the grasp cannot hold has no equilibrium: give up on it sooner
     solver.problem.options = replace(solver.problem.options,
-                                     solver=replace(solver.problem.options.solver, max_evaluations=200))
+                                     solver=replace(solver.problem.options.solver, max_evaluations=100))
 
     n_obj = len(solver.problem.solids)
     history: list[dict] = []

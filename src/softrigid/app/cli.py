@@ -492,11 +492,13 @@ def export(design: str, fmt: Optional[str], out: Path, catalogue: Optional[Path]
 @main.command()
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("softrigid-paper"),
               show_default=True, help="Folder for the figures and the report.")
-def paper(out: Path) -> None:
-    """Regenerate the paper's Section III figures and a report comparing them with the paper."""
+@click.option("--table-1/--no-table-1", "table_one", default=True, show_default=True,
+              help="Also predict Table I (grasps on the paper's objects; a few minutes).")
+def paper(out: Path, table_one: bool) -> None:
+    """Regenerate the paper's Section III figures and Table I, and a report comparing them with the paper."""
     from .paper import run_paper
 
-    run_paper(_out_dir(out), echo=click.echo)
+    run_paper(_out_dir(out), echo=click.echo, table_one=table_one)
 
 
 @main.command()

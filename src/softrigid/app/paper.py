@@ -46,8 +46,9 @@ def closing_to_contact(example: str, tension_max: float = 30.0, steps: int = 120
     return model, sweeps
 
 
-def run_paper(out: Path, echo: Callable[[str], None] = print) -> dict:
-    """Compute the Section III results, write figures, ``section3.json`` and ``report.md``."""
+def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = True) -> dict:
+    """Compute the Section III results, write figures, ``section3.json`` and ``report.md``;
+    with ``table_one`` also the Table I predictions (``table1.json`` and a report section)."""
     from .plotting import _pyplot, draw_ellipse, draw_ellipsoid_3d, draw_finger_3d, equal_3d, save
 
     plt = _pyplot()
@@ -151,6 +152,13 @@ def run_paper(out: Path, echo: Callable[[str], None] = print) -> dict:
 
     (out / "section3.json").write_text(json.dumps(summary, indent=1))
     report = _report(summary)
+    if table_one:
+        from .table1 import predict_table_one, table_one_markdown
+
+        table = predict_table_one(echo)
+        (out / "table1.json").write_text(json.dumps(table, indent=1))
+        report = report.rstrip() + "\n\n" + table_one_markdown(table)
+        summary["table1"] = table
     (out / "report.md").write_text(report)
     echo(report)
     echo(f"wrote {', '.join(str(f) for f in figs)}, {out / 'section3.json'}, {out / 'report.md'}")
