@@ -12,7 +12,7 @@ import pytest
 
 from softrigid.analysis.contact import ContactOptions, ContactSolver, Solid
 from softrigid.analysis.gripper import CompiledGripper
-from softrigid.geometry import Cylinder
+from softrigid.geometry import Box, Cylinder
 from softrigid.model import Finger, Gripper, Module, RevoluteJoint, RigidLink, Tendon
 from validation import contact_reference as cr
 
@@ -50,3 +50,61 @@ def test_frictionless_pin_finger_equals_the_constrained_energy_minimum(centre, t
     normal = np.array(result.contacts[0].normal)
     assert abs(normal[2]) < 1e-9 and np.dot(normal[:2], np.array(centre) - np.array(result.contacts[0].point[:2])) > 0
 
+
+
+def _at(x, y):
+    g = np.eye(4)
+    g[:3, 3] = (x, y, 0.0)
+    return g
+
+
+def _pins(k=0.02):
+    return Finger("f", (Module(RevoluteJoint(k), RigidLink(0.03, 0.0, height=0.014, width=0.01)),) * 2, Tendon((0.006,)))
+
+
+def _soft():
+    from softrigid.model import Material, Section, SoftJoint
+
+    tpu = Material.from_poisson("tpu", 6.22e6, 0.45, 0.0)
+    joint = SoftJoint(0.010, Section.rectangle(0.015, 0.004), tpu, ("kz",), 4)  # EI = E w t^3 / 12, 4 arcs
+    return Finger("f", (Module(joint, RigidLink(0.025, 0.0, height=0.014, width=0.015)),) * 3, Tendon((0.006,)))
+
+
+CASES = {
+    # name: (reference finger, reference object, softrigid finger, softrigid solid, tension)
+    "two pins wrapping a cylinder (two contacts)": (
+        lambda: cr.example_pin_finger(2, k=0.02, T=3.0, Ll=0.03, h=0.014), lambda: cr.Circle(0.02, (0.016, 0.028)),
+        _pins, lambda: Solid("c", Cylinder(0.02, 0.05), _at(0.016, 0.028), True), 3.0),
+    "soft finger, distal phalanx on a cylinder": (
+        lambda: cr.example_soft_finger(3, T=2.0, h=0.014), lambda: cr.Circle(0.01, (0.07, 0.03)),
+        _soft, lambda: Solid("c", Cylinder(0.01, 0.05), _at(0.07, 0.03), True), 2.0),
+    "soft finger, middle phalanx on a cylinder": (
+        lambda: cr.example_soft_finger(3, T=2.0, h=0.014), lambda: cr.Circle(0.01, (0.06, 0.035)),
+        _soft, lambda: Solid("c", Cylinder(0.01, 0.05), _at(0.06, 0.035), True), 2.0),
+    "pin finger on a box": (
+        lambda: cr.example_pin_finger(2, k=0.02, T=3.0, Ll=0.03, h=0.014), lambda: cr.Box((0.01, 0.01), (0.05, 0.03)),
+        _pins, lambda: Solid("b", Box((0.02, 0.02, 0.05)), _at(0.05, 0.03), True), 3.0),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_frictionless_equilibria_equal_the_energy_minimum_for_soft_and_pin_fingers(name):
+    """The independent reference's soft joints are inextensible arcs (the PCS model with
+    kz alone), its pins the revolute joints; its forces are the KKT multipliers. Each of
+    softrigid's line contacts carries half of the reference's point force."""
+    ref_finger, ref_object, finger, solid, tension = CASES[name]
+    ref = cr.solve_equilibrium(ref_finger(), [ref_object()], joint_contacts=True, steps=8)
+    assert ref.success
+    gripper = CompiledGripper.from_gripper(Gripper((finger(),), gravity=(0.0, 0.0, 0.0)))
+    solver = ContactSolver(gripper, [solid()], ContactOptions(friction=0.0))
+    for t in np.linspace(tension / 8, tension, 8):
+        result = solver.step(np.array([t]))
+        assert result.converged, result.message
+    assert np.allclose(result.tip_positions[0, :2], ref.fingertips[0], rtol=0, atol=1e-8)
+    ours = {}
+    for c in result.contacts:
+        ours[int(c.body.split(":")[1])] = ours.get(int(c.body.split(":")[1]), 0.0) + c.normal_force
+    theirs = {c.module: c.force for c in ref.contacts}
+    assert ours.keys() == theirs.keys()
+    for module, force in theirs.items():
+        assert abs(ours[module] - force) <= 1e-6 * force

@@ -405,13 +405,14 @@ def computed_contacts(solver, step) -> tuple[ComputedContact, ...]:
     """The contacts of a solved step of :class:`~softrigid.analysis.contact.ContactSolver`
     (``close_on(scene)[1].steps[i]``), with their force vectors and attachments.
 
-    The friction force's direction is not in the step's records (its magnitude is): it is
-    recovered from the fingers' balance at the step, ``r_f(q_f) + sum_c J_c^T f_c = 0``
-    (the finger's own forces and the contact forces as dead point loads), a least-squares
-    solve for the tangential components of every frictional contact on a finger, then scaled
-    to the recorded magnitude. Components no finger balance sees (opposite frictions along
-    the line joining two contacts on one rigid phalanx) come out as zero (minimum norm). A
-    record that carries its force vector (``record.force``) is taken as it is.
+    The friction force's direction is not in the step's records (its magnitude is), and the
+    solver keeps its friction directions fixed over a step (they need not be normal to the
+    final normal): the force of every frictional contact on a finger is recovered from the
+    fingers' balance at the step, ``r_f(q_f) + sum_c J_c^T f_c = 0`` (the finger's own forces,
+    the contact forces as dead point loads), a least-squares solve for ``f_c - lambda_n n_c``
+    (minimum norm: what no finger balance sees, opposite forces along the line joining two
+    contacts on one rigid phalanx, comes out as zero). A record that carries its force
+    vector (``record.force``) is taken as it is.
     """
     from .contact import _body_geometry, _finger_bodies  # the solver's own bodies (no public accessor yet)
 
@@ -476,23 +477,18 @@ def _recover_friction(problem, step, states, contacts: list) -> list:
     for f, chain in enumerate(chains):
         forces = generalized_forces(chain, step.q[f], float(step.finger_tensions[f]), problem.gravity,
                                     _finger_loads(contacts, f), state=states[f])
-        cols = np.zeros((chain.dof, 2 * len(unknown)))
+        cols = np.zeros((chain.dof, 3 * len(unknown)))
         for k, c in enumerate(contacts[i] for i in unknown):
             for s, sign in ((0, -1.0), (1, 1.0)):
                 att = c.attachments[s]
                 if att is not None and att[0] == f:
-                    jac = states[f].point_jacobian(Frame(att[1]), att[2])
-                    cols[:, 2 * k:2 * k + 2] += sign * jac.T @ c.frame[:, 1:]
+                    cols[:, 3 * k:3 * k + 3] += sign * states[f].point_jacobian(Frame(att[1]), att[2]).T
         blocks_a.append(cols)
         blocks_b.append(-forces.residual)
     x = np.linalg.lstsq(np.vstack(blocks_a), np.concatenate(blocks_b), rcond=1e-10)[0]
     for k, i in enumerate(unknown):
-        c = contacts[i]
-        friction = c.frame[:, 1:] @ x[2 * k:2 * k + 2]
-        size = float(np.linalg.norm(friction))
-        if size > 0:
-            friction *= c.friction_force / size
-        contacts[i] = replace(c, force=c.force + friction, friction_source="finger balance")
+        contacts[i] = replace(contacts[i], force=contacts[i].force + x[3 * k:3 * k + 3],
+                              friction_source="finger balance")
     return contacts
 
 
@@ -534,10 +530,11 @@ class Feature:
     direction: Optional[Array] = None
 
     def describe(self) -> str:
-        if self.kind == "smooth":
-            k = np.linalg.eigvalsh(self.curvature)
-            return "smooth (radii " + ", ".join("inf" if v < 1e-9 else f"{1e3 / v:.4g} mm" for v in k[k > -1] if v >= 0)[:60] + ")"
-        return self.kind
+        if self.kind != "smooth":
+            return self.kind
+        k = np.linalg.eigvalsh(self.curvature)
+        radii = [f"{1e3 / v:.4g}" for v in k if v > 1e-9]
+        return f"smooth (radius {', '.join(radii)} mm)" if radii else "face"
 
 
 def surface_feature(shape, pose: Array, point: Array, outward: Array, tol: float = 1e-6) -> Optional[Feature]:
@@ -602,6 +599,8 @@ def _feature_rows(feature: Feature, t: Array) -> tuple[Array, Array]:
     if feature.kind == "corner":
         return np.eye(2), np.zeros((2, 2))
     e = t.T @ feature.direction
+    if np.linalg.norm(e) < 1e-9:  # an edge along the normal: only its end can touch
+        return np.eye(2), np.zeros((2, 2))
     e = e / np.linalg.norm(e)
     # an edge: the point slides along it only, the normal turns about it only
     return np.array([[-e[1], e[0]], [0.0, 0.0]]), np.array([[0.0, 0.0], [-e[0], -e[1]]])
@@ -686,7 +685,7 @@ def rolling_geometric_stiffness(point: Array, normal: Array, force: Array, norma
     return -dw
 
 
-def _object_index(solver, name: Optional[str], contacts: Sequence[ComputedContact]) -> str:
+def _object_name(solver, name: Optional[str], contacts: Sequence[ComputedContact]) -> str:
     p = solver.problem
     objects = [s.name for s in p.solids if s.name != "palm"]
     if name is not None:
@@ -722,7 +721,7 @@ def analyze_step(solver, step, object_name: Optional[str] = None, contact_stiffn
     """
     contacts = computed_contacts(solver, step)
     eqs, residuals = step_equilibria(solver, step, contacts)
-    name = _object_index(solver, object_name, contacts)
+    name = _object_name(solver, object_name, contacts)
     used = []
     for c in contacts:
         if c.object == name:
@@ -754,10 +753,10 @@ def analyze_step(solver, step, object_name: Optional[str] = None, contact_stiffn
             continue
         k = rolling_geometric_stiffness(point_o, c.normal, c.force, c.normal_force, origin, feat_f, feat_o)
         if k is None:
-            notes.append(f"material points ({feat_f.kind} on {feat_o.kind}: no rolling kinematics)")
+            notes.append(f"material points ({feat_f.describe()} on {feat_o.describe()}: no rolling kinematics)")
             continue
         k_rolling += k
-        notes.append(f"{feat_f.kind} on {feat_o.kind}")
+        notes.append(f"{feat_f.describe()} on {feat_o.describe()}")
     geo = k_material + k_rolling
     wrench = np.concatenate([np.sum(np.cross(points - origin, forces), axis=0), forces.sum(axis=0)])
     return _grasp_analysis(solver.problem.gripper, eqs, tuple(used), attachments, points, normals, origin,
