@@ -1,7 +1,8 @@
 """Contact forces of a grasp in MuJoCo against softrigid, on the same lumped gripper.
 
     python validation/mujoco_contact.py [--scene paper_power_cylinder] [--hinge mid] [--friction MU]
-                                        [--timeconst 0.002] [--impedance 0.99] [--timestep 2e-4]
+                                        [--timeconst 0.002] [--impedance 0.99] [--timestep 1e-4]
+                                        [--ramp 0.5] [--refine]
 
 The model both sides solve: the scene's gripper lumped by
 :func:`softrigid.export.lumped.lumped_gripper` (every soft joint a hinge of spring rate
@@ -9,13 +10,17 @@ The model both sides solve: the scene's gripper lumped by
 scene's objects held in place, its palm, its friction. softrigid closes it with
 :func:`softrigid.analysis.grasping.close_on` on a :class:`~softrigid.model.scene.Scene` holding
 the lumped gripper; MuJoCo gets the MJCF of that gripper from
-:func:`softrigid.export.mjcf.mjcf_string` (``lumped=False``: the gripper is lumped already, so
-its geoms are the lumped links' boxes, the very solids softrigid's contact solver uses) with the
-objects and the palm added as fixed geoms, ramps the motor to the tension of softrigid's last
-step and steps the damped dynamics to rest. Per finger: the total normal force on the object,
+:func:`softrigid.export.mjcf.mjcf_string` (``lumped=False``: the gripper is lumped already; its
+hinges, masses, tendons and motor are those ``export_mjcf(gripper, hinge=...)`` writes, and its
+geoms are the lumped links' boxes, the very solids softrigid's contact solver uses, where the
+default export draws the printed joint blocks and phalanges) with the objects and the palm added
+as fixed geoms. The motor (``ctrl`` = the tendon tension in N: ``gear = -1`` on the
+differential's summed tendon) ramps to the tension of softrigid's last step, then holds, and the
+damped dynamics are stepped to rest. Reported per finger: the total normal force on the object
+(``mj_contactForce`` summed over the finger's bodies; softrigid's ``ContactRecord.normal_force``),
 the total friction force, the fingertip position.
 
-Choices (each has a reason in the numbers it prints):
+Choices (each with the numbers behind it):
 
 * **Hinge at mid-joint** (``hinge="mid"``, the default here; ``export_mjcf`` takes it too). With
   the hinge at the joint's base (``export_mjcf``'s default) the lumped link 0 is a rigid box
@@ -24,25 +29,33 @@ Choices (each has a reason in the numbers it prints):
   not). softrigid then finds no equilibrium from the first load step (0.3 N) and MuJoCo pushes
   back on the corner: a lumping artefact, not a grasp. At mid-joint the lumped link starts
   ``L0/2`` = 5 mm above the palm and the palm stays clear.
-* **MuJoCo's soft contact.** A contact is a constraint whose force at rest, with constant
-  impedance ``d`` (``solimp = d d ...``) and ``solref = (tc, 1)``, leaves the penetration
-  ``r = (1 - d) tc^2 A f`` (``A`` the contact's inverse effective mass, MuJoCo's
-  ``efc_diagA``; checked against ``contact.dist`` in the output). The defaults here,
-  ``d = 0.99``, ``tc = 2 ms``, give about 1 um at 0.5 N (A ~ 45 /kg): a contact stiffness near
-  5e5 N/m, against ~1e2 N/m for the finger seen at the contact; the normal force is then off by
-  about ``k_finger r / f`` ~ 1e-4 (measured without friction: 1e-4). softrigid's own compliance
-  is 1e-9 m/N (0.5 nm at 0.5 N).
+* **MuJoCo's soft contact.** A contact is a constraint whose force at rest, with a constant
+  impedance ``d`` (``solimp = (d, d, ...)``) and ``solref = (tc, 1)``, leaves the penetration
+  ``r = (1 - d) tc^2 A f`` (``A`` the contact's inverse effective mass, MuJoCo's ``efc_diagA``;
+  the output checks it against ``contact.dist``). The defaults, ``d = 0.99``, ``tc = 2 ms``,
+  give about 1 um at 0.5 N (``A`` ~ 45 /kg in the power grasp): a contact stiffness near
+  5e5 N/m, against ~1e2 N/m for the finger seen at the contact, so the normal force is off by
+  about ``k_finger r / f`` ~ 1e-4 (measured without friction: -1.2e-4 power, -1e-5 pinch).
+  softrigid's own compliance is 1e-9 m/N (0.5 nm at 0.5 N).
 * **Friction.** ``condim = 3``, elliptic cone (a Coulomb circle, as softrigid's), friction
-  ``(mu, 0, 0)`` on every geom (MuJoCo takes the larger of the two), and ``noslip_iterations``:
-  without the no-slip pass MuJoCo's soft friction creeps under a steady tangential load and the
-  fingers slide, over seconds, to the frictionless equilibrium. A frictional equilibrium is
-  not unique (any state whose friction stays in the cone); both sides follow the closing:
-  softrigid in quasi-static steps (incremental Coulomb friction: the fingers slide along the
-  object up to the last step, friction on the cone's edge), MuJoCo along a slow ramp of the
-  motor. The time step must resolve the contact (``timestep = tc / 10``): at ``tc / 4`` or with
-  a stiffer impedance (``d = 0.999``) the fingers chatter on the object (stick-slip, contacts
-  opening and closing), lose part of their friction and come to rest nearer the frictionless
-  state: between the two, the normal force of the power grasp changes by 2.6%.
+  ``(mu, 0, 0)`` on every geom, and the no-slip pass (``noslip_iterations``): without it MuJoCo's
+  soft friction creeps under a steady tangential load and the fingers slide, over seconds, to the
+  frictionless equilibrium. A frictional equilibrium is not unique (any state whose friction
+  stays in the cone): both sides follow the closing, softrigid in quasi-static steps (incremental
+  Coulomb friction: in both scenes the fingers slide along the object up to the last step,
+  friction on the cone's edge), MuJoCo along a ramp of the motor. The time step must resolve the
+  contact: at ``timestep = tc / 20`` (default) MuJoCo ends on the cone's edge in both scenes
+  for ramps of 0.5, 1 and 2 s; at ``tc / 10`` the pinch grasp's fingertips chatter on the cube
+  (stick-slip, contacts opening and closing) for some ramps and come to rest with 0.26-0.36 of
+  their normal force as friction instead of 0.5; at ``tc / 4``, or with ``d = 0.999``, most runs
+  do. Between the frictionless and the slipping state the normal force changes by 2.6% (power)
+  and 7% (pinch).
+* **softrigid's closing steps.** With friction, softrigid's result depends on its load steps
+  (incremental friction, tangent planes fixed over a step): the power grasp's normal force is
+  1.03441, 1.03559, 1.03618, 1.03647 N at 20, 40, 80, 160 steps, first order (the change halves
+  with each doubling; extrapolated 1.03676 N), and MuJoCo's 1.03664 N sits at that limit within
+  its softness. At the scene's 40 steps the difference is +1.0e-3; ``--refine`` prints the
+  sequence. The pinch grasp (flat faces, the normal does not turn) agrees to 4e-6 at 40 steps.
 
 Needs ``mujoco``; ``tests/test_mujoco_contact.py`` runs it. The timings of both sides are in
 ``benchmarks/bench_grasp.py``.
@@ -81,7 +94,7 @@ class MujocoContactSettings:
             ``dampratio`` (``solref[1]``).
         impedance: ``d`` of ``solimp = (d, d, width, 0.5, 2)``: constant, so that the contact
             is a linear spring-damper at rest (penetration ``(1 - d) timeconst^2 A f``).
-        timestep: s; the MJCF's ``timestep`` (``timeconst / 10`` resolves the contact).
+        timestep: s; the MJCF's ``timestep`` (``timeconst / 20``: see the module docstring).
         ramp_time: s over which the motor goes linearly from 0 to the tension.
         damping_time: joint damping over stiffness (s), as in :func:`mjcf_string`.
         velocity_tolerance: rest is ``max |qvel| <`` this (rad/s), after the ramp.
@@ -94,7 +107,7 @@ class MujocoContactSettings:
     dampratio: float = 1.0
     impedance: float = 0.99
     width: float = 0.001
-    timestep: float = 2e-4
+    timestep: float = 1e-4
     ramp_time: float = 0.5
     damping_time: float = 0.02
     velocity_tolerance: float = 1e-8
@@ -116,11 +129,13 @@ class GraspForces:
         bodies: per finger, ``{"link:i": normal force}`` of the bodies that touch.
         contacts: number of contact points with a force.
         penetration: m, the deepest finger-object overlap.
-        predicted_penetration: m, MuJoCo only: ``(1 - d) tc^2 A f`` at that contact.
+        predicted_penetration: m, MuJoCo only: ``(1 - d) tc^2 A f`` at that contact (MuJoCo's
+            soft constraint at rest, exact when the friction is inside the cone or absent).
         tension: N, the motor's.
         steps: closing steps (softrigid) or ``mj_step`` calls (MuJoCo).
         seconds: wall-clock time of the solve.
         settled: softrigid converged / MuJoCo came to rest within its step bound.
+        message: why softrigid's closing stopped ("" if it converged).
     """
 
     fingers: tuple
@@ -136,6 +151,7 @@ class GraspForces:
     steps: int
     seconds: float
     settled: bool
+    message: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -218,6 +234,9 @@ def scene_mjcf(scene: Scene, settings: MujocoContactSettings = MujocoContactSett
     option.set("noslip_iterations", str(int(s.noslip_iterations)))
     option.set("tolerance", "1e-12")
     option.set("iterations", "100")
+    # several contact points on a flat face (a box's face on a cylinder's side: the line's two
+    # ends, as softrigid's line contacts): default in MuJoCo 4, an opt-in flag before
+    ET.SubElement(option, "flag", multiccd="enable")
     mu = float(scene.contact.friction)
     contact = {
         "friction": f"{_f(mu)} 0 0",
@@ -317,10 +336,11 @@ def mujoco_grasp(scene: Scene, tension, settings: MujocoContactSettings = Mujoco
                        float(tensions.max()), steps, seconds, settled)
 
 
-def softrigid_grasp(scene: Scene) -> GraspForces:
-    """softrigid's closing of the scene (:func:`close_on`, the scene's motor), its last step."""
+def softrigid_grasp(scene: Scene, steps: Optional[int] = None) -> GraspForces:
+    """softrigid's closing of the scene (:func:`close_on`, the scene's motor; ``steps`` load
+    steps instead of the scene's), its last step."""
     t0 = time.perf_counter()
-    _, grasp = close_on(scene)
+    _, grasp = close_on(scene, steps=steps)
     seconds = time.perf_counter() - t0
     last = grasp.steps[-1]
     names = grasp.finger_names
@@ -338,7 +358,7 @@ def softrigid_grasp(scene: Scene) -> GraspForces:
         deepest = max(deepest, -c.gap)
     return GraspForces(names, normal, friction, np.array(last.tip_positions), np.array([np.asarray(q) for q in last.q]),
                        tuple(per_body), sum(1 for c in last.contacts if c.finger), deepest, float("nan"),
-                       float(last.tension), len(grasp.steps), seconds, bool(grasp.converged))
+                       float(last.tension), len(grasp.steps), seconds, bool(grasp.converged), last.message)
 
 
 def compare(scene="paper_power_cylinder", hinge: str = "mid", friction: Optional[float] = None,
@@ -349,7 +369,8 @@ def compare(scene="paper_power_cylinder", hinge: str = "mid", friction: Optional
     lumped = lumped_scene(base, hinge, friction)
     ours = softrigid_grasp(lumped)
     if not ours.settled:
-        raise RuntimeError(f"softrigid's closing of the lumped scene did not converge (hinge={hinge!r})")
+        raise RuntimeError(f"softrigid's closing of the lumped scene (hinge={hinge!r}) failed at step {ours.steps}: "
+                           f"{ours.message}")
     # close_on drives every tendon at the motor's tension (the differential, or each motor of
     # an independent actuation at the same value): MuJoCo's ctrl is that tension in N
     theirs = mujoco_grasp(lumped, ours.tension, settings)
@@ -367,21 +388,30 @@ def report(c: Comparison) -> str:
              f"({m.steps * st.timestep:.3f} s simulated, {m.seconds * 1e3:.0f} ms)",
              f"  softrigid: {s.steps} closing steps, {'converged' if s.settled else 'FAILED'} ({s.seconds:.2f} s)",
              f"  {'finger':8s} {'N softrigid':>12s} {'N MuJoCo':>12s} {'dN/N':>9s}   {'Ft softrigid':>12s} "
-             f"{'Ft MuJoCo':>12s}   {'tip softrigid (mm)':>26s} {'tip MuJoCo (mm)':>26s} {'|d tip|':>9s}"]
+             f"{'Ft MuJoCo':>12s} {'dFt/Ft':>9s}   {'tip softrigid (mm)':>26s} {'tip MuJoCo (mm)':>26s} {'|d tip|':>9s}"]
     for f, name in enumerate(s.fingers):
-        lines.append(f"  {name:8s} {s.normal_force[f]:12.6f} {m.normal_force[f]:12.6f} {c.normal_relative[f]:+9.2e}   "
-                     f"{s.friction_force[f]:12.6f} {m.friction_force[f]:12.6f}   "
+        lines.append(f"  {name:8s} {s.normal_force[f]:12.6f} {m.normal_force[f]:12.6f} "
+                     f"{c.normal_relative[f]:+9.2e}   "
+                     f"{s.friction_force[f]:12.6f} {m.friction_force[f]:12.6f} "
+                     f"{(f'{c.friction_relative[f]:+9.2e}' if c.friction > 0 else '-'):>9s}   "
                      f"{_mm(s.tip_positions[f]):>26s} {_mm(m.tip_positions[f]):>26s} "
                      f"{c.tip_distance[f] * 1e6:7.2f} um")
-    lines.append(f"  bodies touching: softrigid {[sorted(b) for b in s.bodies]}, MuJoCo {[sorted(b) for b in m.bodies]}")
+    lines.append(f"  bodies touching: softrigid {[sorted(b) for b in s.bodies]}, "
+                 f"MuJoCo {[sorted(b) for b in m.bodies]}")
     lines.append(f"  penetration: softrigid {s.penetration * 1e9:.2f} nm; MuJoCo {m.penetration * 1e6:.3f} um "
-                 f"((1-d) tc^2 A f predicts {m.predicted_penetration * 1e6:.3f} um)")
+                 f"((1-d) tc^2 A f predicts {m.predicted_penetration * 1e6:.3f} um: exact without friction; "
+                 "on the cone's edge the elliptic cone couples the normal and friction rows)")
     lines.append(f"  hinge angles max |dq| {np.max(np.abs(m.q - s.q)):.2e} rad")
     return "\n".join(lines)
 
 
 def _mm(p) -> str:
     return "(" + ", ".join(f"{1e3 * v:7.3f}" for v in p[:2]) + ")"
+
+
+def refinement(scene: Scene, steps=(20, 40, 80, 160)) -> list[tuple[int, np.ndarray]]:
+    """softrigid's per-finger normal force of the closing at several step counts."""
+    return [(n, softrigid_grasp(scene, steps=n).normal_force) for n in steps]
 
 
 def main(argv=None) -> None:
@@ -392,15 +422,30 @@ def main(argv=None) -> None:
                         help="Coulomb coefficient(s) (default: 0 and the scene's)")
     parser.add_argument("--timeconst", type=float, default=MujocoContactSettings.timeconst)
     parser.add_argument("--impedance", type=float, default=MujocoContactSettings.impedance)
-    parser.add_argument("--timestep", type=float, default=None, help="default timeconst / 10")
+    parser.add_argument("--timestep", type=float, default=None, help="default timeconst / 20")
     parser.add_argument("--ramp", type=float, default=MujocoContactSettings.ramp_time)
+    parser.add_argument("--refine", action="store_true",
+                        help="also softrigid's normal forces at 20, 40, 80, 160 closing steps (with friction)")
     args = parser.parse_args(argv)
     settings = MujocoContactSettings(timeconst=args.timeconst, impedance=args.impedance,
-                                     timestep=args.timestep or args.timeconst / 10, ramp_time=args.ramp)
+                                     timestep=args.timestep or args.timeconst / 20, ramp_time=args.ramp)
     for name in args.scene or ["paper_power_cylinder", "paper_pinch_cube"]:
         base = load_scene(name)
         for mu in args.friction or [0.0, None]:
-            print(report(compare(base, args.hinge, mu, settings)))
+            try:
+                c = compare(base, args.hinge, mu, settings)
+            except RuntimeError as err:
+                print(f"scene {name}, friction {mu if mu is not None else base.contact.friction:g}: {err}\n")
+                continue
+            print(report(c))
+            if args.refine and c.friction > 0:
+                rows = refinement(c.scene)
+                for n, normal in rows:
+                    print(f"  softrigid at {n:4d} steps: N = {', '.join(f'{v:.6f}' for v in normal)} N")
+                (_, a), (_, b) = rows[-2:]
+                limit = 2 * b - a  # first order in the step: Richardson
+                print(f"  extrapolated (2 N_160 - N_80): {', '.join(f'{v:.6f}' for v in limit)} N; MuJoCo - limit: "
+                      f"{', '.join(f'{v:+.2e}' for v in (c.mujoco.normal_force - limit) / limit)}")
             print()
 
 

@@ -165,6 +165,7 @@ class _Candidate:
     start_b: Array
     local_a: Array  # (3,) the same material points, in the attachment frames
     local_b: Array
+    normal: Array  # (3,) the normal at the start of the step
 
 
 @dataclass(frozen=True)
@@ -351,7 +352,7 @@ class ContactProblem:
     def _candidate(self, a, b, side, prox, states, solids) -> _Candidate:
         ga, gb = self._attachment(a, states, solids), self._attachment(b, states, solids)
         return _Candidate(a, b, side, _tangents(prox.normal), prox.point_a.copy(), prox.point_b.copy(),
-                          _local(ga, prox.point_a), _local(gb, prox.point_b))
+                          _local(ga, prox.point_a), _local(gb, prox.point_b), prox.normal.copy())
 
     # ------------------------------------------------------------------ residual
     def _point_jacobian(self, body: _Body, point: Array, states, poses) -> tuple[slice, Array]:
@@ -403,6 +404,8 @@ class ContactProblem:
             sb, gb = geo[id(cand.b)]
             prox = _contact(sa, ga, sb, gb, cand.side)
             n = prox.normal
+            if n @ cand.normal < 0.5:  # the bodies passed through each other in a trial step
+                raise FloatingPointError("a contact normal turned by more than 60 degrees in one step")
             basis = np.stack([n, cand.tangents[0], cand.tangents[1]], axis=1)  # (3, 3): columns n, t1, t2
             force_b = basis @ mult[c]
             # the tracked material points give the slip; the witness points carry the forces
@@ -528,7 +531,19 @@ class ContactProblem:
         half = 0.5 * np.asarray(sa.size)
         along = ga[:3, :3].T @ t
         i = int(np.argmax(np.abs(along)))
-        if abs(local[i]) >= half[i] * (1 - 1e-9):  # at an edge of the face: the point stays there
+        if abs(local[i]) >= half[i] * (1 - 1e-9):
+            # at an edge of a's face: the edge is the contact and stays a's material point;
+            # it rolls over b, whose normal there turns: dn = -(t t^T)(v_a - v_b) / rho
+            if rho > 0.0:
+                cols_a, ja = self._point_jacobian(cand.a, prox.point_a, states, poses)
+                cols_b, jb = self._point_jacobian(cand.b, prox.point_b, states, poses)
+                lam_n = float(force_b @ prox.normal)
+                rel = np.zeros((3, self.size))
+                rel[:, cols_a] += ja
+                rel[:, cols_b] -= jb
+                d_force_b = -(lam_n / rho) * np.outer(t, t @ rel)  # (3, size): d(force on b)/dx
+                a[cols_b] += jb.T @ d_force_b
+                a[cols_a] -= ja.T @ d_force_b
             return
         ds = np.zeros(self.size)
         cols_a, ja = self._point_jacobian(cand.a, prox.point_a, states, poses)
@@ -629,7 +644,21 @@ def _contact(sa, ga, sb, gb, side: int):
     edge = distance(_POINT, _at(point), sb, gb)
     if side == 0 and edge.gap > prox.gap + 1e-9:  # the polish left the closest point: keep the library's
         return prox
-    return type(prox)(edge.gap, point, edge.point_b, edge.normal)
+    normal = edge.normal
+    if isinstance(sa, Box):
+        # inside a face of a (not on its edges) the normal is that face's: exact, where the
+        # point-based one carries the polish's residual error over b's curvature
+        rot = ga[:3, :3]
+        local = rot.T @ (point - ga[:3, 3])
+        half = 0.5 * np.asarray(sa.size)
+        n_local = rot.T @ normal
+        i = int(np.argmax(np.abs(n_local)))
+        others = [j for j in range(3) if j != i and j != 2]
+        if abs(local[i]) >= half[i] * (1 - 1e-9) and all(abs(local[j]) < half[j] * (1 - 1e-9) for j in others):
+            face = np.zeros(3)
+            face[i] = np.sign(n_local[i])
+            normal = rot @ face
+    return type(prox)(edge.gap, point, edge.point_b, normal)
 
 
 def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4):
@@ -658,9 +687,13 @@ def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4):
         if curve <= 1e-12 or abs(slope) < 1e-14:
             break
         step = -slope / curve
-        if gap(s + step) >= g0:
+        # near the minimum the gap no longer decreases measurably (it is quadratic in the
+        # step): there the slope, not the gap, decides
+        if abs(step) > h and gap(s + step) >= g0:
             break
         s += step
+        if abs(step) <= 1e-3 * h:
+            break
     return rot @ np.clip(local + s * t_local, -half, half) + origin
 
 

@@ -24,6 +24,12 @@ motor), for independent motors one constraint per finger, and
 
 SynGrasp orders wrenches ``[force; moment]``: ``P K_grasp P^T`` with
 ``P = [[0, I], [I, 0]]`` converts.
+
+At computed contacts (:func:`analyze_step`, a step of
+:func:`softrigid.analysis.grasping.close_on`): the contacts, normals and forces the solve
+found, the fingers' tangent stiffness with those forces as dead loads, and the stiffness
+of the contact forces themselves (:func:`material_geometric_stiffness`,
+:func:`rolling_geometric_stiffness`), added to ``K_grasp`` and reported apart.
 """
 
 from __future__ import annotations
@@ -700,7 +706,8 @@ def _object_name(solver, name: Optional[str], contacts: Sequence[ComputedContact
 
 def analyze_step(solver, step, object_name: Optional[str] = None, contact_stiffness: float = 1000.0,
                  contact_model: str = "hard", stiffness: str = "tension-held",
-                 torsional_stiffness: Optional[float] = None, rolling: bool = True) -> GraspAnalysis:
+                 torsional_stiffness: Optional[float] = None, rolling: bool = True,
+                 object_position: Optional[ArrayLike] = None) -> GraspAnalysis:
     """Grasp analysis at the contacts, normals and forces of a solved grasp step.
 
     ``solver, grasp = close_on(scene); analyze_step(solver, grasp.steps[-1])``. The contacts
@@ -711,7 +718,7 @@ def analyze_step(solver, step, object_name: Optional[str] = None, contact_stiffn
     that of their equilibrium at the step (:func:`step_equilibria`: the tangent stiffness with
     the contact forces as dead loads, ``"tension-held"``; ``"length-held"`` the tendons held;
     ``"paper"`` the joint stiffness alone). The object reference point is the object's
-    frame origin (its centre). ``K_grasp`` and the locked-motor version then add the
+    frame origin (its centre) unless ``object_position`` is given. ``K_grasp`` and the locked-motor version then add the
     symmetric part of the contact forces' own stiffness, :func:`material_geometric_stiffness`
     plus (``rolling=True``) :func:`rolling_geometric_stiffness` at every contact whose two
     surfaces it can describe: condensing the fingers out of the linearized system of object,
@@ -731,7 +738,8 @@ def analyze_step(solver, step, object_name: Optional[str] = None, contact_stiffn
     if not used:
         raise DesignError("contacts", f"nothing touches {name!r} at this step")
     solid = [i for i, s in enumerate(solver.problem.solids) if s.name == name][0]
-    origin = np.asarray(step.solid_poses[solid], dtype=float)[:3, 3].copy()
+    origin = np.asarray(step.solid_poses[solid], dtype=float)[:3, 3].copy() if object_position is None else \
+        np.asarray(object_position, dtype=float)
     points = np.array([c.point for c in used])
     normals = np.array([c.normal for c in used])
     forces = np.array([c.force for c in used])

@@ -213,42 +213,73 @@ def validate(design: str) -> None:
 
 @main.command()
 @click.argument("design")
-@click.option("--tension", type=float, default=10.0, show_default=True, help="Tendon tension (N).")
-@click.option("--contacts", default="fingertips", show_default=True,
-              help="fingertips, phalanges (middle of each phalanx and the fingertips), or finger:link:fraction,...")
+@click.option("--tension", type=float, default=None,
+              help="Tendon tension (N); default 10 (a DESIGN) or the scene's largest motor tension (--scene).")
+@click.option("--contacts", default=None,
+              help="fingertips (default), phalanges (middle of each phalanx and the fingertips), or "
+                   "finger:link:fraction[:across],... (a DESIGN only).")
+@click.option("--scene", "is_scene", is_flag=True,
+              help="DESIGN is a SCENE: close the gripper on it (as softrigid grasp) and analyse the grasp at the "
+                   "contacts, normals and forces found, with the fingers' tangent stiffness under those forces "
+                   "and the contact forces' own (geometric) stiffness.")
+@click.option("--step", "step_index", type=int, default=-1, show_default=True,
+              help="Which converged step of the closing (--scene): -1 the last.")
+@click.option("--object", "object_name", default=None, help="The object analysed (--scene); default the first touched.")
+@click.option("--friction", type=float, default=None, help="Coulomb coefficient (--scene); default the scene's.")
+@click.option("--no-rolling", is_flag=True,
+              help="Geometric stiffness with the forces at material points only (--scene; default: the contacts "
+                   "also roll on curved surfaces).")
 @click.option("--contact-stiffness", type=float, default=1000.0, show_default=True, help="N/m per contact force.")
 @click.option("--contact-model", type=click.Choice(["hard", "soft"]), default="hard", show_default=True)
 @click.option("--object-position", nargs=3, type=float, default=None, metavar="X Y Z",
-              help="Object reference point, palm frame (m); default the centroid of the contacts.")
-@click.option("--stiffness", type=click.Choice(["paper", "tension-held", "length-held"]), default="paper",
-              show_default=True, help="Joint stiffness model of the ellipsoids and the grasp.")
+              help="Object reference point, palm frame (m); default the centroid of the contacts (the object's "
+                   "centre with --scene).")
+@click.option("--stiffness", type=click.Choice(["paper", "tension-held", "length-held"]), default=None,
+              help="Joint stiffness model of the ellipsoids and the grasp; default paper (a DESIGN) or "
+                   "tension-held (--scene: the tangent under the contact forces).")
 @click.option("--joint-metric", type=click.Choice(["section", "angle", "energy", "paper"]), default="section",
               show_default=True,
               help="Unit of joint motion of the manipulability and force ellipsoids: section (bending angles, "
                    "shear and stretch over the section's radius of gyration: rad-equivalents), angle (bending "
                    "angles, shear and stretch in m: mixed), energy (dq^T K dq, per sqrt(J)), paper (raw q).")
-@click.option("--no-gravity", is_flag=True, help="Leave gravity out.")
+@click.option("--no-gravity", is_flag=True, help="Leave gravity out (a DESIGN only).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write analysis.json and a figure into this folder.")
-def analyze(design: str, tension: float, contacts: str, contact_stiffness: float, contact_model: str,
-            object_position, stiffness: str, joint_metric: str, no_gravity: bool, as_json: bool,
-            out: Optional[Path]) -> None:
-    """Fingertip ellipsoids, grasp matrix, hand Jacobian and grasp stiffness of DESIGN."""
+def analyze(design: str, tension: Optional[float], contacts: Optional[str], is_scene: bool, step_index: int,
+            object_name: Optional[str], friction: Optional[float], no_rolling: bool, contact_stiffness: float,
+            contact_model: str, object_position, stiffness: Optional[str], joint_metric: str, no_gravity: bool,
+            as_json: bool, out: Optional[Path]) -> None:
+    """Fingertip ellipsoids, grasp matrix, hand Jacobian and grasp stiffness of DESIGN (at assumed
+    contacts), or of the grasp of a SCENE (--scene: at the contacts the closing finds)."""
     from ..analysis.ellipsoids import JOINT_METRIC_DEFINITIONS, fingertip_ellipsoids
     from ..analysis.grasp import analyze_grasp, parse_contacts, stiffness_ellipse
-    from ..analysis.gripper import solve_gripper
 
-    model = _load(design)
-    eqs = solve_gripper(model, tension, gravity=not no_gravity)
-    for name, eq in eqs.items():
-        if not eq.converged:
-            click.echo(f"error: finger {name}: {eq.message}", err=True)
-            sys.exit(2)
-    ellipsoids = {name: fingertip_ellipsoids(eq, stiffness, joint_metric) for name, eq in eqs.items()}
-    grasp = analyze_grasp(model, eqs, parse_contacts(contacts, model), contact_stiffness, contact_model,
-                          object_position or None, stiffness)
-    record = {"stiffness_model": stiffness, "joint_metric": joint_metric,
+    if is_scene:
+        if contacts is not None or no_gravity:
+            raise click.UsageError("--contacts and --no-gravity apply to a DESIGN, not to a --scene")
+        stiffness = stiffness or "tension-held"
+        model, eqs, grasp, header = _analyze_scene(design, tension, step_index, object_name, friction, no_rolling,
+                                                   contact_stiffness, contact_model, object_position, stiffness)
+        ellipsoids = {name: fingertip_ellipsoids(eq, stiffness, joint_metric) for name, eq in eqs.items()}
+    else:
+        if step_index != -1 or object_name is not None or friction is not None or no_rolling:
+            raise click.UsageError("--step, --object, --friction and --no-rolling apply to a --scene")
+        from ..analysis.gripper import solve_gripper
+
+        tension = 10.0 if tension is None else tension
+        stiffness = stiffness or "paper"
+        model = _load(design)
+        eqs = solve_gripper(model, tension, gravity=not no_gravity)
+        for name, eq in eqs.items():
+            if not eq.converged:
+                click.echo(f"error: finger {name}: {eq.message}", err=True)
+                sys.exit(2)
+        ellipsoids = {name: fingertip_ellipsoids(eq, stiffness, joint_metric) for name, eq in eqs.items()}
+        grasp = analyze_grasp(model, eqs, parse_contacts(contacts or "fingertips", model), contact_stiffness,
+                              contact_model, object_position or None, stiffness)
+        header = {}
+    record = {**header, "stiffness_model": stiffness, "joint_metric": joint_metric,
               "joint_metric_definition": JOINT_METRIC_DEFINITIONS[joint_metric],
               "fingers": [{"name": n, "tension": float(eq.tension), "converged": bool(eq.converged),
                            "stable": bool(eq.stable), "tip_position": eq.tip_position.tolist(),
@@ -264,7 +295,12 @@ def analyze(design: str, tension: float, contacts: str, contact_stiffness: float
     if as_json:
         click.echo(json.dumps(record))
         return
-    click.echo(f"{design} at {tension:g} N, stiffness model: {stiffness}")
+    if is_scene:
+        click.echo(f"scene {header['scene']}: step {header['step'] + 1} of {header['steps']} of the closing, motor "
+                   f"tension {header['tension']:.4g} N, object {header['object']} at "
+                   f"{np.round(grasp.object_position * 1e3, 3).tolist()} mm; stiffness model: {stiffness}")
+    else:
+        click.echo(f"{design} at {tension:g} N, stiffness model: {stiffness}")
     click.echo(f"joint metric: {joint_metric} ({JOINT_METRIC_DEFINITIONS[joint_metric]})")
     for n, e in ellipsoids.items():
         click.echo(f"finger {n}: fingertip at {np.round(eqs[n].tip_position * 1e3, 2).tolist()} mm")
@@ -274,9 +310,49 @@ def analyze(design: str, tension: float, contacts: str, contact_stiffness: float
     k, _ = stiffness_ellipse(grasp.grasp_stiffness)
     click.echo(f"grasp: {len(grasp.contacts)} {contact_model} contacts at {contact_stiffness:g} N/m; "
                f"sigma_min(G) {grasp.min_singular_value:.4g}, isotropy {grasp.isotropy:.4g}")
+    if is_scene:
+        for c, note in zip(grasp.contacts, grasp.rolling_contacts):
+            click.echo(f"  {c.label():>16} at {np.round(c.point * 1e3, 3).tolist()} mm, normal "
+                       f"{np.round(c.normal, 4).tolist()}, force {np.round(c.force, 4).tolist()} N ({c.state}); {note}")
     click.echo(f"  in-plane grasp stiffness (palm x-y): {k[0]:.4g}, {k[1]:.4g} N/m")
     ku, _ = stiffness_ellipse(grasp.grasp_stiffness_underactuated)
     click.echo(f"  with the motor locked through the {model.gripper.actuation}: {ku[0]:.4g}, {ku[1]:.4g} N/m")
+    if is_scene:
+        w = grasp.contact_wrench
+        click.echo(f"  net contact wrench on the object: moment {np.round(w[:3], 6).tolist()} N*m, force "
+                   f"{np.round(w[3:], 6).tolist()} N")
+        click.echo("  geometric stiffness of the contact forces (included above; [rotation; translation], "
+                   "N*m/rad, N*m/m, N/m):")
+        geo = grasp.geometric_stiffness
+        geo = np.where(np.abs(geo) > 1e-9 * max(np.abs(geo).max(), 1e-300), geo, 0.0)  # round-off as 0
+        for row in geo:
+            click.echo("    " + " ".join(f"{v:11.4g}" for v in row))
+
+
+def _analyze_scene(scene_name: str, tension, step_index, object_name, friction, no_rolling, contact_stiffness,
+                   contact_model, object_position, stiffness):
+    """Close on the scene and analyse one converged step: (model, equilibria, analysis, header)."""
+    from ..analysis.grasp import analyze_step, step_equilibria
+    from ..analysis.grasping import close_on
+
+    scene = _scene(scene_name)
+    solver, closing = close_on(scene, tension_max=tension, friction=friction)
+    good = [s for s in closing.steps if s.converged]
+    if not good:
+        raise ConvergenceError(f"the closing found no equilibrium: {closing.steps[-1].message}")
+    if not -len(good) <= step_index < len(good):
+        raise DesignError("step", f"the closing has {len(good)} converged steps: use -{len(good)}..{len(good) - 1}, "
+                                  f"got {step_index}")
+    if not closing.converged:
+        click.echo(f"warning: the closing stopped early ({closing.steps[-1].message}); "
+                   f"analysing its converged steps", err=True)
+    step = good[step_index]
+    grasp = analyze_step(solver, step, object_name, contact_stiffness, contact_model, stiffness,
+                         rolling=not no_rolling, object_position=object_position or None)
+    eqs, _ = step_equilibria(solver, step)
+    header = {"scene": scene.name or scene_name, "step": closing.steps.index(step), "steps": len(closing.steps),
+              "tension": float(step.tension), "object": grasp.contacts[0].object}
+    return solver.problem.gripper, eqs, grasp, header
 
 
 def _catalogue(path: Optional[Path]):
