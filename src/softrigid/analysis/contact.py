@@ -188,6 +188,7 @@ class ContactRecord:
     normal_force: float
     friction_force: float
     state: str
+    force: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the whole contact force on the object (N)
 
     def as_dict(self) -> dict:
         return {k: getattr(self, k) for k in ("finger", "body", "object", "point", "normal", "gap", "normal_force",
@@ -930,8 +931,10 @@ class ContactSolver:
             else:
                 finger, body = names[cand.a.finger], cand.a.label
             other = names[cand.b.finger] if cand.b.kind != "solid" else cand.b.label
+            basis = np.stack([prox.normal, cand.tangents[0], cand.tangents[1]], axis=1)
             contacts.append(ContactRecord(finger, body, other, tuple(float(v) for v in prox.point_a),
-                                          tuple(float(v) for v in prox.normal), float(prox.gap), lam_n, ft, state))
+                                          tuple(float(v) for v in prox.normal), float(prox.gap), lam_n, ft, state,
+                                          tuple(float(v) for v in basis @ mult[c])))
             self.multipliers[_key(cand)] = mult[c].copy()
         if record:
             keys = {_key(c) for c in p.candidates}
