@@ -82,7 +82,7 @@ from softrigid.model import RevoluteJoint
 from softrigid.model.scene import Scene
 
 __all__ = ["MujocoContactSettings", "GraspForces", "Comparison", "lumped_scene", "scene_mjcf", "mujoco_grasp",
-           "softrigid_grasp", "compare", "main"]
+           "softrigid_grasp", "compare", "refinement", "report", "main"]
 
 
 @dataclass(frozen=True)
