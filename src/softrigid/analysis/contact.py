@@ -787,7 +787,7 @@ class ContactSolver:
         p.free = [i for i, s in enumerate(p.solids) if not s.fixed]
         p.n_u = 4 * len(p.free)
 
-    def release(self, names: Sequence[str]) -> StepResult:
+    def release(self, names: Sequence[str], steps: int = 8) -> StepResult:
         """Release held solids: the fixture's reaction (what held them, found from their
         balance at the current state) is ramped to zero over one step, so that each finds
         its equilibrium in the grasp continuously."""
@@ -805,12 +805,17 @@ class ContactSolver:
             p.external[i] -= rows[:3]
             p.external_moment[i] -= rows[3]
         p.external_moment_from = p.external_moment.copy()
-        target = p.external.copy()
-        for i in p.free:
-            target[i] = 0.0
-        goal_moment = p.external_moment.copy()
-        goal_moment[p.free] = 0.0
-        return self.step(tensions=self.finger_tensions.copy(), external=target, external_moment=goal_moment)
+        reaction, reaction_moment = p.external.copy(), p.external_moment.copy()
+        result = None
+        for k in range(1, steps + 1):  # the fixture lets go gradually: the object may slide to its equilibrium
+            target, goal_moment = reaction.copy(), reaction_moment.copy()
+            for i in p.free:
+                target[i] *= 1.0 - k / steps
+                goal_moment[i] *= 1.0 - k / steps
+            result = self.step(tensions=self.finger_tensions.copy(), external=target, external_moment=goal_moment)
+            if not result.converged:
+                break
+        return result
 
     def _x(self, candidates) -> Array:
         p = self.problem
