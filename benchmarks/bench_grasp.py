@@ -72,7 +72,7 @@ def main() -> None:
     scene = load_scene(args.scene)
     if scene.motor.control != "tension":
         raise SystemExit("this benchmark drives the motor in tension: give a tension-controlled scene")
-    rows, notes = [], []
+    rows = []
 
     t0 = time.perf_counter()
     close_on(scene)  # loads (or compiles) the numba kernel

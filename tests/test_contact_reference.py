@@ -6,7 +6,6 @@ statics, finite differences, brute-force geometry, a continuum solution and the 
 
 import ast
 import math
-import sys
 from pathlib import Path
 
 import numpy as np

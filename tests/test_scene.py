@@ -91,7 +91,6 @@ def test_mesh_object_relative_to_the_scene(tmp_path):
     text = BASE.replace('shape = "sphere"\nradius = 0.02', 'shape = "mesh"\nfile = "block.stl"')
     s = loads_scene(text, tmp_path)
     assert volume(s.objects[0].shape) == pytest.approx(8e-6, rel=1e-6)
-    err = None
     with pytest.raises(DesignError) as err:
         loads_scene(text.replace("block.stl", "nothing.stl"), tmp_path)
     assert err.value.field == "objects[0].file"

@@ -402,7 +402,6 @@ def run_one(m: Mutation, tension: float = 5.0, options=None, export: bool = Fals
     from softrigid.analysis.gripper import CompiledGripper, solve_gripper
     from softrigid.errors import DesignError
     from softrigid.io.design import loads_design
-    from softrigid.mechanics.statics import SolverOptions
 
     options = options or solver_options()
     stage = "load"

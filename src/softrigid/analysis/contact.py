@@ -46,7 +46,7 @@ from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Shape, Sphere, boundi
 from ..mechanics import driver
 from ..mechanics.chain import Chain, Frame
 from ..mechanics.kinematics import KinematicState, forward
-from ..mechanics.statics import SolverOptions, Wrench, _evaluator, _scale, tendon_gradient, tendon_length
+from ..mechanics.statics import SolverOptions, Wrench, _evaluator, _scale, tendon_length
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -432,7 +432,7 @@ class ContactProblem:
                     tip = states[f].element_tips[body.element]
                     loads[f].append(Wrench(Frame(body.element), force=sign * force_b, point=_local(tip, point)))
                     a[cols, row:row + 3] += sign * jac.T @ basis
-            self._rolling(cand, sa, ga, sb, gb, prox, force_b, states, poses, a)
+            self._rolling(cand, sa, ga, sb, gb, prox, force_b, states, (cols_a, ja), (cols_b, jb), a)
             # complementarity rows
             lam_n, lam_t = mult[c, 0], mult[c, 1:]
             comp = o.compliance
@@ -513,7 +513,7 @@ class ContactProblem:
         jac = states[f].spatial_jacobian(Frame(body.element))[:3]
         return slice(self.q_start[f], self.q_start[f + 1]), jac
 
-    def _rolling(self, cand, sa, ga, sb, gb, prox, force_b, states, poses, a) -> None:
+    def _rolling(self, cand, sa, ga, sb, gb, prox, force_b, states, jac_a, jac_b, a) -> None:
         """The contact point slides on a flat face of body a as a rolls on a curved b
         (radius rho along the face's tangent t): ``ds = t.(v_b - v_a) + rho (n x t).(w_b - w_a)``
         (the rolling kinematics of a flat face on a curved surface). The forces then act
@@ -536,8 +536,7 @@ class ContactProblem:
             # at an edge of a's face: the edge is the contact and stays a's material point;
             # it rolls over b, whose normal there turns: dn = -(t t^T)(v_a - v_b) / rho
             if rho > 0.0:
-                cols_a, ja = self._point_jacobian(cand.a, prox.point_a, states, poses)
-                cols_b, jb = self._point_jacobian(cand.b, prox.point_b, states, poses)
+                (cols_a, ja), (cols_b, jb) = jac_a, jac_b
                 lam_n = float(force_b @ prox.normal)
                 rel = np.zeros((3, self.size))
                 rel[:, cols_a] += ja
@@ -547,8 +546,7 @@ class ContactProblem:
                 a[cols_a] -= ja.T @ d_force_b
             return
         ds = np.zeros(self.size)
-        cols_a, ja = self._point_jacobian(cand.a, prox.point_a, states, poses)
-        cols_b, jb = self._point_jacobian(cand.b, prox.point_b, states, poses)
+        (cols_a, ja), (cols_b, jb) = jac_a, jac_b
         wcols_a, wa = self._angular_jacobian(cand.a, states)
         wcols_b, wb = self._angular_jacobian(cand.b, states)
         nt = np.cross(n, t)
@@ -704,11 +702,6 @@ def _at(p: Array) -> Array:
     return g
 
 
-def _unbounded(a, b) -> bool:
-    from ..geometry import Plane
-
-    return isinstance(a, Plane) or isinstance(b, Plane)
-
 
 def _local(g: Array, p: Array) -> Array:
     return g[:3, :3].T @ (p - g[:3, 3])
@@ -773,7 +766,6 @@ class ContactSolver:
         p = self.problem
         self.q = [c.rest_q.copy() for c in p.chains]
         self.multipliers: dict = {}
-        self.rest_lengths = p.rest_lengths
         self.finger_tensions = np.zeros(len(p.chains))
         self.problem.tension_from = np.zeros(len(p.chains))
         self.problem.external_from = np.zeros((len(p.solids), 3))
@@ -948,7 +940,7 @@ class ContactSolver:
             self.finger_tensions = p.tensions.copy()
             p.start_poses = [g.copy() for g in poses]
             p.solids = p.with_poses(poses)
-        travel = self.rest_lengths - np.array([float(tendon_length(c, s)) for c, s in zip(p.chains, states)])
+        travel = p.rest_lengths - np.array([float(tendon_length(c, s)) for c, s in zip(p.chains, states)])
         tips = np.array([s.pose(c.tip_frame)[:3, 3] for c, s in zip(p.chains, states)])
         return StepResult(float(np.max(p.tensions)) if len(p.tensions) else 0.0, converged, message, p.tensions.copy(),
                           travel, tuple(q.copy() for q in qs), tips, tuple(contacts), tuple(g.copy() for g in poses),

@@ -2,7 +2,7 @@
 
 The fingertip Jacobian ``J = [J_w; J_v]`` (6 x n) maps joint rates to the angular
 velocity of the fingertip frame and the velocity of the fingertip point, both in the
-palm frame (:meth:`~softrigid.kinematics.KinematicState.hybrid_jacobian`).
+palm frame (:meth:`~softrigid.mechanics.kinematics.KinematicState.hybrid_jacobian`).
 
 * manipulability: ``v^T (J_v W^-1 J_v^T)^-1 v = 1`` (and angular), the image of the
   unit ball ``qdot^T W qdot = 1``;
@@ -280,7 +280,7 @@ def fingertip_ellipsoids(eq: Equilibrium, stiffness: str = "paper", joint_metric
     """Manipulability, force and stiffness ellipsoids at the fingertip of one equilibrium.
 
     Args:
-        eq: one (unbatched) equilibrium from :func:`softrigid.statics.solve`.
+        eq: one (unbatched) equilibrium from :func:`softrigid.mechanics.statics.solve`.
         stiffness: ``"paper"``, ``"tension-held"`` or ``"length-held"`` (module docstring).
         joint_metric: ``"section"`` (default), ``"angle"``, ``"energy"`` or ``"paper"``
             (module docstring), for the manipulability and force ellipsoids; the

@@ -224,7 +224,7 @@ def analyze_grasp(model: CompiledGripper, equilibria: dict[str, Equilibrium], co
 
     Args:
         model: the gripper.
-        equilibria: by finger name, e.g. from :func:`softrigid.gripper.solve_gripper`.
+        equilibria: by finger name, e.g. from :func:`softrigid.analysis.gripper.solve_gripper`.
         contacts: where the object touches the phalanges.
         contact_stiffness: N/m, per force component of each contact.
         contact_model: ``"hard"`` (point contact with friction) or ``"soft"`` finger.
@@ -438,7 +438,7 @@ def computed_contacts(solver, step) -> tuple[ComputedContact, ...]:
         tip = states[finger].element_tips[body.element]
         return (finger, int(body.element), tip[:3, :3].T @ (point - tip[:3, 3])), geometry[id(body)], body.label
 
-    out, others = [], []
+    out = []
     for rec in step.contacts:
         point, n = np.asarray(rec.point, dtype=float), np.asarray(rec.normal, dtype=float)
         point_b = point + float(rec.gap) * n

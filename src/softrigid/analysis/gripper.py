@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..mechanics.chain import Chain
 from ..errors import DesignError
 from ..model import Gripper
-from ..mechanics.statics import Equilibrium, SolverOptions, Wrench, resolve_backend, solve
+from ..mechanics.statics import Equilibrium, SolverOptions, Wrench, backend_for, solve
 
 Array = NDArray[np.float64]
 
@@ -145,7 +145,7 @@ def closing_sweep(chain: Chain, tensions: ArrayLike, gravity: ArrayLike = (0.0, 
     """
     tensions = _check_tensions(tensions)
     size = 1 if joint_values is None else int(np.prod(np.shape(joint_values)[:-1], dtype=int))
-    options = replace(options, backend=resolve_backend(options.backend, size * len(tensions)))
+    options = replace(options, backend=backend_for(options.backend, size * len(tensions), chain.n_element_dof))
     steps = []
     for eq in _sweep_steps(chain, tensions, gravity, loads, joint_values, options):
         steps.append(eq)
@@ -163,7 +163,8 @@ def close_gripper(model: CompiledGripper, tensions: ArrayLike, gravity: bool = T
     at the first step where a finger fails to converge.
     """
     tensions = _check_tensions(tensions)
-    options = replace(options, backend=resolve_backend(options.backend, len(model.chains) * len(tensions)))
+    options = replace(options, backend=backend_for(options.backend, len(model.chains) * len(tensions),
+                                                       max(c.n_element_dof for c in model.chains)))
     g = np.asarray(model.gripper.gravity) if gravity else np.zeros(3)
     per_finger = np.stack([model.gripper.tensions(t) for t in tensions], axis=-1)  # (fingers, S)
     runs = [_sweep_steps(c, t, g, (), None, options) for c, t in zip(model.chains, per_finger)]

@@ -22,7 +22,6 @@ pulley radii of 5, 10 and 20 mm, and at friction 0.3 and 0.8 beside the scene's 
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Callable, Optional
 
 from ..analysis.grasping import close_on, resist
@@ -105,7 +104,3 @@ def table_one_markdown(table: dict) -> str:
               "experiment would have needed under these assumptions, not how good the model is.", ""]
     return "\n".join(lines)
 
-
-def with_scene_friction(scene, friction: float):
-    """The scene with another friction coefficient (for sensitivity studies)."""
-    return replace(scene, contact=replace(scene.contact, friction=friction))

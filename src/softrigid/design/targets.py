@@ -41,6 +41,7 @@ file's contents and a gripper.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Mapping, Optional, Union
 
@@ -78,7 +79,7 @@ def _tension(t: Mapping, path: str) -> float:
 
 # ============================================================================ the target kinds
 @dataclass(frozen=True, eq=False)
-class Target:
+class Target(ABC):
     """One behavioural target. A subclass per kind (its ``kind`` is the file's ``type``), each
     registered in :data:`TARGETS`, knows how to read itself from a file table (:meth:`parse`),
     its residuals for a batch of designs (:meth:`residual`), their analytic sensitivity to the
@@ -92,23 +93,23 @@ class Target:
     has_sensitivity: ClassVar[bool] = False
 
     @classmethod
+    @abstractmethod
     def parse(cls, table: Mapping[str, Any], path: str, chain: Chain, weight: float = 1.0) -> "Target":
         """The target of a ``[[targets]]`` table (``path`` names it in errors: ``targets[0]``)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def residual(self, problem: "DesignProblem", moduli: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Unweighted dimensionless residuals ``r`` (B, k) of a batch of designs ``moduli``
         (B, n_modules), which designs' solves converged ``ok`` (B,), and what was achieved (B, ...)."""
-        raise NotImplementedError
 
     def sensitivity(self, problem: "DesignProblem", moduli: np.ndarray) -> Optional[np.ndarray]:
         """``d residual / d log E`` (k, n_modules) of one design (n_modules,), unweighted, or
         ``None`` when this kind has none (see ``has_sensitivity``) or a solve fails."""
         return None
 
+    @abstractmethod
     def describe(self) -> str:
         """One line for people."""
-        raise NotImplementedError
 
     def lumped_stiffness(self, offsets: np.ndarray) -> Optional[np.ndarray]:
         """Planar joint stiffnesses (N*m/rad, (n_modules,)) the lumped planar model reads off this

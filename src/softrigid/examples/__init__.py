@@ -20,31 +20,34 @@ def example_path(name: str) -> Path:
     return path
 
 
+def _names(folder: str) -> list[str]:
+    return sorted(p.stem for p in (_HERE / folder).glob("*.toml"))
+
+
+def _path(folder: str, name: str, what: str) -> Path:
+    path = _HERE / folder / f"{name}.toml"
+    if not path.exists():
+        from ..errors import DesignError
+
+        raise DesignError("", f"no {what} {name!r} (built-in {what}s: {', '.join(_names(folder))})")
+    return path
+
+
 def target_names() -> list[str]:
     """Names of the built-in design-target files."""
-    return sorted(p.stem for p in (_HERE / "targets").glob("*.toml"))
+    return _names("targets")
 
 
 def target_path(name: str) -> Path:
     """Path of a built-in target file (``paper_power_target``, ``paper_pinch_target``)."""
-    path = _HERE / "targets" / f"{name}.toml"
-    if not path.exists():
-        from ..errors import DesignError
-
-        raise DesignError("", f"no target file {name!r} (built-in targets: {', '.join(target_names())})")
-    return path
+    return _path("targets", name, "target file")
 
 
 def scene_names() -> list[str]:
     """Names of the built-in scene files (``paper_power_cylinder``, ``paper_pinch_cube``)."""
-    return sorted(p.stem for p in (_HERE / "scenes").glob("*.toml"))
+    return _names("scenes")
 
 
 def scene_path(name: str) -> Path:
     """Path of a built-in scene file; its designs are in ``scenes/designs/``."""
-    path = _HERE / "scenes" / f"{name}.toml"
-    if not path.exists():
-        from ..errors import DesignError
-
-        raise DesignError("", f"no built-in scene {name!r} (built-in scenes: {', '.join(scene_names())})")
-    return path
+    return _path("scenes", name, "scene")

@@ -66,6 +66,21 @@ def _dd(t, a, b, c, s):
 
 
 @njit(cache=True)
+def _refine(tm, a, b, c, s):
+    """Newton on ``D'(t) = 0`` from ``tm`` (steps clipped to 0.2 rad): near-double roots hide
+    between grid points."""
+    for _ in range(30):
+        d1, d2 = _dd(tm, a, b, c, s)
+        if d2 == 0.0:
+            break
+        dt = max(-0.2, min(0.2, d1 / d2))
+        tm -= dt
+        if abs(dt) < 1e-15:
+            break
+    return tm
+
+
+@njit(cache=True)
 def _root(lo, hi, flo, a, b, c, s):
     """A root of D' in [lo, hi] where D' changes sign: Newton steps kept inside the bracket, else bisection."""
     scale = abs(a) + abs(b) + 2.0 * (abs(c) + abs(s))
@@ -114,14 +129,7 @@ def _edge_rim(v, p0, e, r, h, z, best, trig):
         f0 = f1
     # near-double roots hide between grid points: Newton from the grid point of least |D'|
     # (a spurious candidate is harmless)
-    for _ in range(30):
-        d1, d2 = _dd(tm, a, b, c, s)
-        if d2 == 0.0:
-            break
-        dt = max(-0.2, min(0.2, d1 / d2))
-        tm -= dt
-        if abs(dt) < 1e-15:
-            break
+    tm = _refine(tm, a, b, c, s)
     _edge_rim_candidate(v, p0, e, r, h, z, tm, best)
 
 
@@ -304,14 +312,7 @@ def _circle_line(cc, x, y, r, p0, e, cand, count):
         if abs(f1) < fm:
             tm, fm = k * step, abs(f1)
         f0 = f1
-    for _ in range(30):
-        d1, d2 = _dd(tm, a, b, c, s)
-        if d2 == 0.0:
-            break
-        dt = max(-0.2, min(0.2, d1 / d2))
-        tm -= dt
-        if abs(dt) < 1e-15:
-            break
+    tm = _refine(tm, a, b, c, s)
     roots[nroots] = tm
     nroots += 1
     for i in range(nroots):

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, Mapping, Optional
 
 from ..errors import DesignError
+from ._fields import check_keys, join as _join, kind as _kind
 from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Plane, Shape, Sphere
 
 SHAPE_KEYS: dict[str, tuple[str, ...]] = {
@@ -32,32 +33,7 @@ SHAPE_KEYS: dict[str, tuple[str, ...]] = {
 _REQUIRED = {"mesh": ("file",)}
 
 
-def _join(path: str, key: str) -> str:
-    return f"{path}.{key}" if path else key
 
-
-def _kind(value: Any) -> str:
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, list):
-        return "a list"
-    if isinstance(value, Mapping):
-        return "a table"
-    if isinstance(value, str):
-        return "text"
-    if isinstance(value, (int, float)):
-        return "a number"
-    return f"a {type(value).__name__}"
-
-
-def check_keys(table: Any, allowed: set[str], path: str) -> Mapping[str, Any]:
-    """``table`` if it is a table with no key outside ``allowed``; else a DesignError naming the key."""
-    if not isinstance(table, Mapping):
-        raise DesignError(path, f"must be a table, got {_kind(table)}")
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise DesignError(_join(path, unknown[0]), f"unknown key; allowed here: {', '.join(sorted(allowed))}")
-    return table
 
 
 def shape_name(table: Mapping[str, Any], path: str, allowed: tuple[str, ...] = tuple(SHAPE_KEYS)) -> str:

@@ -15,6 +15,7 @@ from typing import Any, Mapping, Union
 import numpy as np
 
 from ..errors import DesignError
+from ._fields import check_keys as _check_keys, kind as _kind, require as _require, text as _text, within as _wrap
 from ._shapes import parse_shape, shape_table
 from ..model import (
     Palm,
@@ -50,29 +51,6 @@ _MODULE_KEYS = {"joint", "link"}
 _ACTUATION_KEYS = {"mode"}
 
 
-def _check_keys(table: Any, allowed: set[str], path: str) -> Mapping[str, Any]:
-    if not isinstance(table, Mapping):
-        raise DesignError(path, f"must be a table, got {_kind(table)}")
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise DesignError(f"{path}.{unknown[0]}" if path else unknown[0],
-                          f"unknown key; allowed here: {', '.join(sorted(allowed))}")
-    return table
-
-
-def _kind(value: Any) -> str:
-    """What a TOML value is, for people."""
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, list):
-        return "a list"
-    if isinstance(value, Mapping):
-        return "a table"
-    if isinstance(value, str):
-        return "text"
-    if isinstance(value, (int, float)):
-        return "a number"
-    return f"a {type(value).__name__}"  # dates and times
 
 
 def _name(value: Any, path: str, what: str = "a name") -> str:
@@ -84,12 +62,6 @@ def _name(value: Any, path: str, what: str = "a name") -> str:
     return value
 
 
-def _text(table: Mapping[str, Any], key: str, path: str, default: str = "") -> str:
-    value = table.get(key, default)
-    if not isinstance(value, str):
-        raise DesignError(f"{path}.{key}" if path else key, f"must be text, got {_kind(value)}")
-    return value
-
 
 def _tables(data: Mapping[str, Any], key: str) -> Mapping[str, Any]:
     """A top-level table of named tables (``[materials.x]``), empty if absent."""
@@ -99,17 +71,6 @@ def _tables(data: Mapping[str, Any], key: str) -> Mapping[str, Any]:
     return t
 
 
-def _require(table: Mapping[str, Any], key: str, path: str) -> Any:
-    if key not in table:
-        raise DesignError(f"{path}.{key}" if path else key, "is required")
-    return table[key]
-
-
-def _wrap(path: str, build):
-    try:
-        return build()
-    except DesignError as err:
-        raise err.within(path) from None
 
 
 def _material(name: str, t: Mapping[str, Any]) -> Material:

@@ -14,7 +14,8 @@ from typing import Any, Mapping, Optional, Union
 
 from ..errors import DesignError
 from ..model.scene import ContactSettings, Motor, Scene, SceneObject, check_clear
-from ._shapes import check_keys, parse_shape
+from ._fields import check_keys, kind as _kind, require as _require, text as _text, within as _within
+from ._shapes import parse_shape
 from .design import load_design
 
 if sys.version_info >= (3, 11):
@@ -30,36 +31,8 @@ _CONTACT_KEYS = {"friction", "model", "stiffness"}
 _MOTOR_KEYS = {"control", "tension_max", "travel_max", "steps", "pulley_radius", "stall_torque"}
 
 
-def _kind(value: Any) -> str:
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, list):
-        return "a list"
-    if isinstance(value, Mapping):
-        return "a table"
-    if isinstance(value, str):
-        return "text"
-    return "a number" if isinstance(value, (int, float)) else f"a {type(value).__name__}"
 
 
-def _within(path: str, build):
-    try:
-        return build()
-    except DesignError as err:
-        raise err.within(path) from None
-
-
-def _require(table: Mapping[str, Any], key: str, path: str) -> Any:
-    if key not in table:
-        raise DesignError(f"{path}.{key}" if path else key, "is required")
-    return table[key]
-
-
-def _text(table: Mapping[str, Any], key: str, path: str) -> str:
-    value = table.get(key, "")
-    if not isinstance(value, str):
-        raise DesignError(f"{path}.{key}" if path else key, f"must be text, got {_kind(value)}")
-    return value
 
 
 def _design(value: Any, base_dir: Optional[Path]):

@@ -1,9 +1,9 @@
 """Compiled (numba) evaluation of the statics residual and its tangent.
 
-The same formulas as :func:`softrigid.statics._assemble` (which is the readable,
+The same formulas as :func:`softrigid.mechanics.statics._assemble` (which is the readable,
 vectorised reference; ``docs/model.md`` derives them), written as scalar loops over
 one problem and run in parallel over a batch. ``tests/test_compiled.py`` checks that
-both give the same numbers. Used by :func:`softrigid.statics.solve` when numba is
+both give the same numbers. Used by :func:`softrigid.mechanics.statics.solve` (backend "compiled") when numba is
 installed; the first call compiles (cached on disk afterwards).
 """
 

@@ -1,6 +1,6 @@
 """Kinematics and geometric Jacobians of soft-rigid chains (eqs. 4-10).
 
-:func:`forward` evaluates a :class:`~softrigid.chain.Chain` at joint variables ``q``
+:func:`forward` evaluates a :class:`~softrigid.mechanics.chain.Chain` at joint variables ``q``
 (shape ``(..., n)``, any leading batch axes) and returns a :class:`KinematicState`
 from which poses and Jacobians of any frame or rod cross-section are read.
 
@@ -15,7 +15,7 @@ abscissa of the cross-section for the element that holds the frame.
 
 The second derivatives (``dS_a/dq_b = ad(S_b) S_a`` when ``b`` precedes ``a`` in
 the chain, the derivative of ``T`` when both belong to one element) are used,
-contracted with wrenches, in :mod:`softrigid.statics`.
+contracted with wrenches, in :mod:`softrigid.mechanics.statics`.
 """
 
 from __future__ import annotations

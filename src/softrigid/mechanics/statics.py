@@ -17,7 +17,7 @@ wrench acts on):
   in the frame they act on).
 
 The solver's tangent ``dr/dq`` is analytic: the derivative of every ``S^T W``
-(:meth:`~softrigid.kinematics.KinematicState.wrench_hessian`) plus the derivative
+(:meth:`~softrigid.mechanics.kinematics.KinematicState.wrench_hessian`) plus the derivative
 of each ``W``. For conservative loads it is minus the Hessian of the potential
 energy :func:`potential_energy`, which the tests check.
 
@@ -692,8 +692,6 @@ COMPILED_MIN_VARIABLES = 72
 """With ``backend="auto"``, chains of more element variables than this use the compiled
 kernel whatever the batch (the built-in examples have 36)."""
 
-
-resolve_backend = backend_for
 
 
 def _load_arrays(chain: Chain, loads: Sequence[Wrench], size: int):

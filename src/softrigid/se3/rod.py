@@ -9,7 +9,7 @@ cross-section origins in the piece's base frame is ``m(xi) / l`` with
 ``A = l^3 e3(l theta)``, ``C = l^4 e4(l theta)``, ``e3 = (t - sin t)/t^3``,
 ``e4 = (t^2/2 - 1 + cos t)/t^4``. The weight of a uniform piece is then a single
 force at its centroid, for the piece's own strain as for the rest of the chain:
-that is how :mod:`softrigid.statics` integrates the gravity of soft joints exactly,
+that is how :mod:`softrigid.mechanics.statics` integrates the gravity of soft joints exactly,
 with no quadrature.
 
 Functions of ``theta = |k|`` enter the derivatives through ``A1 = A'/theta`` and

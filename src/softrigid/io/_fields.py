@@ -1,0 +1,62 @@
+"""Reading TOML tables with errors that name their field: the helpers every file reader shares."""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Mapping, TypeVar
+
+from ..errors import DesignError
+
+T = TypeVar("T")
+
+
+def join(path: str, key: str) -> str:
+    """The field path of ``key`` in the table at ``path`` (``fingers[0]`` + ``name``)."""
+    return f"{path}.{key}" if path else key
+
+
+def kind(value: Any) -> str:
+    """What a TOML value is, for people."""
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, Mapping):
+        return "a table"
+    if isinstance(value, str):
+        return "text"
+    if isinstance(value, (int, float)):
+        return "a number"
+    return f"a {type(value).__name__}"  # dates and times
+
+
+def check_keys(table: Any, allowed: set[str], path: str) -> Mapping[str, Any]:
+    """``table`` if it is a table with no key outside ``allowed``; else a DesignError naming the key."""
+    if not isinstance(table, Mapping):
+        raise DesignError(path, f"must be a table, got {kind(table)}")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise DesignError(join(path, unknown[0]), f"unknown key; allowed here: {', '.join(sorted(allowed))}")
+    return table
+
+
+def require(table: Mapping[str, Any], key: str, path: str) -> Any:
+    """``table[key]``, or a DesignError saying the field is required."""
+    if key not in table:
+        raise DesignError(join(path, key), "is required")
+    return table[key]
+
+
+def text(table: Mapping[str, Any], key: str, path: str, default: str = "") -> str:
+    """An optional text field."""
+    value = table.get(key, default)
+    if not isinstance(value, str):
+        raise DesignError(join(path, key), f"must be text, got {kind(value)}")
+    return value
+
+
+def within(path: str, build: Callable[[], T]) -> T:
+    """``build()``, its DesignError's field put inside ``path``."""
+    try:
+        return build()
+    except DesignError as err:
+        raise err.within(path) from None
