@@ -35,7 +35,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["load_design", "parse_design", "loads_design", "resolve_design_path", "dump_design"]
+__all__ = ["load_design", "parse_design", "loads_design", "read_design_tables", "resolve_design_path", "dump_design"]
 
 _TOP_KEYS = {"name", "description", "gravity", "materials", "joints", "links", "fingers", "actuation", "assumptions",
              "palm"}
@@ -235,8 +235,9 @@ def resolve_design_path(design: Union[str, Path]) -> Path:
     raise DesignError("", f"no design file {str(design)!r} (built-in examples: {', '.join(example_names())})")
 
 
-def load_design(design: Union[str, Path]) -> Gripper:
-    """Load and validate a design file (or a built-in example by name)."""
+def read_design_tables(design: Union[str, Path]) -> tuple[dict, Path]:
+    """The raw TOML tables of a design file (or a built-in example by name), and its path: the
+    document that field paths (``materials.tpu_622.youngs_modulus``) address."""
     path = resolve_design_path(design)
     try:
         text = path.read_text(encoding="utf-8")
@@ -244,7 +245,15 @@ def load_design(design: Union[str, Path]) -> Gripper:
         raise DesignError("", f"{path} is not a text (UTF-8) file: {err.reason} at byte {err.start}") from None
     except OSError as err:
         raise DesignError("", f"cannot read {path}: {err.strerror or err}") from None
-    return loads_design(text, str(path))
+    try:
+        return tomllib.loads(text), path
+    except tomllib.TOMLDecodeError as err:
+        raise DesignError("", f"{path} is not valid TOML: {err}") from None
+
+
+def load_design(design: Union[str, Path]) -> Gripper:
+    """Load and validate a design file (or a built-in example by name)."""
+    return parse_design(read_design_tables(design)[0])
 
 
 def _toml_value(v) -> str:
