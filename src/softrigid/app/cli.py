@@ -535,6 +535,77 @@ def design(target: str, catalogue: Optional[Path], out: Optional[Path], as_json:
         click.echo(f"  target {t['type']}: {t['description']}; achieved {np.round(np.asarray(t['achieved'], dtype=float), 5).tolist()}")
 
 
+@main.command("calibrate")
+@click.argument("design")
+@click.argument("measurements", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--vary", multiple=True, required=True, metavar="FIELD[=LOW:HIGH[:log|linear]]",
+              help="A design field to fit, by its field path (repeat for several); default range a factor 3 "
+                   "either side of the design's value, an infill the catalogue's range.")
+@click.option("--catalogue", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
+              help="Infill calibration table (TOML) behind materials.<name>.infill fields; default the SAMPLE.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write calibration.json, calibration.png and the calibrated design calibrated.toml.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def calibrate_command(design: str, measurements: Path, vary: tuple, catalogue: Optional[Path], out: Optional[Path],
+                      as_json: bool) -> None:
+    """Fit design fields to MEASUREMENTS.csv (finger,tension,x,y,z; m and N; a coordinate column may
+    be missing; optional fx,fy,fz tip forces) by least squares on the full model."""
+    from ..io.variables import DesignDocument
+    from .calibrate import calibration_report, run_calibration, write_calibration
+
+    if out is not None:
+        _out_dir(out)
+    cat = _catalogue(catalogue)
+    fitted, result = run_calibration(design, measurements, vary, cat,
+                                     progress=None if as_json else (lambda m: click.echo(m, err=True)))
+    if out is not None:
+        paths = write_calibration(out, fitted, result, DesignDocument.load(design, cat))
+        click.echo(f"wrote {', '.join(str(p) for p in paths)}", err=as_json)
+    if as_json:
+        click.echo(json.dumps(result.to_dict()))
+    else:
+        click.echo(calibration_report(result))
+
+
+@main.group("catalogue")
+def catalogue_group() -> None:
+    """Infill catalogues (print setting -> Young's modulus)."""
+
+
+@catalogue_group.command("fit")
+@click.argument("tests", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--kind", type=click.Choice(["tensile", "bending"]), required=True,
+              help="tensile: infill,strain,stress (Pa); bending (three-point): infill,span,width,thickness,force,"
+                   "deflection (m, N).")
+@click.option("--max-strain", type=float, default=0.05, show_default=True,
+              help="tensile: the end of the initial, linear part fitted.")
+@click.option("--name", default=None, help="The catalogue's name (default: the test file's name).")
+@click.option("--setting-name", default="fill_density", show_default=True, help="The print setting calibrated.")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the catalogue (TOML, for --catalogue).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def catalogue_fit(tests: Path, kind: str, max_strain: float, name: Optional[str], setting_name: str,
+                  out: Optional[Path], as_json: bool) -> None:
+    """Fit an infill catalogue from tensile or bending TESTS.csv: the modulus per infill, with its 95 % interval."""
+    from ..export._output import writing
+    from .calibrate import catalogue_toml, fit_catalogue
+
+    fit = fit_catalogue(tests, kind, max_strain)
+    cat = fit.catalogue(name or tests.stem, setting_name)
+    if out is not None:
+        if out.parent and not out.parent.exists():
+            _out_dir(out.parent)
+        with writing(out):
+            out.write_text(catalogue_toml(cat, fit))
+        click.echo(f"wrote {out}", err=as_json)
+    if as_json:
+        click.echo(json.dumps(fit.to_dict()))
+        return
+    click.echo(f"{kind} tests {tests}: Young's modulus per {setting_name} (95 % interval)")
+    for s, e, lo, hi, p in zip(fit.setting, fit.modulus, fit.low, fit.high, fit.points):
+        click.echo(f"  {s:8.4g}  {e / 1e6:8.4g} MPa  [{lo / 1e6:.4g}, {hi / 1e6:.4g}]  ({p} points)")
+
+
 @main.command()
 @click.argument("design")
 @click.option("--stl", "fmt", flag_value="stl", help="One STL per part (mm).")
