@@ -244,3 +244,101 @@ def test_calibrate_command_errors_and_exit_codes(tmp_path):
     assert res.exit_code == 1 and "absent.csv: cannot be read" in res.output
     res = run("calibrate", "paper_power", csv)
     assert res.exit_code == 1 and "--vary" in res.output
+
+
+# ============================================================================ catalogue fits
+from softrigid.design.calibration import fit_bending, fit_tensile  # noqa: E402
+from softrigid.io.catalogue import load_catalogue  # noqa: E402
+
+SETTINGS = np.array([20.0, 40.0, 70.0, 100.0])
+MODULI = np.array([1.75e6, 3.02e6, 4.65e6, 6.22e6])
+
+
+def tensile_data(noise, seed=0, plastic=True):
+    """Each setting: strains 0..10 %, linear to 5 % then softening (a plateau), a 0.02 MPa preload."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for s, e in zip(SETTINGS, MODULI):
+        strain = np.linspace(0.0, 0.10, 21)
+        stress = e * strain + 2e4
+        if plastic:
+            stress = np.where(strain > 0.05, e * 0.05 + 2e4 + 0.2 * e * (strain - 0.05), stress)
+        rows += [(s, a, b) for a, b in zip(strain, stress + rng.normal(0.0, noise, strain.shape))]
+    return np.array(rows).T
+
+
+def test_tensile_fit_gives_the_initial_slope():
+    setting, strain, stress = tensile_data(noise=0.0)
+    fit = fit_tensile(setting, strain, stress, max_strain=0.05)
+    # exact linear data below 5 %: the closed-form slope to rounding
+    assert fit.modulus == pytest.approx(MODULI, rel=1e-10)
+    assert fit.points.tolist() == [11] * 4
+    # past the linear part the slope is lower: including it must bias the modulus down (the limit matters)
+    assert np.all(fit_tensile(setting, strain, stress, max_strain=0.10).modulus < 0.9 * MODULI)
+    noisy = fit_tensile(*tensile_data(noise=5e3, seed=1))
+    # 20 data sets x 4 settings: P(at most 70 of 80 intervals hold the truth | p = 0.95) = 0.7 %, fixed seeds
+    hits = sum(int(np.sum((f.low < MODULI) & (MODULI < f.high)))
+               for f in (fit_tensile(*tensile_data(noise=5e3, seed=k)) for k in range(20)))
+    assert hits >= 71, hits
+    # the width a 5 kPa noise gives: 2 t_{0.975, 9} sigma / sqrt(Sxx), Sxx of the 11 strains 0..5 %; the estimated
+    # s of 9 degrees of freedom lies within [0.36, 1.8] sigma with 99.9 % probability (sqrt of chi2_9 / 9)
+    sxx = np.sum((np.linspace(0.0, 0.05, 11) - 0.025) ** 2)
+    expected = 2 * 2.2622 * 5e3 / np.sqrt(sxx)
+    assert np.all((0.36 * expected < noisy.high - noisy.low) & (noisy.high - noisy.low < 1.8 * expected))
+
+
+def test_bending_fit_is_the_three_point_closed_form():
+    rows = []
+    for s, e in zip(SETTINGS, MODULI):
+        for span, b, h in [(0.04, 0.01, 0.004), (0.05, 0.012, 0.003)]:  # two specimen geometries per setting
+            d = np.linspace(2e-4, 2e-3, 6)
+            force = 48 * e * (b * h**3 / 12) * d / span**3  # F = 48 E I d / L^3
+            rows += [(s, span, b, h, f, dd) for f, dd in zip(force, d)]
+    cols = np.array(rows).T
+    fit = fit_bending(*cols)
+    assert fit.modulus == pytest.approx(MODULI, rel=1e-12)
+    # one point by hand: E = F L^3 / (48 I d)
+    s, span, b, h, f, d = cols[:, 0]
+    assert f * span**3 / (48 * (b * h**3 / 12) * d) == pytest.approx(MODULI[0], rel=1e-12)
+    # coverage of the 95 % intervals over 20 noisy data sets x 4 settings (force noise of 0.5 % of the largest
+    # force, constant as the fit assumes): P(at most 70 of 80 | p = 0.95) = 0.7 %, fixed seeds
+    hits = 0
+    for seed in range(20):
+        noisy = cols.copy()
+        noisy[4] += np.random.default_rng(seed).normal(0.0, 0.005 * cols[4].max(), noisy.shape[1])
+        nf = fit_bending(*noisy)
+        hits += int(np.sum((nf.low < MODULI) & (MODULI < nf.high)))
+    assert hits >= 71, hits
+
+
+def test_catalogue_fit_refuses_non_monotone_moduli_and_bad_data():
+    setting, strain, stress = tensile_data(noise=0.0)
+    swap = setting.copy()
+    swap[setting == 40.0], swap[setting == 70.0] = 70.0, 40.0  # 40 % now stiffer than 70 %
+    with pytest.raises(DesignError, match=r"fill_density 70: the fitted modulus 3.02 MPa breaks the monotone order"):
+        fit_tensile(swap, strain, stress).catalogue()
+    with pytest.raises(DesignError, match=r"setting 20: needs at least 3 points with strain <= 0.001"):
+        fit_tensile(setting, strain, stress, max_strain=0.001)
+    with pytest.raises(DesignError, match="at least two print settings"):
+        fit_tensile(np.full(5, 20.0), strain[:5], stress[:5])
+    with pytest.raises(DesignError, match="span: must be positive"):
+        fit_bending([20, 40], [0.0, 0.04], [0.01] * 2, [0.004] * 2, [1.0] * 2, [1e-3] * 2)
+
+
+def test_catalogue_fit_command_writes_a_loadable_catalogue(tmp_path):
+    setting, strain, stress = tensile_data(noise=5e3, seed=4)
+    tests = tmp_path / "tensile.csv"
+    tests.write_text("infill,strain,stress\n" + "".join(f"{a:g},{b!r},{c!r}\n" for a, b, c in
+                                                        zip(setting, strain.tolist(), stress.tolist())))
+    res = run("catalogue", "fit", tests, "--kind", "tensile", "--out", tmp_path / "cat.toml", "--json")
+    assert res.exit_code == 0, res.output
+    levels = json.loads(res.stdout)["levels"]
+    cat = load_catalogue(tmp_path / "cat.toml")
+    assert cat.setting.tolist() == SETTINGS.tolist()
+    assert cat.youngs_modulus.tolist() == [lv["youngs_modulus"] for lv in levels]
+    assert cat.youngs_modulus == pytest.approx(MODULI, rel=0.03)  # 5 kPa noise on ~100 kPa stresses
+    res = run("catalogue", "fit", tests, "--kind", "bending")
+    assert res.exit_code == 1 and "column 'span': is required for bending tests" in res.output
+    tests.write_text("infill,strain,stress\n20,0.01,x\n")
+    res = run("catalogue", "fit", tests, "--kind", "tensile")
+    assert res.exit_code == 1 and "tensile.csv row 2, column stress: must be a number" in res.output
