@@ -489,18 +489,24 @@ def resist(scene: str, direction, hold: str, object_name: Optional[str], frictio
               help="Infill calibration table (TOML); default: the built-in SAMPLE table.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write design.json, the designed gripper (designed.toml) and print_settings.csv.")
+@click.option("--vary", multiple=True, metavar="FIELD[=LOW:HIGH|=V1,V2,...]",
+              help="Another design field the synthesis chooses (routing, rest curvature, geometry), by its "
+                   "field path, with a range or a list of values (repeat for several; also [[variables]] in "
+                   "the target file).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def design(target: str, catalogue: Optional[Path], out: Optional[Path], as_json: bool) -> None:
+def design(target: str, catalogue: Optional[Path], out: Optional[Path], vary: tuple, as_json: bool) -> None:
     """Joint moduli and printable infills of TARGET (a target file, or a built-in one:
     paper_power_target, paper_pinch_target). Ctrl-C keeps the best design found so far."""
     from ..design import designed_gripper, synthesize
     from ..design.synthesis import format_joint_values
-    from ..io.targets import load_targets, resolve_target_path
+    from ..io.targets import load_target_fields, load_targets, resolve_target_path
 
     path = resolve_target_path(target)
     problem = load_targets(path)
     cat = _catalogue(catalogue)
-    result = synthesize(problem, cat, progress=lambda m: click.echo(m, err=True))
+    fields = load_target_fields(path, vary, cat)
+    result = synthesize(problem, cat, progress=lambda m: click.echo(m, err=True), fields=fields)
+    problem = result.problem
     record = result.to_dict()
     record["design"] = str(path)
     designed, print_rows = designed_gripper(result)
@@ -531,6 +537,9 @@ def design(target: str, catalogue: Optional[Path], out: Optional[Path], as_json:
             click.echo(f"  {i:5d}  {e / 1e6:8.3f}   {s:8.2f}")
         else:
             click.echo(f"  {i:5d}  {j.kind} joint, not printed: {e:.4g} {j.nominal_unit}")
+    for f in record.get("fields", []):
+        click.echo(f"  field {f['field']} = {f['value']:.6g} (continuous optimum {f['continuous']:.6g}, "
+                   f"base design {f['start']:.6g})")
     for t in record["targets"]:
         click.echo(f"  target {t['type']}: {t['description']}; achieved {np.round(np.asarray(t['achieved'], dtype=float), 5).tolist()}")
 

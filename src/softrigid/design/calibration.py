@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, Mapping, Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 from scipy import stats
@@ -42,6 +42,7 @@ from ..errors import ConvergenceError, DesignError
 from ..mechanics.statics import SolverOptions
 from ..model import Gripper
 from .catalogue import Catalogue
+from .fields import FieldSpace, FreeField
 
 __all__ = ["FreeField", "FieldSpace", "Measurements", "predict", "residual_vector", "residual_jacobian",
            "calibrate", "CalibrationResult", "ModulusFit", "fit_tensile", "fit_bending",
@@ -60,92 +61,6 @@ the search (a large value steers the fit away from designs the solver cannot clo
 CALIBRATION_SOLVER = SolverOptions(backend="compiled")
 """The numba kernel: a calibration solves one small design at a time, many times (about 20x faster
 than the numpy backend for one finger after the first, cached compilation)."""
-
-
-# ============================================================================ unknowns
-@dataclass(frozen=True)
-class FreeField:
-    """One fitted field.
-
-    Attributes:
-        name: its field path (``materials.tpu_622.youngs_modulus``), for reports.
-        start: the starting value (the design's own), field units (SI, or the catalogue setting).
-        low, high: bounds, ``low <= start <= high``, ``low < high``.
-        log: fit ``log(value)`` (needs ``low > 0``) rather than the value.
-    """
-
-    name: str
-    start: float
-    low: float
-    high: float
-    log: bool = False
-
-    def __post_init__(self) -> None:
-        for key in ("start", "low", "high"):
-            v = getattr(self, key)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
-                raise DesignError(self.name, f"{key} must be a finite number, got {v!r}")
-        if not self.low < self.high:
-            raise DesignError(self.name, f"needs a range low < high, got [{self.low:g}, {self.high:g}]")
-        if not self.low <= self.start <= self.high:
-            raise DesignError(self.name, f"the start value {self.start:g} lies outside its range "
-                                         f"[{self.low:g}, {self.high:g}]")
-        if self.log and self.low <= 0:
-            raise DesignError(self.name, f"a log-scale fit needs a positive range, got low = {self.low:g}")
-
-    def to_u(self, value):
-        """Internal variable(s) of value(s)."""
-        v = np.asarray(value, dtype=float)
-        return np.log(v) if self.log else (v - self.start) / (self.high - self.low)
-
-    def from_u(self, u):
-        """Value(s) of internal variable(s)."""
-        u = np.asarray(u, dtype=float)
-        return np.exp(u) if self.log else self.start + u * (self.high - self.low)
-
-
-@dataclass(frozen=True, eq=False)
-class FieldSpace:
-    """The fitted fields and the gripper they give.
-
-    Attributes:
-        fields: the unknowns, in order.
-        build: ``{field name: value}`` -> the validated :class:`~softrigid.model.Gripper`
-            (raises :class:`~softrigid.errors.DesignError` for a value the design refuses).
-    """
-
-    fields: tuple[FreeField, ...]
-    build: Callable[[Mapping[str, float]], Gripper]
-
-    def __post_init__(self) -> None:
-        if not self.fields:
-            raise DesignError("fields", "name at least one field to fit")
-        names = [f.name for f in self.fields]
-        for n in names:
-            if names.count(n) > 1:
-                raise DesignError(n, "is named twice")
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(f.name for f in self.fields)
-
-    def values(self, u: np.ndarray) -> np.ndarray:
-        """(n,) field values of internal variables ``u`` (n,)."""
-        return np.array([float(f.from_u(x)) for f, x in zip(self.fields, u)])
-
-    def to_u(self, values: Sequence[float]) -> np.ndarray:
-        return np.array([float(f.to_u(v)) for f, v in zip(self.fields, values)])
-
-    @property
-    def start_u(self) -> np.ndarray:
-        return self.to_u([f.start for f in self.fields])
-
-    @property
-    def bounds_u(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.to_u([f.low for f in self.fields]), self.to_u([f.high for f in self.fields])
-
-    def gripper(self, values: Sequence[float]) -> Gripper:
-        return self.build(dict(zip(self.names, (float(v) for v in values))))
 
 
 # ============================================================================ data

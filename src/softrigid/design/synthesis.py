@@ -27,6 +27,7 @@ from scipy.optimize import least_squares
 
 from ..model import Gripper, Joint
 from .catalogue import SAMPLE_CATALOGUE, Catalogue
+from .fields import FieldSpace, FreeField
 from .targets import DesignProblem, residual_jacobian, residuals
 
 EXHAUSTIVE_LIMIT = 20_000
@@ -49,6 +50,14 @@ class DesignResult:
     method: str
     interrupted: bool = False
     achieved: dict = field(default_factory=dict)
+    fields: tuple[FreeField, ...] = ()
+    """Other design fields chosen with the moduli (see :func:`synthesize`), and their values:"""
+    field_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(n_fields,) chosen (rounded to a field's listed values, if it has them)"""
+    continuous_field_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(n_fields,) at the continuous optimum"""
+    start_field_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(n_fields,) the base design's"""
 
     @property
     def printed(self) -> np.ndarray:
@@ -91,6 +100,11 @@ class DesignResult:
             "interrupted": self.interrupted,
             "targets": [],
         }
+        if self.fields:
+            out["fields"] = [{"field": f.name, "value": float(v), "continuous": float(c), "start": float(s),
+                              "range": [f.low, f.high], "values": None if f.levels is None else list(f.levels)}
+                             for f, v, c, s in zip(self.fields, self.field_values, self.continuous_field_values,
+                                                   self.start_field_values)]
         for i, t in enumerate(problem.targets):
             got = self.achieved.get(i)
             out["targets"].append({"type": t.kind, "description": t.describe(), "weight": t.weight,
@@ -166,50 +180,97 @@ def format_joint_values(values: Sequence[float], joints: Sequence[Joint]) -> str
 
 
 def synthesize(problem: DesignProblem, catalogue: Catalogue = SAMPLE_CATALOGUE,
-               progress: Optional[Callable[[str], None]] = None) -> DesignResult:
+               progress: Optional[Callable[[str], None]] = None, fields: Optional[FieldSpace] = None) -> DesignResult:
     """Design the joint values of ``problem``'s finger, continuous then printable.
 
     A printed (soft) joint's Young's modulus is bounded by the catalogue and rounded to its
     printable moduli; a revolute joint's spring rate, which no catalogue holds, is bounded by
     :func:`joint_bounds` and kept at its continuous optimum.
+
+    ``fields``: other design fields chosen too (routing, rest curvature, geometry...): each is
+    searched continuously within its range together with the moduli (the targets evaluated on
+    the gripper ``fields.build`` makes, ``problem``'s targets and length scale kept); a field
+    given as a list of values is then rounded to its neighbouring values, every combination of
+    those roundings getting its own printable search; the fields given as ranges are then refitted
+    with the printable moduli (the geometry makes up for the rounding). The search starts on the gripper ``fields``
+    builds at its start values (which replaces ``problem``'s).
     """
     say = progress or (lambda s: None)
+    base = problem
+    nf = 0 if fields is None else len(fields.fields)
+    rebuilt: dict[bytes, DesignProblem] = {}
+
+    def problem_at(values: np.ndarray) -> DesignProblem:
+        """The problem on the gripper of these field values (n_fields,), cached."""
+        if nf == 0:
+            return base
+        key = np.asarray(values, dtype=float).tobytes()
+        if key not in rebuilt:
+            if len(rebuilt) > 64:
+                rebuilt.clear()
+            rebuilt[key] = base.on(fields.gripper(values))
+        return rebuilt[key]
+
+    u0 = fields.start_u if nf else np.zeros(0)
+    field_start = fields.values(u0) if nf else np.zeros(0)
+    problem = problem_at(field_start)
     joints = problem.joints
     lo, hi = joint_bounds(problem, catalogue)
     n = problem.chain.n_modules
     evaluated = 0
 
-    def evaluate(moduli):
+    def evaluate(moduli, at=None):
         nonlocal evaluated
         evaluated += len(moduli)
-        return residuals(problem, moduli)[0]
+        return residuals(problem if at is None else at, moduli)[0]
 
     initial = analytic_guess(problem, (lo, hi))
     say(f"analytic first guess: {format_joint_values(initial, joints)}")
 
     step = 1e-4
+    field_step = 1e-5  # in the fields' internal variables (log, or the value over its range)
+    seen: dict[bytes, np.ndarray] = {}
 
     def fun(x):
-        return evaluate(np.exp(x)[None])[0]
+        key = x.tobytes()
+        if key not in seen:
+            if len(seen) > 64:
+                seen.clear()
+            seen[key] = evaluate(np.exp(x[:n])[None], problem_at(fields.values(x[n:])) if nf else None)[0]
+        return seen[key]
 
     def jac(x):
-        analytic = residual_jacobian(problem, np.exp(x))
-        if analytic is not None:
-            return analytic
-        pts = np.exp(np.vstack([x, x + step * np.eye(n)]))
-        r = evaluate(pts)
-        return ((r[1:] - r[0]) / step).T
+        xe = x[:n]
+        at = problem_at(fields.values(x[n:])) if nf else problem
+        block = residual_jacobian(at, np.exp(xe))
+        if block is None:
+            pts = np.exp(np.vstack([xe, xe + step * np.eye(n)]))
+            r = evaluate(pts, at)
+            block = ((r[1:] - r[0]) / step).T
+        if not nf:
+            return block
+        r0, (ulo, uhi), cols = fun(x), fields.bounds_u, []
+        for k in range(nf):
+            u = x[n:].copy()
+            h = field_step if u[k] + field_step <= uhi[k] else -field_step
+            u[k] += h
+            cols.append((evaluate(np.exp(xe)[None], problem_at(fields.values(u)))[0] - r0) / h)
+        return np.hstack([block, np.stack(cols, axis=1)])
 
     interrupted = False
-    x0 = np.log(np.clip(initial, lo, hi))
+    x0 = np.r_[np.log(np.clip(initial, lo, hi)), u0]
+    ulo, uhi = fields.bounds_u if nf else (np.zeros(0), np.zeros(0))
     try:
-        fit = least_squares(fun, x0, jac=jac, bounds=(np.log(lo), np.log(hi)), x_scale="jac", max_nfev=60)
+        fit = least_squares(fun, x0, jac=jac, bounds=(np.r_[np.log(lo), ulo], np.r_[np.log(hi), uhi]),
+                            x_scale="jac", max_nfev=60)
         x_best, continuous_cost = fit.x, float(fit.cost)  # fit.cost = 1/2 sum r^2, as _cost
     except KeyboardInterrupt:
         interrupted, x_best = True, x0
-        continuous_cost = float(_cost(evaluate(np.exp(x0)[None]))[0])
-    continuous = np.exp(x_best)
-    say(f"continuous optimum: {format_joint_values(continuous, joints)}, cost {continuous_cost:.4g}")
+        continuous_cost = float(_cost(fun(x0)))
+    continuous = np.exp(x_best[:n])
+    continuous_fields = fields.values(x_best[n:]) if nf else np.zeros(0)
+    say(f"continuous optimum: {format_joint_values(continuous, joints)}, cost {continuous_cost:.4g}"
+        + "".join(f", {f.name} = {v:.6g}" for f, v in zip(fields.fields if nf else (), continuous_fields)))
 
     # the values each joint may take: the printable moduli, or its continuous optimum
     levels = [catalogue.printable_moduli if j.printed else np.array([c]) for j, c in zip(joints, continuous)]
@@ -218,27 +279,34 @@ def synthesize(problem: DesignProblem, catalogue: Catalogue = SAMPLE_CATALOGUE,
     def values(index) -> np.ndarray:
         return np.array([levels[j][i] for j, i in enumerate(index)])
 
-    best, best_cost, method = None, np.inf, ""
+    # the field values tried: the continuous optimum, rounded to the neighbouring listed values
+    field_candidates = list(itertools.product(*[f.neighbours(v) for f, v in zip(fields.fields, continuous_fields)])
+                            ) if nf else [()]
+    best, best_cost, method, best_fields = None, np.inf, "", continuous_fields
     total = int(np.prod(sizes))
     try:
-        if total <= EXHAUSTIVE_LIMIT and not interrupted:
-            method = f"exhaustive over {total} combinations"
-            combos = np.array(list(itertools.product(*levels)))
-            for start in range(0, total, BATCH):
-                chunk = combos[start:start + BATCH]
-                cost = _cost(evaluate(chunk))
-                k = int(np.argmin(cost))
-                if cost[k] < best_cost:
-                    best, best_cost = chunk[k], float(cost[k])
-                say(f"  {min(start + BATCH, total)}/{total} combinations, best cost {best_cost:.4g}")
-        else:
+        for candidate in field_candidates:
+            at = problem_at(np.array(candidate)) if nf else problem
+            if len(field_candidates) > 1:
+                say(f"  fields at {dict(zip(fields.names, candidate))}")
+            if total <= EXHAUSTIVE_LIMIT and not interrupted:
+                method = f"exhaustive over {total} combinations"
+                combos = np.array(list(itertools.product(*levels)))
+                for start in range(0, total, BATCH):
+                    chunk = combos[start:start + BATCH]
+                    cost = _cost(evaluate(chunk, at))
+                    k = int(np.argmin(cost))
+                    if cost[k] < best_cost:
+                        best, best_cost, best_fields = chunk[k], float(cost[k]), np.array(candidate)
+                    say(f"  {min(start + BATCH, total)}/{total} combinations, best cost {best_cost:.4g}")
+                continue
             method = "neighbourhood search from the roundings of the continuous optimum"
             idx = [int(np.clip(np.searchsorted(level, c), 1, len(level) - 1)) if len(level) > 1 else 0
                    for level, c in zip(levels, continuous)]
             starts = list(itertools.product(*[(i - 1, i) if size > 1 else (0,) for i, size in zip(idx, sizes)]))
             for s in starts:
                 current = np.array(s)
-                current_cost = float(_cost(evaluate(values(current)[None]))[0])
+                current_cost = float(_cost(evaluate(values(current)[None], at))[0])
                 improved = True
                 while improved:
                     improved = False
@@ -251,23 +319,46 @@ def synthesize(problem: DesignProblem, catalogue: Catalogue = SAMPLE_CATALOGUE,
                                 trials.append(c)
                     if not trials:
                         break
-                    cost = _cost(evaluate(np.array([values(t) for t in trials])))
+                    cost = _cost(evaluate(np.array([values(t) for t in trials]), at))
                     k = int(np.argmin(cost))
                     if cost[k] < current_cost - 1e-15:
                         current, current_cost, improved = trials[k], float(cost[k]), True
                 if current_cost < best_cost:
-                    best, best_cost = values(current), current_cost
+                    best, best_cost, best_fields = values(current), current_cost, np.array(candidate)
                 say(f"  local search from {format_joint_values(values(s), joints)}: cost {current_cost:.4g}")
     except KeyboardInterrupt:
         interrupted = True
         say("interrupted: keeping the best design found so far")
+    free = [k for k, f in enumerate(fields.fields) if f.levels is None] if nf else []
+    if free and best is not None and not interrupted:
+        # the continuous fields refitted with the printable moduli: geometry makes up for the rounding
+        fixed_u = fields.to_u(best_fields)
+
+        def at_moduli(uk):
+            u = fixed_u.copy()
+            u[free] = uk
+            return evaluate(np.asarray(best, dtype=float)[None], problem_at(fields.values(u)))[0]
+
+        try:
+            polish = least_squares(at_moduli, fixed_u[free], bounds=(ulo[free], uhi[free]), diff_step=field_step,
+                                   x_scale="jac", max_nfev=30)
+            if float(polish.cost) < best_cost:
+                u = fixed_u.copy()
+                u[free] = polish.x
+                best_fields, best_cost = fields.values(u), float(polish.cost)
+                say(f"  continuous fields refitted with the printable moduli: cost {best_cost:.4g}")
+        except KeyboardInterrupt:
+            interrupted = True
+            say("interrupted: keeping the best design found so far")
+    final = problem_at(np.asarray(best_fields, dtype=float)) if nf else problem
     if best is None:
         best = np.array([level[np.abs(np.log(level) - np.log(c)).argmin()] for level, c in zip(levels, continuous)])
-        best_cost = float(_cost(evaluate(best[None]))[0])
-    _, achieved = residuals(problem, best[None])
+        best_cost = float(_cost(evaluate(best[None], final))[0])
+    _, achieved = residuals(final, best[None])
     achieved = {i: v[0] for i, v in achieved.items()}
-    return DesignResult(problem, catalogue, initial, continuous, continuous_cost, np.asarray(best), best_cost,
-                        evaluated, method, interrupted, achieved)
+    return DesignResult(final, catalogue, initial, continuous, continuous_cost, np.asarray(best), best_cost,
+                        evaluated, method, interrupted, achieved, fields.fields if nf else (),
+                        np.asarray(best_fields, dtype=float), continuous_fields, field_start)
 
 
 def designed_gripper(result: DesignResult) -> tuple[Gripper, list[dict]]:

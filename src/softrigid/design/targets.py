@@ -42,7 +42,7 @@ file's contents and a gripper.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar, Mapping, Optional, Union
 
 import numpy as np
@@ -412,8 +412,10 @@ def parse_target(table: Mapping[str, Any], path: str, chain: Chain) -> Target:
     return cls.parse(table, path, chain, w)
 
 
-TARGET_FILE_KEYS = frozenset({"design", "finger", "targets", "length_scale", "tension_max", "description"})
-"""The top-level keys of a target file."""
+TARGET_FILE_KEYS = frozenset({"design", "finger", "targets", "length_scale", "tension_max", "description",
+                              "variables"})
+"""The top-level keys of a target file (``[[variables]]``: other design fields the synthesis
+chooses, read by :func:`softrigid.io.targets.load_target_fields`)."""
 
 
 def check_target_keys(data: Mapping[str, Any]) -> None:
@@ -449,6 +451,11 @@ class DesignProblem:
         targets = tuple(parse_target(t, f"targets[{i}]", chain) for i, t in enumerate(items))
         scale = float(data.get("length_scale", chain.finger.length / 100))
         return cls(model, finger, targets, scale, float(data.get("tension_max", 40.0)), source)
+
+    def on(self, gripper: Gripper) -> "DesignProblem":
+        """The same targets (and length scale) on another gripper, e.g. with other design field
+        values; it must have the designed finger."""
+        return replace(self, model=CompiledGripper.from_gripper(gripper))
 
     @property
     def chain(self) -> Chain:

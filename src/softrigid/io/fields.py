@@ -25,7 +25,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import tomli_w
 
-from ..design.calibration import FieldSpace, FreeField
+from ..design.fields import FieldSpace, FreeField
 from ..errors import DesignError
 from .variables import DesignDocument, Variable, parse_field
 
@@ -86,16 +86,21 @@ def parse_vary(doc: DesignDocument, option: str, factor: float = DEFAULT_FACTOR)
     return var
 
 
-def field_space(doc: DesignDocument, variables: Sequence[Variable]) -> FieldSpace:
-    """The fitted fields of ``variables`` (ranges, not lists of values), started at the design's
-    values (clipped into their ranges), on the gripper ``doc`` builds."""
+def field_space(doc: DesignDocument, variables: Sequence[Variable], levels: bool = False) -> FieldSpace:
+    """The fields of ``variables``, started at the design's values (clipped into their ranges), on
+    the gripper ``doc`` builds. A list of values is searched over its span and kept as the field's
+    ``levels`` (to round to) when ``levels`` is true, else refused (a calibration fits a
+    continuous value)."""
     fields = []
     for v in variables:
-        if v.values is not None:
+        if v.values is not None and not levels:
             raise DesignError(v.field, "a calibration fits a continuous value: give a range LOW:HIGH, "
                                        "not a list of values")
-        start = min(max(field_start(doc, v.field), v.low), v.high)
-        fields.append(FreeField(v.field, start, v.low, v.high, log=v.scale == "log"))
+        low, high = (v.low, v.high) if v.values is None else (min(v.values), max(v.values))
+        if not low < high:
+            raise DesignError(v.field, f"needs at least two different values, got {list(v.values)}")
+        start = min(max(field_start(doc, v.field), low), high)
+        fields.append(FreeField(v.field, start, low, high, log=v.scale == "log", levels=v.values))
 
     def build(values: Mapping[str, float]):
         return doc.assign(values).gripper()
