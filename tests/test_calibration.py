@@ -342,3 +342,16 @@ def test_catalogue_fit_command_writes_a_loadable_catalogue(tmp_path):
     tests.write_text("infill,strain,stress\n20,0.01,x\n")
     res = run("catalogue", "fit", tests, "--kind", "tensile")
     assert res.exit_code == 1 and "tensile.csv row 2, column stress: must be a number" in res.output
+
+
+def test_shipped_synthetic_examples_give_their_known_values_back(tmp_path):
+    # made by tools/gen_calibration_examples.py from known values (its docstring); each must lie in its interval
+    res = run("calibrate", "paper_power", "paper_power_camera", "--vary", E_FIELD, "--vary", OPTIONS[1], "--json")
+    assert res.exit_code == 0, res.output
+    for f in json.loads(res.stdout)["fields"]:
+        assert f["low"] < TRUTH[f["field"]] < f["high"], f
+    for kind in ("tensile", "bending"):
+        res = run("catalogue", "fit", f"tpu_{kind}", "--kind", kind, "--json")
+        assert res.exit_code == 0, res.output
+        for level, e in zip(json.loads(res.stdout)["levels"], MODULI):
+            assert level["low"] < e < level["high"], (kind, level)

@@ -1,4 +1,5 @@
-"""Built-in design files (the paper's two-finger gripper in its two configurations), design targets and scenes."""
+"""Built-in design files (the paper's two-finger gripper in its two configurations), design targets, scenes
+and (synthetic) measurement files."""
 
 from __future__ import annotations
 
@@ -20,16 +21,16 @@ def example_path(name: str) -> Path:
     return path
 
 
-def _names(folder: str) -> list[str]:
-    return sorted(p.stem for p in (_HERE / folder).glob("*.toml"))
+def _names(folder: str, suffix: str = ".toml") -> list[str]:
+    return sorted(p.stem for p in (_HERE / folder).glob(f"*{suffix}"))
 
 
-def _path(folder: str, name: str, what: str) -> Path:
-    path = _HERE / folder / f"{name}.toml"
+def _path(folder: str, name: str, what: str, suffix: str = ".toml") -> Path:
+    path = _HERE / folder / f"{name}{suffix}"
     if not path.exists():
         from ..errors import DesignError
 
-        raise DesignError("", f"no {what} {name!r} (built-in {what}s: {', '.join(_names(folder))})")
+        raise DesignError("", f"no {what} {name!r} (built-in {what}s: {', '.join(_names(folder, suffix))})")
     return path
 
 
@@ -51,3 +52,13 @@ def scene_names() -> list[str]:
 def scene_path(name: str) -> Path:
     """Path of a built-in scene file; its designs are in ``scenes/designs/``."""
     return _path("scenes", name, "scene")
+
+
+def measurement_names() -> list[str]:
+    """Names of the built-in measurement files (CSV; SYNTHETIC, made by the model: see their comments)."""
+    return _names("measurements", ".csv")
+
+
+def measurement_path(name: str) -> Path:
+    """Path of a built-in measurement file (``paper_power_camera``, ``tpu_tensile``, ``tpu_bending``)."""
+    return _path("measurements", name, "measurement file", ".csv")

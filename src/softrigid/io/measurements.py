@@ -29,7 +29,7 @@ import numpy as np
 from ..design.calibration import Measurements
 from ..errors import DesignError
 
-__all__ = ["read_measurements", "parse_measurements", "read_material_tests", "TEST_COLUMNS"]
+__all__ = ["read_measurements", "parse_measurements", "read_material_tests", "resolve_measurement_path", "TEST_COLUMNS"]
 
 POSITION_COLUMNS = ("x", "y", "z")
 FORCE_COLUMNS = ("fx", "fy", "fz")
@@ -74,7 +74,17 @@ def _number(cell: str, source: str, row: int, column: str, optional: bool = Fals
     return v
 
 
+def resolve_measurement_path(path: Union[str, Path]) -> Path:
+    """A measurement file's path, or a built-in one's by name (``paper_power_camera``, ``tpu_tensile``)."""
+    from ..examples import measurement_names, measurement_path
+
+    if not Path(path).exists() and str(path) in measurement_names():
+        return measurement_path(str(path))
+    return Path(path)
+
+
 def _read(path: Union[str, Path]) -> str:
+    path = resolve_measurement_path(path)
     try:
         return Path(path).read_text(encoding="utf-8")
     except UnicodeDecodeError as err:
