@@ -170,31 +170,34 @@ def predict(gripper: Gripper, data: Measurements, options: SolverOptions = CALIB
     return out, ok
 
 
-def residual_vector(space: FieldSpace, data: Measurements, u: np.ndarray) -> np.ndarray:
+def residual_vector(space: FieldSpace, data: Measurements, u: np.ndarray,
+                    options: SolverOptions = CALIBRATION_SOLVER) -> np.ndarray:
     """(m,) predicted minus measured coordinates (m) at internal variables ``u`` (n,), measured
     coordinates only, row by row (x, y, z); :data:`FAILED_RESIDUAL` where a solve failed."""
-    pred, ok = predict(space.gripper(space.values(u)), data)
+    pred, ok = predict(space.gripper(space.values(u)), data, options)
     r = np.where(ok[:, None], pred - data.position, FAILED_RESIDUAL)
     return r[data.measured]
 
 
 def residual_jacobian(space: FieldSpace, data: Measurements, u: np.ndarray, step: float = 1e-5,
-                      central: bool = False, r0: Optional[np.ndarray] = None) -> np.ndarray:
+                      central: bool = False, r0: Optional[np.ndarray] = None,
+                      options: SolverOptions = CALIBRATION_SOLVER) -> np.ndarray:
     """(m, n) ``d residual / d u`` by finite differences of the full model: forward (``r0``, the
     residuals at ``u``, reused if given) or central, with step ``step`` in ``u``."""
     u = np.asarray(u, dtype=float)
     lo, hi = space.bounds_u
     cols = []
     if not central and r0 is None:
-        r0 = residual_vector(space, data, u)
+        r0 = residual_vector(space, data, u, options)
     for k in range(len(u)):
         e = np.zeros_like(u)
         h = step if u[k] + step <= hi[k] else -step  # stay inside the bounds
         e[k] = h
         if central:
-            cols.append((residual_vector(space, data, u + e) - residual_vector(space, data, u - e)) / (2 * h))
+            cols.append((residual_vector(space, data, u + e, options)
+                         - residual_vector(space, data, u - e, options)) / (2 * h))
         else:
-            cols.append((residual_vector(space, data, u + e) - r0) / h)
+            cols.append((residual_vector(space, data, u + e, options) - r0) / h)
     return np.stack(cols, axis=1)
 
 
@@ -275,8 +278,11 @@ def _num(x: float) -> Optional[float]:
 
 
 def calibrate(space: FieldSpace, data: Measurements, progress: Optional[Callable[[str], None]] = None,
-              max_evaluations: int = 60, step: float = 1e-5) -> CalibrationResult:
+              max_evaluations: int = 60, step: float = 1e-5,
+              options: SolverOptions = CALIBRATION_SOLVER) -> CalibrationResult:
     """Fit ``space``'s fields to ``data`` by bounded least squares on the full model.
+
+    ``options``: the solver of every equilibrium (default the compiled kernel).
 
     Raises:
         DesignError: fewer measured coordinates than fields plus one (no residual degree of
@@ -289,7 +295,7 @@ def calibrate(space: FieldSpace, data: Measurements, progress: Optional[Callable
         raise DesignError(data.source, f"{m} measured coordinates cannot fit {n} fields and estimate the noise: "
                                        f"needs at least {n + 1}")
     u0 = space.start_u
-    pred0, ok0 = predict(space.gripper(space.values(u0)), data)
+    pred0, ok0 = predict(space.gripper(space.values(u0)), data, options)
     if not ok0.all():
         i = int(np.flatnonzero(~ok0)[0])
         raise ConvergenceError(f"the design at its start values has no equilibrium at {data.source} row "
@@ -304,11 +310,11 @@ def calibrate(space: FieldSpace, data: Measurements, progress: Optional[Callable
         if key not in cache:
             count += 1
             cache.clear() if len(cache) > 64 else None
-            cache[key] = residual_vector(space, data, u)
+            cache[key] = residual_vector(space, data, u, options)
         return cache[key]
 
     def jac(u):
-        return residual_jacobian(space, data, u, step, r0=fun(u))
+        return residual_jacobian(space, data, u, step, r0=fun(u), options=options)
 
     say(f"fitting {n} field(s) to {m} measured coordinates of {len(data)} points")
     fit = least_squares(fun, u0, jac=jac, bounds=(lo, hi), x_scale="jac", max_nfev=max_evaluations,
@@ -333,7 +339,7 @@ def calibrate(space: FieldSpace, data: Measurements, progress: Optional[Callable
     high = np.array([float(f.from_u(x + tq * s)) for f, x, s in zip(space.fields, u, se)])
     tol = 1e-8 * np.maximum(1.0, np.abs(hi - lo))
     at_bound = (u - lo <= tol) | (hi - u <= tol)
-    pred, ok = predict(space.gripper(values), data)
+    pred, ok = predict(space.gripper(values), data, options)
     rms = float(np.sqrt(ssr / m))
     say(f"done after {fit.nfev} steps: residual rms {rms * 1e3:.4g} mm ({fit.message})")
     return CalibrationResult(space.fields, data, values, low, high, se, cov, pred, ok, rms, math.sqrt(s2), dof,
