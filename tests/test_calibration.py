@@ -355,3 +355,22 @@ def test_shipped_synthetic_examples_give_their_known_values_back(tmp_path):
         assert res.exit_code == 0, res.output
         for level, e in zip(json.loads(res.stdout)["levels"], MODULI):
             assert level["low"] < e < level["high"], (kind, level)
+
+
+def test_an_infill_level_is_fitted_through_the_catalogue(doc, exact):
+    # the data's medium joints are 2.7 MPa: the sample catalogue's setting for it (between 30 % and 40 %)
+    from softrigid.design.catalogue import SAMPLE_CATALOGUE
+
+    fit = calibrate(space(doc, "materials.tpu_302.infill", R_FIELD + "=0.004:0.0075"), planar(exact, 3))
+    want = float(SAMPLE_CATALOGUE.setting_for(2.7e6))
+    assert 30.0 < want < 40.0 and fit.low[0] < want < fit.high[0]
+    assert not fit.fields[0].log  # an infill setting is searched linearly
+    fitted = doc.assign({"materials.tpu_302.infill": fit.values[0]})
+    assert fitted.get(E_FIELD)[0] == pytest.approx(float(SAMPLE_CATALOGUE.modulus(fit.values[0])), rel=1e-12)
+
+
+def test_calibrate_output_that_cannot_be_written_exits_4(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    res = run("calibrate", "paper_power", "paper_power_camera", "--vary", E_FIELD, "--out", blocker / "sub")
+    assert res.exit_code == 4 and "the folder cannot be made" in res.output

@@ -1,4 +1,4 @@
-"""Command line: ``softrigid solve | close | analyze | grasp | resist | design | calibrate | catalogue fit | export | paper | demo | validate``.
+"""Command line: ``softrigid solve | close | demo | validate``.
 
 A design argument is a TOML file or the name of a built-in example
 (``paper_power``, ``paper_pinch``). A failure prints ``error: ...`` (a design error
