@@ -106,6 +106,7 @@ def plot_calibration(result: CalibrationResult, fitted: Gripper, start: Gripper,
                 ax.plot(ten, tips0[:, k] * 1e3, "--", color=c, lw=1, alpha=0.6, label=f"{label}: model before the fit")
                 ax.plot(ten1, tips1[:, k] * 1e3, "-", color=c, lw=1.6, label=f"{label}: calibrated model")
                 ax.plot(d.tension[idx], d.position[idx, k] * 1e3, "o", color=c, mfc="none", label=f"{label}: measured")
+                ax.plot(d.tension[idx], result.predicted[idx, k] * 1e3, "x", color=c, ms=5)
     for ax, k in zip(axes[0], panels):
         if planar:
             ax.set_xlabel("palm x (mm)")
