@@ -489,18 +489,24 @@ def resist(scene: str, direction, hold: str, object_name: Optional[str], frictio
               help="Infill calibration table (TOML); default: the built-in SAMPLE table.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write design.json, the designed gripper (designed.toml) and print_settings.csv.")
+@click.option("--vary", multiple=True, metavar="FIELD[=LOW:HIGH|=V1,V2,...]",
+              help="Another design field the synthesis chooses (routing, rest curvature, geometry), by its "
+                   "field path, with a range or a list of values (repeat for several; also [[variables]] in "
+                   "the target file).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def design(target: str, catalogue: Optional[Path], out: Optional[Path], as_json: bool) -> None:
+def design(target: str, catalogue: Optional[Path], out: Optional[Path], vary: tuple, as_json: bool) -> None:
     """Joint moduli and printable infills of TARGET (a target file, or a built-in one:
     paper_power_target, paper_pinch_target). Ctrl-C keeps the best design found so far."""
     from ..design import designed_gripper, synthesize
     from ..design.synthesis import format_joint_values
-    from ..io.targets import load_targets, resolve_target_path
+    from ..io.targets import load_target_fields, load_targets, resolve_target_path
 
     path = resolve_target_path(target)
     problem = load_targets(path)
     cat = _catalogue(catalogue)
-    result = synthesize(problem, cat, progress=lambda m: click.echo(m, err=True))
+    fields = load_target_fields(path, vary, cat)
+    result = synthesize(problem, cat, progress=lambda m: click.echo(m, err=True), fields=fields)
+    problem = result.problem
     record = result.to_dict()
     record["design"] = str(path)
     designed, print_rows = designed_gripper(result)
@@ -531,8 +537,82 @@ def design(target: str, catalogue: Optional[Path], out: Optional[Path], as_json:
             click.echo(f"  {i:5d}  {e / 1e6:8.3f}   {s:8.2f}")
         else:
             click.echo(f"  {i:5d}  {j.kind} joint, not printed: {e:.4g} {j.nominal_unit}")
+    for f in record.get("fields", []):
+        click.echo(f"  field {f['field']} = {f['value']:.6g} (continuous optimum {f['continuous']:.6g}, "
+                   f"base design {f['start']:.6g})")
     for t in record["targets"]:
         click.echo(f"  target {t['type']}: {t['description']}; achieved {np.round(np.asarray(t['achieved'], dtype=float), 5).tolist()}")
+
+
+@main.command("calibrate")
+@click.argument("design")
+@click.argument("measurements", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--vary", multiple=True, required=True, metavar="FIELD[=LOW:HIGH[:log|linear]]",
+              help="A design field to fit, by its field path (repeat for several); default range a factor 3 "
+                   "either side of the design's value, an infill the catalogue's range.")
+@click.option("--catalogue", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
+              help="Infill calibration table (TOML) behind materials.<name>.infill fields; default the SAMPLE.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write calibration.json, calibration.png and the calibrated design calibrated.toml.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def calibrate_command(design: str, measurements: Path, vary: tuple, catalogue: Optional[Path], out: Optional[Path],
+                      as_json: bool) -> None:
+    """Fit design fields to MEASUREMENTS.csv (finger,tension,x,y,z; m and N; a coordinate column may
+    be missing; optional fx,fy,fz tip forces) by least squares on the full model."""
+    from ..io.variables import DesignDocument
+    from .calibrate import calibration_report, run_calibration, write_calibration
+
+    if out is not None:
+        _out_dir(out)
+    cat = _catalogue(catalogue)
+    fitted, result = run_calibration(design, measurements, vary, cat,
+                                     progress=None if as_json else (lambda m: click.echo(m, err=True)))
+    if out is not None:
+        paths = write_calibration(out, fitted, result, DesignDocument.load(design, cat))
+        click.echo(f"wrote {', '.join(str(p) for p in paths)}", err=as_json)
+    if as_json:
+        click.echo(json.dumps(result.to_dict()))
+    else:
+        click.echo(calibration_report(result))
+
+
+@main.group("catalogue")
+def catalogue_group() -> None:
+    """Infill catalogues (print setting -> Young's modulus)."""
+
+
+@catalogue_group.command("fit")
+@click.argument("tests", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--kind", type=click.Choice(["tensile", "bending"]), required=True,
+              help="tensile: infill,strain,stress (Pa); bending (three-point): infill,span,width,thickness,force,"
+                   "deflection (m, N).")
+@click.option("--max-strain", type=float, default=0.05, show_default=True,
+              help="tensile: the end of the initial, linear part fitted.")
+@click.option("--name", default=None, help="The catalogue's name (default: the test file's name).")
+@click.option("--setting-name", default="fill_density", show_default=True, help="The print setting calibrated.")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the catalogue (TOML, for --catalogue).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def catalogue_fit(tests: Path, kind: str, max_strain: float, name: Optional[str], setting_name: str,
+                  out: Optional[Path], as_json: bool) -> None:
+    """Fit an infill catalogue from tensile or bending TESTS.csv: the modulus per infill, with its 95 % interval."""
+    from ..export._output import writing
+    from .calibrate import catalogue_toml, fit_catalogue
+
+    fit = fit_catalogue(tests, kind, max_strain)
+    cat = fit.catalogue(name or tests.stem, setting_name)
+    if out is not None:
+        if out.parent and not out.parent.exists():
+            _out_dir(out.parent)
+        with writing(out):
+            out.write_text(catalogue_toml(cat, fit))
+        click.echo(f"wrote {out}", err=as_json)
+    if as_json:
+        click.echo(json.dumps(fit.to_dict()))
+        return
+    click.echo(f"{kind} tests {tests}: Young's modulus per {setting_name} (95 % interval)")
+    for s, e, lo, hi, p in zip(fit.setting, fit.modulus, fit.low, fit.high, fit.points):
+        click.echo(f"  {s:8.4g}  {e / 1e6:8.4g} MPa  [{lo / 1e6:.4g}, {hi / 1e6:.4g}]  ({p} points)")
 
 
 @main.command()
