@@ -589,5 +589,26 @@ def demo(out: Path, tension_max: float, steps: int) -> None:
     run_demo(_out_dir(out), tension_max, steps, echo=click.echo)
 
 
+@main.command()
+@click.argument("source", metavar="DESIGN|SCENE")
+@click.option("--host", default="127.0.0.1", show_default=True, help="Address to listen on.")
+@click.option("--port", type=click.IntRange(1, 65535), default=8080, show_default=True,
+              help="Port (the next free one if taken; the URL printed says which).")
+@click.option("--no-browser", is_flag=True, help="Do not open a browser.")
+@click.option("--catalogue", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
+              help="Infill calibration of the joints' infill controls and the 3MF; default the SAMPLE table.")
+def view(source: str, host: str, port: int, no_browser: bool, catalogue: Optional[Path]) -> None:
+    """Interactive 3D view of DESIGN or SCENE in the browser; prints its URL, serves until Ctrl-C."""
+    from .view_model import ViewModel, load_view_source
+    from .viewer import serve
+
+    try:
+        model, name = load_view_source(source)
+    except DesignError as err:
+        raise _Failure(f"{source}: {err}", EXIT_BAD_INPUT) from None
+    serve(ViewModel(model, _catalogue(catalogue)), host, port, name, not no_browser,
+          lambda line: click.echo(line) or sys.stdout.flush())
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()
