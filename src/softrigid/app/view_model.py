@@ -150,7 +150,7 @@ def shape_mesh(shape: Shape, plane_size: float = 0.2) -> tuple[Array, NDArray[np
     """A triangle mesh of a shape in its own frame: ``(vertices (V, 3) m, faces (F, 3))``.
 
     Spheres, cylinders and capsules are drawn as polygons of :data:`CIRCLE_SIDES` sides (a
-    sphere as an icosphere of 2 subdivisions); a plane as a square of ``plane_size`` on its
+    sphere as an icosphere of 3 subdivisions); a plane as a square of ``plane_size`` on its
     surface ``z = 0``.
     """
     import trimesh
@@ -158,7 +158,7 @@ def shape_mesh(shape: Shape, plane_size: float = 0.2) -> tuple[Array, NDArray[np
     if isinstance(shape, Box):
         m = trimesh.creation.box(extents=shape.size)
     elif isinstance(shape, Sphere):
-        m = trimesh.creation.icosphere(subdivisions=2, radius=shape.radius)
+        m = trimesh.creation.icosphere(subdivisions=3, radius=shape.radius)
     elif isinstance(shape, Cylinder):
         m = trimesh.creation.cylinder(radius=shape.radius, height=shape.length, sections=CIRCLE_SIDES)
     elif isinstance(shape, Capsule):
