@@ -134,9 +134,9 @@ def edited_gripper(gripper: Gripper, controls: Controls) -> Gripper:
             try:
                 if values:
                     joint = joint.with_nominal_value(_number(joint.nominal_quantity, values[f][m], joint.nominal_unit))
-                if isinstance(joint, SoftJoint) and controls.strain_model == "pcs":
+                if joint.kind == "soft" and controls.strain_model == "pcs":
                     joint = replace(joint, strain_model="pcs", pieces=int(order))
-                elif isinstance(joint, SoftJoint) and controls.strain_model == "polynomial":
+                elif joint.kind == "soft" and controls.strain_model == "polynomial":
                     joint = replace(joint, strain_model="polynomial", order=int(order))
             except DesignError as err:
                 raise err.within(where) from None
@@ -378,7 +378,7 @@ class ViewModel:
             finger = chain.finger
             state = forward(chain, chain.rest_q)
             for m, module in enumerate(finger.modules):
-                elements = joint_abscissae(chain, m) if isinstance(module.joint, SoftJoint) else []
+                elements = joint_abscissae(chain, m) if module.joint.kind == "soft" else []
                 if elements:
                     rings = sum(len(x) for _, x in elements)
                     sides = len(section_outline(module.joint))
@@ -527,7 +527,7 @@ class ViewModel:
             for m, module in enumerate(chain.finger.modules):
                 if module.link is not None:
                     links[f"{name}/link{m}"] = state.pose(chain.link_frames[m])
-                if isinstance(module.joint, SoftJoint) and _soft_elements(chain, m):
+                if module.joint.kind == "soft" and _soft_elements(chain, m):
                     joints[f"{name}/joint{m}"] = joint_sweep(chain, state, m)
             tendons[name] = np.array([p for p, _ in _tendon_points(chain, state)])
             travel = float(tendon_length(chain, forward(chain, chain.rest_q)) - tendon_length(chain, state))
