@@ -292,6 +292,15 @@ def test_viewer_saves_and_exports_the_edited_design(tmp_path, power):
         assert mjcf.name == "paper-power.xml" and "<mujoco" in mjcf.read_text()
         [tmf] = viewer.export("3mf")
         assert tmf.suffix == ".3mf"
+        # the closing played as an animation: PLAY_FRAMES shapes from zero to the slider's 10 N
+        from softrigid.app.viewer import PLAY_FRAMES
+
+        viewer._tension.value = 10.0  # set from Python: no update of its own
+        count = viewer.updates
+        viewer.play()
+        assert viewer.updates - count == PLAY_FRAMES
+        assert viewer.last_frame.ok and viewer.last_frame.fingers[0].tension == pytest.approx(10.0, abs=1e-12)
+        assert viewer._tension.value == pytest.approx(10.0)
         viewer._save_as.value = str(tmp_path / "edited.toml" / "inside-a-file.toml")
         viewer._write(viewer.save_design)
         assert viewer._files.content.startswith("error: cannot write")

@@ -50,6 +50,7 @@ from ..mechanics.kinematics import KinematicState, forward
 from ..mechanics.statics import Equilibrium, SolverOptions, _tendon_points, solve, tendon_length
 from ..model import Gripper, SoftJoint
 from ..model.scene import Scene
+from ..se3 import lie
 
 Array = NDArray[np.float64]
 
@@ -229,7 +230,8 @@ def joint_sweep(chain: Chain, state: KinematicState, module: int) -> Array:
     local = np.column_stack([np.zeros(len(outline)), outline])  # (K, 3) in the section frame
     rings = []
     for e, x in joint_abscissae(chain, module):
-        poses, _ = state.section(e, x)  # (G, 4, 4)
+        poses = state.element_bases[e] @ lie.exp(state.twists[e][None, :], x)  # (G, 4, 4), as state.section
+
         rings.append(np.einsum("gij,kj->gki", poses[:, :3, :3], local) + poses[:, None, :3, 3])
     return np.concatenate(rings).reshape(-1, 3)
 
@@ -328,6 +330,7 @@ class ViewModel:
         self._solver: Optional[ContactSolver] = None
         self._solver_key: Optional[tuple] = None
         self._command = (self.motor_control, 0.0)
+        self._rest_lengths: dict[int, float] = {}
         self.frame: ViewFrame = self._rest_frame()
 
     # ------------------------------------------------------------------ what the page needs
@@ -439,6 +442,12 @@ class ViewModel:
             return [None] * len(self.gripper.fingers)
         return [np.asarray(v, dtype=float) for v in controls.joint_values]
 
+    def _travel(self, chain: Chain, state: KinematicState) -> float:
+        """A finger's tendon travel (m): its tendon's rest length minus the length in ``state``."""
+        if id(chain) not in self._rest_lengths:
+            self._rest_lengths[id(chain)] = float(tendon_length(chain, forward(chain, chain.rest_q)))
+        return self._rest_lengths[id(chain)] - float(tendon_length(chain, state))
+
     def _solve_tension(self, model: CompiledGripper, controls: Controls, tension: float, q0: Sequence[Array]):
         """Every finger at the motor tension: ``(equilibria, motor travel m, message)``."""
         tensions = model.gripper.tensions(tension)
@@ -453,7 +462,7 @@ class ViewModel:
             if not bool(eq.converged):
                 message = message or f"finger {chain.finger.name!r}: {eq.message}"
             eqs.append(eq)
-            travel += float(tendon_length(chain, forward(chain, chain.rest_q)) - tendon_length(chain, eq.state))
+            travel += self._travel(chain, eq.state)
         return eqs, (travel if not message else np.nan), message
 
     def _solve_travel(self, model: CompiledGripper, controls: Controls, q0: Sequence[Array]):
@@ -477,15 +486,24 @@ class ViewModel:
             return travel - target
 
         try:
-            low, f_low = 0.0, excess(0.0)
-            if f_low >= 0:  # loads alone pull the tendon in this far
+            if excess(0.0) >= 0:  # loads alone pull the tendon in this far
                 eqs, _, message = self._solve_tension(model, controls, 0.0, q0)
                 return eqs, 0.0, message
-            high = max(1.0, float(self.frame.fingers[0].tension) if self.frame.fingers else 1.0)
-            for _ in range(20):
-                if excess(high) >= 0:
+            # bracket the tension: grow from the last one; where a tension has no equilibrium
+            # (the finger cannot close that far) come back halfway to the last good one
+            low = 0.0
+            high = max(0.5, 1.2 * float(self.frame.fingers[0].tension) if self.frame.fingers else 0.5)
+            for _ in range(60):
+                try:
+                    above = excess(high) >= 0
+                except _NoEquilibrium as err:
+                    if high - low < 1e-6 * max(high, 1.0):
+                        return [], np.nan, f"the fingers cannot pull the tendons in by {1e3 * target:.4g} mm: {err}"
+                    high = 0.5 * (low + high)
+                    continue
+                if above:
                     break
-                low, high = high, 2.0 * high
+                low, high = high, 1.5 * high
             else:
                 return [], np.nan, f"no tension up to {high:.4g} N pulls the tendons in by {1e3 * target:.4g} mm"
             tension = brentq(excess, low, high, xtol=1e-9, rtol=1e-12, maxiter=100)
@@ -511,18 +529,19 @@ class ViewModel:
         self._q[key] = [e.q.copy() for e in eqs]
         tensions = model.gripper.tensions(tension)
         frame = self._shape(model.chains, [e.q for e in eqs], tensions, controls,
-                            iterations=[int(e.iterations) for e in eqs], residuals=[float(e.residual) for e in eqs])
+                            iterations=[int(e.iterations) for e in eqs], residuals=[float(e.residual) for e in eqs],
+                            states=[e.state for e in eqs])
         if controls.ellipsoid:
             frame = replace(frame, ellipsoids={e.chain.finger.name: getattr(fingertip_ellipsoids(e), controls.ellipsoid)
                                                for e in eqs})
         return frame
 
     def _shape(self, chains: Sequence[Chain], qs: Sequence[Array], tensions, controls: Controls,
-               iterations=None, residuals=None) -> ViewFrame:
+               iterations=None, residuals=None, states: Optional[Sequence[KinematicState]] = None) -> ViewFrame:
         links, joints, tendons, fingers = {}, {}, {}, []
         motor_travel = 0.0
         for f, (chain, q) in enumerate(zip(chains, qs)):
-            state = forward(chain, q)
+            state = forward(chain, q) if states is None else states[f]
             name = chain.finger.name
             for m, module in enumerate(chain.finger.modules):
                 if module.link is not None:
@@ -530,7 +549,7 @@ class ViewModel:
                 if module.joint.kind == "soft" and _soft_elements(chain, m):
                     joints[f"{name}/joint{m}"] = joint_sweep(chain, state, m)
             tendons[name] = np.array([p for p, _ in _tendon_points(chain, state)])
-            travel = float(tendon_length(chain, forward(chain, chain.rest_q)) - tendon_length(chain, state))
+            travel = self._travel(chain, state)
             motor_travel += travel
             fingers.append(FingerReadout(name, float(tensions[f]), travel, state.pose(chain.tip_frame)[:3, 3].copy(),
                                          0 if iterations is None else iterations[f],
