@@ -130,7 +130,7 @@ class Viewer:
                 self._joint_faces[body.name] = len(body.vertices)
         for name, points in self.model.frame.tendons.items():
             self._nodes[f"tendon/{name}"] = scene.add_line_segments(
-                f"/gripper/tendons/{name}", _segments(points), COLORS["tendon"], thickness=3.0)
+                f"/gripper/tendons/{name}", _segments(points), COLORS["tendon"], thickness=1e-3)  # m
         scene.add_grid("/grid", width=0.4, height=0.4, cell_size=0.01, section_size=0.05, plane="xz",
                        position=(0.0, self._floor(), 0.0))
 
