@@ -255,6 +255,11 @@ def test_scene_follows_the_grasp_closing():
     for a, b in zip(frame.contacts, last.contacts):
         assert np.allclose(a.force, b.force, atol=1e-9) and np.allclose(a.point, b.point, atol=1e-12)
     assert np.allclose(frame.object_poses["cylinder"], last.solid_poses[0], atol=1e-12)
+    # ellipsoids asked for without moving the motor: at the same state, centred on the fingertips
+    shown = model.update(Controls(tension=7.5, ellipsoid="stiffness_linear"))
+    assert shown.ok and len(shown.contacts) == 4
+    for f in shown.fingers:
+        assert np.allclose(shown.ellipsoids[f.name].center, f.tip_position, atol=1e-12)
     refused = model.update(Controls(tension=7.5, tip_force=(1.0, 0.0, 0.0)))
     assert refused.status == "bad input" and refused.message.startswith("tip_force:")
 

@@ -331,6 +331,7 @@ class ViewModel:
         self._solver_key: Optional[tuple] = None
         self._command = (self.motor_control, 0.0)
         self._rest_lengths: dict[int, float] = {}
+        self._step = None  # a scene's last converged step
         self.frame: ViewFrame = self._rest_frame()
 
     # ------------------------------------------------------------------ what the page needs
@@ -597,7 +598,7 @@ class ViewModel:
         if mode != controls.control:  # the motor's other command, at the current state
             now = solver.travel if controls.control == "travel" else float(np.max(solver.finger_tensions))
         count = max(1, int(math.ceil(abs(target - now) / size - 1e-9)))
-        result = None
+        result = good = None
         for value in np.linspace(now, target, count + 1)[1:]:
             if controls.control == "tension":
                 result = solver.step(tensions=scene.gripper.tensions(value))
@@ -605,19 +606,22 @@ class ViewModel:
                 result = solver.step(travel=value)
             if not result.converged:
                 break
-            now = float(value)
+            now, good = float(value), result
         self._solver, self._solver_key, self._command = solver, key, (controls.control, now)
-        if result is None or not result.converged:
-            if result is None:
-                return self._scene_step_frame(solver, None, controls, rebuilt)
+        if result is not None and not result.converged:
+            if good is not None:  # the last good shape is the solver's: the last step that converged
+                reached = replace(controls, **{controls.control: now})
+                self.frame = self._scene_step_frame(solver, good, reached, rebuilt)
+                self._step = good
             return replace(self.frame, status="no equilibrium",
                            message=f"{result.message}; the shape is the last equilibrium, "
                                    f"{'tension' if controls.control == 'tension' else 'travel'} "
                                    f"{now if controls.control == 'tension' else 1e3 * now:.4g} "
                                    f"{'N' if controls.control == 'tension' else 'mm'}")
         frame = self._scene_step_frame(solver, result, controls, rebuilt)
-        if controls.ellipsoid:
-            eqs, _ = step_equilibria(solver, result)
+        self._step = result if result is not None else (None if rebuilt else self._step)
+        if controls.ellipsoid and self._step is not None:
+            eqs, _ = step_equilibria(solver, self._step)
             frame = replace(frame, ellipsoids={n: getattr(fingertip_ellipsoids(e), controls.ellipsoid)
                                                for n, e in eqs.items()})
         return frame

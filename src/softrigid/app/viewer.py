@@ -85,6 +85,7 @@ class Viewer:
         self.host = host
         self._lock = threading.Lock()
         self._wake = threading.Condition(self._lock)
+        self._solving = threading.Lock()  # one update at a time (the worker, or Play closing)
         self._pending: Optional[Controls] = None
         self._closed = False
         self._playing = False
@@ -362,11 +363,16 @@ class Viewer:
                 if self._closed:
                     return
                 controls, self._pending = self._pending, None
-            self._apply(controls)
+            try:
+                self._apply(controls)
+            except Exception as err:  # noqa: BLE001 - shown on the page; the worker must keep serving
+                self._readout.content = (f"status: **failed**: {type(err).__name__}: {err}; showing the last good "
+                                         "shape\n\n" + self._readout_text(self.last_frame).split("\n", 1)[1])
 
     def _apply(self, controls: Controls) -> ViewFrame:
-        frame = self.model.update(controls)
-        self._show(frame)
+        with self._solving:
+            frame = self.model.update(controls)
+            self._show(frame)
         return frame
 
     def play(self) -> None:
