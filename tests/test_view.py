@@ -11,6 +11,7 @@ for a scene, and the watertight solid's exact volume.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -306,6 +307,21 @@ def test_viewer_saves_and_exports_the_edited_design(tmp_path, power):
         assert viewer.updates - count == PLAY_FRAMES
         assert viewer.last_frame.ok and viewer.last_frame.fingers[0].tension == pytest.approx(10.0, abs=1e-12)
         assert viewer._tension.value == pytest.approx(10.0)
+        # an infill moved in the page sets the modulus from the catalogue (20 % is the table's
+        # 1.75 MPa) and the view follows, on the worker thread
+        kind, modulus, infill = viewer._joint_inputs[0][1]
+        infill.value = 20.0
+
+        class Event:  # what viser passes for a change made in a page
+            client = object()
+
+        viewer._infill_changed(modulus, infill)(Event())
+        assert modulus.value == pytest.approx(1.75, abs=1e-12)
+        end = time.monotonic() + 30
+        while not np.allclose(viewer.last_frame.controls.joint_values[0], (6.22e6, 1.75e6, 3.02e6), rtol=1e-12) \
+                and time.monotonic() < end:
+            time.sleep(0.05)
+        assert np.allclose(viewer.last_frame.controls.joint_values[0], (6.22e6, 1.75e6, 3.02e6), rtol=1e-12)
         viewer._save_as.value = str(tmp_path / "edited.toml" / "inside-a-file.toml")
         viewer._write(viewer.save_design)
         assert viewer._files.content.startswith("error: cannot write")
@@ -319,3 +335,12 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def test_view_without_viser_says_how_to_install_it(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "viser", None)  # an import of viser now fails
+    result = CliRunner().invoke(main, ["view", "paper_power", "--no-browser"])
+    assert result.exit_code == 3
+    assert "pip install 'softrigid[view]'" in result.output
