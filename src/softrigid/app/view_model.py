@@ -355,14 +355,20 @@ class ViewModel:
 
     @property
     def travel_max(self) -> float:
-        """Top of the travel control (m): a scene's ``travel_max``, else the motor's travel at
-        :attr:`tension_max` in free closing (with no tip load)."""
+        """Top of the travel control (m): a scene's ``travel_max``, else the motor's travel in
+        free closing (no tip load) at :attr:`tension_max`, or at the largest of its halvings
+        with an equilibrium (0 if none has one)."""
         if self.scene is not None and self.scene.motor.travel_max is not None:
             return float(self.scene.motor.travel_max)
         if not hasattr(self, "_travel_max"):
             model = self._model(Controls())
-            _, travel, _ = self._solve_tension(model, Controls(), self.tension_max, [c.rest_q for c in model.chains])
-            self._travel_max = float(travel) if np.isfinite(travel) else 0.01
+            self._travel_max = 0.0
+            for k in range(8):  # the largest tension of the range with an equilibrium (halving down)
+                _, travel, _ = self._solve_tension(model, Controls(), self.tension_max * 0.5 ** k,
+                                                   [c.rest_q for c in model.chains])
+                if np.isfinite(travel):
+                    self._travel_max = float(travel)
+                    break
         return self._travel_max
 
     def design_values(self) -> tuple[tuple[float, ...], ...]:

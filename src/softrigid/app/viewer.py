@@ -252,7 +252,7 @@ class Viewer:
             self._control = gui.add_dropdown("control", MOTOR_CONTROLS, initial_value=model.motor_control)
             self._tension = gui.add_slider("tension (N)", min=0.0, max=float(model.tension_max), step=0.01,
                                            initial_value=0.0)
-            self._travel = gui.add_slider("travel (mm)", min=0.0, max=round(1e3 * model.travel_max, 3), step=0.001,
+            self._travel = gui.add_slider("travel (mm)", min=0.0, max=max(round(1e3 * model.travel_max, 3), 1.0), step=0.001,
                                           initial_value=0.0)
             self._play = gui.add_button("Play closing")
         self._joint_inputs: list[list[tuple]] = []
