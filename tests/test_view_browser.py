@@ -107,8 +107,8 @@ def test_view_in_chromium(server, tmp_path):
                                                        viewport={"width": 1200, "height": 800})
         try:
             page = context.new_page()
-            page.on("request", lambda r: None if r.url.startswith(url.rstrip("/")) or r.url.startswith(("data:", "blob:",
-                    url.replace("http", "ws").rstrip("/"))) else outside.append(r.url))
+            own = (url.rstrip("/"), url.replace("http", "ws", 1).rstrip("/"), "data:", "blob:")
+            page.on("request", lambda r: None if r.url.startswith(own) else outside.append(r.url))
             page.goto(url)
             page.wait_for_selector("canvas", timeout=60_000)
             _wait(lambda: page.get_by_text("status: converged").count() > 0, 60, "the first equilibrium")

@@ -47,7 +47,7 @@ from ..errors import DesignError
 from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Plane, Shape, Sphere
 from ..mechanics.chain import Chain
 from ..mechanics.kinematics import KinematicState, forward
-from ..mechanics.statics import Equilibrium, SolverOptions, _tendon_points, solve, tendon_length
+from ..mechanics.statics import SolverOptions, _tendon_points, solve, tendon_length
 from ..model import Gripper, SoftJoint
 from ..model.scene import Scene
 from ..se3 import lie
@@ -105,6 +105,21 @@ def _number(field_name: str, value, unit: str) -> float:
     if not math.isfinite(v):
         raise DesignError(field_name, f"must be finite, got {v!r} {unit}")
     return v
+
+
+def _check_choices(controls: Controls) -> None:
+    if controls.control not in MOTOR_CONTROLS:
+        raise DesignError("control", f"unknown motor control {controls.control!r}; use tension or travel")
+    if controls.ellipsoid and controls.ellipsoid not in ELLIPSOIDS:
+        raise DesignError("ellipsoid", f"unknown ellipsoid {controls.ellipsoid!r}; use {', '.join(ELLIPSOIDS)}")
+
+
+def _travel_command(controls: Controls) -> float:
+    """The motor's travel command (m), checked."""
+    target = _number("travel", controls.travel, "m")
+    if target < 0:
+        raise DesignError("travel", f"a tendon can only be pulled in: the travel must be >= 0 m, got {target:g}")
+    return target
 
 
 def edited_gripper(gripper: Gripper, controls: Controls) -> Gripper:
@@ -477,9 +492,7 @@ class ViewModel:
         :meth:`_solve_tension`, warm-started): ``(equilibria, tension, message)``."""
         from scipy.optimize import brentq
 
-        target = _number("travel", controls.travel, "m")
-        if target < 0:
-            raise DesignError("travel", f"a tendon can only be pulled in: the travel must be >= 0 m, got {target:g}")
+        target = _travel_command(controls)
         if target == 0:
             eqs, _, message = self._solve_tension(model, controls, 0.0, q0)
             return eqs, 0.0, message
@@ -520,10 +533,7 @@ class ViewModel:
         return eqs, tension, message
 
     def _design_frame(self, controls: Controls) -> ViewFrame:
-        if controls.control not in MOTOR_CONTROLS:
-            raise DesignError("control", f"unknown motor control {controls.control!r}; use tension or travel")
-        if controls.ellipsoid and controls.ellipsoid not in ELLIPSOIDS:
-            raise DesignError("ellipsoid", f"unknown ellipsoid {controls.ellipsoid!r}; use {', '.join(ELLIPSOIDS)}")
+        _check_choices(controls)
         model = self._model(controls)
         key = self._key(controls)
         if controls.control == "tension":
@@ -575,10 +585,7 @@ class ViewModel:
         from ..analysis.grasping import solver_for
 
         scene = self.scene
-        if controls.control not in MOTOR_CONTROLS:
-            raise DesignError("control", f"unknown motor control {controls.control!r}; use tension or travel")
-        if controls.ellipsoid and controls.ellipsoid not in ELLIPSOIDS:
-            raise DesignError("ellipsoid", f"unknown ellipsoid {controls.ellipsoid!r}; use {', '.join(ELLIPSOIDS)}")
+        _check_choices(controls)
         force = [_number(f"tip_force[{i}]", v, "N") for i, v in enumerate(controls.tip_force)]
         if any(force):
             raise DesignError("tip_force", "a scene's fingers are loaded by their contacts: a fingertip load applies "
@@ -588,9 +595,7 @@ class ViewModel:
             scene.gripper.tensions(target)  # the command line's check and message
             size = self.tension_max / scene.motor.steps
         else:
-            target = _number("travel", controls.travel, "m")
-            if target < 0:
-                raise DesignError("travel", f"a tendon can only be pulled in: the travel must be >= 0 m, got {target:g}")
+            target = _travel_command(controls)
             size = self.travel_max / scene.motor.steps
         gripper = edited_gripper(scene.gripper, controls)
         key = (controls.joint_values, self._key(controls))
@@ -678,11 +683,6 @@ def ellipsoid_drawing(e: Ellipsoid, size: float = ELLIPSOID_SIZE) -> tuple[Array
     return scale, rotation
 
 
-__all__ = ["Controls", "ViewModel", "load_view_source", "ViewFrame", "FingerReadout", "BodyMesh", "edited_gripper", "shape_mesh",
-           "section_outline", "sweep_faces", "joint_sweep", "joint_abscissae", "camera_framing", "ellipsoid_drawing",
-           "MOTOR_CONTROLS", "STRAIN_MODELS", "ELLIPSOIDS"]
-
-
 def load_view_source(source: str) -> tuple[Union[Gripper, Scene], str]:
     """A design or a scene by file or built-in name, and its name: a built-in scene, or a
     TOML file with a top-level ``design`` key, is a scene; anything else a design."""
@@ -708,3 +708,8 @@ def load_view_source(source: str) -> tuple[Union[Gripper, Scene], str]:
         return scene, scene.name or path.stem
     gripper = load_design(source)
     return gripper, gripper.name or path.stem
+
+
+__all__ = ["Controls", "ViewModel", "load_view_source", "ViewFrame", "FingerReadout", "BodyMesh", "edited_gripper",
+           "shape_mesh", "section_outline", "sweep_faces", "joint_sweep", "joint_abscissae", "camera_framing",
+           "ellipsoid_drawing", "MOTOR_CONTROLS", "STRAIN_MODELS", "ELLIPSOIDS"]

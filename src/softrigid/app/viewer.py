@@ -173,7 +173,6 @@ class Viewer:
 
     def _show(self, frame: ViewFrame) -> None:
         """Put a frame on the page: poses, swept joints, tendons, contacts, ellipsoids, readout."""
-        scene = self.server.scene
         with self.server.atomic():
             if any(n in self._joint_faces and len(v) != self._joint_faces[n] for n, v in frame.joint_vertices.items()):
                 self._rebuild_joints(frame.controls)
@@ -252,8 +251,8 @@ class Viewer:
             self._control = gui.add_dropdown("control", MOTOR_CONTROLS, initial_value=model.motor_control)
             self._tension = gui.add_slider("tension (N)", min=0.0, max=float(model.tension_max), step=0.01,
                                            initial_value=0.0)
-            self._travel = gui.add_slider("travel (mm)", min=0.0, max=max(round(1e3 * model.travel_max, 3), 1.0), step=0.001,
-                                          initial_value=0.0)
+            top = max(round(1e3 * model.travel_max, 3), 1.0)
+            self._travel = gui.add_slider("travel (mm)", min=0.0, max=top, step=0.001, initial_value=0.0)
             self._play = gui.add_button("Play closing")
         self._joint_inputs: list[list[tuple]] = []
         cat = model.catalogue
