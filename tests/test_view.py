@@ -137,10 +137,18 @@ def test_modulus_control_equals_the_rebuilt_design(power, model):
         assert np.allclose(f.tip_position, eqs[f.name].tip_position, atol=1e-9)
 
 
-def test_travel_control_equals_the_position_controlled_solve(power, model):
+@pytest.mark.parametrize("method", ["secant", "brent"])
+def test_travel_control_equals_the_position_controlled_solve(power, method, monkeypatch):
+    import softrigid.app.view_model as vm
+
+    if method == "brent":  # secant steps that never get close enough: the bracket and Brent's method
+        monkeypatch.setattr(vm, "TRAVEL_TOLERANCE", -1.0)
+    model = ViewModel(power)
+    assert model.update(Controls(tension=3.0)).ok  # the secant starts from the last tension
     frame = model.update(Controls(control="travel", travel=0.010))
     assert frame.ok, frame.message
-    # the motor holds the sum of the tendon travels: 10 mm, to Brent's tolerance on T
+    # the motor holds the sum of the tendon travels: 10 mm, to 1e-11 m (secant) or to Brent's
+    # 1e-12 N on T times the tendon's compliance (about 1e-3 m/N); asserted with 100x margin
     assert frame.motor_travel == pytest.approx(0.010, abs=1e-9)
     chain = model._model(Controls()).chains[0]
     rest = float(tendon_length(chain, forward(chain, chain.rest_q)))

@@ -4,8 +4,8 @@ poses and meshes (:class:`ViewModel`); :mod:`softrigid.app.viewer` puts them on 
 A *design* is solved finger by finger (:func:`softrigid.mechanics.statics.solve`, the
 compiled backend, warm-started from the last shape): with the motor in tension control
 every tendon carries the motor's tension (the differential); in travel control the motor
-holds the sum of the tendon travels and the one tension that gives it is found by Brent's
-method on the fingers' solves. A *scene* follows the motor with the contact solver
+holds the sum of the tendon travels and the one tension that gives it is found by secant
+steps on the fingers' solves (Brent's method where they fail). A *scene* follows the motor with the contact solver
 (:class:`softrigid.analysis.contact.ContactSolver`) from its current state to the new
 command, in steps no larger than the scene's own (friction depends on the path); a change
 of the design (a joint's modulus, the strain model) closes it again from rest.
@@ -65,6 +65,9 @@ DEFAULT_TENSION_MAX = 30.0
 """Top of the tension control for a design (N): the demo's closing."""
 ELLIPSOID_SIZE = 0.02
 """Drawn length (m) of an ellipsoid's largest finite semi-axis; the others in proportion."""
+TRAVEL_TOLERANCE = 1e-11
+"""m: how close the travel control gets to its command (the solves' own precision is about
+1e-12 m at the fingertip)."""
 _OPTIONS = SolverOptions(backend="compiled")
 
 
@@ -488,8 +491,13 @@ class ViewModel:
         return eqs, (travel if not message else np.nan), message
 
     def _solve_travel(self, model: CompiledGripper, controls: Controls, q0: Sequence[Array]):
-        """The motor tension whose travel is ``controls.travel`` (Brent's method on
-        :meth:`_solve_tension`, warm-started): ``(equilibria, tension, message)``."""
+        """The motor tension whose travel is ``controls.travel``: ``(equilibria, tension, message)``.
+
+        Secant steps on the travel's excess from the last tension (a slider moves a little:
+        three or four finger solves, each warm-started), to ``|travel - target| <=``
+        :data:`TRAVEL_TOLERANCE`; where they do not get there, the tension is bracketed and
+        found by Brent's method.
+        """
         from scipy.optimize import brentq
 
         target = _travel_command(controls)
@@ -497,18 +505,35 @@ class ViewModel:
             eqs, _, message = self._solve_tension(model, controls, 0.0, q0)
             return eqs, 0.0, message
         warm = list(q0)
+        solved: dict[float, list] = {}
 
         def excess(t):
             eqs, travel, message = self._solve_tension(model, controls, t, warm)
             if message:
                 raise _NoEquilibrium(f"at tension {t:.4g} N: {message}")
             warm[:] = [e.q for e in eqs]
+            solved.clear()
+            solved[t] = eqs
             return travel - target
 
+        try:  # secant steps from the last tension
+            t0 = max(0.5, float(self.frame.fingers[0].tension) if self.frame.fingers else 0.5)
+            t1 = 1.02 * t0
+            f0, f1 = excess(t0), excess(t1)
+            for _ in range(12):
+                if abs(f1) <= TRAVEL_TOLERANCE:
+                    return solved[t1], t1, ""
+                if f1 == f0:
+                    break
+                t2 = t1 - f1 * (t1 - t0) / (f1 - f0)
+                if not 0.0 <= t2 <= 4.0 * max(t1, 1.0):
+                    break
+                t0, f0, t1, f1 = t1, f1, t2, excess(t2)
+        except _NoEquilibrium:
+            pass
         try:
             if excess(0.0) >= 0:  # loads alone pull the tendon in this far
-                eqs, _, message = self._solve_tension(model, controls, 0.0, q0)
-                return eqs, 0.0, message
+                return solved[0.0], 0.0, ""
             # bracket the tension: grow from the last one; where a tension has no equilibrium
             # (the finger cannot close that far) come back halfway to the last good one
             low = 0.0
@@ -526,11 +551,12 @@ class ViewModel:
                 low, high = high, 1.5 * high
             else:
                 return [], np.nan, f"no tension up to {high:.4g} N pulls the tendons in by {1e3 * target:.4g} mm"
-            tension = brentq(excess, low, high, xtol=1e-9, rtol=1e-12, maxiter=100)
+            tension = brentq(excess, low, high, xtol=1e-12, rtol=1e-12, maxiter=100)
         except _NoEquilibrium as err:
             return [], np.nan, str(err)
-        eqs, _, message = self._solve_tension(model, controls, tension, warm)
-        return eqs, tension, message
+        if tension not in solved:
+            excess(tension)
+        return solved[tension], tension, ""
 
     def _design_frame(self, controls: Controls) -> ViewFrame:
         _check_choices(controls)
