@@ -268,7 +268,12 @@ def test_scene_follows_the_grasp_closing():
     assert shown.ok and len(shown.contacts) == 4
     for f in shown.fingers:
         assert np.allclose(shown.ellipsoids[f.name].center, f.tip_position, atol=1e-12)
-    refused = model.update(Controls(tension=7.5, tip_force=(1.0, 0.0, 0.0)))
+    # reset (Play closing starts so): the next closing starts from rest, as a new grasp does
+    model.reset()
+    again = model.update(Controls(tension=size))
+    _, one = close_on(scene, tension_max=size, steps=1)
+    assert again.ok and np.allclose(again.fingers[0].tip_position, one.steps[-1].tip_positions[0], atol=1e-12)
+    refused = model.update(Controls(tension=size, tip_force=(1.0, 0.0, 0.0)))
     assert refused.status == "bad input" and refused.message.startswith("tip_force:")
 
 

@@ -397,21 +397,13 @@ class ViewModel:
         """Every body to draw, for the strain model of ``controls`` (see :class:`BodyMesh`)."""
         from ..export.meshes import link_mesh
 
-        model = self._model(controls)
         out = []
         if self.gripper.palm is not None:
             v, f = shape_mesh(self.gripper.palm.shape)
             out.append(BodyMesh("palm", "palm", v, f))
-        for chain in model.chains:
-            finger = chain.finger
-            state = forward(chain, chain.rest_q)
+        out += self.joint_bodies(controls)
+        for finger in self.gripper.fingers:
             for m, module in enumerate(finger.modules):
-                elements = joint_abscissae(chain, m) if module.joint.kind == "soft" else []
-                if elements:
-                    rings = sum(len(x) for _, x in elements)
-                    sides = len(section_outline(module.joint))
-                    out.append(BodyMesh(f"{finger.name}/joint{m}", "joint", joint_sweep(chain, state, m),
-                                        sweep_faces(rings, sides)))
                 if module.link is not None:
                     hole = finger.tendon.offsets[m] if m <= finger.tendon.anchor_module else None
                     mesh, *_ = link_mesh(module.link, hole, name=f"fingers[{finger.name}].link{m}")
@@ -421,6 +413,26 @@ class ViewModel:
             v, f = shape_mesh(o.shape)
             out.append(BodyMesh(o.name, "object", v, f))
         return out
+
+    def joint_bodies(self, controls: Controls = Controls()) -> list[BodyMesh]:
+        """The soft joints' sweeps at rest, for the strain model of ``controls`` (its elements)."""
+        out = []
+        for chain in self._model(controls).chains:
+            state = forward(chain, chain.rest_q)
+            for m, module in enumerate(chain.finger.modules):
+                elements = joint_abscissae(chain, m) if module.joint.kind == "soft" else []
+                if elements:
+                    rings = sum(len(x) for _, x in elements)
+                    sides = len(section_outline(module.joint))
+                    out.append(BodyMesh(f"{chain.finger.name}/joint{m}", "joint", joint_sweep(chain, state, m),
+                                        sweep_faces(rings, sides)))
+        return out
+
+    def reset(self) -> None:
+        """Start the next update from rest: a scene's contact solver anew, a design's solves cold."""
+        self._solver = self._solver_key = self._step = None
+        self._command = (self.motor_control, 0.0)
+        self._q = {key: [c.rest_q.copy() for c in model.chains] for key, model in self._compiled.items()}
 
     def static_poses(self) -> dict[str, Array]:
         """Poses (4, 4) of the palm and, at the start, of the objects."""

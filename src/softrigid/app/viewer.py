@@ -147,9 +147,7 @@ class Viewer:
     def _rebuild_joints(self, controls: Controls) -> None:
         """New joint meshes (a strain model with other elements has other faces)."""
         scene = self.server.scene
-        for body in self.model.bodies(controls):
-            if body.kind != "joint":
-                continue
+        for body in self.model.joint_bodies(controls):
             old = self._meshes.pop(body.name, None)
             if old is not None:
                 old.remove()
@@ -385,6 +383,8 @@ class Viewer:
             top = base.travel if travel else base.tension
             if top <= 0:
                 top = self.model.travel_max if travel else self.model.tension_max
+            with self._solving:
+                self.model.reset()  # a closing from rest (a scene's friction follows the path)
             start = time.perf_counter()
             for k in range(1, PLAY_FRAMES + 1):
                 value = top * k / PLAY_FRAMES
