@@ -182,9 +182,9 @@ def close(design: str, tension_max: float, steps: int, finger: Optional[str], no
                 click.echo(f"  {t:11.4g}  {p[0]:11.3f}  {p[1]:11.3f}  {p[2]:11.3f}  {int(it):6d}{'' if c else '  NOT converged'}")
     if plot is not None:
         _out_dir(plot.parent)
-        from .plotting import plot_closing_comparison
+        from .plotting import Closing, plot_closing_comparison
 
-        paths = plot_closing_comparison([(model.gripper.name or design, sweeps)], plot)
+        paths = plot_closing_comparison([Closing(model.gripper.name or design, sweeps, model.gripper.palm)], plot)
         click.echo(f"wrote {', '.join(map(str, paths))}", err=as_json)
     failures = [(s.chain.finger.name, s.first_failure()) for s in sweeps if not s.all_converged]
     for name, why in failures:
@@ -385,7 +385,7 @@ def _contact_line(c) -> str:
 @click.option("--friction", type=float, default=None, help="Coulomb coefficient; default the scene's.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Write grasp.json, the figures and report.md here.")
+              help="Write grasp.json, the figures, report.md and report.html here.")
 def grasp(scene: str, tension_max: Optional[float], travel_max: Optional[float], steps: Optional[int],
           friction: Optional[float], as_json: bool, out: Optional[Path]) -> None:
     """Close the gripper of SCENE on its objects, with contact, friction and the differential."""
@@ -399,9 +399,11 @@ def grasp(scene: str, tension_max: Optional[float], travel_max: Optional[float],
         (folder / "grasp.json").write_text(json.dumps(data, indent=1))
         from .plotting import plot_grasp
 
+        from .report import write_report
+
         written = plot_grasp(model, result, folder)
-        (folder / "report.md").write_text(_grasp_report(model, result))
-        written = ["grasp.json", *written, "report.md"]
+        reports = write_report(folder, _grasp_report(model, result, written))
+        written = ["grasp.json", *written, *(p.name for p in reports)]
     if as_json:
         click.echo(json.dumps(data))
     else:
@@ -424,10 +426,12 @@ def grasp(scene: str, tension_max: Optional[float], travel_max: Optional[float],
         sys.exit(EXIT_NO_EQUILIBRIUM)
 
 
-def _grasp_report(model, result) -> str:
+def _grasp_report(model, result, figures=()) -> str:
     lines = [f"# Grasp: {model.name}", "", model.description or "", "",
              f"{len(result.steps)} steps, {result.control} control; "
-             f"{'all converged' if result.converged else 'stopped: ' + result.steps[-1].message}.", "",
+             f"{'all converged' if result.converged else 'stopped: ' + result.steps[-1].message}.", ""]
+    lines += [f"![{Path(f).stem}]({f})" for f in figures if str(f).endswith(".png")]
+    lines += ["",
              "| tension (N) | " + " | ".join(f"{n} travel (mm)" for n in result.finger_names) +
              " | contacts | total normal force (N) | penetration (um) |",
              "|---|" + "---|" * len(result.finger_names) + "---|---|---|"]
@@ -453,7 +457,7 @@ def _grasp_report(model, result) -> str:
 @click.option("--max-force", type=float, default=500.0, show_default=True, help="Stop the search here (N).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Write resist.json and report.md here.")
+              help="Write resist.json, a figure, report.md and report.html here.")
 def resist(scene: str, direction, hold: str, object_name: Optional[str], friction: Optional[float],
            force_step: float, max_force: float, as_json: bool, out: Optional[Path]) -> None:
     """Close on SCENE, then raise a force on the object along a direction until the grasp fails."""
@@ -468,12 +472,16 @@ def resist(scene: str, direction, hold: str, object_name: Optional[str], frictio
     if out is not None:
         folder = _out_dir(out)
         (folder / "resist.json").write_text(json.dumps(data, indent=1))
+        from .plotting import plot_resist
+        from .report import write_report
+
+        figures = plot_resist(model, result, folder / "resist.png")
         rows = "\n".join(f"| {h['force']:.4g} | " + ", ".join(f"{1e3 * v:.4f}" for v in h["object_displacement"]) + " |"
                          for h in result.history)
-        (folder / "report.md").write_text(
-            f"# Resistance: {model.name}\n\nDirection {list(result.direction)}, motor held by {hold}: largest force "
-            f"{result.max_force:.4g} N, failure: {result.failure}.\n\n| force (N) | object displacement (mm) |\n"
-            f"|---|---|\n{rows}\n")
+        write_report(folder,
+                     f"# Resistance: {model.name}\n\nDirection {list(result.direction)}, motor held by {hold}: largest force "
+                     f"{result.max_force:.4g} N, failure: {result.failure}.\n\n![resist]({figures[0].name})\n\n"
+                     f"| force (N) | object displacement (mm) |\n|---|---|\n{rows}\n")
     if as_json:
         click.echo(json.dumps(data))
     else:

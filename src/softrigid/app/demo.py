@@ -26,17 +26,19 @@ CONFIGURATIONS = (("power", "paper_power"), ("pinch", "paper_pinch"))
 TRAVELS_MM = (30, 45, 60)
 
 
-def _height_at_travel(sweep: ClosingSweep, travel: float) -> float | None:
-    """Fingertip height (mm) when it has moved ``travel`` (m) toward the palm centre."""
-    base, inward = sweep.chain.base[:3, 3], sweep.chain.base[:3, 1]
-    moved = (sweep.tip_positions - base) @ inward
+def _height_at_travel(sweep: ClosingSweep, travel: float, view) -> float | None:
+    """Fingertip height above the palm (mm) when it has moved ``travel`` (m) toward the palm
+    centre, both in ``view`` (a :class:`~softrigid.analysis.view.GripperView`)."""
+    from .plotting import fingertip_travel
+
+    moved, height = fingertip_travel(sweep, view)
     if moved.max() < travel:
         return None
     k = int(np.argmax(moved >= travel))
     if k == 0:
-        return float(sweep.tip_positions[0, 1] * 1e3)
+        return float(height[0] * 1e3)
     w = (travel - moved[k - 1]) / (moved[k] - moved[k - 1])
-    return float(((1 - w) * sweep.tip_positions[k - 1, 1] + w * sweep.tip_positions[k, 1]) * 1e3)
+    return float(((1 - w) * height[k - 1] + w * height[k]) * 1e3)
 
 
 def _tip_curl(sweep: ClosingSweep, step: int) -> float:
@@ -50,7 +52,8 @@ def _tip_curl(sweep: ClosingSweep, step: int) -> float:
 
 def run_demo(out: Path, tension_max: float = 30.0, steps: int = 60, echo: Callable[[str], None] = print) -> dict:
     """Run the demo, write figures, data and a report into ``out``; return the summary."""
-    from .plotting import plot_closing_comparison
+    from .plotting import Closing, closing_view, pad_gap, plot_closing_comparison
+    from .report import write_report
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -58,28 +61,31 @@ def run_demo(out: Path, tension_max: float = 30.0, steps: int = 60, echo: Callab
     configurations, summary, unobstructed = [], {}, []
     for label, example in CONFIGURATIONS:
         model = CompiledGripper.from_gripper(load_design(example))
-        gap = max(m.link.height for m in model.gripper.fingers[0].modules if m.link is not None)
+        gap = pad_gap(model.chains[0])
         sweeps = list(close_gripper(model, tensions, until=fingertips_meet(gap)).values())
         meet = bool(np.linalg.norm(sweeps[0].tip_positions[-1] - sweeps[1].tip_positions[-1]) <= gap)
         left = sweeps[0]
+        view = closing_view(sweeps)
         free = closing_sweep(model.chains[0], tensions, np.asarray(model.gripper.gravity))
         unobstructed.append(free)
+        height = view.height(left.tip_positions) * 1e3
         moduli = [m.joint.material.youngs_modulus / 1e6 for m in model.gripper.fingers[0].modules]
         summary[label] = {
             "design": example,
             "moduli_MPa": moduli,
             "fingertips_meet": meet,
             "tension_at_end": float(left.tensions[-1]),
-            "tip_height_at_end_mm": float(left.tip_positions[-1, 1] * 1e3),
-            "lowest_tip_height_mm": float(left.tip_positions[:, 1].min() * 1e3),
+            "tip_height_at_end_mm": float(height[-1]),
+            "lowest_tip_height_mm": float(height.min()),
             "tip_curl_at_end_deg": float(np.degrees(_tip_curl(left, -1))),
             "all_converged": all(s.all_converged for s in sweeps),
-            "height_at_travel_mm": {str(d): _height_at_travel(free, d * 1e-3) for d in TRAVELS_MM},
+            "height_at_travel_mm": {str(d): _height_at_travel(free, d * 1e-3, view) for d in TRAVELS_MM},
             "fingers": [{"name": s.chain.finger.name, "tension": s.tensions.tolist(),
                          "tip_position": s.tip_positions.tolist(), "q": s.q.tolist(),
                          "converged": s.converged.tolist()} for s in sweeps],
         }
-        configurations.append((f"{label}: E = {', '.join(f'{e:g}' for e in moduli)} MPa", sweeps))
+        configurations.append(Closing(f"{label}: E = {', '.join(f'{e:g}' for e in moduli)} MPa", sweeps,
+                                      model.gripper.palm))
 
     # ---------------------------------------------------------------- table
     echo("softrigid demo: the paper's two-finger gripper, one motor, rising tendon tension")
@@ -129,6 +135,6 @@ def run_demo(out: Path, tension_max: float = 30.0, steps: int = 60, echo: Callab
         "the object; in the pinch grasp the fingertips stay far from the palm.",
         f"Here: {'reproduced' if verdict else 'NOT reproduced'}.",
     ]
-    (out / "report.md").write_text("\n".join(report) + "\n")
-    echo(f"\nwrote {', '.join(str(f) for f in figures)}, {out / 'closing.json'}, {out / 'report.md'}")
+    reports = write_report(out, "\n".join(report) + "\n")
+    echo(f"\nwrote {', '.join(str(f) for f in figures)}, {out / 'closing.json'}, {', '.join(map(str, reports))}")
     return summary

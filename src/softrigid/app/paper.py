@@ -49,6 +49,7 @@ def closing_to_contact(example: str, tension_max: float = 30.0, steps: int = 120
 def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = True) -> dict:
     """Compute the Section III results, write figures, ``section3.json`` and ``report.md``;
     with ``table_one`` also the Table I predictions (``table1.json`` and a report section)."""
+    from .report import write_report
     from .plotting import _pyplot, draw_ellipse, draw_ellipsoid_3d, draw_finger_3d, equal_3d, save
 
     plt = _pyplot()
@@ -159,9 +160,9 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
         (out / "table1.json").write_text(json.dumps(table, indent=1))
         report = report.rstrip() + "\n\n" + table_one_markdown(table)
         summary["table1"] = table
-    (out / "report.md").write_text(report)
+    reports = write_report(out, report)
     echo(report)
-    echo(f"wrote {', '.join(str(f) for f in figs)}, {out / 'section3.json'}, {out / 'report.md'}")
+    echo(f"wrote {', '.join(str(f) for f in figs)}, {out / 'section3.json'}, {', '.join(map(str, reports))}")
     return summary
 
 

@@ -1,14 +1,29 @@
-"""Figures of fingers and closing motions (matplotlib, no screen needed)."""
+"""Figures of fingers, closings, ellipsoids and grasps (matplotlib, no screen needed).
+
+Bodies are drawn as solids: a phalanx as its posed box (``length x height x width`` from
+its proximal end along the link frame's x), a soft joint as its rectangular section
+(``thickness x width``, local y and z) swept along the solved rod centreline. In a 2D
+view (a :class:`~softrigid.analysis.view.GripperView`, derived from the design and its
+closing) each is drawn as its projected outline, filled: the convex hull of the box's
+projected corners, and the polygon of the swept section's silhouette edges. Lengths in
+figures are mm; the inputs are SI (m).
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import NamedTuple, Optional, Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..analysis.gripper import ClosingSweep
+from ..analysis.view import GripperView, gripper_view, meeting_step
+from ..mechanics.chain import Chain
 from ..mechanics.kinematics import forward
+
+Array = NDArray[np.float64]
 
 
 def _pyplot():
@@ -18,114 +33,6 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def draw_closing(ax, sweeps: Sequence[ClosingSweep], title: str, color: str, snapshots: int = 5,
-                 plane: tuple[int, int] = (0, 1)) -> None:
-    """Finger shapes at a few tensions and the fingertip trajectories, on one axes (mm)."""
-    i, j = plane
-    for sweep in sweeps:
-        steps = np.unique(np.linspace(0, len(sweep.tensions) - 1, snapshots).round().astype(int))
-        for k, s in enumerate(steps):
-            line = forward(sweep.chain, sweep.q[s]).centerline() * 1e3
-            alpha = 0.25 + 0.75 * k / max(len(steps) - 1, 1)
-            label = f"shape at {sweep.tensions[s]:.2g} N" if sweep is sweeps[0] else None
-            ax.plot(line[:, i], line[:, j], "-", color=color, alpha=alpha, lw=2.5, solid_capstyle="round", label=label)
-        tips = sweep.tip_positions * 1e3
-        ax.plot(tips[:, i], tips[:, j], "--", color="k", lw=1.2,
-                label="fingertip trajectory" if sweep is sweeps[0] else None)
-        ax.plot(tips[-1, i], tips[-1, j], "o", color="k", ms=4)
-    ax.axhline(0.0, color="0.4", lw=3, label="palm")
-    ax.set_aspect("equal")
-    ax.set_xlabel("palm x (mm)")
-    ax.set_ylabel("palm y (mm)")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower center")
-
-
-def plot_closing_comparison(configurations: Sequence[tuple[str, Sequence[ClosingSweep]]], path: Path,
-                            unobstructed: Optional[Sequence[ClosingSweep]] = None,
-                            colors: Sequence[str] = ("tab:blue", "tab:red", "tab:green", "tab:purple")) -> list[Path]:
-    """One panel per configuration, plus a panel comparing the fingertip paths.
-
-    The last panel shows the first finger's fingertip height against its travel toward
-    the palm centre: from ``unobstructed`` sweeps (one per configuration, the finger
-    closing alone past the point where it would meet the other) when given, else from
-    the configurations' own sweeps. Writes ``path`` (PNG) and an SVG beside it.
-    """
-    plt = _pyplot()
-    n = len(configurations)
-    fig, axes = plt.subplots(1, n + 1, figsize=(4.6 * (n + 1), 4.8), constrained_layout=True)
-    for ax, (label, sweeps), color in zip(axes, configurations, colors):
-        draw_closing(ax, sweeps, label, color)
-    ax = axes[-1]
-    paths = unobstructed if unobstructed is not None else [sweeps[0] for _, sweeps in configurations]
-    for (label, sweeps), free, color in zip(configurations, paths, colors):
-        base = free.chain.base[:3, 3]
-        inward = free.chain.base[:3, 1]  # the finger's closing side, in the palm frame
-        travel = (free.tip_positions - base) @ inward * 1e3
-        ax.plot(travel, free.tip_positions[:, 1] * 1e3, "-", color=color, lw=2, label=label.split(":")[0])
-        met = sweeps[0].tip_positions[-1]
-        ax.plot((met - base) @ inward * 1e3, met[1] * 1e3, "o", color=color, ms=7,
-                label=f"{label.split(':')[0]}: fingertips meet ({sweeps[0].tensions[-1]:.2g} N)")
-    ax.axhline(0.0, color="0.4", lw=3)
-    ax.set_xlabel("fingertip travel toward the palm centre (mm)")
-    ax.set_ylabel("fingertip height above the palm (mm)")
-    ax.set_title("fingertip paths (one finger closing alone)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    svg = path.with_suffix(".svg")
-    fig.savefig(svg)
-    plt.close(fig)
-    return [path, svg]
-
-
-def ellipsoid_surface(ellipsoid, scale: float, resolution: int = 24):
-    """Mesh (x, y, z) of an ellipsoid drawn ``scale`` times its size around its centre."""
-    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, resolution), np.linspace(0, np.pi, resolution // 2))
-    sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
-    a = ellipsoid.axes * np.where(np.isfinite(ellipsoid.semi_axes), ellipsoid.semi_axes, 0.0)
-    pts = np.einsum("ij,jkl->ikl", a * scale, sphere) + ellipsoid.center[:, None, None]
-    return pts[0], pts[1], pts[2]
-
-
-def draw_finger_3d(ax, chain, q, color: str, alpha: float = 1.0, label=None) -> None:
-    line = forward(chain, q).centerline() * 1e3
-    ax.plot(line[:, 0], line[:, 1], line[:, 2], "-", color=color, lw=2.5, alpha=alpha, label=label)
-
-
-def draw_ellipsoid_3d(ax, ellipsoid, scale_mm: float, color: str, alpha: float = 0.35) -> None:
-    """Ellipsoid at its centre (mm axes), its largest finite semi-axis drawn ``scale_mm`` long."""
-    finite = ellipsoid.semi_axes[np.isfinite(ellipsoid.semi_axes)]
-    if finite.size == 0 or finite.max() <= 0:
-        return
-    x, y, z = ellipsoid_surface(ellipsoid, scale_mm / finite.max() * 1e-3)
-    ax.plot_surface(x * 1e3, y * 1e3, z * 1e3, color=color, alpha=alpha, linewidth=0)
-
-
-def equal_3d(ax) -> None:
-    """Equal scales on the three axes of a 3D plot (mm), with axis labels."""
-    lims = np.array([ax.get_xlim3d(), ax.get_ylim3d(), ax.get_zlim3d()])
-    centre, half = lims.mean(axis=1), (lims[:, 1] - lims[:, 0]).max() / 2
-    ax.set_xlim3d(centre[0] - half, centre[0] + half)
-    ax.set_ylim3d(centre[1] - half, centre[1] + half)
-    ax.set_zlim3d(centre[2] - half, centre[2] + half)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x (mm)")
-    ax.set_ylabel("y (mm)")
-    ax.set_zlabel("z (mm)")
-
-
-def draw_ellipse(ax, matrix2: np.ndarray, color: str, label: str, scale: float = 1.0) -> None:
-    """The ellipse ``{matrix2 u : |u| = 1}`` (a symmetric 2x2 map, e.g. a stiffness block)."""
-    t = np.linspace(0, 2 * np.pi, 200)
-    pts = (matrix2 * scale) @ np.stack([np.cos(t), np.sin(t)])
-    ax.plot(pts[0], pts[1], "-", color=color, lw=2, label=label)
-    ax.fill(pts[0], pts[1], color=color, alpha=0.15)
 
 
 def save(fig, path: Path, svg: bool = True) -> list[Path]:
@@ -142,124 +49,473 @@ def save(fig, path: Path, svg: bool = True) -> list[Path]:
     return out
 
 
-def plot_analysis(model, equilibria: dict, ellipsoids: dict, grasp, path: Path) -> list[Path]:
-    """Fingers with their fingertip stiffness (red) and angular manipulability (green)
-    ellipsoids in 3D, and the grasp stiffness ellipse in the palm x-y plane."""
+def _shade(color, amount: float):
+    """``color`` mixed with white: ``amount`` 1 the colour itself, 0 white (opaque, so that
+    overlapping solids do not darken each other)."""
+    from matplotlib.colors import to_rgb
+
+    c = np.asarray(to_rgb(color))
+    return tuple(1.0 - amount * (1.0 - c))
+
+
+# ----------------------------------------------------------------------------- solids
+@dataclass(frozen=True)
+class BodySolid:
+    """A posed solid of a finger, palm frame (m).
+
+    Attributes:
+        kind: ``"link"`` (a phalanx) or ``"joint"`` (a soft joint).
+        module: the module's index.
+        corners: a link's (8, 3) box corners; a joint's (K, 4, 3) section corners at K
+            cross-sections along its centreline, base to tip (corner order
+            ``(+y, +z), (-y, +z), (-y, -z), (+y, -z)`` in the section frame).
+        centreline: (K, 3) a joint's section centres (a link's: (2, 3), its axis ends).
+    """
+
+    kind: str
+    module: int
+    corners: Array
+    centreline: Array
+
+
+_SECTION = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])  # (y, z) signs
+
+
+def _joint_size(joint) -> tuple[float, float]:
+    """(thickness along local y, width along z) m of a soft joint's solid; a custom section
+    (no outline) as a square of its area."""
+    size = joint.outer_size
+    if size is not None:
+        return size
+    side = float(np.sqrt(joint.section.area))
+    return side, side
+
+
+def finger_solids(chain: Chain, q, samples: int = 6) -> list[BodySolid]:
+    """The posed solids of a finger at joint variables ``q`` (n,): links and soft joints
+    (each joint's section at ``samples`` intervals along each of its rod elements)."""
+    from ..mechanics.chain import translation
+
+    state = forward(chain, q)
+    out = []
+    for m, module in enumerate(chain.finger.modules):
+        elements = [e for e in chain.joint_elements(m) if not chain.is_revolute[e]]
+        if elements:
+            t, w = _joint_size(module.joint)
+            local = np.column_stack([np.zeros(4), 0.5 * t * _SECTION[:, 0], 0.5 * w * _SECTION[:, 1], np.ones(4)])
+            poses = []
+            for k, e in enumerate(elements):
+                x = np.linspace(0.0, chain.lengths[e], samples + 1)[(1 if k else 0):]
+                poses.append(state.section(e, x)[0])
+            poses = np.concatenate(poses)
+            corners = np.einsum("kij,cj->kci", poses, local)[..., :3]
+            out.append(BodySolid("joint", m, corners, poses[:, :3, 3]))
+        link = module.link
+        if link is not None:
+            pose = state.pose(chain.link_frames[m]) @ translation(link.length / 2)
+            hx, hy, hz = 0.5 * link.length, 0.5 * link.height, 0.5 * link.width
+            local = np.array([[sx * hx, sy * hy, sz * hz, 1.0] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+            corners = (pose @ local.T).T[:, :3]
+            axis = (pose @ np.array([[-hx, 0, 0, 1], [hx, 0, 0, 1]]).T).T[:, :3]
+            out.append(BodySolid("link", m, corners, axis))
+    return out
+
+
+class Outline(NamedTuple):
+    """A solid's projected outline: ``polygon`` (P, 2) m (open, counter-clockwise for a hull),
+    ``depth`` m toward the viewer of its centre (draw the farthest first)."""
+
+    kind: str
+    module: int
+    polygon: Array
+    depth: float
+
+
+def _hull(points2: Array) -> Array:
+    from scipy.spatial import ConvexHull
+
+    return points2[ConvexHull(points2).vertices]
+
+
+def body_outline(solid: BodySolid, view: GripperView) -> Outline:
+    """The projected outline of a solid: a box's convex hull of projected corners; a swept
+    section's silhouette (at each cross-section the corner farthest to either side of the
+    projected centreline), joined tip to base."""
+    depth = float(view.depth(solid.centreline).mean())
+    if solid.kind == "link":
+        return Outline(solid.kind, solid.module, _hull(view.project(solid.corners)), depth)
+    corners = view.project(solid.corners)  # (K, 4, 2)
+    centre = view.project(solid.centreline)  # (K, 2)
+    tangent = np.gradient(centre, axis=0)
+    side = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    if np.any(np.linalg.norm(side, axis=1) < 1e-12):  # the centreline runs along the view: the hull
+        return Outline(solid.kind, solid.module, _hull(corners.reshape(-1, 2)), depth)
+    along = np.einsum("kcj,kj->kc", corners, side)
+    k = np.arange(len(corners))
+    left, right = corners[k, along.argmax(axis=1)], corners[k, along.argmin(axis=1)]
+    return Outline(solid.kind, solid.module, np.vstack([left, right[::-1]]), depth)
+
+
+def finger_outlines(chain: Chain, q, view: GripperView) -> list[Outline]:
+    """Outlines (m) of a finger's solids in ``view``, farthest first."""
+    return sorted((body_outline(s, view) for s in finger_solids(chain, q)), key=lambda o: o.depth)
+
+
+def draw_finger(ax, chain: Chain, q, view: GripperView, color, shade: float = 1.0, label=None, zorder: float = 2.0):
+    """The finger's solids filled in ``view`` (mm), lighter for a smaller ``shade``."""
+    face, edge = _shade(color, 0.55 * shade), _shade(color, 0.35 + 0.65 * shade)
+    for i, o in enumerate(finger_outlines(chain, q, view)):
+        p = o.polygon * 1e3
+        ax.fill(p[:, 0], p[:, 1], fc=face if o.kind == "link" else _shade(color, 0.3 * shade), ec=edge, lw=0.7,
+                zorder=zorder, label=label if i == 0 else None)
+
+
+def shape_outline(shape, pose, view: GripperView) -> Array:
+    """Projected outline (P, 2) m of a geometry shape at ``pose`` (4, 4) in ``view``."""
+    from ..geometry import Box, Capsule, Cylinder, Plane, Sphere
+
+    t = np.linspace(0.0, 2.0 * np.pi, 48, endpoint=False)
+    ring = np.stack([np.cos(t), np.sin(t), np.zeros_like(t)], axis=1)
+    if isinstance(shape, Sphere):
+        c = view.project(pose[:3, 3])
+        return c + shape.radius * ring[:, :2]
+    if isinstance(shape, Box):
+        h = 0.5 * np.asarray(shape.size)
+        local = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
+    elif isinstance(shape, Cylinder):
+        local = np.vstack([shape.radius * ring + [0, 0, 0.5 * shape.length], shape.radius * ring - [0, 0, 0.5 * shape.length]])
+    elif isinstance(shape, Capsule):
+        ends = np.array([[0, 0, 0.5 * shape.length], [0, 0, -0.5 * shape.length]])
+        centres = view.project((pose[:3, :3] @ ends.T).T + pose[:3, 3])
+        pts = np.vstack([c + shape.radius * ring[:, :2] for c in centres])
+        return _hull(pts)
+    elif isinstance(shape, Plane):
+        return np.zeros((0, 2))
+    else:
+        local = np.asarray(getattr(shape, "vertices", np.zeros((0, 3))), dtype=float)
+        if len(local) < 3:
+            return np.zeros((0, 2))
+    return _hull(view.project((pose[:3, :3] @ local.T).T + pose[:3, 3]))
+
+
+def draw_palm(ax, palm, view: GripperView, span_mm: tuple[float, float]) -> None:
+    """The palm: its solid's outline (a design with a palm) or the palm line at height 0."""
+    if palm is not None:
+        o = shape_outline(palm.shape, palm.pose, view) * 1e3
+        if len(o):
+            ax.fill(o[:, 0], o[:, 1], fc="0.82", ec="0.45", lw=0.8, zorder=1, label="palm")
+            return
+    ax.plot(span_mm, [0.0, 0.0], "-", color="0.45", lw=3, zorder=1, label="palm")
+
+
+def _label_axes(ax, view: GripperView) -> None:
+    ax.set_aspect("equal")
+    ax.set_xlabel(view.across_label)
+    ax.set_ylabel(view.up_label)
+    ax.grid(alpha=0.3)
+
+
+def _span(view: GripperView, chains: Sequence[Chain], paths: Sequence[Array], margin: float = 12.0):
+    pts = np.vstack([view.project(np.vstack([c.base[:3, 3][None], p])) for c, p in zip(chains, paths)]) * 1e3
+    return float(pts[:, 0].min() - margin), float(pts[:, 0].max() + margin)
+
+
+def pad_gap(chain: Chain) -> float:
+    """m: the distance between two fingertip axes at which their pads touch: the largest
+    phalanx height (or, for a finger with no links, the largest soft-joint thickness)."""
+    heights = [m.link.height for m in chain.finger.modules if m.link is not None]
+    heights = heights or [_joint_size(m.joint)[0] for m in chain.finger.modules if m.joint.outer_size is not None]
+    return max(heights, default=0.0)
+
+
+# ----------------------------------------------------------------------------- closing
+class Closing(NamedTuple):
+    """One panel of a closing figure: a label, one sweep per finger, the gripper's palm."""
+
+    label: str
+    sweeps: Sequence[ClosingSweep]
+    palm: object = None
+
+
+def closing_view(sweeps: Sequence[ClosingSweep]) -> GripperView:
+    """The view of a closing: from the fingers and their fingertip paths."""
+    return gripper_view([s.chain for s in sweeps], [s.tip_positions for s in sweeps])
+
+
+def closing_meets(sweeps: Sequence[ClosingSweep]) -> Optional[int]:
+    """The first step at which two fingertips' pads touch, or ``None``."""
+    return meeting_step([s.tip_positions for s in sweeps], pad_gap(sweeps[0].chain))
+
+
+def draw_closing(ax, closing: Closing, color: str, view: GripperView, snapshots: int = 4) -> Optional[int]:
+    """Finger solids at a few tensions, the fingertip paths and, only where they meet, the
+    fingertips' meeting point, in ``view`` (mm). Returns the meeting step or ``None``."""
+    sweeps = closing.sweeps
+    met = closing_meets(sweeps)
+    draw_palm(ax, closing.palm, view, _span(view, [s.chain for s in sweeps], [s.tip_positions for s in sweeps]))
+    n = len(sweeps[0].tensions)
+    steps = np.unique(np.linspace(0, n - 1, snapshots).round().astype(int))
+    for f, sweep in enumerate(sweeps):
+        for k, s in enumerate(steps):
+            shade = 0.3 + 0.7 * k / max(len(steps) - 1, 1)
+            label = None
+            if f == 0:
+                label = f"{sweep.tensions[s]:.3g} N"
+            draw_finger(ax, sweep.chain, sweep.q[s], view, color, shade, label=label, zorder=2 + k)
+        tips = view.project(sweep.tip_positions) * 1e3
+        ax.plot(tips[:, 0], tips[:, 1], "--", color="k", lw=1.0, zorder=10,
+                label="fingertip path" if f == 0 else None)
+    if met is not None:
+        pts = np.stack([view.project(s.tip_positions[met]) for s in sweeps]) * 1e3
+        ax.plot(pts[:, 0], pts[:, 1], "*", color="gold", mec="k", ms=12, zorder=11,
+                label=f"fingertips meet ({sweeps[0].tensions[met]:.3g} N)")
+    ax.set_title(closing.label, fontsize=10)
+    _label_axes(ax, view)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, framealpha=0.85)
+    return met
+
+
+def fingertip_travel(sweep: ClosingSweep, view: GripperView) -> tuple[Array, Array]:
+    """A finger's fingertip travel toward the palm centre and height above the palm (m), (S,) each."""
+    base = sweep.chain.base[:3, 3]
+    inward = view.inward(base, sweep.tip_positions[-1] - sweep.tip_positions[0])
+    return (sweep.tip_positions - base) @ inward, view.height(sweep.tip_positions)
+
+
+def plot_closing_comparison(configurations: Sequence[Closing], path: Path,
+                            unobstructed: Optional[Sequence[ClosingSweep]] = None,
+                            colors: Sequence[str] = ("tab:blue", "tab:red", "tab:green", "tab:purple")) -> list[Path]:
+    """One panel per configuration (the view derived from its fingers and closing), plus a
+    panel of the first finger's fingertip height above the palm against its travel toward
+    the palm centre: from ``unobstructed`` sweeps (one per configuration, the finger closing
+    alone past where it would meet the others) when given, else from the configurations'
+    own. The meeting of the fingertips is marked only where it happens. Writes ``path``
+    (PNG) and an SVG beside it."""
     plt = _pyplot()
-    fig = plt.figure(figsize=(11, 5), constrained_layout=True)
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
-    for chain in model.chains:
+    n = len(configurations)
+    fig, axes = plt.subplots(1, n + 1, figsize=(4.8 * (n + 1), 5.0), constrained_layout=True)
+    met = []
+    views = []
+    for ax, closing, color in zip(axes, configurations, colors):
+        view = closing_view(closing.sweeps)
+        views.append(view)
+        met.append(draw_closing(ax, closing, color, view))
+    ax = axes[-1]
+    free = unobstructed if unobstructed is not None else [c.sweeps[0] for c in configurations]
+    for closing, sweep, view, m, color in zip(configurations, free, views, met, colors):
+        name = closing.label.split(":")[0]
+        travel, height = fingertip_travel(sweep, view)
+        ax.plot(travel * 1e3, height * 1e3, "-", color=color, lw=2,
+                label=f"{name}, finger {sweep.chain.finger.name}")
+        if m is not None:
+            t, h = fingertip_travel(closing.sweeps[0], view)
+            ax.plot(t[m] * 1e3, h[m] * 1e3, "*", color=color, mec="k", ms=12,
+                    label=f"{name}: fingertips meet ({closing.sweeps[0].tensions[m]:.3g} N)")
+    ax.axhline(0.0, color="0.45", lw=3)
+    ax.set_xlabel("fingertip travel toward the palm centre (mm)")
+    ax.set_ylabel("fingertip height above the palm (mm)")
+    ax.set_title("fingertip paths" + (" (one finger closing alone)" if unobstructed is not None else ""), fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.suptitle("closing, " + "; ".join(f"{c.label.split(':')[0]} {v.description}" for c, v in zip(configurations, views)),
+                 fontsize=9)
+    return save(fig, path)
+
+
+# ----------------------------------------------------------------------------- ellipsoids
+def ellipse_points(center2: Array, shape2: Array, scale: float = 1.0, n: int = 120) -> Array:
+    """(n, 2) points of the ellipse ``{c + L u : |u| = 1}``, ``L L^T = shape2`` (2x2), times ``scale``."""
+    w, v = np.linalg.eigh(0.5 * (shape2 + shape2.T))
+    root = v * np.sqrt(np.clip(w, 0.0, None))
+    t = np.linspace(0.0, 2.0 * np.pi, n)
+    return center2 + scale * (root @ np.stack([np.cos(t), np.sin(t)])).T
+
+
+def ellipsoid_shadow(ellipsoid, view: GripperView) -> tuple[Array, Array]:
+    """``(centre (2,) m, shape (2, 2))`` of an ellipsoid's projection on ``view``, at its
+    centre (the fingertip); infinite semi-axes (directions the model cannot move or
+    resist in) are left out."""
+    finite = np.where(np.isfinite(ellipsoid.semi_axes), ellipsoid.semi_axes, 0.0)
+    a = ellipsoid.axes * finite
+    return view.project(ellipsoid.center), view.shadow(a @ a.T)
+
+
+def largest_semi_axis(ellipsoids) -> float:
+    """The largest finite semi-axis of ``ellipsoids`` (0 if none)."""
+    vals = [e.semi_axes[np.isfinite(e.semi_axes)] for e in ellipsoids]
+    vals = np.concatenate([v for v in vals if v.size] or [np.zeros(1)])
+    return float(vals.max())
+
+
+def draw_ellipsoid_shadow(ax, ellipsoid, view: GripperView, mm_per_unit: float, color, label=None,
+                          alpha: float = 0.3, zorder: float = 20) -> None:
+    """The ellipsoid's shadow at the fingertip, ``mm_per_unit`` mm per unit of its semi-axes."""
+    c, s = ellipsoid_shadow(ellipsoid, view)
+    p = ellipse_points(c * 1e3, s, mm_per_unit)
+    ax.fill(p[:, 0], p[:, 1], fc=color, alpha=alpha, ec=color, lw=1.2, zorder=zorder, label=label)
+
+
+def scale_for(ellipsoids, drawn_mm: float) -> float:
+    """mm per unit that draws the largest finite semi-axis of ``ellipsoids`` ``drawn_mm`` long."""
+    big = largest_semi_axis(ellipsoids)
+    return drawn_mm / big if big > 0 else 0.0
+
+
+def scale_text(mm_per_unit: float, units: str) -> str:
+    """``10 mm = 0.52 N*m/rad``: a drawing scale for a legend."""
+    return f"10 mm = {10.0 / mm_per_unit:.3g} {units}" if mm_per_unit > 0 else "(zero)"
+
+
+def draw_ellipse(ax, matrix2: np.ndarray, color: str, label: str, scale: float = 1.0) -> None:
+    """The ellipse ``{matrix2 u : |u| = 1}`` (a symmetric 2x2 map, e.g. a stiffness block)."""
+    t = np.linspace(0, 2 * np.pi, 200)
+    pts = (matrix2 * scale) @ np.stack([np.cos(t), np.sin(t)])
+    ax.plot(pts[0], pts[1], "-", color=color, lw=2, label=label)
+    ax.fill(pts[0], pts[1], color=color, alpha=0.15)
+
+
+# ----------------------------------------------------------------------------- 3D
+_BOX_FACES = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5))
+
+
+def solid_faces(solid: BodySolid) -> list[Array]:
+    """Faces (each (4, 3) m) of a solid: a box's six, a swept section's side quads and end caps."""
+    c = solid.corners
+    if solid.kind == "link":
+        return [c[list(f)] for f in _BOX_FACES]
+    faces = [c[0], c[-1]]
+    for k in range(len(c) - 1):
+        for i in range(4):
+            j = (i + 1) % 4
+            faces.append(np.array([c[k, i], c[k, j], c[k + 1, j], c[k + 1, i]]))
+    return faces
+
+
+def draw_finger_3d(ax, chain: Chain, q, color, shade: float = 1.0) -> None:
+    """The finger's solids in a 3D axes (mm)."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    faces = [f * 1e3 for s in finger_solids(chain, q, samples=4) for f in solid_faces(s)]
+    ax.add_collection3d(Poly3DCollection(faces, facecolor=_shade(color, 0.6 * shade), edgecolor=_shade(color, shade),
+                                         linewidths=0.3, alpha=0.9))
+    line = forward(chain, q).centerline() * 1e3
+    ax.plot(line[:, 0], line[:, 1], line[:, 2], alpha=0.0)  # lets the axes' limits include the finger
+
+
+def ellipsoid_surface(ellipsoid, mm_per_unit: float, resolution: int = 24):
+    """Mesh (x, y, z) mm of an ellipsoid around its centre, ``mm_per_unit`` mm per unit of
+    its semi-axes (infinite ones left out)."""
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, resolution), np.linspace(0, np.pi, resolution // 2))
+    sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
+    a = ellipsoid.axes * np.where(np.isfinite(ellipsoid.semi_axes), ellipsoid.semi_axes, 0.0)
+    pts = np.einsum("ij,jkl->ikl", a * mm_per_unit, sphere) + 1e3 * ellipsoid.center[:, None, None]
+    return pts[0], pts[1], pts[2]
+
+
+def draw_ellipsoid_3d(ax, ellipsoid, mm_per_unit: float, color: str, alpha: float = 0.35) -> None:
+    """The ellipsoid at the fingertip (mm axes), ``mm_per_unit`` mm per unit of its semi-axes."""
+    if mm_per_unit <= 0:
+        return
+    x, y, z = ellipsoid_surface(ellipsoid, mm_per_unit)
+    ax.plot_surface(x, y, z, color=color, alpha=alpha, linewidth=0)
+
+
+def equal_3d(ax) -> None:
+    """Equal scales on the three axes of a 3D plot (mm), with axis labels."""
+    lims = np.array([ax.get_xlim3d(), ax.get_ylim3d(), ax.get_zlim3d()])
+    centre, half = lims.mean(axis=1), (lims[:, 1] - lims[:, 0]).max() / 2
+    ax.set_xlim3d(centre[0] - half, centre[0] + half)
+    ax.set_ylim3d(centre[1] - half, centre[1] + half)
+    ax.set_zlim3d(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("palm x (mm)")
+    ax.set_ylabel("palm y (mm)")
+    ax.set_zlabel("palm z (mm)")
+
+
+# ----------------------------------------------------------------------------- analyze
+def equilibrium_view(model, equilibria: dict) -> GripperView:
+    """The view of a gripper at one equilibrium per finger (the closing from rest to it)."""
+    return gripper_view(model.chains, [equilibria[c.finger.name].tip_position for c in model.chains])
+
+
+def plot_analysis(model, equilibria: dict, ellipsoids: dict, grasp, path: Path) -> list[Path]:
+    """The gripper plane face-on with the fingers as solids and the shadows of their fingertip
+    angular stiffness (red) and manipulability (green) ellipsoids, at the fingertips, their
+    scales stated; and the grasp stiffness ellipse in the same plane."""
+    plt = _pyplot()
+    view = equilibrium_view(model, equilibria)
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 5.2), constrained_layout=True)
+    stiff = [ellipsoids[c.finger.name].stiffness_angular for c in model.chains]
+    manip = [ellipsoids[c.finger.name].manipulability_angular for c in model.chains]
+    ks, km = scale_for(stiff, 12.0), scale_for(manip, 12.0)
+    draw_palm(ax, model.gripper.palm, view,
+              _span(view, model.chains, [equilibria[c.finger.name].tip_position[None] for c in model.chains]))
+    for f, chain in enumerate(model.chains):
         name = chain.finger.name
-        draw_finger_3d(ax, chain, equilibria[name].q, "tab:blue", label=f"finger {name}")
-        draw_ellipsoid_3d(ax, ellipsoids[name].stiffness_angular, 12.0, "tab:red")
-        draw_ellipsoid_3d(ax, ellipsoids[name].manipulability_angular, 12.0, "tab:green")
-    equal_3d(ax)
-    ax.set_title("angular ellipsoids at the fingertips (as Fig. 3 c, d)\nred: stiffness, green: manipulability; "
-                 "largest semi-axis drawn 12 mm")
-    ax2 = fig.add_subplot(1, 2, 2)
-    block = grasp.grasp_stiffness[3:5, 3:5] / 1e3
-    draw_ellipse(ax2, block, "tab:red", f"{grasp.stiffness_model} joints")
-    draw_ellipse(ax2, grasp.grasp_stiffness_underactuated[3:5, 3:5] / 1e3, "tab:purple", "motor locked")
+        draw_finger(ax, chain, equilibria[name].q, view, f"C{f}", label=f"finger {name}")
+        draw_ellipsoid_shadow(ax, stiff[f], view, ks, "tab:red",
+                              f"angular stiffness, {scale_text(ks, stiff[f].units)}" if f == 0 else None)
+        draw_ellipsoid_shadow(ax, manip[f], view, km, "tab:green",
+                              f"angular manipulability, {scale_text(km, manip[f].units)}" if f == 0 else None)
+    _label_axes(ax, view)
+    ax.legend(fontsize=7, loc="best", framealpha=0.85)
+    ax.set_title(f"fingertip ellipsoids' shadows at the fingertips, {view.description}", fontsize=9)
+    k = view.shadow(grasp.grasp_stiffness[3:, 3:]) / 1e3
+    ku = view.shadow(grasp.grasp_stiffness_underactuated[3:, 3:]) / 1e3
+    draw_ellipse(ax2, k, "tab:red", f"{grasp.stiffness_model} joints")
+    draw_ellipse(ax2, ku, "tab:purple", "motor locked")
     ax2.set_aspect("equal")
-    ax2.set_xlabel("k_x (N/mm)")
-    ax2.set_ylabel("k_y (N/mm)")
-    ax2.set_title(f"grasp stiffness in the palm x-y plane ({len(grasp.contacts)} {grasp.contact_model} contacts)")
+    ax2.set_xlabel(f"stiffness along {view.across_label[6:-5]} (N/mm)")
+    ax2.set_ylabel(f"stiffness along {view.up_label.split('along ')[1][:-5]} (N/mm)")
+    ax2.set_title(f"grasp stiffness in the view plane ({len(grasp.contacts)} {grasp.contact_model} contacts)",
+                  fontsize=9)
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=8)
     return save(fig, path)
 
 
 # ----------------------------------------------------------------------------- grasps
-def _box_outline(pose: np.ndarray, size) -> np.ndarray:
-    """(5, 2) outline in the palm x-y plane of a box's mid-section (size = full edges)."""
-    hx, hy = 0.5 * size[0], 0.5 * size[1]
-    local = np.array([[-hx, -hy, 0, 1], [hx, -hy, 0, 1], [hx, hy, 0, 1], [-hx, hy, 0, 1], [-hx, -hy, 0, 1]])
-    return (pose @ local.T).T[:, :2]
-
-
-def finger_outlines(chain, q) -> list[np.ndarray]:
-    """Outlines (palm x-y, m) of a finger's phalanges and soft-joint pieces, as solids."""
-    from ..mechanics.chain import translation
-
-    state = forward(chain, q)
-    out = []
-    for m, module in enumerate(chain.finger.modules):
-        joint = module.joint
-        section = getattr(joint, "section", None)
-        thickness = float(getattr(section, "thickness", 0.0) or 0.0) or 0.004
-        for e in chain.joint_elements(m):
-            if chain.is_revolute[e]:
-                continue
-            poses, _ = state.section(e, np.linspace(0.0, chain.lengths[e], 5))
-            top = [(g @ np.array([0, thickness / 2, 0, 1]))[:2] for g in poses]
-            bottom = [(g @ np.array([0, -thickness / 2, 0, 1]))[:2] for g in poses][::-1]
-            out.append(np.array(top + bottom + top[:1]))
-        if module.link is not None:
-            link = module.link
-            pose = state.pose(chain.link_frames[m]) @ translation(link.length / 2)
-            out.append(_box_outline(pose, (link.length, link.height)))
-    return out
-
-
-def _shape_outline(shape, pose) -> np.ndarray:
-    from ..geometry import Box, Capsule, Cylinder, Sphere
-
-    if isinstance(shape, Box):
-        return _box_outline(pose, shape.size)
-    if isinstance(shape, (Sphere, Cylinder, Capsule)):
-        t = np.linspace(0, 2 * np.pi, 64)
-        return pose[:2, 3] + shape.radius * np.stack([np.cos(t), np.sin(t)], axis=1)
-    vertices = getattr(shape, "vertices", None)
-    if vertices is not None:
-        from scipy.spatial import ConvexHull
-
-        pts = (pose[:3, :3] @ np.asarray(vertices).T).T[:, :2] + pose[:2, 3]
-        hull = ConvexHull(pts)
-        return pts[list(hull.vertices) + [hull.vertices[0]]]
-    return np.zeros((0, 2))
+def grasp_view(chains: Sequence[Chain], grasp) -> GripperView:
+    """The view of a grasp: from the fingers and their fingertip paths along its steps."""
+    good = [s for s in grasp.steps if s.converged]
+    return gripper_view(chains, [np.stack([s.tip_positions[f] for s in good]) for f in range(len(chains))])
 
 
 def plot_grasp(scene, grasp, folder: Path, snapshots: int = 3) -> list[str]:
-    """Figures of a grasp: the gripper plane face-on at a few steps, bodies drawn as
-    solids, the objects, and the contact forces on the objects as arrows (their scale
-    stated); and the tendon travel and contact forces along the closing."""
-    from ..mechanics.chain import Chain
-
+    """Figures of a grasp: the gripper face-on (the view derived from the fingers and their
+    closing) at a few steps, bodies drawn as solids, the objects, and the contact forces on
+    the objects as arrows (their scale stated); and the tendon travel and contact forces
+    along the closing."""
     plt = _pyplot()
     chains = [Chain.from_finger(f) for f in scene.gripper.fingers]
     good = [s for s in grasp.steps if s.converged]
     if not good:
         return []
+    view = grasp_view(chains, grasp)
     picks = [good[int(round(i))] for i in np.linspace(0, len(good) - 1, min(snapshots, len(good)))]
-    fig, axes = plt.subplots(1, len(picks), figsize=(4.2 * len(picks), 4.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(picks), figsize=(4.4 * len(picks), 4.6), squeeze=False)
     biggest = max((c.normal_force for s in picks for c in s.contacts), default=0.0)
     scale = 0.02 / biggest if biggest > 0 else 0.0  # the largest force drawn 20 mm long
-    palm = getattr(scene.gripper, "palm", None)
+    span = _span(view, chains, [np.stack([s.tip_positions[f] for s in good]) for f in range(len(chains))])
     for ax, s in zip(axes[0], picks):
-        if palm is not None:
-            o = _shape_outline(palm.shape, palm.pose) * 1e3
-            ax.fill(o[:, 0], o[:, 1], color="0.8", lw=0.5, ec="0.4")
+        draw_palm(ax, scene.gripper.palm, view, span)
         for i, obj in enumerate(scene.objects):
-            o = _shape_outline(obj.shape, s.solid_poses[i]) * 1e3
-            ax.fill(o[:, 0], o[:, 1], color="#f2d7a0", ec="#a0783c", lw=1.0, alpha=0.9)
+            o = shape_outline(obj.shape, s.solid_poses[i], view) * 1e3
+            if len(o):
+                ax.fill(o[:, 0], o[:, 1], fc="#f2d7a0", ec="#a0783c", lw=1.0, zorder=1.5)
         for f, chain in enumerate(chains):
-            for outline in finger_outlines(chain, s.q[f]):
-                o = outline * 1e3
-                ax.fill(o[:, 0], o[:, 1], color=f"C{f}", alpha=0.55, ec=f"C{f}", lw=0.8)
+            draw_finger(ax, chain, s.q[f], view, f"C{f}")
         for c in s.contacts:
-            p, n = np.array(c.point) * 1e3, np.array(c.normal)
-            ax.annotate("", xy=p[:2] + 1e3 * scale * c.normal_force * n[:2], xytext=p[:2],
+            p, n = view.project(np.array(c.point)) * 1e3, view.basis @ np.array(c.normal)
+            ax.annotate("", xy=p + 1e3 * scale * c.normal_force * n, xytext=p, zorder=30,
                         arrowprops=dict(arrowstyle="->", color="crimson", lw=1.2))
-        ax.set_aspect("equal")
+        _label_axes(ax, view)
         ax.set_title(f"tension {s.tension:.3g} N, {len(s.contacts)} contacts", fontsize=9)
-        ax.set_xlabel("palm x (mm)")
-        ax.set_ylabel("palm y (mm)")
-    fig.suptitle(f"{scene.name}: gripper plane face-on; arrows: contact forces on the objects "
-                 f"({biggest:.3g} N drawn 20 mm long)" if biggest else f"{scene.name}: gripper plane face-on",
-                 fontsize=9)
+    fig.suptitle(f"{scene.name}: {view.description}; arrows: contact forces on the objects "
+                 f"({biggest:.3g} N drawn 20 mm long)" if biggest else f"{scene.name}: {view.description}", fontsize=9)
     fig.tight_layout()
     written = [p.name for p in save(fig, folder / "grasp.png")]
-    plt.close(fig)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6))
     tension = [s.tension for s in good]
     for f, name in enumerate(grasp.finger_names):
@@ -272,5 +528,25 @@ def plot_grasp(scene, grasp, folder: Path, snapshots: int = 3) -> list[str]:
     a2.set_ylabel("total finger contact force (N)")
     fig.tight_layout()
     written += [p.name for p in save(fig, folder / "grasp_closing.png")]
-    plt.close(fig)
     return written
+
+
+def plot_resist(scene, result, path: Path) -> list[Path]:
+    """The object's displacement (mm; along the load and its size) against the force raised
+    on it (N), up to where the grasp failed."""
+    plt = _pyplot()
+    force = np.array([h["force"] for h in result.history], dtype=float)
+    disp = np.array([h["object_displacement"] for h in result.history], dtype=float).reshape(-1, 3)
+    d = np.asarray(result.direction, dtype=float)
+    d = d / np.linalg.norm(d)
+    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    ax.plot(force, 1e3 * disp @ d, "o-", ms=3, label="along the load")
+    ax.plot(force, 1e3 * np.linalg.norm(disp, axis=1), "s--", ms=3, label="magnitude")
+    ax.axvline(result.max_force, color="crimson", lw=1, label=f"largest force held {result.max_force:.3g} N")
+    ax.set_xlabel("force on the object (N)")
+    ax.set_ylabel("object displacement (mm)")
+    ax.set_title(f"{scene.name}: load along {np.round(d, 3).tolist()} (palm frame); failure: {result.failure}",
+                 fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return save(fig, path)
