@@ -61,7 +61,7 @@ def direction_label(v: ArrayLike) -> str:
         for sign, s in ((1.0, "+"), (-1.0, "-")):
             if np.allclose(v, sign * _AXES[i], atol=1e-9):
                 return f"palm {s}{name}"
-    return "palm [" + ", ".join(f"{c:.3g}" for c in v) + "]"
+    return "palm [" + ", ".join(f"{c + 0.0:.3g}" for c in np.where(np.abs(v) < 1e-9, 0.0, v)) + "]"
 
 
 @dataclass(frozen=True)

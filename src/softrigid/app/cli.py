@@ -245,7 +245,7 @@ def validate(design: str) -> None:
 @click.option("--no-gravity", is_flag=True, help="Leave gravity out (a DESIGN only).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Write analysis.json and a figure into this folder.")
+              help="Write analysis.json, a figure, report.md and report.html into this folder.")
 def analyze(design: str, tension: Optional[float], contacts: Optional[str], is_scene: bool, step_index: int,
             object_name: Optional[str], friction: Optional[float], no_rolling: bool, contact_stiffness: float,
             contact_model: str, object_position, stiffness: Optional[str], joint_metric: str, no_gravity: bool,
@@ -288,9 +288,14 @@ def analyze(design: str, tension: Optional[float], contacts: Optional[str], is_s
     if out is not None:
         from .plotting import plot_analysis
 
+        from .report import write_report
+
         _out_dir(out)
         (out / "analysis.json").write_text(json.dumps(record, indent=1))
         paths = plot_analysis(model, eqs, ellipsoids, grasp, out / "analysis.png")
+        title = (f"scene {header['scene']}, step {header['step'] + 1} of the closing" if is_scene else design)
+        paths += write_report(out, _analysis_report(title, float(tension if tension is not None else header["tension"]),
+                                                    stiffness, joint_metric, eqs, ellipsoids, grasp, paths[0].name))
         click.echo(f"wrote {out / 'analysis.json'}, {', '.join(map(str, paths))}", err=as_json)
     if as_json:
         click.echo(json.dumps(record))
@@ -329,6 +334,32 @@ def analyze(design: str, tension: Optional[float], contacts: Optional[str], is_s
             click.echo("    " + " ".join(f"{v:11.4g}" for v in row))
 
 
+def _analysis_report(title: str, tension: float, stiffness: str, joint_metric: str, eqs, ellipsoids, grasp,
+                     figure: str) -> str:
+    """The Markdown report of ``analyze --out``: the figure, the fingertip ellipsoids and the grasp."""
+    from ..analysis.ellipsoids import JOINT_METRIC_DEFINITIONS
+    from ..analysis.grasp import stiffness_ellipse
+
+    lines = [f"# Analysis: {title} at {tension:.4g} N", "",
+             f"Stiffness model `{stiffness}`; joint metric `{joint_metric}` ({JOINT_METRIC_DEFINITIONS[joint_metric]}). "
+             "Palm frame, SI units unless stated.", "", f"![analysis]({figure})", "",
+             "| finger | fingertip (mm) | ellipsoid | semi-axes | units |", "|---|---|---|---|---|"]
+    for n, e in ellipsoids.items():
+        tip = ", ".join(f"{v:.2f}" for v in eqs[n].tip_position * 1e3)
+        for key, ell in e.all().items():
+            axes = ", ".join("inf" if not np.isfinite(a) else f"{a:.4g}" for a in ell.semi_axes)
+            lines.append(f"| {n} | {tip} | {key} | {axes} | {ell.units} |")
+    k, _ = stiffness_ellipse(grasp.grasp_stiffness)
+    ku, _ = stiffness_ellipse(grasp.grasp_stiffness_underactuated)
+    lines += ["", "| grasp | value |", "|---|---|",
+              f"| contacts | {len(grasp.contacts)} {grasp.contact_model} |",
+              f"| sigma_min(G) | {grasp.min_singular_value:.4g} |",
+              f"| isotropy | {grasp.isotropy:.4g} |",
+              f"| in-plane grasp stiffness (N/m) | {k[0]:.4g}, {k[1]:.4g} |",
+              f"| with the motor locked (N/m) | {ku[0]:.4g}, {ku[1]:.4g} |", ""]
+    return "\n".join(lines)
+
+
 def _analyze_scene(scene_name: str, tension, step_index, object_name, friction, no_rolling, contact_stiffness,
                    contact_model, object_position, stiffness):
     """Close on the scene and analyse one converged step: (model, equilibria, analysis, header)."""
@@ -353,6 +384,18 @@ def _analyze_scene(scene_name: str, tension, step_index, object_name, friction, 
     header = {"scene": scene.name or scene_name, "step": closing.steps.index(step), "steps": len(closing.steps),
               "tension": float(step.tension), "object": grasp.contacts[0].object}
     return solver.problem.gripper, eqs, grasp, header
+
+
+def achieved_text(target, achieved) -> str:
+    """What a design target achieved (SI), in the unit of the target's description:
+    ``[-43.53, 9.53, 52.7] mm`` beside ``fingertip at [-25.0, 12.0, 60.0] mm``."""
+    if achieved is None:
+        return "nothing (the solve failed)"
+    scale, unit = target.display_unit
+    value = np.asarray(achieved, dtype=float) * scale
+    digits = 2 if unit == "mm" else 5
+    shown = round(float(value), digits) if value.ndim == 0 else np.round(value, digits).tolist()
+    return f"{shown} {unit}".rstrip()
 
 
 def _catalogue(path: Optional[Path]):
@@ -539,8 +582,8 @@ def design(target: str, catalogue: Optional[Path], out: Optional[Path], as_json:
             click.echo(f"  {i:5d}  {e / 1e6:8.3f}   {s:8.2f}")
         else:
             click.echo(f"  {i:5d}  {j.kind} joint, not printed: {e:.4g} {j.nominal_unit}")
-    for t in record["targets"]:
-        click.echo(f"  target {t['type']}: {t['description']}; achieved {np.round(np.asarray(t['achieved'], dtype=float), 5).tolist()}")
+    for target, t in zip(problem.targets, record["targets"]):
+        click.echo(f"  target {t['type']}: {t['description']}; achieved {achieved_text(target, t['achieved'])}")
 
 
 @main.command()

@@ -50,7 +50,9 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
     """Compute the Section III results, write figures, ``section3.json`` and ``report.md``;
     with ``table_one`` also the Table I predictions (``table1.json`` and a report section)."""
     from .report import write_report
-    from .plotting import _pyplot, draw_ellipse, draw_ellipsoid_3d, draw_finger_3d, equal_3d, save
+    from .plotting import (_label_axes, _pyplot, closing_view, draw_ellipse, draw_ellipsoid_3d, draw_ellipsoid_shadow,
+                           draw_finger, draw_finger_3d, draw_palm, equal_3d, save, scale_for, scale_text,
+                           view_coordinates)
 
     plt = _pyplot()
     out = Path(out)
@@ -59,16 +61,14 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
     colors = {"power": "tab:blue", "pinch": "tab:red"}
 
     # ------------------------------------------------------------ Fig. 3 c, d
-    fig = plt.figure(figsize=(11, 5.2), constrained_layout=True)
-    grasps = {}
-    for col, (label, example) in enumerate(CONFIGURATIONS):
+    grasps, panels, grasps_sweeps = {}, [], {}
+    for label, example in CONFIGURATIONS:
         model, sweeps = closing_to_contact(example)
         left = sweeps["left"]
         chain = left.chain
-        ax = fig.add_subplot(1, 2, col + 1, projection="3d")
-        rows = []
+        rows, drawn = [], []
         snaps = np.unique(np.linspace(0, len(left.tensions) - 1, 5).round().astype(int))
-        for k, s in enumerate(snaps):
+        for s in snaps:
             eq = solve(chain, left.tensions[s], model.gripper.gravity, q0=left.q[s]).raise_if_failed()
             ell = fingertip_ellipsoids(eq, "paper", JOINT_METRIC)
             tip_z = eq.tip_pose[:3, 2]
@@ -81,17 +81,34 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
                          "stiffness_major_axis_to_local_z_deg": _angle_to(stiff.axes[:, 0], tip_z),
                          "stiffness_major_axis_nearest_local": nearest,
                          "stiffness_major_axis_to_nearest_deg": _angle_to(stiff.axes[:, 0], local[nearest])})
-            alpha = 0.3 + 0.7 * k / max(len(snaps) - 1, 1)
-            draw_finger_3d(ax, chain, eq.q, colors[label], alpha)
-            draw_ellipsoid_3d(ax, manip, 4.0, "tab:green", 0.3)
-            draw_ellipsoid_3d(ax, stiff, 9.0, "tab:red", 0.45)
-        equal_3d(ax)
-        ax.view_init(elev=55, azim=-75)
-        ax.set_title(f"{label}: left finger closing to {left.tensions[-1]:.3g} N\n"
-                     "green: angular manipulability, red: angular stiffness")
+            drawn.append((eq, stiff, manip))
         summary[f"fig3_{label}_closing"] = rows
+        panels.append((label, model, sweeps, drawn))
+        grasps_sweeps[label] = sweeps
         grasps[label] = (model, {n: solve(s.chain, s.tensions[-1], model.gripper.gravity, q0=s.q[-1])
                                  for n, s in sweeps.items()})
+    # one scale per kind over both panels, so that the ellipsoids compare
+    k_stiff = scale_for([d[1] for *_, drawn in panels for d in drawn], 9.0)
+    k_manip = scale_for([d[2] for *_, drawn in panels for d in drawn], 5.0)
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 6.2), constrained_layout=True)
+    for ax, (label, model, sweeps, drawn) in zip(axes, panels):
+        view = closing_view(list(sweeps.values()))
+        left = sweeps["left"]
+        draw_palm(ax, model.gripper.palm, view, (-70.0, 10.0))
+        for k, (eq, stiff, manip) in enumerate(drawn):
+            shade = 0.3 + 0.7 * k / max(len(drawn) - 1, 1)
+            draw_finger(ax, left.chain, eq.q, view, colors[label], shade,
+                        label=f"{float(eq.tension):.3g} N", zorder=2 + k)
+            first = k == 0
+            draw_ellipsoid_shadow(ax, manip, view, k_manip, "tab:green", alpha=0.25,
+                                  label=f"angular manipulability, {scale_text(k_manip, manip.units)}" if first else None)
+            draw_ellipsoid_shadow(ax, stiff, view, k_stiff, "tab:red", alpha=0.35,
+                                  label=f"angular stiffness, {scale_text(k_stiff, stiff.units)}" if first else None)
+        _label_axes(ax, view)
+        ax.set_xlim(-70.0, 10.0)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=2)
+        ax.set_title(f"{label}: left finger closing to {left.tensions[-1]:.3g} N, {view.description}\n"
+                     "ellipsoids at the fingertip, their shadows on the gripper plane", fontsize=9)
     figs = save(fig, out / "fig3cd_ellipsoids.png")
 
     # ------------------------------------------------------------ Fig. 3 e, f
@@ -102,7 +119,7 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
         contacts = phalanx_contacts(model) if label == "power" else fingertip_contacts(model)
         grasp = analyze_grasp(model, eqs, contacts, CONTACT_STIFFNESS)
         k, v = stiffness_ellipse(grasp.grasp_stiffness)
-        block = grasp.grasp_stiffness[3:5, 3:5] / 1e3
+        block = closing_view(list(grasps_sweeps[label].values())).shadow(grasp.grasp_stiffness[3:, 3:]) / 1e3
         draw_ellipse(ax[i], block, colors[label], f"{label}, {len(contacts)} contacts")
         limit = max(limit, k.max() / 1e3)
         ax[i].set_title(f"{label}: grasp stiffness, gripper plane\nprincipal {k[0]:.0f}, {k[1]:.0f} N/m, "
@@ -126,10 +143,8 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
     model = CompiledGripper.from_gripper(load_design("paper_power"))
     chain = model.chains[0]
     axis = chain.base[:3, 0]  # the finger's rest axis, palm frame
-    fig = plt.figure(figsize=(6.5, 6), constrained_layout=True)
-    ax = fig.add_subplot(1, 1, 1, projection="3d")
-    rows, q = [], None
-    for k, torque in enumerate(TWIST_TORQUES):
+    rows, q, drawn = [], None, []
+    for torque in TWIST_TORQUES:
         eq = solve(chain, TWIST_TENSION, model.gripper.gravity, tip_loads(chain, None, torque * axis), q0=q)
         eq.raise_if_failed()
         q = eq.q
@@ -140,14 +155,28 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
                      "tip_twist_deg": twist, "stable": bool(eq.stable),
                      "manipulability_angular": ell.manipulability_angular.semi_axes.tolist(),
                      "stiffness_angular": ell.stiffness_angular.semi_axes.tolist()})
-        alpha = 0.3 + 0.7 * k / (len(TWIST_TORQUES) - 1)
-        draw_finger_3d(ax, chain, eq.q, "tab:blue", alpha, label=f"{torque:.2f} N*m")
-        draw_ellipsoid_3d(ax, ell.manipulability_angular, 4.0, "tab:green", 0.3)
-        draw_ellipsoid_3d(ax, ell.stiffness_angular, 9.0, "tab:red", 0.45)
-    equal_3d(ax)
-    ax.view_init(elev=30, azim=-50)
+        drawn.append((eq, ell))
+    view = closing_view(list(panels[0][2].values()))  # the gripper plane of the power closing
+    k_stiff = scale_for([e.stiffness_angular for _, e in drawn], 9.0)
+    k_manip = scale_for([e.manipulability_angular for _, e in drawn], 5.0)
+    fig = plt.figure(figsize=(7, 6.5), constrained_layout=True)
+    ax = fig.add_subplot(1, 1, 1, projection="3d", proj_type="ortho")
+    for k in (0, len(drawn) - 1):  # the finger untwisted and at the largest torque, as solids
+        eq, ell = drawn[k]
+        draw_finger_3d(ax, chain, eq.q, view, "tab:blue", 0.35 if k == 0 else 1.0, alpha=0.3 if k == 0 else 0.6)
+        draw_ellipsoid_3d(ax, ell.manipulability_angular, view, k_manip, "tab:green", 0.35)
+        draw_ellipsoid_3d(ax, ell.stiffness_angular, view, k_stiff, "tab:red", 0.5)
+    tips = view_coordinates(view, np.stack([eq.tip_position for eq, _ in drawn]))
+    ax.plot(tips[:, 0], tips[:, 1], tips[:, 2], "k.--", lw=1, label="fingertip, torque " +
+            ", ".join(f"{t:g}" for t in TWIST_TORQUES) + " N*m")
     ax.legend(fontsize=7, loc="upper left")
-    ax.set_title(f"power finger at {TWIST_TENSION:g} N, twisting torque 0-0.2 N*m at the fingertip")
+    equal_3d(ax, view)
+    ax.view_init(elev=20, azim=-55)
+    ax.set_title(f"power finger at {TWIST_TENSION:g} N, twisting torque 0 to {TWIST_TORQUES[-1]:g} N*m about its rest "
+                 "axis at the fingertip\n"
+                 "(light: no torque, dark: the largest); ellipsoids at the fingertip:\ngreen angular manipulability "
+                 f"({scale_text(k_manip, drawn[0][1].manipulability_angular.units)}),\nred angular stiffness "
+                 f"({scale_text(k_stiff, drawn[0][1].stiffness_angular.units)})", fontsize=8)
     summary["fig4_twist"] = rows
     figs += save(fig, out / "fig4_twist.png")
 

@@ -25,6 +25,13 @@ from ..mechanics.kinematics import forward
 
 Array = NDArray[np.float64]
 
+FINGER_COLORS = ("tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:cyan", "tab:olive", "tab:pink", "tab:gray")
+"""Finger colours: none of them the red and green of the ellipsoids."""
+
+
+def finger_color(f: int) -> str:
+    return FINGER_COLORS[f % len(FINGER_COLORS)]
+
 
 def _pyplot():
     import matplotlib
@@ -247,8 +254,9 @@ def closing_meets(sweeps: Sequence[ClosingSweep]) -> Optional[int]:
     return meeting_step([s.tip_positions for s in sweeps], pad_gap(sweeps[0].chain))
 
 
-def draw_closing(ax, closing: Closing, color: str, view: GripperView, snapshots: int = 4) -> Optional[int]:
-    """Finger solids at a few tensions, the fingertip paths and, only where they meet, the
+def draw_closing(ax, closing: Closing, color: Optional[str], view: GripperView, snapshots: int = 4) -> Optional[int]:
+    """Finger solids at a few tensions (lighter at lower tensions; all fingers in ``color``,
+    or each in its own for ``None``), the fingertip paths and, only where they meet, the
     fingertips' meeting point, in ``view`` (mm). Returns the meeting step or ``None``."""
     sweeps = closing.sweeps
     met = closing_meets(sweeps)
@@ -260,8 +268,10 @@ def draw_closing(ax, closing: Closing, color: str, view: GripperView, snapshots:
             shade = 0.3 + 0.7 * k / max(len(steps) - 1, 1)
             label = None
             if f == 0:
-                label = f"{sweep.tensions[s]:.3g} N"
-            draw_finger(ax, sweep.chain, sweep.q[s], view, color, shade, label=label, zorder=2 + k)
+                label = f"{sweep.tensions[s]:.3g} N" + ("" if color else f" (finger {sweep.chain.finger.name})")
+            elif color is None and k == len(steps) - 1:
+                label = f"finger {sweep.chain.finger.name}"
+            draw_finger(ax, sweep.chain, sweep.q[s], view, color or finger_color(f), shade, label=label, zorder=2 + k)
         tips = view.project(sweep.tip_positions) * 1e3
         ax.plot(tips[:, 0], tips[:, 1], "--", color="k", lw=1.0, zorder=10,
                 label="fingertip path" if f == 0 else None)
@@ -299,7 +309,7 @@ def plot_closing_comparison(configurations: Sequence[Closing], path: Path,
     for ax, closing, color in zip(axes, configurations, colors):
         view = closing_view(closing.sweeps)
         views.append(view)
-        met.append(draw_closing(ax, closing, color, view))
+        met.append(draw_closing(ax, closing, color if n > 1 else None, view))
     ax = axes[-1]
     free = unobstructed if unobstructed is not None else [c.sweeps[0] for c in configurations]
     for closing, sweep, view, m, color in zip(configurations, free, views, met, colors):
@@ -391,46 +401,52 @@ def solid_faces(solid: BodySolid) -> list[Array]:
     return faces
 
 
-def draw_finger_3d(ax, chain: Chain, q, color, shade: float = 1.0) -> None:
-    """The finger's solids in a 3D axes (mm)."""
+def view_coordinates(view: GripperView, points) -> Array:
+    """Points (..., 3) m -> 3D figure coordinates (..., 3) mm: ``(across, -normal, up)`` (right
+    handed), so the figure's vertical is the height above the palm and a camera at
+    azimuth -90 deg, elevation 0 sees the view face-on."""
+    p = np.asarray(points, dtype=float) - view.origin
+    return 1e3 * np.stack([p @ view.across, -(p @ view.normal), p @ view.up], axis=-1)
+
+
+def draw_finger_3d(ax, chain: Chain, q, view: GripperView, color, shade: float = 1.0, alpha: float = 0.6) -> None:
+    """The finger's solids in a 3D axes (mm, :func:`view_coordinates`)."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    faces = [f * 1e3 for s in finger_solids(chain, q, samples=4) for f in solid_faces(s)]
+    faces = [view_coordinates(view, f) for s in finger_solids(chain, q, samples=4) for f in solid_faces(s)]
     ax.add_collection3d(Poly3DCollection(faces, facecolor=_shade(color, 0.6 * shade), edgecolor=_shade(color, shade),
-                                         linewidths=0.3, alpha=0.9))
-    line = forward(chain, q).centerline() * 1e3
+                                         linewidths=0.3, alpha=alpha))
+    line = view_coordinates(view, forward(chain, q).centerline())
     ax.plot(line[:, 0], line[:, 1], line[:, 2], alpha=0.0)  # lets the axes' limits include the finger
 
 
-def ellipsoid_surface(ellipsoid, mm_per_unit: float, resolution: int = 24):
-    """Mesh (x, y, z) mm of an ellipsoid around its centre, ``mm_per_unit`` mm per unit of
-    its semi-axes (infinite ones left out)."""
-    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, resolution), np.linspace(0, np.pi, resolution // 2))
-    sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
-    a = ellipsoid.axes * np.where(np.isfinite(ellipsoid.semi_axes), ellipsoid.semi_axes, 0.0)
-    pts = np.einsum("ij,jkl->ikl", a * mm_per_unit, sphere) + 1e3 * ellipsoid.center[:, None, None]
-    return pts[0], pts[1], pts[2]
-
-
-def draw_ellipsoid_3d(ax, ellipsoid, mm_per_unit: float, color: str, alpha: float = 0.35) -> None:
-    """The ellipsoid at the fingertip (mm axes), ``mm_per_unit`` mm per unit of its semi-axes."""
+def draw_ellipsoid_3d(ax, ellipsoid, view: GripperView, mm_per_unit: float, color: str, alpha: float = 0.35,
+                      resolution: int = 24) -> None:
+    """The ellipsoid at its centre (the fingertip), ``mm_per_unit`` mm per unit of its
+    semi-axes (infinite ones left out), in :func:`view_coordinates`."""
     if mm_per_unit <= 0:
         return
-    x, y, z = ellipsoid_surface(ellipsoid, mm_per_unit)
-    ax.plot_surface(x, y, z, color=color, alpha=alpha, linewidth=0)
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, resolution), np.linspace(0, np.pi, resolution // 2))
+    sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)], axis=-1)
+    a = ellipsoid.axes * np.where(np.isfinite(ellipsoid.semi_axes), ellipsoid.semi_axes, 0.0)
+    pts = ellipsoid.center + 1e-3 * mm_per_unit * sphere @ a.T
+    x = view_coordinates(view, pts)
+    ax.plot_surface(x[..., 0], x[..., 1], x[..., 2], color=color, alpha=alpha, linewidth=0)
 
 
-def equal_3d(ax) -> None:
-    """Equal scales on the three axes of a 3D plot (mm), with axis labels."""
+def equal_3d(ax, view: GripperView) -> None:
+    """Equal scales on the three axes of a 3D plot (mm), labelled from ``view``."""
     lims = np.array([ax.get_xlim3d(), ax.get_ylim3d(), ax.get_zlim3d()])
     centre, half = lims.mean(axis=1), (lims[:, 1] - lims[:, 0]).max() / 2
     ax.set_xlim3d(centre[0] - half, centre[0] + half)
     ax.set_ylim3d(centre[1] - half, centre[1] + half)
     ax.set_zlim3d(centre[2] - half, centre[2] + half)
     ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("palm x (mm)")
-    ax.set_ylabel("palm y (mm)")
-    ax.set_zlabel("palm z (mm)")
+    from ..analysis.view import direction_label
+
+    ax.set_xlabel(view.across_label, fontsize=8)
+    ax.set_ylabel(f"along {direction_label(-view.normal)} (mm)", fontsize=8)
+    ax.set_zlabel("height above the palm (mm)", fontsize=8)
 
 
 # ----------------------------------------------------------------------------- analyze
@@ -453,18 +469,21 @@ def plot_analysis(model, equilibria: dict, ellipsoids: dict, grasp, path: Path) 
               _span(view, model.chains, [equilibria[c.finger.name].tip_position[None] for c in model.chains]))
     for f, chain in enumerate(model.chains):
         name = chain.finger.name
-        draw_finger(ax, chain, equilibria[name].q, view, f"C{f}", label=f"finger {name}")
+        draw_finger(ax, chain, equilibria[name].q, view, finger_color(f), label=f"finger {name}")
         draw_ellipsoid_shadow(ax, stiff[f], view, ks, "tab:red",
                               f"angular stiffness, {scale_text(ks, stiff[f].units)}" if f == 0 else None)
         draw_ellipsoid_shadow(ax, manip[f], view, km, "tab:green",
                               f"angular manipulability, {scale_text(km, manip[f].units)}" if f == 0 else None)
     _label_axes(ax, view)
-    ax.legend(fontsize=7, loc="best", framealpha=0.85)
-    ax.set_title(f"fingertip ellipsoids' shadows at the fingertips, {view.description}", fontsize=9)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2)
+    ax.set_title(f"fingertip ellipsoids at the fingertips (their shadows), {view.description}", fontsize=9)
     k = view.shadow(grasp.grasp_stiffness[3:, 3:]) / 1e3
     ku = view.shadow(grasp.grasp_stiffness_underactuated[3:, 3:]) / 1e3
     draw_ellipse(ax2, k, "tab:red", f"{grasp.stiffness_model} joints")
     draw_ellipse(ax2, ku, "tab:purple", "motor locked")
+    lim = 1.15 * max(np.abs(np.linalg.eigvalsh(k)).max(), np.abs(np.linalg.eigvalsh(ku)).max(), 1e-12)
+    ax2.set_xlim(-lim, lim)
+    ax2.set_ylim(-lim, lim)
     ax2.set_aspect("equal")
     ax2.set_xlabel(f"stiffness along {view.across_label[6:-5]} (N/mm)")
     ax2.set_ylabel(f"stiffness along {view.up_label.split('along ')[1][:-5]} (N/mm)")
@@ -505,7 +524,7 @@ def plot_grasp(scene, grasp, folder: Path, snapshots: int = 3) -> list[str]:
             if len(o):
                 ax.fill(o[:, 0], o[:, 1], fc="#f2d7a0", ec="#a0783c", lw=1.0, zorder=1.5)
         for f, chain in enumerate(chains):
-            draw_finger(ax, chain, s.q[f], view, f"C{f}")
+            draw_finger(ax, chain, s.q[f], view, finger_color(f))
         for c in s.contacts:
             p, n = view.project(np.array(c.point)) * 1e3, view.basis @ np.array(c.normal)
             ax.annotate("", xy=p + 1e3 * scale * c.normal_force * n, xytext=p, zorder=30,

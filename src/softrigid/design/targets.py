@@ -91,6 +91,9 @@ class Target(ABC):
 
     kind: ClassVar[str] = ""
     has_sensitivity: ClassVar[bool] = False
+    display_unit: ClassVar[tuple[float, str]] = (1.0, "")
+    """``(scale, unit)``: what was achieved (SI) times ``scale`` is in ``unit``, the unit the
+    description uses."""
 
     @classmethod
     @abstractmethod
@@ -166,6 +169,7 @@ class FingertipPath(Target):
     points: np.ndarray
 
     kind: ClassVar[str] = "fingertip_path"
+    display_unit: ClassVar[tuple[float, str]] = (1e3, "mm")
     has_sensitivity: ClassVar[bool] = True
 
     @classmethod
@@ -189,7 +193,8 @@ class FingertipPath(Target):
         return _tip_jacobian_blocks(problem, moduli, self.tensions)
 
     def describe(self):
-        return f"fingertip through {len(self.points)} points at {self.tensions} N"
+        return (f"fingertip through {np.round(np.asarray(self.points) * 1e3, 1).tolist()} mm at "
+                f"{np.asarray(self.tensions).tolist()} N")
 
     def fingertip_points(self):
         return list(zip(self.tensions, self.points))
@@ -204,6 +209,7 @@ class FingertipPosition(Target):
     point: np.ndarray
 
     kind: ClassVar[str] = "fingertip_position"
+    display_unit: ClassVar[tuple[float, str]] = (1e3, "mm")
     has_sensitivity: ClassVar[bool] = True
 
     @classmethod
@@ -237,6 +243,7 @@ class Posture(Target):
     angles: np.ndarray
 
     kind: ClassVar[str] = "posture"
+    display_unit: ClassVar[tuple[float, str]] = (1.0, "rad")
     has_sensitivity: ClassVar[bool] = True
 
     @classmethod
@@ -282,6 +289,7 @@ class Pinch(Target):
     midline: float = 0.0
 
     kind: ClassVar[str] = "pinch"
+    display_unit: ClassVar[tuple[float, str]] = (1e3, "mm")
 
     @classmethod
     def parse(cls, table, path, chain, weight=1.0):
@@ -331,6 +339,7 @@ class Power(Target):
     center: Optional[np.ndarray] = None
 
     kind: ClassVar[str] = "power"
+    display_unit: ClassVar[tuple[float, str]] = (1e3, "mm")
 
     @classmethod
     def parse(cls, table, path, chain, weight=1.0):
@@ -368,6 +377,7 @@ class Stiffness(Target):
     principal: np.ndarray
 
     kind: ClassVar[str] = "stiffness"
+    display_unit: ClassVar[tuple[float, str]] = (1.0, "N/m")
 
     @classmethod
     def parse(cls, table, path, chain, weight=1.0):
