@@ -72,6 +72,9 @@ def test_demo_writes_figures_data_and_report(tmp_path):
         assert (tmp_path / name).exists(), name
     summary = json.loads((tmp_path / "closing.json").read_text())
     assert summary["power"]["all_converged"] and summary["pinch"]["all_converged"]
+    from test_figures import check_html_report
+
+    assert len(check_html_report(tmp_path).images) == 1  # the closing figure, embedded
     assert "as in the paper" in res.output
 
 
@@ -97,6 +100,9 @@ def test_paper_regenerates_section_three(tmp_path):
     assert res.exit_code == 0, res.output
     for name in ("fig3cd_ellipsoids.png", "fig3ef_grasp_stiffness.png", "fig4_twist.png", "report.md", "section3.json"):
         assert (tmp_path / name).exists(), name
+    from test_figures import check_html_report
+
+    assert len(check_html_report(tmp_path).images) == 3  # Fig. 3 c-d, 3 e-f and 4, embedded
     summary = json.loads((tmp_path / "section3.json").read_text())
     assert summary["fig3_power_grasp"]["contacts"] == 8 and summary["fig3_pinch_grasp"]["contacts"] == 2
     twist = summary["fig4_twist"]

@@ -1,0 +1,367 @@
+"""Figures: views derived from the design, bodies drawn as their posed solids, the meeting mark
+only where fingertips meet, ellipsoid shadows, units of the design printout, report.html."""
+
+from __future__ import annotations
+
+import itertools
+import re
+import warnings
+from html.parser import HTMLParser
+
+import numpy as np
+import pytest
+
+from softrigid.analysis.gripper import CompiledGripper, close_gripper, fingertips_meet
+from softrigid.analysis.view import gripper_view, meeting_step
+from softrigid.io.design import load_design
+from softrigid.mechanics.chain import Chain
+from softrigid.mechanics.kinematics import forward
+
+matplotlib = pytest.importorskip("matplotlib")
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from softrigid.app import plotting  # noqa: E402
+
+R = 0.030  # m, the base circle of the three-finger design
+
+
+def three_finger_toml(radius: float = R) -> str:
+    """Three two-module fingers on a circle of ``radius`` around palm z, pointing along palm +z,
+    each closing toward the axis (local x = palm z, local y = inward)."""
+    from scipy.spatial.transform import Rotation
+
+    fingers = []
+    for name, phi in zip("abc", np.radians([0.0, 120.0, 240.0])):
+        x, y = np.array([0.0, 0.0, 1.0]), -np.array([np.cos(phi), np.sin(phi), 0.0])
+        rot = np.column_stack([x, y, np.cross(x, y)])
+        with warnings.catch_warnings():  # gimbal lock at pitch -90 deg: any split of roll and yaw will do
+            warnings.simplefilter("ignore")
+            yaw, pitch, roll = (float(a) for a in Rotation.from_matrix(rot).as_euler("ZYX"))
+        fingers.append(f"""
+[[fingers]]
+name = "{name}"
+base_position = [{float(radius * np.cos(phi))!r}, {float(radius * np.sin(phi))!r}, 0.0]
+base_rpy = [{roll!r}, {pitch!r}, {yaw!r}]
+modules = [{{ joint = "j", link = "phalanx" }}, {{ joint = "j", link = "phalanx" }}]
+tendon_offset = 0.006
+""")
+    return """name = "three-up"
+gravity = [0.0, 0.0, -9.81]
+[materials.tpu]
+youngs_modulus = 3.0e6
+poisson_ratio = 0.45
+density = 1200.0
+[joints.j]
+type = "soft"
+length = 0.010
+material = "tpu"
+section = { shape = "rectangle", width = 0.015, thickness = 0.008 }
+strain_modes = ["kx", "ky", "kz", "px", "py", "pz"]
+pieces = 2
+[links.phalanx]
+length = 0.025
+mass = 0.005
+height = 0.016
+width = 0.015
+""" + "".join(fingers) + '\n[actuation]\nmode = "differential"\n'
+
+
+@pytest.fixture(scope="module")
+def three(tmp_path_factory):
+    path = tmp_path_factory.mktemp("three") / "three.toml"
+    path.write_text(three_finger_toml())
+    model = CompiledGripper.from_gripper(load_design(str(path)))
+    for c in model.chains:  # the design is what it says: fingers along palm +z, closing side inward
+        assert np.allclose(c.base[:3, 0], [0, 0, 1], atol=1e-12)
+        assert np.allclose(c.base[:3, 1], -c.base[:3, 3] / R * [1, 1, 0], atol=1e-12)
+    return model
+
+
+def _sweeps(model, tension_max, steps):
+    return list(close_gripper(model, np.linspace(0.0, tension_max, steps + 1)).values())
+
+
+@pytest.fixture(scope="module")
+def power():
+    return CompiledGripper.from_gripper(load_design("paper_power"))
+
+
+@pytest.fixture(scope="module")
+def power_sweeps(power):
+    return _sweeps(power, 15.0, 15)
+
+
+# ----------------------------------------------------------------------------- views
+@pytest.mark.parametrize("example", ["paper_power", "paper_pinch"])
+def test_the_paper_grippers_are_seen_face_on_in_palm_xy(example):
+    model = CompiledGripper.from_gripper(load_design(example))
+    sweeps = _sweeps(model, 10.0, 5)
+    view = plotting.closing_view(sweeps)
+    # the built-in fingers stand along palm +y (rpy of exact multiples of pi/2: round-off 1e-16)
+    # and close along palm x in the z = 0 plane
+    assert np.allclose(view.up, [0, 1, 0], atol=1e-12)
+    assert np.allclose(view.across, [1, 0, 0], atol=1e-9)
+    assert np.allclose(view.normal, [0, 0, 1], atol=1e-9)
+    assert np.allclose(view.origin, 0.0, atol=1e-15) and view.principal == "spread"
+    tips = sweeps[0].tip_positions
+    assert np.allclose(view.height(tips), tips[:, 1], atol=1e-15)  # height above the palm = palm y
+    assert np.allclose(view.project(tips), tips[:, :2], atol=1e-9)
+    assert all(view.face_on(s.chain.finger.name, 1e-3) for s in sweeps)
+    assert view.across_label == "along palm +x (mm)" and "palm +y" in view.up_label
+
+
+def test_a_three_finger_design_along_palm_z_is_seen_from_its_fingers(three):
+    sweeps = _sweeps(three, 4.0, 4)
+    view = plotting.closing_view(sweeps)
+    assert np.allclose(view.up, [0, 0, 1], atol=1e-12)  # the fingers' rest direction, not palm y
+    assert np.allclose(view.origin, 0.0, atol=1e-15)  # the centroid of the bases, on the palm plane z = 0
+    for s in sweeps:  # height above the palm = palm z (the bases stand on z = 0)
+        assert np.allclose(view.height(s.tip_positions), s.tip_positions[:, 2], atol=1e-15)
+    # bases at 120 deg: no dominant spread, so the first finger's closing plane (palm x-z; it
+    # is symmetric about it, so it bends in it to the solver's tolerance) is seen face-on
+    assert view.principal == "finger a"
+    assert np.allclose(np.abs(view.finger_planes["a"]), [0, 1, 0], atol=1e-8)
+    assert np.allclose(view.across, [1, 0, 0], atol=1e-8) and np.allclose(view.normal, [0, -1, 0], atol=1e-8)
+    assert view.face_on("a", 1e-3) and not view.face_on("b") and not view.face_on("c")
+    assert np.abs(view.depth(sweeps[0].tip_positions)).max() < 1e-9
+    # each finger travels toward the palm axis: finger a along -x
+    assert np.allclose(view.inward(sweeps[0].chain.base[:3, 3]), [-1, 0, 0], atol=1e-12)
+    # the drawn palm is the line at height 0 of the view (the design has no palm solid)
+    fig, ax = plt.subplots()
+    plotting.draw_closing(ax, plotting.Closing("three", sweeps), None, view)
+    palm = [ln for ln in ax.get_lines() if ln.get_label() == "palm"]
+    assert len(palm) == 1 and np.allclose(palm[0].get_ydata(), 0.0)
+    assert "palm +z" in ax.get_ylabel() and "palm +x" in ax.get_xlabel()
+    plt.close(fig)
+
+
+def test_a_gripper_with_a_dominant_spread_takes_it_across():
+    # at rest the two paper fingers stand 90 mm apart along palm x: the spread is along x alone
+    model = CompiledGripper.from_gripper(load_design("paper_pinch"))
+    view = gripper_view(model.chains, [[forward(c, c.rest_q).pose(c.tip_frame)[:3, 3]] for c in model.chains])
+    assert view.principal == "spread" and np.allclose(view.across, [1, 0, 0], atol=1e-12)
+    with pytest.raises(ValueError, match="one fingertip path per finger"):
+        gripper_view(model.chains, [np.zeros((1, 3))])
+
+
+# ----------------------------------------------------------------------------- meeting
+def _first_meeting(paths, gap):
+    """Brute force: the first step at which some pair of fingertips is within ``gap``."""
+    for k in range(min(len(p) for p in paths)):
+        for a, b in itertools.combinations(paths, 2):
+            if np.linalg.norm(a[k] - b[k]) <= gap:
+                return k
+    return None
+
+
+def _legend(ax):
+    leg = ax.get_legend()
+    return [t.get_text() for t in leg.get_texts()] if leg else []
+
+
+def test_the_meeting_mark_is_drawn_where_fingertips_meet(power, power_sweeps):
+    gap = plotting.pad_gap(power.chains[0])
+    assert gap == pytest.approx(0.016)  # the phalanx height of the design file
+    paths = [s.tip_positions for s in power_sweeps]
+    met = meeting_step(paths, gap)
+    assert met is not None and met == _first_meeting(paths, gap)
+    # the stop condition of the demo agrees: the sweep stopped by it ends at the same step
+    stopped = close_gripper(power, np.linspace(0.0, 15.0, 16), until=fingertips_meet(gap))
+    assert len(stopped["left"].tensions) == met + 1
+    fig, ax = plt.subplots()
+    closing = plotting.Closing("power", power_sweeps, power.gripper.palm)
+    assert plotting.draw_closing(ax, closing, "tab:blue", plotting.closing_view(power_sweeps)) == met
+    assert any(t.startswith("fingertips meet") for t in _legend(ax))
+    star = [ln for ln in ax.get_lines() if ln.get_label().startswith("fingertips meet")][0]
+    view = plotting.closing_view(power_sweeps)
+    assert np.allclose(np.column_stack(star.get_data()), 1e3 * view.project(np.stack(paths, 1)[met]), atol=1e-9)
+    plt.close(fig)
+
+
+def test_no_meeting_mark_where_fingertips_do_not_meet(power, three, tmp_path):
+    low = _sweeps(power, 5.0, 5)  # at 5 N the paper fingertips are still far apart
+    assert meeting_step([s.tip_positions for s in low], 0.016) is None
+    assert _first_meeting([s.tip_positions for s in low], 0.016) is None
+    wide = tmp_path / "wide.toml"
+    wide.write_text(three_finger_toml(radius=0.06))
+    spread = _sweeps(CompiledGripper.from_gripper(load_design(str(wide))), 4.0, 4)
+    assert meeting_step([s.tip_positions for s in spread], 0.016) is None
+    for sweeps in (low, spread):
+        fig, ax = plt.subplots()
+        assert plotting.draw_closing(ax, plotting.Closing("x", sweeps), None, plotting.closing_view(sweeps)) is None
+        assert not any("meet" in t for t in _legend(ax))
+        plt.close(fig)
+    # and three fingers closing onto their axis do meet (all three tips converge)
+    near = _sweeps(three, 10.0, 10)
+    paths = [s.tip_positions for s in near]
+    assert meeting_step(paths, 0.016) == _first_meeting(paths, 0.016) is not None
+
+
+def test_the_close_plot_of_a_design_along_palm_z(tmp_path):
+    from click.testing import CliRunner
+
+    from softrigid.app.cli import main
+
+    design = tmp_path / "three.toml"
+    design.write_text(three_finger_toml(radius=0.06))
+    res = CliRunner().invoke(main, ["close", str(design), "--tension-max", "4", "--steps", "4", "--plot",
+                                    str(tmp_path / "c.png")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "c.png").stat().st_size > 10_000 and (tmp_path / "c.svg").exists()
+    svg = (tmp_path / "c.svg").read_text()
+    assert "palm +z" in svg and "fingertips meet" not in svg  # matplotlib keeps each text as a comment
+
+
+# ----------------------------------------------------------------------------- solids
+def _area(poly):
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def test_a_phalanx_is_drawn_as_its_posed_box(power, power_sweeps):
+    chain = power.chains[0]  # left: base at x = -45 mm, along +y
+    view = plotting.closing_view(power_sweeps)
+    link = chain.finger.modules[0].link
+    rest = {(o.kind, o.module): o.polygon for o in plotting.finger_outlines(chain, chain.rest_q, view)}
+    # at rest, closed form from the design file: the first phalanx spans x -45 +- 8 mm and
+    # y from the joint's end (10 mm) to 35 mm; the joint spans x -45 +- 4 mm, y 0..10 mm
+    lo, hi = rest["link", 0].min(axis=0), rest["link", 0].max(axis=0)
+    assert np.allclose([lo, hi], [[-0.053, 0.010], [-0.037, 0.035]], atol=1e-12)
+    lo, hi = rest["joint", 0].min(axis=0), rest["joint", 0].max(axis=0)
+    assert np.allclose([lo, hi], [[-0.049, 0.0], [-0.041, 0.010]], atol=1e-12)
+    assert _area(rest["joint", 0]) == pytest.approx(0.010 * 0.008, rel=1e-12)
+    # closed: each outline is the posed box's face-on rectangle, read off the link frame
+    q = power_sweeps[0].q[-1]
+    state = forward(chain, q)
+    for o in plotting.finger_outlines(chain, q, view):
+        if o.kind != "link":
+            continue
+        pose = state.pose(chain.link_frames[o.module])
+        local = np.array([[x, y, 0.0, 1.0] for x in (0.0, link.length) for y in (-link.height / 2, link.height / 2)])
+        expected = view.project((pose @ local.T).T[:, :3])
+        assert len(o.polygon) == 4
+        gaps = np.linalg.norm(o.polygon[:, None, :] - expected[None], axis=-1).min(axis=1)
+        assert gaps.max() < 1e-9  # the finger closes in the view plane: its width is along the view
+        assert _area(o.polygon) == pytest.approx(link.length * link.height, rel=1e-9)
+
+
+def test_a_soft_joint_is_drawn_as_its_section_swept_along_the_rod(power, power_sweeps):
+    chain = power.chains[0]
+    view = plotting.closing_view(power_sweeps)
+    q = power_sweeps[0].q[-1]
+    state = forward(chain, q)
+    thickness = chain.finger.modules[1].joint.outer_size[0]
+    for o in plotting.finger_outlines(chain, q, view):
+        if o.kind != "joint":
+            continue
+        # the area of a band of constant width along a plane curve is width x arc length; the
+        # drawn polygon joins 12 sampled sections (chord error ~ (bend/12)^2/24 < 1e-4) and the
+        # section is tilted from the centreline's normal by its shear (< 1e-3 rad here)
+        arc = 0.0
+        for e in chain.joint_elements(o.module):
+            pts = state.section(e, np.linspace(0.0, chain.lengths[e], 400))[0][:, :3, 3]
+            arc += np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()
+        assert _area(o.polygon) == pytest.approx(thickness * arc, rel=2e-3)
+        # its ends are the end sections' edges: base section at the joint's first frame
+        base = state.section(chain.joint_elements(o.module)[0], [0.0])[0][0]
+        ends = view.project((base @ np.array([[0, thickness / 2, 0, 1], [0, -thickness / 2, 0, 1]]).T).T[:, :3])
+        assert np.linalg.norm(o.polygon[:, None] - ends[None], axis=-1).min(axis=0).max() < 1e-9
+
+
+def test_an_ellipsoid_shadow_is_its_projection(power, power_sweeps):
+    from softrigid.analysis.ellipsoids import fingertip_ellipsoids
+    from softrigid.mechanics.statics import solve
+
+    chain = power.chains[0]
+    eq = solve(chain, 8.0, power.gripper.gravity)
+    ell = fingertip_ellipsoids(eq, "paper").stiffness_angular
+    view = plotting.closing_view(power_sweeps)
+    centre, shape = plotting.ellipsoid_shadow(ell, view)
+    assert np.allclose(centre, view.project(eq.tip_position), atol=1e-15)  # drawn at the fingertip
+    # support function of the shadow against the sampled ellipsoid's projected points
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 721), np.linspace(0, np.pi, 361))
+    sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)], -1).reshape(-1, 3)
+    pts = view.project(ell.center + sphere @ (ell.axes * ell.semi_axes).T) - centre
+    for t in np.linspace(0, np.pi, 7):
+        d = np.array([np.cos(t), np.sin(t)])
+        # a 0.5 deg grid misses the support point by at most (0.5 deg)^2 / 2 ~ 4e-5 relative
+        assert (pts @ d).max() == pytest.approx(np.sqrt(d @ shape @ d), rel=1e-4)
+
+
+# ----------------------------------------------------------------------------- units, reports
+def test_design_prints_a_target_and_what_it_achieved_in_one_unit():
+    from softrigid.app.cli import achieved_text
+    from softrigid.design.targets import FingertipPosition, Posture, Power, Stiffness
+
+    target = FingertipPosition(8.0, np.array([-0.025, 0.012, 0.060]))
+    line = f"{target.describe()}; achieved {achieved_text(target, [-0.04353, 0.00953, 0.0527])}"
+    assert line == "fingertip at [-25.0, 12.0, 60.0] mm at 8 N; achieved [-43.53, 9.53, 52.7] mm"
+    assert achieved_text(Power(8.0, 0.04), [0.0401, 0.0399]) == "[40.1, 39.9] mm"
+    assert "mm" in Power(8.0, 0.04).describe()
+    assert achieved_text(Posture(8.0, np.array([0.1, 0.2])), [0.1, 0.2]).endswith(" rad")
+    assert achieved_text(Stiffness(8.0, np.array([3.0, 2.0, 1.0])), [3, 2, 1]).endswith(" N/m")
+    assert achieved_text(target, None).startswith("nothing")
+
+
+class _Collect(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.tags, self.images, self.cells = [], [], 0
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append(tag)
+        if tag == "img":
+            self.images.append(dict(attrs)["src"])
+        self.cells += tag == "td"
+
+
+def check_html_report(folder):
+    """report.html beside report.md: parses, one embedded PNG per image of the Markdown, every
+    Markdown table as an HTML table, no outside resource."""
+    md = (folder / "report.md").read_text()
+    page = (folder / "report.html").read_text()
+    parser = _Collect()
+    parser.feed(page)
+    parser.close()
+    figures = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)
+    assert len(parser.images) == len(figures)
+    assert all(src.startswith("data:image/png;base64,") for src in parser.images)
+    tables = len(re.findall(r"^\|[-| ]+\|$", md, flags=re.M))
+    assert parser.tags.count("table") == tables
+    assert "http://" not in page and "https://" not in page and "<link" not in page and "<script" not in page
+    return parser
+
+
+def test_report_html_embeds_figures_and_tables(tmp_path):
+    import base64
+
+    from softrigid.app.report import write_report
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1])
+    plotting.save(fig, tmp_path / "f.png", svg=False)
+    written = write_report(tmp_path, "# T\n\n![f](f.png)\n\n| a | b |\n|---|---|\n| 1 | 2 |\n")
+    assert [p.name for p in written] == ["report.md", "report.html"]
+    parser = check_html_report(tmp_path)
+    assert parser.cells == 2
+    data = base64.b64decode(parser.images[0].split(",", 1)[1])
+    assert data == (tmp_path / "f.png").read_bytes()
+
+
+def test_grasp_resist_and_analyze_write_report_html(tmp_path):
+    from click.testing import CliRunner
+
+    from softrigid.app.cli import main
+
+    run = CliRunner().invoke
+    res = run(main, ["grasp", "paper_pinch_cube", "--steps", "8", "--out", str(tmp_path / "g")])
+    assert res.exit_code == 0, res.output
+    assert len(check_html_report(tmp_path / "g").images) == 2
+    res = run(main, ["resist", "paper_pinch_cube", "--direction", "0", "0", "1", "--max-force", "2",
+                     "--out", str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output
+    assert len(check_html_report(tmp_path / "r").images) == 1
+    res = run(main, ["analyze", "paper_power", "--tension", "5", "--out", str(tmp_path / "a")])
+    assert res.exit_code == 0, res.output
+    assert len(check_html_report(tmp_path / "a").images) == 1
