@@ -50,7 +50,7 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
     """Compute the Section III results, write figures, ``section3.json`` and ``report.md``;
     with ``table_one`` also the Table I predictions (``table1.json`` and a report section)."""
     from .report import write_report
-    from .plotting import (_label_axes, _pyplot, closing_view, draw_ellipse, draw_ellipsoid_3d, draw_ellipsoid_shadow,
+    from .plotting import (_label_axes, _pyplot, _span, closing_view, draw_ellipse, draw_ellipsoid_3d, draw_ellipsoid_shadow,
                            draw_finger, draw_finger_3d, draw_palm, equal_3d, save, scale_for, scale_text,
                            view_coordinates)
 
@@ -94,7 +94,8 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
     for ax, (label, model, sweeps, drawn) in zip(axes, panels):
         view = closing_view(list(sweeps.values()))
         left = sweeps["left"]
-        draw_palm(ax, model.gripper.palm, view, (-70.0, 10.0))
+        span = _span(view, [left.chain], [left.tip_positions], margin=20.0)  # the left finger's side
+        draw_palm(ax, model.gripper.palm, view, span)
         for k, (eq, stiff, manip) in enumerate(drawn):
             shade = 0.3 + 0.7 * k / max(len(drawn) - 1, 1)
             draw_finger(ax, left.chain, eq.q, view, colors[label], shade,
@@ -105,7 +106,7 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
             draw_ellipsoid_shadow(ax, stiff, view, k_stiff, "tab:red", alpha=0.35,
                                   label=f"angular stiffness, {scale_text(k_stiff, stiff.units)}" if first else None)
         _label_axes(ax, view)
-        ax.set_xlim(-70.0, 10.0)
+        ax.set_xlim(*span)
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=2)
         ax.set_title(f"{label}: left finger closing to {left.tensions[-1]:.3g} N, {view.description}\n"
                      "ellipsoids at the fingertip, their shadows on the gripper plane", fontsize=9)
@@ -133,8 +134,9 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
         a.set_xlim(-1.1 * limit, 1.1 * limit)
         a.set_ylim(-1.1 * limit, 1.1 * limit)
         a.set_aspect("equal")
-        a.set_xlabel("k_x (N/mm)")
-        a.set_ylabel("k_y (N/mm)")
+        plane = closing_view(list(grasps_sweeps["power"].values()))
+        a.set_xlabel(f"stiffness {plane.across_label[:-5]} (N/mm)")
+        a.set_ylabel(f"stiffness along {plane.up_label.split('along ')[1][:-5]} (N/mm)")
         a.grid(alpha=0.3)
         a.legend(fontsize=8, loc="upper right")
     figs += save(fig, out / "fig3ef_grasp_stiffness.png")

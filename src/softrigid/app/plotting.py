@@ -303,7 +303,7 @@ def plot_closing_comparison(configurations: Sequence[Closing], path: Path,
     (PNG) and an SVG beside it."""
     plt = _pyplot()
     n = len(configurations)
-    fig, axes = plt.subplots(1, n + 1, figsize=(4.8 * (n + 1), 5.0), constrained_layout=True)
+    fig, axes = plt.subplots(1, n + 1, figsize=(4.8 * (n + 1), 5.8), constrained_layout=True)
     met = []
     views = []
     for ax, closing, color in zip(axes, configurations, colors):
@@ -327,7 +327,9 @@ def plot_closing_comparison(configurations: Sequence[Closing], path: Path,
     ax.set_title("fingertip paths" + (" (one finger closing alone)" if unobstructed is not None else ""), fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.suptitle("closing, " + "; ".join(f"{c.label.split(':')[0]} {v.description}" for c, v in zip(configurations, views)),
+    seen = {v.description for v in views}
+    fig.suptitle("closing, " + (seen.pop() if len(seen) == 1 else
+                                "; ".join(f"{c.label.split(':')[0]} {v.description}" for c, v in zip(configurations, views))),
                  fontsize=9)
     return save(fig, path)
 
