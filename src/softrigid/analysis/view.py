@@ -88,13 +88,14 @@ class GripperView:
 
     @property
     def basis(self) -> Array:
-        """(2, 3): rows ``across`` and ``up``; ``basis @ (p - origin)`` is the projection."""
+        """(2, 3): rows ``across`` and ``up``: the projection's linear part (of directions)."""
         return np.stack([self.across, self.up])
 
     def project(self, points: ArrayLike) -> Array:
-        """Points (..., 3) m -> figure coordinates (..., 2) m: along ``across`` and height."""
-        p = np.asarray(points, dtype=float) - self.origin
-        return p @ self.basis.T
+        """Points (..., 3) m -> figure coordinates (..., 2) m: the palm-frame coordinate along
+        ``across`` (from the palm origin) and the height above the palm."""
+        p = np.asarray(points, dtype=float)
+        return np.stack([p @ self.across, (p - self.origin) @ self.up], axis=-1)
 
     def height(self, points: ArrayLike) -> Array:
         """Height (...) m above the palm plane of points (..., 3) m, along ``up``."""
@@ -124,6 +125,12 @@ class GripperView:
         """Whether the finger's closing plane faces the viewer (within ``tolerance_deg``)."""
         n = self.finger_planes.get(finger)
         return n is not None and abs(float(n @ self.normal)) >= np.cos(np.radians(tolerance_deg))
+
+    def from_above(self) -> "GripperView":
+        """The view down the fingers (from ``up``, looking at the palm): horizontal ``across``,
+        vertical ``-normal`` (so that ``across x -normal = up`` faces the viewer); its
+        "height" is the coordinate along ``-normal`` and its depth the height above the palm."""
+        return GripperView(self.origin, self.across, -self.normal, self.up, self.finger_planes, "from above")
 
     @property
     def across_label(self) -> str:

@@ -182,9 +182,10 @@ def close(design: str, tension_max: float, steps: int, finger: Optional[str], no
                 click.echo(f"  {t:11.4g}  {p[0]:11.3f}  {p[1]:11.3f}  {p[2]:11.3f}  {int(it):6d}{'' if c else '  NOT converged'}")
     if plot is not None:
         _out_dir(plot.parent)
-        from .plotting import Closing, plot_closing_comparison
+        from .plotting import Closing, closing_view, plot_closing_comparison
 
-        paths = plot_closing_comparison([Closing(model.gripper.name or design, sweeps, model.gripper.palm)], plot)
+        view = closing_view(sweeps, model.chains)  # the whole gripper's view, even for one finger
+        paths = plot_closing_comparison([Closing(model.gripper.name or design, sweeps, model.gripper.palm, view)], plot)
         click.echo(f"wrote {', '.join(map(str, paths))}", err=as_json)
     failures = [(s.chain.finger.name, s.first_failure()) for s in sweeps if not s.all_converged]
     for name, why in failures:

@@ -50,6 +50,7 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
     """Compute the Section III results, write figures, ``section3.json`` and ``report.md``;
     with ``table_one`` also the Table I predictions (``table1.json`` and a report section)."""
     from .report import write_report
+    from ..analysis.view import direction_label
     from .plotting import (_label_axes, _pyplot, _span, closing_view, draw_ellipse, draw_ellipsoid_3d, draw_ellipsoid_shadow,
                            draw_finger, draw_finger_3d, draw_palm, equal_3d, save, scale_for, scale_text,
                            view_coordinates)
@@ -161,14 +162,15 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
     view = closing_view(list(panels[0][2].values()))  # the gripper plane of the power closing
     k_stiff = scale_for([e.stiffness_angular for _, e in drawn], 9.0)
     k_manip = scale_for([e.manipulability_angular for _, e in drawn], 5.0)
-    fig = plt.figure(figsize=(7, 6.5), constrained_layout=True)
-    ax = fig.add_subplot(1, 1, 1, projection="3d", proj_type="ortho")
+    fig = plt.figure(figsize=(13.5, 6.5), constrained_layout=True)
+    ax = fig.add_subplot(1, 2, 1, projection="3d", proj_type="ortho")
     for k in (0, len(drawn) - 1):  # the finger untwisted and at the largest torque, as solids
         eq, ell = drawn[k]
         draw_finger_3d(ax, chain, eq.q, view, "tab:blue", 0.35 if k == 0 else 1.0, alpha=0.3 if k == 0 else 0.6)
         draw_ellipsoid_3d(ax, ell.manipulability_angular, view, k_manip, "tab:green", 0.35)
         draw_ellipsoid_3d(ax, ell.stiffness_angular, view, k_stiff, "tab:red", 0.5)
-    tips = view_coordinates(view, np.stack([eq.tip_position for eq, _ in drawn]))
+    tips_m = np.stack([eq.tip_position for eq, _ in drawn])
+    tips = view_coordinates(view, tips_m)
     ax.plot(tips[:, 0], tips[:, 1], tips[:, 2], "k.--", lw=1, label="fingertip, torque " +
             ", ".join(f"{t:g}" for t in TWIST_TORQUES) + " N*m")
     ax.legend(fontsize=7, loc="upper left")
@@ -179,6 +181,23 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
                  "(light: no torque, dark: the largest); ellipsoids at the fingertip:\ngreen angular manipulability "
                  f"({scale_text(k_manip, drawn[0][1].manipulability_angular.units)}),\nred angular stiffness "
                  f"({scale_text(k_stiff, drawn[0][1].stiffness_angular.units)})", fontsize=8)
+    # the same seen down the finger: the twist turns the phalanges about the rest axis
+    above = view.from_above()
+    top = fig.add_subplot(1, 2, 2)
+    fig.get_layout_engine().set(wspace=0.12)
+    draw_palm(top, model.gripper.palm, above, _span(above, [chain], [tips_m]))
+    for k, (eq, _) in enumerate(drawn):
+        draw_finger(top, chain, eq.q, above, "tab:blue", 0.3 + 0.7 * k / (len(drawn) - 1),
+                    label=f"{TWIST_TORQUES[k]:g} N*m", zorder=2 + k)
+    t2 = above.project(tips_m) * 1e3
+    top.plot(t2[:, 0], t2[:, 1], "k.--", lw=1, zorder=20, label="fingertip")
+    top.set_aspect("equal")
+    top.grid(alpha=0.3)
+    top.set_xlabel(view.across_label)
+    top.set_ylabel(f"along {direction_label(above.up)} (mm)")
+    top.legend(fontsize=7, loc="lower right")
+    top.set_title(f"seen from above ({direction_label(view.up)}): the fingertip turns by "
+                  f"{rows[-1]['tip_twist_deg']:.1f} deg at {TWIST_TORQUES[-1]:g} N*m", fontsize=9)
     summary["fig4_twist"] = rows
     figs += save(fig, out / "fig4_twist.png")
 

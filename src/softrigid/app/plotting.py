@@ -237,16 +237,22 @@ def pad_gap(chain: Chain) -> float:
 
 # ----------------------------------------------------------------------------- closing
 class Closing(NamedTuple):
-    """One panel of a closing figure: a label, one sweep per finger, the gripper's palm."""
+    """One panel of a closing figure: a label, one sweep per finger, the gripper's palm, and
+    its view (``None``: :func:`closing_view` of the sweeps)."""
 
     label: str
     sweeps: Sequence[ClosingSweep]
     palm: object = None
+    view: Optional[GripperView] = None
 
 
-def closing_view(sweeps: Sequence[ClosingSweep]) -> GripperView:
-    """The view of a closing: from the fingers and their fingertip paths."""
-    return gripper_view([s.chain for s in sweeps], [s.tip_positions for s in sweeps])
+def closing_view(sweeps: Sequence[ClosingSweep], chains: Sequence[Chain] = ()) -> GripperView:
+    """The view of a closing: from the fingers and their fingertip paths. ``chains``: every
+    finger of the gripper when the sweeps hold only some (the others count at rest)."""
+    swept = {s.chain.finger.name: s for s in sweeps}
+    chains = list(chains) or [s.chain for s in sweeps]
+    return gripper_view(chains, [swept[c.finger.name].tip_positions if c.finger.name in swept else np.zeros((0, 3))
+                                 for c in chains])
 
 
 def closing_meets(sweeps: Sequence[ClosingSweep]) -> Optional[int]:
@@ -307,7 +313,7 @@ def plot_closing_comparison(configurations: Sequence[Closing], path: Path,
     met = []
     views = []
     for ax, closing, color in zip(axes, configurations, colors):
-        view = closing_view(closing.sweeps)
+        view = closing.view or closing_view(closing.sweeps)
         views.append(view)
         met.append(draw_closing(ax, closing, color if n > 1 else None, view))
     ax = axes[-1]
@@ -405,10 +411,10 @@ def solid_faces(solid: BodySolid) -> list[Array]:
 
 def view_coordinates(view: GripperView, points) -> Array:
     """Points (..., 3) m -> 3D figure coordinates (..., 3) mm: ``(across, -normal, up)`` (right
-    handed), so the figure's vertical is the height above the palm and a camera at
+    handed; palm-frame coordinates along the first two, the height above the palm), so the figure's vertical is the height above the palm and a camera at
     azimuth -90 deg, elevation 0 sees the view face-on."""
-    p = np.asarray(points, dtype=float) - view.origin
-    return 1e3 * np.stack([p @ view.across, -(p @ view.normal), p @ view.up], axis=-1)
+    p = np.asarray(points, dtype=float)
+    return 1e3 * np.stack([p @ view.across, -(p @ view.normal), (p - view.origin) @ view.up], axis=-1)
 
 
 def draw_finger_3d(ax, chain: Chain, q, view: GripperView, color, shade: float = 1.0, alpha: float = 0.6) -> None:
