@@ -365,3 +365,27 @@ def test_grasp_resist_and_analyze_write_report_html(tmp_path):
     res = run(main, ["analyze", "paper_power", "--tension", "5", "--out", str(tmp_path / "a")])
     assert res.exit_code == 0, res.output
     assert len(check_html_report(tmp_path / "a").images) == 1
+
+
+def test_one_finger_closing_is_seen_in_its_grippers_view(power, power_sweeps):
+    whole = plotting.closing_view(power_sweeps)
+    alone = plotting.closing_view(power_sweeps[1:], power.chains)  # the right finger swept alone
+    for a, b in ((whole.across, alone.across), (whole.up, alone.up), (whole.origin, alone.origin)):
+        assert np.allclose(a, b, atol=1e-9)
+    # the right finger's own points alone would centre the view on its base, 45 mm off the palm's
+    assert np.allclose(plotting.closing_view(power_sweeps[1:]).origin, [0.045, 0.0, 0.0], atol=1e-15)
+    # coordinates along `across` are the palm's whichever centre: x of the fingertip
+    tip = power_sweeps[1].tip_positions[-1]
+    assert alone.project(tip)[0] == pytest.approx(tip[0], abs=1e-12)
+
+
+def test_the_view_frames_are_right_handed(power_sweeps):
+    view = plotting.closing_view(power_sweeps)
+    for v in (view, view.from_above()):
+        assert np.linalg.det(np.stack([v.across, v.up, v.normal])) == pytest.approx(1.0, abs=1e-12)
+    above = view.from_above()
+    tips = power_sweeps[0].tip_positions
+    assert np.allclose(above.depth(tips), view.height(tips), atol=1e-15)  # from above, depth is height
+    # the 3D figure coordinates (across, -normal, up) are right-handed too: a unit cube keeps its volume sign
+    e = plotting.view_coordinates(view, view.origin + np.eye(3)) - plotting.view_coordinates(view, view.origin)
+    assert np.linalg.det(e) == pytest.approx(1e9, rel=1e-12)  # mm^3 per m^3
