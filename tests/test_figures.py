@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from softrigid.analysis.gripper import CompiledGripper, close_gripper, fingertips_meet
-from softrigid.analysis.view import gripper_view, meeting_step
+from softrigid.analysis.view import fingertip_travel, gripper_view, meeting_step, pad_gap
 from softrigid.io.design import load_design
 from softrigid.mechanics.chain import Chain
 from softrigid.mechanics.kinematics import forward
@@ -109,6 +109,9 @@ def test_the_paper_grippers_are_seen_face_on_in_palm_xy(example):
     assert np.allclose(view.project(tips), tips[:, :2], atol=1e-9)
     assert all(view.face_on(s.chain.finger.name, 1e-3) for s in sweeps)
     assert view.across_label == "along palm +x (mm)" and "palm +y" in view.up_label
+    # the left finger (base x = -45 mm) travels along +x toward the palm centre
+    travel, height = fingertip_travel(view, sweeps[0].chain.base[:3, 3], tips)
+    assert np.allclose(travel, tips[:, 0] + 0.045, atol=1e-12) and np.allclose(height, tips[:, 1], atol=1e-15)
 
 
 def test_a_three_finger_design_along_palm_z_is_seen_from_its_fingers(three):
@@ -161,7 +164,7 @@ def _legend(ax):
 
 
 def test_the_meeting_mark_is_drawn_where_fingertips_meet(power, power_sweeps):
-    gap = plotting.pad_gap(power.chains[0])
+    gap = pad_gap(power.chains[0])
     assert gap == pytest.approx(0.016)  # the phalanx height of the design file
     paths = [s.tip_positions for s in power_sweeps]
     met = meeting_step(paths, gap)

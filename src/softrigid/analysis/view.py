@@ -204,3 +204,22 @@ def meeting_step(tip_paths: Sequence[ArrayLike], gap: float) -> Optional[int]:
     d[:, np.arange(len(paths)), np.arange(len(paths))] = np.inf
     hits = np.flatnonzero(d.min(axis=(1, 2)) <= gap)
     return int(hits[0]) if hits.size else None
+
+
+def pad_gap(chain: Chain) -> float:
+    """m: the distance between two fingertip axes at which their pads touch: the largest
+    phalanx height (or, for a finger with no links, the largest soft-joint thickness; 0
+    when no module has an outer size)."""
+    heights = [m.link.height for m in chain.finger.modules if m.link is not None]
+    heights = heights or [m.joint.outer_size[0] for m in chain.finger.modules if m.joint.outer_size is not None]
+    return max(heights, default=0.0)
+
+
+def fingertip_travel(view: GripperView, base: ArrayLike, tips: ArrayLike) -> tuple[Array, Array]:
+    """A finger's fingertip travel toward the palm centre (from its base, along
+    :meth:`GripperView.inward`) and height above the palm, (S,) m each, of its fingertip
+    positions ``tips`` (S, 3) m."""
+    tips = np.asarray(tips, dtype=float).reshape(-1, 3)
+    base = np.asarray(base, dtype=float)
+    inward = view.inward(base, tips[-1] - tips[0])
+    return (tips - base) @ inward, view.height(tips)

@@ -29,9 +29,9 @@ TRAVELS_MM = (30, 45, 60)
 def _height_at_travel(sweep: ClosingSweep, travel: float, view) -> float | None:
     """Fingertip height above the palm (mm) when it has moved ``travel`` (m) toward the palm
     centre, both in ``view`` (a :class:`~softrigid.analysis.view.GripperView`)."""
-    from .plotting import fingertip_travel
+    from ..analysis.view import fingertip_travel
 
-    moved, height = fingertip_travel(sweep, view)
+    moved, height = fingertip_travel(view, sweep.chain.base[:3, 3], sweep.tip_positions)
     if moved.max() < travel:
         return None
     k = int(np.argmax(moved >= travel))
@@ -52,7 +52,8 @@ def _tip_curl(sweep: ClosingSweep, step: int) -> float:
 
 def run_demo(out: Path, tension_max: float = 30.0, steps: int = 60, echo: Callable[[str], None] = print) -> dict:
     """Run the demo, write figures, data and a report into ``out``; return the summary."""
-    from .plotting import Closing, closing_view, pad_gap, plot_closing_comparison
+    from ..analysis.view import pad_gap
+    from .plotting import Closing, closing_view, plot_closing_comparison
     from .report import write_report
 
     out = Path(out)

@@ -24,6 +24,7 @@ from .demo import CONFIGURATIONS
 from ..analysis.ellipsoids import fingertip_ellipsoids
 from ..analysis.grasp import analyze_grasp, fingertip_contacts, phalanx_contacts, stiffness_ellipse
 from ..analysis.gripper import CompiledGripper, close_gripper, fingertips_meet, tip_loads
+from ..analysis.view import direction_label, pad_gap
 from ..io.design import load_design
 from ..mechanics.statics import solve
 
@@ -41,7 +42,7 @@ def _angle_to(axis: np.ndarray, reference: np.ndarray) -> float:
 
 def closing_to_contact(example: str, tension_max: float = 30.0, steps: int = 120):
     model = CompiledGripper.from_gripper(load_design(example))
-    gap = max(m.link.height for m in model.gripper.fingers[0].modules if m.link is not None)
+    gap = pad_gap(model.chains[0])
     sweeps = close_gripper(model, np.linspace(0.0, tension_max, steps + 1), until=fingertips_meet(gap))
     return model, sweeps
 
@@ -50,7 +51,6 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
     """Compute the Section III results, write figures, ``section3.json`` and ``report.md``;
     with ``table_one`` also the Table I predictions (``table1.json`` and a report section)."""
     from .report import write_report
-    from ..analysis.view import direction_label
     from .plotting import (_label_axes, _pyplot, _span, closing_view, draw_ellipse, draw_ellipsoid_3d, draw_ellipsoid_shadow,
                            draw_finger, draw_finger_3d, draw_palm, equal_3d, save, scale_for, scale_text,
                            view_coordinates)
@@ -136,8 +136,8 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
         a.set_ylim(-1.1 * limit, 1.1 * limit)
         a.set_aspect("equal")
         plane = closing_view(list(grasps_sweeps["power"].values()))
-        a.set_xlabel(f"stiffness {plane.across_label[:-5]} (N/mm)")
-        a.set_ylabel(f"stiffness along {plane.up_label.split('along ')[1][:-5]} (N/mm)")
+        a.set_xlabel(f"stiffness along {direction_label(plane.across)} (N/mm)")
+        a.set_ylabel(f"stiffness along {direction_label(plane.up)} (N/mm)")
         a.grid(alpha=0.3)
         a.legend(fontsize=8, loc="upper right")
     figs += save(fig, out / "fig3ef_grasp_stiffness.png")

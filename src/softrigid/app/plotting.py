@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..analysis.gripper import ClosingSweep
-from ..analysis.view import GripperView, gripper_view, meeting_step
+from ..analysis.view import GripperView, direction_label, fingertip_travel, gripper_view, meeting_step, pad_gap
 from ..mechanics.chain import Chain
 from ..mechanics.kinematics import forward
 
@@ -227,14 +227,6 @@ def _span(view: GripperView, chains: Sequence[Chain], paths: Sequence[Array], ma
     return float(pts[:, 0].min() - margin), float(pts[:, 0].max() + margin)
 
 
-def pad_gap(chain: Chain) -> float:
-    """m: the distance between two fingertip axes at which their pads touch: the largest
-    phalanx height (or, for a finger with no links, the largest soft-joint thickness)."""
-    heights = [m.link.height for m in chain.finger.modules if m.link is not None]
-    heights = heights or [_joint_size(m.joint)[0] for m in chain.finger.modules if m.joint.outer_size is not None]
-    return max(heights, default=0.0)
-
-
 # ----------------------------------------------------------------------------- closing
 class Closing(NamedTuple):
     """One panel of a closing figure: a label, one sweep per finger, the gripper's palm, and
@@ -291,13 +283,6 @@ def draw_closing(ax, closing: Closing, color: Optional[str], view: GripperView, 
     return met
 
 
-def fingertip_travel(sweep: ClosingSweep, view: GripperView) -> tuple[Array, Array]:
-    """A finger's fingertip travel toward the palm centre and height above the palm (m), (S,) each."""
-    base = sweep.chain.base[:3, 3]
-    inward = view.inward(base, sweep.tip_positions[-1] - sweep.tip_positions[0])
-    return (sweep.tip_positions - base) @ inward, view.height(sweep.tip_positions)
-
-
 def plot_closing_comparison(configurations: Sequence[Closing], path: Path,
                             unobstructed: Optional[Sequence[ClosingSweep]] = None,
                             colors: Sequence[str] = ("tab:blue", "tab:red", "tab:green", "tab:purple")) -> list[Path]:
@@ -320,11 +305,11 @@ def plot_closing_comparison(configurations: Sequence[Closing], path: Path,
     free = unobstructed if unobstructed is not None else [c.sweeps[0] for c in configurations]
     for closing, sweep, view, m, color in zip(configurations, free, views, met, colors):
         name = closing.label.split(":")[0]
-        travel, height = fingertip_travel(sweep, view)
+        travel, height = fingertip_travel(view, sweep.chain.base[:3, 3], sweep.tip_positions)
         ax.plot(travel * 1e3, height * 1e3, "-", color=color, lw=2,
                 label=f"{name}, finger {sweep.chain.finger.name}")
         if m is not None:
-            t, h = fingertip_travel(closing.sweeps[0], view)
+            t, h = fingertip_travel(view, closing.sweeps[0].chain.base[:3, 3], closing.sweeps[0].tip_positions)
             ax.plot(t[m] * 1e3, h[m] * 1e3, "*", color=color, mec="k", ms=12,
                     label=f"{name}: fingertips meet ({closing.sweeps[0].tensions[m]:.3g} N)")
     ax.axhline(0.0, color="0.45", lw=3)
@@ -450,8 +435,6 @@ def equal_3d(ax, view: GripperView) -> None:
     ax.set_ylim3d(centre[1] - half, centre[1] + half)
     ax.set_zlim3d(centre[2] - half, centre[2] + half)
     ax.set_box_aspect((1, 1, 1))
-    from ..analysis.view import direction_label
-
     ax.set_xlabel(view.across_label, fontsize=8)
     ax.set_ylabel(f"along {direction_label(-view.normal)} (mm)", fontsize=8)
     ax.set_zlabel("height above the palm (mm)", fontsize=8)
@@ -493,8 +476,8 @@ def plot_analysis(model, equilibria: dict, ellipsoids: dict, grasp, path: Path) 
     ax2.set_xlim(-lim, lim)
     ax2.set_ylim(-lim, lim)
     ax2.set_aspect("equal")
-    ax2.set_xlabel(f"stiffness along {view.across_label[6:-5]} (N/mm)")
-    ax2.set_ylabel(f"stiffness along {view.up_label.split('along ')[1][:-5]} (N/mm)")
+    ax2.set_xlabel(f"stiffness along {direction_label(view.across)} (N/mm)")
+    ax2.set_ylabel(f"stiffness along {direction_label(view.up)} (N/mm)")
     ax2.set_title(f"grasp stiffness in the view plane ({len(grasp.contacts)} {grasp.contact_model} contacts)",
                   fontsize=9)
     ax2.grid(alpha=0.3)
