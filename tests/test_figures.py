@@ -247,6 +247,15 @@ def test_a_phalanx_is_drawn_as_its_posed_box(power, power_sweeps):
         gaps = np.linalg.norm(o.polygon[:, None, :] - expected[None], axis=-1).min(axis=1)
         assert gaps.max() < 1e-9  # the finger closes in the view plane: its width is along the view
         assert _area(o.polygon) == pytest.approx(link.length * link.height, rel=1e-9)
+    # and what is drawn is these outlines, filled, in mm
+    fig, ax = plt.subplots()
+    plotting.draw_finger(ax, chain, q, view, "tab:blue")
+    drawn = [p.get_xy()[:-1] for p in ax.patches]  # matplotlib closes each polygon
+    outlines = plotting.finger_outlines(chain, q, view)
+    assert len(drawn) == len(outlines) == 6 and all(p.get_fill() for p in ax.patches)
+    for d, o in zip(drawn, outlines):
+        assert np.allclose(d, 1e3 * o.polygon, atol=1e-9)
+    plt.close(fig)
 
 
 def test_a_soft_joint_is_drawn_as_its_section_swept_along_the_rod(power, power_sweeps):

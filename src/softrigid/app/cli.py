@@ -260,8 +260,9 @@ def analyze(design: str, tension: Optional[float], contacts: Optional[str], is_s
         if contacts is not None or no_gravity:
             raise click.UsageError("--contacts and --no-gravity apply to a DESIGN, not to a --scene")
         stiffness = stiffness or "tension-held"
-        model, eqs, grasp, header = _analyze_scene(design, tension, step_index, object_name, friction, no_rolling,
-                                                   contact_stiffness, contact_model, object_position, stiffness)
+        model, eqs, grasp, header, solids = _analyze_scene(design, tension, step_index, object_name, friction,
+                                                           no_rolling, contact_stiffness, contact_model,
+                                                           object_position, stiffness)
         ellipsoids = {name: fingertip_ellipsoids(eq, stiffness, joint_metric) for name, eq in eqs.items()}
     else:
         if step_index != -1 or object_name is not None or friction is not None or no_rolling:
@@ -279,7 +280,7 @@ def analyze(design: str, tension: Optional[float], contacts: Optional[str], is_s
         ellipsoids = {name: fingertip_ellipsoids(eq, stiffness, joint_metric) for name, eq in eqs.items()}
         grasp = analyze_grasp(model, eqs, parse_contacts(contacts or "fingertips", model), contact_stiffness,
                               contact_model, object_position or None, stiffness)
-        header = {}
+        header, solids = {}, ()
     record = {**header, "stiffness_model": stiffness, "joint_metric": joint_metric,
               "joint_metric_definition": JOINT_METRIC_DEFINITIONS[joint_metric],
               "fingers": [{"name": n, "tension": float(eq.tension), "converged": bool(eq.converged),
@@ -293,7 +294,7 @@ def analyze(design: str, tension: Optional[float], contacts: Optional[str], is_s
 
         _out_dir(out)
         (out / "analysis.json").write_text(json.dumps(record, indent=1))
-        paths = plot_analysis(model, eqs, ellipsoids, grasp, out / "analysis.png")
+        paths = plot_analysis(model, eqs, ellipsoids, grasp, out / "analysis.png", solids)
         title = (f"scene {header['scene']}, step {header['step'] + 1} of the closing" if is_scene else design)
         paths += write_report(out, _analysis_report(title, float(tension if tension is not None else header["tension"]),
                                                     stiffness, joint_metric, eqs, ellipsoids, grasp, paths[0].name))
@@ -363,7 +364,8 @@ def _analysis_report(title: str, tension: float, stiffness: str, joint_metric: s
 
 def _analyze_scene(scene_name: str, tension, step_index, object_name, friction, no_rolling, contact_stiffness,
                    contact_model, object_position, stiffness):
-    """Close on the scene and analyse one converged step: (model, equilibria, analysis, header)."""
+    """Close on the scene and analyse one converged step: (model, equilibria, analysis, header,
+    the objects' (shape, pose) at that step)."""
     from ..analysis.grasp import analyze_step, step_equilibria
     from ..analysis.grasping import close_on
 
@@ -384,7 +386,8 @@ def _analyze_scene(scene_name: str, tension, step_index, object_name, friction, 
     eqs, _ = step_equilibria(solver, step)
     header = {"scene": scene.name or scene_name, "step": closing.steps.index(step), "steps": len(closing.steps),
               "tension": float(step.tension), "object": grasp.contacts[0].object}
-    return solver.problem.gripper, eqs, grasp, header
+    solids = tuple((obj.shape, pose) for obj, pose in zip(scene.objects, step.solid_poses))
+    return solver.problem.gripper, eqs, grasp, header, solids
 
 
 def achieved_text(target, achieved) -> str:

@@ -446,10 +446,11 @@ def equilibrium_view(model, equilibria: dict) -> GripperView:
     return gripper_view(model.chains, [equilibria[c.finger.name].tip_position for c in model.chains])
 
 
-def plot_analysis(model, equilibria: dict, ellipsoids: dict, grasp, path: Path) -> list[Path]:
-    """The gripper plane face-on with the fingers as solids and the shadows of their fingertip
-    angular stiffness (red) and manipulability (green) ellipsoids, at the fingertips, their
-    scales stated; and the grasp stiffness ellipse in the same plane."""
+def plot_analysis(model, equilibria: dict, ellipsoids: dict, grasp, path: Path, solids=()) -> list[Path]:
+    """The gripper plane face-on with the fingers as solids, the objects ``solids`` (``(shape,
+    pose)`` pairs), the contacts and their normals, and the shadows of the fingertip angular
+    stiffness (red) and manipulability (green) ellipsoids at the fingertips, their scales
+    stated; and the grasp stiffness ellipse in the same plane."""
     plt = _pyplot()
     view = equilibrium_view(model, equilibria)
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 5.2), constrained_layout=True)
@@ -458,6 +459,10 @@ def plot_analysis(model, equilibria: dict, ellipsoids: dict, grasp, path: Path) 
     ks, km = scale_for(stiff, 12.0), scale_for(manip, 12.0)
     draw_palm(ax, model.gripper.palm, view,
               _span(view, model.chains, [equilibria[c.finger.name].tip_position[None] for c in model.chains]))
+    for shape, pose in solids:
+        o = shape_outline(shape, pose, view) * 1e3
+        if len(o):
+            ax.fill(o[:, 0], o[:, 1], fc="#f2d7a0", ec="#a0783c", lw=1.0, zorder=1.5)
     for f, chain in enumerate(model.chains):
         name = chain.finger.name
         draw_finger(ax, chain, equilibria[name].q, view, finger_color(f), label=f"finger {name}")
@@ -465,6 +470,11 @@ def plot_analysis(model, equilibria: dict, ellipsoids: dict, grasp, path: Path) 
                               f"angular stiffness, {scale_text(ks, stiff[f].units)}" if f == 0 else None)
         draw_ellipsoid_shadow(ax, manip[f], view, km, "tab:green",
                               f"angular manipulability, {scale_text(km, manip[f].units)}" if f == 0 else None)
+    if len(grasp.contact_points):
+        p = view.project(grasp.contact_points) * 1e3
+        n = grasp.contact_normals @ view.basis.T * 8.0  # 8 mm long
+        ax.quiver(p[:, 0], p[:, 1], n[:, 0], n[:, 1], angles="xy", scale_units="xy", scale=1.0, color="k",
+                  width=0.004, zorder=25, label=f"{len(p)} contacts, normals (8 mm)")
     _label_axes(ax, view)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2)
     ax.set_title(f"fingertip ellipsoids at the fingertips (their shadows), {view.description}", fontsize=9)
