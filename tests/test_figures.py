@@ -401,3 +401,23 @@ def test_the_view_frames_are_right_handed(power_sweeps):
     # the 3D figure coordinates (across, -normal, up) are right-handed too: a unit cube keeps its volume sign
     e = plotting.view_coordinates(view, view.origin + np.eye(3)) - plotting.view_coordinates(view, view.origin)
     assert np.linalg.det(e) == pytest.approx(1e9, rel=1e-12)  # mm^3 per m^3
+
+
+def test_the_design_command_prints_target_and_achieved_in_mm(tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from softrigid.app.cli import main
+
+    target = tmp_path / "t.toml"
+    target.write_text('design = "paper_power"\nfinger = "left"\n[[targets]]\ntype = "fingertip_position"\n'
+                      "tension = 8.0\npoint = [-0.025, 0.090, 0.0]\n")
+    res = CliRunner().invoke(main, ["design", str(target), "--out", str(tmp_path / "out")])
+    assert res.exit_code == 0, res.output
+    line = [ln for ln in res.stdout.splitlines() if "target fingertip_position" in ln][0]
+    m = re.search(r"fingertip at \[(.*)\] mm at 8 N; achieved \[(.*)\] mm$", line)
+    assert m, line
+    assert np.allclose([float(v) for v in m.group(1).split(",")], [-25.0, 90.0, 0.0])
+    achieved = json.loads((tmp_path / "out" / "design.json").read_text())["targets"][0]["achieved"]  # m, SI
+    assert np.allclose([float(v) for v in m.group(2).split(",")], np.asarray(achieved) * 1e3, atol=0.005)  # 2 decimals
