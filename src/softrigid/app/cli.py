@@ -289,7 +289,6 @@ def analyze(design: str, tension: Optional[float], contacts: Optional[str], is_s
               **grasp.to_dict()}
     if out is not None:
         from .plotting import plot_analysis
-
         from .report import write_report
 
         _out_dir(out)
@@ -445,7 +444,6 @@ def grasp(scene: str, tension_max: Optional[float], travel_max: Optional[float],
         folder = _out_dir(out)
         (folder / "grasp.json").write_text(json.dumps(data, indent=1))
         from .plotting import plot_grasp
-
         from .report import write_report
 
         written = plot_grasp(model, result, folder)
