@@ -51,8 +51,8 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
     """Compute the Section III results, write figures, ``section3.json`` and ``report.md``;
     with ``table_one`` also the Table I predictions (``table1.json`` and a report section)."""
     from .report import write_report
-    from .plotting import (_label_axes, _pyplot, _span, closing_view, draw_ellipse, draw_ellipsoid_3d, draw_ellipsoid_shadow,
-                           draw_finger, draw_finger_3d, draw_palm, equal_3d, save, scale_for, scale_text,
+    from .plotting import (_pyplot, closing_view, draw_ellipse, draw_ellipsoid_3d, draw_ellipsoid_shadow, draw_finger,
+                           draw_finger_3d, draw_palm, equal_3d, horizontal_span, label_axes, save, scale_for, scale_text,
                            view_coordinates)
 
     plt = _pyplot()
@@ -95,7 +95,7 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
     for ax, (label, model, sweeps, drawn) in zip(axes, panels):
         view = closing_view(list(sweeps.values()))
         left = sweeps["left"]
-        span = _span(view, [left.chain], [left.tip_positions], margin=20.0)  # the left finger's side
+        span = horizontal_span(view, [left.chain], [left.tip_positions], margin=20.0)  # the left finger's side
         draw_palm(ax, model.gripper.palm, view, span)
         for k, (eq, stiff, manip) in enumerate(drawn):
             shade = 0.3 + 0.7 * k / max(len(drawn) - 1, 1)
@@ -106,7 +106,7 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
                                   label=f"angular manipulability, {scale_text(k_manip, manip.units)}" if first else None)
             draw_ellipsoid_shadow(ax, stiff, view, k_stiff, "tab:red", alpha=0.35,
                                   label=f"angular stiffness, {scale_text(k_stiff, stiff.units)}" if first else None)
-        _label_axes(ax, view)
+        label_axes(ax, view)
         ax.set_xlim(*span)
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=2)
         ax.set_title(f"{label}: left finger closing to {left.tensions[-1]:.3g} N, {view.description}\n"
@@ -185,7 +185,7 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
     above = view.from_above()
     top = fig.add_subplot(1, 2, 2)
     fig.get_layout_engine().set(wspace=0.12)
-    draw_palm(top, model.gripper.palm, above, _span(above, [chain], [tips_m]))
+    draw_palm(top, model.gripper.palm, above, horizontal_span(above, [chain], [tips_m]))
     for k, (eq, _) in enumerate(drawn):
         draw_finger(top, chain, eq.q, above, "tab:blue", 0.3 + 0.7 * k / (len(drawn) - 1),
                     label=f"{TWIST_TORQUES[k]:g} N*m", zorder=2 + k)

@@ -215,14 +215,17 @@ def draw_palm(ax, palm, view: GripperView, span_mm: tuple[float, float]) -> None
     ax.plot(span_mm, [0.0, 0.0], "-", color="0.45", lw=3, zorder=1, label="palm")
 
 
-def _label_axes(ax, view: GripperView) -> None:
+def label_axes(ax, view: GripperView) -> None:
+    """Equal scales, the view's axis labels and a light grid on a 2D axes."""
     ax.set_aspect("equal")
     ax.set_xlabel(view.across_label)
     ax.set_ylabel(view.up_label)
     ax.grid(alpha=0.3)
 
 
-def _span(view: GripperView, chains: Sequence[Chain], paths: Sequence[Array], margin: float = 12.0):
+def horizontal_span(view: GripperView, chains: Sequence[Chain], paths: Sequence[Array], margin: float = 12.0):
+    """(min, max) mm along ``across`` of the finger bases and fingertip paths (each (S, 3) m),
+    widened by ``margin`` mm."""
     pts = np.vstack([view.project(np.vstack([c.base[:3, 3][None], p])) for c, p in zip(chains, paths)]) * 1e3
     return float(pts[:, 0].min() - margin), float(pts[:, 0].max() + margin)
 
@@ -258,7 +261,8 @@ def draw_closing(ax, closing: Closing, color: Optional[str], view: GripperView, 
     fingertips' meeting point, in ``view`` (mm). Returns the meeting step or ``None``."""
     sweeps = closing.sweeps
     met = closing_meets(sweeps)
-    draw_palm(ax, closing.palm, view, _span(view, [s.chain for s in sweeps], [s.tip_positions for s in sweeps]))
+    draw_palm(ax, closing.palm, view,
+              horizontal_span(view, [s.chain for s in sweeps], [s.tip_positions for s in sweeps]))
     n = len(sweeps[0].tensions)
     steps = np.unique(np.linspace(0, n - 1, snapshots).round().astype(int))
     for f, sweep in enumerate(sweeps):
@@ -278,7 +282,7 @@ def draw_closing(ax, closing: Closing, color: Optional[str], view: GripperView, 
         ax.plot(pts[:, 0], pts[:, 1], "*", color="gold", mec="k", ms=12, zorder=11,
                 label=f"fingertips meet ({sweeps[0].tensions[met]:.3g} N)")
     ax.set_title(closing.label, fontsize=10)
-    _label_axes(ax, view)
+    label_axes(ax, view)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, framealpha=0.85)
     return met
 
@@ -458,7 +462,7 @@ def plot_analysis(model, equilibria: dict, ellipsoids: dict, grasp, path: Path, 
     manip = [ellipsoids[c.finger.name].manipulability_angular for c in model.chains]
     ks, km = scale_for(stiff, 12.0), scale_for(manip, 12.0)
     draw_palm(ax, model.gripper.palm, view,
-              _span(view, model.chains, [equilibria[c.finger.name].tip_position[None] for c in model.chains]))
+              horizontal_span(view, model.chains, [equilibria[c.finger.name].tip_position[None] for c in model.chains]))
     for shape, pose in solids:
         o = shape_outline(shape, pose, view) * 1e3
         if len(o):
@@ -475,7 +479,7 @@ def plot_analysis(model, equilibria: dict, ellipsoids: dict, grasp, path: Path, 
         n = grasp.contact_normals @ view.basis.T * 8.0  # 8 mm long
         ax.quiver(p[:, 0], p[:, 1], n[:, 0], n[:, 1], angles="xy", scale_units="xy", scale=1.0, color="k",
                   width=0.004, zorder=25, label=f"{len(p)} contacts, normals (8 mm)")
-    _label_axes(ax, view)
+    label_axes(ax, view)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2)
     ax.set_title(f"fingertip ellipsoids at the fingertips (their shadows), {view.description}", fontsize=9)
     k = view.shadow(grasp.grasp_stiffness[3:, 3:]) / 1e3
@@ -517,7 +521,7 @@ def plot_grasp(scene, grasp, folder: Path, snapshots: int = 3) -> list[str]:
     fig, axes = plt.subplots(1, len(picks), figsize=(4.4 * len(picks), 4.6), squeeze=False)
     biggest = max((c.normal_force for s in picks for c in s.contacts), default=0.0)
     scale = 0.02 / biggest if biggest > 0 else 0.0  # the largest force drawn 20 mm long
-    span = _span(view, chains, [np.stack([s.tip_positions[f] for s in good]) for f in range(len(chains))])
+    span = horizontal_span(view, chains, [np.stack([s.tip_positions[f] for s in good]) for f in range(len(chains))])
     for ax, s in zip(axes[0], picks):
         draw_palm(ax, scene.gripper.palm, view, span)
         for i, obj in enumerate(scene.objects):
@@ -530,7 +534,7 @@ def plot_grasp(scene, grasp, folder: Path, snapshots: int = 3) -> list[str]:
             p, n = view.project(np.array(c.point)) * 1e3, view.basis @ np.array(c.normal)
             ax.annotate("", xy=p + 1e3 * scale * c.normal_force * n, xytext=p, zorder=30,
                         arrowprops=dict(arrowstyle="->", color="crimson", lw=1.2))
-        _label_axes(ax, view)
+        label_axes(ax, view)
         ax.set_title(f"tension {s.tension:.3g} N, {len(s.contacts)} contacts", fontsize=9)
     fig.suptitle(f"{scene.name}: {view.description}; arrows: contact forces on the objects "
                  f"({biggest:.3g} N drawn 20 mm long)" if biggest else f"{scene.name}: {view.description}", fontsize=9)
