@@ -182,9 +182,10 @@ def close(design: str, tension_max: float, steps: int, finger: Optional[str], no
                 click.echo(f"  {t:11.4g}  {p[0]:11.3f}  {p[1]:11.3f}  {p[2]:11.3f}  {int(it):6d}{'' if c else '  NOT converged'}")
     if plot is not None:
         _out_dir(plot.parent)
-        from .plotting import plot_closing_comparison
+        from .plotting import Closing, closing_view, plot_closing_comparison
 
-        paths = plot_closing_comparison([(model.gripper.name or design, sweeps)], plot)
+        view = closing_view(sweeps, model.chains)  # the whole gripper's view, even for one finger
+        paths = plot_closing_comparison([Closing(model.gripper.name or design, sweeps, model.gripper.palm, view)], plot)
         click.echo(f"wrote {', '.join(map(str, paths))}", err=as_json)
     failures = [(s.chain.finger.name, s.first_failure()) for s in sweeps if not s.all_converged]
     for name, why in failures:
@@ -245,7 +246,7 @@ def validate(design: str) -> None:
 @click.option("--no-gravity", is_flag=True, help="Leave gravity out (a DESIGN only).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Write analysis.json and a figure into this folder.")
+              help="Write analysis.json, a figure, report.md and report.html into this folder.")
 def analyze(design: str, tension: Optional[float], contacts: Optional[str], is_scene: bool, step_index: int,
             object_name: Optional[str], friction: Optional[float], no_rolling: bool, contact_stiffness: float,
             contact_model: str, object_position, stiffness: Optional[str], joint_metric: str, no_gravity: bool,
@@ -259,8 +260,9 @@ def analyze(design: str, tension: Optional[float], contacts: Optional[str], is_s
         if contacts is not None or no_gravity:
             raise click.UsageError("--contacts and --no-gravity apply to a DESIGN, not to a --scene")
         stiffness = stiffness or "tension-held"
-        model, eqs, grasp, header = _analyze_scene(design, tension, step_index, object_name, friction, no_rolling,
-                                                   contact_stiffness, contact_model, object_position, stiffness)
+        model, eqs, grasp, header, solids = _analyze_scene(design, tension, step_index, object_name, friction,
+                                                           no_rolling, contact_stiffness, contact_model,
+                                                           object_position, stiffness)
         ellipsoids = {name: fingertip_ellipsoids(eq, stiffness, joint_metric) for name, eq in eqs.items()}
     else:
         if step_index != -1 or object_name is not None or friction is not None or no_rolling:
@@ -278,7 +280,7 @@ def analyze(design: str, tension: Optional[float], contacts: Optional[str], is_s
         ellipsoids = {name: fingertip_ellipsoids(eq, stiffness, joint_metric) for name, eq in eqs.items()}
         grasp = analyze_grasp(model, eqs, parse_contacts(contacts or "fingertips", model), contact_stiffness,
                               contact_model, object_position or None, stiffness)
-        header = {}
+        header, solids = {}, ()
     record = {**header, "stiffness_model": stiffness, "joint_metric": joint_metric,
               "joint_metric_definition": JOINT_METRIC_DEFINITIONS[joint_metric],
               "fingers": [{"name": n, "tension": float(eq.tension), "converged": bool(eq.converged),
@@ -287,10 +289,14 @@ def analyze(design: str, tension: Optional[float], contacts: Optional[str], is_s
               **grasp.to_dict()}
     if out is not None:
         from .plotting import plot_analysis
+        from .report import write_report
 
         _out_dir(out)
         (out / "analysis.json").write_text(json.dumps(record, indent=1))
-        paths = plot_analysis(model, eqs, ellipsoids, grasp, out / "analysis.png")
+        paths = plot_analysis(model, eqs, ellipsoids, grasp, out / "analysis.png", solids)
+        title = (f"scene {header['scene']}, step {header['step'] + 1} of the closing" if is_scene else design)
+        paths += write_report(out, _analysis_report(title, float(tension if tension is not None else header["tension"]),
+                                                    stiffness, joint_metric, eqs, ellipsoids, grasp, paths[0].name))
         click.echo(f"wrote {out / 'analysis.json'}, {', '.join(map(str, paths))}", err=as_json)
     if as_json:
         click.echo(json.dumps(record))
@@ -329,9 +335,36 @@ def analyze(design: str, tension: Optional[float], contacts: Optional[str], is_s
             click.echo("    " + " ".join(f"{v:11.4g}" for v in row))
 
 
+def _analysis_report(title: str, tension: float, stiffness: str, joint_metric: str, eqs, ellipsoids, grasp,
+                     figure: str) -> str:
+    """The Markdown report of ``analyze --out``: the figure, the fingertip ellipsoids and the grasp."""
+    from ..analysis.ellipsoids import JOINT_METRIC_DEFINITIONS
+    from ..analysis.grasp import stiffness_ellipse
+
+    lines = [f"# Analysis: {title} at {tension:.4g} N", "",
+             f"Stiffness model `{stiffness}`; joint metric `{joint_metric}` ({JOINT_METRIC_DEFINITIONS[joint_metric]}). "
+             "Palm frame, SI units unless stated.", "", f"![analysis]({figure})", "",
+             "| finger | fingertip (mm) | ellipsoid | semi-axes | units |", "|---|---|---|---|---|"]
+    for n, e in ellipsoids.items():
+        tip = ", ".join(f"{v:.2f}" for v in eqs[n].tip_position * 1e3)
+        for key, ell in e.all().items():
+            axes = ", ".join("inf" if not np.isfinite(a) else f"{a:.4g}" for a in ell.semi_axes)
+            lines.append(f"| {n} | {tip} | {key} | {axes} | {ell.units} |")
+    k, _ = stiffness_ellipse(grasp.grasp_stiffness)
+    ku, _ = stiffness_ellipse(grasp.grasp_stiffness_underactuated)
+    lines += ["", "| grasp | value |", "|---|---|",
+              f"| contacts | {len(grasp.contacts)} {grasp.contact_model} |",
+              f"| sigma_min(G) | {grasp.min_singular_value:.4g} |",
+              f"| isotropy | {grasp.isotropy:.4g} |",
+              f"| in-plane grasp stiffness (N/m) | {k[0]:.4g}, {k[1]:.4g} |",
+              f"| with the motor locked (N/m) | {ku[0]:.4g}, {ku[1]:.4g} |", ""]
+    return "\n".join(lines)
+
+
 def _analyze_scene(scene_name: str, tension, step_index, object_name, friction, no_rolling, contact_stiffness,
                    contact_model, object_position, stiffness):
-    """Close on the scene and analyse one converged step: (model, equilibria, analysis, header)."""
+    """Close on the scene and analyse one converged step: (model, equilibria, analysis, header,
+    the objects' (shape, pose) at that step)."""
     from ..analysis.grasp import analyze_step, step_equilibria
     from ..analysis.grasping import close_on
 
@@ -352,7 +385,20 @@ def _analyze_scene(scene_name: str, tension, step_index, object_name, friction, 
     eqs, _ = step_equilibria(solver, step)
     header = {"scene": scene.name or scene_name, "step": closing.steps.index(step), "steps": len(closing.steps),
               "tension": float(step.tension), "object": grasp.contacts[0].object}
-    return solver.problem.gripper, eqs, grasp, header
+    solids = tuple((obj.shape, pose) for obj, pose in zip(scene.objects, step.solid_poses))
+    return solver.problem.gripper, eqs, grasp, header, solids
+
+
+def achieved_text(target, achieved) -> str:
+    """What a design target achieved (SI), in the unit of the target's description:
+    ``[-43.53, 9.53, 52.7] mm`` beside ``fingertip at [-25.0, 12.0, 60.0] mm``."""
+    if achieved is None:
+        return "nothing (the solve failed)"
+    scale, unit = target.display_unit
+    value = np.asarray(achieved, dtype=float) * scale
+    digits = 2 if unit == "mm" else 5
+    shown = round(float(value), digits) if value.ndim == 0 else np.round(value, digits).tolist()
+    return f"{shown} {unit}".rstrip()
 
 
 def _catalogue(path: Optional[Path]):
@@ -385,7 +431,7 @@ def _contact_line(c) -> str:
 @click.option("--friction", type=float, default=None, help="Coulomb coefficient; default the scene's.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Write grasp.json, the figures and report.md here.")
+              help="Write grasp.json, the figures, report.md and report.html here.")
 def grasp(scene: str, tension_max: Optional[float], travel_max: Optional[float], steps: Optional[int],
           friction: Optional[float], as_json: bool, out: Optional[Path]) -> None:
     """Close the gripper of SCENE on its objects, with contact, friction and the differential."""
@@ -398,10 +444,11 @@ def grasp(scene: str, tension_max: Optional[float], travel_max: Optional[float],
         folder = _out_dir(out)
         (folder / "grasp.json").write_text(json.dumps(data, indent=1))
         from .plotting import plot_grasp
+        from .report import write_report
 
         written = plot_grasp(model, result, folder)
-        (folder / "report.md").write_text(_grasp_report(model, result))
-        written = ["grasp.json", *written, "report.md"]
+        reports = write_report(folder, _grasp_report(model, result, written))
+        written = ["grasp.json", *written, *(p.name for p in reports)]
     if as_json:
         click.echo(json.dumps(data))
     else:
@@ -424,10 +471,12 @@ def grasp(scene: str, tension_max: Optional[float], travel_max: Optional[float],
         sys.exit(EXIT_NO_EQUILIBRIUM)
 
 
-def _grasp_report(model, result) -> str:
+def _grasp_report(model, result, figures=()) -> str:
     lines = [f"# Grasp: {model.name}", "", model.description or "", "",
              f"{len(result.steps)} steps, {result.control} control; "
-             f"{'all converged' if result.converged else 'stopped: ' + result.steps[-1].message}.", "",
+             f"{'all converged' if result.converged else 'stopped: ' + result.steps[-1].message}.", ""]
+    lines += [f"![{Path(f).stem}]({f})" for f in figures if str(f).endswith(".png")]
+    lines += ["",
              "| tension (N) | " + " | ".join(f"{n} travel (mm)" for n in result.finger_names) +
              " | contacts | total normal force (N) | penetration (um) |",
              "|---|" + "---|" * len(result.finger_names) + "---|---|---|"]
@@ -453,7 +502,7 @@ def _grasp_report(model, result) -> str:
 @click.option("--max-force", type=float, default=500.0, show_default=True, help="Stop the search here (N).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Write resist.json and report.md here.")
+              help="Write resist.json, a figure, report.md and report.html here.")
 def resist(scene: str, direction, hold: str, object_name: Optional[str], friction: Optional[float],
            force_step: float, max_force: float, as_json: bool, out: Optional[Path]) -> None:
     """Close on SCENE, then raise a force on the object along a direction until the grasp fails."""
@@ -468,12 +517,16 @@ def resist(scene: str, direction, hold: str, object_name: Optional[str], frictio
     if out is not None:
         folder = _out_dir(out)
         (folder / "resist.json").write_text(json.dumps(data, indent=1))
+        from .plotting import plot_resist
+        from .report import write_report
+
+        figures = plot_resist(model, result, folder / "resist.png")
         rows = "\n".join(f"| {h['force']:.4g} | " + ", ".join(f"{1e3 * v:.4f}" for v in h["object_displacement"]) + " |"
                          for h in result.history)
-        (folder / "report.md").write_text(
-            f"# Resistance: {model.name}\n\nDirection {list(result.direction)}, motor held by {hold}: largest force "
-            f"{result.max_force:.4g} N, failure: {result.failure}.\n\n| force (N) | object displacement (mm) |\n"
-            f"|---|---|\n{rows}\n")
+        write_report(folder,
+                     f"# Resistance: {model.name}\n\nDirection {list(result.direction)}, motor held by {hold}: largest force "
+                     f"{result.max_force:.4g} N, failure: {result.failure}.\n\n![resist]({figures[0].name})\n\n"
+                     f"| force (N) | object displacement (mm) |\n|---|---|\n{rows}\n")
     if as_json:
         click.echo(json.dumps(data))
     else:
@@ -540,8 +593,8 @@ def design(target: str, catalogue: Optional[Path], out: Optional[Path], vary: tu
     for f in record.get("fields", []):
         click.echo(f"  field {f['field']} = {f['value']:.6g} (continuous optimum {f['continuous']:.6g}, "
                    f"base design {f['start']:.6g})")
-    for t in record["targets"]:
-        click.echo(f"  target {t['type']}: {t['description']}; achieved {np.round(np.asarray(t['achieved'], dtype=float), 5).tolist()}")
+    for target, t in zip(problem.targets, record["targets"]):
+        click.echo(f"  target {t['type']}: {t['description']}; achieved {achieved_text(target, t['achieved'])}")
 
 
 @main.command("calibrate")
