@@ -42,11 +42,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import DesignError
-from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Shape, Sphere, bounding_radius, distance
+from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Proximity, Shape, Sphere, bounding_radius, distance
+from ..geometry._points import point_gap, primitive
 from ..mechanics import driver
 from ..mechanics.chain import Chain, Frame
 from ..mechanics.kinematics import KinematicState, forward
 from ..mechanics.statics import SolverOptions, Wrench, _evaluator, _scale, tendon_length
+from ._polish import POINT_RADIUS, polish_line
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -166,6 +168,7 @@ class _Candidate:
     local_a: Array  # (3,) the same material points, in the attachment frames
     local_b: Array
     normal: Array  # (3,) the normal at the start of the step
+    gap: float = float("nan")  # m, at detection: the contact's own (line ends, and overlapping pairs) or the pair's
 
 
 @dataclass(frozen=True)
@@ -197,9 +200,9 @@ class ContactRecord:
 
 def _tangents(n: Array) -> Array:
     helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    t1 = np.cross(n, helper)
+    t1 = _cross(n, helper)
     t1 /= np.linalg.norm(t1)
-    return np.stack([t1, np.cross(n, t1)])
+    return np.stack([t1, _cross(n, t1)])
 
 
 class _LazyGeometry(dict):
@@ -209,6 +212,7 @@ class _LazyGeometry(dict):
         super().__init__()
         self.bodies = {id(b): b for b in problem.fingers + problem.solid_bodies}
         self.problem, self.states, self.solids = problem, states, solids
+        self.pairs: dict = {}  # (id(a), id(b)) -> the pair's distance
 
     def __missing__(self, key):
         body = self.bodies[key]
@@ -216,6 +220,17 @@ class _LazyGeometry(dict):
         state = self.states[body.finger] if body.finger >= 0 else None
         value = self[key] = _body_geometry(body, chain, state, self.solids)
         return value
+
+    def contact(self, cand: "_Candidate"):
+        """:func:`_contact` of a candidate; the pair's distance computed once for both ends
+        of a line contact."""
+        sa, ga = self[id(cand.a)]
+        sb, gb = self[id(cand.b)]
+        key = (id(cand.a), id(cand.b))
+        prox = self.pairs.get(key)
+        if prox is None:
+            prox = self.pairs[key] = distance(sa, ga, sb, gb)
+        return _contact(sa, ga, sb, gb, cand.side, prox)
 
 
 class ContactProblem:
@@ -345,15 +360,19 @@ class ContactProblem:
             if prox.gap > margin:
                 continue
             if _line_contact(sa, ga, sb, gb, prox):
-                found += [self._candidate(a, b, side, _contact(sa, ga, sb, gb, side), states, solids) for side in (-1, 1)]
+                found += [self._candidate(a, b, side, _contact(sa, ga, sb, gb, side, prox), states, solids)
+                          for side in (-1, 1)]
             else:
-                found.append(self._candidate(a, b, 0, prox, states, solids))
+                # an overlapping pair carries the contact's own gap (what the overlap check reads)
+                gap = prox.gap if prox.gap > 0.0 else _contact(sa, ga, sb, gb, 0, prox).gap
+                found.append(self._candidate(a, b, 0, prox, states, solids, gap))
         return found
 
-    def _candidate(self, a, b, side, prox, states, solids) -> _Candidate:
+    def _candidate(self, a, b, side, prox, states, solids, gap=None) -> _Candidate:
         ga, gb = self._attachment(a, states, solids), self._attachment(b, states, solids)
         return _Candidate(a, b, side, _tangents(prox.normal), prox.point_a.copy(), prox.point_b.copy(),
-                          _local(ga, prox.point_a), _local(gb, prox.point_b), prox.normal.copy())
+                          _local(ga, prox.point_a), _local(gb, prox.point_b), prox.normal.copy(),
+                          float(prox.gap if gap is None else gap))
 
     # ------------------------------------------------------------------ residual
     def _point_jacobian(self, body: _Body, point: Array, states, poses) -> tuple[slice, Array]:
@@ -364,12 +383,17 @@ class ContactProblem:
             k = self.free.index(body.solid)
             j = np.zeros((3, 4))
             j[:, :3] = np.eye(3)
-            j[:, 3] = np.cross(self.axis, point - poses[body.solid][:3, 3])
+            j[:, 3] = _cross(self.axis, point - poses[body.solid][:3, 3])
             return slice(self.n_q + 4 * k, self.n_q + 4 * k + 4), j
         state = states[body.finger]
-        tip = state.element_tips[body.element]
-        local = _local(tip, point)
-        jac = state.point_jacobian(Frame(body.element), local)
+        # v + w x p of every column of the element's spatial Jacobian (KinematicState.point_jacobian)
+        spatial = state.spatial_jacobian(Frame(body.element))
+        w, v = spatial[:3], spatial[3:]
+        p0, p1, p2 = float(point[0]), float(point[1]), float(point[2])
+        jac = np.empty_like(v)
+        jac[0] = v[0] - (p1 * w[2] - p2 * w[1])
+        jac[1] = v[1] - (p2 * w[0] - p0 * w[2])
+        jac[2] = v[2] - (p0 * w[1] - p1 * w[0])
         f = body.finger
         return slice(self.q_start[f], self.q_start[f + 1]), jac
 
@@ -403,7 +427,7 @@ class ContactProblem:
             row = base + 3 * c
             sa, ga = geo[id(cand.a)]
             sb, gb = geo[id(cand.b)]
-            prox = _contact(sa, ga, sb, gb, cand.side)
+            prox = geo.contact(cand)
             n = prox.normal
             if n @ cand.normal < 0.5:  # the bodies passed through each other in a trial step
                 raise FloatingPointError("a contact normal turned by more than 60 degrees in one step")
@@ -426,7 +450,7 @@ class ContactProblem:
                         k = self.free.index(body.solid)
                         arm = point - poses[body.solid][:3, 3]
                         # the moment arm turns with the solid: d(axis . (arm x F))/dphi
-                        a[cols.start + 3, cols.start + 3] += sign * self.axis @ np.cross(np.cross(self.axis, arm), force_b)
+                        a[cols.start + 3, cols.start + 3] += sign * self.axis @ _cross(_cross(self.axis, arm), force_b)
                 else:
                     f = body.finger
                     tip = states[f].element_tips[body.element]
@@ -496,9 +520,9 @@ class ContactProblem:
             load = s.mass * self.gravity + external[i]
             arm = com - g[:3, 3]
             r[cols.start:cols.start + 3] += load
-            r[cols.start + 3] += self.axis @ np.cross(arm, load)
+            r[cols.start + 3] += self.axis @ _cross(arm, load)
             r[cols.start + 3] += self.external_moment_from[i] + lam * (self.external_moment[i] - self.external_moment_from[i])
-            a[cols.start + 3, cols.start + 3] += self.axis @ np.cross(np.cross(self.axis, arm), load)
+            a[cols.start + 3, cols.start + 3] += self.axis @ _cross(_cross(self.axis, arm), load)
 
     def _angular_jacobian(self, body: _Body, states) -> tuple[slice, Array]:
         """Columns of ``x`` and the (3, k) Jacobian of the body's angular velocity."""
@@ -524,7 +548,7 @@ class ContactProblem:
         if rho is None:
             return
         n = prox.normal
-        t = np.cross(ga[:3, 2], n)
+        t = _cross(ga[:3, 2], n)
         if np.linalg.norm(t) < 1e-9:
             return
         t /= np.linalg.norm(t)
@@ -549,13 +573,13 @@ class ContactProblem:
         (cols_a, ja), (cols_b, jb) = jac_a, jac_b
         wcols_a, wa = self._angular_jacobian(cand.a, states)
         wcols_b, wb = self._angular_jacobian(cand.b, states)
-        nt = np.cross(n, t)
+        nt = _cross(n, t)
         ds[cols_b] += t @ jb
         ds[cols_a] -= t @ ja
         ds[wcols_b] += rho * (nt @ wb)
         ds[wcols_a] -= rho * (nt @ wa)
         for body, sign in ((cand.a, -1.0), (cand.b, 1.0)):
-            moment = np.cross(t, sign * force_b)  # d(moment)/ds of the force on this body
+            moment = _cross(t, sign * force_b)  # d(moment)/ds of the force on this body
             wcols, w = self._angular_jacobian(body, states)
             if w.shape[1]:
                 a[wcols] += np.outer(w.T @ moment, ds)
@@ -578,13 +602,13 @@ class ContactProblem:
         return np.concatenate(parts)
 
 
-_POINT = Sphere(1e-9)
+_POINT = Sphere(POINT_RADIUS)
 
 
 def _radius_along(shape, pose, point, z_a, normal) -> Optional[float]:
     """Radius of curvature (m) of ``shape``'s surface at ``point`` along the tangent
     ``z_a x normal``; None where it is flat (a face) or not known."""
-    t = np.cross(z_a, normal)
+    t = _cross(z_a, normal)
     if np.linalg.norm(t) < 1e-12:
         return None
     t /= np.linalg.norm(t)
@@ -624,23 +648,23 @@ def _line_contact(sa, ga, sb, gb, prox) -> bool:
     z = ga[:3, 2]
     mid = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z
     # within a tilt of 1 mrad across the width (each end then gets its own exact gap)
-    return all(abs(distance(_POINT, _at(mid + s * h * z), sb, gb).gap - prox.gap) <= 1e-3 * h for s in (-1.0, 1.0))
+    return all(abs(_point_distance(mid + s * h * z, sb, gb).gap - prox.gap) <= 1e-3 * h for s in (-1.0, 1.0))
 
 
-def _contact(sa, ga, sb, gb, side: int):
+def _contact(sa, ga, sb, gb, side: int, prox=None):
     """Gap, witness points and normal of one contact: the closest points (``side = 0``) or
     one end of a line contact across a's width (``side = -1, +1``): the closest points
     moved to that edge of a, with b's own closest point and normal to it. The line's
     ends follow the closest points along a's length: no switching between corners and
-    faces as a phalanx rolls on an object."""
-    prox = distance(sa, ga, sb, gb)
+    faces as a phalanx rolls on an object. ``prox``: the pair's :func:`distance`, if known."""
+    prox = distance(sa, ga, sb, gb) if prox is None else prox
     if side == 0 and not isinstance(sa, Box):
         return prox
     z = ga[:3, 2]
     point = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z + side * _half_width(sa) * z
     if isinstance(sa, Box):
         point = _polish(sa, ga, sb, gb, point, prox.normal)
-    edge = distance(_POINT, _at(point), sb, gb)
+    edge = _point_distance(point, sb, gb)
     if side == 0 and edge.gap > prox.gap + 1e-9:  # the polish left the closest point: keep the library's
         return prox
     normal = edge.normal
@@ -660,7 +684,7 @@ def _contact(sa, ga, sb, gb, side: int):
     return type(prox)(edge.gap, point, edge.point_b, normal)
 
 
-def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4):
+def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4, compiled: bool = True):
     """The point of ``box``'s surface nearest to ``sb`` along the face through ``point``.
 
     The library's witness point on a flat face is fixed only to ~1e-5 m near contact
@@ -669,11 +693,17 @@ def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4):
     the face, so that contact forces act at the right place."""
     rot, origin = ga[:3, :3], ga[:3, 3]
     half = 0.5 * np.asarray(box.size)
-    t_local = rot.T @ np.cross(ga[:3, 2], normal)
+    t_local = rot.T @ _cross(ga[:3, 2], normal)
     if np.linalg.norm(t_local) < 1e-9:
         return point
     t_local /= np.linalg.norm(t_local)
     local = rot.T @ (point - origin)
+    kind, dims = primitive(sb)
+    if compiled and kind >= 0:  # the same loop, compiled
+        out = np.empty(3)
+        polish_line(kind, dims, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]),
+                    np.ascontiguousarray(rot), np.ascontiguousarray(origin), half, t_local, local, iterations, out)
+        return out
 
     def gap(s):
         p = np.clip(local + s * t_local, -half, half)
@@ -696,11 +726,30 @@ def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4):
     return rot @ np.clip(local + s * t_local, -half, half) + origin
 
 
+def _point_distance(p: Array, sb, gb):
+    """``distance(_POINT, _at(p), sb, gb)``: the probe ball at ``p`` (3,) against ``sb`` at
+    ``gb``; compiled for the primitives."""
+    kind, dims = primitive(sb)
+    if kind < 0:
+        return distance(_POINT, _at(p), sb, gb)
+    point_b, normal = np.empty(3), np.empty(3)
+    gap = point_gap(kind, dims, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]),
+                    np.ascontiguousarray(p, dtype=float), POINT_RADIUS, point_b, normal)
+    return Proximity(float(gap), p + POINT_RADIUS * normal, point_b, normal)
+
+
 def _at(p: Array) -> Array:
     g = np.eye(4)
     g[:3, 3] = p
     return g
 
+
+
+def _cross(a, b) -> Array:
+    """``a x b`` of two (3,) vectors (numpy's cross costs ~10 us a call at this size)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def _local(g: Array, p: Array) -> Array:
@@ -769,6 +818,7 @@ class ContactSolver:
         self.finger_tensions = np.zeros(len(p.chains))
         self.problem.tension_from = np.zeros(len(p.chains))
         self.problem.external_from = np.zeros((len(p.solids), 3))
+        self._detected = None  # (state signature, candidates) found at the end of the last step
 
     def hold(self, held: bool, names: Optional[Sequence[str]] = None) -> None:
         """Hold the named solids in place (``held=True``, as a hand placing an object for
@@ -852,10 +902,13 @@ class ContactSolver:
         ok = False
         x = None
         what = (f"travel {1e3 * p.travel:.4g} mm" if p.position else f"tension {float(np.max(p.tensions)):.4g} N")
-        for _ in range(o.max_rounds):
+        for round_ in range(o.max_rounds):
             p.candidates = []
-            start = np.concatenate(self.q + [np.zeros(p.n_u)])
-            p.candidates = p.detect(start, margin)
+            if round_ == 0 and self._detected is not None and self._detected[0] == self._signature():
+                p.candidates = self._detected[1]  # found at the end of the last step, at this state
+            else:
+                p.candidates = p.detect(np.concatenate(self.q + [np.zeros(p.n_u)]), margin)
+            self._detected = None
             x = self._x(p.candidates)
             lam, its, steps, status, cause, r, a = driver.drive_batch(
                 driver.drive, p.evaluate, driver.lapack_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
@@ -866,8 +919,11 @@ class ContactSolver:
             if p.position and x[-1] < 0.0:
                 ok, message = False, f"the tendons would go slack (tension {x[-1]:.4g} N) at {what}"
                 break
-            worst = self._overlap(x)
+            # the bodies at the solution: overlaps the candidates missed, and the next step's candidates
+            found = p.detect(x, o.margin)
+            worst = self._overlap(found)
             if worst >= -1e-6:
+                after = (x, found)
                 break
             margin *= 2.0  # something the candidates missed closed in the step: look wider
         else:
@@ -882,25 +938,27 @@ class ContactSolver:
             return self._result(last, False, message, record=False)
         if p.position:
             p.tensions = np.full(len(p.chains), x[-1])
-        return self._result(x, True, "", record=True)
+        result = self._result(x, True, "", record=True)
+        self._detected = (self._signature(), after[1])
+        return result
 
-    def _overlap(self, x: Array) -> float:
-        """The most negative gap at ``x`` over every body pair (0 if none overlaps)."""
+    def _signature(self) -> tuple:
+        """What the candidates found at a state depend on: the fingers' q, the solids' poses
+        and which of them are fixed (bytes, compared exactly)."""
         p = self.problem
-        found = p.detect(x, 0.0)
-        qs, u, _ = p.split(np.concatenate([x[:p.n_q + p.n_u], np.zeros(0)]))
-        states = [forward(c, q) for c, q in zip(p.chains, qs)]
-        solids = p.with_poses(p.solid_poses(u))
-        geo = p._geometry(states, solids)
+        return (tuple(q.tobytes() for q in self.q), tuple(g.tobytes() for g in p.start_poses),
+                tuple(s.fixed for s in p.solids), p.options.margin)
+
+    def _overlap(self, found: Sequence[_Candidate]) -> float:
+        """The most negative gap over the pairs ``found`` at a solved state (0 if none
+        overlaps), but for the step's own candidates within the compliance's 1e-6 m."""
+        p = self.problem
         worst = 0.0
         keys = {_key(c) for c in p.candidates}
         for c in found:
-            sa, ga = geo[id(c.a)]
-            sb, gb = geo[id(c.b)]
-            prox = _contact(sa, ga, sb, gb, c.side)
-            if _key(c) in keys and prox.gap >= -1e-6:
+            if c.gap > 0.0 or (_key(c) in keys and c.gap >= -1e-6):
                 continue
-            worst = min(worst, prox.gap)
+            worst = min(worst, c.gap)
         return worst
 
     def _result(self, x: Array, converged: bool, message: str, record: bool) -> StepResult:
@@ -915,9 +973,7 @@ class ContactSolver:
         names = [c.finger.name for c in p.chains]
         for c, cand in enumerate(p.candidates if record else []):
             lam_n, lam_t = float(mult[c, 0]), mult[c, 1:]
-            sa, ga = geo[id(cand.a)]
-            sb, gb = geo[id(cand.b)]
-            prox = _contact(sa, ga, sb, gb, cand.side)
+            prox = geo.contact(cand)
             worst = min(worst, prox.gap)
             if lam_n <= 1e-9:
                 continue
