@@ -45,6 +45,7 @@ from ..errors import DesignError
 from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Proximity, Shape, Sphere, bounding_radius, distance
 from ..geometry._points import point_gap, primitive
 from ..mechanics import driver
+from ..se3 import lie
 from ..mechanics.chain import Chain, Frame
 from ..mechanics.kinematics import KinematicState, forward
 from ..mechanics.statics import SolverOptions, Wrench, _evaluator, _scale, tendon_length
@@ -149,7 +150,8 @@ def _body_geometry(body: _Body, chain: Optional[Chain], state: Optional[Kinemati
     thickness, width = _joint_section(chain, e)
     # the piece's section swept along its chord: a box between its end sections, on the
     # mid-section frame (the arc's sag, l^2 kappa / 8, is within the section's rounding)
-    poses, _ = state.section(e, np.array([0.0, 0.5, 1.0]) * chain.lengths[e])
+    # the section poses of KinematicState.section, without its Jacobians
+    poses = state.element_bases[e][None] @ lie.exp(state.twists[e][None], np.array([0.0, 0.5, 1.0]) * chain.lengths[e])
     chord = float(np.linalg.norm(poses[2, :3, 3] - poses[0, :3, 3]))
     centre = poses[1].copy()
     centre[:3, 3] = 0.5 * (poses[0, :3, 3] + poses[2, :3, 3])

@@ -169,11 +169,9 @@ def drive(evaluate, linsolve, data, member, x, scale, settings, r, a):
                 if n_try <= reference * (1 - 1e-4 * alpha) + tol:
                     break
                 alpha *= 0.5
-            for i in range(n):
-                xn[i] = x_try[i]
-                r[i] = r_try[i]
-                for j in range(n):
-                    a[i, j] = a_try[i, j]
+            xn[:] = x_try  # slice copies: one call each when interpreted, loops when compiled
+            r[:] = r_try
+            a[:, :] = a_try
             norm = n_try
             history[k % history.shape[0]] = norm
             k += 1
