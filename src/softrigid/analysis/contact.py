@@ -337,6 +337,18 @@ class ContactProblem:
             radius = self._radii[key] = extent
         return states[body.finger].element_tips[body.element][:3, 3], radius
 
+    def _bound(self, body: _Body, solids, point: Array) -> float:
+        """Signed distance (m) of ``point`` (3,) to a solid that is a primitive; -inf otherwise."""
+        if body.kind != "solid":
+            return -np.inf
+        solid = solids[body.solid]
+        kind, dims = primitive(solid.shape)
+        if kind < 0:
+            return -np.inf
+        pose = solid.pose
+        return float(point_gap(kind, dims, np.ascontiguousarray(pose[:3, :3]), np.ascontiguousarray(pose[:3, 3]),
+                               np.ascontiguousarray(point, dtype=float), 0.0, np.empty(3), np.empty(3)))
+
     def _attachment(self, body: _Body, states, solids) -> Array:
         if body.kind == "solid":
             return solids[body.solid].pose
@@ -355,6 +367,10 @@ class ContactProblem:
             ca, ra = self._sphere(a, states, solids)
             cb, rb = self._sphere(b, states, solids)
             if np.linalg.norm(ca - cb) > ra + rb + margin + 1e-9:
+                continue
+            # then the distance of the other sphere's centre to a primitive solid, less its radius
+            # (a lower bound of the gap: the distance to a convex set is 1-Lipschitz)
+            if self._bound(b, solids, ca) - ra > margin + 1e-9 or self._bound(a, solids, cb) - rb > margin + 1e-9:
                 continue
             sa, ga = geo[id(a)]
             sb, gb = geo[id(b)]
