@@ -49,7 +49,7 @@ from ..se3 import lie
 from ..mechanics.chain import Chain, Frame
 from ..mechanics.kinematics import KinematicState, forward
 from ..mechanics.statics import SolverOptions, Wrench, _evaluator, _scale, tendon_length
-from ._polish import POINT_RADIUS, polish_line
+from ._kernels import POINT_RADIUS, gauss_solve, polish_line
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -929,7 +929,7 @@ class ContactSolver:
             self._detected = None
             x = self._x(p.candidates)
             lam, its, steps, status, cause, r, a = driver.drive_batch(
-                driver.drive, p.evaluate, driver.lapack_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
+                driver.drive, p.evaluate, gauss_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
             ok = bool(status[0] == driver.STATUS_CONVERGED)
             if not ok:
                 message = driver.status_message(status, cause, lam, o.solver.settings, what)

@@ -1,4 +1,10 @@
-"""Compiled (numba) witness-point polish of a phalanx face on a primitive.
+"""Compiled (numba) kernels of the contact solver.
+
+:func:`gauss_solve` is :func:`softrigid.mechanics.driver.gauss_solve` compiled: the Newton
+systems of a grasp (~100 unknowns) are solved on one thread. LAPACK through numpy costs
+about as much per call at this size when it runs on one thread, but OpenBLAS's threads
+make each call wait for a free core on a loaded machine (17 ms instead of 0.1 ms per solve
+measured on 2 shared cores), and their summation order depends on the thread count.
 
 :func:`polish_line` is the loop of :func:`softrigid.analysis.contact._polish` (Newton steps
 with central-difference slope and curvature on the point gap along the face), with the
@@ -12,6 +18,9 @@ import numpy as np
 from numba import njit
 
 from ..geometry._points import point_gap
+from ..mechanics import driver
+
+gauss_solve = njit(cache=True)(driver.gauss_solve)
 
 POINT_RADIUS = 1e-9  # the radius of the probe ball of contact._POINT (m)
 
