@@ -1,0 +1,139 @@
+"""The compiled parts of the contact solver against the interpreted code they replace
+(issue 9, speed): point gaps, the face polish, the linear solve, contact detection with
+its culling bounds and its reuse from one step to the next.
+
+Each compiled kernel runs the same formulas as an interpreted one that the other contact
+tests check against independent references (tests/test_geometry.py: brute force;
+tests/test_contact.py: the SLSQP energy minimum); here they must agree to round-off.
+"""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from softrigid.analysis import contact as C
+from softrigid.analysis._kernels import POINT_RADIUS, gauss_solve
+from softrigid.analysis.grasping import close_on, solver_for
+from softrigid.geometry import Box, Capsule, Cylinder, Sphere, distance
+from softrigid.geometry._points import point_gap, primitive
+from softrigid.io.scene import load_scene
+
+SHAPES = [Sphere(0.02), Box((0.03, 0.02, 0.05)), Cylinder(0.0425, 0.1), Capsule(0.01, 0.04)]
+
+
+def _pose(rng):
+    g = np.eye(4)
+    g[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+    g[:3, 3] = rng.uniform(-0.02, 0.02, 3)
+    return g
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)
+def test_point_gap_equals_the_interpreted_closed_forms(shape):
+    """Points inside and outside: gap, b's witness point and the normal as distance() of a
+    small ball (the same closed forms in numpy); round-off only, 1e-12 m and 1e-9 on
+    the unit normal (far below the 1e-9 m the contact solver resolves)."""
+    rng = np.random.default_rng(1)
+    kind, dims = primitive(shape)
+    for _ in range(200):
+        g = _pose(rng)
+        c = g[:3, 3] + rng.uniform(-0.08, 0.08, 3)
+        ball = Sphere(POINT_RADIUS)
+        at = np.eye(4)
+        at[:3, 3] = c
+        ref = distance(ball, at, shape, g)
+        pb, n = np.empty(3), np.empty(3)
+        gap = point_gap(kind, dims, np.ascontiguousarray(g[:3, :3]), np.ascontiguousarray(g[:3, 3]), c,
+                        POINT_RADIUS, pb, n)
+        assert abs(gap - ref.gap) < 1e-12
+        assert np.allclose(pb, ref.point_b, rtol=0, atol=1e-12)
+        assert np.allclose(n, ref.normal, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)
+def test_compiled_polish_equals_the_interpreted_one(shape):
+    """A phalanx face (a box) near each primitive: the compiled polish lands on the point
+    of the interpreted one. Their Newton steps on finite differences differ only by
+    round-off, which can move a stopping test by one iteration: within 1e-9 m, the
+    polish's own resolution (its steps stop below 1e-3 of the 1e-5*half difference step)."""
+    rng = np.random.default_rng(2)
+    box = Box((0.03, 0.014, 0.015))
+    for _ in range(40):
+        ga = _pose(rng)
+        gb = ga.copy()
+        # the primitive just off the box's +y face, in the face's plane of motion
+        gb[:3, 3] = ga[:3, :3] @ np.array([rng.uniform(-0.01, 0.01), 0.007 + 0.03, 0.0]) + ga[:3, 3]
+        prox = distance(box, ga, shape, gb)
+        fast = C._polish(box, ga, shape, gb, prox.point_a, prox.normal)
+        slow = C._polish(box, ga, shape, gb, prox.point_a, prox.normal, compiled=False)
+        if isinstance(shape, Box):
+            # box on box: the gap along the face is piecewise linear (an edge or a face of b
+            # nearest), so the minimiser need not be unique: the gaps agree instead
+            gaps = [C._point_distance(p, shape, gb).gap for p in (fast, slow)]
+            assert abs(gaps[0] - gaps[1]) < 1e-10
+        else:
+            assert np.allclose(fast, slow, rtol=0, atol=1e-9)
+
+
+def test_compiled_gauss_solve_equals_lapack():
+    """The Newton system's solve: against numpy's LAPACK on a random well-conditioned
+    system of a grasp's size (cond ~ 1e2: agreement to 1e-12 relative)."""
+    rng = np.random.default_rng(3)
+    n = 91
+    a = rng.standard_normal((n, n)) + 10 * np.eye(n)
+    b = rng.standard_normal(n)
+    out = np.empty(n)
+    assert gauss_solve(a, b, np.empty((n, n + 1)), out)
+    assert np.allclose(out, np.linalg.solve(a, b), rtol=1e-12, atol=1e-12)
+    assert not gauss_solve(np.zeros((3, 3)), np.ones(3), np.empty((3, 4)), np.empty(3))
+
+
+def _brute_force(problem, x, margin):
+    """Every pair of the problem closer than ``margin``, by distance() alone (no culling)."""
+    qs, u, _ = problem.split(x)
+    states = [C.forward(c, q) for c, q in zip(problem.chains, qs)]
+    solids = problem.with_poses(problem.solid_poses(u))
+    geo = problem._geometry(states, solids)
+    near = set()
+    for a, b in problem._pairs():
+        sa, ga = geo[id(a)]
+        sb, gb = geo[id(b)]
+        if distance(sa, ga, sb, gb).gap <= margin:
+            near.add((a.kind, a.finger, a.label, a.element, b.kind, b.finger, b.label))
+    return near
+
+
+@pytest.mark.parametrize("scene", ["paper_power_cylinder", "paper_pinch_cube"])
+def test_culled_detection_finds_every_pair_the_brute_force_finds(scene):
+    """Along a closing, detection (bounding spheres, then point-to-primitive bounds) keeps
+    exactly the pairs within the margin that distance() over all pairs finds (wider
+    margins too, so that pairs well inside the bounds are exercised)."""
+    sc = load_scene(scene)
+    solver = solver_for(sc)
+    solver.hold(True)
+    p = solver.problem
+    for t in np.linspace(sc.motor.tension_max / 8, sc.motor.tension_max, 8):
+        assert solver.step(tensions=sc.gripper.tensions(t)).converged
+        x = np.concatenate(solver.q + [np.zeros(p.n_u)])
+        for margin in (p.options.margin, 0.02, 0.05):
+            found = {(c.a.kind, c.a.finger, c.a.label, c.a.element, c.b.kind, c.b.finger, c.b.label)
+                     for c in p.detect(x, margin)}
+            assert found == _brute_force(p, x, margin)
+
+
+def test_candidates_found_after_a_step_are_those_a_fresh_detection_finds():
+    """The scan at the end of a step (the overlap check) is reused as the next step's
+    candidates: it equals a detection at the start of that step, point for point."""
+    sc = load_scene("paper_power_cylinder")
+    solver, grasp = close_on(sc, tension_max=6.0, steps=12)
+    assert grasp.converged and grasp.steps[-1].contacts
+    p = solver.problem
+    signature, reused = solver._detected
+    assert signature == solver._signature()
+    fresh = p.detect(np.concatenate(solver.q + [np.zeros(p.n_u)]), p.options.margin)
+    assert [C._key(c) for c in reused] == [C._key(c) for c in fresh]
+    for a, b in zip(reused, fresh):
+        for name in ("start_a", "start_b", "local_a", "local_b", "normal", "tangents"):
+            assert np.array_equal(getattr(a, name), getattr(b, name))
+    solver.hold(False)  # the set of pairs changes with what is fixed: the reuse is off
+    assert solver._detected[0] != solver._signature()
