@@ -137,3 +137,23 @@ def test_candidates_found_after_a_step_are_those_a_fresh_detection_finds():
             assert np.array_equal(getattr(a, name), getattr(b, name))
     solver.hold(False)  # the set of pairs changes with what is fixed: the reuse is off
     assert solver._detected[0] != solver._signature()
+
+
+@pytest.mark.parametrize("a", SHAPES, ids=lambda s: type(s).__name__)
+@pytest.mark.parametrize("b", SHAPES, ids=lambda s: type(s).__name__)
+def test_separating_axis_bound_never_exceeds_the_distance(a, b):
+    """The culling bound is a lower bound of the exact signed distance (distance():
+    closed forms, the exact polytope-cylinder search, coal), apart and overlapping; and it
+    is tight along a face normal (a sphere straight off a box face: the bound is the gap).
+    Slack 1e-9 m: coal's GJK/EPA tolerance on the pairs it computes."""
+    rng = np.random.default_rng(4)
+    for _ in range(60):
+        ga, gb = _pose(rng), _pose(rng)
+        gb[:3, 3] = ga[:3, 3] + rng.uniform(-0.12, 0.12, 3)
+        exact = distance(a, ga, b, gb).gap
+        bound = C._separation(a, ga, b, gb)
+        assert bound <= exact + 1e-9
+    box, ball = Box((0.02, 0.02, 0.02)), Sphere(0.005)
+    g = np.eye(4)
+    g[:3, 3] = (0.0, 0.03, 0.0)
+    assert abs(C._separation(box, np.eye(4), ball, g) - 0.015) < 1e-15

@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 
 from ..errors import DesignError
 from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Proximity, Shape, Sphere, bounding_radius, distance
-from ..geometry._points import point_gap, primitive
+from ..geometry._points import point_gap, primitive, separation
 from ..mechanics import driver
 from ..se3 import lie
 from ..mechanics.chain import Chain, Frame
@@ -374,6 +374,8 @@ class ContactProblem:
                 continue
             sa, ga = geo[id(a)]
             sb, gb = geo[id(b)]
+            if _separation(sa, ga, sb, gb) > margin + 1e-9:  # a separating axis: apart by more than the margin
+                continue
             prox = distance(sa, ga, sb, gb)
             if prox.gap > margin:
                 continue
@@ -754,6 +756,16 @@ def _point_distance(p: Array, sb, gb):
     gap = point_gap(kind, dims, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]),
                     np.ascontiguousarray(p, dtype=float), POINT_RADIUS, point_b, normal)
     return Proximity(float(gap), p + POINT_RADIUS * normal, point_b, normal)
+
+
+def _separation(sa, ga, sb, gb) -> float:
+    """A lower bound (m) of the gap of two posed primitives (-inf for other shapes)."""
+    kind_a, dims_a = primitive(sa)
+    kind_b, dims_b = primitive(sb)
+    if kind_a < 0 or kind_b < 0:
+        return -np.inf
+    return float(separation(kind_a, dims_a, np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]),
+                            kind_b, dims_b, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3])))
 
 
 def _at(p: Array) -> Array:

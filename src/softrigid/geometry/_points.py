@@ -119,3 +119,58 @@ def point_gap(kind, dims, rot, origin, c, radius, point_b, normal):
         point_b[i] = rot[i, 0] * q[0] + rot[i, 1] * q[1] + rot[i, 2] * q[2] + origin[i]
         normal[i] = -(rot[i, 0] * n[0] + rot[i, 1] * n[1] + rot[i, 2] * n[2])
     return sd - radius
+
+
+@njit(cache=True)
+def _support_along(kind, dims, rot, origin, n):
+    """``max over x in the primitive of n . x`` (world frame), ``n`` (3,) a unit vector."""
+    u0 = rot[0, 0] * n[0] + rot[1, 0] * n[1] + rot[2, 0] * n[2]  # n in the shape frame
+    u1 = rot[0, 1] * n[0] + rot[1, 1] * n[1] + rot[2, 1] * n[2]
+    u2 = rot[0, 2] * n[0] + rot[1, 2] * n[1] + rot[2, 2] * n[2]
+    h = n[0] * origin[0] + n[1] * origin[1] + n[2] * origin[2]
+    if kind == SPHERE:
+        return h + dims[0]
+    if kind == BOX:
+        return h + dims[0] * abs(u0) + dims[1] * abs(u1) + dims[2] * abs(u2)
+    if kind == CYLINDER:
+        return h + dims[0] * math.hypot(u0, u1) + dims[1] * abs(u2)
+    return h + dims[0] + dims[1] * abs(u2)  # CAPSULE
+
+
+@njit(cache=True)
+def separation(kind_a, dims_a, rot_a, origin_a, kind_b, dims_b, rot_b, origin_b):
+    """A lower bound (m) of the signed distance of two primitives: the largest separation
+    ``-h_A(n) - h_B(-n)`` over the axes tried (the centres' direction and both frames'
+    axes, each way; the support-function form of the signed distance, see
+    :mod:`._cylinder`). Cheap culling of far pairs; exact only where an axis tried is
+    the contact normal."""
+    best = -1e300
+    n = np.empty(3)
+    d0, d1, d2 = origin_b[0] - origin_a[0], origin_b[1] - origin_a[1], origin_b[2] - origin_a[2]
+    dn = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    for axis in range(7):
+        if axis == 0:
+            if dn <= 0.0:
+                continue
+            n[0], n[1], n[2] = d0 / dn, d1 / dn, d2 / dn
+        elif axis <= 3:
+            for i in range(3):
+                n[i] = rot_a[i, axis - 1]
+        else:
+            for i in range(3):
+                n[i] = rot_b[i, axis - 4]
+        for sign in (1.0, -1.0):
+            for i in range(3):
+                n[i] *= sign
+            top_a = _support_along(kind_a, dims_a, rot_a, origin_a, n)
+            for i in range(3):
+                n[i] = -n[i]
+            top_b = _support_along(kind_b, dims_b, rot_b, origin_b, n)  # h_B(-n)
+            for i in range(3):
+                n[i] = -n[i]
+            f = -top_a - top_b
+            if f > best:
+                best = f
+            for i in range(3):
+                n[i] *= sign  # back to the axis
+    return best
