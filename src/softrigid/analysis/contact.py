@@ -849,6 +849,8 @@ class ContactSolver:
         self.problem.tension_from = np.zeros(len(p.chains))
         self.problem.external_from = np.zeros((len(p.solids), 3))
         self._detected = None  # (state signature, candidates) found at the end of the last step
+        self._load = np.zeros(0)  # the load parameters of the current state (_load_vector)
+        self._increment = None  # the last step's (load, q, multiplier) increments: the predictor's secant
 
     def hold(self, held: bool, names: Optional[Sequence[str]] = None) -> None:
         """Hold the named solids in place (``held=True``, as a hand placing an object for
@@ -931,6 +933,7 @@ class ContactSolver:
         message = ""
         ok = False
         x = None
+        load = self._load_vector()
         what = (f"travel {1e3 * p.travel:.4g} mm" if p.position else f"tension {float(np.max(p.tensions)):.4g} N")
         for round_ in range(o.max_rounds):
             p.candidates = []
@@ -939,10 +942,14 @@ class ContactSolver:
             else:
                 p.candidates = p.detect(np.concatenate(self.q + [np.zeros(p.n_u)]), margin)
             self._detected = None
-            x = self._x(p.candidates)
-            lam, its, steps, status, cause, r, a = driver.drive_batch(
-                driver.drive, p.evaluate, gauss_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
-            ok = bool(status[0] == driver.STATUS_CONVERGED)
+            start = self._x(p.candidates)
+            guess = self._predicted(start, load)
+            for x in ([start] if guess is None else [guess, start.copy()]):  # the prediction, else the last state
+                lam, its, steps, status, cause, r, a = driver.drive_batch(
+                    driver.drive, p.evaluate, gauss_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
+                ok = bool(status[0] == driver.STATUS_CONVERGED)
+                if ok:
+                    break
             if not ok:
                 message = driver.status_message(status, cause, lam, o.solver.settings, what)
                 break
@@ -968,9 +975,51 @@ class ContactSolver:
             return self._result(last, False, message, record=False)
         if p.position:
             p.tensions = np.full(len(p.chains), x[-1])
+        before_q, before_m = [q.copy() for q in self.q], dict(self.multipliers)
         result = self._result(x, True, "", record=True)
         self._detected = (self._signature(), after[1])
+        self._increment = None if self._load.shape != load.shape else (
+            load - self._load, [q1 - q0 for q1, q0 in zip(self.q, before_q)],
+            {k: m - before_m[k] for k, m in self.multipliers.items() if k in before_m})
+        self._load = load
         return result
+
+    def _load_vector(self) -> Array:
+        """The step's load parameters: the motor (tensions (F,) N, or the travel, m) and the
+        loads on the solids (forces (O, 3) N, moments (O,) N*m)."""
+        p = self.problem
+        motor = np.array([p.travel]) if p.position else p.tensions
+        return np.concatenate([motor, np.ravel(p.external), np.ravel(p.external_moment), [float(p.position)]])
+
+    def _predicted(self, start: Array, load: Array) -> Optional[Array]:
+        """A secant predictor of the step's solution along a closing: the last step's
+        increment of ``q`` and of the multipliers (per contact), scaled to this step's motor
+        increment when both steps moved the motor alone, the same way. None otherwise (a
+        load on a solid: near the limit of a grasp a predicted start costs more Newton
+        iterations than it saves). It only moves Newton's start: the equations (and the
+        slip, measured from the step's start) are those of the step."""
+        if self._increment is None or self._load.shape != load.shape:
+            return None
+        p = self.problem
+        d_load, dq, dm = self._increment
+        step = load - self._load
+        motor = 1 if p.position else len(p.chains)
+        if np.any(step[motor:] != 0.0) or np.any(d_load[motor:] != 0.0):
+            return None
+        size = float(d_load @ d_load)
+        if size <= 0.0 or len(dq) != len(self.q):
+            return None
+        ratio = float(step @ d_load) / size
+        if not 0.0 < ratio <= 2.0 or np.linalg.norm(step - ratio * d_load) > 1e-9 * np.linalg.norm(step):
+            return None
+        x = start.copy()
+        x[:p.n_q] += ratio * np.concatenate(dq)
+        base = p.n_q + p.n_u
+        for c, cand in enumerate(p.candidates):
+            change = dm.get(_key(cand))
+            if change is not None:
+                x[base + 3 * c:base + 3 * c + 3] += ratio * change
+        return x
 
     def _signature(self) -> tuple:
         """What the candidates found at a state depend on: the fingers' q, the solids' poses
