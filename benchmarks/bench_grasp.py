@@ -10,11 +10,16 @@ the time per closing step of ``close_on`` (the scene's 40 steps to 12 N, objects
 paper's 50 N test). Then the lumped gripper (``lumped_gripper(g, "mid")``, hinges) closed by
 softrigid, and by MuJoCo (``validation/mujoco_contact.py``: its MJCF from softrigid's export,
 the object and palm as fixed geoms, the motor ramped over 0.5 s of simulated time and held
-until ``max |qvel| < 1e-8 rad/s``; wall-clock time to rest, model compile excluded). MuJoCo
+until ``max |qvel| < 1e-8 rad/s``; the whole call timed, model compile from the MJCF text
+included as softrigid's set-up is; the stepping alone is printed beside it). MuJoCo
 runs with the settings that reproduce softrigid's forces (``tc = 2 ms``, ``d = 0.99``, time step
 ``tc / 20``) and, for speed, with the export's 1 ms step and a contact that time step can resolve
 (``tc = 10 ms``, ``d = 0.9``), whose force error is printed with it. The ratios are MuJoCo's time
-over softrigid's for the same job: the grasp at rest. All wall-clock, on this machine, one process.
+over softrigid's for the same job: the grasp at rest. Every figure is given as wall-clock time
+and as the CPU time of this process (``time.process_time``: on a machine shared with other
+jobs the wall clock also counts the waits for a core; the CPU time is what the job costs),
+medians of ``--repeats`` runs, in one process; the ratios use the same clock on both sides.
+Issue 9's targets (2 cores): a closing step <= 5 ms, the 40-step closing < 0.5 s, resist < 2 s.
 """
 
 from __future__ import annotations
@@ -35,28 +40,47 @@ from softrigid.analysis.grasping import close_on, resist, solver_for  # noqa: E4
 from softrigid.io.scene import load_scene  # noqa: E402
 
 
+class Clock:
+    """Wall-clock and process CPU time (s) of a block."""
+
+    def __enter__(self):
+        self.wall, self.cpu = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc):
+        self.wall, self.cpu = time.perf_counter() - self.wall, time.process_time() - self.cpu
+
+
 def timed(fun, repeats):
-    times, out = [], None
+    """Median wall and CPU times (s) of ``repeats`` calls, and the last result."""
+    walls, cpus, out = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fun()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+        with Clock() as c:
+            out = fun()
+        walls.append(c.wall)
+        cpus.append(c.cpu)
+    return (statistics.median(walls), statistics.median(cpus)), out
 
 
-def step_times(scene) -> list[float]:
-    """Each step of the scene's closing, timed alone (the loop of ``close_on``, tension control)."""
+def step_times(scene) -> tuple[list[float], list[float], int]:
+    """Each step of the scene's closing, timed alone (the loop of ``close_on``, tension
+    control): wall and CPU times (s) per step, and the evaluations of the whole closing."""
     solver = solver_for(scene)
     solver.hold(True)
     motor = scene.motor
-    out = []
+    walls, cpus = [], []
     for t in np.linspace(motor.tension_max / motor.steps, motor.tension_max, motor.steps):
-        t0 = time.perf_counter()
-        res = solver.step(tensions=scene.gripper.tensions(t))
-        out.append(time.perf_counter() - t0)
+        with Clock() as c:
+            res = solver.step(tensions=scene.gripper.tensions(t))
+        walls.append(c.wall)
+        cpus.append(c.cpu)
         if not res.converged:
             raise RuntimeError(f"the closing failed at {t:g} N: {res.message}")
-    return out
+    return walls, cpus, solver.problem.evaluations
+
+
+def ms(t) -> str:
+    return f"{t[0] * 1e3:9.1f} {t[1] * 1e3:9.1f}"
 
 
 def main() -> None:
@@ -74,28 +98,32 @@ def main() -> None:
         raise SystemExit("this benchmark drives the motor in tension: give a tension-controlled scene")
     rows = []
 
-    t0 = time.perf_counter()
-    close_on(scene)  # loads (or compiles) the numba kernel
-    rows.append(("softrigid: first closing (loads the compiled kernel)", time.perf_counter() - t0,
-                 "~20 s more the very first time: numba compiles into its disk cache"))
+    with Clock() as c:
+        close_on(scene)  # loads (or compiles) the numba kernel
+    rows.append(("softrigid: first closing (loads the compiled kernels)", (c.wall, c.cpu),
+                 "~30 s more the very first time: numba compiles into its disk cache"))
 
-    steps = step_times(scene)
-    rows.append((f"softrigid: one closing step (median of {len(steps)})", statistics.median(steps),
-                 f"min {min(steps) * 1e3:.1f} ms, max {max(steps) * 1e3:.1f} ms; contacts from the first touch on"))
+    walls, cpus, evaluations = step_times(scene)
+    rows.append((f"softrigid: one closing step (median of {len(walls)})",
+                 (statistics.median(walls), statistics.median(cpus)),
+                 f"CPU min {min(cpus) * 1e3:.1f} ms, max {max(cpus) * 1e3:.1f} ms; {evaluations / len(walls):.2f} "
+                 f"evaluations per step; target <= 5 ms"))
     t_close, (_, grasp) = timed(lambda: close_on(scene), args.repeats)
     last = grasp.steps[-1]
     normal = [sum(c.normal_force for c in last.contacts if c.finger == f.name) for f in scene.gripper.fingers]
     rows.append((f"softrigid: {len(grasp.steps)}-step closing to {last.tension:g} N (whole)", t_close,
-                 f"{'converged' if grasp.converged else 'FAILED'}; per step {t_close / len(grasp.steps) * 1e3:.1f} ms; "
-                 f"normal force per finger {', '.join(f'{v:.4f}' for v in normal)} N"))
+                 f"{'converged' if grasp.converged else 'FAILED'}; CPU per step {t_close[1] / len(grasp.steps) * 1e3:.1f} "
+                 f"ms; normal force per finger {', '.join(f'{v:.4f}' for v in normal)} N; target < 500 ms"))
 
     if not args.no_resist:
         closing = close_on(scene)
-        t0 = time.perf_counter()
-        r = resist(scene, args.direction, closing=closing)
-        t_resist = time.perf_counter() - t0
-        rows.append((f"softrigid: resist search along {tuple(args.direction)} (after a closing)", t_resist,
-                     f"holds {r.max_force:g} N, fails by {r.failure}; {len(r.history)} held load steps"))
+        before = closing[0].problem.evaluations
+        with Clock() as c:
+            r = resist(scene, args.direction, closing=closing)
+        spent = closing[0].problem.evaluations - before
+        rows.append((f"softrigid: resist search along {tuple(args.direction)} (after a closing)", (c.wall, c.cpu),
+                     f"holds {r.max_force:g} N, fails by {r.failure}; {len(r.history)} held load steps; {spent} "
+                     f"evaluations ({c.cpu / max(spent, 1) * 1e3:.2f} ms CPU each); target < 2000 ms"))
 
     t_lumped = None
     mujoco_rows = []
@@ -119,23 +147,28 @@ def main() -> None:
                     ("MuJoCo: the same at the export's 1 ms step (tc 10 ms, d 0.9)",
                      MujocoContactSettings(timeconst=0.01, impedance=0.9, timestep=1e-3))):
                 mujoco_grasp(lumped, ours.tension, settings)  # warm up
-                runs = [mujoco_grasp(lumped, ours.tension, settings) for _ in range(args.repeats)]
-                t_mj = statistics.median(r.seconds for r in runs)
-                m = runs[-1]
+                runs = []
+                t_mj, m = timed(lambda: runs.append(mujoco_grasp(lumped, ours.tension, settings)) or runs[-1],
+                                args.repeats)
+                stepping = statistics.median(r.seconds for r in runs)
                 err = m.normal_force / ours.normal_force - 1  # per finger
-                mujoco_rows.append((label, t_mj, m, err, settings.timestep))
+                mujoco_rows.append((label, t_mj, m, err, settings.timestep, stepping))
 
-    print(f"\ngrasp benchmark: scene {scene.name} ({os.cpu_count()} cores)")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"\ngrasp benchmark: scene {scene.name} ({os.cpu_count()} cores, load average {load:.2f} at the end)")
+    print(f"  {'':66s} {'wall ms':>9s} {'CPU ms':>9s}")
     for name, t, note in rows:
-        print(f"  {name:66s} {t * 1e3:10.1f} ms   {note}")
+        print(f"  {name:66s} {ms(t)}   {note}")
     if mujoco_rows:
-        print("\nMuJoCo on the same lumped gripper and object (ratio = MuJoCo time / softrigid time)")
-        for name, t, m, err, dt in mujoco_rows:
-            print(f"  {name:66s} {t * 1e3:10.1f} ms   {m.steps} steps, {m.steps * dt:.3f} s simulated, "
+        print("\nMuJoCo on the same lumped gripper and object (ratio = MuJoCo time / softrigid time, CPU)")
+        for name, t, m, err, dt, stepping in mujoco_rows:
+            print(f"  {name:66s} {ms(t)}   {m.steps} steps ({stepping * 1e3:.1f} ms wall stepping), "
+                  f"{m.steps * dt:.3f} s simulated, "
                   f"{'at rest' if m.settled else 'NOT at rest'}; normal force vs softrigid lumped "
                   f"{', '.join(f'{e:+.1e}' for e in err)}, "
                   f"friction/normal {np.mean(m.friction_force / m.normal_force):.3f}; "
-                  f"ratio {t / t_lumped:.3f} vs softrigid lumped, {t / t_close:.3f} vs softrigid soft")
+                  f"ratio {t[1] / t_lumped[1]:.3f} vs softrigid lumped, {t[1] / t_close[1]:.3f} vs softrigid soft "
+                  f"(wall {t[0] / t_lumped[0]:.3f}, {t[0] / t_close[0]:.3f})")
 
 
 if __name__ == "__main__":

@@ -270,6 +270,7 @@ class ContactProblem:
         self.external_moment = np.zeros(len(self.solids))  # and moment about the plane's normal (N*m)
         self.external_moment_from = np.zeros(len(self.solids))
         self.start_poses = [s.pose.copy() for s in self.solids]
+        self.evaluations = 0  # residual-and-Jacobian evaluations so far (what a solve costs)
 
     # ------------------------------------------------------------------ unknowns
     @property
@@ -422,6 +423,7 @@ class ContactProblem:
 
         A state the geometry cannot measure (a deep overlap in a trial step) gets a NaN
         residual: the driver then shortens the step."""
+        self.evaluations += 1
         try:
             self._evaluate(x, lam, r, a)
         except (RuntimeError, ValueError, FloatingPointError):
