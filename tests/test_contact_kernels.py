@@ -157,3 +157,36 @@ def test_separating_axis_bound_never_exceeds_the_distance(a, b):
     g = np.eye(4)
     g[:3, 3] = (0.0, 0.03, 0.0)
     assert abs(C._separation(box, np.eye(4), ball, g) - 0.015) < 1e-15
+
+
+@pytest.mark.parametrize("dx", [0.0, -0.004])
+def test_line_contact_ends_without_a_distance_equal_those_with_it(dx):
+    """Inside a step, the ends of a phalanx face's line contact on the cylinder are
+    polished from the detection's point carried by the phalanx, not from a new distance:
+    at every solved step of a closing (centred, and off-centre, where one finger touches
+    first and the contact slides along its face), both give the same points and gaps,
+    within the polish's resolution (its Newton steps stop below ~1.5e-10 m)."""
+    sc = load_scene("paper_power_cylinder")
+    if dx:
+        from tests.test_grasping import off_centre_scene
+        sc = off_centre_scene(dx)
+    solver = solver_for(sc)
+    solver.hold(True)
+    p = solver.problem
+    checked = 0
+    for t in np.linspace(0.5, 12.0, 24):
+        assert solver.step(tensions=sc.gripper.tensions(t)).converged
+        x = solver._x(p.candidates)
+        qs, u, _ = p.split(x)
+        states = [C.forward(c, q) for c, q in zip(p.chains, qs)]
+        geo = p._geometry(states, p.with_poses(p.solid_poses(u)))
+        for cand in p.candidates:
+            if cand.side == 0 or cand.face_a is None:
+                continue
+            sa, ga = geo[id(cand.a)]
+            sb, gb = geo[id(cand.b)]
+            fast, slow = geo.contact(cand), C._contact(sa, ga, sb, gb, cand.side)
+            assert np.allclose(fast.point_a, slow.point_a, rtol=0, atol=1e-9)
+            assert abs(fast.gap - slow.gap) < 1e-12 and np.allclose(fast.normal, slow.normal, rtol=0, atol=1e-9)
+            checked += 1
+    assert checked >= 60  # four line ends from the first touch (about 2 N) on

@@ -171,6 +171,7 @@ class _Candidate:
     local_b: Array
     normal: Array  # (3,) the normal at the start of the step
     gap: float = float("nan")  # m, at detection: the contact's own (line ends, and overlapping pairs) or the pair's
+    face_a: Optional[tuple] = None  # (point (3,), normal (3,)) on a face of box a at detection, in the box's frame
 
 
 @dataclass(frozen=True)
@@ -225,9 +226,24 @@ class _LazyGeometry(dict):
 
     def contact(self, cand: "_Candidate"):
         """:func:`_contact` of a candidate; the pair's distance computed once for both ends
-        of a line contact."""
+        of a line contact.
+
+        The end of a line contact found on a face of a box, against a curved primitive
+        (cylinder, sphere, capsule), needs no distance: its polish along that face starts
+        from the candidate's point, carried by the box (the gap along the face is convex
+        there, and Newton's steps on it reach the same minimiser from either start)."""
         sa, ga = self[id(cand.a)]
         sb, gb = self[id(cand.b)]
+        if cand.side != 0 and cand.face_a is not None and isinstance(sa, Box) and \
+                isinstance(sb, (Cylinder, Sphere, Capsule)):
+            start = _world(ga, cand.face_a[0])
+            normal = ga[:3, :3] @ cand.face_a[1]
+            out = _contact(sa, ga, sb, gb, cand.side, Proximity(float("nan"), start, start, normal), iterations=8)
+            # still inside that face along its length (not rolled onto an edge, maybe past it): done
+            along = np.abs(ga[:3, :3].T @ (out.point_a - ga[:3, 3]))
+            i = int(np.flatnonzero((np.abs(cand.face_a[1]) != 1.0) & (np.arange(3) != 2))[0])
+            if along[i] < 0.5 * sa.size[i] * (1 - 1e-9):
+                return out
         key = (id(cand.a), id(cand.b))
         prox = self.pairs.get(key)
         if prox is None:
@@ -381,19 +397,25 @@ class ContactProblem:
             if prox.gap > margin:
                 continue
             if _line_contact(sa, ga, sb, gb, prox):
-                found += [self._candidate(a, b, side, _contact(sa, ga, sb, gb, side, prox), states, solids)
-                          for side in (-1, 1)]
+                found += [self._candidate(a, b, side, _contact(sa, ga, sb, gb, side, prox), states, solids,
+                                          shape_a=sa, pose_a=ga) for side in (-1, 1)]
             else:
                 # an overlapping pair carries the contact's own gap (what the overlap check reads)
                 gap = prox.gap if prox.gap > 0.0 else _contact(sa, ga, sb, gb, 0, prox).gap
                 found.append(self._candidate(a, b, 0, prox, states, solids, gap))
         return found
 
-    def _candidate(self, a, b, side, prox, states, solids, gap=None) -> _Candidate:
+    def _candidate(self, a, b, side, prox, states, solids, gap=None, shape_a=None, pose_a=None) -> _Candidate:
         ga, gb = self._attachment(a, states, solids), self._attachment(b, states, solids)
+        face = None
+        if isinstance(shape_a, Box):  # a face contact: its point and face normal in the box's frame
+            n_local = pose_a[:3, :3].T @ prox.normal
+            i = int(np.argmax(np.abs(n_local)))
+            if abs(n_local[i]) > 1.0 - 1e-12:  # _contact's exact face normal, up to the rotation's round-off
+                face = (_local(pose_a, prox.point_a), np.where(np.arange(3) == i, np.sign(n_local[i]), 0.0))
         return _Candidate(a, b, side, _tangents(prox.normal), prox.point_a.copy(), prox.point_b.copy(),
                           _local(ga, prox.point_a), _local(gb, prox.point_b), prox.normal.copy(),
-                          float(prox.gap if gap is None else gap))
+                          float(prox.gap if gap is None else gap), face)
 
     # ------------------------------------------------------------------ residual
     def _point_jacobian(self, body: _Body, point: Array, states, poses) -> tuple[slice, Array]:
@@ -673,7 +695,7 @@ def _line_contact(sa, ga, sb, gb, prox) -> bool:
     return all(abs(_point_distance(mid + s * h * z, sb, gb).gap - prox.gap) <= 1e-3 * h for s in (-1.0, 1.0))
 
 
-def _contact(sa, ga, sb, gb, side: int, prox=None):
+def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
     """Gap, witness points and normal of one contact: the closest points (``side = 0``) or
     one end of a line contact across a's width (``side = -1, +1``): the closest points
     moved to that edge of a, with b's own closest point and normal to it. The line's
@@ -685,7 +707,7 @@ def _contact(sa, ga, sb, gb, side: int, prox=None):
     z = ga[:3, 2]
     point = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z + side * _half_width(sa) * z
     if isinstance(sa, Box):
-        point = _polish(sa, ga, sb, gb, point, prox.normal)
+        point = _polish(sa, ga, sb, gb, point, prox.normal, iterations)
     edge = _point_distance(point, sb, gb)
     if side == 0 and edge.gap > prox.gap + 1e-9:  # the polish left the closest point: keep the library's
         return prox
