@@ -459,7 +459,10 @@ class ContactProblem:
         else:
             tension = self.tension_from + lam * (self.tensions - self.tension_from)
         external = self.external_from + lam * (self.external - self.external_from)
-        states = [forward(c, q) for c, q in zip(self.chains, qs)]
+        # the kinematics of the fingers that touch something (all of them in position control)
+        touching = {c.a.finger for c in self.candidates} | {c.b.finger for c in self.candidates}
+        states = [forward(c, q) if self.position or f in touching else None
+                  for f, (c, q) in enumerate(zip(self.chains, qs))]
         poses = self.solid_poses(u)
         solids = self.with_poses(poses)
         geo = _LazyGeometry(self, states, solids)
