@@ -20,11 +20,20 @@ normal ``n`` from ``A`` to ``B`` and two tangents). The equations:
   or slip per contact, so the result depends on the path).
 
 The steps are solved by the one driver (:mod:`softrigid.mechanics.driver`,
-interpreted), with its load stepping inside each step. Contacts are found, not
-assumed: before a step, every body pair closer than ``margin`` becomes a candidate
-(its closest points; where the gap is the same across a body's width, as between a
-phalanx and a cylinder in a planar grasp, the two ends of that line instead); after it, any new overlap adds candidates and the step is
-solved again.
+interpreted; its linear systems by the compiled Gauss elimination of
+:mod:`._kernels`, on one thread), with its load stepping inside each step. Contacts are
+found, not assumed: before a step, every body pair closer than ``margin`` becomes a
+candidate (its closest points; where the gap is the same across a body's width, as
+between a phalanx and a cylinder in a planar grasp, the two ends of that line instead);
+after it, any new overlap adds candidates and the step is solved again. That scan at
+the end of a step is kept as the next step's candidates (it is the same state), so
+contacts are detected once per step; pairs are culled by bounding spheres, then by
+compiled point-to-primitive and separating-axis bounds, before their exact distance.
+Inside a step only the candidates' points are updated: the ends of a face's line
+contact on a curved primitive are polished along the face from their detection point
+(compiled point gaps, :mod:`softrigid.geometry._points`), without a new distance. Along
+a closing Newton starts from a secant prediction (the last step's increments scaled to
+the motor's), falling back to the last state if that fails.
 
 Bodies: each phalanx (a box ``length x height x width`` on its link frame), each
 soft-joint piece (the convex hull of the rectangular sections at its ends and middle:
