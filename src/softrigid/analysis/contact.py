@@ -388,12 +388,19 @@ class ContactProblem:
         solids = self.with_poses(self.solid_poses(u))
         geo = self._geometry(states, solids)
         found = []
-        for a, b in self._pairs():
-            # a cheap sphere test on the attachment frames first (no body geometry)
-            ca, ra = self._sphere(a, states, solids)
-            cb, rb = self._sphere(b, states, solids)
-            if np.linalg.norm(ca - cb) > ra + rb + margin + 1e-9:
-                continue
+        pairs = list(self._pairs())
+        if not pairs:
+            return found
+        # a cheap sphere test on the attachment frames first (no body geometry), for all pairs at once
+        spheres = {}
+        for body in {id(b): b for pair in pairs for b in pair}.values():
+            spheres[id(body)] = self._sphere(body, states, solids)
+        centres = np.array([[spheres[id(a)][0], spheres[id(b)][0]] for a, b in pairs])  # (P, 2, 3)
+        reach = np.array([spheres[id(a)][1] + spheres[id(b)][1] for a, b in pairs])
+        apart = np.sqrt(np.sum((centres[:, 0] - centres[:, 1]) ** 2, axis=1))
+        for k in np.flatnonzero(~(apart > reach + margin + 1e-9)):
+            a, b = pairs[k]
+            (ca, ra), (cb, rb) = spheres[id(a)], spheres[id(b)]
             # then the distance of the other sphere's centre to a primitive solid, less its radius
             # (a lower bound of the gap: the distance to a convex set is 1-Lipschitz)
             if self._bound(b, solids, ca) - ra > margin + 1e-9 or self._bound(a, solids, cb) - rb > margin + 1e-9:
