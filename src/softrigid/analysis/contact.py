@@ -296,6 +296,7 @@ class ContactProblem:
         self.external_moment_from = np.zeros(len(self.solids))
         self.start_poses = [s.pose.copy() for s in self.solids]
         self.evaluations = 0  # residual-and-Jacobian evaluations so far (what a solve costs)
+        self._kinematics: dict = {}  # finger -> (q bytes, its KinematicState)
 
     # ------------------------------------------------------------------ unknowns
     @property
@@ -323,6 +324,15 @@ class ContactProblem:
         return [Solid(s.name, s.shape, p, s.fixed, s.mass, s.center_of_mass) for s, p in zip(self.solids, poses)]
 
     # ------------------------------------------------------------------ geometry
+    def kinematics(self, finger: int, q: Array) -> KinematicState:
+        """``forward(chain, q)`` of a finger, the last one kept: a step's last evaluation,
+        its end-of-step detection and its result are at the same ``q``."""
+        key = q.tobytes()
+        last = self._kinematics.get(finger)
+        if last is None or last[0] != key:
+            last = self._kinematics[finger] = (key, forward(self.chains[finger], q.copy()))
+        return last[1]
+
     def _geometry(self, states, solids):
         return _LazyGeometry(self, states, solids)
 
@@ -384,7 +394,7 @@ class ContactProblem:
         """Candidates at ``x``: every body pair closer than ``margin``: its closest points,
         or the two ends of a line contact across the width."""
         qs, u, _ = self.split(x)
-        states = [forward(c, q) for c, q in zip(self.chains, qs)]
+        states = [self.kinematics(f, q) for f, q in enumerate(qs)]
         solids = self.with_poses(self.solid_poses(u))
         geo = self._geometry(states, solids)
         found = []
@@ -477,8 +487,7 @@ class ContactProblem:
         external = self.external_from + lam * (self.external - self.external_from)
         # the kinematics of the fingers that touch something (all of them in position control)
         touching = {c.a.finger for c in self.candidates} | {c.b.finger for c in self.candidates}
-        states = [forward(c, q) if self.position or f in touching else None
-                  for f, (c, q) in enumerate(zip(self.chains, qs))]
+        states = [self.kinematics(f, q) if self.position or f in touching else None for f, q in enumerate(qs)]
         poses = self.solid_poses(u)
         solids = self.with_poses(poses)
         geo = _LazyGeometry(self, states, solids)
@@ -1087,7 +1096,7 @@ class ContactSolver:
         p = self.problem
         qs, u, mult = p.split(x)
         poses = p.solid_poses(u)
-        states = [forward(c, q) for c, q in zip(p.chains, qs)]
+        states = [p.kinematics(f, q) for f, q in enumerate(qs)]
         solids = p.with_poses(poses)
         geo = p._geometry(states, solids)
         contacts = []
