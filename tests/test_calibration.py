@@ -17,7 +17,7 @@ from softrigid.app.cli import main
 from softrigid.design.calibration import (FieldSpace, FreeField, Measurements, calibrate, predict,
                                           residual_jacobian)
 from softrigid.errors import DesignError
-from softrigid.io.fields import dump_document, field_space, parse_vary
+from softrigid.io.vary import field_space, parse_vary
 from softrigid.io.measurements import parse_measurements
 from softrigid.io.variables import DesignDocument
 
@@ -134,7 +134,7 @@ def test_calibrated_design_file_reproduces_the_fit(doc, exact, tmp_path):
     fit = calibrate(space(doc, *OPTIONS), planar(exact, 3))
     fitted = doc.assign(dict(zip((E_FIELD, R_FIELD), fit.values)))
     path = tmp_path / "calibrated.toml"
-    path.write_text(dump_document(fitted, "a header\nof two lines"))
+    path.write_text(fitted.dumps("a header\nof two lines"))
     again = DesignDocument.load(path)
     assert again.get(E_FIELD) == [pytest.approx(fit.values[0], rel=1e-15)]
     pos, ok = predict(again.gripper(), fit.data)

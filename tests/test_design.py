@@ -88,3 +88,19 @@ def test_invalid_toml_and_missing_file_are_reported():
         loads_design("[[fingers]\n")
     with pytest.raises(DesignError, match="no design file"):
         load_design("no/such/file.toml")
+
+
+def test_toml_writer_round_trips_and_keeps_number_arrays_on_one_line():
+    import numpy as np
+
+    from softrigid.errors import DesignError
+    from softrigid.io._fields import dumps_toml
+    from softrigid.io.design import tomllib  # the standard library's, or tomli before Python 3.11
+
+    tables = {"a": np.array([1.5, -2.0]), "m": [[1, 0], [0, 1]], "s": ["x[y", "z"], "t": {"k": (0.1, np.float64(2))}}
+    text = dumps_toml(tables, "two\nlines")
+    assert text.startswith("# two\n# lines\n")
+    assert "a = [1.5, -2.0]\n" in text and "k = [0.1, 2.0]\n" in text
+    assert tomllib.loads(text) == {"a": [1.5, -2.0], "m": [[1, 0], [0, 1]], "s": ["x[y", "z"], "t": {"k": [0.1, 2.0]}}
+    with pytest.raises(DesignError, match="non-finite"):
+        dumps_toml({"e": float("nan")})

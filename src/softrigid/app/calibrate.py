@@ -18,7 +18,8 @@ from ..design.calibration import (CALIBRATION_SOLVER, INTERVAL_ASSUMPTIONS, Cali
                                   calibrate, fit_bending, fit_tensile)
 from ..design.catalogue import Catalogue
 from ..export._output import output_dir, writing
-from ..io.fields import dump_document, field_space, parse_vary
+from ..io._fields import dumps_toml
+from ..io.vary import field_space, parse_vary
 from ..io.measurements import read_material_tests, read_measurements
 from ..io.variables import DesignDocument
 from ..model import Gripper
@@ -135,7 +136,7 @@ def write_calibration(out: Path, fitted: DesignDocument, result: CalibrationResu
     with writing(paths[0]):
         paths[0].write_text(json.dumps(result.to_dict(), indent=1))
     with writing(paths[1]):
-        paths[1].write_text(dump_document(fitted, "\n".join(header)))
+        paths[1].write_text(fitted.dumps("\n".join(header)))
     plot_calibration(result, fitted.gripper(), start.gripper(), paths[2])
     return paths
 
@@ -152,12 +153,10 @@ def fit_catalogue(tests: Path, kind: str, max_strain: float = 0.05) -> ModulusFi
 
 def catalogue_toml(catalogue: Catalogue, fit: ModulusFit) -> str:
     """A catalogue file (:func:`softrigid.io.catalogue.load_catalogue` reads it), the intervals in comments."""
-    import tomli_w
-
     head = [f"# infill catalogue fitted by softrigid from {fit.kind} tests; 95 % intervals (MPa):"]
     head += [f"#   {catalogue.setting_name} {s:g}: {e / 1e6:.4g} [{lo / 1e6:.4g}, {hi / 1e6:.4g}] from {p} points"
              for s, e, lo, hi, p in zip(fit.setting, fit.modulus, fit.low, fit.high, fit.points)]
     body = {"name": catalogue.name, "setting_name": catalogue.setting_name, "note": catalogue.note,
             "setting": [float(s) for s in catalogue.setting],
             "youngs_modulus": [float(e) for e in catalogue.youngs_modulus]}
-    return "\n".join(head) + "\n" + tomli_w.dumps(body)
+    return dumps_toml(body, "\n".join(h[2:] for h in head))

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import math
+import re
 from typing import Any, Callable, Mapping, TypeVar
+
+import numpy as np
+import tomli_w
 
 from ..errors import DesignError
 
@@ -52,6 +57,37 @@ def text(table: Mapping[str, Any], key: str, path: str, default: str = "") -> st
     if not isinstance(value, str):
         raise DesignError(join(path, key), f"must be text, got {kind(value)}")
     return value
+
+
+_ARRAY = re.compile(r"\[\n((?:[ ]+[^\n\[\]]*,\n)+)[ ]*\]")
+"""An array written one entry a line, with no array inside (entries hold no bracket)."""
+
+
+def dumps_toml(tables: Mapping[str, Any], header: str = "") -> str:
+    """TOML text of ``tables`` (numpy numbers and tuples written as TOML numbers and arrays), with
+    ``header`` as comment lines on top: the one writer of design, catalogue and result files.
+
+    Raises:
+        DesignError: for a non-finite number, which TOML files here never hold.
+    """
+    def plain(node: Any) -> Any:
+        if isinstance(node, Mapping):
+            return {k: plain(v) for k, v in node.items()}
+        if isinstance(node, (list, tuple, np.ndarray)):
+            return [plain(v) for v in node]
+        if isinstance(node, np.generic):
+            node = node.item()
+        if isinstance(node, float) and not math.isfinite(node):
+            raise DesignError("", f"a non-finite value {node!r} cannot be written to TOML")
+        return node
+
+    text = tomli_w.dumps(plain(tables))
+    while True:  # tomli_w puts every array entry on its own line: arrays go back on one line, innermost first
+        shorter = _ARRAY.sub(lambda m: "[" + ", ".join(x.strip()[:-1] for x in m.group(1).splitlines()) + "]", text)
+        if shorter == text:
+            break
+        text = shorter
+    return "".join(f"# {line}\n" for line in header.splitlines()) + text
 
 
 def within(path: str, build: Callable[[], T]) -> T:

@@ -12,10 +12,8 @@ import sys
 from pathlib import Path
 from typing import Any, Mapping, Union
 
-import numpy as np
-
 from ..errors import DesignError
-from ._fields import check_keys as _check_keys, kind as _kind, require as _require, text as _text, within as _wrap
+from ._fields import dumps_toml, check_keys as _check_keys, kind as _kind, require as _require, text as _text, within as _wrap
 from ._shapes import parse_shape, shape_table
 from ..model import (
     Palm,
@@ -256,25 +254,12 @@ def load_design(design: Union[str, Path]) -> Gripper:
     return parse_design(read_design_tables(design)[0])
 
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float, np.floating, np.integer)):
-        return repr(float(v)) if isinstance(v, (float, np.floating)) else str(int(v))
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, Mapping):
-        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
-    return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-
-
 def dump_design(gripper: Gripper, header: str = "") -> str:
     """A design file (TOML text) for a gripper; :func:`loads_design` reads it back equal."""
-    lines = [f"# {line}" for line in header.splitlines()]
-    lines += [f"name = {_toml_value(gripper.name)}", f"gravity = {_toml_value(gripper.gravity)}", ""]
-    materials, joints, links = {}, {}, {}
-    names = []
-    for f, finger in enumerate(gripper.fingers):
+    tables: dict = {"name": gripper.name, "gravity": gripper.gravity, "materials": {}, "joints": {}, "links": {},
+                    "fingers": []}
+    materials: dict = {}
+    for finger in gripper.fingers:
         row = []
         for m, module in enumerate(finger.modules):
             j = module.joint
@@ -284,6 +269,8 @@ def dump_design(gripper: Gripper, header: str = "") -> str:
                 key = (mat.youngs_modulus, mat.shear_modulus, mat.density)
                 if key not in materials:
                     materials[key] = f"material_{len(materials)}"
+                    tables["materials"][materials[key]] = {"youngs_modulus": key[0], "shear_modulus": key[1],
+                                                           "density": key[2]}
                 s = j.section
                 if s.shape == "rectangle":
                     section = {"shape": "rectangle", "width": 2 * s.half_width, "thickness": 2 * s.half_height}
@@ -299,32 +286,20 @@ def dump_design(gripper: Gripper, header: str = "") -> str:
                     table.update(order=dict(j.order) if isinstance(j.order, Mapping) else j.order, substeps=j.substeps)
             else:
                 table = {"type": "revolute", "stiffness": j.stiffness, "rest_angle": j.rest_angle}
-            joints[jname] = table
+            tables["joints"][jname] = table
             entry = {"joint": jname}
             if module.link is not None:
                 l = module.link
-                lname = f"{finger.name}_{m}"
-                links[lname] = {"length": l.length, "mass": l.mass, "center_of_mass": list(l.center_of_mass),
-                                "inertia": [list(r) for r in l.inertia], "height": l.height, "width": l.width}
-                entry["link"] = lname
+                tables["links"][jname] = {"length": l.length, "mass": l.mass, "center_of_mass": l.center_of_mass,
+                                          "inertia": l.inertia, "height": l.height, "width": l.width}
+                entry["link"] = jname
             row.append(entry)
-        names.append(row)
-    for (e, g, rho), name in materials.items():
-        lines += [f"[materials.{name}]", f"youngs_modulus = {_toml_value(e)}", f"shear_modulus = {_toml_value(g)}",
-                  f"density = {_toml_value(rho)}", ""]
-    for name, t in joints.items():
-        lines += [f"[joints.{name}]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()] + [""]
-    for name, t in links.items():
-        lines += [f"[links.{name}]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()] + [""]
-    for finger, row in zip(gripper.fingers, names):
         t = finger.tendon
-        lines += ["[[fingers]]", f"name = {_toml_value(finger.name)}", f"base_position = {_toml_value(finger.base_position)}",
-                  f"base_rpy = {_toml_value(finger.base_rpy)}",
-                  "modules = [" + ", ".join(_toml_value(e) for e in row) + "]",
-                  f"tendon_offset = {_toml_value(t.offsets)}", f"tendon_guide = {_toml_value(t.guide)}",
-                  f"tendon_anchor = {t.anchor_module}", ""]
-    lines += ["[actuation]", f"mode = {_toml_value(gripper.actuation)}", ""]
+        tables["fingers"].append({"name": finger.name, "base_position": finger.base_position,
+                                  "base_rpy": finger.base_rpy, "modules": row, "tendon_offset": t.offsets,
+                                  "tendon_guide": t.guide, "tendon_anchor": t.anchor_module})
+    tables["actuation"] = {"mode": gripper.actuation}
     if gripper.palm is not None:
-        lines += ["[palm]"] + [f"{k} = {_toml_value(v)}" for k, v in shape_table(gripper.palm.shape).items()]
-        lines += [f"position = {_toml_value(gripper.palm.position)}", f"rpy = {_toml_value(gripper.palm.rpy)}", ""]
-    return "\n".join(lines)
+        tables["palm"] = {**shape_table(gripper.palm.shape), "position": gripper.palm.position,
+                          "rpy": gripper.palm.rpy}
+    return dumps_toml(tables, header)

@@ -28,7 +28,7 @@ from ..design.fields import FieldSpace
 from ..design.targets import DesignProblem, check_target_keys
 from ..errors import DesignError
 from .design import load_design
-from .fields import field_space, parse_vary
+from .vary import field_space, parse_vary
 from .variables import DesignDocument, Variable
 
 if sys.version_info >= (3, 11):
@@ -86,7 +86,7 @@ def load_target_fields(path: Union[str, Path], vary: Sequence[str] = (),
                        catalogue: Catalogue = SAMPLE_CATALOGUE) -> Optional[FieldSpace]:
     """The other design fields a synthesis chooses: the target file's ``[[variables]]`` tables
     (``{field = "...", range = [low, high] | values = [...], scale = "log"}``) and ``--vary``
-    options (:func:`softrigid.io.fields.parse_vary`), on its base design; None if there are none.
+    options (:func:`softrigid.io.vary.parse_vary`), on its base design; None if there are none.
 
     Raises:
         DesignError: naming the field, for a bad path, a value the design refuses, or a joint

@@ -38,7 +38,7 @@ from ..design.catalogue import SAMPLE_CATALOGUE, Catalogue
 from ..errors import DesignError
 from ..model import Gripper
 from ..model.parts import UNIT_STRETCH
-from ._fields import check_keys, kind, require
+from ._fields import check_keys, dumps_toml, kind, require
 from .design import parse_design, read_design_tables
 
 __all__ = ["Variable", "DesignDocument", "parse_field", "format_field"]
@@ -288,6 +288,11 @@ class DesignDocument:
                 count = any(k in _COUNTS for k in path if isinstance(k, str))
                 parent[path[-1]] = _value_like(parent[path[-1]], value, field, count)
         return DesignDocument(tables, self.source, self.catalogue)
+
+    def dumps(self, header: str = "") -> str:
+        """A design file (TOML text) of the tables, ``header`` as comments on top; the original's
+        comments and layout are not kept, every value is (:meth:`load` reads it back equal)."""
+        return dumps_toml(self.tables, header)
 
     def gripper(self) -> Gripper:
         """The validated gripper (raises the design file's own DesignError, naming the field)."""

@@ -1,4 +1,4 @@
-"""Fields to fit or design, from ``--vary`` options, and design documents written back to TOML.
+"""Fields to fit or design, from ``--vary`` options.
 
 A ``--vary`` option names a numeric field of the design by its field path
 (:mod:`softrigid.io.variables`), optionally with a range or a list of values::
@@ -18,18 +18,16 @@ design refuses, is an error naming the field.
 
 from __future__ import annotations
 
-import math
 import re
 from typing import Mapping, Sequence
 
 import numpy as np
-import tomli_w
 
 from ..design.fields import FieldSpace, FreeField
 from ..errors import DesignError
 from .variables import DesignDocument, Variable, parse_field
 
-__all__ = ["DEFAULT_FACTOR", "parse_vary", "field_space", "field_start", "dump_document"]
+__all__ = ["DEFAULT_FACTOR", "parse_vary", "field_space", "field_start"]
 
 DEFAULT_FACTOR = 3.0
 """A ``--vary FIELD`` without a range spans this factor either side of the design's value."""
@@ -106,23 +104,3 @@ def field_space(doc: DesignDocument, variables: Sequence[Variable], levels: bool
         return doc.assign(values).gripper()
 
     return FieldSpace(tuple(fields), build)
-
-
-def dump_document(doc: DesignDocument, header: str = "") -> str:
-    """A design file (TOML text) of a document's tables; comments and layout of the original
-    are not kept, every value is. :meth:`DesignDocument.load` reads it back equal."""
-    lines = "".join(f"# {line}\n" for line in header.splitlines())
-    return lines + tomli_w.dumps(_plain(doc.tables))
-
-
-def _plain(node):
-    """The tables with numpy numbers as Python ones (TOML writes only those)."""
-    if isinstance(node, Mapping):
-        return {k: _plain(v) for k, v in node.items()}
-    if isinstance(node, (list, tuple)):
-        return [_plain(v) for v in node]
-    if isinstance(node, np.generic):
-        return node.item()
-    if isinstance(node, float) and not math.isfinite(node):
-        raise DesignError("", f"a non-finite value {node!r} cannot be written to TOML")
-    return node
