@@ -589,5 +589,51 @@ def demo(out: Path, tension_max: float, steps: int) -> None:
     run_demo(_out_dir(out), tension_max, steps, echo=click.echo)
 
 
+@main.command()
+@click.argument("space")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Results folder (a Parquet dataset, summary, figures); default SPACE-explore. A rerun resumes.")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Run on an existing Dask distributed cluster (tcp://host:8786).")
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Local processes (1: this process); ignored with --scheduler.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+def explore(space: str, out: Optional[Path], scheduler: Optional[str], workers: int, as_json: bool) -> None:
+    """Explore a design space (a space file or a built-in name): closing metrics of every design."""
+    from ..io.space import load_space
+    from .explore import run_exploration
+
+    sp = load_space(space)
+    out = out or Path(f"{Path(space).stem}-explore")
+    bar = []
+
+    def progress(done: int, total: int) -> None:
+        if not bar:
+            bar.append(click.progressbar(length=total, label="exploring", file=sys.stderr, show_pos=True))
+            bar[0].__enter__()
+        bar[0].update(done - bar[0].pos)
+
+    try:
+        summary = run_exploration(sp, out, scheduler=scheduler, workers=workers, progress=progress)
+    except KeyboardInterrupt:
+        kept = sum(1 for _ in (Path(out) / "chunks").glob("designs-*.parquet"))
+        click.echo(f"\ninterrupted: {kept} finished chunks kept in {out}; run the same command again to resume",
+                   err=True)
+        sys.exit(130)
+    finally:
+        if bar:
+            bar[0].__exit__(None, None, None)
+    if as_json:
+        click.echo(json.dumps(summary))
+        return
+    run = summary["run"]
+    click.echo(f"{summary['designs']} designs ({summary['converged']} converged, {summary['invalid']} refused) "
+               f"in {out}; computed {run['designs_computed']} ({run['where']}, {run['workers']} worker(s)) in "
+               f"{run['elapsed_s']:.1f} s, {run['chunks_kept']} chunks kept from before")
+    for name, st in summary["metrics"].items():
+        if st.get("finite"):
+            click.echo(f"  {name:36s} {st['min']:12.5g} .. {st['max']:12.5g}  (median {st['median']:.5g})")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -51,3 +51,13 @@ def scene_names() -> list[str]:
 def scene_path(name: str) -> Path:
     """Path of a built-in scene file; its designs are in ``scenes/designs/``."""
     return _path("scenes", name, "scene")
+
+
+def space_names() -> list[str]:
+    """Names of the built-in design-space files (``softrigid explore``)."""
+    return _names("spaces")
+
+
+def space_path(name: str) -> Path:
+    """Path of a built-in space file."""
+    return _path("spaces", name, "space file")

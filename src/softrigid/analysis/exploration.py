@@ -1,0 +1,274 @@
+"""Closing-sweep metrics of many designs of one topology at once (design-space exploration).
+
+A batch is ``B`` designs of one gripper topology: one :class:`~softrigid.mechanics.chain.Chain`
+per finger, each design with its own joint values (Young's moduli of soft joints, spring
+rates of revolute ones; ``(B, n_modules)``). Every finger closes along the same motor
+tensions ``(S,)`` (the differential puts the motor's tension in every tendon; without an
+object the fingers are independent), warm-started step to step, and the metrics are read
+off the sweeps:
+
+=====================  =====================================================================
+metric                 columns (SI units)
+=====================  =====================================================================
+``meeting_tension``    ``meeting_tension`` (N): the motor tension at which the fingertips meet
+                       (two fingers: their distance falls to ``gap``; one finger of a two-finger
+                       gripper: its fingertip comes within ``gap / 2`` of the mid-plane between
+                       the finger bases), linear in the step; NaN if they do not meet
+``meeting_height``     ``meeting_height`` (m): palm-frame y of the fingertips there (their mean)
+``tip_position``       ``<finger>.tip_x``, ``.tip_y``, ``.tip_z`` (m): fingertip at the last step
+``path_length``        ``<finger>.path_length`` (m): length of the fingertip's polyline path
+``tip_path``           ``<finger>.tip_path`` ((S * 3,) m per design: x, y, z of every step)
+``curl``               ``<finger>.curl`` (rad): angle of the fingertip axis to its rest axis, last step
+``manipulability``     ``<finger>.manipulability_linear_0..2`` (m per rad-equivalent): semi-axes,
+                       descending, of the linear manipulability ellipsoid at the last step
+                       (``"section"`` joint metric, :mod:`softrigid.analysis.ellipsoids`)
+``stiffness``          ``<finger>.stiffness_linear_0..2`` (N/m): principal fingertip stiffnesses,
+                       descending, at the last step (joint stiffness alone, the ``"paper"`` model)
+``stable``             ``<finger>.stable``: the last step's equilibrium is stable
+=====================  =====================================================================
+
+and always ``<finger>.converged`` (every step converged) and ``converged`` (every finger).
+
+All batch members are solved independently (no stop at a member's failure, no batch-mean
+predictor), so a design's numbers do not depend on the batch it was solved in: the
+basis of the bit-identical results of :mod:`softrigid.design.explore` whatever the chunking.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import DesignError
+from ..mechanics.chain import Chain
+from ..mechanics.kinematics import forward
+from ..mechanics.statics import SolverOptions
+from .ellipsoids import joint_metric_factor
+from .gripper import ClosingSweep, closing_sweep
+
+Array = NDArray[np.float64]
+
+METRICS = ("meeting_tension", "meeting_height", "tip_position", "path_length", "tip_path", "curl",
+           "manipulability", "stiffness", "stable")
+"""The metrics a closing sweep gives (see the module docstring)."""
+GRIPPER_METRICS = ("meeting_tension", "meeting_height")
+"""Metrics of the gripper (two fingers meeting), the others are per finger."""
+
+EXPLORE_SOLVER = SolverOptions(backend="compiled", predictor=False)
+"""Solver settings of explorations: the compiled kernel whatever the batch size (one backend:
+the same bits for a design in a chunk of 1 or of 10^4) and no batch-mean predictor (it would
+make a member's start depend on its batch)."""
+
+
+def sweep_batch(chain: Chain, tensions: Array, gravity: Array, joint_values: Optional[Array],
+                options: SolverOptions = EXPLORE_SOLVER) -> ClosingSweep:
+    """Closing sweeps of a batch of designs of one chain: tensions (S,) N, gravity (3,) m/s^2,
+    joint_values (B, n_modules) or None (the chain's own, B = 1). Every member goes on past its
+    own failure (its last converged state is the next warm start).
+
+    The one call of the equilibrium kernel in an exploration: a faster batched sweep with the
+    same arguments and result replaces it here.
+    """
+    return closing_sweep(chain, tensions, gravity, joint_values=joint_values, options=options,
+                         stop_on_failure=False)
+
+
+@dataclass(frozen=True)
+class Behaviour:
+    """What an exploration computes for each design.
+
+    Attributes:
+        tension_max: N, the last motor tension of the closing sweep (> 0).
+        steps: number of tension steps after the unloaded state: the sweep solves at
+            ``linspace(0, tension_max, steps + 1)``.
+        metrics: names from :data:`METRICS` (default: all).
+    """
+
+    tension_max: float = 20.0
+    steps: int = 20
+    metrics: tuple[str, ...] = METRICS
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.tension_max, (int, float)) and not isinstance(self.tension_max, bool)
+                and np.isfinite(self.tension_max) and self.tension_max > 0):
+            raise DesignError("behaviour.tension_max", f"must be a positive number of N, got {self.tension_max!r}")
+        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or not 1 <= self.steps <= 10_000:
+            raise DesignError("behaviour.steps", f"must be a whole number from 1 to 10000, got {self.steps!r}")
+        metrics = tuple(self.metrics)
+        for i, m in enumerate(metrics):
+            if m not in METRICS:
+                raise DesignError(f"behaviour.metrics[{i}]", f"unknown metric {m!r}; known: {', '.join(METRICS)}")
+        if not metrics:
+            raise DesignError("behaviour.metrics", "must name at least one metric")
+        object.__setattr__(self, "metrics", metrics)
+
+    @property
+    def tensions(self) -> Array:
+        """(steps + 1,) N."""
+        return np.linspace(0.0, float(self.tension_max), self.steps + 1)
+
+
+def meeting_gap(chains: Sequence[Chain]) -> float:
+    """The distance (m) at which two fingertips meet: the largest phalanx height (their pads touch)."""
+    heights = [m.link.height for c in chains for m in c.finger.modules if m.link is not None]
+    return float(max(heights)) if heights else 0.0
+
+
+def _interpolate_meeting(distance: Array, gap: float, ok: Array, tensions: Array, heights: Array):
+    """Tension and height (B,) where ``distance`` (S, B) first falls to ``gap`` at converged
+    steps (``ok`` (S, B), cumulative), linear in the step; NaN where it never does."""
+    met = (distance <= gap) & ok
+    hit = met.any(axis=0)
+    k = np.argmax(met, axis=0)
+    cols = np.arange(distance.shape[1])
+    prev = np.maximum(k - 1, 0)
+    d0, d1 = distance[prev, cols], distance[k, cols]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.where(k > 0, (d0 - gap) / (d0 - d1), 1.0)
+    w = np.clip(np.nan_to_num(w, nan=1.0), 0.0, 1.0)
+    tension = tensions[prev] + w * (tensions[k] - tensions[prev])
+    height = heights[prev, cols] + w * (heights[k, cols] - heights[prev, cols])
+    return np.where(hit, tension, np.nan), np.where(hit, height, np.nan)
+
+
+def meeting(sweeps: Sequence[ClosingSweep], all_chains: Sequence[Chain], gap: float) -> tuple[Array, Array]:
+    """Meeting tension (B,) N and height (B,) m of the fingertips (see the module docstring).
+
+    ``sweeps``: the selected fingers' sweeps (one or two), ``all_chains``: every finger of the
+    gripper (two: the mid-plane lies between their bases). NaN where the fingertips do not meet.
+    """
+    if len(all_chains) != 2 or len(sweeps) not in (1, 2):
+        raise DesignError("behaviour.metrics", "the meeting metrics need a gripper of two fingers")
+    tensions = sweeps[0].tensions
+    ok = np.cumprod(np.all([s.converged for s in sweeps], axis=0), axis=0).astype(bool)
+    if len(sweeps) == 2:
+        a, b = sweeps[0].tip_positions, sweeps[1].tip_positions
+        distance = np.linalg.norm(a - b, axis=-1)
+        heights = 0.5 * (a[..., 1] + b[..., 1])
+        return _interpolate_meeting(distance, gap, ok, tensions, heights)
+    b0, b1 = all_chains[0].base[:3, 3], all_chains[1].base[:3, 3]
+    normal = (b1 - b0) / np.linalg.norm(b1 - b0)
+    mid = 0.5 * (b0 + b1)
+    tip = sweeps[0].tip_positions
+    own_side = 1.0 if sweeps[0].chain.finger.name == all_chains[0].finger.name else -1.0
+    # twice the distance to the mid-plane: the fingertip distance of a mirror-image pair
+    distance = 2.0 * own_side * ((mid - tip) @ normal)
+    return _interpolate_meeting(distance, gap, ok, tensions, tip[..., 1])
+
+
+def tip_curl(chain: Chain, q: Array) -> Array:
+    """(B,) rad: angle between the fingertip's x axis at ``q`` (B, n) and at the rest shape."""
+    pose = forward(chain, q).pose(chain.tip_frame)
+    rest = forward(chain, chain.rest_q).pose(chain.tip_frame)
+    return np.arccos(np.clip(pose[..., :3, 0] @ rest[:3, 0], -1.0, 1.0))
+
+
+def linear_ellipsoid_axes(chain: Chain, q: Array, joint_values: Optional[Array]) -> tuple[Array, Array]:
+    """Semi-axes (B, 3), descending, of the fingertip's linear manipulability ellipsoid
+    (``"section"`` metric; m per rad-equivalent) and principal linear stiffnesses (B, 3) N/m
+    (joint stiffness alone, ``C_q = K^-1``) at ``q`` (B, n): the batched
+    ``fingertip_ellipsoids(eq, "paper")`` ``manipulability_linear`` and ``stiffness_linear``."""
+    state = forward(chain, q)
+    jv = state.hybrid_jacobian(chain.tip_frame)[..., 3:, :]  # (B, 3, n)
+    jm = jv @ joint_metric_factor(chain, "section")
+    lam = np.clip(np.linalg.eigvalsh(jm @ np.swapaxes(jm, -1, -2))[..., ::-1], 0.0, None)
+    k = chain.stiffness_for(joint_values) if joint_values is not None else chain.stiffness
+    k = np.broadcast_to(k, q.shape[:-1] + k.shape[-2:])
+    compliance = jv @ np.linalg.solve(k, np.swapaxes(jv, -1, -2))
+    lam_c = np.linalg.eigvalsh(0.5 * (compliance + np.swapaxes(compliance, -1, -2)))
+    with np.errstate(divide="ignore"):
+        stiff = np.where(lam_c > 1e-14 * np.abs(lam_c).max(axis=-1, keepdims=True), 1.0 / lam_c, np.inf)
+    return np.sqrt(lam), -np.sort(-stiff, axis=-1)
+
+
+def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[Chain], behaviour: Behaviour, gravity: Array,
+                  joint_values: Sequence[Optional[Array]], size: int) -> dict[str, Array]:
+    """The behaviour's metric columns of ``size`` designs.
+
+    Args:
+        chains: the fingers to close (a subset of ``all_chains``, the gripper's fingers).
+        gravity: (3,) m/s^2, palm frame.
+        joint_values: per selected finger, (size, n_modules) joint values or None (the chain's own;
+            then ``size`` must be 1).
+
+    Returns:
+        ``{column: (size,) or (size, S * 3) array}`` (see the module docstring for the names).
+    """
+    tensions = behaviour.tensions
+    sweeps = [sweep_batch(c, tensions, np.asarray(gravity, dtype=float), jv) for c, jv in zip(chains, joint_values)]
+    out: dict[str, Array] = {}
+    want = set(behaviour.metrics)
+    if want & set(GRIPPER_METRICS) and len(all_chains) == 2:
+        t, h = meeting([_flat(s, size) for s in sweeps], all_chains, meeting_gap(all_chains))
+        if "meeting_tension" in want:
+            out["meeting_tension"] = t
+        if "meeting_height" in want:
+            out["meeting_height"] = h
+    converged = np.ones(size, dtype=bool)
+    for chain, sweep, jv in zip(chains, sweeps, joint_values):
+        s = _flat(sweep, size)
+        name = chain.finger.name
+        ok = np.all(s.converged, axis=0)
+        converged &= ok
+        out[f"{name}.converged"] = ok
+        tip = s.tip_positions
+        q_last = s.q[-1]
+        if "tip_position" in want:
+            for i, axis in enumerate("xyz"):
+                out[f"{name}.tip_{axis}"] = tip[-1, :, i]
+        if "path_length" in want:
+            out[f"{name}.path_length"] = np.linalg.norm(np.diff(tip, axis=0), axis=-1).sum(axis=0)
+        if "tip_path" in want:
+            out[f"{name}.tip_path"] = np.ascontiguousarray(np.swapaxes(tip, 0, 1).reshape(size, -1))
+        if "curl" in want:
+            out[f"{name}.curl"] = tip_curl(chain, q_last)
+        if "manipulability" in want or "stiffness" in want:
+            m_axes, k_axes = linear_ellipsoid_axes(chain, q_last, None if jv is None else np.asarray(jv))
+            for i in range(3):
+                if "manipulability" in want:
+                    out[f"{name}.manipulability_linear_{i}"] = m_axes[:, i]
+                if "stiffness" in want:
+                    out[f"{name}.stiffness_linear_{i}"] = k_axes[:, i]
+        if "stable" in want:
+            out[f"{name}.stable"] = s.stable[-1].astype(bool)
+    out["converged"] = converged
+    return out
+
+
+def _flat(sweep: ClosingSweep, size: int) -> ClosingSweep:
+    """The sweep with its batch axis (size,) made explicit (a single design has none)."""
+    if sweep.converged.ndim == 2:
+        return sweep
+    return ClosingSweep(sweep.chain, sweep.tensions, sweep.q[:, None], sweep.converged[:, None],
+                        sweep.stable[:, None], sweep.iterations[:, None], sweep.tip_positions[:, None],
+                        sweep.messages)
+
+
+def metric_columns(chains: Sequence[Chain], all_chains: Sequence[Chain], behaviour: Behaviour) -> list[str]:
+    """The column names :func:`sweep_metrics` gives, in its order."""
+    want = set(behaviour.metrics)
+    names = []
+    if want & set(GRIPPER_METRICS) and len(all_chains) == 2:
+        names += [m for m in GRIPPER_METRICS if m in want]
+    for c in chains:
+        n = c.finger.name
+        names.append(f"{n}.converged")
+        if "tip_position" in want:
+            names += [f"{n}.tip_{a}" for a in "xyz"]
+        if "path_length" in want:
+            names.append(f"{n}.path_length")
+        if "tip_path" in want:
+            names.append(f"{n}.tip_path")
+        if "curl" in want:
+            names.append(f"{n}.curl")
+        for i in range(3):
+            if "manipulability" in want:
+                names.append(f"{n}.manipulability_linear_{i}")
+            if "stiffness" in want:
+                names.append(f"{n}.stiffness_linear_{i}")
+        if "stable" in want:
+            names.append(f"{n}.stable")
+    return names + ["converged"]
