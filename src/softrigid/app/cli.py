@@ -591,7 +591,7 @@ def demo(out: Path, tension_max: float, steps: int) -> None:
 
 @main.command()
 @click.argument("space")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+@click.option("--out", type=click.Path(path_type=Path), default=None,
               help="Results folder (a Parquet dataset, summary, figures); default SPACE-explore. A rerun resumes.")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="Run on an existing Dask distributed cluster (tcp://host:8786).")

@@ -138,7 +138,10 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
     except BaseException:
         for f in pending:
             f.cancel()
-        executor.shutdown(wait=False, cancel_futures=True)
+        try:
+            executor.shutdown(wait=False, cancel_futures=True)
+        except TypeError:  # distributed's ClientExecutor has no cancel_futures (the futures are cancelled)
+            executor.shutdown(wait=False)
         if own_client is not None:
             own_client.close()
         raise

@@ -63,10 +63,14 @@ def unit_points(sampling: str, seed: int, dims: int, start: int, stop: int) -> A
     if sampling == "sobol":
         from scipy.stats import qmc
 
+        import warnings
+
         engine = qmc.Sobol(dims, scramble=True, seed=int(seed))
         if start:
             engine.fast_forward(int(start))
-        return engine.random(count)
+        with warnings.catch_warnings():  # a chunk is any part of the sequence; balance is the whole's
+            warnings.filterwarnings("ignore", "The balance properties", UserWarning)
+            return engine.random(count)
     raise DesignError("sampling", f"unknown sampling {sampling!r}; use {', '.join(SAMPLINGS)}")
 
 

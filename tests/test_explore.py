@@ -1,0 +1,375 @@
+"""softrigid explore: sampling by design id, the batched modulus shortcut against the full per-design
+build, the metrics against independent computations, the chunk store, resume, and Dask runs on a
+real LocalCluster (loopback only) equal to local runs, including a worker killed mid-run."""
+
+import itertools
+import json
+import os
+import signal
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pa = pytest.importorskip("pyarrow")
+
+from softrigid.analysis.ellipsoids import fingertip_ellipsoids
+from softrigid.analysis.exploration import Behaviour, meeting, meeting_gap, sweep_batch, sweep_metrics
+from softrigid.analysis.gripper import CompiledGripper, close_gripper, closing_sweep, fingertips_meet
+from softrigid.design.explore import (ChunkStore, chunk_ranges, evaluate_chunk, grid_points, pareto_front,
+                                      unit_points)
+from softrigid.errors import DesignError
+from softrigid.io.design import load_design
+from softrigid.io.space import load_space, parse_space
+from softrigid.mechanics import statics
+from softrigid.mechanics.chain import Chain
+
+RUN_TIMEOUT = 240.0  # s: every run below is a few dozen designs (~10 ms each) plus process start-up
+
+
+def space(**over):
+    t = {"design": "paper_power", "sampling": "random", "samples": 24, "seed": 3,
+         "variables": [{"field": "materials.tpu_622.youngs_modulus", "range": [2.0e6, 8.0e6], "scale": "log"},
+                       {"field": "materials.tpu_302.youngs_modulus", "range": [1.5e6, 6.0e6]},
+                       {"field": "fingers[*].tendon_offset", "values": [0.005, 0.006]}],
+         "behaviour": {"tension_max": 20.0, "steps": 20}}
+    t.update(over)
+    return parse_space(t)
+
+
+def run_bounded(fn, *args, **kwargs):
+    """fn(*args, **kwargs) in a thread, failing the test if it takes longer than RUN_TIMEOUT."""
+    with ThreadPoolExecutor(1) as pool:
+        return pool.submit(fn, *args, **kwargs).result(timeout=RUN_TIMEOUT)
+
+
+# ----------------------------------------------------------------------------- sampling
+@pytest.mark.parametrize("sampling", ["random", "sobol"])
+def test_points_depend_on_the_design_id_alone(sampling):
+    whole = unit_points(sampling, 7, 5, 0, 100)
+    parts = np.vstack([unit_points(sampling, 7, 5, a, b) for a, b in [(0, 13), (13, 64), (64, 99), (99, 100)]])
+    assert np.array_equal(whole, parts)  # bit for bit: chunking never changes a design
+    assert not np.array_equal(whole, unit_points(sampling, 8, 5, 0, 100))  # the seed matters
+
+
+def test_sobol_is_scipys_scrambled_sequence():
+    from scipy.stats import qmc
+
+    ref = qmc.Sobol(3, scramble=True, seed=5).random(64)
+    assert np.array_equal(unit_points("sobol", 5, 3, 20, 64), ref[20:])
+
+
+def test_random_points_are_uniform():
+    u = unit_points("random", 0, 3, 0, 20000)
+    # mean of U(0,1): 0.5 with standard error 0.289 / sqrt(20000) = 0.002; 5 sigma
+    assert np.all(np.abs(u.mean(axis=0) - 0.5) < 0.01)
+    assert u.min() >= 0.0 and u.max() < 1.0
+    assert abs(np.corrcoef(u.T)[0, 1]) < 0.03  # independent columns: |r| ~ N(0, 0.007)
+
+
+def test_grid_is_the_cartesian_product():
+    levels = [np.array([1.0, 2.0]), np.array([10.0, 20.0, 30.0]), np.array([5.0, 6.0])]
+    ref = np.array(list(itertools.product(*levels)))
+    assert np.array_equal(grid_points(levels, 0, 12), ref)
+    assert np.array_equal(grid_points(levels, 5, 9), ref[5:9])
+    s = space(sampling="grid", samples=50)  # lists 2 x ranges n x n <= 50: n = 5
+    assert s.design_count == 50 and [len(x) for x in s.sampling_levels] == [5, 5, 2]
+
+
+def test_chunks_cover_every_design_once():
+    r = chunk_ranges(103, 16)
+    assert r[0] == (0, 16) and r[-1] == (96, 103)
+    assert np.array_equal(np.concatenate([np.arange(a, b) for a, b in r]), np.arange(103))
+
+
+# ----------------------------------------------------------------------------- the shortcut
+def _full_build(s, row):
+    """The metrics of one design built in full: every value set on the document, the gripper
+    validated and compiled, its fingers swept with their own moduli (no joint_values)."""
+    g = s.gripper_for({f: float(v) for f, v in zip(s.fields, row)})
+    chains = [Chain.from_finger(f) for f in g.fingers]
+    return sweep_metrics(chains, chains, s.behaviour, np.asarray(g.gravity), [None] * len(chains), 1)
+
+
+def test_modulus_shortcut_equals_the_full_build():
+    s = space(variables=[
+        {"field": "materials.tpu_622.youngs_modulus", "range": [2.0e6, 8.0e6], "scale": "log"},
+        {"field": "materials.tpu_302.infill", "range": [25.0, 90.0]},
+        {"field": "fingers[*].tendon_offset", "values": [0.005, 0.006]},
+        {"field": "joints.medium.length", "range": [0.008, 0.012]}], samples=6)
+    assert s.modulus_targets[0] == ((0, 0), (1, 0))  # the stiff joints of both fingers
+    assert s.modulus_targets[1] == ((0, 1), (0, 2), (1, 1), (1, 2))
+    assert s.modulus_targets[2] is None and s.modulus_targets[3] is None  # layout: built in full
+    fast = evaluate_chunk(s, 0, 6)
+    for i in range(6):
+        ref = _full_build(s, s.values(i, i + 1)[0])
+        for name, col in ref.items():
+            # both solve the same equilibria to the solver's tolerance (1e-10 rad of scaled residual);
+            # K differs only by the rounding of E / E_nominal (1e-16), so metrics agree to ~1e-9
+            np.testing.assert_allclose(fast[name][i], col[0], rtol=1e-7, atol=1e-10, err_msg=name)
+
+
+def test_a_modulus_variable_shares_one_chain_and_matches_a_direct_batched_sweep():
+    s = space(variables=[{"field": "materials.tpu_302.youngs_modulus", "range": [1.5e6, 6.0e6]}], samples=5,
+              finger="left", behaviour={"tension_max": 15.0, "steps": 10, "metrics": ["tip_path"]})
+    got = evaluate_chunk(s, 0, 5)
+    g = load_design("paper_power")
+    chain = Chain.from_finger(g.fingers[0])
+    e = s.values(0, 5)[:, 0]
+    jv = np.stack([np.full(5, 6.22e6), e, e], axis=-1)
+    ref = closing_sweep(chain, np.linspace(0, 15, 11), g.gravity, joint_values=jv,
+                        options=statics.SolverOptions(backend="numpy"))  # the numpy reference backend
+    np.testing.assert_allclose(got["left.tip_path"], np.swapaxes(ref.tip_positions, 0, 1).reshape(5, -1),
+                               atol=1e-10)  # m: two backends to the solver's tolerance
+
+
+# ----------------------------------------------------------------------------- the metrics
+@pytest.fixture(scope="module")
+def power():
+    g = load_design("paper_power")
+    return g, [Chain.from_finger(f) for f in g.fingers]
+
+
+def test_ellipsoid_axes_equal_fingertip_ellipsoids(power):
+    g, chains = power
+    jv = np.array([[6.22e6, 3.02e6, 3.02e6], [2.0e6, 5.0e6, 1.7e6]])
+    b = Behaviour(12.0, 6, ("manipulability", "stiffness"))
+    got = sweep_metrics(chains[:1], chains, b, np.asarray(g.gravity), [jv], 2)
+    sw = sweep_batch(chains[0], b.tensions, np.asarray(g.gravity), jv)
+    for i in range(2):
+        eq = statics.solve(chains[0], 12.0, g.gravity, joint_values=jv[i], q0=sw.q[-1, i])
+        ell = fingertip_ellipsoids(eq, "paper", "section")
+        for k in range(3):
+            assert got[f"left.manipulability_linear_{k}"][i] == pytest.approx(ell.manipulability_linear.semi_axes[k],
+                                                                              rel=1e-8)
+            assert got[f"left.stiffness_linear_{k}"][i] == pytest.approx(ell.stiffness_linear.semi_axes[k], rel=1e-8)
+
+
+def test_meeting_brackets_the_step_where_close_gripper_stops(power):
+    g, chains = power
+    b = Behaviour(20.0, 20, ("meeting_tension", "meeting_height"))
+    got = sweep_metrics(chains, chains, b, np.asarray(g.gravity), [None, None], 1)
+    gap = meeting_gap(chains)
+    assert gap == pytest.approx(0.016)  # the phalanx height
+    sweeps = close_gripper(CompiledGripper.from_gripper(g), b.tensions, until=fingertips_meet(gap))
+    t_stop = sweeps["left"].tensions[-1]
+    t = got["meeting_tension"][0]
+    assert t_stop - 1.0 < t <= t_stop  # within the last step (1 N) before close_gripper stopped
+    # a 20x finer sweep: linear interpolation in a 1 N step is within 1 % of the meeting tension
+    fine = sweep_metrics(chains, chains, Behaviour(20.0, 400, b.metrics), np.asarray(g.gravity), [None, None], 1)
+    assert t == pytest.approx(fine["meeting_tension"][0], rel=1e-2)
+    assert got["meeting_height"][0] == pytest.approx(fine["meeting_height"][0], abs=5e-4)  # m
+
+
+def test_one_finger_meets_the_mid_plane_as_the_pair_meets(power):
+    g, chains = power
+    b = Behaviour(20.0, 20, ("meeting_tension", "meeting_height"))
+    both = sweep_metrics(chains, chains, b, np.asarray(g.gravity), [None, None], 1)
+    for c in chains:  # the paper's gripper is mirror-symmetric: each fingertip meets the mid-plane then
+        one = sweep_metrics([c], chains, b, np.asarray(g.gravity), [None], 1)
+        assert one["meeting_tension"][0] == pytest.approx(both["meeting_tension"][0], rel=1e-9)
+        assert one["meeting_height"][0] == pytest.approx(both["meeting_height"][0], rel=1e-9)
+
+
+def test_curl_and_path_match_the_demo(power):
+    from softrigid.app.demo import _tip_curl
+
+    g, chains = power
+    b = Behaviour(10.0, 5, ("curl", "path_length", "tip_position"))
+    got = sweep_metrics(chains[:1], chains, b, np.asarray(g.gravity), [None], 1)
+    sw = closing_sweep(chains[0], b.tensions, g.gravity)
+    assert got["left.curl"][0] == pytest.approx(_tip_curl(sw, -1), rel=1e-9)
+    tips = sw.tip_positions
+    assert got["left.path_length"][0] == pytest.approx(sum(np.linalg.norm(tips[k + 1] - tips[k]) for k in range(5)),
+                                                       rel=1e-9)
+    np.testing.assert_allclose([got[f"left.tip_{a}"][0] for a in "xyz"], tips[-1], atol=1e-12)
+
+
+def test_pareto_front_is_the_brute_force_one():
+    rng = np.random.default_rng(1)
+    x, y = rng.random(300), rng.random(300)
+    x[5] = np.nan
+    for goals in [("min", "min"), ("min", "max"), ("max", "max")]:
+        sx, sy = (1 if goals[0] == "min" else -1), (1 if goals[1] == "min" else -1)
+        a, b = sx * x, sy * y
+        ref = [i for i in range(300) if np.isfinite(a[i]) and not any(
+            (a[j] <= a[i]) & (b[j] <= b[i]) & ((a[j] < a[i]) | (b[j] < b[i])) for j in range(300))]
+        assert sorted(pareto_front(x, y, goals).tolist()) == ref
+
+
+def test_a_refused_combination_is_marked_by_name():
+    s = space(variables=[{"field": "links.phalanx.height", "values": [0.016, 0.013]},
+                         {"field": "fingers[*].tendon_offset", "values": [0.005, 0.007]}],
+              sampling="grid", samples=4)
+    cols = evaluate_chunk(s, 0, 4)
+    assert list(cols["invalid"][:3]) == [None, None, None]  # (16, 5), (16, 7), (13, 5) mm
+    assert "tendon_offset[0]: 7 mm leaves the section of link 0" in cols["invalid"][3]
+    assert not cols["converged"][3] and np.isnan(cols["meeting_tension"][3])
+    assert cols["converged"][:3].all()
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize("over, field", [
+    ({"variables": [{"field": "materials.tpu_622.youngs_modulu", "range": [1e6, 2e6]}]},
+     "materials.tpu_622.youngs_modulu"),
+    ({"variables": [{"field": "fingers[*].tendon_offset", "range": [0.004, 0.009]}]}, "fingers[*].tendon_offset"),
+    ({"variables": [{"field": "materials.tpu_622.youngs_modulus", "range": [-1e6, 2e6]}]},
+     "materials.tpu_622.youngs_modulus"),
+    ({"sampling": "latin"}, "sampling"),
+    ({"samples": 0}, "samples"),
+    ({"finger": "thumb"}, ""),
+    ({"behaviour": {"metrics": ["grip"]}}, "behaviour.metrics[0]"),
+    ({"behaviour": {"steps": 0}}, "behaviour.steps"),
+    ({"sampling": "grid", "samples": 3}, "samples"),
+    ({"colour": 1}, "colour"),
+])
+def test_bad_spaces_are_refused_by_name(over, field):
+    with pytest.raises(DesignError) as err:
+        space(**over)
+    assert err.value.field.startswith(field)
+
+
+# ----------------------------------------------------------------------------- runs and the store
+def table(out):
+    from softrigid.design.explore import ChunkStore
+
+    t = ChunkStore(Path(out)).table()
+    return t.sort_by("design_id")
+
+
+def test_local_runs_equal_whatever_the_chunks_and_workers(tmp_path):
+    from softrigid.app.explore import run_exploration
+
+    a = run_bounded(run_exploration, space(chunk_size=7), tmp_path / "a")
+    b = run_bounded(run_exploration, space(chunk_size=24), tmp_path / "b")
+    c = run_bounded(run_exploration, space(chunk_size=5), tmp_path / "c", workers=2)
+    ta, tb, tc = table(tmp_path / "a"), table(tmp_path / "b"), table(tmp_path / "c")
+    assert ta.equals(tb) and ta.equals(tc)  # bit for bit
+    assert ta.column("design_id").to_pylist() == list(range(24))
+    assert a["converged"] == 24 and c["run"]["workers"] == 2
+    assert (tmp_path / "a" / "scatter_matrix.png").stat().st_size > 0 and (tmp_path / "a" / "pareto.png").exists()
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    front = summary["pareto"]["design_ids"]
+    t = ta.to_pydict()
+    for i in front:  # no design beats a front design on both: lower meeting tension and higher meeting
+        assert not any(t["meeting_tension"][j] < t["meeting_tension"][i] and t["meeting_height"][j] > t["meeting_height"][i]
+                       for j in range(24))
+
+
+def test_interrupted_run_resumes_without_loss_or_duplicates(tmp_path):
+    from softrigid.app.explore import run_exploration
+
+    ref = run_bounded(run_exploration, space(chunk_size=4), tmp_path / "ref")
+    calls = []
+
+    def stop_after_two_chunks(done, total):
+        calls.append(done)
+        if len(calls) == 3:  # the initial report, then two chunks
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_bounded(run_exploration, space(chunk_size=4), tmp_path / "cut", progress=stop_after_two_chunks)
+    assert len(list((tmp_path / "cut" / "chunks").glob("*.parquet"))) == 2
+    (tmp_path / "cut" / "chunks" / "designs-000000000008-000000000012.parquet.999.tmp").write_bytes(b"half")
+    again = run_bounded(run_exploration, space(chunk_size=4), tmp_path / "cut")
+    assert again["run"]["chunks_kept"] == 2 and again["run"]["chunks_computed"] == 4
+    assert table(tmp_path / "cut").equals(table(tmp_path / "ref"))
+    assert not list((tmp_path / "cut" / "chunks").glob("*.tmp"))
+    del ref
+
+
+def test_a_changed_space_is_refused(tmp_path):
+    from softrigid.app.explore import run_exploration
+
+    run_bounded(run_exploration, space(samples=8), tmp_path / "o")
+    with pytest.raises(DesignError, match="another exploration") as err:
+        run_exploration(space(samples=8, seed=4), tmp_path / "o")
+    assert err.value.field == "out"
+
+
+def test_a_missing_chunk_is_reported(tmp_path):
+    s = space(samples=8, chunk_size=4)
+    store = ChunkStore.open(tmp_path, s.manifest())
+    store.write(4, 8, evaluate_chunk(s, 4, 8))
+    from softrigid.errors import OutputError
+
+    with pytest.raises(OutputError, match="designs 0..3 are missing"):
+        store.table(8)
+
+
+# ----------------------------------------------------------------------------- Dask
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("distributed")
+    c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                 dashboard_address=None)
+    client = distributed.Client(c, timeout="60s")
+    yield client
+    client.close()
+    c.close()
+
+
+def test_dask_run_equals_the_local_run(tmp_path, cluster):
+    from softrigid.app.explore import run_exploration
+
+    s = space(chunk_size=4)
+    run_bounded(run_exploration, s, tmp_path / "local")
+    got = run_bounded(run_exploration, s, tmp_path / "dask", scheduler=cluster.scheduler.address)
+    assert got["run"]["where"] == "dask" and got["run"]["workers"] == 2
+    assert table(tmp_path / "dask").equals(table(tmp_path / "local"))
+
+
+def test_dask_run_survives_a_killed_worker(tmp_path, cluster):
+    from softrigid.app.explore import run_exploration
+
+    s = space(samples=32, chunk_size=4)
+    run_bounded(run_exploration, s, tmp_path / "local")
+    killed = []
+
+    pids = cluster.run(os.getpid)  # {worker address: its process id}, all on this machine
+
+    def kill_one_worker(done, total):
+        if done and not killed:  # a chunk is in: kill a worker process while chunks are still running
+            worker = sorted(pids)[0]
+            killed.append(worker)
+            os.kill(pids[worker], signal.SIGKILL)
+
+    got = run_bounded(run_exploration, s, tmp_path / "dask", client=cluster, progress=kill_one_worker)
+    assert killed and got["designs"] == 32
+    t = table(tmp_path / "dask")
+    assert t.column("design_id").to_pylist() == list(range(32))  # none lost, none twice
+    assert t.equals(table(tmp_path / "local"))
+    deadline = time.monotonic() + 60  # the nanny restarts the killed worker
+    while len(cluster.scheduler_info()["workers"]) < 2 and time.monotonic() < deadline:
+        time.sleep(0.5)
+
+
+# ----------------------------------------------------------------------------- the command line
+def test_cli_explore_json_and_exit_codes(tmp_path):
+    from click.testing import CliRunner
+
+    from softrigid.app.cli import main
+
+    spec = tmp_path / "s.toml"
+    spec.write_text('design = "paper_power"\nfinger = "left"\nsamples = 8\n[[variables]]\n'
+                    'field = "materials.tpu_302.youngs_modulus"\nrange = [2.0e6, 5.0e6]\n'
+                    '[behaviour]\nsteps = 10\nmetrics = ["curl", "tip_position"]\n')
+    r = CliRunner().invoke(main, ["explore", str(spec), "--out", str(tmp_path / "o"), "--json"])
+    assert r.exit_code == 0, r.output
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["designs"] == 8 and set(summary["metrics"]) == {"left.tip_x", "left.tip_y", "left.tip_z",
+                                                                   "left.curl"}
+    bad = tmp_path / "bad.toml"
+    bad.write_text(spec.read_text().replace("tpu_302", "tpu_999"))
+    r = CliRunner().invoke(main, ["explore", str(bad), "--out", str(tmp_path / "o2")])
+    assert r.exit_code == 1 and "materials.tpu_999.youngs_modulus: no such field" in r.output
+    (tmp_path / "file").write_text("")
+    r = CliRunner().invoke(main, ["explore", str(spec), "--out", str(tmp_path / "file")])
+    assert r.exit_code == 4 and "is a file" in r.output
+
+
+def test_built_in_space_loads():
+    s = load_space("paper_power_moduli")
+    assert s.design_count == 4096 and s.sampling == "sobol" and s.modulus_targets[2] is None
