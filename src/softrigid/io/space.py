@@ -43,7 +43,7 @@ from ..design.catalogue import SAMPLE_CATALOGUE
 from ..design.explore import SAMPLINGS, default_chunk_size, grid_points, unit_points
 from ..errors import DesignError
 from ..mechanics.chain import Chain
-from ..model import Gripper, RevoluteJoint, SoftJoint
+from ..model import Gripper
 from ._fields import check_keys, kind, require
 from .catalogue import load_catalogue
 from .variables import DesignDocument, Variable, parse_field
@@ -202,10 +202,10 @@ class Space:
             if "shear_modulus" in tables["materials"][path[1]]:
                 return None
             return [(f, m) for f, finger in enumerate(gripper.fingers) for m, mod in enumerate(finger.modules)
-                    if isinstance(mod.joint, SoftJoint) and mod.joint.material.name == path[1]]
+                    if mod.joint.nominal_quantity == "youngs_modulus" and mod.joint.material.name == path[1]]
         if len(path) == 3 and path[0] == "joints" and path[2] == "stiffness":
             return [(f, m) for f, finger in enumerate(gripper.fingers) for m, mod in enumerate(finger.modules)
-                    if isinstance(mod.joint, RevoluteJoint) and mod.joint.name == path[1]]
+                    if mod.joint.kind == "revolute" and mod.joint.name == path[1]]
         return None
 
     def modulus_values(self, j: int, values: np.ndarray) -> np.ndarray:
