@@ -122,7 +122,8 @@ def test_a_modulus_variable_shares_one_chain_and_matches_a_direct_batched_sweep(
     ref = closing_sweep(chain, np.linspace(0, 15, 11), g.gravity, joint_values=jv,
                         options=statics.SolverOptions(backend="numpy"))  # the numpy reference backend
     np.testing.assert_allclose(got["left.tip_path"], np.swapaxes(ref.tip_positions, 0, 1).reshape(5, -1),
-                               atol=1e-10)  # m: two backends to the solver's tolerance
+                               atol=1e-9)  # m: two backends and two warm starts, each to the solver's
+    # tolerance (1e-10 of scaled residual): the equilibria agree to ~1e-8 in q, ~1e-10 m at the tip
 
 
 # ----------------------------------------------------------------------------- the metrics
