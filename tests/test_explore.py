@@ -374,3 +374,79 @@ def test_cli_explore_json_and_exit_codes(tmp_path):
 def test_built_in_space_loads():
     s = load_space("paper_power_moduli")
     assert s.design_count == 4096 and s.sampling == "sobol" and s.modulus_targets[2] is None
+
+
+PIN_FINGER = """
+name = "pins"
+gravity = [0.0, -9.81, 0.0]
+[joints.pin]
+type = "revolute"
+stiffness = 0.05
+[links.phalanx]
+length = 0.03
+mass = 0.005
+[[fingers]]
+name = "left"
+modules = [{ joint = "pin", link = "phalanx" }, { joint = "pin", link = "phalanx" }, { joint = "pin", link = "phalanx" }]
+tendon_offset = 0.006
+"""
+
+
+def test_a_spring_rate_is_a_modulus_variable_and_matches_the_full_build(tmp_path):
+    (tmp_path / "pins.toml").write_text(PIN_FINGER)
+    s = parse_space({"design": "pins.toml", "samples": 4, "variables": [
+        {"field": "joints.pin.stiffness", "range": [0.02, 0.1], "scale": "log"}],
+        "behaviour": {"tension_max": 2.0, "steps": 8}}, tmp_path)
+    assert s.modulus_targets == (((0, 0), (0, 1), (0, 2)),)
+    fast = evaluate_chunk(s, 0, 4)
+    assert "meeting_tension" not in fast  # one finger in the gripper: nothing to meet
+    for i in range(4):
+        for name, col in _full_build(s, s.values(i, i + 1)[0]).items():
+            np.testing.assert_allclose(fast[name][i], col[0], rtol=1e-7, atol=1e-10, err_msg=name)  # as above
+
+
+def test_a_material_with_its_own_shear_modulus_is_built_in_full(tmp_path):
+    from softrigid.examples import example_path
+
+    text = example_path("paper_power").read_text().replace("poisson_ratio = 0.45", "shear_modulus = 2.1e6", 1)
+    (tmp_path / "g.toml").write_text(text)
+    s = parse_space({"design": "g.toml", "samples": 3, "finger": "left", "variables": [
+        {"field": "materials.tpu_622.youngs_modulus", "range": [3e6, 6e6]},
+        {"field": "materials.tpu_302.youngs_modulus", "range": [2e6, 4e6]}],
+        "behaviour": {"tension_max": 10.0, "steps": 5}}, tmp_path)
+    # E no longer scales G: the stiffness rows do not scale as one, so the shortcut does not apply
+    assert s.modulus_targets[0] is None and s.modulus_targets[1] == ((0, 1), (0, 2), (1, 1), (1, 2))
+    fast = evaluate_chunk(s, 0, 3)
+    for i in range(3):
+        ref = _full_build(s, s.values(i, i + 1)[0])
+        np.testing.assert_allclose(fast["left.tip_x"][i], ref["left.tip_x"][0], rtol=1e-7, atol=1e-10)
+
+
+def test_a_killed_command_resumes_where_it_stopped(tmp_path):
+    import subprocess
+    import sys
+
+    spec = tmp_path / "s.toml"
+    spec.write_text('design = "paper_power"\nfinger = "left"\nsamples = 48\nchunk_size = 4\nseed = 2\n'
+                    '[[variables]]\nfield = "materials.tpu_302.youngs_modulus"\nrange = [2.0e6, 5.0e6]\n'
+                    '[behaviour]\nsteps = 10\n')
+    cmd = [sys.executable, "-m", "softrigid.app.cli", "explore", str(spec), "--out", str(tmp_path / "o")]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(Path(__file__).parents[1] / "src"),
+                                                                   os.environ.get("PYTHONPATH")])))
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    chunks = tmp_path / "o" / "chunks"
+    deadline = time.monotonic() + RUN_TIMEOUT
+    while time.monotonic() < deadline and proc.poll() is None and len(list(chunks.glob("*.parquet"))) < 2:
+        time.sleep(0.05)
+    proc.kill()  # SIGKILL: no clean-up of any kind
+    proc.wait(timeout=30)
+    before = len(list(chunks.glob("*.parquet")))
+    assert 2 <= before < 12, "the run should have been killed part-way"
+    r = subprocess.run(cmd + ["--json"], env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["run"]["chunks_kept"] == before and summary["designs"] == 48
+    from softrigid.app.explore import run_exploration
+
+    run_bounded(run_exploration, load_space(spec), tmp_path / "ref")
+    assert table(tmp_path / "o").equals(table(tmp_path / "ref"))

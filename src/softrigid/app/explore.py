@@ -21,7 +21,8 @@ from typing import Callable, Optional, Sequence, Union
 
 import numpy as np
 
-from ..design.explore import DESIGN_ID, INVALID, ChunkStore, chunk_ranges, evaluate_chunk, pareto_front
+from ..design.explore import (DESIGN_ID, INVALID, ChunkStore, chunk_ranges, evaluate_chunk, pareto_front,
+                              require_arrow)
 from ..errors import DesignError, MissingDependencyError, OutputError
 from ..io.space import Space
 
@@ -36,11 +37,24 @@ def timed_chunk(space: Space, start: int, stop: int) -> tuple[int, int, dict, fl
     return start, stop, columns, time.perf_counter() - t
 
 
-def _quiet_worker() -> None:
-    """A local pool worker leaves Ctrl-C to the parent (which keeps the finished chunks)."""
+def pin_to_one_core(index: int) -> None:
+    """Bind this process to one core of those it may use (the ``index``-th, cyclically): the
+    kernel splits a batch over threads, and N workers on N cores must not run N x N threads."""
+    if hasattr(os, "sched_setaffinity"):
+        cores = sorted(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cores[index % len(cores)]})
+
+
+def _pool_worker(counter) -> None:
+    """A local pool worker: on a core of its own; it leaves Ctrl-C to the parent (which keeps the
+    finished chunks)."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    with counter.get_lock():
+        index = counter.value
+        counter.value += 1
+    pin_to_one_core(index)
 
 
 class _InProcess:
@@ -93,6 +107,7 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise DesignError("--workers", f"must be a whole number >= 1, got {workers!r}")
+    require_arrow()
     store = ChunkStore.open(out, space.manifest())
     count = space.design_count
     ranges = chunk_ranges(count, space.chunk_size)
@@ -113,8 +128,9 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        executor = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                       initializer=_quiet_worker)
+        context = multiprocessing.get_context("spawn")
+        executor = ProcessPoolExecutor(workers, mp_context=context, initializer=_pool_worker,
+                                       initargs=(context.Value("i", 0),))
         slots, where = workers, "local pool"
     else:
         executor, slots, where = _InProcess(), 1, "this process"
@@ -193,7 +209,14 @@ def _default_pareto(metrics: Sequence[str]) -> Optional[tuple[str, str, tuple[st
 
 def finish(space: Space, store: ChunkStore, run: dict) -> dict:
     """Read the finished table; write ``summary.json`` and the figures; return the summary."""
-    table = store.table(space.design_count)
+    import pyarrow.parquet as pq
+
+    first = min(store.finished(), default=None)
+    names = None
+    if first is not None:  # the scalar columns only: a tip path is ~0.5 kB per design
+        schema = pq.read_schema(store.path(*first))
+        names = [f.name for f in schema if not str(f.type).startswith("fixed_size_list")]
+    table = store.table(space.design_count, names)
     cols = scalar_columns(table)
     metrics = _metric_names(space, list(cols))
     for name in (*space.scatter, *(space.pareto[:2] if space.pareto else ())):

@@ -231,6 +231,11 @@ def pareto_front(x: Array, y: Array, goals: Sequence[str] = ("min", "min")) -> n
 
 
 # ----------------------------------------------------------------------------- the store
+def require_arrow() -> None:
+    """Raise the MissingDependencyError of pyarrow before any work is done."""
+    _arrow()
+
+
 def _arrow():
     try:
         import pyarrow as pa
@@ -336,8 +341,8 @@ class ChunkStore:
             raise OutputError(final, err.strerror or str(err)) from None
         return final
 
-    def table(self, count: Optional[int] = None):
-        """Every finished chunk as one pyarrow Table sorted by ``design_id``.
+    def table(self, count: Optional[int] = None, columns: Optional[Sequence[str]] = None):
+        """Every finished chunk as one pyarrow Table sorted by ``design_id`` (only ``columns``, if given).
 
         With ``count``: check that the chunks hold designs ``0 .. count - 1`` once each."""
         pa, pq = _arrow()
@@ -350,5 +355,6 @@ class ChunkStore:
                 at = b
             if at != count:
                 raise OutputError(self.chunks, f"designs {at}..{count - 1} are missing")
-        tables = [pq.read_table(self.path(a, b)) for a, b in ranges]
+        tables = [pq.read_table(self.path(a, b), columns=None if columns is None else list(columns))
+                  for a, b in ranges]
         return pa.concat_tables(tables) if tables else None
