@@ -1,4 +1,5 @@
-"""Design: from a wanted behaviour to printable joint moduli (targets, catalogue, synthesis).
+"""Design: from a wanted behaviour to printable joint moduli (targets, catalogue, synthesis), and design-space
+exploration (:mod:`softrigid.design.explore`: sampling, chunk evaluation, the Parquet chunk store).
 
 Files are read by :mod:`softrigid.io` (:func:`softrigid.io.targets.load_targets`,
 :func:`softrigid.io.catalogue.load_catalogue`); this layer imports nothing from it.
