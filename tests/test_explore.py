@@ -450,3 +450,13 @@ def test_a_killed_command_resumes_where_it_stopped(tmp_path):
 
     run_bounded(run_exploration, load_space(spec), tmp_path / "ref")
     assert table(tmp_path / "o").equals(table(tmp_path / "ref"))
+
+
+def test_the_warm_start_extrapolates_polynomials_exactly():
+    from softrigid.analysis.exploration import _extrapolate
+
+    ts = np.array([1.0, 2.5, 3.0])
+    q = lambda t: np.array([2.0 - t + 0.5 * t * t, 3.0 * t])  # a quadratic in t: exact through 3 points
+    np.testing.assert_allclose(_extrapolate(ts, [q(t) for t in ts], 4.0), q(4.0), rtol=1e-13)
+    np.testing.assert_allclose(_extrapolate(ts[1:], [q(t) for t in ts[1:]], 4.0)[1], 12.0, rtol=1e-13)  # linear
+    assert np.array_equal(_extrapolate(np.array([2.0, 2.0]), [q(1.0), q(2.0)], 3.0), q(2.0))  # repeated tension
