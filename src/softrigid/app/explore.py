@@ -115,8 +115,6 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
     todo = [r for r in ranges if r not in finished]
     kept = len(ranges) - len(todo)
     done = sum(b - a for a, b in ranges if (a, b) in finished)
-    if progress:
-        progress(done, count)
     own_client = None
     if client is not None:
         executor, slots, where = client.get_executor(pure=False), max(1, len(client.scheduler_info()["workers"])), \
@@ -134,6 +132,8 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
         slots, where = workers, "local pool"
     else:
         executor, slots, where = _InProcess(), 1, "this process"
+    if progress:
+        progress(done, count)
     start = time.perf_counter()
     busy = 0.0
     pending: set[Future] = set()
