@@ -460,3 +460,36 @@ def test_the_warm_start_extrapolates_polynomials_exactly():
     np.testing.assert_allclose(_extrapolate(ts, [q(t) for t in ts], 4.0), q(4.0), rtol=1e-13)
     np.testing.assert_allclose(_extrapolate(ts[1:], [q(t) for t in ts[1:]], 4.0)[1], 12.0, rtol=1e-13)  # linear
     assert np.array_equal(_extrapolate(np.array([2.0, 2.0]), [q(1.0), q(2.0)], 3.0), q(2.0))  # repeated tension
+
+
+def test_the_opt_in_grasp_metric_is_the_grasp_commands_closing():
+    from softrigid.analysis.grasping import close_on
+    from softrigid.examples import scene_path
+    from softrigid.io.scene import load_scene
+
+    designs = scene_path("paper_power_cylinder").parent / "designs"
+    s = parse_space({"design": "paper_power_wide.toml", "samples": 2, "sampling": "grid", "finger": "left",
+                     "variables": [{"field": "materials.tpu_302.youngs_modulus", "values": [3.02e6, 2.2e6]}],
+                     "behaviour": {"tension_max": 12.0, "steps": 12, "metrics": ["grasp"],
+                                   "scene": "paper_power_cylinder"}}, designs)
+    got = evaluate_chunk(s, 0, 2)
+    # design 0 is the scene's own design: the closing of `softrigid grasp` on the scene file
+    _, grasp = close_on(load_scene("paper_power_cylinder"), tension_max=12.0, steps=12)
+    last = grasp.steps[-1]
+    touching = [c for c in last.contacts if c.finger and c.object == "cylinder" and c.state != "open"]
+    assert grasp.converged and got["grasp_converged"][0]
+    assert got["grasp_contacts"][0] == len(touching) > 0
+    # the same contact solve on the same gripper, reached once through the moduli shortcut: equal
+    # to the contact solver's tolerance (normal forces of a few N to ~1e-9 N)
+    assert got["grasp_normal_force"][0] == pytest.approx(sum(c.normal_force for c in touching), rel=1e-7)
+    # design 1, built in full from its document, as `softrigid grasp` would build it
+    from softrigid.model.scene import Scene
+
+    scene = load_scene("paper_power_cylinder")
+    g = s.gripper_for({"materials.tpu_302.youngs_modulus": 2.2e6})
+    _, grasp = close_on(Scene(g, scene.objects, scene.contact, scene.motor), tension_max=12.0, steps=12)
+    touching = [c for c in grasp.steps[-1].contacts if c.finger and c.object == "cylinder" and c.state != "open"]
+    assert got["grasp_normal_force"][1] == pytest.approx(sum(c.normal_force for c in touching), rel=1e-7)
+    with pytest.raises(DesignError, match="needs a scene") as err:
+        space(behaviour={"metrics": ["grasp"]})
+    assert err.value.field == "behaviour.scene"

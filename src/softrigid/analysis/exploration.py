@@ -56,6 +56,9 @@ METRICS = ("meeting_tension", "meeting_height", "tip_position", "path_length", "
 """The metrics a closing sweep gives (see the module docstring)."""
 GRIPPER_METRICS = ("meeting_tension", "meeting_height")
 """Metrics of the gripper (two fingers meeting), the others are per finger."""
+GRASP_METRIC = "grasp"
+"""The opt-in metric of a closing on a scene's objects (:func:`grasp_metrics`; ~1 s per design)."""
+GRASP_COLUMNS = ("grasp_converged", "grasp_tension", "grasp_contacts", "grasp_normal_force")
 
 EXPLORE_SOLVER = SolverOptions(backend="compiled", predictor=False)
 """Solver settings of explorations: the compiled kernel whatever the batch size (one backend:
@@ -112,7 +115,7 @@ class Behaviour:
         tension_max: N, the last motor tension of the closing sweep (> 0).
         steps: number of tension steps after the unloaded state: the sweep solves at
             ``linspace(0, tension_max, steps + 1)``.
-        metrics: names from :data:`METRICS` (default: all).
+        metrics: names from :data:`METRICS` (default: all), and ``"grasp"`` (opt-in, with a scene).
     """
 
     tension_max: float = 20.0
@@ -127,8 +130,9 @@ class Behaviour:
             raise DesignError("behaviour.steps", f"must be a whole number from 1 to 10000, got {self.steps!r}")
         metrics = tuple(self.metrics)
         for i, m in enumerate(metrics):
-            if m not in METRICS:
-                raise DesignError(f"behaviour.metrics[{i}]", f"unknown metric {m!r}; known: {', '.join(METRICS)}")
+            if m not in METRICS + (GRASP_METRIC,):
+                raise DesignError(f"behaviour.metrics[{i}]", f"unknown metric {m!r}; known: "
+                                                             f"{', '.join(METRICS + (GRASP_METRIC,))}")
         if not metrics:
             raise DesignError("behaviour.metrics", "must name at least one metric")
         object.__setattr__(self, "metrics", metrics)
@@ -309,4 +313,27 @@ def metric_columns(chains: Sequence[Chain], all_chains: Sequence[Chain], behavio
                 names.append(f"{n}.stiffness_linear_{i}")
         if "stable" in want:
             names.append(f"{n}.stable")
+    if GRASP_METRIC in want:
+        names += list(GRASP_COLUMNS)
     return names + ["converged"]
+
+
+def grasp_metrics(scene, tension_max: float, steps: int) -> dict[str, float]:
+    """The closing of one design on a scene's objects (``softrigid grasp``,
+    :func:`softrigid.analysis.grasping.close_on`, to ``tension_max`` N in ``steps`` steps):
+
+    ``grasp_converged`` (every step), ``grasp_tension`` (N, the last converged step's motor
+    tension), ``grasp_contacts`` (closed contacts of the fingers with the objects there) and
+    ``grasp_normal_force`` (N, the sum of their normal forces: the grasp force of Table I)."""
+    from .grasping import close_on
+
+    _, grasp = close_on(scene, tension_max=tension_max, steps=steps)
+    good = [s for s in grasp.steps if s.converged]
+    objects = set(grasp.object_names)
+    last = good[-1] if good else None
+    touching = [] if last is None else [c for c in last.contacts if c.finger and c.object in objects
+                                        and c.state != "open"]
+    return {"grasp_converged": bool(grasp.converged and len(grasp.steps) == steps),
+            "grasp_tension": float(last.tension) if last is not None else np.nan,
+            "grasp_contacts": float(len(touching)),
+            "grasp_normal_force": float(sum(c.normal_force for c in touching)) if last is not None else np.nan}

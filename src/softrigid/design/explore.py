@@ -30,17 +30,18 @@ from __future__ import annotations
 import json
 import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping, Optional, Protocol, Sequence, Union
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..analysis.exploration import Behaviour, metric_columns, sweep_metrics
+from ..analysis.exploration import GRASP_METRIC, Behaviour, grasp_metrics, metric_columns, sweep_metrics
 from ..errors import DesignError, MissingDependencyError, OutputError
 from ..mechanics.chain import Chain
 from ..model import Gripper
+from ..model.scene import Scene, check_clear
 
 Array = NDArray[np.float64]
 
@@ -104,6 +105,7 @@ class ExplorationSpace(Protocol):
 
     behaviour: Behaviour
     finger: Optional[str]
+    scene: Optional[Scene]  # the objects, contact law and motor of the "grasp" metric
 
     @property
     def fields(self) -> tuple[str, ...]: ...  # the variables' field paths, in order
@@ -147,7 +149,7 @@ def _empty_columns(names: Sequence[str], size: int, path_width: int) -> dict[str
     for n in names:
         if n.endswith(".tip_path"):
             out[n] = np.full((size, path_width), np.nan)
-        elif n == "converged" or n.endswith(".converged") or n.endswith(".stable"):
+        elif n in ("converged", "grasp_converged") or n.endswith(".converged") or n.endswith(".stable"):
             out[n] = np.zeros(size, dtype=bool)
         else:
             out[n] = np.full(size, np.nan)
@@ -183,22 +185,36 @@ def evaluate_chunk(space: ExplorationSpace, start: int, stop: int) -> dict[str, 
         except DesignError as err:
             invalid[rows] = str(err)
             continue
+        grasping = GRASP_METRIC in space.behaviour.metrics
+        if grasping:
+            try:
+                check_clear(Scene(gripper, space.scene.objects, space.scene.contact, space.scene.motor))
+            except DesignError as err:
+                invalid[rows] = f"behaviour.scene: {err}"
+                continue
         selected = [c for c in chains if space.finger is None or c.finger.name == space.finger]
-        index = {c.finger.name: i for i, c in enumerate(chains)}
-        joint_values = []
-        for c in selected:
+        joint_values = []  # (rows, n_modules) of every finger
+        for f, c in enumerate(chains):
             jv = np.repeat(c.nominal_joint_values[None, :], len(rows), axis=0)
             for j in moduli:
                 mod = space.modulus_values(j, values[rows, j])
                 for finger, module in targets[j]:
-                    if finger == index[c.finger.name]:
+                    if finger == f:
                         jv[:, module] = mod
             joint_values.append(jv)
-        got = sweep_metrics(selected, chains, space.behaviour, np.asarray(gripper.gravity), joint_values, len(rows))
+        got = sweep_metrics(selected, chains, space.behaviour, np.asarray(gripper.gravity),
+                            [jv for c, jv in zip(chains, joint_values) if c in selected], len(rows))
         if metrics is None:
             metrics = _empty_columns(metric_columns(selected, chains, space.behaviour), size, width)
         for name, col in got.items():
             metrics[name][rows] = col
+        if grasping:
+            for k, r in enumerate(rows):  # one contact solve per design (~1 s each)
+                fingers = tuple(f.with_joint_stiffness(jv[k]) for f, jv in zip(gripper.fingers, joint_values))
+                scene = Scene(replace(gripper, fingers=fingers), space.scene.objects, space.scene.contact,
+                              space.scene.motor)
+                for name, value in grasp_metrics(scene, space.behaviour.tension_max, space.behaviour.steps).items():
+                    metrics[name][r] = value
     if metrics is None:  # every design refused: the columns of the base design, empty
         gripper, chains = space.base
         selected = [c for c in chains if space.finger is None or c.finger.name == space.finger]

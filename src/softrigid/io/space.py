@@ -38,12 +38,13 @@ from typing import Any, Mapping, Optional, Union
 
 import numpy as np
 
-from ..analysis.exploration import METRICS, Behaviour
+from ..analysis.exploration import GRASP_METRIC, METRICS, Behaviour
 from ..design.catalogue import SAMPLE_CATALOGUE
 from ..design.explore import SAMPLINGS, default_chunk_size, grid_points, unit_points
 from ..errors import DesignError
 from ..mechanics.chain import Chain
 from ..model import Gripper
+from ..model.scene import Scene
 from ._fields import check_keys, kind, require
 from .catalogue import load_catalogue
 from .variables import DesignDocument, Variable, parse_field
@@ -75,6 +76,8 @@ class Space:
         chunk_size: designs per chunk of the results.
         scatter: metric columns of the scatter-matrix figure (empty: chosen from the metrics).
         pareto: ``(x, y, (goal_x, goal_y))`` metric columns of the Pareto figure, or None.
+        scene: the objects, contact law and motor of the opt-in ``"grasp"`` metric (its design is
+            replaced by each design of the space), or None.
         tables: the file's tables as read (for the fingerprint).
         source: where it came from.
     """
@@ -89,6 +92,7 @@ class Space:
     chunk_size: int = 0
     scatter: tuple[str, ...] = ()
     pareto: Optional[tuple[str, str, tuple[str, str]]] = None
+    scene: Optional[Scene] = None
     tables: Mapping[str, Any] = dataclass_field(default_factory=dict)
     source: str = "<space>"
 
@@ -109,6 +113,8 @@ class Space:
         if self.finger is not None:
             gripper.finger(self.finger)  # a DesignError naming the fingers
         self.document.check(self.variables)  # bad paths and refused values, by name
+        if GRASP_METRIC in self.behaviour.metrics and self.scene is None:
+            raise DesignError("behaviour.scene", "the grasp metric needs a scene (its objects, contact and motor)")
         if self.sampling == "grid" and self.sampling_levels is None:
             raise DesignError("samples", f"a grid of these variables needs at least {self._grid_minimum} designs "
                                          f"(2 levels per range), got {self.samples}")
@@ -231,7 +237,8 @@ class Space:
                              "variables": [[v.field, v.low, v.high, v.values, v.scale] for v in self.variables],
                              "behaviour": [self.behaviour.tension_max, self.behaviour.steps,
                                            list(self.behaviour.metrics)]},
-                "catalogue": [cat.setting.tolist(), cat.youngs_modulus.tolist()]}
+                "catalogue": [cat.setting.tolist(), cat.youngs_modulus.tolist()],
+                "scene": None if self.scene is None else repr((self.scene.objects, self.scene.contact, self.scene.motor))}
         return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
 
     def manifest(self) -> dict:
@@ -295,7 +302,18 @@ def parse_space(data: Mapping[str, Any], folder: Union[str, Path] = ".", source:
         raise DesignError("variables", "give at least one [[variables]] table (field and range or values)")
     parsed = tuple(Variable.from_table(t, f"variables[{i}]") for i, t in enumerate(variables))
     b = data.get("behaviour", {})
-    check_keys(b, {"tension_max", "steps", "metrics"}, "behaviour")
+    check_keys(b, {"tension_max", "steps", "metrics", "scene"}, "behaviour")
+    scene = None
+    if "scene" in b:
+        from .scene import load_scene
+
+        if not isinstance(b["scene"], str):
+            raise DesignError("behaviour.scene", f"must be a scene file or a built-in scene name, got {kind(b['scene'])}")
+        local = Path(folder) / b["scene"]
+        try:
+            scene = load_scene(local if local.exists() else b["scene"], check_start=False)
+        except DesignError as err:
+            raise DesignError("behaviour.scene", f"{b['scene']}: {err}") from None
     metrics = b.get("metrics", list(METRICS))
     if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
         raise DesignError("behaviour.metrics", f"must be a list of metric names, got {kind(metrics)}")
@@ -322,4 +340,4 @@ def parse_space(data: Mapping[str, Any], folder: Union[str, Path] = ".", source:
             raise DesignError("figures.pareto.goals", f"must be two of \"min\" or \"max\", got {goals!r}")
         pareto = (x, y, (goals[0], goals[1]))
     return Space(document, parsed, sampling, _whole(data, "samples", 1000), _whole(data, "seed", 0), finger, behaviour,
-                 _whole(data, "chunk_size", 0), tuple(scatter), pareto, dict(data), source)
+                 _whole(data, "chunk_size", 0), tuple(scatter), pareto, scene, dict(data), source)
