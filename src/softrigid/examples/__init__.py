@@ -62,3 +62,13 @@ def measurement_names() -> list[str]:
 def measurement_path(name: str) -> Path:
     """Path of a built-in measurement file (``paper_power_camera``, ``tpu_tensile``, ``tpu_bending``)."""
     return _path("measurements", name, "measurement file", ".csv")
+
+
+def space_names() -> list[str]:
+    """Names of the built-in design-space files (``softrigid explore``)."""
+    return _names("spaces")
+
+
+def space_path(name: str) -> Path:
+    """Path of a built-in space file."""
+    return _path("spaces", name, "space file")
