@@ -23,10 +23,21 @@ _TCOEF = np.array([_series._T1, _series._T2, _series._T3, _series._T4])
 _DTCOEF = np.array([_series._DT1, _series._DT2, _series._DT3, _series._DT4])
 _RODCOEF = np.array([_series._ROD_E3, _series._ROD_E4, _series._ROD_D1E3, _series._ROD_D2E3,
                      _series._ROD_D1E4, _series._ROD_D2E4])
+# the ten series of _coefficients side by side: f_1..f_4, h_1..h_4, e2, e3 (one length)
+_SECOEF = np.array([*_TCOEF, *_DTCOEF, _EXP2, _EXP3])
+
+
+_kernel = njit(cache=True, _nrt=False)
+"""The decorator of the kernel's functions that allocate nothing: compiled without
+numba's reference counting (``_nrt=False``). They work on views of arrays that their
+caller holds, so no count is needed; with counting, every view and every array
+argument is an atomic increment and decrement, which profiling showed took over
+half of an evaluation's time. A function under it that tried to allocate would not
+compile."""
 
 
 # ----------------------------------------------------------------------------- scalars
-@njit(cache=True)
+@_kernel
 def _horner(table, t2):
     out = table[-1]
     for i in range(table.shape[0] - 2, -1, -1):
@@ -34,15 +45,45 @@ def _horner(table, t2):
     return out
 
 
-@njit(cache=True)
+@_kernel
+def _horner_rows(table, t2, out):
+    """out[s] = sum_i table[s, i] t2^i for every row s, by Horner's rule.
+
+    The same operations, in the same order, as :func:`_horner` row by row (the same
+    numbers), but with the rows' recurrences interleaved: the series of one element are
+    independent, so the processor overlaps them instead of waiting on each product.
+    """
+    rows, terms = table.shape
+    for s in range(rows):
+        out[s] = table[s, terms - 1]
+    for i in range(terms - 2, -1, -1):
+        for s in range(rows):
+            out[s] = out[s] * t2 + table[s, i]
+
+
+@_kernel
 def _coefficients(t, f, h):
     """f_k(t), h_k(t) (k = 1..4) into f[0..3], h[0..3]; returns (e2, e3)."""
     if t < SERIES_SWITCH:
         t2 = t * t
-        for k in range(4):
-            f[k] = _horner(_TCOEF[k], t2)
-            h[k] = _horner(_DTCOEF[k], t2)
-        return _horner(_EXP2, t2), _horner(_EXP3, t2)
+        a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = a8 = a9 = 0.0
+        last = _SECOEF.shape[1] - 1
+        a0, a1, a2, a3, a4 = _SECOEF[0, last], _SECOEF[1, last], _SECOEF[2, last], _SECOEF[3, last], _SECOEF[4, last]
+        a5, a6, a7, a8, a9 = _SECOEF[5, last], _SECOEF[6, last], _SECOEF[7, last], _SECOEF[8, last], _SECOEF[9, last]
+        for i in range(last - 1, -1, -1):  # Horner's rule on the ten series at once (see _horner_rows)
+            a0 = a0 * t2 + _SECOEF[0, i]
+            a1 = a1 * t2 + _SECOEF[1, i]
+            a2 = a2 * t2 + _SECOEF[2, i]
+            a3 = a3 * t2 + _SECOEF[3, i]
+            a4 = a4 * t2 + _SECOEF[4, i]
+            a5 = a5 * t2 + _SECOEF[5, i]
+            a6 = a6 * t2 + _SECOEF[6, i]
+            a7 = a7 * t2 + _SECOEF[7, i]
+            a8 = a8 * t2 + _SECOEF[8, i]
+            a9 = a9 * t2 + _SECOEF[9, i]
+        f[0], f[1], f[2], f[3] = a0, a1, a2, a3
+        h[0], h[1], h[2], h[3] = a4, a5, a6, a7
+        return a8, a9
     c, s = np.cos(t), np.sin(t)
     f[0] = (4 - 4 * c - t * s) / (2 * t**2)
     f[1] = (4 * t - 5 * s + t * c) / (2 * t**3)
@@ -55,7 +96,7 @@ def _coefficients(t, f, h):
     return (1 - c) / t**2, (t - s) / t**3
 
 
-@njit(cache=True)
+@_kernel
 def _rod_moment(xi, l, m, dm, d2m, scratch, order, linear_modes):
     """First moment m (3,), dm/dxi (3, 6), d2m/dxi2 (3, 6, 6) of a rod piece (softrigid.rod).
 
@@ -69,8 +110,7 @@ def _rod_moment(xi, l, m, dm, d2m, scratch, order, linear_modes):
     t = l * np.sqrt(th2)
     sc = scratch[0:6]
     if t < ROD_SERIES_SWITCH:
-        for i in range(6):
-            sc[i] = _horner(_RODCOEF[i], t * t)
+        _horner_rows(_RODCOEF, t * t, sc)
     else:
         c, s_ = np.cos(t), np.sin(t)
         sc[0] = (t - s_) / t**3
@@ -125,14 +165,14 @@ def _rod_moment(xi, l, m, dm, d2m, scratch, order, linear_modes):
 
 
 # ----------------------------------------------------------------------------- vectors
-@njit(cache=True)
+@_kernel
 def _cross(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@njit(cache=True)
+@_kernel
 def _ad(xi, v, out):
     """out = ad(xi) v = [k x v_w; p x v_w + k x v_v]."""
     out[0] = xi[1] * v[2] - xi[2] * v[1]
@@ -143,7 +183,7 @@ def _ad(xi, v, out):
     out[5] = xi[3] * v[1] - xi[4] * v[0] + xi[0] * v[4] - xi[1] * v[3]
 
 
-@njit(cache=True)
+@_kernel
 def _coad(xi, w, out):
     """out = ad*(xi) w = [k x m + p x f; k x f]."""
     out[0] = xi[1] * w[2] - xi[2] * w[1] + xi[4] * w[5] - xi[5] * w[4]
@@ -154,7 +194,7 @@ def _coad(xi, w, out):
     out[5] = xi[0] * w[4] - xi[1] * w[3]
 
 
-@njit(cache=True)
+@_kernel
 def _adjoint_apply(g, v, out):
     """out = Ad_g v for a twist v."""
     for i in range(3):
@@ -167,7 +207,7 @@ def _adjoint_apply(g, v, out):
     out[5] += g[0, 3] * rw1 - g[1, 3] * rw0
 
 
-@njit(cache=True)
+@_kernel
 def _adjoint_transpose_apply(g, w, out):
     """out = Ad_g^T w = [R^T (m - u x f); R^T f] for a wrench w."""
     m0 = w[0] - (g[1, 3] * w[5] - g[2, 3] * w[4])
@@ -178,7 +218,7 @@ def _adjoint_transpose_apply(g, w, out):
         out[3 + i] = g[0, i] * w[3] + g[1, i] * w[4] + g[2, i] * w[5]
 
 
-@njit(cache=True)
+@_kernel
 def _exp(xi, x, e2, e3, out):
     """out = exp(x hat(xi)) (eq. 2), given e2 = (1-cos t)/t^2, e3 = (t-sin t)/t^3 at t = x|k|.
 
@@ -211,7 +251,7 @@ def _exp(xi, x, e2, e3, out):
     out[3, 3] = 1.0
 
 
-@njit(cache=True)
+@_kernel
 def _mul44(a, b, out):
     """out = a @ b for homogeneous matrices (last row 0 0 0 1)."""
     for i in range(3):
@@ -224,7 +264,7 @@ def _mul44(a, b, out):
     out[3, 3] = 1.0
 
 
-@njit(cache=True)
+@_kernel
 def _tangent_column(xi, x, f, mode, out, tmp, tmp2):
     """out = T(xi, x) e_mode = x e + sum_k x^(k+1) f_k ad^k e."""
     for i in range(6):
@@ -232,36 +272,51 @@ def _tangent_column(xi, x, f, mode, out, tmp, tmp2):
         out[i] = 0.0
     tmp[mode] = 1.0
     out[mode] = x
+    xp = x * x  # x^(k + 2), by products (no pow in the loop)
     for k in range(4):
         _ad(xi, tmp, tmp2)
-        c = x ** (k + 2) * f[k]
+        c = xp * f[k]
+        xp *= x
         for i in range(6):
             tmp[i] = tmp2[i]
             out[i] += c * tmp[i]
 
 
-@njit(cache=True)
-def _contracted_dt(xi, w, mode, x, f, h, out, r, s, tmp):
-    """out = w^T dT(xi, x)[e_mode]; r (6, 6), s (4, 6), tmp (6,) are workspaces.
+@_kernel
+def _coad_row(xi, w, row, out, orow, sign):
+    """out[orow] = sign * ad*(xi) w[row] for rows of (., 6) arrays (no views: they cost
+    more than the arithmetic at these sizes)."""
+    w0, w1, w2, w3, w4, w5 = w[row, 0], w[row, 1], w[row, 2], w[row, 3], w[row, 4], w[row, 5]
+    out[orow, 0] = sign * (xi[1] * w2 - xi[2] * w1 + xi[4] * w5 - xi[5] * w4)
+    out[orow, 1] = sign * (xi[2] * w0 - xi[0] * w2 + xi[5] * w3 - xi[3] * w5)
+    out[orow, 2] = sign * (xi[0] * w1 - xi[1] * w0 + xi[3] * w4 - xi[4] * w3)
+    out[orow, 3] = sign * (xi[1] * w5 - xi[2] * w4)
+    out[orow, 4] = sign * (xi[2] * w3 - xi[0] * w5)
+    out[orow, 5] = sign * (xi[0] * w4 - xi[1] * w3)
 
-    Rows 0-4 of ``r`` hold ``w^T ad^j``; row 5 is scratch.
-    """
+
+@_kernel
+def _contracted_dt_rows(xi, w, r, tmp):
+    """Rows 0-4 of ``r`` (6, 6): ``w^T ad^j`` (j = 0..4), the part of ``w^T dT`` that no mode changes."""
     for i in range(6):
         r[0, i] = w[i]
     for j in range(4):
-        _coad(xi, r[j], tmp)
-        for i in range(6):
-            r[j + 1, i] = -tmp[i]
-    delta = r[5]
+        _coad_row(xi, r, j, r, j + 1, -1.0)
+
+
+@_kernel
+def _contracted_dt_mode(xi, mode, x, f, h, out, r, s, tmp):
+    """out = w^T dT(xi, x)[e_mode] from the rows of :func:`_contracted_dt_rows` in ``r``;
+    s (4, 6), tmp (6,) are workspaces."""
     for i in range(6):
-        delta[i] = 0.0
-    delta[mode] = 1.0
+        tmp[i] = 0.0
+    tmp[mode] = 1.0
     kd = xi[mode] if mode < 3 else 0.0
     for j in range(4):
-        _coad(delta, r[j], tmp)
-        for i in range(6):
-            s[j, i] = -tmp[i]
-    c0, c1, c2, c3 = x**2 * f[0], x**3 * f[1], x**4 * f[2], x**5 * f[3]
+        _coad_row(tmp, r, j, s, j, -1.0)
+    x2 = x * x
+    x4 = x2 * x2
+    c0, c1, c2, c3 = x2 * f[0], x2 * x * f[1], x4 * f[2], x4 * x * f[3]
     c = (c0, c1, c2, c3)
     for i in range(6):
         out[i] = c3 * s[0, i]
@@ -272,14 +327,22 @@ def _contracted_dt(xi, w, mode, x, f, h, out, r, s, tmp):
             for j in range(4 - m):
                 v += c[j + m] * s[j, i]
             out[i] = -tmp[i] + v
+    e0, e1, e2, e3 = x4 * h[0] * kd, x4 * x * h[1] * kd, x4 * x2 * h[2] * kd, x4 * x2 * x * h[3] * kd
     for i in range(6):
-        o = 0.0
-        for k in range(4):
-            o += x ** (k + 4) * h[k] * kd * r[k + 1, i]
-        out[i] += o
+        out[i] += e0 * r[1, i] + e1 * r[2, i] + e2 * r[3, i] + e3 * r[4, i]
 
 
-@njit(cache=True)
+@_kernel
+def _contracted_dt(xi, w, mode, x, f, h, out, r, s, tmp):
+    """out = w^T dT(xi, x)[e_mode]; r (6, 6), s (4, 6), tmp (6,) are workspaces.
+
+    Rows 0-4 of ``r`` hold ``w^T ad^j``; row 5 is scratch.
+    """
+    _contracted_dt_rows(xi, w, r, tmp)
+    _contracted_dt_mode(xi, mode, x, f, h, out, r, s, tmp)
+
+
+@_kernel
 def _add_force(elem, p, force, moment, wb, fb, phib):
     if elem < 0:
         return
@@ -293,7 +356,7 @@ def _add_force(elem, p, force, moment, wb, fb, phib):
             phib[elem, i, j] += p[i] * force[j]
 
 
-@njit(cache=True)
+@_kernel
 def _point_velocity(cols, a, p, out):
     """out = v_a + w_a x p for column a."""
     out[0] = cols[3, a] + cols[1, a] * p[2] - cols[2, a] * p[1]
@@ -302,12 +365,51 @@ def _point_velocity(cols, a, p, out):
 
 
 # ----------------------------------------------------------------------------- one problem
+@_kernel
+def _point_of(base, tips, elem, local, row, out):
+    """out (3,) = the point ``local[row]`` ((., 3) array) fixed to element ``elem``'s tip
+    (-1: the base), in the palm frame."""
+    l0, l1, l2 = local[row, 0], local[row, 1], local[row, 2]
+    if elem < 0:
+        for i in range(3):
+            out[i] = base[i, 0] * l0 + base[i, 1] * l1 + base[i, 2] * l2 + base[i, 3]
+    else:
+        for i in range(3):
+            out[i] = tips[elem, i, 0] * l0 + tips[elem, i, 1] * l1 + tips[elem, i, 2] * l2 + tips[elem, i, 3]
+
+
+@_kernel
+def _workspace_size(n_el, n, n_holes):
+    """Length of the one float buffer :func:`_evaluate_into` works in."""
+    return n_el * (6 + 16 + 16 + 6 + 3 + 9 + 6 + 8) + n * (6 + 3 + 1 + 6 + 6 + 6) + 3 * n_holes + 400
+
+
 @njit(cache=True)
 def _evaluate(d, q, tension, gravity, load_elem, load_point, load_force, load_moment, load_follower,
               tangent, r, a_out):
+    """Residual ``r`` (m,) and, with ``tangent``, its Jacobian ``a_out`` (m, m) of the tendon,
+    gravity and load forces at element variables ``q`` (m,) (see :func:`evaluate_batch`)."""
+    ws = np.empty(_workspace_size(d.lengths.shape[0], q.shape[0], d.hole_element.shape[0]))
+    _evaluate_into(d, q, tension, gravity, 1.0, load_elem, load_point, load_force, load_moment, 1.0, load_follower,
+                   tangent, r, a_out, ws)
+
+
+@_kernel
+def _evaluate_into(d, q, tension, gravity_in, gravity_scale, load_elem, load_point, load_force, load_moment,
+                   load_scale, load_follower, tangent, r, a_out, buf):
+    """:func:`_evaluate` in the workspace ``buf`` (:func:`_workspace_size` floats), with
+    gravity ``gravity_in * gravity_scale`` and loads ``load_force * load_scale``,
+    ``load_moment * load_scale`` (the driver's load factor, applied without a copy).
+
+    The derivative of ``S^T W`` is assembled from per-variable vectors (each pair of
+    variables then costs one 6-vector product): with ``m = max(e_a, e_b)`` every term
+    for ``e_b <= e_a`` is ``L_a . S_b`` and for ``e_b > e_a`` is ``U_b . S_a``. The
+    tendon's term only reaches the variables up to each run's end.
+    """
+    (d_base, d_lengths, d_modes, d_n_modes, d_dof_start, d_rest_twists, d_after, d_mass_per_length, d_dof_element, d_com_element, d_com_point, d_link_masses, d_hole_element, d_hole_point, d_run_start, d_run_end, d_tendon_pulley_dofs, d_tendon_pulley_arms) = d  # the layout's arrays, once (each field access costs a reference count)
     n = q.shape[0]
-    n_el = d.lengths.shape[0]
-    # one buffer for every workspace of this call (views into it cost no allocation)
+    n_el = d_lengths.shape[0]
+    n_holes = d_hole_element.shape[0]
     o1 = n_el * 6
     o2 = o1 + n_el * 16
     o3 = o2 + n_el * 16
@@ -317,7 +419,12 @@ def _evaluate(d, q, tension, gravity, load_elem, load_point, load_force, load_mo
     o7 = o6 + n_el * 9
     o8 = o7 + n_el * 6
     o9 = o8 + 3 * n
-    buf = np.zeros(o9 + 400)
+    o10 = o9 + n_el * 8
+    o11 = o10 + n
+    o12 = o11 + 6 * n
+    o13 = o12 + 6 * n
+    o14 = o13 + 6 * n
+    o15 = o14 + 3 * n_holes
     xis = buf[0:o1].reshape(n_el, 6)
     bases = buf[o1:o2].reshape(n_el, 4, 4)
     tips = buf[o2:o3].reshape(n_el, 4, 4)
@@ -327,109 +434,146 @@ def _evaluate(d, q, tension, gravity, load_elem, load_point, load_force, load_mo
     phib = buf[o6:o7].reshape(n_el, 3, 3)
     wfb = buf[o7:o8].reshape(n_el, 6)
     dj = buf[o8:o9].reshape(3, n)
-    sv = buf[o9:o9 + 400]
-    f, h, tmp, tmp2, tcol = sv[0:4], sv[4:8], sv[8:14], sv[14:20], sv[20:26]
+    fh = buf[o9:o10].reshape(n_el, 8)  # f_k, h_k of each element
+    pu = buf[o10:o11]
+    low = buf[o11:o12].reshape(n, 6)
+    same = buf[o12:o13].reshape(n, 6)
+    upp = buf[o13:o14].reshape(n, 6)
+    holes = buf[o14:o15].reshape(n_holes, 3)
+    sv = buf[o15:o15 + 400]
+    tmp, tmp2, tcol = sv[8:14], sv[14:20], sv[20:26]
     zero3, p, force, u, vi, vj = sv[26:29], sv[29:32], sv[32:35], sv[35:38], sv[38:41], sv[41:44]
-    wl, mom, cvec, wloc, col = sv[44:50], sv[50:53], sv[53:59], sv[59:65], sv[65:71]
-    g = sv[71:87].reshape(4, 4)
+    wl, mom, cvec, wloc = sv[44:50], sv[50:53], sv[53:59], sv[59:65]
+    current = sv[71:87].reshape(4, 4)
     ws = sv[87:123].reshape(6, 6)
     ss = sv[123:147].reshape(4, 6)
     dmom = sv[147:165].reshape(3, 6)
     d2mom = sv[165:273].reshape(3, 6, 6)
     dvec = sv[273:291].reshape(6, 3)
     rod_scratch = sv[291:321]
-    current = d.base.copy()
+    g = sv[321:337].reshape(4, 4)
+    xiv, fv, hv, pi, pj = sv[337:343], sv[343:347], sv[347:351], sv[351:354], sv[354:357]
+    t2 = sv[357:369].reshape(2, 6)
+    gravity, lfv, lmv = sv[369:372], sv[372:375], sv[375:378]
+    for i in range(3):
+        gravity[i] = gravity_in[i] * gravity_scale
+    for i in range(3):
+        zero3[i] = 0.0
     for e in range(n_el):
         for i in range(6):
-            xis[e, i] = d.rest_twists[e, i]
-        s0 = d.dof_start[e]
-        for m in range(d.n_modes[e]):
-            xis[e, d.modes[e, m]] += q[s0 + m]
-        xi = xis[e]
-        x = d.lengths[e]
+            wb[e, i] = 0.0
+            wfb[e, i] = 0.0
+        for i in range(3):
+            fb[e, i] = 0.0
+            for j in range(3):
+                phib[e, i, j] = 0.0
+    for i in range(4):
+        for j in range(4):
+            current[i, j] = d_base[i, j]
+    for e in range(n_el):
+        for i in range(6):
+            xiv[i] = d_rest_twists[e, i]
+        s0 = d_dof_start[e]
+        for m in range(d_n_modes[e]):
+            xiv[d_modes[e, m]] += q[s0 + m]
+        for i in range(6):
+            xis[e, i] = xiv[i]
+        xi = xiv
+        x = d_lengths[e]
         t = x * np.sqrt(xi[0] ** 2 + xi[1] ** 2 + xi[2] ** 2)
+        f, h = fv, hv
         e2, e3 = _coefficients(t, f, h)
+        for i in range(4):
+            fh[e, i] = f[i]
+            fh[e, 4 + i] = h[i]
         _exp(xi, x, e2, e3, g)
-        bases[e] = current
+        for i in range(4):
+            for j in range(4):
+                bases[e, i, j] = current[i, j]
         _mul44(current, g, tips[e])
-        for m in range(d.n_modes[e]):
-            _tangent_column(xi, x, f, d.modes[e, m], tcol, tmp, tmp2)
+        for m in range(d_n_modes[e]):
+            _tangent_column(xi, x, f, d_modes[e, m], tcol, tmp, tmp2)
             _adjoint_apply(current, tcol, tmp)
             for i in range(6):
                 cols[i, s0 + m] = tmp[i]
-        _mul44(tips[e], d.after[e], current)
+        _mul44(tips[e], d_after[e], current)
 
     for i in range(n):
         r[i] = 0.0
-        for j in range(n):
-            a_out[i, j] = 0.0
-
-    def point_of(elem, local, out):
-        frame = d.base if elem < 0 else tips[elem]
-        for i in range(3):
-            out[i] = frame[i, 0] * local[0] + frame[i, 1] * local[1] + frame[i, 2] * local[2] + frame[i, 3]
+    if tangent:
+        for i in range(n):
+            for j in range(n):
+                a_out[i, j] = 0.0
 
     # tendon
-    n_holes = d.hole_element.shape[0]
-    holes = np.zeros((n_holes, 3))
     for k in range(n_holes):
-        point_of(d.hole_element[k], d.hole_point[k], holes[k])
-    for k in range(d.run_start.shape[0]):
-        i_, j_ = d.run_start[k], d.run_end[k]
-        ei, ej = d.hole_element[i_], d.hole_element[j_]
+        _point_of(d_base, tips, d_hole_element[k], d_hole_point, k, p)
         for i in range(3):
-            u[i] = holes[j_, i] - holes[i_, i]
+            holes[k, i] = p[i]
+    for k in range(d_run_start.shape[0]):
+        i_, j_ = d_run_start[k], d_run_end[k]
+        ei, ej = d_hole_element[i_], d_hole_element[j_]
+        for i in range(3):
+            pi[i] = holes[i_, i]
+            pj[i] = holes[j_, i]
+            u[i] = pj[i] - pi[i]
         dist = np.sqrt(u[0] ** 2 + u[1] ** 2 + u[2] ** 2)
         for i in range(3):
             u[i] /= dist
         for i in range(3):
             force[i] = -tension * u[i]
-        _add_force(ej, holes[j_], force, zero3, wb, fb, phib)
+        _add_force(ej, pj, force, zero3, wb, fb, phib)
         for i in range(3):
             force[i] = tension * u[i]
-        _add_force(ei, holes[i_], force, zero3, wb, fb, phib)
-        if tangent:
-            for b in range(n):
-                eb = d.dof_element[b]
+        _add_force(ei, pi, force, zero3, wb, fb, phib)
+        if tangent and ej >= 0:
+            # only the variables up to the run's end move its holes apart
+            nb = d_dof_start[ej] + d_n_modes[ej]
+            for b in range(nb):
+                eb = d_dof_element[b]
                 for i in range(3):
                     vi[i] = 0.0
-                    vj[i] = 0.0
-                if eb <= ej:
-                    _point_velocity(cols, b, holes[j_], vj)
+                _point_velocity(cols, b, pj, vj)
                 if eb <= ei:
-                    _point_velocity(cols, b, holes[i_], vi)
+                    _point_velocity(cols, b, pi, vi)
                 for i in range(3):
                     dj[i, b] = vj[i] - vi[i]
-            for a in range(n):
-                ua = u[0] * dj[0, a] + u[1] * dj[1, a] + u[2] * dj[2, a]
-                for b in range(n):
-                    ub = u[0] * dj[0, b] + u[1] * dj[1, b] + u[2] * dj[2, b]
+                pu[b] = u[0] * dj[0, b] + u[1] * dj[1, b] + u[2] * dj[2, b]
+            c = tension / dist
+            for a in range(nb):
+                for b in range(a, nb):
                     dd = dj[0, a] * dj[0, b] + dj[1, a] * dj[1, b] + dj[2, a] * dj[2, b]
-                    a_out[a, b] -= tension * (dd - ua * ub) / dist
-    for k in range(d.tendon_pulley_dofs.shape[0]):
-        r[d.tendon_pulley_dofs[k]] += tension * d.tendon_pulley_arms[k]
+                    v = c * (dd - pu[a] * pu[b])
+                    a_out[a, b] -= v
+                    if b != a:
+                        a_out[b, a] -= v
+    for k in range(d_tendon_pulley_dofs.shape[0]):
+        r[d_tendon_pulley_dofs[k]] += tension * d_tendon_pulley_arms[k]
 
     has_gravity = gravity[0] != 0.0 or gravity[1] != 0.0 or gravity[2] != 0.0
     if has_gravity:
-        for k in range(d.com_element.shape[0]):
-            if d.link_masses[k] != 0.0:
-                point_of(d.com_element[k], d.com_point[k], p)
+        for k in range(d_com_element.shape[0]):
+            if d_link_masses[k] != 0.0:
+                _point_of(d_base, tips, d_com_element[k], d_com_point, k, p)
                 for i in range(3):
-                    force[i] = d.link_masses[k] * gravity[i]
-                _add_force(d.com_element[k], p, force, zero3, wb, fb, phib)
+                    force[i] = d_link_masses[k] * gravity[i]
+                _add_force(d_com_element[k], p, force, zero3, wb, fb, phib)
 
     has_follower = False
     for k in range(load_elem.shape[0]):
         el = load_elem[k]
         if el < 0:
             continue
-        point_of(el, load_point[k], p)
+        _point_of(d_base, tips, el, load_point, k, p)
+        for i in range(3):
+            lfv[i] = load_force[k, i] * load_scale
+            lmv[i] = load_moment[k, i] * load_scale
         if load_follower[k]:
             has_follower = True
             rot = tips[el]
             for i in range(3):
-                wl[i] = rot[i, 0] * load_moment[k, 0] + rot[i, 1] * load_moment[k, 1] + rot[i, 2] * load_moment[k, 2]
-                wl[3 + i] = rot[i, 0] * load_force[k, 0] + rot[i, 1] * load_force[k, 1] + rot[i, 2] * load_force[k, 2]
+                wl[i] = rot[i, 0] * lmv[0] + rot[i, 1] * lmv[1] + rot[i, 2] * lmv[2]
+                wl[3 + i] = rot[i, 0] * lfv[0] + rot[i, 1] * lfv[1] + rot[i, 2] * lfv[2]
             _cross(p, wl[3:], tmp)
             for i in range(3):
                 wl[i] += tmp[i]
@@ -437,27 +581,29 @@ def _evaluate(d, q, tension, gravity, load_elem, load_point, load_force, load_mo
                 wb[el, i] += wl[i]
                 wfb[el, i] += wl[i]
         else:
-            _add_force(el, p, load_force[k], load_moment[k], wb, fb, phib)
+            _add_force(el, p, lfv, lmv, wb, fb, phib)
 
     # rod weight: mass rho A l at the centroid c = P_e m(xi_e) / l (exact)
     if has_gravity:
         for e in range(n_el):
-            if d.mass_per_length[e] == 0.0:
+            if d_mass_per_length[e] == 0.0:
                 continue
-            xi = xis[e]
-            s0 = d.dof_start[e]
-            ne = d.n_modes[e]
-            x = d.lengths[e]
+            for i in range(6):
+                xiv[i] = xis[e, i]
+            xi = xiv
+            s0 = d_dof_start[e]
+            ne = d_n_modes[e]
+            x = d_lengths[e]
             _rod_moment(xi, x, mom, dmom, d2mom, rod_scratch, 2 if tangent else 1,
-                        d.modes[e, ne - 1] >= 3)
+                        d_modes[e, ne - 1] >= 3)
             be = bases[e]
             for i in range(3):
-                force[i] = d.mass_per_length[e] * x * gravity[i]
+                force[i] = d_mass_per_length[e] * x * gravity[i]
                 p[i] = (be[i, 0] * mom[0] + be[i, 1] * mom[1] + be[i, 2] * mom[2]) / x + be[i, 3]
             if e > 0:
                 _add_force(e - 1, p, force, zero3, wb, fb, phib)
             for ma in range(ne):
-                mode = d.modes[e, ma]
+                mode = d_modes[e, ma]
                 acc = 0.0
                 for i in range(3):
                     dvec[ma, i] = (be[i, 0] * dmom[0, mode] + be[i, 1] * dmom[1, mode] + be[i, 2] * dmom[2, mode]) / x
@@ -465,8 +611,13 @@ def _evaluate(d, q, tension, gravity, load_elem, load_point, load_force, load_mo
                 r[s0 + ma] += acc
             if not tangent:
                 continue
+            for i in range(3):  # F in the element's base frame
+                p[i] = force[0] * be[0, i] + force[1] * be[1, i] + force[2] * be[2, i]
             for ma in range(ne):
-                _cross(dvec[ma], force, tmp)  # d_a x F
+                # d_a x F
+                tmp[0] = dvec[ma, 1] * force[2] - dvec[ma, 2] * force[1]
+                tmp[1] = dvec[ma, 2] * force[0] - dvec[ma, 0] * force[2]
+                tmp[2] = dvec[ma, 0] * force[1] - dvec[ma, 1] * force[0]
                 for b in range(s0):
                     v = tmp[0] * cols[0, b] + tmp[1] * cols[1, b] + tmp[2] * cols[2, b]
                     a_out[s0 + ma, b] += v
@@ -474,8 +625,7 @@ def _evaluate(d, q, tension, gravity, load_elem, load_point, load_force, load_mo
                 for mb in range(ne):
                     acc = 0.0
                     for i in range(3):
-                        fr = force[0] * be[0, i] + force[1] * be[1, i] + force[2] * be[2, i]
-                        acc += fr * d2mom[i, d.modes[e, ma], d.modes[e, mb]]
+                        acc += p[i] * d2mom[i, d_modes[e, ma], d_modes[e, mb]]
                     a_out[s0 + ma, s0 + mb] += acc / x
 
     # suffix sums and the tip-attached forces
@@ -488,59 +638,76 @@ def _evaluate(d, q, tension, gravity, load_elem, load_point, load_force, load_mo
             for j in range(3):
                 phib[e, i, j] += phib[e + 1, i, j]
     for a in range(n):
-        ea = d.dof_element[a]
+        ea = d_dof_element[a]
         acc = 0.0
         for i in range(6):
             acc += cols[i, a] * wb[ea, i]
         r[a] += acc
-    if tangent:
-        for a in range(n):
-            ea = d.dof_element[a]
+    if not tangent:
+        return
+    # per variable a (element ea): with m = ea the points-move term (c) is z_a . S_b,
+    # z_a = [Phi^T w_a - tr(Phi) w_a; -(w_a x F)]; (a) adds ad*(S_a) W . S_b for e_b < e_a;
+    # the followers (d) subtract ad*(S_a) W_f . S_b. With m = e_b > e_a, (c) is
+    # w_a . y_b, y_b = Phi w_b - tr(Phi) w_b - F x v_b, and (d) is +ad*(S_b) W_f . S_a.
+    for a in range(n):
+        ea = d_dof_element[a]
+        for i in range(6):
+            wl[i] = cols[i, a]
+        tr = phib[ea, 0, 0] + phib[ea, 1, 1] + phib[ea, 2, 2]
+        for i in range(3):
+            z = phib[ea, 0, i] * wl[0] + phib[ea, 1, i] * wl[1] + phib[ea, 2, i] * wl[2] - tr * wl[i]
+            y = phib[ea, i, 0] * wl[0] + phib[ea, i, 1] * wl[1] + phib[ea, i, 2] * wl[2] - tr * wl[i]
+            same[a, i] = z
+            upp[a, i] = y
+            upp[a, 3 + i] = 0.0
+        f0, f1, f2 = fb[ea, 0], fb[ea, 1], fb[ea, 2]
+        same[a, 3] = -(wl[1] * f2 - wl[2] * f1)
+        same[a, 4] = -(wl[2] * f0 - wl[0] * f2)
+        same[a, 5] = -(wl[0] * f1 - wl[1] * f0)
+        # - F x v
+        upp[a, 0] -= f1 * wl[5] - f2 * wl[4]
+        upp[a, 1] -= f2 * wl[3] - f0 * wl[5]
+        upp[a, 2] -= f0 * wl[4] - f1 * wl[3]
+        if has_follower:
+            _coad_row(wl, wfb, ea, t2, 1, 1.0)
             for i in range(6):
-                col[i] = cols[i, a]
-            # (a) b before a
-            _coad(col, wb[ea], tmp)
-            for b in range(n):
-                if d.dof_element[b] < ea:
-                    acc = 0.0
-                    for i in range(6):
-                        acc += tmp[i] * cols[i, b]
-                    a_out[a, b] += acc
-            # (d) followers
-            for b in range(n if has_follower else 0):
-                m = max(ea, d.dof_element[b])
-                _coad(col, wfb[m], tmp2)
+                same[a, i] -= t2[1, i]
+                upp[a, i] += t2[1, i]
+        _coad_row(wl, wb, ea, t2, 0, 1.0)
+        for i in range(6):
+            low[a, i] = same[a, i] + t2[0, i]
+    for a in range(n):
+        ea = d_dof_element[a]
+        for b in range(n):
+            eb = d_dof_element[b]
+            if eb < ea:
                 acc = 0.0
                 for i in range(6):
-                    acc += tmp2[i] * cols[i, b]
-                a_out[a, b] -= acc
-            # (c) the points move
-            for b in range(n):
-                m = max(ea, d.dof_element[b])
-                tr = phib[m, 0, 0] + phib[m, 1, 1] + phib[m, 2, 2]
+                    acc += low[a, i] * cols[i, b]
+            elif eb == ea:
                 acc = 0.0
-                for i in range(3):
-                    for j in range(3):
-                        acc += cols[i, a] * phib[m, i, j] * cols[j, b]
-                acc -= tr * (cols[0, a] * cols[0, b] + cols[1, a] * cols[1, b] + cols[2, a] * cols[2, b])
-                # - w_a . (F x v_b)
-                fx0 = fb[m, 1] * cols[5, b] - fb[m, 2] * cols[4, b]
-                fx1 = fb[m, 2] * cols[3, b] - fb[m, 0] * cols[5, b]
-                fx2 = fb[m, 0] * cols[4, b] - fb[m, 1] * cols[3, b]
-                acc -= cols[0, a] * fx0 + cols[1, a] * fx1 + cols[2, a] * fx2
-                a_out[a, b] += acc
-        # (b) same element
-        for e in range(n_el):
-            _adjoint_transpose_apply(bases[e], wb[e], wloc)
-            s0 = d.dof_start[e]
-            xi = xis[e]
-            x = d.lengths[e]
-            t = x * np.sqrt(xi[0] ** 2 + xi[1] ** 2 + xi[2] ** 2)
-            _coefficients(t, f, h)
-            for mb in range(d.n_modes[e]):
-                _contracted_dt(xi, wloc, d.modes[e, mb], x, f, h, cvec, ws, ss, tmp)
-                for ma in range(d.n_modes[e]):
-                    a_out[s0 + ma, s0 + mb] += cvec[d.modes[e, ma]]
+                for i in range(6):
+                    acc += same[a, i] * cols[i, b]
+            else:
+                acc = 0.0
+                for i in range(6):
+                    acc += upp[b, i] * cols[i, a]
+            a_out[a, b] += acc
+    # (b) same element
+    for e in range(n_el):
+        _adjoint_transpose_apply(bases[e], wb[e], wloc)
+        s0 = d_dof_start[e]
+        for i in range(6):
+            xiv[i] = xis[e, i]
+        for i in range(4):
+            fv[i] = fh[e, i]
+            hv[i] = fh[e, 4 + i]
+        x = d_lengths[e]
+        _contracted_dt_rows(xiv, wloc, ws, tmp)
+        for mb in range(d_n_modes[e]):
+            _contracted_dt_mode(xiv, d_modes[e, mb], x, fv, hv, cvec, ws, ss, tmp)
+            for ma in range(d_n_modes[e]):
+                a_out[s0 + ma, s0 + mb] += cvec[d_modes[e, ma]]
 
 
 @njit(parallel=True, cache=True)
@@ -576,27 +743,60 @@ def statics_member(data, k, q, lam, r, a):
     ``-kscale_a K_ab (q_b - q*_b)`` in the generalized coordinates; the other forces are
     evaluated on the element variables ``reduction @ q`` and mapped back by its transpose.
     """
+    ws = np.empty(_member_workspace_size(data))
+    _member_into(data, k, q, lam, r, a, ws)
+
+
+@njit(cache=True)
+def _member_workspace_size(data):
+    d, red = data[0], data[9]
+    m = d.dof_element.shape[0]
+    size = _workspace_size(d.lengths.shape[0], m, d.hole_element.shape[0])
+    return size + (m * (m + 2) + red.shape[1] if red.shape[0] else 0)
+
+
+@_kernel
+def _member_into(data, k, q, lam, r, a, ws):
+    """:func:`statics_member` in the workspace ``ws`` (:func:`_member_workspace_size` floats)."""
     d, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, follower, red, stiff, rest_q = data
     n = q.shape[0]
-    g = np.empty(3)
-    for i in range(3):
-        g[i] = gravity[k, i] * lam
-    lf = load_force[k] * lam
-    lm = load_moment[k] * lam
-    if red.shape[0] == 0:
-        _evaluate(d, q, tension[k] * lam, g, load_elem, load_point, lf, lm, follower, True, r, a)
+    m = red.shape[0]
+    size = _workspace_size(d.lengths.shape[0], d.dof_element.shape[0], d.hole_element.shape[0])
+    buf = ws[:size]
+    if m == 0:
+        _evaluate_into(d, q, tension[k] * lam, gravity[k], lam, load_elem, load_point, load_force[k], load_moment[k],
+                       lam, follower, True, r, a, buf)
     else:
-        m = red.shape[0]
-        qe = red @ q
-        re = np.zeros(m)
-        ae = np.zeros((m, m))
-        _evaluate(d, qe, tension[k] * lam, g, load_elem, load_point, lf, lm, follower, True, re, ae)
-        rr = red.T @ re
-        aa = red.T @ (ae @ red)
-        for i in range(n):
-            r[i] = rr[i]
+        qe = ws[size:size + m]
+        re = ws[size + m:size + 2 * m]
+        ae = ws[size + 2 * m:size + 2 * m + m * m].reshape(m, m)
+        row = ws[size + 2 * m + m * m:size + 2 * m + m * m + n]
+        for i in range(m):
+            acc = 0.0
             for j in range(n):
-                a[i, j] = aa[i, j]
+                acc += red[i, j] * q[j]
+            qe[i] = acc
+        _evaluate_into(d, qe, tension[k] * lam, gravity[k], lam, load_elem, load_point, load_force[k],
+                       load_moment[k], lam, follower, True, re, ae, buf)
+        # r = P^T re, a = P^T ae P (P = reduction), ae P formed row by row
+        for i in range(n):
+            acc = 0.0
+            for j in range(m):
+                acc += red[j, i] * re[j]
+            r[i] = acc
+            for j in range(n):
+                a[i, j] = 0.0
+        for l in range(m):
+            for j in range(n):
+                acc = 0.0
+                for c in range(m):
+                    acc += ae[l, c] * red[c, j]
+                row[j] = acc
+            for i in range(n):
+                pli = red[l, i]
+                if pli != 0.0:
+                    for j in range(n):
+                        a[i, j] += pli * row[j]
     for i in range(n):
         acc = 0.0
         for j in range(n):
@@ -606,15 +806,30 @@ def statics_member(data, k, q, lam, r, a):
         r[i] -= acc
 
 
+def _this_module():
+    import sys
+
+    return sys.modules[__name__]
+
+
 def _bind(function, name: str, bound: dict, calls: dict):
     """The source of a driver function, compiled again with some of its function
     parameters bound to module-level compiled functions (``bound``: parameter -> function;
     ``calls``: call text -> its replacement). The algorithm is the driver's own text;
     only its signature changes. Function-typed arguments are avoided because numba's
     disk cache cannot save an index holding them once an earlier process wrote it
-    (``ReferenceError: underlying object has vanished``)."""
+    (``ReferenceError: underlying object has vanished``).
+
+    numba's disk cache checks only the file of the function it compiles (here the
+    driver's), not the files of the functions it calls: the name carries a digest of
+    this module's and the driver's source, so that a change to either compiles the
+    bound driver again instead of loading the previous kernel from the cache."""
+    import hashlib
     import inspect
     import textwrap
+
+    digest = hashlib.sha1((inspect.getsource(_driver) + inspect.getsource(_this_module())).encode()).hexdigest()
+    name = f"{name}_{digest[:12]}"
 
     source = textwrap.dedent(inspect.getsource(function))
     header = source[: source.index(":\n") + 2]
@@ -632,8 +847,8 @@ def _bind(function, name: str, bound: dict, calls: dict):
     return namespace[name]
 
 
-scaled_norm = njit(cache=True, nogil=True)(_driver.scaled_norm)
-gauss_solve = njit(cache=True, nogil=True)(_driver.gauss_solve)
+scaled_norm = njit(cache=True, nogil=True, _nrt=False)(_driver.scaled_norm)
+gauss_solve = njit(cache=True, nogil=True, _nrt=False)(_driver.gauss_solve)
 drive = njit(cache=True, nogil=True)(_bind(_driver.drive, "drive_statics",
                                            {"evaluate": statics_member, "linsolve": gauss_solve}, {}))
 """The driver compiled with the statics evaluator and the small dense solver bound:
