@@ -14,6 +14,7 @@ from numba import njit, prange
 
 from ..se3 import _series
 from . import driver as _driver
+from .chain import ChainLayout
 from ..se3.lie import SERIES_SWITCH
 from ..se3.rod import ROD_SERIES_SWITCH
 
@@ -384,6 +385,50 @@ def _workspace_size(n_el, n, n_holes):
     return n_el * (6 + 16 + 16 + 6 + 3 + 9 + 6 + 8) + n * (6 + 3 + 1 + 6 + 6 + 6) + 3 * n_holes + 400
 
 
+@_kernel
+def _forward_into(d, q, xis, bases, tips, cols, fh, sv):
+    """Forward kinematics at element variables ``q`` (m,): strains ``xis`` (E, 6), element
+    base and tip poses ``bases``, ``tips`` (E, 4, 4) in the palm frame, spatial Jacobian
+    columns ``cols`` (6, m), series coefficients ``fh`` (E, 8); ``sv`` (400,) scratch (the
+    layout of :func:`_evaluate_into`'s small vectors)."""
+    d_base, d_lengths, d_modes, d_n_modes, d_dof_start, d_rest_twists, d_after = d[0], d[1], d[2], d[3], d[4], d[5], d[6]
+    n_el = d_lengths.shape[0]
+    tmp, tmp2, tcol = sv[8:14], sv[14:20], sv[20:26]
+    current = sv[71:87].reshape(4, 4)
+    g = sv[321:337].reshape(4, 4)
+    xiv, fv, hv = sv[337:343], sv[343:347], sv[347:351]
+    for i in range(4):
+        for j in range(4):
+            current[i, j] = d_base[i, j]
+    for e in range(n_el):
+        for i in range(6):
+            xiv[i] = d_rest_twists[e, i]
+        s0 = d_dof_start[e]
+        for m in range(d_n_modes[e]):
+            xiv[d_modes[e, m]] += q[s0 + m]
+        for i in range(6):
+            xis[e, i] = xiv[i]
+        xi = xiv
+        x = d_lengths[e]
+        t = x * np.sqrt(xi[0] ** 2 + xi[1] ** 2 + xi[2] ** 2)
+        f, h = fv, hv
+        e2, e3 = _coefficients(t, f, h)
+        for i in range(4):
+            fh[e, i] = f[i]
+            fh[e, 4 + i] = h[i]
+        _exp(xi, x, e2, e3, g)
+        for i in range(4):
+            for j in range(4):
+                bases[e, i, j] = current[i, j]
+        _mul44(current, g, tips[e])
+        for m in range(d_n_modes[e]):
+            _tangent_column(xi, x, f, d_modes[e, m], tcol, tmp, tmp2)
+            _adjoint_apply(current, tcol, tmp)
+            for i in range(6):
+                cols[i, s0 + m] = tmp[i]
+        _mul44(tips[e], d_after[e], current)
+
+
 @njit(cache=True)
 def _evaluate(d, q, tension, gravity, load_elem, load_point, load_force, load_moment, load_follower,
               tangent, r, a_out):
@@ -467,36 +512,7 @@ def _evaluate_into(d, q, tension, gravity_in, gravity_scale, load_elem, load_poi
             fb[e, i] = 0.0
             for j in range(3):
                 phib[e, i, j] = 0.0
-    for i in range(4):
-        for j in range(4):
-            current[i, j] = d_base[i, j]
-    for e in range(n_el):
-        for i in range(6):
-            xiv[i] = d_rest_twists[e, i]
-        s0 = d_dof_start[e]
-        for m in range(d_n_modes[e]):
-            xiv[d_modes[e, m]] += q[s0 + m]
-        for i in range(6):
-            xis[e, i] = xiv[i]
-        xi = xiv
-        x = d_lengths[e]
-        t = x * np.sqrt(xi[0] ** 2 + xi[1] ** 2 + xi[2] ** 2)
-        f, h = fv, hv
-        e2, e3 = _coefficients(t, f, h)
-        for i in range(4):
-            fh[e, i] = f[i]
-            fh[e, 4 + i] = h[i]
-        _exp(xi, x, e2, e3, g)
-        for i in range(4):
-            for j in range(4):
-                bases[e, i, j] = current[i, j]
-        _mul44(current, g, tips[e])
-        for m in range(d_n_modes[e]):
-            _tangent_column(xi, x, f, d_modes[e, m], tcol, tmp, tmp2)
-            _adjoint_apply(current, tcol, tmp)
-            for i in range(6):
-                cols[i, s0 + m] = tmp[i]
-        _mul44(tips[e], d_after[e], current)
+    _forward_into(d, q, xis, bases, tips, cols, fh, sv)
 
     for i in range(n):
         r[i] = 0.0
@@ -710,6 +726,39 @@ def _evaluate_into(d, q, tension, gravity_in, gravity_scale, load_elem, load_poi
                 a_out[s0 + ma, s0 + mb] += cvec[d_modes[e, ma]]
 
 
+@_kernel
+def _pose_and_length(d, q, tip_element, tip_offset, pose, buf):
+    """Fingertip pose ``pose`` (4, 4) (``tips[tip_element] @ tip_offset``, palm frame) at
+    element variables ``q`` (m,); returns the tendon length (m, up to a constant: the
+    straight runs minus the pulley terms, as :func:`softrigid.mechanics.statics.tendon_length`).
+    ``buf``: :func:`_workspace_size` floats."""
+    n = q.shape[0]
+    n_el = d.lengths.shape[0]
+    o1 = n_el * 6
+    o2 = o1 + n_el * 16
+    o3 = o2 + n_el * 16
+    o4 = o3 + 6 * n
+    o5 = o4 + n_el * 8
+    xis = buf[0:o1].reshape(n_el, 6)
+    bases = buf[o1:o2].reshape(n_el, 4, 4)
+    tips = buf[o2:o3].reshape(n_el, 4, 4)
+    cols = buf[o3:o4].reshape(6, n)
+    fh = buf[o4:o5].reshape(n_el, 8)
+    sv = buf[o5:o5 + 400]
+    _forward_into(d, q, xis, bases, tips, cols, fh, sv)
+    frame = d.base if tip_element < 0 else tips[tip_element]
+    _mul44(frame, tip_offset, pose)
+    pi, pj = sv[351:354], sv[354:357]
+    length = 0.0
+    for k in range(d.run_start.shape[0]):
+        _point_of(d.base, tips, d.hole_element[d.run_start[k]], d.hole_point, d.run_start[k], pi)
+        _point_of(d.base, tips, d.hole_element[d.run_end[k]], d.hole_point, d.run_end[k], pj)
+        length += np.sqrt((pj[0] - pi[0]) ** 2 + (pj[1] - pi[1]) ** 2 + (pj[2] - pi[2]) ** 2)
+    for k in range(d.tendon_pulley_dofs.shape[0]):
+        length -= q[d.tendon_pulley_dofs[k]] * d.tendon_pulley_arms[k]
+    return length
+
+
 @njit(parallel=True, cache=True)
 def evaluate_batch(d, q, tension, gravity, load_elem, load_point, load_force, load_moment, load_follower,
                    tangent):
@@ -877,3 +926,115 @@ def drive_batch(data, x, scale, settings, first=0, threads=None):
         parts = list(pool.map(lambda i: _drive_chunk(data, x[bounds[i]:bounds[i + 1]], scale[bounds[i]:bounds[i + 1]],
                                                      settings, first + bounds[i]), range(threads)))
     return tuple(np.concatenate([p[j] for p in parts]) for j in range(7))
+
+
+# ----------------------------------------------------------------------------- design sweeps
+def _pick(a, k):  # noqa: D401 - compiled inline below
+    return a[k if a.shape[0] > 1 else 0]
+
+
+_pick = njit(cache=True, inline="always")(_pick)
+
+
+@njit(cache=True, nogil=True)
+def _sweep_chunk(shared, stacked, red, tensions, gravity, settings, lo, hi, q_out, converged, iterations, tip_out,
+                 travel):
+    """Designs ``lo, ..., hi - 1`` of :func:`sweep_designs`, each swept along its tensions
+    from its rest shape, every step warm-started from the last (the one driver, bound to
+    :func:`statics_member`). ``shared``: the topology's integer arrays and the tip
+    element; ``stacked``: per-design arrays with a leading axis of B or 1 (shared)."""
+    modes, n_modes, dof_start, dof_element, com_element, hole_element, run_start, run_end, pulley_dofs, tip_element = shared
+    (base, lengths, rest_twists, after, mass_per_length, com_point, link_masses, hole_point, pulley_arms, stiffness,
+     rest_q, scale, tip_offset) = stacked
+    n = rest_q.shape[1]
+    m = dof_element.shape[0]
+    steps = tensions.shape[1]
+    tol = settings[0]
+    tension1 = np.zeros(1)
+    gravity1 = np.zeros((1, 3))
+    for i in range(3):
+        gravity1[0, i] = gravity[i]
+    kscale1 = np.ones((1, n))
+    load_elem = np.zeros(0, dtype=np.int64)
+    load_point = np.zeros((0, 3))
+    load_zero = np.zeros((1, 0, 3))
+    follower = np.zeros(0, dtype=np.bool_)
+    r = np.empty(n)
+    a = np.empty((n, n))
+    x = np.empty(n)
+    qe = np.empty(m)
+    ws = np.empty(_workspace_size(lengths.shape[1], m, hole_element.shape[0]))
+    pose = np.empty((4, 4))
+    for k in range(lo, hi):
+        d = ChainLayout(_pick(base, k), _pick(lengths, k), modes, n_modes, dof_start, _pick(rest_twists, k),
+                        _pick(after, k), _pick(mass_per_length, k), dof_element, com_element, _pick(com_point, k),
+                        _pick(link_masses, k), hole_element, _pick(hole_point, k), run_start, run_end, pulley_dofs,
+                        _pick(pulley_arms, k))
+        rest = _pick(rest_q, k)
+        sc = _pick(scale, k)
+        offset = _pick(tip_offset, k)
+        data = (d, tension1, gravity1, kscale1, load_elem, load_point, load_zero, load_zero, follower, red,
+                _pick(stiffness, k), rest)
+        for i in range(n):
+            x[i] = rest[i]
+        _to_elements(red, x, qe)
+        length0 = _pose_and_length(d, qe, tip_element, offset, pose, ws)
+        row = _pick(tensions, k)
+        for s in range(steps):
+            tension1[0] = row[s]
+            lam, its, _, status, _ = drive(data, 0, x, sc, settings, r, a)
+            finite = True
+            for i in range(n):
+                finite = finite and np.isfinite(x[i])
+                q_out[k - lo, s, i] = x[i]
+            converged[k - lo, s] = status == 0 and scaled_norm(r, sc) <= tol and finite
+            iterations[k - lo, s] = its
+            _to_elements(red, x, qe)
+            travel[k - lo, s] = length0 - _pose_and_length(d, qe, tip_element, offset, tip_out[k - lo, s], ws)
+
+
+@_kernel
+def _to_elements(red, q, out):
+    """out (m,) = reduction @ q, or q itself without a reduction ((0, 0))."""
+    if red.shape[0] == 0:
+        for i in range(q.shape[0]):
+            out[i] = q[i]
+        return
+    for i in range(red.shape[0]):
+        acc = 0.0
+        for j in range(q.shape[0]):
+            acc += red[i, j] * q[j]
+        out[i] = acc
+
+
+def sweep_designs(shared, stacked, red, tensions, gravity, settings, threads=None):
+    """Run :func:`_sweep_chunk` over B designs in contiguous chunks on ``threads``
+    threads (default: the machine's cores; the kernel releases the GIL). Returns
+    ``q`` (B, S, n), ``converged`` (B, S), ``iterations`` (B, S), ``tip`` (B, S, 4, 4),
+    ``travel`` (B, S); the designs are independent, so the result does not depend on
+    the number of threads."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    batch = max(stacked[i].shape[0] for i in range(len(stacked)))
+    batch = max(batch, tensions.shape[0])
+    steps, n = tensions.shape[1], stacked[10].shape[1]
+    q = np.empty((batch, steps, n))
+    converged = np.zeros((batch, steps), dtype=np.bool_)
+    iterations = np.zeros((batch, steps), dtype=np.int64)
+    tip = np.empty((batch, steps, 4, 4))
+    travel = np.empty((batch, steps))
+    threads = max(1, min(threads or os.cpu_count() or 1, batch))
+
+    def run(lo, hi):
+        _sweep_chunk(shared, stacked, red, tensions, gravity, settings, lo, hi, q[lo:hi], converged[lo:hi],
+                     iterations[lo:hi], tip[lo:hi], travel[lo:hi])
+
+    if threads == 1:
+        run(0, batch)
+    else:
+        # chunks smaller than the threads' share, so that a thread that meets slow designs is helped
+        bounds = np.unique(np.linspace(0, batch, 8 * threads + 1).astype(np.int64))
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(lambda i: run(bounds[i], bounds[i + 1]), range(len(bounds) - 1)))
+    return q, converged, iterations, tip, travel
