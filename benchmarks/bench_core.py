@@ -1,6 +1,6 @@
 """Benchmark of the soft-rigid statics core (prints figures; not a test).
 
-    python benchmarks/bench_core.py [--batch 10000] [--no-peers]
+    python benchmarks/bench_core.py [--batch 10000] [--sweep-designs 10000] [--no-peers]
 
 Problem: one finger of the built-in ``paper_power`` gripper with the paper's model
 (3 modules, one constant-strain piece each, torsion and both bendings: 9 variables),
@@ -45,6 +45,7 @@ def timed(fun, repeats):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--batch", type=int, default=10_000)
+    parser.add_argument("--sweep-designs", type=int, default=10_000)
     parser.add_argument("--no-peers", action="store_true")
     args = parser.parse_args()
 
@@ -89,11 +90,29 @@ def main() -> None:
 
     rng = np.random.default_rng(0)
     moduli = rng.uniform(1.5e6, 7.0e6, size=(args.batch, 3))
-    t0 = time.perf_counter()
-    batch = statics.solve(chain, TENSION, g, joint_values=moduli, options=fast)
-    t_batch = time.perf_counter() - t0
-    rows.append((f"softrigid: {args.batch} designs batched (per equilibrium)", t_batch / args.batch,
-                 f"{args.batch / t_batch:,.0f} equilibria/s, {batch.converged.mean() * 100:.2f}% converged"))
+    statics.solve(chain, TENSION, g, joint_values=moduli[:64], options=fast)  # the batch path's threads
+    for threads in (1, 2):
+        t_batch, batch = timed(lambda: statics.solve(chain, TENSION, g, joint_values=moduli,
+                                                     options=replace(fast, threads=threads)), 3)
+        rows.append((f"softrigid: {args.batch} designs batched, {threads} thread(s) (per equilibrium)",
+                     t_batch / args.batch,
+                     f"{args.batch / t_batch:,.0f} equilibria/s, {batch.converged.mean() * 100:.2f}% converged"))
+
+    # the exploration's kernel: designs x a 20-step tension sweep, each step warm-started
+    sweep_tensions = np.linspace(TENSION / 20, TENSION, 20)
+    designs = rng.uniform(1.5e6, 7.0e6, size=(args.sweep_designs, 3))
+    stack = statics.DesignStack.from_joint_values(chain, designs)
+    statics.sweep_designs(statics.DesignStack.from_joint_values(chain, designs[:8]), sweep_tensions, g)
+    for threads in (1, 2):
+        t0 = time.perf_counter()
+        swept = statics.sweep_designs(stack, sweep_tensions, g, threads=threads)
+        t_sw = time.perf_counter() - t0
+        rate = args.sweep_designs / t_sw
+        rows.append((f"softrigid: {args.sweep_designs} designs x 20-step sweep, {threads} thread(s) (per design)",
+                     t_sw / args.sweep_designs,
+                     f"{rate:,.0f} designs/s ({20 * rate:,.0f} equilibria/s, {swept.iterations.mean():.2f} "
+                     f"iterations/step, {swept.converged.mean() * 100:.2f}% converged); 10^6 designs: "
+                     f"{1e6 / rate / 60:.1f} min (extrapolated)"))
 
     tensions = np.linspace(0.0, 2.5, 101)
     t0 = time.perf_counter()
@@ -137,7 +156,9 @@ def main() -> None:
         except ImportError as err:
             print(f"(soromox not installed: {err})")
 
-    print(f"\nsoftrigid statics benchmark ({os.cpu_count()} cores)")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"\nsoftrigid statics benchmark ({os.cpu_count()} cores; load average {load:.2f} at the end: "
+          "above ~0.5 other processes share the cores and the figures are slower)")
     for name, t, note in rows:
         print(f"  {name:58s} {t * 1e3:10.3f} ms   {note}")
     if peers:

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from softrigid.errors import DesignError
 from softrigid.mechanics import statics
 from softrigid.mechanics.chain import Chain
 from softrigid.model import Finger, Material, Module, RevoluteJoint, RigidLink, Section, SoftJoint, Tendon
@@ -61,3 +62,109 @@ def test_compiled_and_numpy_solves_agree_on_a_batch():
     assert fast.converged.all() and ref.converged.all()
     assert np.allclose(fast.q, ref.q, rtol=0, atol=1e-9)
     assert np.array_equal(fast.stable, ref.stable)
+
+
+# ------------------------------------------------------------------ design sweeps (the exploration's kernel)
+def _design_chains():
+    """Designs of one topology that differ in geometry, tendon offset, masses and moduli."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(3)
+    chains = []
+    for i in range(5):
+        finger = soft_finger(moduli=tuple(rng.uniform(2e6, 7e6, size=3)), offset=rng.uniform(0.004, 0.008),
+                             link_mass=rng.uniform(0.0, 0.01))
+        modules = tuple(replace(m, link=replace(m.link, length=rng.uniform(0.02, 0.03))) for m in finger.modules)
+        chains.append(Chain.from_finger(replace(finger, modules=modules)))
+    return chains
+
+
+def _one_by_one(chain, tensions, gravity, joint_values=None):
+    """The reference: each step solved alone with the existing API (numpy backend), from
+    the previous step's solution."""
+    q, out = None, []
+    rest = statics.forward(chain, chain.rest_q)
+    for t in tensions:
+        eq = statics.solve(chain, t, gravity, joint_values=joint_values, q0=q,
+                           options=statics.SolverOptions(backend="numpy")).raise_if_failed()
+        q = eq.q
+        out.append((eq.q, eq.tip_pose, float(statics.tendon_length(chain, rest) - statics.tendon_length(chain, eq.state))))
+    return out
+
+
+def test_design_sweep_equals_solving_each_design_alone():
+    chains = _design_chains()
+    tensions = np.linspace(0.1, 2.0, 6)
+    gravity = (0.0, -9.81, 0.0)
+    sweep = statics.sweep_designs(statics.DesignStack.from_chains(chains), tensions, gravity)
+    assert sweep.converged.all() and sweep.q.shape == (5, 6, chains[0].dof)
+    for k, chain in enumerate(chains):
+        for s, (q, pose, travel) in enumerate(_one_by_one(chain, tensions, gravity)):
+            # both solve to the scaled tolerance 1e-10 (a curvature error of ~1e-10 / l_e, l_e = 10 mm)
+            # from the same start, with the same evaluator formulas: far below that
+            assert np.allclose(sweep.q[k, s], q, rtol=0, atol=1e-7)
+            assert np.allclose(sweep.tip_pose[k, s], pose, rtol=0, atol=1e-11)  # m; 1e-7/m * 10 mm * 3 joints
+            assert abs(sweep.tendon_travel[k, s] - travel) < 1e-11
+    assert np.all(sweep.tendon_travel[:, 1:] > sweep.tendon_travel[:, :-1])  # pulling more takes in more cable
+
+
+def test_design_sweep_over_moduli_equals_the_stack_of_chains_and_does_not_depend_on_threads():
+    chain = Chain.from_finger(soft_finger())
+    values = np.random.default_rng(4).uniform(1.5e6, 7e6, size=(40, 3))
+    tensions = np.linspace(0.0, 1.5, 4)
+    fast = statics.sweep_designs(statics.DesignStack.from_joint_values(chain, values), tensions, threads=2)
+    one = statics.sweep_designs(statics.DesignStack.from_joint_values(chain, values), tensions, threads=1)
+    assert np.array_equal(fast.q, one.q) and np.array_equal(fast.iterations, one.iterations)
+    for k in (0, 17, 39):  # a design with its moduli in the chain itself: the same numbers
+        from dataclasses import replace
+
+        finger = chain.finger
+        modules = tuple(replace(m, joint=replace(m.joint, material=m.joint.material.with_youngs_modulus(v)))
+                        for m, v in zip(finger.modules, values[k]))
+        own = statics.sweep_designs(statics.DesignStack.from_chains([Chain.from_finger(replace(finger, modules=modules))]),
+                                    tensions)
+        # K from the modulus or K scaled by the modulus ratio: equal to rounding, and both solve to the
+        # scaled tolerance 1e-10 (curvature ~1e-10 / 10 mm): the same equilibrium well within 1e-7 /m
+        assert np.allclose(own.q[0], fast.q[k], rtol=0, atol=1e-7)
+        ref = _one_by_one(chain, tensions, (0.0, 0.0, 0.0), values[k])
+        assert np.allclose(fast.tip_position[k], [p[:3, 3] for _, p, _ in ref], rtol=0, atol=1e-11)
+
+
+def test_design_sweep_bad_input_is_named():
+    chain = Chain.from_finger(soft_finger())
+    other = Chain.from_finger(soft_finger(modes=ALL_MODES))
+    with pytest.raises(DesignError, match=r"chains\[1\]"):
+        statics.DesignStack.from_chains([chain, other])
+    stack = statics.DesignStack.from_joint_values(chain, np.full((3, 3), 3e6))
+    with pytest.raises(DesignError, match="tensions"):
+        statics.sweep_designs(stack, [1.0, -1.0])
+    with pytest.raises(DesignError, match="tensions"):
+        statics.sweep_designs(stack, np.ones((2, 4)))
+    with pytest.raises(DesignError, match="joint_values"):
+        statics.DesignStack.from_joint_values(chain, np.full(3, 3e6))
+
+
+def test_a_failed_sweep_step_is_flagged_and_named():
+    chain = Chain.from_finger(soft_finger())
+    stack = statics.DesignStack.from_joint_values(chain, np.full((2, 3), 3e6))
+    # one Newton iteration and one load step cannot take the finger from rest to 2 N within 1e-10
+    options = statics.SolverOptions(max_iterations=1, max_load_steps=1)
+    sweep = statics.sweep_designs(stack, [[0.0, 0.0], [0.0, 2.0]], options=options)
+    assert sweep.converged.tolist() == [[True, True], [True, False]]
+    assert "design 1, step 1" in sweep.message
+    assert np.array_equal(sweep.q[0, 1], chain.rest_q)  # no tension, no gravity: the rest shape
+
+
+def test_threaded_stability_eigenvalues_equal_the_reference():
+    chain = Chain.from_finger(soft_finger())
+    values = np.random.default_rng(5).uniform(1.5e6, 7e6, size=(300, 3))
+    eq = statics.solve(chain, 2.0, (0.0, -9.81, 0.0), joint_values=values,
+                       options=statics.SolverOptions(backend="compiled", threads=2))
+    ref = statics._min_real_eigenvalue(eq.tangent_stiffness)
+    # the same LAPACK routine on the same symmetric parts: equal to its rounding
+    assert np.allclose(eq.min_stiffness_eigenvalue, ref, rtol=1e-12, atol=0)
+    from softrigid.mechanics import compiled
+
+    skew = eq.tangent_stiffness.copy()
+    skew[0, 0, 1] += 1e-3 * np.abs(skew).max()
+    assert compiled.min_symmetric_eigenvalues(skew) is None  # not symmetric: the general path

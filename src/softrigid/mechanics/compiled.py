@@ -796,7 +796,15 @@ def statics_member(data, k, q, lam, r, a):
     _member_into(data, k, q, lam, r, a, ws)
 
 
-@njit(cache=True)
+@_kernel
+def statics_member_ws(data, k, q, lam, r, a):
+    """:func:`statics_member` with its workspace carried in the data, ``data[12]``
+    (:func:`_member_workspace_size` floats; one per thread): no allocation, and no
+    reference counting, per evaluation."""
+    _member_into(data, k, q, lam, r, a, data[12])
+
+
+@_kernel
 def _member_workspace_size(data):
     d, red = data[0], data[9]
     m = d.dof_element.shape[0]
@@ -807,7 +815,8 @@ def _member_workspace_size(data):
 @_kernel
 def _member_into(data, k, q, lam, r, a, ws):
     """:func:`statics_member` in the workspace ``ws`` (:func:`_member_workspace_size` floats)."""
-    d, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, follower, red, stiff, rest_q = data
+    d, tension, gravity, kscale, load_elem, load_point = data[0], data[1], data[2], data[3], data[4], data[5]
+    load_force, load_moment, follower, red, stiff, rest_q = data[6], data[7], data[8], data[9], data[10], data[11]
     n = q.shape[0]
     m = red.shape[0]
     size = _workspace_size(d.lengths.shape[0], d.dof_element.shape[0], d.hole_element.shape[0])
@@ -905,6 +914,17 @@ drive = njit(cache=True, nogil=True)(_bind(_driver.drive, "drive_statics",
 _drive_chunk = njit(cache=True, nogil=True)(_bind(
     _driver.drive_batch, "drive_batch_statics", {"drive_one": drive, "evaluate": None, "linsolve": None},
     {"drive_one(evaluate, linsolve, data,": "drive_one(data,"}))
+drive_ws = njit(cache=True, nogil=True)(_bind(_driver.drive, "drive_statics_ws",
+                                              {"evaluate": statics_member_ws, "linsolve": gauss_solve}, {}))
+"""As :data:`drive`, for ``data`` with a workspace appended (see :func:`statics_member_ws`)."""
+_drive_chunk_ws = njit(cache=True, nogil=True)(_bind(
+    _driver.drive_batch, "drive_batch_statics_ws", {"drive_one": drive_ws, "evaluate": None, "linsolve": None},
+    {"drive_one(evaluate, linsolve, data,": "drive_one(data,"}))
+
+
+def _with_workspace(data):
+    """``data`` with a fresh workspace appended (one per thread)."""
+    return tuple(data) + (np.empty(_member_workspace_size(data)),)
 
 
 def drive_batch(data, x, scale, settings, first=0, threads=None):
@@ -914,17 +934,18 @@ def drive_batch(data, x, scale, settings, first=0, threads=None):
     not depend on the number of threads."""
     batch = x.shape[0]
     if batch < 16 or threads == 1:
-        return _drive_chunk(data, x, scale, settings, first)
+        return _drive_chunk_ws(_with_workspace(data), x, scale, settings, first)
     import os
     from concurrent.futures import ThreadPoolExecutor
 
     threads = max(1, min(threads or os.cpu_count() or 1, batch // 8 or 1))
     if threads == 1:
-        return _drive_chunk(data, x, scale, settings, first)
+        return _drive_chunk_ws(_with_workspace(data), x, scale, settings, first)
     bounds = np.linspace(0, batch, threads + 1).astype(np.int64)
     with ThreadPoolExecutor(threads) as pool:
-        parts = list(pool.map(lambda i: _drive_chunk(data, x[bounds[i]:bounds[i + 1]], scale[bounds[i]:bounds[i + 1]],
-                                                     settings, first + bounds[i]), range(threads)))
+        parts = list(pool.map(lambda i: _drive_chunk_ws(_with_workspace(data), x[bounds[i]:bounds[i + 1]],
+                                                        scale[bounds[i]:bounds[i + 1]], settings, first + bounds[i]),
+                              range(threads)))
     return tuple(np.concatenate([p[j] for p in parts]) for j in range(7))
 
 
@@ -940,8 +961,9 @@ _pick = njit(cache=True, inline="always")(_pick)
 def _sweep_chunk(shared, stacked, red, tensions, gravity, settings, lo, hi, q_out, converged, iterations, tip_out,
                  travel):
     """Designs ``lo, ..., hi - 1`` of :func:`sweep_designs`, each swept along its tensions
-    from its rest shape, every step warm-started from the last (the one driver, bound to
-    :func:`statics_member`). ``shared``: the topology's integer arrays and the tip
+    from its rest shape (the one driver, bound to :func:`statics_member`). From the third
+    step on, Newton starts from the secant prediction ``q_s + c (q_s - q_{s-1})``, ``c``
+    the ratio of the tension increments (if that fails, from ``q_s``). ``shared``: the topology's integer arrays and the tip
     element; ``stacked``: per-design arrays with a leading axis of B or 1 (shared)."""
     modes, n_modes, dof_start, dof_element, com_element, hole_element, run_start, run_end, pulley_dofs, tip_element = shared
     (base, lengths, rest_twists, after, mass_per_length, com_point, link_masses, hole_point, pulley_arms, stiffness,
@@ -965,6 +987,8 @@ def _sweep_chunk(shared, stacked, red, tensions, gravity, settings, lo, hi, q_ou
     qe = np.empty(m)
     ws = np.empty(_workspace_size(lengths.shape[1], m, hole_element.shape[0]))
     pose = np.empty((4, 4))
+    x_last = np.empty(n)
+    member_ws = np.empty(ws.shape[0] + (m * (m + 2) + n if red.shape[0] else 0))
     for k in range(lo, hi):
         d = ChainLayout(_pick(base, k), _pick(lengths, k), modes, n_modes, dof_start, _pick(rest_twists, k),
                         _pick(after, k), _pick(mass_per_length, k), dof_element, com_element, _pick(com_point, k),
@@ -974,7 +998,7 @@ def _sweep_chunk(shared, stacked, red, tensions, gravity, settings, lo, hi, q_ou
         sc = _pick(scale, k)
         offset = _pick(tip_offset, k)
         data = (d, tension1, gravity1, kscale1, load_elem, load_point, load_zero, load_zero, follower, red,
-                _pick(stiffness, k), rest)
+                _pick(stiffness, k), rest, member_ws)
         for i in range(n):
             x[i] = rest[i]
         _to_elements(red, x, qe)
@@ -982,7 +1006,18 @@ def _sweep_chunk(shared, stacked, red, tensions, gravity, settings, lo, hi, q_ou
         row = _pick(tensions, k)
         for s in range(steps):
             tension1[0] = row[s]
-            lam, its, _, status, _ = drive(data, 0, x, sc, settings, r, a)
+            for i in range(n):
+                x_last[i] = x[i]
+            if s >= 2 and row[s - 1] != row[s - 2]:  # secant predictor along the tension
+                c = (row[s] - row[s - 1]) / (row[s - 1] - row[s - 2])
+                for i in range(n):
+                    x[i] += c * (x[i] - q_out[k - lo, s - 2, i])
+            lam, its, _, status, _ = drive_ws(data, 0, x, sc, settings, r, a)
+            if status != 0 and s >= 2:  # the prediction failed: from the last solution, as a plain warm start
+                for i in range(n):
+                    x[i] = x_last[i]
+                lam, its2, _, status, _ = drive_ws(data, 0, x, sc, settings, r, a)
+                its += its2
             finite = True
             for i in range(n):
                 finite = finite and np.isfinite(x[i])
@@ -1038,3 +1073,55 @@ def sweep_designs(shared, stacked, red, tensions, gravity, settings, threads=Non
         with ThreadPoolExecutor(threads) as pool:
             list(pool.map(lambda i: run(bounds[i], bounds[i + 1]), range(len(bounds) - 1)))
     return q, converged, iterations, tip, travel
+
+
+# ----------------------------------------------------------------------------- stability
+@njit(cache=True, nogil=True)
+def _symmetry_chunk(kt):
+    """(max |kt|, max |kt - kt^T|, all finite) of a chunk of matrices (B, n, n)."""
+    big, skew, finite = 0.0, 0.0, True
+    n = kt.shape[1]
+    for k in range(kt.shape[0]):
+        for i in range(n):
+            for j in range(n):
+                v = kt[k, i, j]
+                if not np.isfinite(v):
+                    finite = False
+                big = max(big, abs(v))
+                skew = max(skew, abs(v - kt[k, j, i]))
+    return big, skew, finite
+
+
+@njit(cache=True, nogil=True)
+def _symmetric_min_eig_chunk(kt, out):
+    """out[k] = smallest eigenvalue of the symmetric part of kt[k] (n, n) (LAPACK's syevd)."""
+    n = kt.shape[1]
+    s = np.empty((n, n))
+    for k in range(kt.shape[0]):
+        for i in range(n):
+            for j in range(n):
+                s[i, j] = 0.5 * (kt[k, i, j] + kt[k, j, i])
+        out[k] = np.linalg.eigvalsh(s)[0] if n else 0.0
+
+
+def min_symmetric_eigenvalues(kt, threads=None):
+    """Smallest eigenvalue of each of B tangent stiffnesses ``kt`` (B, n, n), on threads,
+    when the batch is symmetric (to the rule of
+    :func:`softrigid.mechanics.statics._min_real_eigenvalue`: ``max |kt - kt^T| <= (1e-12
+    + 1e-9) max |kt|``) and finite; ``None`` otherwise (the caller's general path)."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    kt = np.ascontiguousarray(kt)
+    batch = kt.shape[0]
+    threads = max(1, min(threads or os.cpu_count() or 1, batch // 64 or 1))
+    bounds = np.linspace(0, batch, threads + 1).astype(np.int64)
+    chunks = [kt[bounds[i]:bounds[i + 1]] for i in range(threads)]
+    out = np.empty(batch)
+    with ThreadPoolExecutor(threads) as pool:
+        parts = list(pool.map(_symmetry_chunk, chunks))
+        big = max(p[0] for p in parts)
+        if not all(p[2] for p in parts) or max(p[1] for p in parts) > 1e-12 * big + 1e-9 * big:
+            return None
+        list(pool.map(lambda i: _symmetric_min_eig_chunk(chunks[i], out[bounds[i]:bounds[i + 1]]), range(threads)))
+    return out

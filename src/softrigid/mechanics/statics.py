@@ -425,6 +425,8 @@ class SolverOptions:
             the time a solve that cannot succeed takes).
         line_search_memory: 1: a Newton step must lower the residual; M > 1: it must
             lower the largest of the last M (non-monotone; the contact solver's default).
+        threads: threads a compiled batch runs on (``None``: the machine's cores); the
+            members are independent, so results do not depend on it.
         backend: ``"compiled"`` (the numba kernel, :mod:`softrigid.mechanics.compiled`),
             ``"numpy"`` (the vectorised reference), or ``"auto"``: compiled for problems
             of ``COMPILED_MIN_WORK`` equilibria or more, numpy otherwise
@@ -442,12 +444,14 @@ class SolverOptions:
     predictor: bool = True
     max_evaluations: int = 2000
     line_search_memory: int = 1
+    threads: Optional[int] = None
 
     def __post_init__(self) -> None:
         checks = {"tolerance": self.tolerance > 0, "max_iterations": self.max_iterations >= 1,
                   "max_load_steps": self.max_load_steps >= 1, "initial_load_step": 0 < self.initial_load_step <= 1,
                   "min_load_step": 0 < self.min_load_step <= 1, "max_evaluations": self.max_evaluations >= 1,
-                  "line_search_memory": 1 <= self.line_search_memory <= 64}
+                  "line_search_memory": 1 <= self.line_search_memory <= 64,
+                  "threads": self.threads is None or (isinstance(self.threads, int) and self.threads >= 1)}
         for name, ok in checks.items():
             if not ok:
                 raise DesignError(f"options.{name}", f"out of range: {getattr(self, name)!r}")
@@ -594,7 +598,7 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
     if backend == "compiled":
         from . import compiled
 
-        lam, its, steps, status, cause, r, a = compiled.drive_batch(data, q, scale, settings, 0)
+        lam, its, steps, status, cause, r, a = compiled.drive_batch(data, q, scale, settings, 0, options.threads)
     else:
         lam, its, steps, status, cause, r, a = driver.drive_batch(driver.drive, evaluate, driver.lapack_solve, data, q,
                                                                   scale, settings, 0)
@@ -607,7 +611,11 @@ def solve(chain: Chain, tension: ArrayLike = 0.0, gravity: ArrayLike = (0.0, 0.0
         what = f"tension {float(tension[first] * lam[first]):.4g} N of {float(tension[first]):.4g} N"
         message = driver.status_message(status, cause, lam, settings, what) + _diagnose(chain, q[~converged])
     kt = -a
-    eig = _min_real_eigenvalue(kt)
+    eig = None
+    if backend == "compiled" and size >= 16:
+        eig = compiled.min_symmetric_eigenvalues(kt, options.threads)  # the same numbers, on threads
+    if eig is None:
+        eig = _min_real_eigenvalue(kt)
 
     def shaped(x, tail=()):
         return x.reshape(batch + tail)
@@ -881,18 +889,21 @@ class DesignSweep:
 def sweep_designs(stack: DesignStack, tensions: ArrayLike, gravity: ArrayLike = (0.0, 0.0, 0.0),
                   options: SolverOptions = SolverOptions(), threads: Optional[int] = None) -> DesignSweep:
     """Sweep each of B designs along a tension sequence, each step warm-started from the
-    previous one (the first from the design's rest shape), on the compiled kernel.
+    previous ones (the first from the design's rest shape; from the third on, from the
+    secant extrapolation of the last two solutions), on the compiled kernel.
 
     Args:
         stack: the designs (:class:`DesignStack`).
         tensions: (S,) for all designs or (B, S), N, each >= 0.
         gravity: (3,) m/s^2, palm frame.
         options: the solver settings (``backend`` is ignored: always compiled).
-        threads: designs run in parallel on this many threads (default: the cores).
+        threads: designs run in parallel on this many threads (default:
+            ``options.threads``, then the machine's cores).
 
-    Each step is what :func:`solve` returns for that design from the previous step's
-    ``q`` (the same driver and evaluator); a failed step leaves its last accepted state as
-    the next step's start and is flagged in ``converged``.
+    Each step is what :func:`solve` returns for that design from the predicted ``q`` (the
+    same driver and evaluator; if Newton fails from the prediction, it runs again from
+    the previous step's ``q``); a failed step leaves its last accepted state as the next
+    step's start and is flagged in ``converged``. ``iterations`` counts both runs.
     """
     tensions = np.asarray(tensions, dtype=float)
     if tensions.ndim == 1:
@@ -911,7 +922,8 @@ def sweep_designs(stack: DesignStack, tensions: ArrayLike, gravity: ArrayLike = 
     stacked = tuple(stack.arrays[name] for name in _STACKED + ("stiffness", "rest_q", "scale", "tip_offset"))
     red = np.zeros((0, 0)) if chain.reduction is None else np.ascontiguousarray(chain.reduction)
     q, converged, its, tip, travel = compiled.sweep_designs(shared, stacked, red, np.ascontiguousarray(tensions),
-                                                            gravity, options.settings, threads)
+                                                            gravity, options.settings,
+                                                            options.threads if threads is None else threads)
     message = ""
     if not np.all(converged):
         k, s = np.unravel_index(np.flatnonzero(~converged)[0], converged.shape)
