@@ -100,11 +100,13 @@ def test_design_sweep_equals_solving_each_design_alone():
     assert sweep.converged.all() and sweep.q.shape == (5, 6, chains[0].dof)
     for k, chain in enumerate(chains):
         for s, (q, pose, travel) in enumerate(_one_by_one(chain, tensions, gravity)):
-            # both solve to the scaled tolerance 1e-10 (a curvature error of ~1e-10 / l_e, l_e = 10 mm)
-            # from the same start, with the same evaluator formulas: far below that
-            assert np.allclose(sweep.q[k, s], q, rtol=0, atol=1e-7)
-            assert np.allclose(sweep.tip_pose[k, s], pose, rtol=0, atol=1e-11)  # m; 1e-7/m * 10 mm * 3 joints
-            assert abs(sweep.tendon_travel[k, s] - travel) < 1e-11
+            # both solve to the scaled tolerance 1e-10 (the bend the out-of-balance moment would
+            # cause, rad), from different starts (the sweep predicts): a curvature error of about
+            # 1e-10 / l_e = 1e-8 /m (l_e = 10 mm; seen: 3e-9), a tip error of 1e-10 rad x 0.1 m
+            # lever x 3 joints = 3e-11 (seen: 4e-11, orientation entries in rad)
+            assert np.allclose(sweep.q[k, s], q, rtol=0, atol=3e-8)
+            assert np.allclose(sweep.tip_pose[k, s], pose, rtol=0, atol=3e-10)
+            assert abs(sweep.tendon_travel[k, s] - travel) < 3e-12  # m: 1e-10 rad x 6 mm offset x 3 (seen 3e-13)
     assert np.all(sweep.tendon_travel[:, 1:] > sweep.tendon_travel[:, :-1])  # pulling more takes in more cable
 
 
@@ -123,11 +125,11 @@ def test_design_sweep_over_moduli_equals_the_stack_of_chains_and_does_not_depend
                         for m, v in zip(finger.modules, values[k]))
         own = statics.sweep_designs(statics.DesignStack.from_chains([Chain.from_finger(replace(finger, modules=modules))]),
                                     tensions)
-        # K from the modulus or K scaled by the modulus ratio: equal to rounding, and both solve to the
-        # scaled tolerance 1e-10 (curvature ~1e-10 / 10 mm): the same equilibrium well within 1e-7 /m
-        assert np.allclose(own.q[0], fast.q[k], rtol=0, atol=1e-7)
+        # K from the modulus or K scaled by the modulus ratio: equal to rounding, the same starts and
+        # both solved to the scaled tolerance 1e-10 (curvature ~1e-10 / 10 mm = 1e-8 /m)
+        assert np.allclose(own.q[0], fast.q[k], rtol=0, atol=3e-8)
         ref = _one_by_one(chain, tensions, (0.0, 0.0, 0.0), values[k])
-        assert np.allclose(fast.tip_position[k], [p[:3, 3] for _, p, _ in ref], rtol=0, atol=1e-11)
+        assert np.allclose(fast.tip_position[k], [p[:3, 3] for _, p, _ in ref], rtol=0, atol=3e-10)  # as above
 
 
 def test_design_sweep_bad_input_is_named():
