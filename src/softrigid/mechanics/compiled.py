@@ -157,7 +157,10 @@ def _rod_moment(xi, l, m, dm, d2m, scratch, order, linear_modes):
                     d2m[i, 3 + j, q] = v
                     d2m[i, q, 3 + j] = v
                     d2m[i, 3 + j, 3 + q] = 0.0
-                # d2m_i / dk_j dk_q
+                # d2m_i / dk_j dk_q, symmetric in (j, q): the lower half is the upper's
+                if q < j:
+                    d2m[i, j, q] = d2m[i, q, j]
+                    continue
                 d2m[i, j, q] = (a2 * k[q] * kxp[i] * k[j] - a1 * pp[i, q] * k[j] + a1 * kxp[i] * djl
                                 - a1 * k[q] * pp[i, j] + c2 * k[q] * w[i] * k[j]
                                 + c1 * (dil * kp + k[i] * p[q] - 2 * k[q] * p[i]) * k[j] + c1 * w[i] * djl
