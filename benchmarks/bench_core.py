@@ -7,7 +7,11 @@ Problem: one finger of the built-in ``paper_power`` gripper with the paper's mod
 tendon tension 2 N, gravity; the peers solve the same finger (benchmarks/peers; their
 geometry is that of the peers' scripts, 15 x 4 mm joints, within 1e-9 m of softrigid).
 Also the built-in default model (six modes, two pieces: 36 variables). All timings are wall-clock on this machine, in one
-run, so that the ratios compare like with like.
+run, so that the ratios compare like with like. The batched rows solve 10^4 designs (random moduli) at once with 1 and
+2 threads; the sweep rows run the exploration's kernel (:func:`softrigid.mechanics.statics.sweep_designs`): 10^4 designs
+x 20 tension steps, each step warm-started, and extrapolate its rate to 10^6 designs. On a machine shared with other
+work the wall-clock rates fall; the bracketed figures use the process CPU time instead (what the rate would be with
+the cores free).
 """
 
 from __future__ import annotations
@@ -92,11 +96,14 @@ def main() -> None:
     moduli = rng.uniform(1.5e6, 7.0e6, size=(args.batch, 3))
     statics.solve(chain, TENSION, g, joint_values=moduli[:64], options=fast)  # the batch path's threads
     for threads in (1, 2):
+        c0 = time.process_time()
         t_batch, batch = timed(lambda: statics.solve(chain, TENSION, g, joint_values=moduli,
                                                      options=replace(fast, threads=threads)), 3)
+        cpu = (time.process_time() - c0) / 3
         rows.append((f"softrigid: {args.batch} designs batched, {threads} thread(s) (per equilibrium)",
                      t_batch / args.batch,
-                     f"{args.batch / t_batch:,.0f} equilibria/s, {batch.converged.mean() * 100:.2f}% converged"))
+                     f"{args.batch / t_batch:,.0f} equilibria/s, {batch.converged.mean() * 100:.2f}% converged "
+                     f"[CPU time {cpu:.3f} s: {threads * args.batch / cpu:,.0f}/s on {threads} free core(s)]"))
 
     # the exploration's kernel: designs x a 20-step tension sweep, each step warm-started
     sweep_tensions = np.linspace(TENSION / 20, TENSION, 20)
@@ -104,15 +111,17 @@ def main() -> None:
     stack = statics.DesignStack.from_joint_values(chain, designs)
     statics.sweep_designs(statics.DesignStack.from_joint_values(chain, designs[:8]), sweep_tensions, g)
     for threads in (1, 2):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         swept = statics.sweep_designs(stack, sweep_tensions, g, threads=threads)
-        t_sw = time.perf_counter() - t0
+        t_sw, cpu = time.perf_counter() - t0, time.process_time() - c0
         rate = args.sweep_designs / t_sw
+        free = threads * args.sweep_designs / cpu
         rows.append((f"softrigid: {args.sweep_designs} designs x 20-step sweep, {threads} thread(s) (per design)",
                      t_sw / args.sweep_designs,
                      f"{rate:,.0f} designs/s ({20 * rate:,.0f} equilibria/s, {swept.iterations.mean():.2f} "
                      f"iterations/step, {swept.converged.mean() * 100:.2f}% converged); 10^6 designs: "
-                     f"{1e6 / rate / 60:.1f} min (extrapolated)"))
+                     f"{1e6 / rate / 60:.1f} min (extrapolated) [CPU time: {free:,.0f} designs/s, "
+                     f"{1e6 / free / 60:.1f} min on {threads} free core(s)]"))
 
     tensions = np.linspace(0.0, 2.5, 101)
     t0 = time.perf_counter()
