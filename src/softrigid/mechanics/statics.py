@@ -904,6 +904,9 @@ def sweep_designs(stack: DesignStack, tensions: ArrayLike, gravity: ArrayLike = 
     same driver and evaluator; if Newton fails from the prediction, it runs again from
     the previous step's ``q``); a failed step leaves its last accepted state as the next
     step's start and is flagged in ``converged``. ``iterations`` counts both runs.
+
+    Memory: the result holds ``B * S * (n + 16 + 3)`` floats (``q``, tip poses, travel);
+    for very many designs call it on slices of the designs (the designs are independent).
     """
     tensions = np.asarray(tensions, dtype=float)
     if tensions.ndim == 1:
