@@ -170,3 +170,20 @@ def test_threaded_stability_eigenvalues_equal_the_reference():
     skew = eq.tangent_stiffness.copy()
     skew[0, 0, 1] += 1e-3 * np.abs(skew).max()
     assert compiled.min_symmetric_eigenvalues(skew) is None  # not symmetric: the general path
+
+
+def test_design_sweep_of_polynomial_joints_equals_the_reference():
+    """The strain reduction (Legendre coefficients -> element variables) in the sweep kernel."""
+    from dataclasses import replace
+
+    finger = soft_finger()
+    modules = tuple(replace(m, joint=replace(m.joint, strain_model="polynomial", order=2, substeps=3))
+                    for m in finger.modules)
+    chain = Chain.from_finger(replace(finger, modules=modules))
+    assert chain.reduction is not None
+    tensions = np.linspace(0.2, 1.5, 4)
+    sweep = statics.sweep_designs(statics.DesignStack.from_chains([chain]), tensions, (0.0, -9.81, 0.0))
+    assert sweep.converged.all()
+    for s, (q, pose, travel) in enumerate(_one_by_one(chain, tensions, (0.0, -9.81, 0.0))):
+        assert np.allclose(sweep.tip_pose[0, s], pose, rtol=0, atol=3e-10)  # as in the sweep test above
+        assert abs(sweep.tendon_travel[0, s] - travel) < 3e-12
