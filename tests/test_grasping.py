@@ -92,3 +92,56 @@ def test_table_one_reports_measured_predicted_and_ratio(monkeypatch):
     text = table1.table_one_markdown(table)
     assert "| power grasp, payload (pull away from the palm) | 43 | 24 | 0.558 | slip | 12 |" in text
     assert "0.06 / 0.12 / 0.24" in text  # the motor torque of 12 N on 5, 10, 20 mm pulleys
+
+
+def _record(obj, point, normal, lam_n, finger="f", body="link:0", other=None):
+    from softrigid.analysis.contact import ContactRecord
+
+    return ContactRecord(finger, body, other or obj, tuple(point), tuple(normal), 0.0, lam_n, 0.0, "stick")
+
+
+def test_friction_capacity_is_mu_times_the_normal_forces_for_a_pull_across_the_normals():
+    """The closed form of a pull along z with every normal in the x-y plane and no other
+    load: mu * sum(lambda_n) (each friction force all along z). The LP's inscribed and
+    circumscribed 64-gons bracket it, within 1/cos(pi/64)^2 - 1 = 0.24 % of each other (each
+    polygon's support function is within a factor cos(pi/64) of the circle's)."""
+    from softrigid.analysis.grasping import friction_capacity
+
+    mu, pose = 0.5, np.eye(4)
+    contacts = [_record("box", (-0.01, 0.0, 0.0), (1.0, 0.0, 0.0), 2.0),
+                _record("box", (0.01, 0.0, 0.0), (-1.0, 0.0, 0.0), 2.0),
+                # the object on a plate below it: the contact's normal from the object to the plate
+                _record("box", (0.0, -0.01, 0.0), (0.0, -1.0, 0.0), 3.0, finger="", body="box", other="palm")]
+    weight = np.array([0.0, -3.0, 0.0])  # balanced by the plate's 3 N
+    lower, upper, work = friction_capacity(contacts, "box", pose, np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0]),
+                                           weight, np.zeros(3), mu)
+    exact = mu * (2.0 + 2.0 + 3.0)
+    assert work == 0.0
+    assert lower <= exact * (1 + 1e-9) and upper >= exact * (1 - 1e-9)
+    assert upper / lower <= 1 / np.cos(np.pi / 64) ** 2 * (1 + 1e-9)
+    # a weight the plate does not carry needs friction in-plane first: sqrt((mu N)^2 - w^2) per contact pair
+    lower, upper, _ = friction_capacity(contacts[:2], "box", pose, np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0]),
+                                        np.array([0.0, -1.2, 0.0]), np.zeros(3), mu)
+    exact = 2 * np.sqrt((mu * 2.0) ** 2 - 0.6 ** 2)  # each side carries 0.6 N of the weight (the moment balance)
+    assert lower <= exact * (1 + 1e-9) <= upper * (1 + 2e-9) and upper / lower <= 1 / np.cos(np.pi / 64) ** 2 * (1 + 1e-9)
+
+
+def test_power_pull_across_the_plane_is_bracketed_by_a_certified_failure():
+    """Issue 9: the largest force held is an equilibrium, and the next load tried is above
+    what friction can hold at that state's normal forces (the LP bound), within the search's
+    resolution: a physical failure, not a stalled Newton. Doubling the Newton budget of a
+    load step changes nothing."""
+    scene = load_scene("paper_power_cylinder")
+    out = []
+    for budget in (100, 200):
+        out.append(resist(scene, (0.0, 0.0, 1.0), budget=budget))
+    held = out[0]
+    assert held.certified and held.failure == "slip" and held.max_force > 0
+    lower, upper = held.capacity
+    # held <= what friction holds at its own normal forces (its friction forces are a feasible point
+    # of the program), and the failed load above the circumscribed bound: the bracket
+    assert held.max_force <= upper * (1 + 1e-9) < held.failed_at
+    assert held.failed_at - held.max_force <= max(0.05, 0.01 * held.max_force) * 2 * (1 + 1e-12)
+    again = out[1]
+    assert (again.max_force, again.failure, again.certified, again.failed_at) == \
+        (held.max_force, held.failure, held.certified, held.failed_at)

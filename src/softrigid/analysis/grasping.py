@@ -8,6 +8,14 @@ grasp fails (:mod:`softrigid.analysis.contact` does the statics of each step).
 * :func:`resist` then holds the motor (its torque, or its position for a
   non-backdrivable drive) and raises an external force on the object along a direction,
   step by step with bisection at the first failure, and says how the grasp failed.
+* :func:`friction_capacity` bounds what friction can hold at a held state: the largest
+  load along a direction that the contact forces, their normal components kept, can
+  balance inside their Coulomb cones (a linear program over inscribed and circumscribed
+  polygons of the cones: a lower and an upper bound of the cone's answer). Along a
+  direction in which the contact normals do no work (a pull across the closing plane),
+  a load above the upper bound has no equilibrium at those normal forces: ``resist``
+  then reports the failure as certified; otherwise a failed load step is reported as
+  not certified (the Newton solve did not converge, which proves nothing).
 """
 
 from __future__ import annotations
@@ -18,9 +26,11 @@ from typing import Optional, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from scipy.optimize import linprog
+
 from ..errors import DesignError
 from ..model.scene import Scene
-from .contact import ContactOptions, ContactSolver, Solid, StepResult
+from .contact import ContactOptions, ContactRecord, ContactSolver, Solid, StepResult
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -126,7 +136,12 @@ class Resistance:
     ``max_force`` N: the largest external force held (on top of the object's weight);
     ``failure``: one of :data:`FAILURES` (``"none"``: held up to the search's limit);
     ``history``: the force, the object's displacement (m, palm frame) and the contacts at
-    every held step.
+    every held step. ``failed_at`` N: the smallest load above ``max_force`` that was not
+    held (None if none failed); ``capacity`` N: :func:`friction_capacity` (lower, upper)
+    at the last held state along the direction (None where the contact normals do work
+    along it, or no friction can balance the load at fixed normal forces);
+    ``certified``: the load at ``failed_at`` exceeds the upper bound, so that the
+    failure is physical (no equilibrium at the held normal forces), not a stalled solve.
     """
 
     direction: Array
@@ -135,17 +150,92 @@ class Resistance:
     failure: str
     message: str
     history: tuple[dict, ...]
+    failed_at: Optional[float] = None
+    capacity: Optional[tuple[float, float]] = None
+    certified: bool = False
 
     def as_dict(self) -> dict:
         return {"direction": [float(v) for v in self.direction], "hold": self.hold, "max_force": float(self.max_force),
-                "failure": self.failure, "message": self.message, "history": list(self.history)}
+                "failure": self.failure, "certified": bool(self.certified),
+                "failed_at": None if self.failed_at is None else float(self.failed_at),
+                "capacity": None if self.capacity is None else [float(v) for v in self.capacity],
+                "message": self.message, "history": list(self.history)}
+
+
+def friction_capacity(contacts: Sequence[ContactRecord], target: str, pose: Array, direction: Array, axis: Array, load: Array,
+                      center: Array, mu: float, sides: int = 64) -> Optional[tuple[float, float, float]]:
+    """What friction can add along ``direction`` at a held state, the normal forces kept.
+
+    ``contacts``: those of a converged state (:class:`ContactRecord`, forces on the
+    ``object`` side); ``target``: the object's name; ``pose`` (4, 4) its pose
+    (palm frame); ``direction`` (3,) unit; ``axis`` (3,) unit: the object's free rotation
+    (the gripper plane's normal; the tilts are held); ``load`` (3,) N: the other loads on
+    the object at ``center`` (3,) m (its weight); ``mu``: Coulomb's coefficient.
+
+    Unknowns: the extra load ``F`` (N) along ``direction`` at ``center`` and each contact's
+    friction force ``f_t`` (2,) N in its tangent plane; the normal forces are the state's.
+    The object's balance (three forces and the moment about ``axis``) is linear in them;
+    each cone ``|f_t| <= mu lambda_n`` is replaced by the polygon of ``sides`` sides
+    inscribed in it (the lower bound) or circumscribed about it (the upper bound), and
+    ``F`` is maximised by linear programming (HiGHS). Returns ``(lower, upper, work)``:
+    the two bounds (N; ``upper / lower <= 1 / cos(pi / sides)^2``: each polygon's support
+    function is within ``cos(pi / sides)`` of the circle's) and ``work = max |n . direction|`` over the contacts, the share of the
+    load the normal forces take along the direction; None if the object has no contact
+    or the program has no solution (no friction forces balance the loads).
+    """
+    d = np.asarray(direction, dtype=float)
+    rows = []  # (sign, point, normal, normal force)
+    for c in contacts:
+        if c.object == target:
+            rows.append((1.0, np.asarray(c.point), np.asarray(c.normal), c.normal_force))
+        elif c.body == target and not c.finger:
+            rows.append((-1.0, np.asarray(c.point), np.asarray(c.normal), c.normal_force))
+    if not rows:
+        return None
+    origin = pose[:3, 3]
+    n_var = 1 + 2 * len(rows)
+    a_eq = np.zeros((4, n_var))
+    b_eq = np.zeros(4)
+    a_eq[:3, 0] = d
+    a_eq[3, 0] = axis @ np.cross(center - origin, d)
+    b_eq[:3] -= load
+    b_eq[3] -= axis @ np.cross(center - origin, load)
+    angles = 2 * np.pi * np.arange(sides) / sides
+    facets = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (sides, 2): outward facet normals
+    work = 0.0
+    for k, (sign, point, normal, lam_n) in enumerate(rows):
+        helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        t1 = np.cross(normal, helper)
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(normal, t1)
+        arm = point - origin
+        for j, t in enumerate((t1, t2)):
+            a_eq[:3, 1 + 2 * k + j] = sign * t
+            a_eq[3, 1 + 2 * k + j] = sign * (axis @ np.cross(arm, t))
+        b_eq[:3] -= sign * lam_n * normal
+        b_eq[3] -= sign * lam_n * (axis @ np.cross(arm, normal))
+        work = max(work, abs(float(normal @ d)))
+    out = []
+    for radius in (np.cos(np.pi / sides), 1.0):  # inscribed polygon: facets at cos(pi/m) of the radius
+        a_ub = np.zeros((sides * len(rows), n_var))
+        b_ub = np.zeros(sides * len(rows))
+        for k, row in enumerate(rows):
+            a_ub[k * sides:(k + 1) * sides, 1 + 2 * k:3 + 2 * k] = facets
+            b_ub[k * sides:(k + 1) * sides] = radius * mu * row[3]
+        cost = np.zeros(n_var)
+        cost[0] = -1.0
+        res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=[(None, None)] * n_var, method="highs")
+        if res.status != 0:
+            return None
+        out.append(float(res.x[0]))
+    return out[0], out[1], work
 
 
 def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", object_name: Optional[str] = None,
            friction: Optional[float] = None, force_step: float = 1.0, resolution: float = 0.05,
            relative: float = 0.01,
-           max_force: float = 500.0, max_steps: int = 400, closing: Optional[tuple[ContactSolver, Grasp]] = None
-           ) -> Resistance:
+           max_force: float = 500.0, max_steps: int = 400, closing: Optional[tuple[ContactSolver, Grasp]] = None,
+           budget: int = 100, certain_budget: int = 30) -> Resistance:
     """Close on the scene, hold the motor, raise a force on the object along ``direction``.
 
     ``hold``: ``"torque"`` (the motor keeps its tension) or ``"position"`` (it keeps the
@@ -153,7 +243,18 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
     the step doubled after each load held and halved after each one not held, until it
     is below ``resolution`` N or ``relative`` of the force held: the largest force held
     is then known to within that step. At most ``max_steps`` solves and ``max_force`` N.
+
+    A load step gets at most ``budget`` residual evaluations; one above the upper bound of
+    :func:`friction_capacity` at the last held state, along a direction in which the
+    contact normals do no work (``work <= 1e-3``), is expected to fail and gets
+    ``certain_budget`` (an equilibrium found anyway is kept: the search only ever reports
+    loads it has solved). The result says whether the failure just above the largest
+    load held is certified by that bound (``certified``).
     """
+    if not (isinstance(budget, (int, np.integer)) and budget >= 1):
+        raise DesignError("budget", f"must be a positive number of evaluations, got {budget!r}")
+    if not (isinstance(certain_budget, (int, np.integer)) and certain_budget >= 1):
+        raise DesignError("certain_budget", f"must be a positive number of evaluations, got {certain_budget!r}")
     d = np.asarray(direction, dtype=float)
     if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
         raise DesignError("direction", "must be three finite numbers, not all zero")
@@ -183,33 +284,65 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
         return Resistance(d, hold, 0.0, "loss of equilibrium", f"the released object finds no equilibrium: "
                           f"{released.message}", ())
     start = released.solid_poses[target][:3, 3].copy()
-    # a load step the grasp cannot hold has no equilibrium: give up on it sooner
-    solver.problem.options = replace(solver.problem.options,
-                                     solver=replace(solver.problem.options.solver, max_evaluations=100))
+    options = solver.problem.options
+
+    def budgeted(evaluations: int):
+        solver.problem.options = replace(options, solver=replace(options.solver, max_evaluations=int(evaluations)))
 
     n_obj = len(solver.problem.solids)
+    obj = scene.objects[target]
+    weight = float(obj.mass or 0.0) * solver.problem.gravity
+    mu = solver.problem.options.friction
+    capacities: dict = {}
+
+    def capacity(state: StepResult):
+        """friction_capacity at a held state (once per state); None unless friction alone holds along d."""
+        key = id(state)
+        if key not in capacities:
+            pose = state.solid_poses[target]
+            center = pose[:3, :3] @ np.asarray(obj.center_of_mass, dtype=float) + pose[:3, 3]
+            cap = friction_capacity(state.contacts, names[target], pose, d, solver.problem.axis, weight, center, mu)
+            capacities[key] = cap if cap is not None and cap[2] <= 1e-3 else None
+        return capacities[key]
+
     history: list[dict] = []
     force, step, last_ok = 0.0, float(force_step), released
+    failed: dict = {}  # trial load -> (message, the held state it started from)
     message = ""
-    for _ in range(max_steps):
-        if force >= max_force or step < max(resolution, relative * force):
-            break
-        trial = min(force + step, max_force)
-        external = np.zeros((n_obj, 3))
-        external[target] = trial * d
-        res = solver.step(travel=travel, external=external) if hold == "position" else \
-            solver.step(tensions=tensions, external=external)
-        if res.converged:
-            force, last_ok = trial, res
-            step *= 2.0  # the force grows geometrically until the grasp fails, then bisects
-            history.append({"force": trial,
-                            "object_displacement": [float(v) for v in res.solid_poses[target][:3, 3] - start],
-                            "contacts": [c.as_dict() for c in res.contacts]})
-        else:
-            message = res.message
-            step *= 0.5
+    try:
+        for _ in range(max_steps):
+            if force >= max_force or step < max(resolution, relative * force):
+                break
+            trial = min(force + step, max_force)
+            cap = capacity(last_ok)
+            budgeted(certain_budget if (cap is not None and trial > cap[1]) else budget)
+            external = np.zeros((n_obj, 3))
+            external[target] = trial * d
+            res = solver.step(travel=travel, external=external) if hold == "position" else \
+                solver.step(tensions=tensions, external=external)
+            if res.converged:
+                force, last_ok = trial, res
+                step *= 2.0  # the force grows geometrically until the grasp fails, then bisects
+                history.append({"force": trial,
+                                "object_displacement": [float(v) for v in res.solid_poses[target][:3, 3] - start],
+                                "contacts": [c.as_dict() for c in res.contacts]})
+            else:
+                failed[trial] = res.message
+                step *= 0.5
+    finally:
+        solver.problem.options = options
+    above = [t for t in failed if t > force]
+    failed_at = min(above) if above else None
+    cap = capacity(last_ok)
+    certified = failed_at is not None and cap is not None and failed_at > cap[1]
+    if failed_at is not None:
+        message = failed[failed_at]
+        message = (f"{failed_at:.4g} N is above the {cap[1]:.4g} N that friction can hold at the normal forces "
+                   f"of {force:.4g} N (certified); the solve: {message}") if certified else \
+            f"{failed_at:.4g} N: not certified (no bound excludes an equilibrium there); the solve: {message}"
     failure = "none" if force >= max_force else _failure(last_ok, names[target], scene, start, target)
-    return Resistance(d, hold, force, failure, message, tuple(history))
+    return Resistance(d, hold, force, failure, message, tuple(history), failed_at,
+                      None if cap is None else (cap[0], cap[1]), bool(certified))
 
 
 def _failure(last: StepResult, target: str, scene: Scene, start: Array, index: int) -> str:
