@@ -108,3 +108,44 @@ def test_frictionless_equilibria_equal_the_energy_minimum_for_soft_and_pin_finge
     assert ours.keys() == theirs.keys()
     for module, force in theirs.items():
         assert abs(ours[module] - force) <= 1e-6 * force
+
+
+def test_contact_jacobian_of_a_phalanx_edge_on_a_free_box_equals_finite_differences():
+    """The pinch of the 25 mm cube, pulled across the gripper plane (issue 9): the phalanges'
+    edges on the cube's faces, the normal the cube's face normal (it turns with the cube).
+    The residual's derivatives in the cube's four unknowns (three translations, the rotation
+    about the plane normal) equal central differences (h = 1e-9 m or rad: truncation ~1e-18,
+    round-off ~1e-7 of a scaled row). Before the normal's turn was in the Jacobian, the
+    finger rows' derivative in the cube's rotation was 0 against 3.7e-2 (scaled)."""
+    from softrigid.analysis.grasping import close_on
+    from softrigid.io.scene import load_scene
+
+    scene = load_scene("paper_pinch_cube")
+    solver, _ = close_on(scene)
+    solver.release(["cube"])
+    p = solver.problem
+    p.tension_from, p.external_from = solver.finger_tensions.copy(), p.external.copy()
+    p.tensions = solver.finger_tensions.copy()
+    p.external = np.zeros((len(p.solids), 3))
+    p.external[0] = (0.0, 0.0, 0.125)
+    p.external_moment_from = p.external_moment.copy()
+    p.candidates = solver._detected[1]
+    x = solver._x(p.candidates)
+    n, scale = p.size, p.scale()
+    r, a = np.zeros(n), np.zeros((n, n))
+    p._evaluate(x, 1.0, r, a)
+    x = x + np.linalg.solve(a, -r)  # one Newton step: the cube moved and every contact in a definite state
+    p._evaluate(x, 1.0, r, a)
+    qs, u, _ = p.split(x)
+    geo = p._geometry([p.kinematics(f, q) for f, q in enumerate(qs)], p.with_poses(p.solid_poses(u)))
+    assert any(p._edge_on_flat(c, *geo[id(c.a)], *geo[id(c.b)], geo.contact(c)) for c in p.candidates)
+    worst = 0.0
+    for j in range(p.n_q, p.n_q + p.n_u):
+        h = 1e-9
+        e = np.zeros(n)
+        e[j] = h
+        rp, rm, work = np.zeros(n), np.zeros(n), np.zeros((n, n))
+        p._evaluate(x + e, 1.0, rp, work)
+        p._evaluate(x - e, 1.0, rm, work)
+        worst = max(worst, float(np.max(np.abs((rp - rm) / (2 * h) - a[:, j]) * scale)))
+    assert worst < 5e-6

@@ -90,7 +90,7 @@ def test_table_one_reports_measured_predicted_and_ratio(monkeypatch):
     assert [p["tension"] for p in power["tension_sweep"]] == [12.0, 24.0, 48.0]
     assert [p["friction"] for p in power["friction_sweep"]] == [0.3, 0.8]
     text = table1.table_one_markdown(table)
-    assert "| power grasp, payload (pull away from the palm) | 43 | 24 | 0.558 | slip | 12 |" in text
+    assert "| power grasp, payload (pull away from the palm) | 43 | 24 | 0.558 | slip | - | 12 |" in text
     assert "0.06 / 0.12 / 0.24" in text  # the motor torque of 12 N on 5, 10, 20 mm pulleys
 
 

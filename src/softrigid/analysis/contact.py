@@ -501,6 +501,7 @@ class ContactProblem:
             sb, gb = geo[id(cand.b)]
             prox = geo.contact(cand)
             n = prox.normal
+            edge_on_flat = self._edge_on_flat(cand, sa, ga, sb, gb, prox)
             if n @ cand.normal < 0.5:  # the bodies passed through each other in a trial step
                 raise FloatingPointError("a contact normal turned by more than 60 degrees in one step")
             basis = np.stack([n, cand.tangents[0], cand.tangents[1]], axis=1)  # (3, 3): columns n, t1, t2
@@ -521,8 +522,20 @@ class ContactProblem:
                         a[cols, row:row + 3] += sign * jac.T @ basis
                         k = self.free.index(body.solid)
                         arm = point - poses[body.solid][:3, 3]
-                        # the moment arm turns with the solid: d(axis . (arm x F))/dphi
-                        a[cols.start + 3, cols.start + 3] += sign * self.axis @ _cross(_cross(self.axis, arm), force_b)
+                        if edge_on_flat and body is cand.b:
+                            # b's point is the projection of a's edge on b's face: it follows b
+                            # along n, a across it (d point = n n^T v_b + (I - n n^T) v_a), and the
+                            # arm runs from b's moving origin: d(axis . (arm x F)) = (F x axis) . d arm
+                            across = np.eye(3) - np.outer(n, n)
+                            moved = np.zeros((3, self.size))
+                            moved[:, cols] += np.outer(n, n @ jac)
+                            moved[:, cols.start:cols.start + 3] -= np.eye(3)
+                            moved[:, cols_a] += across @ ja
+                            a[cols.start + 3] += sign * (_cross(force_b, self.axis) @ moved)
+                        else:
+                            # the moment arm turns with the solid: d(axis . (arm x F))/dphi
+                            a[cols.start + 3, cols.start + 3] += sign * self.axis @ _cross(_cross(self.axis, arm),
+                                                                                          force_b)
                 else:
                     f = body.finger
                     tip = states[f].element_tips[body.element]
@@ -618,6 +631,9 @@ class ContactProblem:
             return
         rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal)
         if rho is None:
+            if self._edge_on_flat(cand, sa, ga, sb, gb, prox):
+                # an edge of a on a flat face of b: the normal is b's face normal, turning with b
+                self._turning_normal(cand, cand.b, prox.normal, force_b, states, jac_a, jac_b, a)
             return
         n = prox.normal
         t = _cross(ga[:3, 2], n)
@@ -656,12 +672,36 @@ class ContactProblem:
             if w.shape[1]:
                 a[wcols] += np.outer(w.T @ moment, ds)
         # the normal is a's face normal: it turns with a, and the normal force with it
+        self._turning_normal(cand, cand.a, n, force_b, states, jac_a, jac_b, a)
+
+    def _turning_normal(self, cand, body, n, force_b, states, jac_a, jac_b, a) -> None:
+        """The contact normal ``n`` (3,) is a face normal of ``body`` (a or b): it turns with
+        that body (``dn = w x n``), and the normal force ``lambda_n n`` on both bodies with it."""
+        (cols_a, ja), (cols_b, jb) = jac_a, jac_b
+        wcols, w = self._angular_jacobian(body, states)
+        if not w.shape[1]:
+            return
         lam_n = float(force_b @ n)
         skew = np.array([[0, -n[2], n[1]], [n[2], 0, -n[0]], [-n[1], n[0], 0]])
-        if wa.shape[1]:
-            a[cols_a, wcols_a] += ja.T @ (lam_n * skew) @ wa
-            if jb.shape[1]:
-                a[cols_b, wcols_a] -= jb.T @ (lam_n * skew) @ wa
+        if ja.shape[1]:
+            a[cols_a, wcols] += ja.T @ (lam_n * skew) @ w
+        if jb.shape[1]:
+            a[cols_b, wcols] -= jb.T @ (lam_n * skew) @ w
+
+    def _edge_on_flat(self, cand, sa, ga, sb, gb, prox) -> bool:
+        """Whether a line contact's end sits on an edge of box a (along its length) against a
+        flat face of b (a box's face): the contact point is then a's, the normal b's."""
+        if cand.side == 0 or not isinstance(sa, Box) or not isinstance(sb, Box) or cand.a.kind == "solid":
+            return False
+        if _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal) is not None:
+            return False  # b's point on an edge of b
+        t = _cross(ga[:3, 2], prox.normal)
+        if np.linalg.norm(t) < 1e-9:
+            return False
+        along = ga[:3, :3].T @ (t / np.linalg.norm(t))
+        i = int(np.argmax(np.abs(along)))
+        local = ga[:3, :3].T @ (prox.point_a - ga[:3, 3])
+        return bool(abs(local[i]) >= 0.5 * sa.size[i] * (1 - 1e-9))
 
     def scale(self) -> Array:
         """Residual scales: joint rows as the finger solver; object rows per N (1e-6 m/N),

@@ -50,7 +50,8 @@ def _predict(scene, direction, tension: float, friction: Optional[float] = None)
                 "max_force": None, "failure": "closing failed", "message": grasp.steps[-1].message}
     held = resist(scene, direction, friction=friction, closing=closing)
     return {"tension": tension, "friction": friction if friction is not None else scene.contact.friction,
-            "max_force": held.max_force, "failure": held.failure}
+            "max_force": held.max_force, "failure": held.failure, "certified": held.certified,
+            "failed_at": held.failed_at, "capacity": None if held.capacity is None else list(held.capacity)}
 
 
 def predict_table_one(echo: Callable[[str], None] = print, sensitivity: bool = True) -> dict:
@@ -72,19 +73,29 @@ def predict_table_one(echo: Callable[[str], None] = print, sensitivity: bool = T
     return out
 
 
+def _certified(p: dict) -> str:
+    """``yes (bound B N)`` when the failure just above the prediction is certified by the
+    friction-capacity bound, ``no`` when the solve merely stopped converging."""
+    if p.get("failed_at") is None:
+        return "-"
+    if p.get("certified"):
+        return f"yes (friction holds at most {p['capacity'][1]:.3g} N)"
+    return f"no (no convergence at {p['failed_at']:.3g} N)"
+
+
 def table_one_markdown(table: dict) -> str:
     """The report section: measured, predicted, ratio, assumptions, sensitivities."""
     def fmt(x):
         return "-" if x is None else f"{x:.3g}"
 
     lines = ["## Table I: what the grasps hold", "",
-             "| test | measured (N) | predicted (N) | ratio | failure | closing tension (N) |",
-             "|---|---|---|---|---|---|"]
+             "| test | measured (N) | predicted (N) | ratio | failure | certified | closing tension (N) |",
+             "|---|---|---|---|---|---|---|"]
     for row in table["rows"]:
         p = row["predicted"]
         ratio = (p["max_force"] / row["measured"]) if (row["measured"] and p["max_force"] is not None) else None
         lines.append(f"| {row['description']} | {fmt(row['measured'])} | {fmt(p['max_force'])} | {fmt(ratio)} | "
-                     f"{p['failure']} | {p['tension']:.3g} |")
+                     f"{p['failure']} | {_certified(p)} | {p['tension']:.3g} |")
     lines += ["", "How the predictions move with the closing tension (the motor torque it needs is the tension "
                   "times the pulley radius) and with friction:", "",
               "| test | tension (N) | torque at r = 5 / 10 / 20 mm (N*m) | predicted (N) | failure |",
