@@ -6,8 +6,8 @@ settling the exported lumped gripper on the same object, in one run.
 
 softrigid (the scene's gripper, the paper's soft joints: six strain modes, two pieces each):
 the time per closing step of ``close_on`` (the scene's 40 steps to 12 N, objects held), the whole
-40-step closing, and a ``resist`` search (after a closing; by default the horizontal pull, the
-paper's 50 N test). Then the lumped gripper (``lumped_gripper(g, "mid")``, hinges) closed by
+40-step closing, and ``resist`` searches (after a closing): along ``--direction`` (default the
+in-plane horizontal pull) and across the gripper plane (palm z, the paper's 50 N test). Then the lumped gripper (``lumped_gripper(g, "mid")``, hinges) closed by
 softrigid, and by MuJoCo (``validation/mujoco_contact.py``: its MJCF from softrigid's export,
 the object and palm as fixed geoms, the motor ramped over 0.5 s of simulated time and held
 until ``max |qvel| < 1e-8 rad/s``; the whole call timed, model compile from the MJCF text
@@ -116,14 +116,17 @@ def main() -> None:
                  f"ms; normal force per finger {', '.join(f'{v:.4f}' for v in normal)} N; target < 500 ms"))
 
     if not args.no_resist:
-        closing = close_on(scene)
-        before = closing[0].problem.evaluations
-        with Clock() as c:
-            r = resist(scene, args.direction, closing=closing)
-        spent = closing[0].problem.evaluations - before
-        rows.append((f"softrigid: resist search along {tuple(args.direction)} (after a closing)", (c.wall, c.cpu),
-                     f"holds {r.max_force:g} N, fails by {r.failure}; {len(r.history)} held load steps; {spent} "
-                     f"evaluations ({c.cpu / max(spent, 1) * 1e3:.2f} ms CPU each); target < 2000 ms"))
+        directions = [tuple(args.direction)] + ([(0.0, 0.0, 1.0)] if tuple(args.direction) != (0.0, 0.0, 1.0) else [])
+        for direction in directions:  # the pull asked for, and the pull across the plane (a certified failure)
+            closing = close_on(scene)
+            before = closing[0].problem.evaluations
+            with Clock() as c:
+                r = resist(scene, direction, closing=closing)
+            spent = closing[0].problem.evaluations - before
+            rows.append((f"softrigid: resist search along {direction} (after a closing)", (c.wall, c.cpu),
+                         f"holds {r.max_force:g} N, fails at {r.failed_at} N by {r.failure} "
+                         f"({'certified' if r.certified else 'not certified'}); {len(r.history)} held load steps; "
+                         f"{spent} evaluations ({c.cpu / max(spent, 1) * 1e3:.2f} ms CPU each); target < 2000 ms"))
 
     t_lumped = None
     mujoco_rows = []

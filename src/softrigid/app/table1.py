@@ -98,20 +98,42 @@ def table_one_markdown(table: dict) -> str:
                      f"{p['failure']} | {_certified(p)} | {p['tension']:.3g} |")
     lines += ["", "How the predictions move with the closing tension (the motor torque it needs is the tension "
                   "times the pulley radius) and with friction:", "",
-              "| test | tension (N) | torque at r = 5 / 10 / 20 mm (N*m) | predicted (N) | failure |",
-              "|---|---|---|---|---|"]
+              "| test | tension (N) | torque at r = 5 / 10 / 20 mm (N*m) | predicted (N) | failure | certified |",
+              "|---|---|---|---|---|---|"]
     for row in table["rows"]:
         for p in row.get("tension_sweep", []):
             torques = " / ".join(f"{p['tension'] * r:.3g}" for r in PULLEY_RADII)
-            lines.append(f"| {row['key']} | {p['tension']:.3g} | {torques} | {fmt(p['max_force'])} | {p['failure']} |")
-    lines += ["", "| test | friction | predicted (N) | failure |", "|---|---|---|---|"]
+            lines.append(f"| {row['key']} | {p['tension']:.3g} | {torques} | {fmt(p['max_force'])} | {p['failure']} | "
+                         f"{_certified(p)} |")
+    lines += ["", "| test | friction | predicted (N) | failure | certified |", "|---|---|---|---|---|"]
     for row in table["rows"]:
         for p in [row["predicted"]] + row.get("friction_sweep", []):
-            lines.append(f"| {row['key']} | {p['friction']:.3g} | {fmt(p['max_force'])} | {p['failure']} |")
+            lines.append(f"| {row['key']} | {p['friction']:.3g} | {fmt(p['max_force'])} | {p['failure']} | "
+                         f"{_certified(p)} |")
+    lines += ["", "A failure is *certified* when the load just above the prediction exceeds what friction can hold "
+                  "at the normal forces of the last state held (a linear program over the Coulomb cones, along a pull "
+                  "in which the contact normals do no work: across the closing plane). Otherwise the solve stopped "
+                  "converging (semismooth Newton cycling between stick and slip at the cone's kink, "
+                  "softrigid's docs/resist.md) and the prediction is a lower bound of what the model holds."]
+    rates = []
+    for row in table["rows"]:
+        caps = [(p["tension"], p["capacity"][1]) for p in row.get("tension_sweep", []) if p.get("capacity")]
+        if row["measured"] and caps:
+            per = [c / t for t, c in caps]
+            need = sorted(row["measured"] / r for r in per)
+            rates.append(f"{row['key']}: " + ", ".join(f"{c:.3g} N at {t:.3g} N" for t, c in caps) +
+                         f" ({', '.join(f'{r:.3g}' for r in per)} N per N of tension; the measured "
+                         f"{row['measured']:.3g} N at these rates needs {need[0]:.3g}-{need[-1]:.3g} N of tension)")
+    if rates:
+        lines += ["", "What friction can hold across the plane at the normal forces of the held state grows about "
+                      "linearly with the closing tension:", ""] + [f"* {r}" for r in rates]
     lines += ["", "Assumptions (none tuned to the measurements):", "", table["assumptions"], "",
               "The stall torque of the paper's drive (Dynamixel MX-28T, about 2.5 N*m at 12 V) would allow "
               "125-500 N of tension for 20-5 mm pulleys; the tests' motor torque is not in the paper. The predicted "
               "forces grow with the closing tension, so the ratio to the measurement says which tension the "
-              "experiment would have needed under these assumptions, not how good the model is.", ""]
+              "experiment would have needed under these assumptions, not how good the model is. At the scenes' "
+              "12 N (power) and 10 N (pinch) the tension mostly bends the soft joints: each finger presses on the "
+              "object with about 1 N (power: 0.53 N at each end of a phalanx's line contact, the palm 4.1 N; pinch: "
+              "0.32 N at each end), hence the small forces held.", ""]
     return "\n".join(lines)
 
