@@ -243,6 +243,9 @@ class _LazyGeometry(dict):
         there, and Newton's steps on it reach the same minimiser from either start)."""
         sa, ga = self[id(cand.a)]
         sb, gb = self[id(cand.b)]
+        if _finger_boxes(cand.a, sa, cand.b, sb):  # along the candidate's normal, no distance (see _support_contact)
+            hint = _world(self.problem._attachment(cand.a, self.states, self.solids), cand.local_a)
+            return _support_contact(sa, ga, sb, gb, cand.normal, hint)
         if cand.side != 0 and cand.face_a is not None and isinstance(sa, Box) and \
                 isinstance(sb, (Cylinder, Sphere, Capsule)):
             start = _world(ga, cand.face_a[0])
@@ -297,6 +300,7 @@ class ContactProblem:
         self.start_poses = [s.pose.copy() for s in self.solids]
         self.evaluations = 0  # residual-and-Jacobian evaluations so far (what a solve costs)
         self._kinematics: dict = {}  # finger -> (q bytes, its KinematicState)
+        self._normals: dict = {}  # (id(a), id(b)) -> the normal of a finger-finger box pair (detect)
 
     # ------------------------------------------------------------------ unknowns
     @property
@@ -401,6 +405,7 @@ class ContactProblem:
         pairs = list(self._pairs())
         if not pairs:
             return found
+        normals, self._normals = self._normals, {}  # the finger-finger pairs' normals, kept while found
         # a cheap sphere test on the attachment frames first (no body geometry), for all pairs at once
         spheres = {}
         for body in {id(b): b for pair in pairs for b in pair}.values():
@@ -422,6 +427,9 @@ class ContactProblem:
             prox = distance(sa, ga, sb, gb)
             if prox.gap > margin:
                 continue
+            if _finger_boxes(a, sa, b, sb):
+                found += self._finger_pair(a, sa, ga, b, sb, gb, prox, states, solids, normals)
+                continue
             if _line_contact(sa, ga, sb, gb, prox):
                 found += [self._candidate(a, b, side, _contact(sa, ga, sb, gb, side, prox), states, solids,
                                           shape_a=sa, pose_a=ga) for side in (-1, 1)]
@@ -430,6 +438,33 @@ class ContactProblem:
                 gap = prox.gap if prox.gap > 0.0 else _contact(sa, ga, sb, gb, 0, prox).gap
                 found.append(self._candidate(a, b, 0, prox, states, solids, gap))
         return found
+
+    def _finger_pair(self, a, sa, ga, b, sb, gb, prox, states, solids, normals) -> list[_Candidate]:
+        """Candidates of two touching finger boxes (phalanges, joint pieces): the closest
+        points' normal while apart; once they touch (a closed contact overlaps by its
+        compliance, ``c lambda_n``), the normal they had, carried by a face of either box
+        if it was a face's (a corner on a face), else kept (two corners or edges pressed
+        together: any direction of their normal cone holds; the one they met along). The
+        overlap's own normal (the least translation) is a face normal that may change
+        between two faces of equal depth, in a mirror-symmetric grasp at every state."""
+        key = (id(a), id(b))
+        normal = prox.normal
+        if prox.gap <= 0.0 and key in normals:
+            normal = normals[key]
+            faces = np.concatenate([ga[:3, :3].T, -ga[:3, :3].T, gb[:3, :3].T, -gb[:3, :3].T])  # (12, 3)
+            k = int(np.argmax(faces @ normal))
+            if faces[k] @ normal > 1.0 - 5e-5:  # within 10 mrad of a face normal: a face's contact, turning with it
+                normal = faces[k]
+        self._normals[key] = normal
+        z = ga[:3, 2]
+        mid = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z
+        sides = (-1, 1) if abs(normal @ z) < 1e-9 else (0,)  # across a's width: a line contact, its two ends
+        out = []
+        for side in sides:
+            hint = prox.point_a if side == 0 else mid + side * _half_width(sa) * z
+            contact = _support_contact(sa, ga, sb, gb, normal, hint)
+            out.append(self._candidate(a, b, side, contact, states, solids, shape_a=sa, pose_a=ga))
+        return out
 
     def _candidate(self, a, b, side, prox, states, solids, gap=None, shape_a=None, pose_a=None) -> _Candidate:
         ga, gb = self._attachment(a, states, solids), self._attachment(b, states, solids)
@@ -614,8 +649,8 @@ class ContactProblem:
         (radius rho along the face's tangent t): ``ds = t.(v_b - v_a) + rho (n x t).(w_b - w_a)``
         (the rolling kinematics of a flat face on a curved surface). The forces then act
         at a moving point: their moments change by ``ds (t x F)``, on both bodies."""
-        if not isinstance(sa, Box) or cand.a.kind == "solid":
-            return
+        if not isinstance(sa, Box) or cand.a.kind == "solid" or _finger_boxes(cand.a, sa, cand.b, sb):
+            return  # (two finger boxes: the normal is fixed over the step, the points are supports)
         rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal)
         if rho is None:
             return
@@ -818,6 +853,40 @@ def _separation(sa, ga, sb, gb) -> float:
         return -np.inf
     return float(separation(kind_a, dims_a, np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]),
                             kind_b, dims_b, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3])))
+
+
+def _finger_boxes(a: _Body, sa, b: _Body, sb) -> bool:
+    """Whether a pair is two boxes of fingers (phalanges, joint pieces): both move."""
+    return a.kind != "solid" and b.kind != "solid" and isinstance(sa, Box) and isinstance(sb, Box)
+
+
+def _box_support(box: Box, g: Array, n: Array, hint: Array) -> Array:
+    """The point (3,) of ``box`` at pose ``g`` (4, 4) furthest along the unit ``n`` (3,);
+    where that is an edge or a face (``n`` across it within 1e-9), its point nearest to
+    ``hint`` (3,). Palm frame, m."""
+    rot, origin = g[:3, :3], g[:3, 3]
+    n_local, half = rot.T @ n, box.half
+    local = np.where(np.abs(n_local) > 1e-9, np.sign(n_local) * half, np.clip(rot.T @ (hint - origin), -half, half))
+    return rot @ local + origin
+
+
+def _support_contact(sa: Box, ga: Array, sb: Box, gb: Array, normal: Array, hint: Array) -> Proximity:
+    """Gap, points and normal of two boxes along a given unit ``normal`` (3,) from a to b:
+    the separating-axis gap ``min_b n.y - max_a n.y`` (m), between a's support point
+    nearest ``hint`` (3,) and b's nearest to it (material points of each: the gap's
+    derivative is ``n.(v_b - v_a)`` at them).
+
+    It equals the distance where ``normal`` is the closest points' (two corners, a corner
+    on a face), and stays smooth and of one sign convention through an overlap, where a
+    point's distance to a box turns to the nearest face's (across the width, for fingers
+    in one plane: a point on a's side face is on b's), and the least translation to the
+    face of either box with the smaller depth. An overlap along ``normal`` bounds the
+    penetration (the least translation is no longer than it)."""
+    pa = _box_support(sa, ga, normal, hint)
+    pb = _box_support(sb, gb, -normal, pa)
+    pa = _box_support(sa, ga, normal, pb)  # a's face, where b's corner is on it: the point facing that corner
+    pb = _box_support(sb, gb, -normal, pa)
+    return Proximity(float(normal @ (pb - pa)), pa, pb, normal.copy())
 
 
 def _at(p: Array) -> Array:

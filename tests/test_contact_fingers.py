@@ -1,0 +1,140 @@
+"""Finger against finger: two fingertips that meet with no object between them (issue 9).
+
+The closings are checked against an independent reference: each finger solved alone
+by :func:`softrigid.mechanics.statics.solve` from its rest shape, with the contact
+forces of the closing as dead point loads on its bodies, must come to the same ``q``.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+import pytest
+
+from softrigid.analysis.grasping import close_on
+from softrigid.io.design import load_design
+from softrigid.mechanics.kinematics import forward
+from softrigid.mechanics.statics import SolverOptions, Wrench, solve
+from softrigid.model.scene import ContactSettings, Motor, Scene
+
+
+def _softer(design, finger: int, factor: float):
+    """The design with every soft joint of one finger ``factor`` times as stiff (Young's modulus)."""
+    f = design.fingers[finger]
+    modules = tuple(dc.replace(m, joint=dc.replace(m.joint, material=dc.replace(
+        m.joint.material, youngs_modulus=m.joint.material.youngs_modulus * factor))) for m in f.modules)
+    fingers = list(design.fingers)
+    fingers[finger] = dc.replace(f, modules=modules)
+    return dc.replace(design, fingers=tuple(fingers))
+
+
+def _closing(design, friction: float, tension: float = 30.0, steps: int = 60):
+    scene = Scene(design, (), ContactSettings(friction), Motor("tension", tension, steps=steps))
+    return close_on(scene)
+
+
+def _alone(solver, step, start):
+    """Each finger solved alone under the step's tension and gravity, the contact forces
+    of the step as dead loads at their points, Newton from ``start`` (the closing's
+    previous step: a finger under a dead load has other equilibria far away): its ``q``."""
+    p = solver.problem
+    names = [c.finger.name for c in p.chains]
+    loads = [[] for _ in p.chains]
+    for c in step.contacts:
+        force_b = np.asarray(c.force)
+        point_a = np.asarray(c.point)
+        point_b = point_a + c.gap * np.asarray(c.normal)  # Proximity: point_b - point_a = gap * normal
+        for name, body, force, point in ((c.finger, c.body, -force_b, point_a), (c.object, None, force_b, point_b)):
+            f = names.index(name)
+            chain = p.chains[f]
+            kind, module = (body or _body_of(c, step, solver)).split(":")
+            assert kind == "link"  # the fingertips meet on their distal phalanges
+            frame = chain.link_frames[int(module)]
+            g = forward(chain, step.q[f]).pose(frame)
+            loads[f].append(Wrench(frame, force=force, point=g[:3, :3].T @ (point - g[:3, 3])))
+    options = SolverOptions(tolerance=1e-12, max_iterations=60)
+    out = []
+    for f, chain in enumerate(p.chains):
+        eq = solve(chain, tension=float(step.finger_tensions[f]), gravity=p.gravity, loads=loads[f],
+                   q0=start.q[f], options=options)
+        assert bool(eq.converged), eq.message
+        out.append(np.asarray(eq.q))
+    return out
+
+
+def _same(chain, q, step, f):
+    """The reference ``q`` is the closing's: the in-plane strains to 1e-9 (both solved to a
+    scaled residual of 1e-9, 1e-10 seen), the out-of-plane ones (1/m, set by how the
+    line's two ends share the force: soft, ~1e-7 around 0) to 1e-6 (1e-8 rad over a
+    10 mm joint), the tip to 1e-9 m."""
+    assert np.allclose(q, step.q[f], atol=1e-6, rtol=0), np.abs(q - step.q[f]).max()
+    tip = forward(chain, q).pose(chain.tip_frame)[:3, 3]
+    assert np.allclose(tip, step.tip_positions[f], atol=1e-9, rtol=0)
+
+
+def _body_of(record, step, solver):
+    """The body of the finger ``record.object`` that touches: the candidate's ``b``."""
+    p = solver.problem
+    for cand in p.candidates:
+        if cand.a.label == record.body and p.chains[cand.b.finger].finger.name == record.object:
+            return cand.b.label
+    raise AssertionError("no candidate for the record")
+
+
+@pytest.fixture(scope="module")
+def pinch_frictionless():
+    return _closing(load_design("paper_pinch"), 0.0)
+
+
+def test_pinch_tips_meet_and_press_up_to_the_motor_tension(pinch_frictionless):
+    solver, grasp = pinch_frictionless
+    assert grasp.converged and len(grasp.steps) == 60 and grasp.steps[-1].tension == pytest.approx(30.0)
+    touching = [s for s in grasp.steps if s.contacts]
+    assert len(touching) >= 40  # they meet at ~5 N of the 30 N and stay pressed
+    for s in grasp.steps:
+        # the compliance (1e-9 m/N) at ~1 N: ~1e-9 m, well within the issue's 1e-6 m
+        assert s.max_penetration < 1e-6
+    last = grasp.steps[-1]
+    assert {(c.finger, c.body, c.object) for c in last.contacts} == {("left", "link:2", "right")}
+    assert len(last.contacts) == 2  # the two ends of the line contact across the width
+    total = np.sum([c.force for c in last.contacts], axis=0)
+    # mirror symmetry about x = 0: the force between the tips is along x; its ends share it equally
+    assert abs(total[1]) < 1e-9 * abs(total[0]) + 1e-12 and abs(total[2]) < 1e-12
+    n0, n1 = (c.normal_force for c in last.contacts)
+    # their split is set by the fingers' stiff twist and the compliance, solved to the
+    # driver's tolerance (1e-9 m on g + c lambda_n): equal to ~1e-8 (5e-9 seen)
+    assert n0 == pytest.approx(n1, rel=1e-6) and n0 > 0.1
+    for c in last.contacts:
+        assert c.normal[0] == pytest.approx(1.0, abs=1e-12)
+        assert c.friction_force == 0.0
+
+
+def test_pinch_tips_are_at_mirror_positions(pinch_frictionless):
+    _, grasp = pinch_frictionless
+    for s in grasp.steps:
+        left, right = s.tip_positions
+        # the two fingers are mirror images about the plane x = 0: the solution is too
+        assert np.allclose(left * [-1, 1, 1], right, atol=1e-9, rtol=0)
+
+
+def test_pinch_contact_force_reproduces_each_finger_alone(pinch_frictionless):
+    """Independent reference: the finger statics, one finger at a time."""
+    solver, grasp = pinch_frictionless
+    step = grasp.steps[-1]
+    for f, q in enumerate(_alone(solver, step, grasp.steps[-2])):
+        assert np.abs(q - grasp.steps[-2].q[f]).max() > 1e-3  # a solve over a distance
+        _same(solver.problem.chains[f], q, step, f)
+    # and without the contact force the finger would close much further
+    free = solve(solver.problem.chains[0], tension=30.0, gravity=solver.problem.gravity)
+    assert np.abs(np.asarray(free.q) - step.q[0]).max() > 1e-2
+
+
+def test_pinch_with_friction_is_the_frictionless_closing():
+    """By symmetry the tips' friction forces cancel (Newton's third law between mirror
+    images): friction changes nothing."""
+    solver, grasp = _closing(load_design("paper_pinch"), 0.5, steps=30)
+    assert grasp.converged and grasp.steps[-1].tension == pytest.approx(30.0)
+    last = grasp.steps[-1]
+    assert len(last.contacts) == 2 and all(c.friction_force < 1e-9 for c in last.contacts)
+    ref = _alone(solver, last, grasp.steps[-2])
+    for f, q in enumerate(ref):
+        _same(solver.problem.chains[f], q, last, f)
