@@ -138,3 +138,53 @@ def test_pinch_with_friction_is_the_frictionless_closing():
     ref = _alone(solver, last, grasp.steps[-2])
     for f, q in enumerate(ref):
         _same(solver.problem.chains[f], q, last, f)
+
+
+def _reference_steps(solver, grasp, every: int = 1):
+    """Every ``every``-th touching step (and the last) reproduced by each finger alone."""
+    touching = [k for k, s in enumerate(grasp.steps) if s.contacts and k > 0]
+    assert touching
+    for k in touching[::every] + touching[-1:]:
+        for f, q in enumerate(_alone(solver, grasp.steps[k], grasp.steps[k - 1])):
+            _same(solver.problem.chains[f], q, grasp.steps[k], f)
+
+
+def test_unequal_fingers_one_slides_on_the_other():
+    """A finger 0.7 times as stiff: the fingertips meet off the middle, the softer one's
+    tip corner slides (Coulomb, mu = 0.5) down the stiffer one's pad. Up to 15 N (the
+    corner reaches the end of that pad at ~16.5 N: see the report)."""
+    solver, grasp = _closing(_softer(load_design("paper_pinch"), 1, 0.7), 0.5, tension=15.0, steps=30)
+    assert grasp.converged and grasp.steps[-1].tension == pytest.approx(15.0)
+    touching = [s for s in grasp.steps if s.contacts]
+    assert len(touching) >= 15
+    for s in grasp.steps:
+        assert s.max_penetration < 1e-6
+    last = grasp.steps[-1]
+    assert {(c.finger, c.body, c.object) for c in last.contacts} == {("left", "link:2", "right")}
+    left, right = last.tip_positions
+    assert right[1] < left[1] - 5e-3  # the softer finger went under
+    for c in last.contacts:
+        assert c.state == "slip"
+        # sliding: the friction force is on the cone (the solver's own slip test is 1e-6)
+        assert c.friction_force == pytest.approx(0.5 * c.normal_force, rel=1e-6)
+        # a corner on the stiffer finger's pad: the normal is that pad's (link:2's +y axis)
+    chain = solver.problem.chains[0]
+    pad = forward(chain, last.q[0]).pose(chain.link_frames[2])[:3, 1]
+    for c in last.contacts:
+        assert np.allclose(c.normal, pad, atol=1e-12)
+    _reference_steps(solver, grasp, every=5)
+
+
+def test_power_fingertips_meet_and_press():
+    """The power fingers (three phalanges each) meet at their tips at ~9 N and press
+    them together up to 28 N (their tip faces come flush at ~29.5 N: see the report)."""
+    solver, grasp = _closing(load_design("paper_power"), 0.5, tension=28.0, steps=56)
+    assert grasp.converged and grasp.steps[-1].tension == pytest.approx(28.0)
+    assert sum(1 for s in grasp.steps if s.contacts) >= 30
+    for s in grasp.steps:
+        assert s.max_penetration < 1e-6
+        left, right = s.tip_positions
+        assert np.allclose(left * [-1, 1, 1], right, atol=1e-9, rtol=0)
+    last = grasp.steps[-1]
+    assert {(c.finger, c.object) for c in last.contacts} == {("left", "right")}
+    _reference_steps(solver, grasp, every=10)

@@ -448,14 +448,8 @@ class ContactProblem:
         overlap's own normal (the least translation) is a face normal that may change
         between two faces of equal depth, in a mirror-symmetric grasp at every state."""
         key = (id(a), id(b))
-        normal = prox.normal
-        if prox.gap <= 0.0 and key in normals:
-            normal = normals[key]
-            faces = np.concatenate([ga[:3, :3].T, -ga[:3, :3].T, gb[:3, :3].T, -gb[:3, :3].T])  # (12, 3)
-            k = int(np.argmax(faces @ normal))
-            if faces[k] @ normal > 1.0 - 5e-5:  # within 10 mrad of a face normal: a face's contact, turning with it
-                normal = faces[k]
-        self._normals[key] = normal
+        normal = normals[key] if prox.gap <= 0.0 and key in normals else prox.normal
+        normal = self._normals[key] = _face_normal(ga, gb, normal)
         z = ga[:3, 2]
         mid = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z
         sides = (-1, 1) if abs(normal @ z) < 1e-9 else (0,)  # across a's width: a line contact, its two ends
@@ -649,8 +643,8 @@ class ContactProblem:
         (radius rho along the face's tangent t): ``ds = t.(v_b - v_a) + rho (n x t).(w_b - w_a)``
         (the rolling kinematics of a flat face on a curved surface). The forces then act
         at a moving point: their moments change by ``ds (t x F)``, on both bodies."""
-        if not isinstance(sa, Box) or cand.a.kind == "solid" or _finger_boxes(cand.a, sa, cand.b, sb):
-            return  # (two finger boxes: the normal is fixed over the step, the points are supports)
+        if not isinstance(sa, Box) or cand.a.kind == "solid":
+            return
         rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal)
         if rho is None:
             return
@@ -686,6 +680,8 @@ class ContactProblem:
         ds[wcols_b] += rho * (nt @ wb)
         ds[wcols_a] -= rho * (nt @ wa)
         for body, sign in ((cand.a, -1.0), (cand.b, 1.0)):
+            if sign > 0.0 and rho == 0.0:
+                continue  # a corner of b: the force stays at that point of b (its Jacobian has it)
             moment = _cross(t, sign * force_b)  # d(moment)/ds of the force on this body
             wcols, w = self._angular_jacobian(body, states)
             if w.shape[1]:
@@ -870,6 +866,14 @@ def _box_support(box: Box, g: Array, n: Array, hint: Array) -> Array:
     return rot @ local + origin
 
 
+def _face_normal(ga: Array, gb: Array, normal: Array) -> Array:
+    """The outward normal (3,) of a face of box a (pose ``ga``), or minus one of box b's,
+    within 10 mrad of the unit ``normal`` (3,) from a to b; else ``normal``."""
+    faces = np.concatenate([ga[:3, :3].T, -ga[:3, :3].T, -gb[:3, :3].T, gb[:3, :3].T])  # (12, 3)
+    k = int(np.argmax(faces @ normal))
+    return faces[k].copy() if faces[k] @ normal > 1.0 - 5e-5 else normal
+
+
 def _support_contact(sa: Box, ga: Array, sb: Box, gb: Array, normal: Array, hint: Array) -> Proximity:
     """Gap, points and normal of two boxes along a given unit ``normal`` (3,) from a to b:
     the separating-axis gap ``min_b n.y - max_a n.y`` (m), between a's support point
@@ -881,7 +885,10 @@ def _support_contact(sa: Box, ga: Array, sb: Box, gb: Array, normal: Array, hint
     point's distance to a box turns to the nearest face's (across the width, for fingers
     in one plane: a point on a's side face is on b's), and the least translation to the
     face of either box with the smaller depth. An overlap along ``normal`` bounds the
-    penetration (the least translation is no longer than it)."""
+    penetration (the least translation is no longer than it). A ``normal`` within 10 mrad
+    of a face's is that face's now (a corner on a face: it turns with the face; on a's,
+    :meth:`ContactProblem._rolling` carries that in the Jacobian)."""
+    normal = _face_normal(ga, gb, normal)
     pa = _box_support(sa, ga, normal, hint)
     pb = _box_support(sb, gb, -normal, pa)
     pa = _box_support(sa, ga, normal, pb)  # a's face, where b's corner is on it: the point facing that corner
