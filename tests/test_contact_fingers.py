@@ -140,9 +140,12 @@ def test_pinch_with_friction_is_the_frictionless_closing():
         _same(solver.problem.chains[f], q, last, f)
 
 
-def _reference_steps(solver, grasp, every: int = 1):
-    """Every ``every``-th touching step (and the last) reproduced by each finger alone."""
-    touching = [k for k, s in enumerate(grasp.steps) if s.contacts and k > 0]
+def _reference_steps(solver, grasp, every: int = 1, pad=None):
+    """Every ``every``-th touching step (and the last) reproduced by each finger alone;
+    with ``pad`` (finger, module), only steps touching that phalanx's pad (a corner on a
+    face: the two forces on one line, as :func:`_alone` puts them)."""
+    touching = [k for k, s in enumerate(grasp.steps) if s.contacts and k > 0 and (pad is None or all(
+        np.allclose(c.normal, _pad(solver, s, *pad), atol=1e-12) for c in s.contacts))]
     assert touching
     for k in touching[::every] + touching[-1:]:
         for f, q in enumerate(_alone(solver, grasp.steps[k], grasp.steps[k - 1])):
@@ -168,11 +171,15 @@ def test_unequal_fingers_one_slides_on_the_other():
         # sliding: the friction force is on the cone (the solver's own slip test is 1e-6)
         assert c.friction_force == pytest.approx(0.5 * c.normal_force, rel=1e-6)
         # a corner on the stiffer finger's pad: the normal is that pad's (link:2's +y axis)
-    chain = solver.problem.chains[0]
-    pad = forward(chain, last.q[0]).pose(chain.link_frames[2])[:3, 1]
     for c in last.contacts:
-        assert np.allclose(c.normal, pad, atol=1e-12)
-    _reference_steps(solver, grasp, every=5)
+        assert np.allclose(c.normal, _pad(solver, last, 0, 2), atol=1e-12)
+    _reference_steps(solver, grasp, every=3, pad=(0, 2))
+
+
+def _pad(solver, step, finger, module):
+    """The outward normal (3,) of a phalanx's pad (its link frame's +y) at a step."""
+    chain = solver.problem.chains[finger]
+    return forward(chain, step.q[finger]).pose(chain.link_frames[module])[:3, 1]
 
 
 def test_power_fingertips_meet_and_press():

@@ -645,6 +645,8 @@ class ContactProblem:
         at a moving point: their moments change by ``ds (t x F)``, on both bodies."""
         if not isinstance(sa, Box) or cand.a.kind == "solid":
             return
+        if _finger_boxes(cand.a, sa, cand.b, sb) and np.abs(ga[:3, :3].T @ prox.normal).max() < 1.0 - 1e-12:
+            return  # two finger boxes along a normal kept over the step (_support_contact): not a's face's
         rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal)
         if rho is None:
             return
@@ -868,17 +870,21 @@ def _box_support(box: Box, g: Array, n: Array, hint: Array) -> Array:
 
 def _face_normal(ga: Array, gb: Array, normal: Array) -> Array:
     """The outward normal (3,) of a face of box a (pose ``ga``), or minus one of box b's,
-    within 10 mrad of the unit ``normal`` (3,) from a to b; else ``normal``."""
+    within 10 mrad of the unit ``normal`` (3,) from a to b; else (no face, or one of
+    each: two faces flat on each other) ``normal``."""
     faces = np.concatenate([ga[:3, :3].T, -ga[:3, :3].T, -gb[:3, :3].T, gb[:3, :3].T])  # (12, 3)
-    k = int(np.argmax(faces @ normal))
-    return faces[k].copy() if faces[k] @ normal > 1.0 - 5e-5 else normal
+    near = faces @ normal > 1.0 - 5e-5
+    if near[:6].any() == near[6:].any():
+        return normal
+    return faces[int(np.flatnonzero(near)[0])].copy()
 
 
 def _support_contact(sa: Box, ga: Array, sb: Box, gb: Array, normal: Array, hint: Array) -> Proximity:
     """Gap, points and normal of two boxes along a given unit ``normal`` (3,) from a to b:
     the separating-axis gap ``min_b n.y - max_a n.y`` (m), between a's support point
     nearest ``hint`` (3,) and b's nearest to it (material points of each: the gap's
-    derivative is ``n.(v_b - v_a)`` at them).
+    derivative is ``n.(v_b - v_a)`` at them; ``point_b - point_a = gap * normal`` but
+    where two corners have slid apart across the normal within a step).
 
     It equals the distance where ``normal`` is the closest points' (two corners, a corner
     on a face), and stays smooth and of one sign convention through an overlap, where a
