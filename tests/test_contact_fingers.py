@@ -195,3 +195,58 @@ def test_power_fingertips_meet_and_press():
     last = grasp.steps[-1]
     assert {(c.finger, c.object) for c in last.contacts} == {("left", "right")}
     _reference_steps(solver, grasp, every=10)
+
+
+def _pose(angle: float, x: float, y: float) -> np.ndarray:
+    g = np.eye(4)
+    c, s = np.cos(angle), np.sin(angle)
+    g[:2, :2] = [[c, -s], [s, c]]
+    g[:2, 3] = x, y
+    return g
+
+
+def _corners_pose() -> np.ndarray:
+    """b (as a, turned 0.2 rad) with its corner (-x, -y) 2 mm from a's corner (+x, +y) along their diagonal."""
+    g = _pose(0.2, 0.0, 0.0)
+    rot = g[:3, :3]
+    d = rot @ np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
+    g[:3, 3] = rot @ [0.0125, 0.008, 0.0] + 0.002 * d - rot @ [-0.0125, -0.008, 0.0]
+    return g
+
+
+@pytest.mark.parametrize("case", ["b's corner on a's face", "a's corner on b's face", "corners"])
+def test_support_gap_is_the_distance_apart_and_the_depth_along_the_normal_overlapping(case):
+    """Two phalanx boxes in one plane, against coal's GJK/EPA (independent): apart, the
+    separating-axis gap along the closest points' normal is their distance; overlapping,
+    moving b by minus that gap along the normal makes them just touch, and the normal
+    stays the one it was given (the point-box distance turned to a side face there)."""
+    from softrigid.analysis.contact import _support_contact
+    from softrigid.geometry import Box, distance
+
+    box = Box((0.025, 0.016, 0.015))
+    ga = _pose(0.2, 0.0, 0.0)
+    start = {"b's corner on a's face": _pose(0.3, 0.03, 0.004), "a's corner on b's face": _pose(np.pi / 4, 0.03, 0.03),
+             "corners": _corners_pose()}[case]
+    first = distance(box, ga, box, start)
+    normal = first.normal
+    on_a = np.abs(ga[:3, :3].T @ normal).max() > 1 - 1e-9
+    on_b = np.abs(start[:3, :3].T @ normal).max() > 1 - 1e-9
+    assert (on_a, on_b) == {"b's corner on a's face": (True, False), "a's corner on b's face": (False, True),
+                            "corners": (False, False)}[case]
+    for depth in (1e-3, 1e-5, 0.0, -1e-7, -1e-4):  # the gap sought: apart, touching, overlapping
+        gb = start.copy()
+        gb[:3, 3] += (depth - first.gap) * normal  # a translation along the normal: gap -> depth
+        out = _support_contact(box, ga, box, gb, normal, first.point_a)
+        assert out.gap == pytest.approx(depth, abs=1e-9)  # coal's tolerance (1e-9 m) on the first distance
+        if depth > 0:
+            assert out.gap == pytest.approx(distance(box, ga, box, gb).gap, abs=1e-9)
+        moved = gb.copy()
+        moved[:3, 3] -= out.gap * out.normal
+        assert abs(distance(box, ga, box, moved).gap) < 1e-9  # just touching
+        # the normal given, or the face's it is within round-off of
+        assert np.linalg.norm(out.normal - normal) < 1e-9
+        # both points on their boxes' surfaces, on one line along the normal
+        assert np.allclose(out.point_b - out.point_a, out.gap * out.normal, atol=1e-12)
+        for p, g in ((out.point_a, ga), (out.point_b, gb)):
+            local = np.abs(g[:3, :3].T @ (p - g[:3, 3]))
+            assert np.all(local <= box.half + 1e-12) and np.any(np.abs(local - box.half) < 1e-12)
