@@ -183,17 +183,22 @@ def _pad(solver, step, finger, module):
 
 
 def test_power_fingertips_meet_and_press():
-    """The power fingers (three phalanges each) meet at their tips at ~9 N and press
-    them together up to 28 N (their tip faces come flush at ~29.5 N: see the report)."""
-    solver, grasp = _closing(load_design("paper_power"), 0.5, tension=28.0, steps=56)
-    assert grasp.converged and grasp.steps[-1].tension == pytest.approx(28.0)
+    """The power fingers (three phalanges each) meet at their tips at ~9 N, corner to
+    corner, and press them together up to 30 N, through their end faces coming flush at
+    ~29.5 N (there each tip's corners bear on the other's end face)."""
+    solver, grasp = _closing(load_design("paper_power"), 0.5)
+    assert grasp.converged and grasp.steps[-1].tension == pytest.approx(30.0)
     assert sum(1 for s in grasp.steps if s.contacts) >= 30
     for s in grasp.steps:
         assert s.max_penetration < 1e-6
         left, right = s.tip_positions
         assert np.allclose(left * [-1, 1, 1], right, atol=1e-9, rtol=0)
     last = grasp.steps[-1]
-    assert {(c.finger, c.object) for c in last.contacts} == {("left", "right")}
+    assert {(c.finger, c.body, c.object) for c in last.contacts} == {("left", "link:2", "right")}
+    # flush: corners of the tips on the other's end face, both faces within 0.1 rad of the mirror plane
+    assert len(last.contacts) >= 2 and all(c.normal[0] > np.cos(0.1) for c in last.contacts)
+    total = np.sum([c.force for c in last.contacts], axis=0)
+    assert abs(total[1]) < 1e-9 * np.linalg.norm(total)  # on the right finger: along x (mirror symmetry)
     _reference_steps(solver, grasp, every=10)
 
 

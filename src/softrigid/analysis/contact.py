@@ -172,7 +172,7 @@ def _body_geometry(body: _Body, chain: Optional[Chain], state: Optional[Kinemati
 class _Candidate:
     a: _Body
     b: _Body
-    side: int  # 0: the closest points; -1 / +1: an end of a line contact across a's width
+    side: int  # 0: the closest points; -1 / +1: an end of a line contact across a's width; +-2, +-3 (+-4, +-5): b's (a's) corners on a's (b's) face
     tangents: Array  # (2, 3) fixed over the step
     start_a: Array  # (3,) a's contact point at the start of the step (palm frame)
     start_b: Array
@@ -243,7 +243,14 @@ class _LazyGeometry(dict):
         there, and Newton's steps on it reach the same minimiser from either start)."""
         sa, ga = self[id(cand.a)]
         sb, gb = self[id(cand.b)]
-        if _finger_boxes(cand.a, sa, cand.b, sb):  # along the candidate's normal, no distance (see _support_contact)
+        if _finger_boxes(cand.a, sa, cand.b, sb):  # no distance: a corner on a face, or two corners
+            if abs(cand.side) >= 4:  # a corner of a on b's face (_corners)
+                return _corner_on_face(sb, gb, _face(gb, -cand.normal),
+                                       _world(self.problem._attachment(cand.a, self.states, self.solids),
+                                              cand.local_a)).swapped()
+            if abs(cand.side) >= 2:  # a corner of b on a's face
+                return _corner_on_face(sa, ga, _face(ga, cand.normal),
+                                       _world(self.problem._attachment(cand.b, self.states, self.solids), cand.local_b))
             hint = _world(self.problem._attachment(cand.a, self.states, self.solids), cand.local_a)
             return _support_contact(sa, ga, sb, gb, cand.normal, hint)
         if cand.side != 0 and cand.face_a is not None and isinstance(sa, Box) and \
@@ -428,7 +435,7 @@ class ContactProblem:
             if prox.gap > margin:
                 continue
             if _finger_boxes(a, sa, b, sb):
-                found += self._finger_pair(a, sa, ga, b, sb, gb, prox, states, solids, normals)
+                found += self._finger_pair(a, sa, ga, b, sb, gb, prox, states, solids, normals, margin)
                 continue
             if _line_contact(sa, ga, sb, gb, prox):
                 found += [self._candidate(a, b, side, _contact(sa, ga, sb, gb, side, prox), states, solids,
@@ -439,7 +446,7 @@ class ContactProblem:
                 found.append(self._candidate(a, b, 0, prox, states, solids, gap))
         return found
 
-    def _finger_pair(self, a, sa, ga, b, sb, gb, prox, states, solids, normals) -> list[_Candidate]:
+    def _finger_pair(self, a, sa, ga, b, sb, gb, prox, states, solids, normals, margin) -> list[_Candidate]:
         """Candidates of two touching finger boxes (phalanges, joint pieces): the closest
         points' normal while apart; once they touch (a closed contact overlaps by its
         compliance, ``c lambda_n``), the normal they had, carried by a face of either box
@@ -451,6 +458,14 @@ class ContactProblem:
         normal = normals[key] if prox.gap <= 0.0 and key in normals else prox.normal
         normal = self._normals[key] = _face_normal(ga, gb, normal)
         z = ga[:3, 2]
+        if abs(normal @ z) < 1e-9:
+            # within 0.1 rad of two faces flat on each other: each box's face corners on the other's face
+            # (the force moves between them continuously as the faces turn through flush)
+            if min(np.abs(ga[:3, :3].T @ normal).max(), np.abs(gb[:3, :3].T @ normal).max()) > np.cos(0.1):
+                out = self._corners(a, sa, ga, b, sb, gb, normal, states, solids, margin)
+                out += self._corners(b, sb, gb, a, sa, ga, -normal, states, solids, margin, swap=True)
+                if out and min(c.gap for c in out) <= prox.gap + 1e-9:  # they hold the pair's closest approach
+                    return out
         mid = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z
         sides = (-1, 1) if abs(normal @ z) < 1e-9 else (0,)  # across a's width: a line contact, its two ends
         out = []
@@ -458,6 +473,37 @@ class ContactProblem:
             hint = prox.point_a if side == 0 else mid + side * _half_width(sa) * z
             contact = _support_contact(sa, ga, sb, gb, normal, hint)
             out.append(self._candidate(a, b, side, contact, states, solids, shape_a=sa, pose_a=ga))
+        return out
+
+    def _corners(self, a, sa, ga, b, sb, gb, normal, states, solids, margin, swap=False) -> list[_Candidate]:
+        """Candidates of b's corners (the ends of its two edges across the width on its face
+        most against ``normal`` (3,)) on a's face most along it, where they are over that face
+        and within ``margin`` (m) of its plane: ``side`` -2 / +2 the ends of b's first edge, -3 / +3
+        of its second; ``swap``: the candidates of the pair (b, a) (a's corners on b's face:
+        -4 / +4, -5 / +5)."""
+        rot_a, rot_b = ga[:3, :3], gb[:3, :3]
+        face = _face(ga, normal)  # a's face: its outward normal in a's frame, along its axis i (in the plane)
+        i = int(np.flatnonzero(face)[0])
+        n = rot_a @ face
+        k = int(np.argmax(np.abs(rot_b.T @ n)[:2]))  # b's face against it: axis k
+        j, ja = 1 - k, 1 - i  # the faces' other in-plane axes
+        out = []
+        for e, across in enumerate((-1.0, 1.0)):
+            for end in (-1.0, 1.0):
+                local = np.zeros(3)
+                local[k] = -np.sign(rot_b[:, k] @ n) * sb.half[k]
+                local[j] = across * sb.half[j]
+                local[2] = end * sb.half[2] * float(np.sign(rot_b[:, 2] @ rot_a[:, 2]))
+                corner = _world(gb, local)
+                contact = _corner_on_face(sa, ga, face, corner)
+                on = np.abs(rot_a.T @ (contact.point_a - ga[:3, 3]))
+                if contact.gap <= margin and on[ja] <= sa.half[ja] and on[2] <= sa.half[2] * (1 + 1e-9):
+                    if swap:
+                        out.append(self._candidate(b, a, int(end) * (4 + e), contact.swapped(), states, solids,
+                                                   shape_a=sb, pose_a=gb))
+                    else:
+                        out.append(self._candidate(a, b, int(end) * (2 + e), contact, states, solids, shape_a=sa,
+                                                   pose_a=ga))
         return out
 
     def _candidate(self, a, b, side, prox, states, solids, gap=None, shape_a=None, pose_a=None) -> _Candidate:
@@ -557,7 +603,11 @@ class ContactProblem:
                     tip = states[f].element_tips[body.element]
                     loads[f].append(Wrench(Frame(body.element), force=sign * force_b, point=_local(tip, point)))
                     a[cols, row:row + 3] += sign * jac.T @ basis
-            self._rolling(cand, sa, ga, sb, gb, prox, force_b, states, (cols_a, ja), (cols_b, jb), a)
+            if abs(cand.side) >= 4:  # a's corner on b's face (_corners): b's face is the one it slides on
+                self._rolling(replace(cand, a=cand.b, b=cand.a), sb, gb, sa, ga, prox.swapped(), -force_b, states,
+                              (cols_b, jb), (cols_a, ja), a)
+            else:
+                self._rolling(cand, sa, ga, sb, gb, prox, force_b, states, (cols_a, ja), (cols_b, jb), a)
             # complementarity rows
             lam_n, lam_t = mult[c, 0], mult[c, 1:]
             comp = o.compliance
@@ -877,6 +927,25 @@ def _face_normal(ga: Array, gb: Array, normal: Array) -> Array:
     if near[:6].any() == near[6:].any():
         return normal
     return faces[int(np.flatnonzero(near)[0])].copy()
+
+
+def _face(g: Array, normal: Array) -> Array:
+    """The outward normal (3,), in its frame, of the face of a box at pose ``g`` across the
+    gripper plane (local x or y) most along ``normal`` (3,)."""
+    along = g[:3, :3].T @ normal
+    i = int(np.argmax(np.abs(along[:2])))
+    return np.where(np.arange(3) == i, np.sign(along[i]), 0.0)
+
+
+def _corner_on_face(box: Box, g: Array, face: Array, corner: Array) -> Proximity:
+    """A point ``corner`` (3,) (a corner of the other box) against the plane of the face of
+    ``box`` (pose ``g``) with the outward normal ``face`` (3,) in the box's frame (a unit
+    axis): the signed distance to that plane (m), the point under it on the plane, the
+    face's normal (it turns with the box). Smooth through an overlap and past the face's
+    edges (its tangent plane over a step)."""
+    n = g[:3, :3] @ face
+    gap = float(n @ (corner - g[:3, 3])) - float(np.abs(face) @ box.half)
+    return Proximity(gap, corner - gap * n, corner.copy(), n)
 
 
 def _support_contact(sa: Box, ga: Array, sb: Box, gb: Array, normal: Array, hint: Array) -> Proximity:
