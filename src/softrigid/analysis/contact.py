@@ -172,7 +172,7 @@ def _body_geometry(body: _Body, chain: Optional[Chain], state: Optional[Kinemati
 class _Candidate:
     a: _Body
     b: _Body
-    side: int  # 0: the closest points; -1 / +1: an end of a line contact across a's width
+    side: int  # 0: the closest points; -1 / +1: an end of a line contact across a's width; +-2, +-3 (+-4, +-5): b's (a's) corners on a's (b's) face
     tangents: Array  # (2, 3) fixed over the step
     start_a: Array  # (3,) a's contact point at the start of the step (palm frame)
     start_b: Array
@@ -243,6 +243,16 @@ class _LazyGeometry(dict):
         there, and Newton's steps on it reach the same minimiser from either start)."""
         sa, ga = self[id(cand.a)]
         sb, gb = self[id(cand.b)]
+        if _finger_boxes(cand.a, sa, cand.b, sb):  # no distance: a corner on a face, or two corners
+            if abs(cand.side) >= 4:  # a corner of a on b's face (_corners)
+                return _corner_on_face(sb, gb, _face(gb, -cand.normal),
+                                       _world(self.problem._attachment(cand.a, self.states, self.solids),
+                                              cand.local_a)).swapped()
+            if abs(cand.side) >= 2:  # a corner of b on a's face
+                return _corner_on_face(sa, ga, _face(ga, cand.normal),
+                                       _world(self.problem._attachment(cand.b, self.states, self.solids), cand.local_b))
+            hint = _world(self.problem._attachment(cand.a, self.states, self.solids), cand.local_a)
+            return _support_contact(sa, ga, sb, gb, cand.normal, hint)
         if cand.side != 0 and cand.face_a is not None and isinstance(sa, Box) and \
                 isinstance(sb, (Cylinder, Sphere, Capsule)):
             start = _world(ga, cand.face_a[0])
@@ -297,6 +307,7 @@ class ContactProblem:
         self.start_poses = [s.pose.copy() for s in self.solids]
         self.evaluations = 0  # residual-and-Jacobian evaluations so far (what a solve costs)
         self._kinematics: dict = {}  # finger -> (q bytes, its KinematicState)
+        self._normals: dict = {}  # (id(a), id(b)) -> the normal of a finger-finger box pair (detect)
 
     # ------------------------------------------------------------------ unknowns
     @property
@@ -401,6 +412,7 @@ class ContactProblem:
         pairs = list(self._pairs())
         if not pairs:
             return found
+        normals, self._normals = self._normals, {}  # the finger-finger pairs' normals, kept while found
         # a cheap sphere test on the attachment frames first (no body geometry), for all pairs at once
         spheres = {}
         for body in {id(b): b for pair in pairs for b in pair}.values():
@@ -422,6 +434,9 @@ class ContactProblem:
             prox = distance(sa, ga, sb, gb)
             if prox.gap > margin:
                 continue
+            if _finger_boxes(a, sa, b, sb):
+                found += self._finger_pair(a, sa, ga, b, sb, gb, prox, states, solids, normals, margin)
+                continue
             if _line_contact(sa, ga, sb, gb, prox):
                 found += [self._candidate(a, b, side, _contact(sa, ga, sb, gb, side, prox), states, solids,
                                           shape_a=sa, pose_a=ga) for side in (-1, 1)]
@@ -430,6 +445,66 @@ class ContactProblem:
                 gap = prox.gap if prox.gap > 0.0 else _contact(sa, ga, sb, gb, 0, prox).gap
                 found.append(self._candidate(a, b, 0, prox, states, solids, gap))
         return found
+
+    def _finger_pair(self, a, sa, ga, b, sb, gb, prox, states, solids, normals, margin) -> list[_Candidate]:
+        """Candidates of two touching finger boxes (phalanges, joint pieces): the closest
+        points' normal while apart; once they touch (a closed contact overlaps by its
+        compliance, ``c lambda_n``), the normal they had, carried by a face of either box
+        if it was a face's (a corner on a face), else kept (two corners or edges pressed
+        together: any direction of their normal cone holds; the one they met along). The
+        overlap's own normal (the least translation) is a face normal that may change
+        between two faces of equal depth, in a mirror-symmetric grasp at every state."""
+        key = (id(a), id(b))
+        normal = normals[key] if prox.gap <= 0.0 and key in normals else prox.normal
+        normal = self._normals[key] = _face_normal(ga, gb, normal)
+        z = ga[:3, 2]
+        if abs(normal @ z) < 1e-9:
+            # within 0.1 rad of two faces flat on each other: each box's face corners on the other's face
+            # (the force moves between them continuously as the faces turn through flush)
+            if min(np.abs(ga[:3, :3].T @ normal).max(), np.abs(gb[:3, :3].T @ normal).max()) > np.cos(0.1):
+                out = self._corners(a, sa, ga, b, sb, gb, normal, states, solids, margin)
+                out += self._corners(b, sb, gb, a, sa, ga, -normal, states, solids, margin, swap=True)
+                if out and min(c.gap for c in out) <= prox.gap + 1e-9:  # they hold the pair's closest approach
+                    return out
+        mid = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z
+        sides = (-1, 1) if abs(normal @ z) < 1e-9 else (0,)  # across a's width: a line contact, its two ends
+        out = []
+        for side in sides:
+            hint = prox.point_a if side == 0 else mid + side * _half_width(sa) * z
+            contact = _support_contact(sa, ga, sb, gb, normal, hint)
+            out.append(self._candidate(a, b, side, contact, states, solids, shape_a=sa, pose_a=ga))
+        return out
+
+    def _corners(self, a, sa, ga, b, sb, gb, normal, states, solids, margin, swap=False) -> list[_Candidate]:
+        """Candidates of b's corners (the ends of its two edges across the width on its face
+        most against ``normal`` (3,)) on a's face most along it, where they are over that face
+        and within ``margin`` (m) of its plane: ``side`` -2 / +2 the ends of b's first edge, -3 / +3
+        of its second; ``swap``: the candidates of the pair (b, a) (a's corners on b's face:
+        -4 / +4, -5 / +5)."""
+        rot_a, rot_b = ga[:3, :3], gb[:3, :3]
+        face = _face(ga, normal)  # a's face: its outward normal in a's frame, along its axis i (in the plane)
+        i = int(np.flatnonzero(face)[0])
+        n = rot_a @ face
+        k = int(np.argmax(np.abs(rot_b.T @ n)[:2]))  # b's face against it: axis k
+        j, ja = 1 - k, 1 - i  # the faces' other in-plane axes
+        out = []
+        for e, across in enumerate((-1.0, 1.0)):
+            for end in (-1.0, 1.0):
+                local = np.zeros(3)
+                local[k] = -np.sign(rot_b[:, k] @ n) * sb.half[k]
+                local[j] = across * sb.half[j]
+                local[2] = end * sb.half[2] * float(np.sign(rot_b[:, 2] @ rot_a[:, 2]))
+                corner = _world(gb, local)
+                contact = _corner_on_face(sa, ga, face, corner)
+                on = np.abs(rot_a.T @ (contact.point_a - ga[:3, 3]))
+                if contact.gap <= margin and on[ja] <= sa.half[ja] and on[2] <= sa.half[2] * (1 + 1e-9):
+                    if swap:
+                        out.append(self._candidate(b, a, int(end) * (4 + e), contact.swapped(), states, solids,
+                                                   shape_a=sb, pose_a=gb))
+                    else:
+                        out.append(self._candidate(a, b, int(end) * (2 + e), contact, states, solids, shape_a=sa,
+                                                   pose_a=ga))
+        return out
 
     def _candidate(self, a, b, side, prox, states, solids, gap=None, shape_a=None, pose_a=None) -> _Candidate:
         ga, gb = self._attachment(a, states, solids), self._attachment(b, states, solids)
@@ -541,7 +616,11 @@ class ContactProblem:
                     tip = states[f].element_tips[body.element]
                     loads[f].append(Wrench(Frame(body.element), force=sign * force_b, point=_local(tip, point)))
                     a[cols, row:row + 3] += sign * jac.T @ basis
-            self._rolling(cand, sa, ga, sb, gb, prox, force_b, states, (cols_a, ja), (cols_b, jb), a)
+            if abs(cand.side) >= 4:  # a's corner on b's face (_corners): b's face is the one it slides on
+                self._rolling(replace(cand, a=cand.b, b=cand.a), sb, gb, sa, ga, prox.swapped(), -force_b, states,
+                              (cols_b, jb), (cols_a, ja), a)
+            else:
+                self._rolling(cand, sa, ga, sb, gb, prox, force_b, states, (cols_a, ja), (cols_b, jb), a)
             # complementarity rows
             lam_n, lam_t = mult[c, 0], mult[c, 1:]
             comp = o.compliance
@@ -629,6 +708,8 @@ class ContactProblem:
         at a moving point: their moments change by ``ds (t x F)``, on both bodies."""
         if not isinstance(sa, Box) or cand.a.kind == "solid":
             return
+        if _finger_boxes(cand.a, sa, cand.b, sb) and np.abs(ga[:3, :3].T @ prox.normal).max() < 1.0 - 1e-12:
+            return  # two finger boxes along a normal kept over the step (_support_contact): not a's face's
         rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal)
         if rho is None:
             if self._edge_on_flat(cand, sa, ga, sb, gb, prox):
@@ -667,6 +748,8 @@ class ContactProblem:
         ds[wcols_b] += rho * (nt @ wb)
         ds[wcols_a] -= rho * (nt @ wa)
         for body, sign in ((cand.a, -1.0), (cand.b, 1.0)):
+            if sign > 0.0 and rho == 0.0:
+                continue  # a corner of b: the force stays at that point of b (its Jacobian has it)
             moment = _cross(t, sign * force_b)  # d(moment)/ds of the force on this body
             wcols, w = self._angular_jacobian(body, states)
             if w.shape[1]:
@@ -858,6 +941,74 @@ def _separation(sa, ga, sb, gb) -> float:
         return -np.inf
     return float(separation(kind_a, dims_a, np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]),
                             kind_b, dims_b, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3])))
+
+
+def _finger_boxes(a: _Body, sa, b: _Body, sb) -> bool:
+    """Whether a pair is two boxes of fingers (phalanges, joint pieces): both move."""
+    return a.kind != "solid" and b.kind != "solid" and isinstance(sa, Box) and isinstance(sb, Box)
+
+
+def _box_support(box: Box, g: Array, n: Array, hint: Array) -> Array:
+    """The point (3,) of ``box`` at pose ``g`` (4, 4) furthest along the unit ``n`` (3,);
+    where that is an edge or a face (``n`` across it within 1e-9), its point nearest to
+    ``hint`` (3,). Palm frame, m."""
+    rot, origin = g[:3, :3], g[:3, 3]
+    n_local, half = rot.T @ n, box.half
+    local = np.where(np.abs(n_local) > 1e-9, np.sign(n_local) * half, np.clip(rot.T @ (hint - origin), -half, half))
+    return rot @ local + origin
+
+
+def _face_normal(ga: Array, gb: Array, normal: Array) -> Array:
+    """The outward normal (3,) of a face of box a (pose ``ga``), or minus one of box b's,
+    within 10 mrad of the unit ``normal`` (3,) from a to b; else (no face, or one of
+    each: two faces flat on each other) ``normal``."""
+    faces = np.concatenate([ga[:3, :3].T, -ga[:3, :3].T, -gb[:3, :3].T, gb[:3, :3].T])  # (12, 3)
+    near = faces @ normal > 1.0 - 5e-5
+    if near[:6].any() == near[6:].any():
+        return normal
+    return faces[int(np.flatnonzero(near)[0])].copy()
+
+
+def _face(g: Array, normal: Array) -> Array:
+    """The outward normal (3,), in its frame, of the face of a box at pose ``g`` across the
+    gripper plane (local x or y) most along ``normal`` (3,)."""
+    along = g[:3, :3].T @ normal
+    i = int(np.argmax(np.abs(along[:2])))
+    return np.where(np.arange(3) == i, np.sign(along[i]), 0.0)
+
+
+def _corner_on_face(box: Box, g: Array, face: Array, corner: Array) -> Proximity:
+    """A point ``corner`` (3,) (a corner of the other box) against the plane of the face of
+    ``box`` (pose ``g``) with the outward normal ``face`` (3,) in the box's frame (a unit
+    axis): the signed distance to that plane (m), the point under it on the plane, the
+    face's normal (it turns with the box). Smooth through an overlap and past the face's
+    edges (its tangent plane over a step)."""
+    n = g[:3, :3] @ face
+    gap = float(n @ (corner - g[:3, 3])) - float(np.abs(face) @ box.half)
+    return Proximity(gap, corner - gap * n, corner.copy(), n)
+
+
+def _support_contact(sa: Box, ga: Array, sb: Box, gb: Array, normal: Array, hint: Array) -> Proximity:
+    """Gap, points and normal of two boxes along a given unit ``normal`` (3,) from a to b:
+    the separating-axis gap ``min_b n.y - max_a n.y`` (m), between a's support point
+    nearest ``hint`` (3,) and b's nearest to it (material points of each: the gap's
+    derivative is ``n.(v_b - v_a)`` at them; ``point_b - point_a = gap * normal`` but
+    where two corners have slid apart across the normal within a step).
+
+    It equals the distance where ``normal`` is the closest points' (two corners, a corner
+    on a face), and stays smooth and of one sign convention through an overlap, where a
+    point's distance to a box turns to the nearest face's (across the width, for fingers
+    in one plane: a point on a's side face is on b's), and the least translation to the
+    face of either box with the smaller depth. An overlap along ``normal`` bounds the
+    penetration (the least translation is no longer than it). A ``normal`` within 10 mrad
+    of a face's is that face's now (a corner on a face: it turns with the face; on a's,
+    :meth:`ContactProblem._rolling` carries that in the Jacobian)."""
+    normal = _face_normal(ga, gb, normal)
+    pa = _box_support(sa, ga, normal, hint)
+    pb = _box_support(sb, gb, -normal, pa)
+    pa = _box_support(sa, ga, normal, pb)  # a's face, where b's corner is on it: the point facing that corner
+    pb = _box_support(sb, gb, -normal, pa)
+    return Proximity(float(normal @ (pb - pa)), pa, pb, normal.copy())
 
 
 def _at(p: Array) -> Array:
