@@ -58,6 +58,7 @@ from ..se3 import lie
 from ..mechanics.chain import Chain, Frame
 from ..mechanics.kinematics import KinematicState, forward
 from ..mechanics.statics import SolverOptions, Wrench, _evaluator, _scale, tendon_length
+from . import _friction
 from ._kernels import POINT_RADIUS, gauss_solve, polish_line
 from .gripper import CompiledGripper
 
@@ -93,6 +94,8 @@ class ContactOptions:
             not depend on it).
         max_rounds: re-solves of a step when new overlaps appear.
         solver: the driver's settings.
+        exact: where the semismooth Newton fails a step under tension control, solve it
+            by the exact inner contact solve of :mod:`._friction` (needs clarabel).
     """
 
     friction: float = 0.5
@@ -103,6 +106,7 @@ class ContactOptions:
     solver: SolverOptions = SolverOptions(tolerance=1e-9, max_iterations=40, initial_load_step=1.0,
                                           min_load_step=1.0 / 64, max_evaluations=1500, backend="compiled",
                                           line_search_memory=5)
+    exact: bool = True
 
 
 # ============================================================================ bodies
@@ -1044,6 +1048,10 @@ class ContactSolver:
                     break
             if not ok:
                 message = driver.status_message(status, cause, lam, o.solver.settings, what)
+                if o.exact and not p.position and _friction.available():  # the exact inner solve (issue 9)
+                    ok, x, why = _friction.solve(p, start)
+                    message = "" if ok else f"{message}; the exact contact solve: {why}"
+            if not ok:
                 break
             if p.position and x[-1] < 0.0:
                 ok, message = False, f"the tendons would go slack (tension {x[-1]:.4g} N) at {what}"

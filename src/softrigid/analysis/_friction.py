@@ -1,0 +1,240 @@
+"""An exact inner contact solve for a load step: sequential convex programs on the configuration.
+
+Where the semismooth Newton on Alart-Curnier's function cycles on the stick/slip kink
+(docs/resist.md), a step is solved the way quasi-static contact codes do (Pang-Trinkle): at
+the current configuration ``y = (q, u)`` (fingers' ``q``, free solids' displacements, size
+``n``) the equilibrium is linearised,
+
+    ``R(y + dy, lambda) ~ F(y) - K dy + N^T lambda_n + T^T lambda_t = 0``
+
+(``F`` (n,) the finger and solid forces without the contacts, N or N*m; ``K = -dR/dy`` (n, n)
+the tangent at the current multipliers; ``N`` (m, n) the gap rows, ``T`` (2m, n) the slip
+rows, from the evaluator of :class:`~.contact.ContactProblem`), and the contact subproblem
+is solved EXACTLY as the convex program of incremental friction at given friction bounds
+``b_c = mu lambda_n,c`` (Tresca), a second-order cone program:
+
+    ``min_dy  1/2 dy^T K_s dy - F^T dy + sum_c b_c |s_c + T_c dy|``
+    ``s.t.    g_c + N_c dy >= 0``
+
+(``K_s`` the symmetric part of ``K`` projected on the positive semidefinite cone; ``g`` (m,)
+m the gaps, ``s`` (m, 2) m the slips over the step). Its multipliers are the contact forces:
+the gap rows' give ``lambda_n >= 0`` (complementary to the gaps), the cones' give
+``lambda_t`` with ``|lambda_t| <= b_c``, opposing the slip where it is not zero. ``y`` and
+the forces are updated, the bounds follow the new normal forces (De Saxce's fixed point:
+at a fixed point ``b_c = mu lambda_n,c``, Coulomb's law), until the step is small and the
+nonlinear residual of the fingers and solids is below the driver's tolerance. There is no
+augmentation parameter: the answer is the equilibrium, not a setting.
+
+An unbounded program (clarabel: dual infeasible) means that no contact forces inside
+the friction bounds balance the loads at the linearised configuration: the step fails
+with that as its reason. The programs are solved by clarabel (an interior-point conic
+solver; the optional extra ``friction``).
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+PROBE = 1e6  # N: a normal force that closes every candidate's Alart-Curnier branch (gap and stick rows)
+
+
+def available() -> bool:
+    """Whether clarabel (the conic solver) is installed."""
+    try:
+        import clarabel  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class _Linear:
+    """The linearisation at ``x``: F (n,), K (n, n), G (n, 3m), gaps (m,), N (m, n), slips (m, 2), T (2m, n)."""
+
+    def __init__(self, problem, x: Array):
+        p = self.problem = problem
+        n, m = p.n_q + p.n_u, len(p.candidates)
+        base = n
+        size = p.size
+        r, a = np.zeros(size), np.zeros((size, size))
+        p.evaluate(None, 0, x, 1.0, r, a)
+        self.ok = bool(np.all(np.isfinite(r)))
+        if not self.ok:
+            return
+        lam = x[base:base + 3 * m]
+        self.G = a[:n, base:base + 3 * m].copy()
+        self.F = r[:n] - self.G @ lam
+        self.R = r[:n].copy()
+        self.K = -a[:n, :n]
+        # the probe: every candidate closed and sticking, so that its rows are rho (g + c lambda_n) and rho s
+        probe = x.copy()
+        probe[base:base + 3 * m] = 0.0
+        probe[base:base + 3 * m:3] = PROBE
+        rp, ap = np.zeros(size), np.zeros((size, size))
+        p.evaluate(None, 0, probe, 1.0, rp, ap)
+        self.ok = bool(np.all(np.isfinite(rp)))
+        rho, c = p.options.rho, p.options.compliance
+        rows = base + 3 * np.arange(m)
+        self.gaps = rp[rows] / rho - c * PROBE
+        self.N = ap[rows, :n] / rho
+        srows = np.ravel(np.stack([rows + 1, rows + 2], axis=1))
+        self.slips = (rp[srows] / rho).reshape(m, 2)
+        self.T = ap[srows, :n] / rho
+
+
+def _program(lin: _Linear, bounds: Array, scale: Array, mu: float):
+    """The SOCP at the linearisation (variables ``z = dy / scale`` (n,) and one ``t`` per
+    friction bound); returns (status, dy (n,), forces (m, 3)) or (status, None, None)."""
+    import clarabel
+    from scipy import sparse
+
+    n, m = lin.F.shape[0], lin.gaps.shape[0]
+    Ks = 0.5 * (lin.K + lin.K.T)
+    Ks = scale[:, None] * Ks * scale[None, :]
+    w, v = np.linalg.eigh(Ks)
+    top = max(float(np.max(np.abs(w))), 1e-300)
+    w = np.where(w > 1e-12 * top, w, 0.0)
+    Ks = (v * w) @ v.T
+    fs = scale * lin.F
+    unit = max(float(np.max(np.abs(fs))), top * 1e-6, 1e-12)  # the objective in units of order one
+    rubbing = [c for c in range(m) if bounds[c] > 0.0 and mu > 0.0]
+    nt = len(rubbing)
+    P = np.zeros((n + nt, n + nt))
+    P[:n, :n] = Ks / unit
+    q = np.concatenate([-fs / unit, bounds[rubbing] / unit])
+    rows_a, rows_b, cones = [], [], []
+    if m:
+        rows_a.append(np.hstack([-lin.N * scale[None, :], np.zeros((m, nt))]))
+        rows_b.append(lin.gaps)
+        cones.append(clarabel.NonnegativeConeT(m))
+    for k, c in enumerate(rubbing):
+        block = np.zeros((3, n + nt))
+        block[0, n + k] = -1.0
+        block[1:, :n] = -lin.T[2 * c:2 * c + 2] * scale[None, :]
+        rows_a.append(block)
+        rows_b.append(np.concatenate([[0.0], lin.slips[c]]))
+        cones.append(clarabel.SecondOrderConeT(3))
+    if not rows_a:
+        return "no contact", None, None
+    A = np.vstack(rows_a)
+    b = np.concatenate(rows_b)
+    # the gap and slip rows in units of the largest gap-row coefficient: metres of order one
+    # (one factor for the three rows of a cone: a row scaling would distort it)
+    rs = np.maximum(np.max(np.abs(A), axis=1), 1e-12)
+    for k in range(nt):
+        block = slice(m + 3 * k, m + 3 * k + 3)
+        rs[block] = np.max(rs[block])
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = 1e-14
+    settings.tol_feas = 1e-12
+    settings.tol_ktratio = 1e-9
+    settings.max_iter = 200
+    sol = clarabel.DefaultSolver(sparse.csc_matrix(np.triu(P)), q, sparse.csc_matrix(A / rs[:, None]), b / rs,
+                                 cones, settings)
+    res = sol.solve()
+    status = str(res.status)
+    if "Solved" not in status:
+        return status, None, None
+    z = np.asarray(res.x)
+    y = np.asarray(res.z) * unit / rs  # the constraint multipliers, back to N
+    forces = np.zeros((m, 3))
+    forces[:, 0] = y[:m]
+    for k, c in enumerate(rubbing):
+        forces[c, 1:] = y[m + 3 * k + 1:m + 3 * k + 3]
+    return status, scale * z[:n], forces
+
+
+def _scales(problem, lin: _Linear) -> Array:
+    """Variable scales (n,): ``1/sqrt(K_ii)`` where the tangent has stiffness, else 1 mm (a
+    solid's translation) or 1e-2 rad (its rotation)."""
+    n = lin.F.shape[0]
+    d = np.diag(0.5 * (lin.K + lin.K.T))
+    out = np.empty(n)
+    default = np.ones(n) * 1e-2
+    for k in range(problem.n_u // 4):
+        default[problem.n_q + 4 * k:problem.n_q + 4 * k + 3] = 1e-3
+    positive = d > 1e-9 * max(float(np.max(np.abs(d))), 1e-300)
+    out[positive] = 1.0 / np.sqrt(d[positive])
+    out[~positive] = default[~positive]
+    return out
+
+
+def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> tuple[bool, Array, str]:
+    """Solve the current step of ``problem`` (a :class:`~.contact.ContactProblem` set up for
+    the step, tension control) from ``start`` (its unknowns ``x``); the load at factor 1.
+
+    ``iterations`` bounds the convex programs; ``reach`` (m) bounds a solid's translation
+    and a finger point's motion per iteration (the linearisation's validity: the candidates'
+    margin). Returns (converged, x, message)."""
+    p = problem
+    if p.position:
+        return False, start, "the exact contact solve takes tension control only"
+    n, m = p.n_q + p.n_u, len(p.candidates)
+    base = n
+    mu = p.options.friction
+    tol = p.options.solver.tolerance
+    scale_r = p.scale()[:n]
+    x = start.copy()
+    lam = x[base:base + 3 * m].reshape(m, 3)
+    bounds = mu * np.maximum(lam[:, 0], 0.0)
+    message = f"no convergence in {iterations} convex programs"
+    previous = None
+    for it in range(iterations):
+        lin = _Linear(p, x)
+        if not lin.ok:
+            return False, start, "the geometry could not be measured at an iterate"
+        status, dy, forces = _program(lin, bounds, _scales(p, lin), mu)
+        if dy is None:
+            if "DualInfeasible" in status:
+                return False, start, ("no contact forces inside the friction cones balance the load at the "
+                                      "linearised configuration (the incremental friction program is unbounded)")
+            return False, start, f"the incremental friction program failed: {status}"
+        # a bounded step: the candidates and the linearisation hold within the margin
+        move = _motion(p, dy)
+        factor = 1.0 if move <= reach else reach / move
+        trial = x.copy()
+        trial[:n] += factor * dy
+        trial[base:base + 3 * m] = forces.ravel()
+        new_bounds = mu * np.maximum(forces[:, 0], 0.0)
+        # converged: a full, small step, the bounds at the normal forces, the nonlinear balance
+        change = float(np.max(np.abs(new_bounds - bounds))) if m else 0.0
+        x = trial
+        bounds = new_bounds
+        if factor == 1.0 and change <= 1e-9 * max(1.0, float(np.max(bounds, initial=0.0))):
+            check = _Linear(p, x)
+            outside = float(np.max(np.linalg.norm(forces[:, 1:], axis=1) - bounds, initial=0.0))
+            if check.ok and np.max(np.abs(check.R * scale_r)) <= tol and outside <= 1e-9 * max(
+                    1.0, float(np.max(bounds, initial=0.0))) and (m == 0 or float(np.min(check.gaps)) >= -1e-6):
+                return True, _on_cones(x, base, m, mu), ""
+        previous = dy
+    del previous
+    return False, start, message
+
+
+def _motion(problem, dy: Array) -> float:
+    """The largest translation of a free solid in ``dy`` (m)."""
+    p = problem
+    if not p.n_u:
+        return 0.0
+    u = dy[p.n_q:p.n_q + p.n_u].reshape(-1, 4)
+    return float(np.max(np.linalg.norm(u[:, :3], axis=1)))
+
+
+def _on_cones(x: Array, base: int, m: int, mu: float) -> Array:
+    """The friction forces projected on their cones ``|lambda_t| <= mu lambda_n`` (an interior
+    point solver's round-off at the bound, 1e-9 relative or less)."""
+    out = x.copy()
+    lam = out[base:base + 3 * m].reshape(m, 3)
+    for c in range(m):
+        lam[c, 0] = max(lam[c, 0], 0.0)
+        limit = mu * lam[c, 0]
+        size = float(np.linalg.norm(lam[c, 1:]))
+        if size > limit:
+            lam[c, 1:] *= limit / size if size > 0 else 0.0
+    out[base:base + 3 * m] = lam.ravel()
+    return out

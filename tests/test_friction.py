@@ -1,0 +1,116 @@
+"""The exact inner contact solve (analysis/_friction.py, issue 9): closed forms, and resist's
+answers independent of the solver's settings, verified as equilibria."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("clarabel")
+
+from softrigid.analysis import _friction  # noqa: E402
+from softrigid.analysis.contact import ContactOptions  # noqa: E402
+from softrigid.analysis.grasping import close_on, resist, solver_for  # noqa: E402
+from softrigid.io.scene import load_scene  # noqa: E402
+
+
+class _Block:
+    """A block (x along the surface, z along the normal) on a tangential spring k (N/m), on a
+    rigid floor (gap = z), weight W and a push P along x: the linearisation is exact."""
+
+    def __init__(self, k: float, weight: float, push: float):
+        self.F = np.array([push, 0.0, -weight])  # forces without the contact (N): push x, weight -z
+        self.K = np.diag([k, k, 0.0])  # springs along x and y (N/m), none along the normal z
+        self.gaps = np.array([0.0])
+        self.N = np.array([[0.0, 0.0, 1.0]])
+        self.slips = np.zeros((1, 2))
+        self.T = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+@pytest.mark.parametrize("push", [0.3, 0.5 * 2.0 * (1 - 1e-6), 1.7])
+def test_a_block_on_a_spring_sticks_below_mu_w_and_slides_to_the_closed_form_above(push):
+    """Coulomb's law in closed form: a block of weight W = 2 N on a spring k = 100 N/m pushed by
+    P sticks (no motion, friction -P) while P <= mu W and slides by (P - mu W) / k above it with
+    friction mu W. Away from the kink the interior-point solve (gap tolerance 1e-14) is exact to
+    1e-12 m and 1e-9 relative; at the kink (P = mu W (1 - 1e-6)) strict complementarity fails and
+    an interior-point method is accurate to about the square root of its tolerance: 2e-8 m of
+    slide (k dy = 2e-6 N of friction, 2e-6 relative)."""
+    mu, weight, k = 0.5, 2.0, 100.0
+    lin = _Block(k, weight, push)
+    status, dy, forces = _friction._program(lin, np.array([mu * weight]), np.ones(3), mu)
+    assert "Solved" in status
+    kink = abs(push - mu * weight) < 1e-3
+    slide = max(push - mu * weight, 0.0) / k
+    assert dy[0] == pytest.approx(slide, abs=2e-8 if kink else 1e-12)
+    assert abs(dy[1]) <= 1e-12 and dy[2] >= -1e-12
+    assert forces[0, 0] == pytest.approx(weight, rel=1e-9)  # the floor carries the weight
+    assert forces[0, 1] == pytest.approx(-min(push, mu * weight), rel=2e-6 if kink else 1e-9)  # against the push
+
+
+def test_a_push_above_friction_on_a_free_block_has_no_equilibrium():
+    """Without the spring nothing but friction holds the block: a push above mu W leaves the
+    program unbounded (no contact forces in the cone balance it), below it the block sticks."""
+    mu, weight = 0.5, 2.0
+    for push, solved in ((0.9, True), (1.1, False)):
+        lin = _Block(0.0, weight, push)
+        status, dy, forces = _friction._program(lin, np.array([mu * weight]), np.ones(3), mu)
+        assert ("Solved" in status) == solved, status
+        if solved:
+            assert forces[0, 1] == pytest.approx(-push, rel=1e-7) and abs(dy[0]) <= 1e-8
+        else:
+            assert "DualInfeasible" in status
+
+
+def _balance(state, solver, name: str, load: np.ndarray) -> tuple[np.ndarray, float]:
+    """The object's force balance (3,) N and moment about the plane normal (N*m), recomputed
+    from the contact records alone: sum of contact forces + weight + external load."""
+    p = solver.problem
+    i = [s.name for s in p.solids].index(name)
+    pose = state.solid_poses[i]
+    solid = p.solids[i]
+    com = pose[:3, :3] @ solid.center_of_mass + pose[:3, 3]
+    weight = solid.mass * p.gravity
+    force = weight + load
+    moment = float(p.axis @ np.cross(com - pose[:3, 3], weight + load))
+    for c in state.contacts:
+        sign = 1.0 if c.object == name else (-1.0 if (c.body == name and not c.finger) else 0.0)
+        f = sign * np.asarray(c.force)
+        force = force + f
+        moment += float(p.axis @ np.cross(np.asarray(c.point) - pose[:3, 3], f))
+    return force, moment
+
+
+def _held_state(scene, rho: float, budget: int, direction):
+    solver, grasp = close_on(scene, solver=solver_for(scene, options=ContactOptions(rho=rho)))
+    tensions = solver.finger_tensions.copy()
+    held = resist(scene, direction, budget=budget, closing=(solver, grasp))
+    i = [s.name for s in solver.problem.solids].index(scene.objects[0].name)
+    external = np.zeros((len(solver.problem.solids), 3))
+    external[i] = held.max_force * np.asarray(direction, dtype=float)
+    # the state the search ended in is the last one held: a step to the same load re-solves nothing
+    state = solver.step(tensions=tensions, external=external)
+    return held, state, solver, external[i]
+
+
+def _assert_equilibrium(state, solver, name, load, mu):
+    assert state.converged
+    force, moment = _balance(state, solver, name, load)
+    # the object's balance to 1e-6 N / 1e-8 N*m: the driver's tolerance on object rows is 1e-3 N
+    # scaled (1e-9 / 1e-6 m/N); the exact solve converges to round-off at a settled active set
+    assert np.max(np.abs(force)) <= 1e-3 and abs(moment) <= 1e-3 * 0.05
+    for c in state.contacts:
+        assert c.friction_force <= mu * c.normal_force * (1 + 1e-9)  # inside the cone to 1e-9 relative
+    assert state.max_penetration <= 1e-6
+
+
+def test_pinch_across_the_plane_is_the_same_for_two_augmentations_and_budgets():
+    """Issue 9: the held force of the pinch pulled across the plane does not depend on rho or the
+    Newton budget (before: 0.0625 N held against a 0.62 N friction bound); it is an equilibrium,
+    and the failure above it is certified by the friction LP at the held normal forces."""
+    scene = load_scene("paper_pinch_cube")
+    d = (0.0, 0.0, 1.0)
+    a, state, solver, load = _held_state(scene, 1e4, 100, d)
+    _assert_equilibrium(state, solver, "cube", load, scene.contact.friction)
+    b = resist(scene, d, budget=200, closing=close_on(scene, solver=solver_for(scene, options=ContactOptions(rho=1e2))))
+    step = max(0.05, 0.01 * a.max_force)  # the search's resolution
+    assert abs(a.max_force - b.max_force) <= step * (1 + 1e-12)
+    assert a.certified and a.max_force <= a.capacity[1] * (1 + 1e-9) < a.failed_at
+    assert a.max_force >= 0.5  # the friction bound at the held normal forces is 0.62 N
