@@ -86,9 +86,13 @@ class _Linear:
         self.T = ap[srows, :n] / rho
 
 
-def _program(lin: _Linear, bounds: Array, scale: Array, mu: float):
+def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Optional[Array] = None):
     """The SOCP at the linearisation (variables ``z = dy / scale`` (n,) and one ``t`` per
-    friction bound); returns (status, dy (n,), forces (m, 3)) or (status, None, None)."""
+    friction bound); returns (status, dy (n,), forces (m, 3)) or (status, None, None).
+
+    ``stick`` (m,) bool: contacts held without slip (``s_c + T_c dy = 0``, friction free) in
+    place of their cones: the predictor of the normal forces where no bound is known yet."""
+    stick = np.zeros(lin.gaps.shape[0], dtype=bool) if stick is None else np.asarray(stick, dtype=bool)
     import clarabel
     from scipy import sparse
 
@@ -101,7 +105,8 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float):
     Ks = (v * w) @ v.T
     fs = scale * lin.F
     unit = max(float(np.max(np.abs(fs))), top * 1e-6, 1e-12)  # the objective in units of order one
-    rubbing = [c for c in range(m) if bounds[c] > 0.0 and mu > 0.0]
+    rubbing = [c for c in range(m) if bounds[c] > 0.0 and mu > 0.0 and not stick[c]]
+    held = [c for c in range(m) if stick[c]]
     nt = len(rubbing)
     P = np.zeros((n + nt, n + nt))
     P[:n, :n] = Ks / unit
@@ -118,6 +123,13 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float):
         rows_a.append(block)
         rows_b.append(np.concatenate([[0.0], lin.slips[c]]))
         cones.append(clarabel.SecondOrderConeT(3))
+    for c in held:
+        block = np.zeros((2, n + nt))
+        block[:, :n] = -lin.T[2 * c:2 * c + 2] * scale[None, :]
+        rows_a.append(block)
+        rows_b.append(lin.slips[c].copy())
+    if held:
+        cones.append(clarabel.ZeroConeT(2 * len(held)))
     if not rows_a:
         return "no contact", None, None
     A = np.vstack(rows_a)
@@ -146,6 +158,8 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float):
     forces[:, 0] = y[:m]
     for k, c in enumerate(rubbing):
         forces[c, 1:] = y[m + 3 * k + 1:m + 3 * k + 3]
+    for k, c in enumerate(held):
+        forces[c, 1:] = y[m + 3 * nt + 2 * k:m + 3 * nt + 2 * k + 2]
     return status, scale * z[:n], forces
 
 
@@ -184,16 +198,24 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
     bounds = mu * np.maximum(lam[:, 0], 0.0)
     message = f"no convergence in {iterations} convex programs"
     previous = None
+    relax, last_change = 1.0, None  # the relaxation of the bounds' fixed point, the last change of the bounds (N)
     for it in range(iterations):
         lin = _Linear(p, x)
         if not lin.ok:
             return False, start, "the geometry could not be measured at an iterate"
+        touching = (lin.gaps <= 1e-6) & (bounds <= 0.0)
+        if it == 0 and mu > 0.0 and np.any(touching):
+            # touching contacts without a normal force from the warm start (new candidates):
+            # their bounds from the all-stick program (feasible: dy = 0 keeps the step's start)
+            status, _, held_forces = _program(lin, bounds, _scales(p, lin), mu, stick=touching)
+            if held_forces is not None:
+                bounds = np.where(touching, mu * np.maximum(held_forces[:, 0], 0.0), bounds)
         status, dy, forces = _program(lin, bounds, _scales(p, lin), mu)
         if dy is None:
             if "DualInfeasible" in status:
                 return False, start, ("no contact forces inside the friction cones balance the load at the "
                                       "linearised configuration (the incremental friction program is unbounded)")
-            return False, start, f"the incremental friction program failed: {status}"
+            return False, start, f"the incremental friction program failed numerically (clarabel: {status})"
         # a bounded step: the candidates and the linearisation hold within the margin
         move = _motion(p, dy)
         factor = 1.0 if move <= reach else reach / move
@@ -203,8 +225,13 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
         new_bounds = mu * np.maximum(forces[:, 0], 0.0)
         # converged: a full, small step, the bounds at the normal forces, the nonlinear balance
         change = float(np.max(np.abs(new_bounds - bounds))) if m else 0.0
+        if last_change is not None and change > 0.5 * last_change:
+            # the fixed point on the normal forces oscillates (the bounds swing between two
+            # values): relax it (the fixed points are the same)
+            relax = max(0.5 * relax, 0.125)
+        last_change = change
         x = trial
-        bounds = new_bounds
+        bounds = bounds + relax * (new_bounds - bounds)
         if factor == 1.0 and change <= 1e-9 * max(1.0, float(np.max(bounds, initial=0.0))):
             check = _Linear(p, x)
             outside = float(np.max(np.linalg.norm(forces[:, 1:], axis=1) - bounds, initial=0.0))
