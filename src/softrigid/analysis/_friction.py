@@ -232,6 +232,12 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
         last_change = change
         x = trial
         bounds = bounds + relax * (new_bounds - bounds)
+        # the program's stick / slip / open set, held fixed by Newton on the true (unsymmetric)
+        # equations: quadratic where the set is right; kept only if it is consistent
+        sets = _sets(lin, factor * dy, forces, mu)
+        done = _newton(p, x, sets, mu, tol, scale_r)
+        if done is not None:
+            return True, _on_cones(done, base, m, mu), ""
         if factor == 1.0 and change <= 1e-9 * max(1.0, float(np.max(bounds, initial=0.0))):
             check = _Linear(p, x)
             outside = float(np.max(np.linalg.norm(forces[:, 1:], axis=1) - bounds, initial=0.0))
@@ -241,6 +247,108 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
         previous = dy
     del previous
     return False, start, message
+
+
+OPEN, STICK, SLIP = 0, 1, 2
+
+
+def _sets(lin: _Linear, dy: Array, forces: Array, mu: float) -> Array:
+    """Each contact's state (m,) in a program's solution: OPEN (no normal force), SLIP (the
+    friction force on its bound and a slip), else STICK."""
+    m = forces.shape[0]
+    out = np.full(m, STICK)
+    top = max(float(np.max(forces[:, 0], initial=0.0)), 1e-12)
+    for c in range(m):
+        slip = lin.slips[c] + lin.T[2 * c:2 * c + 2] @ dy
+        if forces[c, 0] <= 1e-9 * top:
+            out[c] = OPEN
+        elif mu > 0.0 and np.linalg.norm(forces[c, 1:]) >= mu * forces[c, 0] * (1 - 1e-6) and \
+                np.linalg.norm(slip) > 1e-10:
+            out[c] = SLIP
+    return out
+
+
+def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Array,
+            iterations: int = 8) -> Optional[Array]:
+    """Newton on the step's equations with each contact's state fixed (``sets``): the
+    fingers' and solids' balance (n rows); per contact, open ``lambda = 0``; closed ``g = 0``
+    and, sticking, ``s = 0`` or, slipping, ``lambda_t = mu lambda_n e`` with ``e = -s / |s|``.
+    Returns the solution if it converges (the balance under ``tol`` scaled, gaps and stick
+    slips under 1e-10 m) and is consistent with the states (open: gap >= 0; closed:
+    ``lambda_n >= 0``; stick: inside the cone to 1e-9; slip: a slip), else None."""
+    p = problem
+    n, m = p.n_q + p.n_u, len(p.candidates)
+    x = x0.copy()
+    for _ in range(iterations + 1):
+        lin = _Linear(p, x)
+        if not lin.ok:
+            return None
+        lam = x[n:n + 3 * m].reshape(m, 3)
+        size = n + 3 * m
+        jac = np.zeros((size, size))
+        res = np.zeros(size)
+        res[:n] = lin.R
+        jac[:n, :n] = -lin.K
+        jac[:n, n:] = lin.G
+        worst, pull = 0.0, 0.0  # the gap and slip rows' residual (m), the force rows' (N)
+        for c in range(m):
+            r0 = n + 3 * c
+            if sets[c] == OPEN:
+                res[r0:r0 + 3] = lam[c]
+                jac[r0:r0 + 3, r0:r0 + 3] = np.eye(3)
+                pull = max(pull, float(np.max(np.abs(lam[c]))))
+                continue
+            res[r0] = lin.gaps[c]
+            jac[r0, :n] = lin.N[c]
+            worst = max(worst, abs(lin.gaps[c]))
+            t = lin.T[2 * c:2 * c + 2]
+            if sets[c] == STICK or mu == 0.0:
+                if mu == 0.0:
+                    res[r0 + 1:r0 + 3] = lam[c, 1:]
+                    jac[r0 + 1:r0 + 3, r0 + 1:r0 + 3] = np.eye(2)
+                else:
+                    res[r0 + 1:r0 + 3] = lin.slips[c]
+                    jac[r0 + 1:r0 + 3, :n] = t
+                    worst = max(worst, float(np.max(np.abs(lin.slips[c]))))
+                continue
+            slip = lin.slips[c]
+            size_s = float(np.linalg.norm(slip))
+            if size_s <= 1e-14:
+                return None
+            e = -slip / size_s
+            de = -(np.eye(2) - np.outer(e, e)) / size_s  # d e / d s
+            res[r0 + 1:r0 + 3] = lam[c, 1:] - mu * lam[c, 0] * e
+            jac[r0 + 1:r0 + 3, r0 + 1:r0 + 3] = np.eye(2)
+            jac[r0 + 1:r0 + 3, r0] = -mu * e
+            jac[r0 + 1:r0 + 3, :n] = -mu * lam[c, 0] * de @ t
+            pull = max(pull, float(np.max(np.abs(res[r0 + 1:r0 + 3]))))
+        balanced = float(np.max(np.abs(lin.R * scale_r), initial=0.0)) <= tol
+        if balanced and worst <= 1e-10 and pull <= 1e-9 * max(1.0, float(np.max(np.abs(lam), initial=0.0))):
+            return x if _consistent(lin, x, sets, mu, n, m) else None
+        try:
+            step = np.linalg.solve(jac, -res)
+        except np.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(step)):
+            return None
+        x = x.copy()
+        x[:size] += step
+        if _motion(p, x[:n] - x0[:n]) > 2e-3:
+            return None
+    return None
+
+
+def _consistent(lin: _Linear, x: Array, sets: Array, mu: float, n: int, m: int) -> bool:
+    lam = x[n:n + 3 * m].reshape(m, 3)
+    for c in range(m):
+        if sets[c] == OPEN:
+            if lin.gaps[c] < -1e-9:
+                return False
+        elif lam[c, 0] < -1e-12:
+            return False
+        elif sets[c] == STICK and mu > 0.0 and np.linalg.norm(lam[c, 1:]) > mu * lam[c, 0] * (1 + 1e-9) + 1e-15:
+            return False
+    return True
 
 
 def _motion(problem, dy: Array) -> float:
