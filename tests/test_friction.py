@@ -79,15 +79,24 @@ def _balance(state, solver, name: str, load: np.ndarray) -> tuple[np.ndarray, fl
 
 
 def _held_state(scene, rho: float, budget: int, direction):
+    """resist() with the state it reports as held: every converged step is kept (the held
+    state is the last one at ``max_force``), to be verified independently of the solver."""
     solver, grasp = close_on(scene, solver=solver_for(scene, options=ContactOptions(rho=rho)))
-    tensions = solver.finger_tensions.copy()
+    solved = []
+    step = solver.step
+
+    def kept(*args, **kwargs):
+        out = step(*args, **kwargs)
+        if out.converged:
+            solved.append((np.array(solver.problem.external, dtype=float), out))
+        return out
+
+    solver.step = kept
     held = resist(scene, direction, budget=budget, closing=(solver, grasp))
     i = [s.name for s in solver.problem.solids].index(scene.objects[0].name)
-    external = np.zeros((len(solver.problem.solids), 3))
-    external[i] = held.max_force * np.asarray(direction, dtype=float)
-    # the state the search ended in is the last one held: a step to the same load re-solves nothing
-    state = solver.step(tensions=tensions, external=external)
-    return held, state, solver, external[i]
+    load = held.max_force * np.asarray(direction, dtype=float)
+    state = [out for external, out in solved if np.allclose(external[i], load, rtol=0, atol=1e-12)][-1]
+    return held, state, solver, load
 
 
 def _assert_equilibrium(state, solver, name, load, mu):
@@ -114,3 +123,20 @@ def test_pinch_across_the_plane_is_the_same_for_two_augmentations_and_budgets():
     assert abs(a.max_force - b.max_force) <= step * (1 + 1e-12)
     assert a.certified and a.max_force <= a.capacity[1] * (1 + 1e-9) < a.failed_at
     assert a.max_force >= 0.5  # the friction bound at the held normal forces is 0.62 N
+
+
+def test_power_pull_in_the_plane_is_the_same_for_two_augmentations_and_budgets():
+    """Issue 9: the in-plane pull of the power grasp (before: 7.875 N at rho 1e4, 2.06 N at
+    rho 1e2) now gives the same answer within the search's bracket for two augmentations and
+    budgets: the brackets [held, failed_at] of the two searches touch or overlap (friction
+    makes the answer path-dependent, and the two searches load along different paths). The
+    held state is an equilibrium (recomputed from the contact records) and the failure above
+    it is one of the exact solve (no contact forces in the cones balance the load)."""
+    scene = load_scene("paper_power_cylinder")
+    d = (1.0, 0.0, 0.0)
+    a, state, solver, load = _held_state(scene, 1e4, 100, d)
+    _assert_equilibrium(state, solver, scene.objects[0].name, load, scene.contact.friction)
+    b = resist(scene, d, budget=200, closing=close_on(scene, solver=solver_for(scene, options=ContactOptions(rho=1e2))))
+    for r in (a, b):
+        assert r.failed_at is not None and "the exact contact solve" in r.message
+    assert b.max_force <= a.failed_at * (1 + 1e-12) and a.max_force <= b.failed_at * (1 + 1e-12)
