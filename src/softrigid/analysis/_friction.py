@@ -183,8 +183,9 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
     the step, tension control) from ``start`` (its unknowns ``x``); the load at factor 1.
 
     ``iterations`` bounds the convex programs; ``reach`` (m) bounds a solid's translation
-    and a finger point's motion per iteration (the linearisation's validity: the candidates'
-    margin). Returns (converged, x, message)."""
+    per iteration (the linearisation's validity: the candidates' margin). Each program is
+    followed by :func:`_newton` on its contact states. Returns (converged, x (size,),
+    message: why not, or "")."""
     p = problem
     if p.position:
         return False, start, "the exact contact solve takes tension control only"
@@ -197,7 +198,6 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
     lam = x[base:base + 3 * m].reshape(m, 3)
     bounds = mu * np.maximum(lam[:, 0], 0.0)
     message = f"no convergence in {iterations} convex programs"
-    previous = None
     relax, last_change = 1.0, None  # the relaxation of the bounds' fixed point, the last change of the bounds (N)
     for it in range(iterations):
         lin = _Linear(p, x)
@@ -207,7 +207,7 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
         if it == 0 and mu > 0.0 and np.any(touching):
             # touching contacts without a normal force from the warm start (new candidates):
             # their bounds from the all-stick program (feasible: dy = 0 keeps the step's start)
-            status, _, held_forces = _program(lin, bounds, _scales(p, lin), mu, stick=touching)
+            _, _, held_forces = _program(lin, bounds, _scales(p, lin), mu, stick=touching)
             if held_forces is not None:
                 bounds = np.where(touching, mu * np.maximum(held_forces[:, 0], 0.0), bounds)
         status, dy, forces = _program(lin, bounds, _scales(p, lin), mu)
@@ -244,8 +244,6 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
             if check.ok and np.max(np.abs(check.R * scale_r)) <= tol and outside <= 1e-9 * max(
                     1.0, float(np.max(bounds, initial=0.0))) and (m == 0 or float(np.min(check.gaps)) >= -1e-6):
                 return True, _on_cones(x, base, m, mu), ""
-        previous = dy
-    del previous
     return False, start, message
 
 

@@ -80,7 +80,7 @@ def _certified(p: dict) -> str:
         return "-"
     if p.get("certified"):
         return f"yes (friction holds at most {p['capacity'][1]:.3g} N)"
-    return f"no (no convergence at {p['failed_at']:.3g} N)"
+    return f"no (not held at {p['failed_at']:.3g} N)"
 
 
 def table_one_markdown(table: dict) -> str:
@@ -112,9 +112,11 @@ def table_one_markdown(table: dict) -> str:
                          f"{_certified(p)} |")
     lines += ["", "A failure is *certified* when the load just above the prediction exceeds what friction can hold "
                   "at the normal forces of the last state held (a linear program over the Coulomb cones, along a pull "
-                  "in which the contact normals do no work: across the closing plane). Otherwise the solve stopped "
-                  "converging (semismooth Newton cycling between stick and slip at the cone's kink, "
-                  "softrigid's docs/resist.md) and the prediction is a lower bound of what the model holds."]
+                  "in which the contact normals do no work: across the closing plane). Otherwise the next load was not "
+                  "held by the solves: the exact inner solve either found no contact forces inside the cones that "
+                  "balance it at the linearised held state (an unbounded cone program: the power grasp's in-plane "
+                  "pull) or did not settle (the payload pull), softrigid's docs/resist.md section 4; the "
+                  "prediction is then a lower bound of what the model holds."]
     rates = []
     for row in table["rows"]:
         caps = [(p["tension"], p["capacity"][1]) for p in row.get("tension_sweep", []) if p.get("capacity")]
