@@ -4,7 +4,6 @@ answers independent of the solver's settings, verified as equilibria."""
 import numpy as np
 import pytest
 
-pytest.importorskip("clarabel")
 
 from softrigid.analysis import _friction  # noqa: E402
 from softrigid.analysis.contact import ContactOptions  # noqa: E402

@@ -43,15 +43,6 @@ Array = NDArray[np.float64]
 PROBE = 1e6  # N: a normal force that closes every candidate's Alart-Curnier branch (gap and stick rows)
 
 
-def available() -> bool:
-    """Whether clarabel (the conic solver) is installed."""
-    try:
-        import clarabel  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 class _Linear:
     """The linearisation at ``x``: F (n,), K (n, n), G (n, 3m), gaps (m,), N (m, n), slips (m, 2), T (2m, n)."""
 

@@ -95,7 +95,7 @@ class ContactOptions:
         max_rounds: re-solves of a step when new overlaps appear.
         solver: the driver's settings.
         exact: where the semismooth Newton fails a step under tension control, solve it
-            by the exact inner contact solve of :mod:`._friction` (needs clarabel).
+            by the exact inner contact solve of :mod:`._friction`.
     """
 
     friction: float = 0.5
@@ -1199,7 +1199,7 @@ class ContactSolver:
                     break
             if not ok:
                 message = driver.status_message(status, cause, lam, o.solver.settings, what)
-                if o.exact and not p.position and _friction.available():  # the exact inner solve (issue 9)
+                if o.exact and not p.position:  # the exact inner solve (issue 9)
                     ok, x, why = _friction.solve(p, start)
                     message = "" if ok else f"{message}; the exact contact solve: {why}"
             if not ok:
