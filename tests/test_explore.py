@@ -452,14 +452,61 @@ def test_a_killed_command_resumes_where_it_stopped(tmp_path):
     assert table(tmp_path / "o").equals(table(tmp_path / "ref"))
 
 
-def test_the_warm_start_extrapolates_polynomials_exactly():
-    from softrigid.analysis.exploration import _extrapolate
+def _per_step_sweep(chain, tensions, gravity, joint_values, options=None):
+    """The previous exploration sweep, kept as the reference: one ``statics.solve`` of the whole batch
+    per tension step (numpy-side warm start: the quadratic extrapolation of the last three states),
+    stability from each step's own solve."""
+    from softrigid.analysis.exploration import EXPLORE_SOLVER
+    from softrigid.analysis.gripper import ClosingSweep
 
-    ts = np.array([1.0, 2.5, 3.0])
-    q = lambda t: np.array([2.0 - t + 0.5 * t * t, 3.0 * t])  # a quadratic in t: exact through 3 points
-    np.testing.assert_allclose(_extrapolate(ts, [q(t) for t in ts], 4.0), q(4.0), rtol=1e-13)
-    np.testing.assert_allclose(_extrapolate(ts[1:], [q(t) for t in ts[1:]], 4.0)[1], 12.0, rtol=1e-13)  # linear
-    assert np.array_equal(_extrapolate(np.array([2.0, 2.0]), [q(1.0), q(2.0)], 3.0), q(2.0))  # repeated tension
+    options = options or EXPLORE_SOLVER
+    tensions = np.asarray(tensions, dtype=float)
+    steps, qs = [], []
+    for k, t in enumerate(tensions):
+        q0 = None
+        if k:
+            ts, prev = tensions[max(0, k - 3):k], qs[max(0, k - 3):k]
+            q0 = prev[-1] if len(ts) == 1 else sum(
+                np.prod([(t - tj) / (ti - tj) for j, tj in enumerate(ts) if j != i]) * qi
+                for i, (ti, qi) in enumerate(zip(ts, prev)))
+        eq = statics.solve(chain, t, gravity, (), joint_values, q0=q0, options=options)
+        ok = eq.converged[..., None] & np.isfinite(eq.q)
+        qs.append(np.where(ok, eq.q, chain.rest_q if not qs else qs[-1]))
+        steps.append(eq)
+    return ClosingSweep(chain, tensions, np.stack([e.q for e in steps]), np.stack([e.converged for e in steps]),
+                        np.stack([e.stable for e in steps]), np.stack([e.iterations for e in steps]),
+                        np.stack([e.tip_position for e in steps]), tuple(e.message for e in steps))
+
+
+def test_the_design_sweep_path_equals_the_per_step_solve_path(monkeypatch):
+    """A mixed space (two moduli, a tendon-offset list and a continuous joint length: layout groups of
+    one design and of several) through sweep_designs, against the same chunk through the previous
+    path (a batched statics.solve per tension step): every metric column."""
+    import softrigid.analysis.exploration as exploration
+
+    s = space(variables=[{"field": "materials.tpu_622.youngs_modulus", "range": [2.0e6, 8.0e6], "scale": "log"},
+                         {"field": "materials.tpu_302.youngs_modulus", "range": [1.5e6, 6.0e6]},
+                         {"field": "fingers[*].tendon_offset", "values": [0.005, 0.006]}], samples=12)
+    s2 = space(variables=s.tables["variables"] + [{"field": "joints.medium.length", "range": [0.008, 0.012]}],
+               samples=4)
+    for sp, n in ((s, 12), (s2, 4)):
+        fast = evaluate_chunk(sp, 0, n)
+        with monkeypatch.context() as m:
+            m.setattr(exploration, "sweep_batch", _per_step_sweep)
+            ref = evaluate_chunk(sp, 0, n)
+        assert fast.keys() == ref.keys()
+        assert np.all(fast["converged"]) and np.all(ref["converged"])
+        for name, col in ref.items():
+            if name == "invalid":
+                assert list(fast[name]) == list(col)
+            elif col.dtype == bool:  # converged and stable flags
+                assert np.array_equal(fast[name], col), name
+            else:
+                # both meet the solver's tolerance (1e-10 rad of scaled residual per step) from other
+                # starts (secant vs quadratic prediction): the equilibria agree to ~1e-9 in q, i.e.
+                # ~1e-11 m at a 0.1 m fingertip; 1e-9 m and 1e-7 relative leave room for the metrics
+                # taken off q (semi-axes, interpolated meeting) while a wrong step (~1e-3 m) fails
+                np.testing.assert_allclose(fast[name], col, rtol=1e-7, atol=1e-9, err_msg=name)
 
 
 def test_the_opt_in_grasp_metric_is_the_grasp_commands_closing():

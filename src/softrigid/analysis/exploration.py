@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 from ..errors import DesignError
 from ..mechanics.chain import Chain
 from ..mechanics.kinematics import forward
-from ..mechanics.statics import SolverOptions, solve
+from ..mechanics.statics import DesignStack, SolverOptions, residual_and_tangent, sweep_designs
 from .ellipsoids import joint_metric_factor
 from .gripper import ClosingSweep
 
@@ -60,10 +60,11 @@ GRASP_METRIC = "grasp"
 """The opt-in metric of a closing on a scene's objects (:func:`grasp_metrics`; ~1 s per design)."""
 GRASP_COLUMNS = ("grasp_converged", "grasp_tension", "grasp_contacts", "grasp_normal_force")
 
-EXPLORE_SOLVER = SolverOptions(backend="compiled", predictor=False)
+EXPLORE_SOLVER = SolverOptions(backend="compiled", predictor=False, threads=1)
 """Solver settings of explorations: the compiled kernel whatever the batch size (one backend:
-the same bits for a design in a chunk of 1 or of 10^4) and no batch-mean predictor (it would
-make a member's start depend on its batch)."""
+the same bits for a design in a chunk of 1 or of 10^4), no batch-mean predictor (it would
+make a member's start depend on its batch) and one thread (a worker is one core; the
+parallelism is the workers')."""
 
 
 def sweep_batch(chain: Chain, tensions: Array, gravity: Array, joint_values: Optional[Array],
@@ -71,39 +72,51 @@ def sweep_batch(chain: Chain, tensions: Array, gravity: Array, joint_values: Opt
     """Closing sweeps of a batch of designs of one chain: tensions (S,) N (non-decreasing),
     gravity (3,) m/s^2, joint_values (B, n_modules) or None (the chain's own; no batch axis).
 
-    Each step starts from the quadratic extrapolation (in the tension) of the member's last three
-    states (~40 % fewer Newton iterations than starting from the last one); every member goes on past
-    its own failure (from its last converged state). The one call of the equilibrium kernel in an
-    exploration: a batched sweep entry point with these arguments and this result replaces it here.
+    One :func:`~softrigid.mechanics.statics.sweep_designs` call (a
+    :class:`~softrigid.mechanics.statics.DesignStack` of the chain and the joint values): each
+    member is warm-started step to step on the compiled driver and goes on past its own
+    failure from its last converged state. ``stable`` is evaluated at the last step only
+    (:func:`last_step_stable`; the earlier steps' flags are False): it is the one step the
+    metrics read.
     """
     tensions = np.asarray(tensions, dtype=float)
-    steps, qs, prev = [], [], None
-    for k, t in enumerate(tensions):
-        q0 = None if k == 0 else _extrapolate(tensions[max(0, k - 3):k], qs[max(0, k - 3):k], t)
-        eq = solve(chain, t, gravity, (), joint_values, q0=q0, options=options)
-        ok = eq.converged[..., None] & np.isfinite(eq.q)
-        q = np.where(ok, eq.q, chain.rest_q if prev is None else prev)  # a failed member keeps its last state
-        qs.append(q)
-        prev = q
-        steps.append(eq)
-    return ClosingSweep(chain, tensions, np.stack([e.q for e in steps]), np.stack([e.converged for e in steps]),
-                        np.stack([e.stable for e in steps]), np.stack([e.iterations for e in steps]),
-                        np.stack([e.tip_position for e in steps]), tuple(e.message for e in steps))
+    gravity = np.asarray(gravity, dtype=float)
+    single = joint_values is None
+    stack = DesignStack.from_chains([chain]) if single else DesignStack.from_joint_values(chain, joint_values)
+    sw = sweep_designs(stack, tensions, gravity, options, threads=options.threads)
+    q = np.swapaxes(sw.q, 0, 1)  # (S, B, n)
+    stable = np.zeros(sw.converged.shape[::-1], dtype=bool)
+    stable[-1] = last_step_stable(chain, q[-1], tensions[-1], gravity, None if single else np.asarray(joint_values))
+    messages = tuple("" if np.all(c) else sw.message for c in sw.converged.T)
+    out = ClosingSweep(chain, tensions, q, sw.converged.T.copy(), stable, sw.iterations.T.copy(),
+                       np.swapaxes(sw.tip_position, 0, 1), messages)
+    if single:
+        return ClosingSweep(chain, tensions, out.q[:, 0], out.converged[:, 0], out.stable[:, 0],
+                            out.iterations[:, 0], out.tip_positions[:, 0], messages)
+    return out
 
 
-def _extrapolate(ts: Array, qs: Sequence[Array], t: float) -> Array:
-    """The Lagrange polynomial through the states ``qs`` at tensions ``ts`` (1 to 3 of them),
-    evaluated at ``t``; the last state where the tensions repeat."""
-    ts = np.asarray(ts, dtype=float)
-    if len(ts) == 1 or np.any(np.diff(ts) <= 0):
-        return qs[-1]
-    out = np.zeros_like(qs[-1])
-    for i, (ti, qi) in enumerate(zip(ts, qs)):
-        w = 1.0
-        for j, tj in enumerate(ts):
-            if j != i:
-                w *= (t - tj) / (ti - tj)
-        out = out + w * qi
+def last_step_stable(chain: Chain, q: Array, tension: float, gravity: Array, joint_values: Optional[Array]) -> Array:
+    """(B,) bool: the equilibria ``q`` (B, n) at ``tension`` N are stable, i.e. the smallest
+    eigenvalue (real part) of the tangent stiffness ``-dr/dq`` (compiled evaluator) is positive.
+
+    Each member is decided alone (its own symmetry test: ``|K - K^T| <= 1e-9 max |K|`` gives the
+    symmetric eigenvalues, else the general ones), so a design's flag does not depend on its batch;
+    a non-finite tangent is not stable."""
+    q = np.ascontiguousarray(q, dtype=float)
+    _, a = residual_and_tangent(chain, q, tension, gravity, (), joint_values, backend="compiled")
+    kt = -a
+    out = np.zeros(q.shape[0], dtype=bool)
+    finite = np.all(np.isfinite(kt), axis=(-2, -1))
+    kt = np.where(finite[:, None, None], kt, 0.0)
+    sym = finite & (np.abs(kt - np.swapaxes(kt, -1, -2)).max(axis=(-2, -1))
+                    <= (1e-12 + 1e-9) * np.abs(kt).max(axis=(-2, -1)))
+    general = finite & ~sym
+    if np.any(sym):  # numpy's stacked eigvalsh runs LAPACK on each matrix: a member's bits are its own
+        m = kt[sym]
+        out[sym] = np.linalg.eigvalsh(0.5 * (m + np.swapaxes(m, -1, -2)))[:, 0] > 0
+    if np.any(general):
+        out[general] = np.linalg.eigvals(kt[general]).real.min(axis=-1) > 0
     return out
 
 

@@ -50,7 +50,10 @@ def _pool_worker(counter) -> None:
     finished chunks)."""
     import signal
 
+    import numba
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    numba.set_num_threads(1)  # one core each: the sweeps run on one thread (EXPLORE_SOLVER.threads)
     with counter.get_lock():
         index = counter.value
         counter.value += 1
