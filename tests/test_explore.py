@@ -509,6 +509,29 @@ def test_the_design_sweep_path_equals_the_per_step_solve_path(monkeypatch):
                 np.testing.assert_allclose(fast[name], col, rtol=1e-7, atol=1e-9, err_msg=name)
 
 
+def test_the_exploration_budget_changes_only_when_a_failing_step_gives_up(power):
+    """EXPLORE_SOLVER's 40 evaluations per step against the default 2000, on designs of which some
+    have no equilibrium near 20 N (soft stiff joint, 6 mm tendon offset: they fail from ~15 N on):
+    the same designs converge, with the same bits, and the same steps fail."""
+    from dataclasses import replace
+
+    from softrigid.analysis.exploration import EXPLORE_SOLVER
+
+    s = space(variables=[{"field": "fingers[*].tendon_offset", "values": [0.006]}], samples=1)
+    gripper = s.gripper_for({"fingers[*].tendon_offset": 0.006})
+    chain = Chain.from_finger(gripper.fingers[0])
+    jv = np.repeat(chain.nominal_joint_values[None], 10, axis=0)
+    jv[:, 0] = np.geomspace(1.0e6, 8.0e6, 10)
+    tensions = np.linspace(0.0, 20.0, 21)
+    fast = sweep_batch(chain, tensions, np.asarray(gripper.gravity), jv)
+    full = sweep_batch(chain, tensions, np.asarray(gripper.gravity), jv, replace(EXPLORE_SOLVER, max_evaluations=2000))
+    ok = full.converged.all(axis=0)
+    assert 0 < ok.sum() < len(ok)  # the case holds failures and successes
+    assert np.array_equal(fast.converged, full.converged)
+    assert np.array_equal(fast.q[:, ok], full.q[:, ok])  # bit for bit: the budget is never reached there
+    assert np.array_equal(fast.stable[-1], full.stable[-1])
+
+
 def test_the_opt_in_grasp_metric_is_the_grasp_commands_closing():
     from softrigid.analysis.grasping import close_on
     from softrigid.examples import scene_path

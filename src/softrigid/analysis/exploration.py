@@ -60,11 +60,16 @@ GRASP_METRIC = "grasp"
 """The opt-in metric of a closing on a scene's objects (:func:`grasp_metrics`; ~1 s per design)."""
 GRASP_COLUMNS = ("grasp_converged", "grasp_tension", "grasp_contacts", "grasp_normal_force")
 
-EXPLORE_SOLVER = SolverOptions(backend="compiled", predictor=False, threads=1)
+EXPLORE_SOLVER = SolverOptions(backend="compiled", predictor=False, threads=1, max_evaluations=40)
 """Solver settings of explorations: the compiled kernel whatever the batch size (one backend:
 the same bits for a design in a chunk of 1 or of 10^4), no batch-mean predictor (it would
-make a member's start depend on its batch) and one thread (a worker is one core; the
-parallelism is the workers')."""
+make a member's start depend on its batch), one thread (a worker is one core; the
+parallelism is the workers') and a budget of 40 residual evaluations per step (a step takes
+2-3; the default 2000 makes a design with no equilibrium past some tension cost ~1000
+Newton iterations per remaining step, 30x a whole converged design). The budget decides only
+when a failing step gives up: the designs that converge and their bits are those of the
+default budget (``tests/test_explore.py``); ``softrigid close`` gives a failed design's full
+diagnosis."""
 
 
 def sweep_batch(chain: Chain, tensions: Array, gravity: Array, joint_values: Optional[Array],
