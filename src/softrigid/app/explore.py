@@ -30,11 +30,12 @@ Progress = Callable[[int, int], None]
 """``progress(designs done, designs in all)``, called as chunks finish."""
 
 
-def timed_chunk(space: Space, start: int, stop: int) -> tuple[int, int, dict, float]:
-    """A chunk's columns and the seconds it took where it ran (the task a worker runs)."""
-    t = time.perf_counter()
+def timed_chunk(space: Space, start: int, stop: int) -> tuple[int, int, dict, float, float]:
+    """A chunk's columns, the seconds it took where it ran and the CPU seconds its process spent
+    on it (the task a worker runs)."""
+    t, c = time.perf_counter(), time.process_time()
     columns = evaluate_chunk(space, start, stop)
-    return start, stop, columns, time.perf_counter() - t
+    return start, stop, columns, time.perf_counter() - t, time.process_time() - c
 
 
 def pin_to_one_core(index: int) -> None:
@@ -138,7 +139,7 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
     if progress:
         progress(done, count)
     start = time.perf_counter()
-    busy = 0.0
+    busy = cpu = 0.0
     pending: set[Future] = set()
     queue = list(todo)
     try:
@@ -148,9 +149,10 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
                 pending.add(executor.submit(timed_chunk, space, a, b))
             finished_now, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished_now:
-                a, b, columns, seconds = f.result()
+                a, b, columns, seconds, cpu_seconds = f.result()
                 store.write(a, b, columns)
                 busy += seconds
+                cpu += cpu_seconds
                 done += b - a
                 if progress:
                     progress(done, count)
@@ -172,7 +174,9 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
     run = {"where": where, "workers": slots, "scheduler": scheduler, "elapsed_s": elapsed,
            "designs_computed": computed, "chunks_computed": len(todo), "chunks_kept": kept,
            "designs_per_second": computed / elapsed if computed and elapsed > 0 else None,
-           "task_overhead": (1.0 - busy / (elapsed * slots)) if computed and elapsed > 0 else None}
+           "task_overhead": (1.0 - busy / (elapsed * slots)) if computed and elapsed > 0 else None,
+           "compute_cpu_s": cpu,
+           "designs_per_cpu_second": computed / cpu if computed and cpu > 0 else None}
     return finish(space, store, run)
 
 
