@@ -36,7 +36,7 @@ basis of the bit-identical results of :mod:`softrigid.design.explore` whatever t
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Optional, Sequence
 
 import numpy as np
@@ -235,7 +235,7 @@ def linear_ellipsoid_axes(chain: Chain, q: Array, joint_values: Optional[Array])
 
 
 def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[Chain], behaviour: Behaviour, gravity: Array,
-                  joint_values: Sequence[Optional[Array]], size: int) -> dict[str, Array]:
+                  joint_values: Sequence[Optional[Array]], size: int, threads: Optional[int] = 1) -> dict[str, Array]:
     """The behaviour's metric columns of ``size`` designs.
 
     Args:
@@ -244,11 +244,15 @@ def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[Chain], behaviou
         joint_values: per selected finger, (size, n_modules) joint values or None (the chain's own;
             then ``size`` must be 1).
 
+        threads: the sweeps' threads (None: the machine's cores); the numbers do not depend on it.
+
     Returns:
         ``{column: (size,) or (size, S * 3) array}`` (see the module docstring for the names).
     """
     tensions = behaviour.tensions
-    sweeps = [sweep_batch(c, tensions, np.asarray(gravity, dtype=float), jv) for c, jv in zip(chains, joint_values)]
+    options = replace(EXPLORE_SOLVER, threads=threads)
+    sweeps = [sweep_batch(c, tensions, np.asarray(gravity, dtype=float), jv, options)
+              for c, jv in zip(chains, joint_values)]
     out: dict[str, Array] = {}
     want = set(behaviour.metrics)
     if want & set(GRIPPER_METRICS) and len(all_chains) == 2:

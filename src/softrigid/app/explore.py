@@ -30,11 +30,11 @@ Progress = Callable[[int, int], None]
 """``progress(designs done, designs in all)``, called as chunks finish."""
 
 
-def timed_chunk(space: Space, start: int, stop: int) -> tuple[int, int, dict, float, float]:
+def timed_chunk(space: Space, start: int, stop: int, threads: Optional[int] = 1) -> tuple[int, int, dict, float, float]:
     """A chunk's columns, the seconds it took where it ran and the CPU seconds its process spent
-    on it (the task a worker runs)."""
+    on it (the task a worker runs, on ``threads`` threads: 1 in a pool or Dask worker)."""
     t, c = time.perf_counter(), time.process_time()
-    columns = evaluate_chunk(space, start, stop)
+    columns = evaluate_chunk(space, start, stop, threads)
     return start, stop, columns, time.perf_counter() - t, time.process_time() - c
 
 
@@ -119,7 +119,7 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
     todo = [r for r in ranges if r not in finished]
     kept = len(ranges) - len(todo)
     done = sum(b - a for a, b in ranges if (a, b) in finished)
-    own_client = None
+    own_client, threads = None, 1
     if client is not None:
         executor, slots, where = client.get_executor(pure=False), max(1, len(client.scheduler_info()["workers"])), \
             "dask"
@@ -134,8 +134,9 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
         executor = ProcessPoolExecutor(workers, mp_context=context, initializer=_pool_worker,
                                        initargs=(context.Value("i", 0),))
         slots, where = workers, "local pool"
-    else:
+    else:  # this process: its sweeps on the cores it may use
         executor, slots, where = _InProcess(), 1, "this process"
+        threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
     if progress:
         progress(done, count)
     start = time.perf_counter()
@@ -146,7 +147,7 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
         while queue or pending:
             while queue and len(pending) < 2 * slots:
                 a, b = queue.pop(0)
-                pending.add(executor.submit(timed_chunk, space, a, b))
+                pending.add(executor.submit(timed_chunk, space, a, b, threads))
             finished_now, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished_now:
                 a, b, columns, seconds, cpu_seconds = f.result()

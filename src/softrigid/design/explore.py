@@ -156,10 +156,11 @@ def _empty_columns(names: Sequence[str], size: int, path_width: int) -> dict[str
     return out
 
 
-def evaluate_chunk(space: ExplorationSpace, start: int, stop: int) -> dict[str, np.ndarray]:
+def evaluate_chunk(space: ExplorationSpace, start: int, stop: int, threads: Optional[int] = 1) -> dict[str, np.ndarray]:
     """The result columns of designs ``start .. stop - 1``: ``design_id``, one column per variable
     (its field path), the metric columns (:func:`softrigid.analysis.exploration.sweep_metrics`)
-    and ``invalid`` (why the design refused the values; None for valid designs).
+    and ``invalid`` (why the design refused the values; None for valid designs). ``threads``: of
+    the sweeps (1: a worker is one core; None: the machine's cores).
 
     A design's numbers depend on its id alone, not on the chunk (see the module docstring)."""
     values = space.values(start, stop)
@@ -203,7 +204,7 @@ def evaluate_chunk(space: ExplorationSpace, start: int, stop: int) -> dict[str, 
                         jv[:, module] = mod
             joint_values.append(jv)
         got = sweep_metrics(selected, chains, space.behaviour, np.asarray(gripper.gravity),
-                            [jv for c, jv in zip(chains, joint_values) if c in selected], len(rows))
+                            [jv for c, jv in zip(chains, joint_values) if c in selected], len(rows), threads)
         if metrics is None:
             metrics = _empty_columns(metric_columns(selected, chains, space.behaviour), size, width)
         for name, col in got.items():
