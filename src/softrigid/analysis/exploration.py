@@ -209,19 +209,21 @@ def meeting(sweeps: Sequence[ClosingSweep], all_chains: Sequence[Chain], gap: fl
     return _interpolate_meeting(distance, gap, ok, tensions, tip[..., 1])
 
 
-def tip_curl(chain: Chain, q: Array) -> Array:
-    """(B,) rad: angle between the fingertip's x axis at ``q`` (B, n) and at the rest shape."""
-    pose = forward(chain, q).pose(chain.tip_frame)
+def tip_curl(chain: Chain, q: Array, state=None) -> Array:
+    """(B,) rad: angle between the fingertip's x axis at ``q`` (B, n) and at the rest shape
+    (``state``: ``forward(chain, q)`` if the caller has it)."""
+    pose = (forward(chain, q) if state is None else state).pose(chain.tip_frame)
     rest = forward(chain, chain.rest_q).pose(chain.tip_frame)
     return np.arccos(np.clip(pose[..., :3, 0] @ rest[:3, 0], -1.0, 1.0))
 
 
-def linear_ellipsoid_axes(chain: Chain, q: Array, joint_values: Optional[Array]) -> tuple[Array, Array]:
+def linear_ellipsoid_axes(chain: Chain, q: Array, joint_values: Optional[Array], state=None) -> tuple[Array, Array]:
     """Semi-axes (B, 3), descending, of the fingertip's linear manipulability ellipsoid
     (``"section"`` metric; m per rad-equivalent) and principal linear stiffnesses (B, 3) N/m
     (joint stiffness alone, ``C_q = K^-1``) at ``q`` (B, n): the batched
-    ``fingertip_ellipsoids(eq, "paper")`` ``manipulability_linear`` and ``stiffness_linear``."""
-    state = forward(chain, q)
+    ``fingertip_ellipsoids(eq, "paper")`` ``manipulability_linear`` and ``stiffness_linear``
+    (``state``: ``forward(chain, q)`` if the caller has it)."""
+    state = forward(chain, q) if state is None else state
     jv = state.hybrid_jacobian(chain.tip_frame)[..., 3:, :]  # (B, 3, n)
     jm = jv @ joint_metric_factor(chain, "section")
     lam = np.clip(np.linalg.eigvalsh(jm @ np.swapaxes(jm, -1, -2))[..., ::-1], 0.0, None)
@@ -281,10 +283,12 @@ def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[Chain], behaviou
             out[f"{name}.path_length"] = total
         if "tip_path" in want:
             out[f"{name}.tip_path"] = np.ascontiguousarray(np.swapaxes(tip, 0, 1).reshape(size, -1))
+        ellipsoids = "manipulability" in want or "stiffness" in want
+        state = forward(chain, q_last) if ellipsoids or "curl" in want else None  # one kinematics for both
         if "curl" in want:
-            out[f"{name}.curl"] = tip_curl(chain, q_last)
-        if "manipulability" in want or "stiffness" in want:
-            m_axes, k_axes = linear_ellipsoid_axes(chain, q_last, None if jv is None else np.asarray(jv))
+            out[f"{name}.curl"] = tip_curl(chain, q_last, state)
+        if ellipsoids:
+            m_axes, k_axes = linear_ellipsoid_axes(chain, q_last, None if jv is None else np.asarray(jv), state)
             for i in range(3):
                 if "manipulability" in want:
                     out[f"{name}.manipulability_linear_{i}"] = m_axes[:, i]
