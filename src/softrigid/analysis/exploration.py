@@ -37,13 +37,14 @@ basis of the bit-identical results of :mod:`softrigid.design.explore` whatever t
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Union
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import DesignError
 from ..mechanics.chain import Chain
+from ..model import Finger
 from ..mechanics.kinematics import forward
 from ..mechanics.statics import DesignStack, SolverOptions, residual_and_tangent, sweep_designs
 from .ellipsoids import joint_metric_factor
@@ -161,9 +162,18 @@ class Behaviour:
         return np.linspace(0.0, float(self.tension_max), self.steps + 1)
 
 
-def meeting_gap(chains: Sequence[Chain]) -> float:
+FingerLike = Union[Chain, Finger]
+"""A gripper's finger as a compiled chain or as its model (the meeting metrics read only its name,
+base pose and phalanges: an exploration compiles only the fingers it closes)."""
+
+
+def _model(finger: FingerLike) -> Finger:
+    return finger.finger if isinstance(finger, Chain) else finger
+
+
+def meeting_gap(chains: Sequence[FingerLike]) -> float:
     """The distance (m) at which two fingertips meet: the largest phalanx height (their pads touch)."""
-    heights = [m.link.height for c in chains for m in c.finger.modules if m.link is not None]
+    heights = [m.link.height for c in chains for m in _model(c).modules if m.link is not None]
     return float(max(heights)) if heights else 0.0
 
 
@@ -184,7 +194,7 @@ def _interpolate_meeting(distance: Array, gap: float, ok: Array, tensions: Array
     return np.where(hit, tension, np.nan), np.where(hit, height, np.nan)
 
 
-def meeting(sweeps: Sequence[ClosingSweep], all_chains: Sequence[Chain], gap: float) -> tuple[Array, Array]:
+def meeting(sweeps: Sequence[ClosingSweep], all_chains: Sequence[FingerLike], gap: float) -> tuple[Array, Array]:
     """Meeting tension (B,) N and height (B,) m of the fingertips (see the module docstring).
 
     ``sweeps``: the selected fingers' sweeps (one or two), ``all_chains``: every finger of the
@@ -199,11 +209,11 @@ def meeting(sweeps: Sequence[ClosingSweep], all_chains: Sequence[Chain], gap: fl
         distance = _norm3(a - b)
         heights = 0.5 * (a[..., 1] + b[..., 1])
         return _interpolate_meeting(distance, gap, ok, tensions, heights)
-    b0, b1 = all_chains[0].base[:3, 3], all_chains[1].base[:3, 3]
+    b0, b1 = _model(all_chains[0]).base_pose[:3, 3], _model(all_chains[1]).base_pose[:3, 3]
     normal = (b1 - b0) / np.linalg.norm(b1 - b0)
     mid = 0.5 * (b0 + b1)
     tip = sweeps[0].tip_positions
-    own_side = 1.0 if sweeps[0].chain.finger.name == all_chains[0].finger.name else -1.0
+    own_side = 1.0 if sweeps[0].chain.finger.name == _model(all_chains[0]).name else -1.0
     # twice the distance to the mid-plane: the fingertip distance of a mirror-image pair
     distance = 2.0 * own_side * ((mid - tip) @ normal)
     return _interpolate_meeting(distance, gap, ok, tensions, tip[..., 1])
@@ -236,12 +246,13 @@ def linear_ellipsoid_axes(chain: Chain, q: Array, joint_values: Optional[Array],
     return np.sqrt(lam), -np.sort(-stiff, axis=-1)
 
 
-def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[Chain], behaviour: Behaviour, gravity: Array,
+def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[FingerLike], behaviour: Behaviour, gravity: Array,
                   joint_values: Sequence[Optional[Array]], size: int, threads: Optional[int] = 1) -> dict[str, Array]:
     """The behaviour's metric columns of ``size`` designs.
 
     Args:
-        chains: the fingers to close (a subset of ``all_chains``, the gripper's fingers).
+        chains: the fingers to close (a subset of ``all_chains``, the gripper's fingers: chains or
+            their models).
         gravity: (3,) m/s^2, palm frame.
         joint_values: per selected finger, (size, n_modules) joint values or None (the chain's own;
             then ``size`` must be 1).
@@ -315,7 +326,7 @@ def _flat(sweep: ClosingSweep, size: int) -> ClosingSweep:
                         sweep.messages)
 
 
-def metric_columns(chains: Sequence[Chain], all_chains: Sequence[Chain], behaviour: Behaviour) -> list[str]:
+def metric_columns(chains: Sequence[Chain], all_chains: Sequence[FingerLike], behaviour: Behaviour) -> list[str]:
     """The column names :func:`sweep_metrics` gives, in its order."""
     want = set(behaviour.metrics)
     names = []

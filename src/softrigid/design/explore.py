@@ -132,12 +132,15 @@ _CHAINS_MAX = 256
 
 
 def _compiled(space: ExplorationSpace, key: tuple, assignments: Mapping[str, float]):
-    """(gripper, chains) of a layout combination, cached per process."""
+    """(gripper, chains) of a layout combination, cached per process: chains of the fingers the
+    space closes (all, or ``space.finger``), None for the others (half the build of a one-finger
+    space of continuous layout variables, where every design is a combination)."""
     k = (space.fingerprint, key)
     hit = _CHAINS.get(k)
     if hit is None:
         gripper = space.gripper_for(assignments)
-        hit = (gripper, tuple(Chain.from_finger(f) for f in gripper.fingers))
+        hit = (gripper, tuple(Chain.from_finger(f) if space.finger in (None, f.name) else None
+                              for f in gripper.fingers))
         if len(_CHAINS) >= _CHAINS_MAX:
             _CHAINS.pop(next(iter(_CHAINS)))
         _CHAINS[k] = hit
@@ -193,20 +196,21 @@ def evaluate_chunk(space: ExplorationSpace, start: int, stop: int, threads: Opti
             except DesignError as err:
                 invalid[rows] = f"behaviour.scene: {err}"
                 continue
-        selected = [c for c in chains if space.finger is None or c.finger.name == space.finger]
+        selected = [c for c in chains if c is not None]
         joint_values = []  # (rows, n_modules) of every finger
-        for f, c in enumerate(chains):
-            jv = np.repeat(c.nominal_joint_values[None, :], len(rows), axis=0)
+        for f, finger in enumerate(gripper.fingers):
+            nominal = [m.joint.nominal_value for m in finger.modules]  # Chain.nominal_joint_values
+            jv = np.repeat(np.asarray(nominal, dtype=float)[None, :], len(rows), axis=0)
             for j in moduli:
                 mod = space.modulus_values(j, values[rows, j])
-                for finger, module in targets[j]:
-                    if finger == f:
+                for finger_index, module in targets[j]:
+                    if finger_index == f:
                         jv[:, module] = mod
             joint_values.append(jv)
-        got = sweep_metrics(selected, chains, space.behaviour, np.asarray(gripper.gravity),
-                            [jv for c, jv in zip(chains, joint_values) if c in selected], len(rows), threads)
+        got = sweep_metrics(selected, gripper.fingers, space.behaviour, np.asarray(gripper.gravity),
+                            [jv for c, jv in zip(chains, joint_values) if c is not None], len(rows), threads)
         if metrics is None:
-            metrics = _empty_columns(metric_columns(selected, chains, space.behaviour), size, width)
+            metrics = _empty_columns(metric_columns(selected, gripper.fingers, space.behaviour), size, width)
         for name, col in got.items():
             metrics[name][rows] = col
         if grasping:
