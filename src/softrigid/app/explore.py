@@ -33,6 +33,10 @@ Progress = Callable[[int, int], None]
 def timed_chunk(space: Space, start: int, stop: int, threads: Optional[int] = 1) -> tuple[int, int, dict, float, float]:
     """A chunk's columns, the seconds it took where it ran and the CPU seconds its process spent
     on it (the task a worker runs, on ``threads`` threads: 1 in a pool or Dask worker)."""
+    if threads == 1:  # a pool or Dask worker: one core, numba's parallel loops too
+        import numba
+
+        numba.set_num_threads(1)
     t, c = time.perf_counter(), time.process_time()
     columns = evaluate_chunk(space, start, stop, threads)
     return start, stop, columns, time.perf_counter() - t, time.process_time() - c
