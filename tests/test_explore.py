@@ -452,10 +452,10 @@ def test_a_killed_command_resumes_where_it_stopped(tmp_path):
     assert table(tmp_path / "o").equals(table(tmp_path / "ref"))
 
 
-def _per_step_sweep(chain, tensions, gravity, joint_values, options=None):
+def _per_step_sweep(chain, tensions, gravity, joint_values, options=None, stability=True):
     """The previous exploration sweep, kept as the reference: one ``statics.solve`` of the whole batch
     per tension step (numpy-side warm start: the quadratic extrapolation of the last three states),
-    stability from each step's own solve."""
+    stability from each step's own solve (whatever ``stability``)."""
     from softrigid.analysis.exploration import EXPLORE_SOLVER
     from softrigid.analysis.gripper import ClosingSweep
 

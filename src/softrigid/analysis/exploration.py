@@ -74,7 +74,7 @@ diagnosis."""
 
 
 def sweep_batch(chain: Chain, tensions: Array, gravity: Array, joint_values: Optional[Array],
-                options: SolverOptions = EXPLORE_SOLVER) -> ClosingSweep:
+                options: SolverOptions = EXPLORE_SOLVER, stability: bool = True) -> ClosingSweep:
     """Closing sweeps of a batch of designs of one chain: tensions (S,) N (non-decreasing),
     gravity (3,) m/s^2, joint_values (B, n_modules) or None (the chain's own; no batch axis).
 
@@ -83,7 +83,7 @@ def sweep_batch(chain: Chain, tensions: Array, gravity: Array, joint_values: Opt
     member is warm-started step to step on the compiled driver and goes on past its own
     failure from its last converged state. ``stable`` is evaluated at the last step only
     (:func:`last_step_stable`; the earlier steps' flags are False): it is the one step the
-    metrics read.
+    metrics read; ``stability=False`` leaves it False too (no ``stable`` metric asked).
     """
     tensions = np.asarray(tensions, dtype=float)
     gravity = np.asarray(gravity, dtype=float)
@@ -92,7 +92,9 @@ def sweep_batch(chain: Chain, tensions: Array, gravity: Array, joint_values: Opt
     sw = sweep_designs(stack, tensions, gravity, options, threads=options.threads)
     q = np.swapaxes(sw.q, 0, 1)  # (S, B, n)
     stable = np.zeros(sw.converged.shape[::-1], dtype=bool)
-    stable[-1] = last_step_stable(chain, q[-1], tensions[-1], gravity, None if single else np.asarray(joint_values))
+    if stability:
+        stable[-1] = last_step_stable(chain, q[-1], tensions[-1], gravity,
+                                      None if single else np.asarray(joint_values))
     messages = tuple("" if np.all(c) else sw.message for c in sw.converged.T)
     out = ClosingSweep(chain, tensions, q, sw.converged.T.copy(), stable, sw.iterations.T.copy(),
                        np.swapaxes(sw.tip_position, 0, 1), messages)
@@ -114,7 +116,8 @@ def last_step_stable(chain: Chain, q: Array, tension: float, gravity: Array, joi
     kt = -a
     out = np.zeros(q.shape[0], dtype=bool)
     finite = np.all(np.isfinite(kt), axis=(-2, -1))
-    kt = np.where(finite[:, None, None], kt, 0.0)
+    if not np.all(finite):
+        kt = np.where(finite[:, None, None], kt, 0.0)
     sym = finite & (np.abs(kt - np.swapaxes(kt, -1, -2)).max(axis=(-2, -1))
                     <= (1e-12 + 1e-9) * np.abs(kt).max(axis=(-2, -1)))
     general = finite & ~sym
@@ -256,7 +259,6 @@ def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[FingerLike], beh
         gravity: (3,) m/s^2, palm frame.
         joint_values: per selected finger, (size, n_modules) joint values or None (the chain's own;
             then ``size`` must be 1).
-
         threads: the sweeps' threads (None: the machine's cores); the numbers do not depend on it.
 
     Returns:
@@ -264,7 +266,7 @@ def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[FingerLike], beh
     """
     tensions = behaviour.tensions
     options = replace(EXPLORE_SOLVER, threads=threads)
-    sweeps = [sweep_batch(c, tensions, np.asarray(gravity, dtype=float), jv, options)
+    sweeps = [sweep_batch(c, tensions, np.asarray(gravity, dtype=float), jv, options, "stable" in behaviour.metrics)
               for c, jv in zip(chains, joint_values)]
     out: dict[str, Array] = {}
     want = set(behaviour.metrics)
