@@ -44,9 +44,9 @@ from numpy.typing import NDArray
 
 from ..errors import DesignError
 from ..mechanics.chain import Chain
-from ..model import Finger
 from ..mechanics.kinematics import forward
 from ..mechanics.statics import DesignStack, SolverOptions, residual_and_tangent, sweep_designs
+from ..model import Finger
 from .ellipsoids import joint_metric_factor
 from .gripper import ClosingSweep
 
