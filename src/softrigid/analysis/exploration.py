@@ -36,8 +36,8 @@ basis of the bit-identical results of :mod:`softrigid.design.explore` whatever t
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Optional, Sequence
+from dataclasses import dataclass, replace
+from typing import Optional, Sequence, Union
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,7 +45,8 @@ from numpy.typing import NDArray
 from ..errors import DesignError
 from ..mechanics.chain import Chain
 from ..mechanics.kinematics import forward
-from ..mechanics.statics import SolverOptions, solve
+from ..mechanics.statics import DesignStack, SolverOptions, residual_and_tangent, sweep_designs
+from ..model import Finger
 from .ellipsoids import joint_metric_factor
 from .gripper import ClosingSweep
 
@@ -60,50 +61,71 @@ GRASP_METRIC = "grasp"
 """The opt-in metric of a closing on a scene's objects (:func:`grasp_metrics`; ~1 s per design)."""
 GRASP_COLUMNS = ("grasp_converged", "grasp_tension", "grasp_contacts", "grasp_normal_force")
 
-EXPLORE_SOLVER = SolverOptions(backend="compiled", predictor=False)
+EXPLORE_SOLVER = SolverOptions(backend="compiled", predictor=False, threads=1, max_evaluations=40)
 """Solver settings of explorations: the compiled kernel whatever the batch size (one backend:
-the same bits for a design in a chunk of 1 or of 10^4) and no batch-mean predictor (it would
-make a member's start depend on its batch)."""
+the same bits for a design in a chunk of 1 or of 10^4), no batch-mean predictor (it would
+make a member's start depend on its batch), one thread (a worker is one core; the
+parallelism is the workers') and a budget of 40 residual evaluations per step (a step takes
+2-3; the default 2000 makes a design with no equilibrium past some tension cost ~1000
+Newton iterations per remaining step, 30x a whole converged design). The budget decides only
+when a failing step gives up: the designs that converge and their bits are those of the
+default budget (``tests/test_explore.py``); ``softrigid close`` gives a failed design's full
+diagnosis."""
 
 
 def sweep_batch(chain: Chain, tensions: Array, gravity: Array, joint_values: Optional[Array],
-                options: SolverOptions = EXPLORE_SOLVER) -> ClosingSweep:
+                options: SolverOptions = EXPLORE_SOLVER, stability: bool = True) -> ClosingSweep:
     """Closing sweeps of a batch of designs of one chain: tensions (S,) N (non-decreasing),
     gravity (3,) m/s^2, joint_values (B, n_modules) or None (the chain's own; no batch axis).
 
-    Each step starts from the quadratic extrapolation (in the tension) of the member's last three
-    states (~40 % fewer Newton iterations than starting from the last one); every member goes on past
-    its own failure (from its last converged state). The one call of the equilibrium kernel in an
-    exploration: a batched sweep entry point with these arguments and this result replaces it here.
+    One :func:`~softrigid.mechanics.statics.sweep_designs` call (a
+    :class:`~softrigid.mechanics.statics.DesignStack` of the chain and the joint values): each
+    member is warm-started step to step on the compiled driver and goes on past its own
+    failure from its last converged state. ``stable`` is evaluated at the last step only
+    (:func:`last_step_stable`; the earlier steps' flags are False): it is the one step the
+    metrics read; ``stability=False`` leaves it False too (no ``stable`` metric asked).
     """
     tensions = np.asarray(tensions, dtype=float)
-    steps, qs, prev = [], [], None
-    for k, t in enumerate(tensions):
-        q0 = None if k == 0 else _extrapolate(tensions[max(0, k - 3):k], qs[max(0, k - 3):k], t)
-        eq = solve(chain, t, gravity, (), joint_values, q0=q0, options=options)
-        ok = eq.converged[..., None] & np.isfinite(eq.q)
-        q = np.where(ok, eq.q, chain.rest_q if prev is None else prev)  # a failed member keeps its last state
-        qs.append(q)
-        prev = q
-        steps.append(eq)
-    return ClosingSweep(chain, tensions, np.stack([e.q for e in steps]), np.stack([e.converged for e in steps]),
-                        np.stack([e.stable for e in steps]), np.stack([e.iterations for e in steps]),
-                        np.stack([e.tip_position for e in steps]), tuple(e.message for e in steps))
+    gravity = np.asarray(gravity, dtype=float)
+    single = joint_values is None
+    stack = DesignStack.from_chains([chain]) if single else DesignStack.from_joint_values(chain, joint_values)
+    sw = sweep_designs(stack, tensions, gravity, options, threads=options.threads)
+    q = np.swapaxes(sw.q, 0, 1)  # (S, B, n)
+    stable = np.zeros(sw.converged.shape[::-1], dtype=bool)
+    if stability:
+        stable[-1] = last_step_stable(chain, q[-1], tensions[-1], gravity,
+                                      None if single else np.asarray(joint_values))
+    messages = tuple("" if np.all(c) else sw.message for c in sw.converged.T)
+    out = ClosingSweep(chain, tensions, q, sw.converged.T.copy(), stable, sw.iterations.T.copy(),
+                       np.swapaxes(sw.tip_position, 0, 1), messages)
+    if single:
+        return ClosingSweep(chain, tensions, out.q[:, 0], out.converged[:, 0], out.stable[:, 0],
+                            out.iterations[:, 0], out.tip_positions[:, 0], messages)
+    return out
 
 
-def _extrapolate(ts: Array, qs: Sequence[Array], t: float) -> Array:
-    """The Lagrange polynomial through the states ``qs`` at tensions ``ts`` (1 to 3 of them),
-    evaluated at ``t``; the last state where the tensions repeat."""
-    ts = np.asarray(ts, dtype=float)
-    if len(ts) == 1 or np.any(np.diff(ts) <= 0):
-        return qs[-1]
-    out = np.zeros_like(qs[-1])
-    for i, (ti, qi) in enumerate(zip(ts, qs)):
-        w = 1.0
-        for j, tj in enumerate(ts):
-            if j != i:
-                w *= (t - tj) / (ti - tj)
-        out = out + w * qi
+def last_step_stable(chain: Chain, q: Array, tension: float, gravity: Array, joint_values: Optional[Array]) -> Array:
+    """(B,) bool: the equilibria ``q`` (B, n) at ``tension`` N are stable, i.e. the smallest
+    eigenvalue (real part) of the tangent stiffness ``-dr/dq`` (compiled evaluator) is positive.
+
+    Each member is decided alone (its own symmetry test: ``|K - K^T| <= 1e-9 max |K|`` gives the
+    symmetric eigenvalues, else the general ones), so a design's flag does not depend on its batch;
+    a non-finite tangent is not stable."""
+    q = np.ascontiguousarray(q, dtype=float)
+    _, a = residual_and_tangent(chain, q, tension, gravity, (), joint_values, backend="compiled")
+    kt = -a
+    out = np.zeros(q.shape[0], dtype=bool)
+    finite = np.all(np.isfinite(kt), axis=(-2, -1))
+    if not np.all(finite):
+        kt = np.where(finite[:, None, None], kt, 0.0)
+    sym = finite & (np.abs(kt - np.swapaxes(kt, -1, -2)).max(axis=(-2, -1))
+                    <= (1e-12 + 1e-9) * np.abs(kt).max(axis=(-2, -1)))
+    general = finite & ~sym
+    if np.any(sym):  # numpy's stacked eigvalsh runs LAPACK on each matrix: a member's bits are its own
+        m = kt[sym]
+        out[sym] = np.linalg.eigvalsh(0.5 * (m + np.swapaxes(m, -1, -2)))[:, 0] > 0
+    if np.any(general):
+        out[general] = np.linalg.eigvals(kt[general]).real.min(axis=-1) > 0
     return out
 
 
@@ -143,9 +165,18 @@ class Behaviour:
         return np.linspace(0.0, float(self.tension_max), self.steps + 1)
 
 
-def meeting_gap(chains: Sequence[Chain]) -> float:
+FingerLike = Union[Chain, Finger]
+"""A gripper's finger as a compiled chain or as its model (the meeting metrics read only its name,
+base pose and phalanges: an exploration compiles only the fingers it closes)."""
+
+
+def _model(finger: FingerLike) -> Finger:
+    return finger.finger if isinstance(finger, Chain) else finger
+
+
+def meeting_gap(chains: Sequence[FingerLike]) -> float:
     """The distance (m) at which two fingertips meet: the largest phalanx height (their pads touch)."""
-    heights = [m.link.height for c in chains for m in c.finger.modules if m.link is not None]
+    heights = [m.link.height for c in chains for m in _model(c).modules if m.link is not None]
     return float(max(heights)) if heights else 0.0
 
 
@@ -166,7 +197,7 @@ def _interpolate_meeting(distance: Array, gap: float, ok: Array, tensions: Array
     return np.where(hit, tension, np.nan), np.where(hit, height, np.nan)
 
 
-def meeting(sweeps: Sequence[ClosingSweep], all_chains: Sequence[Chain], gap: float) -> tuple[Array, Array]:
+def meeting(sweeps: Sequence[ClosingSweep], all_chains: Sequence[FingerLike], gap: float) -> tuple[Array, Array]:
     """Meeting tension (B,) N and height (B,) m of the fingertips (see the module docstring).
 
     ``sweeps``: the selected fingers' sweeps (one or two), ``all_chains``: every finger of the
@@ -181,29 +212,31 @@ def meeting(sweeps: Sequence[ClosingSweep], all_chains: Sequence[Chain], gap: fl
         distance = _norm3(a - b)
         heights = 0.5 * (a[..., 1] + b[..., 1])
         return _interpolate_meeting(distance, gap, ok, tensions, heights)
-    b0, b1 = all_chains[0].base[:3, 3], all_chains[1].base[:3, 3]
+    b0, b1 = _model(all_chains[0]).base_pose[:3, 3], _model(all_chains[1]).base_pose[:3, 3]
     normal = (b1 - b0) / np.linalg.norm(b1 - b0)
     mid = 0.5 * (b0 + b1)
     tip = sweeps[0].tip_positions
-    own_side = 1.0 if sweeps[0].chain.finger.name == all_chains[0].finger.name else -1.0
+    own_side = 1.0 if sweeps[0].chain.finger.name == _model(all_chains[0]).name else -1.0
     # twice the distance to the mid-plane: the fingertip distance of a mirror-image pair
     distance = 2.0 * own_side * ((mid - tip) @ normal)
     return _interpolate_meeting(distance, gap, ok, tensions, tip[..., 1])
 
 
-def tip_curl(chain: Chain, q: Array) -> Array:
-    """(B,) rad: angle between the fingertip's x axis at ``q`` (B, n) and at the rest shape."""
-    pose = forward(chain, q).pose(chain.tip_frame)
+def tip_curl(chain: Chain, q: Array, state=None) -> Array:
+    """(B,) rad: angle between the fingertip's x axis at ``q`` (B, n) and at the rest shape
+    (``state``: ``forward(chain, q)`` if the caller has it)."""
+    pose = (forward(chain, q) if state is None else state).pose(chain.tip_frame)
     rest = forward(chain, chain.rest_q).pose(chain.tip_frame)
     return np.arccos(np.clip(pose[..., :3, 0] @ rest[:3, 0], -1.0, 1.0))
 
 
-def linear_ellipsoid_axes(chain: Chain, q: Array, joint_values: Optional[Array]) -> tuple[Array, Array]:
+def linear_ellipsoid_axes(chain: Chain, q: Array, joint_values: Optional[Array], state=None) -> tuple[Array, Array]:
     """Semi-axes (B, 3), descending, of the fingertip's linear manipulability ellipsoid
     (``"section"`` metric; m per rad-equivalent) and principal linear stiffnesses (B, 3) N/m
     (joint stiffness alone, ``C_q = K^-1``) at ``q`` (B, n): the batched
-    ``fingertip_ellipsoids(eq, "paper")`` ``manipulability_linear`` and ``stiffness_linear``."""
-    state = forward(chain, q)
+    ``fingertip_ellipsoids(eq, "paper")`` ``manipulability_linear`` and ``stiffness_linear``
+    (``state``: ``forward(chain, q)`` if the caller has it)."""
+    state = forward(chain, q) if state is None else state
     jv = state.hybrid_jacobian(chain.tip_frame)[..., 3:, :]  # (B, 3, n)
     jm = jv @ joint_metric_factor(chain, "section")
     lam = np.clip(np.linalg.eigvalsh(jm @ np.swapaxes(jm, -1, -2))[..., ::-1], 0.0, None)
@@ -216,21 +249,25 @@ def linear_ellipsoid_axes(chain: Chain, q: Array, joint_values: Optional[Array])
     return np.sqrt(lam), -np.sort(-stiff, axis=-1)
 
 
-def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[Chain], behaviour: Behaviour, gravity: Array,
-                  joint_values: Sequence[Optional[Array]], size: int) -> dict[str, Array]:
+def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[FingerLike], behaviour: Behaviour, gravity: Array,
+                  joint_values: Sequence[Optional[Array]], size: int, threads: Optional[int] = 1) -> dict[str, Array]:
     """The behaviour's metric columns of ``size`` designs.
 
     Args:
-        chains: the fingers to close (a subset of ``all_chains``, the gripper's fingers).
+        chains: the fingers to close (a subset of ``all_chains``, the gripper's fingers: chains or
+            their models).
         gravity: (3,) m/s^2, palm frame.
         joint_values: per selected finger, (size, n_modules) joint values or None (the chain's own;
             then ``size`` must be 1).
+        threads: the sweeps' threads (None: the machine's cores); the numbers do not depend on it.
 
     Returns:
         ``{column: (size,) or (size, S * 3) array}`` (see the module docstring for the names).
     """
     tensions = behaviour.tensions
-    sweeps = [sweep_batch(c, tensions, np.asarray(gravity, dtype=float), jv) for c, jv in zip(chains, joint_values)]
+    options = replace(EXPLORE_SOLVER, threads=threads)
+    sweeps = [sweep_batch(c, tensions, np.asarray(gravity, dtype=float), jv, options, "stable" in behaviour.metrics)
+              for c, jv in zip(chains, joint_values)]
     out: dict[str, Array] = {}
     want = set(behaviour.metrics)
     if want & set(GRIPPER_METRICS) and len(all_chains) == 2:
@@ -259,10 +296,12 @@ def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[Chain], behaviou
             out[f"{name}.path_length"] = total
         if "tip_path" in want:
             out[f"{name}.tip_path"] = np.ascontiguousarray(np.swapaxes(tip, 0, 1).reshape(size, -1))
+        ellipsoids = "manipulability" in want or "stiffness" in want
+        state = forward(chain, q_last) if ellipsoids or "curl" in want else None  # one kinematics for both
         if "curl" in want:
-            out[f"{name}.curl"] = tip_curl(chain, q_last)
-        if "manipulability" in want or "stiffness" in want:
-            m_axes, k_axes = linear_ellipsoid_axes(chain, q_last, None if jv is None else np.asarray(jv))
+            out[f"{name}.curl"] = tip_curl(chain, q_last, state)
+        if ellipsoids:
+            m_axes, k_axes = linear_ellipsoid_axes(chain, q_last, None if jv is None else np.asarray(jv), state)
             for i in range(3):
                 if "manipulability" in want:
                     out[f"{name}.manipulability_linear_{i}"] = m_axes[:, i]
@@ -289,7 +328,7 @@ def _flat(sweep: ClosingSweep, size: int) -> ClosingSweep:
                         sweep.messages)
 
 
-def metric_columns(chains: Sequence[Chain], all_chains: Sequence[Chain], behaviour: Behaviour) -> list[str]:
+def metric_columns(chains: Sequence[Chain], all_chains: Sequence[FingerLike], behaviour: Behaviour) -> list[str]:
     """The column names :func:`sweep_metrics` gives, in its order."""
     want = set(behaviour.metrics)
     names = []

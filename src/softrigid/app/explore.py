@@ -30,11 +30,16 @@ Progress = Callable[[int, int], None]
 """``progress(designs done, designs in all)``, called as chunks finish."""
 
 
-def timed_chunk(space: Space, start: int, stop: int) -> tuple[int, int, dict, float]:
-    """A chunk's columns and the seconds it took where it ran (the task a worker runs)."""
-    t = time.perf_counter()
-    columns = evaluate_chunk(space, start, stop)
-    return start, stop, columns, time.perf_counter() - t
+def timed_chunk(space: Space, start: int, stop: int, threads: Optional[int] = 1) -> tuple[int, int, dict, float, float]:
+    """A chunk's columns, the seconds it took where it ran and the CPU seconds its process spent
+    on it (the task a worker runs, on ``threads`` threads: 1 in a pool or Dask worker)."""
+    if threads == 1:  # a pool or Dask worker: one core, numba's parallel loops too
+        import numba
+
+        numba.set_num_threads(1)
+    t, c = time.perf_counter(), time.process_time()
+    columns = evaluate_chunk(space, start, stop, threads)
+    return start, stop, columns, time.perf_counter() - t, time.process_time() - c
 
 
 def pin_to_one_core(index: int) -> None:
@@ -50,7 +55,10 @@ def _pool_worker(counter) -> None:
     finished chunks)."""
     import signal
 
+    import numba
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    numba.set_num_threads(1)  # one core each: the sweeps run on one thread (EXPLORE_SOLVER.threads)
     with counter.get_lock():
         index = counter.value
         counter.value += 1
@@ -115,7 +123,7 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
     todo = [r for r in ranges if r not in finished]
     kept = len(ranges) - len(todo)
     done = sum(b - a for a, b in ranges if (a, b) in finished)
-    own_client = None
+    own_client, threads = None, 1
     if client is not None:
         executor, slots, where = client.get_executor(pure=False), max(1, len(client.scheduler_info()["workers"])), \
             "dask"
@@ -130,24 +138,26 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
         executor = ProcessPoolExecutor(workers, mp_context=context, initializer=_pool_worker,
                                        initargs=(context.Value("i", 0),))
         slots, where = workers, "local pool"
-    else:
+    else:  # this process: its sweeps on the cores it may use
         executor, slots, where = _InProcess(), 1, "this process"
+        threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
     if progress:
         progress(done, count)
     start = time.perf_counter()
-    busy = 0.0
+    busy = cpu = 0.0
     pending: set[Future] = set()
     queue = list(todo)
     try:
         while queue or pending:
             while queue and len(pending) < 2 * slots:
                 a, b = queue.pop(0)
-                pending.add(executor.submit(timed_chunk, space, a, b))
+                pending.add(executor.submit(timed_chunk, space, a, b, threads))
             finished_now, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished_now:
-                a, b, columns, seconds = f.result()
+                a, b, columns, seconds, cpu_seconds = f.result()
                 store.write(a, b, columns)
                 busy += seconds
+                cpu += cpu_seconds
                 done += b - a
                 if progress:
                     progress(done, count)
@@ -169,7 +179,9 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
     run = {"where": where, "workers": slots, "scheduler": scheduler, "elapsed_s": elapsed,
            "designs_computed": computed, "chunks_computed": len(todo), "chunks_kept": kept,
            "designs_per_second": computed / elapsed if computed and elapsed > 0 else None,
-           "task_overhead": (1.0 - busy / (elapsed * slots)) if computed and elapsed > 0 else None}
+           "task_overhead": (1.0 - busy / (elapsed * slots)) if computed and elapsed > 0 else None,
+           "compute_cpu_s": cpu,
+           "designs_per_cpu_second": computed / cpu if computed and cpu > 0 else None}
     return finish(space, store, run)
 
 
