@@ -563,3 +563,13 @@ def test_the_opt_in_grasp_metric_is_the_grasp_commands_closing():
     with pytest.raises(DesignError, match="needs a scene") as err:
         space(behaviour={"metrics": ["grasp"]})
     assert err.value.field == "behaviour.scene"
+
+
+def test_the_million_design_space_is_the_papers_model_finger():
+    # the benchmark space of the 10^6-design target: the paper's model (kx ky kz, one piece: 9 variables)
+    from softrigid.mechanics.chain import Chain
+
+    s = load_space("paper_model_million")
+    assert s.design_count == 1_000_000 and s.sampling == "random"
+    finger = s.document.gripper().fingers[0]
+    assert Chain.from_finger(finger).rest_q.shape == (9,)

@@ -23,7 +23,7 @@ from ..io.vary import field_space, parse_vary
 from ..io.measurements import read_material_tests, read_measurements
 from ..io.variables import DesignDocument
 from ..model import Gripper
-from .plotting import _pyplot
+from .plotting import _pyplot, save
 
 __all__ = ["run_calibration", "calibration_report", "plot_calibration", "write_calibration", "fit_catalogue",
            "catalogue_toml"]
@@ -120,9 +120,7 @@ def plot_calibration(result: CalibrationResult, fitted: Gripper, start: Gripper,
         ax.legend(fontsize=7)
     axes[0][0].set_title(f"fingertip paths: measured (o), calibrated model at the measured tensions (x)\n"
                          f"residual rms {result.residual_rms * 1e3:.3g} mm", fontsize=9)
-    with writing(path):
-        fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save(fig, path, svg=False)
     return path
 
 

@@ -274,7 +274,7 @@ def _subsample(n: int, at_most: int = 5000) -> np.ndarray:
 
 def plot_scatter_matrix(cols: dict, names: Sequence[str], path: Path) -> None:
     """Pairwise scatter plots of metric columns (histograms on the diagonal), at most 5000 designs."""
-    from .plotting import _pyplot
+    from .plotting import _pyplot, save
 
     plt = _pyplot()
     names = list(names)
@@ -296,17 +296,12 @@ def plot_scatter_matrix(cols: dict, names: Sequence[str], path: Path) -> None:
             ax.tick_params(labelsize=6)
     fig.suptitle(f"metrics of {len(pick)} designs", fontsize=9)
     fig.tight_layout()
-    try:
-        fig.savefig(path, dpi=110)
-    except OSError as err:
-        raise OutputError(path, err.strerror or str(err)) from None
-    finally:
-        plt.close(fig)
+    save(fig, path, svg=False, dpi=110)
 
 
 def plot_pareto(cols: dict, pareto: tuple, path: Path) -> None:
     """Every design (at most 5000 shown) and the Pareto front of two metrics."""
-    from .plotting import _pyplot
+    from .plotting import _pyplot, save
 
     plt = _pyplot()
     x, y, goals = pareto
@@ -319,9 +314,4 @@ def plot_pareto(cols: dict, pareto: tuple, path: Path) -> None:
     ax.set_ylabel(f"{y} ({goals[1]})")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    try:
-        fig.savefig(path, dpi=110)
-    except OSError as err:
-        raise OutputError(path, err.strerror or str(err)) from None
-    finally:
-        plt.close(fig)
+    save(fig, path, svg=False, dpi=110)

@@ -42,17 +42,23 @@ def _pyplot():
     return plt
 
 
-def save(fig, path: Path, svg: bool = True) -> list[Path]:
-    """Save a figure as PNG (and SVG beside it); close it; return the paths."""
+def save(fig, path: Path, svg: bool = True, dpi: int = 130) -> list[Path]:
+    """Save a figure as PNG (and SVG beside it); close it (also on failure); return the paths.
+
+    Raises:
+        OutputError: naming the file, when it cannot be written."""
+    from ..export._output import writing
+
     plt = _pyplot()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    out = [path]
-    if svg:
-        fig.savefig(path.with_suffix(".svg"))
-        out.append(path.with_suffix(".svg"))
-    plt.close(fig)
+    out = [path] + ([path.with_suffix(".svg")] if svg else [])
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        for p in out:
+            with writing(p):
+                fig.savefig(p, dpi=dpi)
+    finally:
+        plt.close(fig)
     return out
 
 

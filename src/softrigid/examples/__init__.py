@@ -25,6 +25,16 @@ def _names(folder: str, suffix: str = ".toml") -> list[str]:
     return sorted(p.stem for p in (_HERE / folder).glob(f"*{suffix}"))
 
 
+def resolve(value, folder: str, what: str, suffix: str = ".toml") -> Path:
+    """The file ``value`` names: an existing path as given (its reader says what is wrong with a
+    folder), else the built-in file of that name in ``folder`` (``""``: the built-in designs); a
+    DesignError listing them if neither."""
+    path = Path(value)
+    if path.exists():
+        return path
+    return _path(folder, str(value), what, suffix)
+
+
 def _path(folder: str, name: str, what: str, suffix: str = ".toml") -> Path:
     path = _HERE / folder / f"{name}{suffix}"
     if not path.exists():

@@ -223,14 +223,9 @@ def loads_design(text: str, source: str = "<string>") -> Gripper:
 
 def resolve_design_path(design: Union[str, Path]) -> Path:
     """A design file path, or the path of a built-in example given by name."""
-    from ..examples import example_path, example_names
+    from ..examples import resolve
 
-    p = Path(design)
-    if p.exists():
-        return p
-    if str(design) in example_names():
-        return example_path(str(design))
-    raise DesignError("", f"no design file {str(design)!r} (built-in examples: {', '.join(example_names())})")
+    return resolve(design, "", "design file")
 
 
 def read_design_tables(design: Union[str, Path]) -> tuple[dict, Path]:

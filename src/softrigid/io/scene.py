@@ -104,14 +104,9 @@ def loads_scene(text: str, base_dir: Optional[Union[str, Path]] = None, source: 
 
 def resolve_scene_path(scene: Union[str, Path]) -> Path:
     """A scene file path, or the path of a built-in scene given by name."""
-    from ..examples import scene_names, scene_path
+    from ..examples import resolve
 
-    p = Path(scene)
-    if p.is_file():
-        return p
-    if str(scene) in scene_names():
-        return scene_path(str(scene))
-    raise DesignError("", f"no scene file {str(scene)!r} (built-in scenes: {', '.join(scene_names())})")
+    return resolve(scene, "scenes", "scene")
 
 
 def load_scene(scene: Union[str, Path], check_start: bool = True) -> Scene:

@@ -250,14 +250,9 @@ class Space:
 
 def resolve_space_path(space: Union[str, Path]) -> Path:
     """A space file path, or the path of a built-in space by name."""
-    from ..examples import space_names, space_path
+    from ..examples import resolve
 
-    p = Path(space)
-    if p.exists():
-        return p
-    if str(space) in space_names():
-        return space_path(str(space))
-    raise DesignError("", f"no space file {str(space)!r} (built-in spaces: {', '.join(space_names())})")
+    return resolve(space, "spaces", "space file")
 
 
 def load_space(space: Union[str, Path]) -> Space:

@@ -42,9 +42,9 @@ __all__ = ["load_targets", "parse_targets", "resolve_target_path", "load_target_
 def resolve_target_path(target: Union[str, Path]) -> Path:
     """A target file path, or the path of a built-in target given by name
     (``paper_power_target``, ``paper_pinch_target``)."""
-    from ..examples import target_path
+    from ..examples import resolve
 
-    return Path(target) if Path(target).exists() else target_path(str(target))
+    return resolve(target, "targets", "target file")
 
 
 def _base_design(data: Mapping[str, Any], source: str) -> str:
