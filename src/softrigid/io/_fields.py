@@ -4,12 +4,19 @@ from __future__ import annotations
 
 import math
 import re
+import sys
+from pathlib import Path
 from typing import Any, Callable, Mapping, TypeVar
 
 import numpy as np
 import tomli_w
 
 from ..errors import DesignError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
 
 T = TypeVar("T")
 
@@ -88,6 +95,25 @@ def dumps_toml(tables: Mapping[str, Any], header: str = "") -> str:
             break
         text = shorter
     return "".join(f"# {line}\n" for line in header.splitlines()) + text
+
+
+def read_text(path: Path) -> str:
+    """The UTF-8 text of a file; a DesignError naming the file when it is not text or cannot be read."""
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise DesignError("", f"{path} is not a text (UTF-8) file: {err.reason} at byte {err.start}") from None
+    except OSError as err:
+        raise DesignError("", f"cannot read {path}: {err.strerror or err}") from None
+
+
+def read_toml(path: Path) -> dict:
+    """The tables of a TOML file; a DesignError naming the file when it cannot be read or parsed."""
+    text = read_text(path)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise DesignError("", f"{path} is not valid TOML: {err}") from None
 
 
 def within(path: str, build: Callable[[], T]) -> T:

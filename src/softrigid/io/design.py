@@ -13,8 +13,9 @@ from pathlib import Path
 from typing import Any, Mapping, Union
 
 from ..errors import DesignError
-from ._fields import dumps_toml, check_keys as _check_keys, kind as _kind, require as _require, text as _text, within as _wrap
+from ._fields import dumps_toml, read_toml, check_keys as _check_keys, kind as _kind, require as _require, text as _text, within as _wrap
 from ._shapes import parse_shape, shape_table
+from ..model._checks import name as _checked_name
 from ..model import (
     Palm,
     Finger,
@@ -50,17 +51,6 @@ _ACTUATION_KEYS = {"mode"}
 
 
 
-
-def _name(value: Any, path: str, what: str = "a name") -> str:
-    """A name (non-empty text): of a material, joint, link, finger, shape or mode."""
-    if not isinstance(value, str):
-        raise DesignError(path, f"must be {what}, got {_kind(value)}")
-    if not value.strip():
-        raise DesignError(path, f"must be {what}, got an empty string")
-    return value
-
-
-
 def _tables(data: Mapping[str, Any], key: str) -> Mapping[str, Any]:
     """A top-level table of named tables (``[materials.x]``), empty if absent."""
     t = data.get(key, {})
@@ -88,7 +78,7 @@ def _section(t: Any, path: str) -> Section:
     if not isinstance(t, Mapping):
         raise DesignError(path, "must be a table such as { shape = \"rectangle\", width = ..., thickness = ... }, "
                                 f"got {_kind(t)}")
-    shape = _name(_require(t, "shape", path), f"{path}.shape", "a shape name (rectangle, circle or custom)")
+    shape = _checked_name(f"{path}.shape", _require(t, "shape", path), "a shape name (rectangle, circle or custom)")
     if shape == "rectangle":
         _check_keys(t, {"shape", "width", "thickness"}, path)
         width, thickness = _require(t, "width", path), _require(t, "thickness", path)
@@ -109,12 +99,12 @@ def _joint(name: str, t: Mapping[str, Any], materials: Mapping[str, Material]):
     path = f"joints.{name}"
     if not isinstance(t, Mapping):
         raise DesignError(path, f"must be a table, got {_kind(t)}")
-    kind = _name(t.get("type", "soft"), f"{path}.type", "a joint type (\"soft\" or \"revolute\")")
+    kind = _checked_name(f"{path}.type", t.get("type", "soft"), "a joint type (\"soft\" or \"revolute\")")
     if kind in ("soft", "revolute"):
         _check_keys(t, _SOFT_KEYS if kind == "soft" else _REVOLUTE_KEYS, path)
         _text(t, "description", path)
     if kind == "soft":
-        mat_name = _name(_require(t, "material", path), f"{path}.material", "a material name")
+        mat_name = _checked_name(f"{path}.material", _require(t, "material", path), "a material name")
         if mat_name not in materials:
             raise DesignError(f"{path}.material", f"unknown material {mat_name!r}; defined: {', '.join(materials) or 'none'}")
         section = _section(_require(t, "section", path), f"{path}.section")
@@ -123,9 +113,9 @@ def _joint(name: str, t: Mapping[str, Any], materials: Mapping[str, Material]):
             raise DesignError(f"{path}.strain_modes", "must be a list of mode names such as [\"kx\", \"ky\", \"kz\"], "
                                                       f"got {_kind(modes)}")
         for i, mode in enumerate(modes):
-            _name(mode, f"{path}.strain_modes[{i}]", "a strain mode name (kx ky kz px py pz)")
+            _checked_name(f"{path}.strain_modes[{i}]", mode, "a strain mode name (kx ky kz px py pz)")
         if "strain_model" in t:
-            _name(t["strain_model"], f"{path}.strain_model", "a strain model name (pcs or polynomial)")
+            _checked_name(f"{path}.strain_model", t["strain_model"], "a strain model name (pcs or polynomial)")
         kwargs = dict(length=_require(t, "length", path), section=section, material=materials[mat_name],
                       strain_modes=tuple(modes), pieces=t.get("pieces", 1), name=name)
         if "rest_strain" in t:
@@ -152,7 +142,7 @@ def _link(name: str, t: Mapping[str, Any]) -> RigidLink:
 def _finger(i: int, t: Mapping[str, Any], joints, links) -> Finger:
     path = f"fingers[{i}]"
     _check_keys(t, _FINGER_KEYS, path)
-    name = _name(_require(t, "name", path), f"{path}.name", "a finger name")
+    name = _checked_name(f"{path}.name", _require(t, "name", path), "a finger name")
     mods = _require(t, "modules", path)
     if not isinstance(mods, list) or not mods:
         raise DesignError(f"{path}.modules", "must be a non-empty list of { joint = ..., link = ... }")
@@ -160,12 +150,12 @@ def _finger(i: int, t: Mapping[str, Any], joints, links) -> Finger:
     for k, m in enumerate(mods):
         mpath = f"{path}.modules[{k}]"
         _check_keys(m, _MODULE_KEYS, mpath)
-        jname = _name(_require(m, "joint", mpath), f"{mpath}.joint", "a joint name")
+        jname = _checked_name(f"{mpath}.joint", _require(m, "joint", mpath), "a joint name")
         if jname not in joints:
             raise DesignError(f"{mpath}.joint", f"unknown joint {jname!r}; defined: {', '.join(joints) or 'none'}")
         lname = m.get("link")
         if lname is not None:
-            _name(lname, f"{mpath}.link", "a link name")
+            _checked_name(f"{mpath}.link", lname, "a link name")
         if lname is not None and lname not in links:
             raise DesignError(f"{mpath}.link", f"unknown link {lname!r}; defined: {', '.join(links) or 'none'}")
         modules.append(Module(joints[jname], links[lname] if lname is not None else None))
@@ -207,7 +197,7 @@ def parse_design(data: Mapping[str, Any]) -> Gripper:
         raise DesignError("fingers", "must be a non-empty array of tables ([[fingers]])")
     fingers = tuple(_finger(i, t, joints, links) for i, t in enumerate(fingers_t))
     actuation = _check_keys(data.get("actuation", {}), _ACTUATION_KEYS, "actuation")
-    mode = _name(actuation.get("mode", "differential"), "actuation.mode", "an actuation mode (differential or independent)")
+    mode = _checked_name("actuation.mode", actuation.get("mode", "differential"), "an actuation mode (differential or independent)")
     palm = _palm(data["palm"]) if "palm" in data else None
     return Gripper(fingers, data.get("gravity", (0.0, -9.81, 0.0)), mode, name, palm)
 
@@ -232,16 +222,7 @@ def read_design_tables(design: Union[str, Path]) -> tuple[dict, Path]:
     """The raw TOML tables of a design file (or a built-in example by name), and its path: the
     document that field paths (``materials.tpu_622.youngs_modulus``) address."""
     path = resolve_design_path(design)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as err:
-        raise DesignError("", f"{path} is not a text (UTF-8) file: {err.reason} at byte {err.start}") from None
-    except OSError as err:
-        raise DesignError("", f"cannot read {path}: {err.strerror or err}") from None
-    try:
-        return tomllib.loads(text), path
-    except tomllib.TOMLDecodeError as err:
-        raise DesignError("", f"{path} is not valid TOML: {err}") from None
+    return read_toml(path), path
 
 
 def load_design(design: Union[str, Path]) -> Gripper:

@@ -14,7 +14,7 @@ from typing import Any, Mapping, Optional, Union
 
 from ..errors import DesignError
 from ..model.scene import ContactSettings, Motor, Scene, SceneObject, check_clear
-from ._fields import check_keys, kind as _kind, require as _require, text as _text, within as _within
+from ._fields import check_keys, kind as _kind, read_text, require as _require, text as _text, within as _within
 from ._shapes import parse_shape
 from .design import load_design
 
@@ -112,10 +112,4 @@ def resolve_scene_path(scene: Union[str, Path]) -> Path:
 def load_scene(scene: Union[str, Path], check_start: bool = True) -> Scene:
     """Load and validate a scene file (or a built-in scene by name: ``paper_power_cylinder``, ``paper_pinch_cube``)."""
     path = resolve_scene_path(scene)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as err:
-        raise DesignError("", f"{path} is not a text (UTF-8) file: {err.reason} at byte {err.start}") from None
-    except OSError as err:
-        raise DesignError("", f"cannot read {path}: {err.strerror or err}") from None
-    return loads_scene(text, path.parent, str(path), check_start)
+    return loads_scene(read_text(path), path.parent, str(path), check_start)

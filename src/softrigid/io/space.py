@@ -45,14 +45,9 @@ from ..errors import DesignError
 from ..mechanics.chain import Chain
 from ..model import Gripper
 from ..model.scene import Scene
-from ._fields import check_keys, kind, require
+from ._fields import check_keys, kind, read_toml, require
 from .catalogue import load_catalogue
 from .variables import DesignDocument, Variable, parse_field
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = ["Space", "load_space", "parse_space", "resolve_space_path"]
 
@@ -258,15 +253,7 @@ def resolve_space_path(space: Union[str, Path]) -> Path:
 def load_space(space: Union[str, Path]) -> Space:
     """Read and check a space file (or a built-in space by name)."""
     path = resolve_space_path(space)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except UnicodeDecodeError as err:
-        raise DesignError("", f"{path} is not a text (UTF-8) file: {err.reason}") from None
-    except OSError as err:
-        raise DesignError("", f"cannot read {path}: {err.strerror or err}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise DesignError("", f"{path} is not valid TOML: {err}") from None
-    return parse_space(data, path.parent, str(path))
+    return parse_space(read_toml(path), path.parent, str(path))
 
 
 def _whole(t: Mapping, key: str, default: int) -> int:
