@@ -30,7 +30,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import sys
 from dataclasses import dataclass, field as dataclass_field
 from functools import cached_property
 from pathlib import Path
