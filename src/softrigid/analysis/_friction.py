@@ -7,7 +7,9 @@ the current configuration ``y = (q, u)`` (fingers' ``q``, free solids' displacem
 
     ``R(y + dy, lambda) ~ F(y) - K dy + N^T lambda_n + T^T lambda_t = 0``
 
-(``F`` (n,) the finger and solid forces without the contacts, N or N*m; ``K = -dR/dy`` (n, n)
+(``F`` (n,) the finger and solid forces without the contacts, N or N*m (the residual
+less the contact forces as the program's own rows apply them, so that a fixed point of the
+programs is a root of the residual, whose forces act at the witness points); ``K = -dR/dy`` (n, n)
 the tangent at the current multipliers; ``N`` (m, n) the gap rows, ``T`` (2m, n) the slip
 rows, from the evaluator of :class:`~.contact.ContactProblem`), and the contact subproblem
 is solved EXACTLY as the convex program of incremental friction at given friction bounds
@@ -58,7 +60,6 @@ class _Linear:
             return
         lam = x[base:base + 3 * m]
         self.G = a[:n, base:base + 3 * m].copy()
-        self.F = r[:n] - self.G @ lam
         self.R = r[:n].copy()
         self.K = -a[:n, :n]
         # the probe: every candidate closed and sticking, so that its rows are rho (g + c lambda_n) and rho s
@@ -75,6 +76,13 @@ class _Linear:
         srows = np.ravel(np.stack([rows + 1, rows + 2], axis=1))
         self.slips = (rp[srows] / rho).reshape(m, 2)
         self.T = ap[srows, :n] / rho
+        # F: the residual less the contact forces as the program applies them (through its
+        # own gap and slip rows, N^T lambda_n + T^T lambda_t), not as the residual does (G:
+        # the forces at the witness points, the slips at the tracked material points; they
+        # differ where a contact point has moved over a body). A deferred correction: at a
+        # fixed point of the programs, their stationarity is the residual's root.
+        lam3 = lam.reshape(m, 3)
+        self.F = self.R - self.N.T @ lam3[:, 0] - self.T.T @ lam3[:, 1:].ravel()
 
 
 def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Optional[Array] = None):
@@ -215,12 +223,15 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
         trial[base:base + 3 * m] = forces.ravel()
         new_bounds = mu * np.maximum(forces[:, 0], 0.0)
         # converged: a full, small step, the bounds at the normal forces, the nonlinear balance
-        change = float(np.max(np.abs(new_bounds - bounds))) if m else 0.0
-        if last_change is not None and change > 0.5 * last_change:
+        delta = new_bounds - bounds
+        change = float(np.max(np.abs(delta))) if m else 0.0
+        if last_change is not None and float(delta @ last_change) < 0.0:
             # the fixed point on the normal forces oscillates (the bounds swing between two
             # values): relax it (the fixed points are the same)
             relax = max(0.5 * relax, 0.125)
-        last_change = change
+        elif last_change is not None:  # a monotone approach: undo the relaxation
+            relax = min(2.0 * relax, 1.0)
+        last_change = delta
         x = trial
         bounds = bounds + relax * (new_bounds - bounds)
         # the program's stick / slip / open set, held fixed by Newton on the true (unsymmetric)

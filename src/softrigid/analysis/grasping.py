@@ -247,7 +247,7 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
     A load step gets at most ``budget`` residual evaluations; one above the upper bound of
     :func:`friction_capacity` at the last held state, along a direction in which the
     contact normals do no work (``work <= 1e-3``), is expected to fail and gets
-    ``certain_budget`` (an equilibrium found anyway is kept: the search only ever reports
+    ``certain_budget`` and no exact inner solve (an equilibrium found anyway is kept: the search only ever reports
     loads it has solved). The result says whether the failure just above the largest
     load held is certified by that bound (``certified``).
     """
@@ -286,8 +286,9 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
     start = released.solid_poses[target][:3, 3].copy()
     options = solver.problem.options
 
-    def budgeted(evaluations: int):
-        solver.problem.options = replace(options, solver=replace(options.solver, max_evaluations=int(evaluations)))
+    def budgeted(evaluations: int, exact: bool):
+        solver.problem.options = replace(options, exact=options.exact and exact,
+                                         solver=replace(options.solver, max_evaluations=int(evaluations)))
 
     n_obj = len(solver.problem.solids)
     obj = scene.objects[target]
@@ -315,7 +316,8 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
                 break
             trial = min(force + step, max_force)
             cap = capacity(last_ok)
-            budgeted(certain_budget if (cap is not None and trial > cap[1]) else budget)
+            beyond = cap is not None and trial > cap[1]  # expected to fail: no exact solve, a small budget
+            budgeted(certain_budget if beyond else budget, exact=not beyond)
             external = np.zeros((n_obj, 3))
             external[target] = trial * d
             res = solver.step(travel=travel, external=external) if hold == "position" else \
