@@ -46,7 +46,8 @@ PROBE = 1e6  # N: a normal force that closes every candidate's Alart-Curnier bra
 
 
 class _Linear:
-    """The linearisation at ``x``: F (n,), K (n, n), G (n, 3m), gaps (m,), N (m, n), slips (m, 2), T (2m, n)."""
+    """The linearisation at ``x``: F (n,), K (n, n), G (n, 3m), gaps (m,), N (m, n), slips (m, 2), T (2m, n);
+    under a displacement-controlled pull its direction e (n,) and the displacement still to go (m)."""
 
     def __init__(self, problem, x: Array):
         p = self.problem = problem
@@ -83,11 +84,20 @@ class _Linear:
         # fixed point of the programs, their stationarity is the residual's root.
         lam3 = lam.reshape(m, 3)
         self.F = self.R - self.N.T @ lam3[:, 0] - self.T.T @ lam3[:, 1:].ravel()
+        # a pull under displacement control: its generalized direction e (n,), its row's
+        # residual (m: the displacement still to go) and its force (N), taken out of F
+        self.e = self.pull_gap = None
+        if p.pull is not None:
+            pi = p.pull_index
+            self.e = a[:n, pi].copy()
+            self.pull_gap = float(r[pi])
+            self.F -= self.e * x[pi]
 
 
 def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Optional[Array] = None):
     """The SOCP at the linearisation (variables ``z = dy / scale`` (n,) and one ``t`` per
-    friction bound); returns (status, dy (n,), forces (m, 3)) or (status, None, None).
+    friction bound); returns (status, dy (n,), forces (m, 3), the pull's force (N) or None) or
+    (status, None, None, None).
 
     ``stick`` (m,) bool: contacts held without slip (``s_c + T_c dy = 0``, friction free) in
     place of their cones: the predictor of the normal forces where no bound is known yet."""
@@ -129,8 +139,12 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Option
         rows_b.append(lin.slips[c].copy())
     if held:
         cones.append(clarabel.ZeroConeT(2 * len(held)))
+    if lin.e is not None:  # the pull: e^T dy = the displacement still to go; its multiplier the force
+        rows_a.append(np.concatenate([lin.e * scale, np.zeros(nt)])[None])
+        rows_b.append(np.array([-lin.pull_gap]))
+        cones.append(clarabel.ZeroConeT(1))
     if not rows_a:
-        return "no contact", None, None
+        return "no contact", None, None, None
     A = np.vstack(rows_a)
     b = np.concatenate(rows_b)
     # the gap and slip rows in units of the largest gap-row coefficient: metres of order one
@@ -150,7 +164,7 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Option
     res = sol.solve()
     status = str(res.status)
     if "Solved" not in status:
-        return status, None, None
+        return status, None, None, None
     z = np.asarray(res.x)
     y = np.asarray(res.z) * unit / rs  # the constraint multipliers, back to N
     forces = np.zeros((m, 3))
@@ -159,7 +173,8 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Option
         forces[c, 1:] = y[m + 3 * k + 1:m + 3 * k + 3]
     for k, c in enumerate(held):
         forces[c, 1:] = y[m + 3 * nt + 2 * k:m + 3 * nt + 2 * k + 2]
-    return status, scale * z[:n], forces
+    pulled = -float(y[-1]) if lin.e is not None else None  # N: the balance has + e F_pull
+    return status, scale * z[:n], forces, pulled
 
 
 def _scales(problem, lin: _Linear) -> Array:
@@ -206,10 +221,10 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
         if it == 0 and mu > 0.0 and np.any(touching):
             # touching contacts without a normal force from the warm start (new candidates):
             # their bounds from the all-stick program (feasible: dy = 0 keeps the step's start)
-            _, _, held_forces = _program(lin, bounds, _scales(p, lin), mu, stick=touching)
+            _, _, held_forces, _ = _program(lin, bounds, _scales(p, lin), mu, stick=touching)
             if held_forces is not None:
                 bounds = np.where(touching, mu * np.maximum(held_forces[:, 0], 0.0), bounds)
-        status, dy, forces = _program(lin, bounds, _scales(p, lin), mu)
+        status, dy, forces, pulled = _program(lin, bounds, _scales(p, lin), mu)
         if dy is None:
             if "DualInfeasible" in status:
                 return False, start, ("no contact forces inside the friction cones balance the load at the "
@@ -221,6 +236,8 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
         trial = x.copy()
         trial[:n] += factor * dy
         trial[base:base + 3 * m] = forces.ravel()
+        if pulled is not None:
+            trial[p.pull_index] = pulled
         new_bounds = mu * np.maximum(forces[:, 0], 0.0)
         # converged: a full, small step, the bounds at the normal forces, the nonlinear balance
         delta = new_bounds - bounds
@@ -243,7 +260,8 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
         if factor == 1.0 and change <= 1e-9 * max(1.0, float(np.max(bounds, initial=0.0))):
             check = _Linear(p, x)
             outside = float(np.max(np.linalg.norm(forces[:, 1:], axis=1) - bounds, initial=0.0))
-            if check.ok and np.max(np.abs(check.R * scale_r)) <= tol and outside <= 1e-9 * max(
+            if check.ok and np.max(np.abs(check.R * scale_r)) <= tol and abs(check.pull_gap or 0.0) <= tol and \
+                    outside <= 1e-9 * max(
                     1.0, float(np.max(bounds, initial=0.0))) and (m == 0 or float(np.min(check.gaps)) >= -1e-6):
                 return True, _on_cones(x, base, m, mu), ""
     return False, start, message
@@ -272,7 +290,8 @@ def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Arr
             iterations: int = 8) -> Optional[Array]:
     """Newton on the step's equations with each contact's state fixed (``sets``): the
     fingers' and solids' balance (n rows); per contact, open ``lambda = 0``; closed ``g = 0``
-    and, sticking, ``s = 0`` or, slipping, ``lambda_t = mu lambda_n e`` with ``e = -s / |s|``.
+    and, sticking, ``s = 0`` or, slipping, ``lambda_t = mu lambda_n e`` with ``e = -s / |s|``;
+    a pull's displacement row and its force, under displacement control.
     Returns the solution if it converges (the balance under ``tol`` scaled, gaps and stick
     slips under 1e-10 m) and is consistent with the states (open: gap >= 0; closed:
     ``lambda_n >= 0``; stick: inside the cone to 1e-9; slip: a slip), else None."""
@@ -284,19 +303,23 @@ def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Arr
         if not lin.ok:
             return None
         lam = x[n:n + 3 * m].reshape(m, 3)
-        size = n + 3 * m
+        size = n + 3 * m + int(lin.e is not None)  # and a pull's force, under displacement control
         jac = np.zeros((size, size))
         res = np.zeros(size)
         res[:n] = lin.R
         jac[:n, :n] = -lin.K
-        jac[:n, n:] = lin.G
-        worst, pull = 0.0, 0.0  # the gap and slip rows' residual (m), the force rows' (N)
+        jac[:n, n:n + 3 * m] = lin.G
+        if lin.e is not None:
+            res[-1] = lin.pull_gap
+            jac[:n, -1] = lin.e
+            jac[-1, :n] = lin.e
+        worst, unbalanced = 0.0, 0.0  # the gap and slip rows' residual (m), the force rows' (N)
         for c in range(m):
             r0 = n + 3 * c
             if sets[c] == OPEN:
                 res[r0:r0 + 3] = lam[c]
                 jac[r0:r0 + 3, r0:r0 + 3] = np.eye(3)
-                pull = max(pull, float(np.max(np.abs(lam[c]))))
+                unbalanced = max(unbalanced, float(np.max(np.abs(lam[c]))))
                 continue
             res[r0] = lin.gaps[c]
             jac[r0, :n] = lin.N[c]
@@ -321,9 +344,11 @@ def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Arr
             jac[r0 + 1:r0 + 3, r0 + 1:r0 + 3] = np.eye(2)
             jac[r0 + 1:r0 + 3, r0] = -mu * e
             jac[r0 + 1:r0 + 3, :n] = -mu * lam[c, 0] * de @ t
-            pull = max(pull, float(np.max(np.abs(res[r0 + 1:r0 + 3]))))
+            unbalanced = max(unbalanced, float(np.max(np.abs(res[r0 + 1:r0 + 3]))))
         balanced = float(np.max(np.abs(lin.R * scale_r), initial=0.0)) <= tol
-        if balanced and worst <= 1e-10 and pull <= 1e-9 * max(1.0, float(np.max(np.abs(lam), initial=0.0))):
+        if lin.e is not None:
+            worst = max(worst, abs(lin.pull_gap))
+        if balanced and worst <= 1e-10 and unbalanced <= 1e-9 * max(1.0, float(np.max(np.abs(lam), initial=0.0))):
             return x if _consistent(lin, x, sets, mu, n, m) else None
         try:
             step = np.linalg.solve(jac, -res)
@@ -332,7 +357,9 @@ def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Arr
         if not np.all(np.isfinite(step)):
             return None
         x = x.copy()
-        x[:size] += step
+        x[:n + 3 * m] += step[:n + 3 * m]
+        if lin.e is not None:
+            x[p.pull_index] += step[-1]
         if _motion(p, x[:n] - x0[:n]) > 2e-3:
             return None
     return None

@@ -65,6 +65,8 @@ from .gripper import CompiledGripper
 Array = NDArray[np.float64]
 
 
+MAX_TURN = 0.5  # rad: the largest rotation of a free solid within one step
+
 # ============================================================================ inputs
 @dataclass(frozen=True, eq=False)
 class Solid:
@@ -96,6 +98,8 @@ class ContactOptions:
         solver: the driver's settings.
         exact: where the semismooth Newton fails a step under tension control, solve it
             by the exact inner contact solve of :mod:`._friction`.
+        exact_first: try the exact inner solve before the semismooth Newton (where the
+            last steps needed it: a path along which Newton cycles on the stick/slip kink).
     """
 
     friction: float = 0.5
@@ -107,6 +111,7 @@ class ContactOptions:
                                           min_load_step=1.0 / 64, max_evaluations=1500, backend="compiled",
                                           line_search_memory=5)
     exact: bool = True
+    exact_first: bool = False
 
 
 # ============================================================================ bodies
@@ -301,6 +306,9 @@ class ContactProblem:
         self.candidates: list[_Candidate] = []
         self._radii: dict = {}
         self.position = False  # motor control: False tension, True position (sum of travels held)
+        # a pull under displacement control: (solid index, unit direction (3,), the step's
+        # displacement of its centre of mass along it, m); its force (N) is an unknown
+        self.pull: Optional[tuple[int, Array, float]] = None
         self.travel = 0.0
         self.travel_from = 0.0
         self.rest_lengths = np.array([float(tendon_length(c, forward(c, c.rest_q))) for c in self.chains])
@@ -316,6 +324,16 @@ class ContactProblem:
     # ------------------------------------------------------------------ unknowns
     @property
     def size(self) -> int:
+        return self.n_q + self.n_u + 3 * len(self.candidates) + int(self.position) + int(self.pull is not None)
+
+    @property
+    def tension_index(self) -> int:
+        """Index in ``x`` of the one tendon tension (N), an unknown under position control."""
+        return self.n_q + self.n_u + 3 * len(self.candidates)
+
+    @property
+    def pull_index(self) -> int:
+        """Index in ``x`` of the pull's force (N), an unknown under displacement control."""
         return self.n_q + self.n_u + 3 * len(self.candidates) + int(self.position)
 
     def split(self, x: Array):
@@ -559,8 +577,13 @@ class ContactProblem:
     def _evaluate(self, x, lam, r, a):
         o = self.options
         qs, u, mult = self.split(x)
-        if self.position:  # the differential: one tension in every tendon, the unknown x[-1]
-            tension = np.full(len(self.chains), x[-1])
+        if self.n_u and float(np.max(np.abs(u[:, 3]))) > MAX_TURN:
+            # a solid spun in one step (a cylinder or sphere about its axis costs no energy but
+            # friction's): not a quasi-static path; the driver shortens the step
+            raise FloatingPointError(f"a solid turned by more than {MAX_TURN:g} rad in one step")
+        ti = self.tension_index
+        if self.position:  # the differential: one tension in every tendon, an unknown
+            tension = np.full(len(self.chains), x[ti])
         else:
             tension = self.tension_from + lam * (self.tensions - self.tension_from)
         external = self.external_from + lam * (self.external - self.external_from)
@@ -674,11 +697,11 @@ class ContactProblem:
             if self.position:  # d r_f / d T = -dl_f/dq; the travel row: sum of l_rest - l(q)
                 unit = _finger_forces(chain, qs[f], 1.0, np.zeros(3), [], o.solver.backend)[0] - \
                     _finger_forces(chain, qs[f], 0.0, np.zeros(3), [], o.solver.backend)[0]
-                a[s, -1] += unit
-                a[-1, s] += unit
-                r[-1] += self.rest_lengths[f] - float(tendon_length(chain, states[f]))
+                a[s, ti] += unit
+                a[ti, s] += unit
+                r[ti] += self.rest_lengths[f] - float(tendon_length(chain, states[f]))
         if self.position:
-            r[-1] -= self.travel_from + lam * (self.travel - self.travel_from)
+            r[ti] -= self.travel_from + lam * (self.travel - self.travel_from)
         # free solids: weight and external load at the centre of mass
         for k, i in enumerate(self.free):
             s = self.solids[i]
@@ -687,6 +710,18 @@ class ContactProblem:
             com = g[:3, :3] @ s.center_of_mass + g[:3, 3]
             load = s.mass * self.gravity + external[i]
             arm = com - g[:3, 3]
+            if self.pull is not None and self.pull[0] == i:
+                # displacement control: the pull's force x[pi] along d at the centre of mass
+                # (its generalized direction e = [d; axis . (arm x d)]), and the row that
+                # moves the centre of mass along d by the step's displacement
+                pi, d = self.pull_index, self.pull[1]
+                load = load + x[pi] * d
+                start = self.start_poses[i]
+                moved = com - (start[:3, :3] @ s.center_of_mass + start[:3, 3])
+                e = np.concatenate([d, [self.axis @ _cross(arm, d)]])
+                a[cols, pi] += e
+                a[pi, cols] += e
+                r[pi] = d @ moved - lam * self.pull[2]
             r[cols.start:cols.start + 3] += load
             r[cols.start + 3] += self.axis @ _cross(arm, load)
             r[cols.start + 3] += self.external_moment_from[i] + lam * (self.external_moment[i] - self.external_moment_from[i])
@@ -798,6 +833,8 @@ class ContactProblem:
         parts.append(np.full(3 * len(self.candidates), 1.0 / self.options.rho))
         if self.position:
             parts.append([1.0])  # the travel, m
+        if self.pull is not None:
+            parts.append([1.0])  # the pull's displacement, m
         return np.concatenate(parts)
 
 
@@ -1074,6 +1111,8 @@ class StepResult:
     contacts: tuple[ContactRecord, ...]
     solid_poses: tuple[Array, ...]
     max_penetration: float
+    pull_force: float = 0.0  # N: the force of a displacement-controlled pull (ContactSolver.step's ``pull``)
+    solved_by: str = "newton"  # "newton" (the semismooth Newton) or "exact" (the exact inner solve)
 
 
 class ContactSolver:
@@ -1098,6 +1137,7 @@ class ContactSolver:
         self._detected = None  # (state signature, candidates) found at the end of the last step
         self._load = np.zeros(0)  # the load parameters of the current state (_load_vector)
         self._increment = None  # the last step's (load, q, multiplier) increments: the predictor's secant
+        self.pull_force = 0.0  # N: the last pull's force (the next pull's warm start)
 
     def hold(self, held: bool, names: Optional[Sequence[str]] = None) -> None:
         """Hold the named solids in place (``held=True``, as a hand placing an object for
@@ -1113,6 +1153,7 @@ class ContactSolver:
         balance at the current state) is ramped to zero over one step, so that each finds
         its equilibrium in the grasp continuously."""
         p = self.problem
+        p.pull = None
         x = self._x(p.candidates)
         self.hold(False, names)
         x = np.concatenate([x[:p.n_q], np.zeros(p.n_u), x[p.n_q:]])
@@ -1142,6 +1183,8 @@ class ContactSolver:
         p = self.problem
         lam = [self.multipliers.get(_key(c), np.zeros(3)) for c in candidates]
         tail = [np.array([float(np.max(self.finger_tensions))])] if p.position else []
+        if p.pull is not None:
+            tail.append(np.array([self.pull_force]))
         return np.concatenate(self.q + [np.zeros(p.n_u)] + [np.asarray(l) for l in lam] + tail)
 
     @property
@@ -1152,7 +1195,8 @@ class ContactSolver:
         return float(np.sum(p.rest_lengths - [float(tendon_length(c, forward(c, q))) for c, q in zip(p.chains, self.q)]))
 
     def step(self, tensions: Optional[Array] = None, external: Optional[Array] = None,
-             travel: Optional[float] = None, external_moment: Optional[Array] = None) -> StepResult:
+             travel: Optional[float] = None, external_moment: Optional[Array] = None,
+             pull: Optional[tuple[int, Sequence[float], float]] = None) -> StepResult:
         """Go from the current state to new motor and load values; returns the new state
         (also kept as the start of the next step).
 
@@ -1161,10 +1205,25 @@ class ContactSolver:
         closing). Position control: ``travel`` (m), the sum of the tendon travels that the
         motor holds; the fingers share it by equilibrium under one tension, solved for.
         ``external`` (O, 3) N: forces on the solids at their centres of mass.
+        ``pull``: ``(solid, direction, displacement)``: a force along the unit ``direction``
+        (3,) at the centre of mass of the free solid of index ``solid``, under displacement
+        control: the step moves that centre of mass by ``displacement`` (m) along the
+        direction, and the force is solved for (``StepResult.pull_force``, N; added to
+        ``external``). A pull goes through the largest force a grasp holds, where a
+        rising force has no equilibrium beyond.
         """
         p, o = self.problem, self.problem.options
         if (tensions is None) == (travel is None):
             raise DesignError("motor", "give either the tensions (tension control) or the travel (position control)")
+        if pull is not None:
+            index, direction, displacement = pull
+            d = np.asarray(direction, dtype=float)
+            if index not in p.free:
+                raise DesignError("pull", f"solid {index} is not a free solid")
+            if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0 or not np.isfinite(displacement):
+                raise DesignError("pull", "needs a finite direction (3,), not zero, and a finite displacement (m)")
+            pull = (int(index), d / np.linalg.norm(d), float(displacement))
+        p.pull = pull
         p.tension_from, p.external_from = self.finger_tensions.copy(), p.external.copy()
         p.position = travel is not None
         if p.position:
@@ -1179,33 +1238,42 @@ class ContactSolver:
         margin = o.margin
         message = ""
         ok = False
+        solved_by = "newton"
         x = None
         load = self._load_vector()
         what = (f"travel {1e3 * p.travel:.4g} mm" if p.position else f"tension {float(np.max(p.tensions)):.4g} N")
         for round_ in range(o.max_rounds):
             p.candidates = []
+            solved_by = "newton"
             if round_ == 0 and self._detected is not None and self._detected[0] == self._signature():
                 p.candidates = self._detected[1]  # found at the end of the last step, at this state
             else:
                 p.candidates = p.detect(np.concatenate(self.q + [np.zeros(p.n_u)]), margin)
             self._detected = None
             start = self._x(p.candidates)
-            guess = self._predicted(start, load)
-            for x in ([start] if guess is None else [guess, start.copy()]):  # the prediction, else the last state
-                lam, its, steps, status, cause, r, a = driver.drive_batch(
-                    driver.drive, p.evaluate, gauss_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
-                ok = bool(status[0] == driver.STATUS_CONVERGED)
-                if ok:
-                    break
+            exact = o.exact and not p.position  # the exact inner solve (issue 9)
+            ok, why = False, ""
+            if exact and o.exact_first:
+                ok, x, why = _friction.solve(p, start)
+                solved_by = "exact" if ok else solved_by
+            if not ok:
+                guess = self._predicted(start, load)
+                for x in ([start] if guess is None else [guess, start.copy()]):  # the prediction, else the last state
+                    lam, its, steps, status, cause, r, a = driver.drive_batch(
+                        driver.drive, p.evaluate, gauss_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
+                    ok = bool(status[0] == driver.STATUS_CONVERGED)
+                    if ok:
+                        break
             if not ok:
                 message = driver.status_message(status, cause, lam, o.solver.settings, what)
-                if o.exact and not p.position:  # the exact inner solve (issue 9)
+                if exact and not o.exact_first:
                     ok, x, why = _friction.solve(p, start)
-                    message = "" if ok else f"{message}; the exact contact solve: {why}"
+                    solved_by = "exact" if ok else solved_by
+                message = "" if ok else (f"{message}; the exact contact solve: {why}" if exact else message)
             if not ok:
                 break
-            if p.position and x[-1] < 0.0:
-                ok, message = False, f"the tendons would go slack (tension {x[-1]:.4g} N) at {what}"
+            if p.position and x[p.tension_index] < 0.0:
+                ok, message = False, f"the tendons would go slack (tension {x[p.tension_index]:.4g} N) at {what}"
                 break
             # the bodies at the solution: overlaps the candidates missed, and the next step's candidates
             found = p.detect(x, o.margin)
@@ -1222,12 +1290,15 @@ class ContactSolver:
             if p.position:
                 p.travel = p.travel_from
             p.candidates = []
-            last = np.concatenate(self.q + [np.zeros(p.n_u)] + ([self.finger_tensions[:1]] if p.position else []))
+            last = np.concatenate(self.q + [np.zeros(p.n_u)] + ([self.finger_tensions[:1]] if p.position else []) +
+                                  ([np.array([self.pull_force])] if p.pull is not None else []))
             return self._result(last, False, message, record=False)
         if p.position:
-            p.tensions = np.full(len(p.chains), x[-1])
+            p.tensions = np.full(len(p.chains), x[p.tension_index])
+        if p.pull is not None:
+            self.pull_force = float(x[p.pull_index])
         before_q, before_m = [q.copy() for q in self.q], dict(self.multipliers)
-        result = self._result(x, True, "", record=True)
+        result = replace(self._result(x, True, "", record=True), solved_by=solved_by)
         self._detected = (self._signature(), after[1])
         self._increment = None if self._load.shape != load.shape else (
             load - self._load, [q1 - q0 for q1, q0 in zip(self.q, before_q)],
@@ -1240,7 +1311,8 @@ class ContactSolver:
         loads on the solids (forces (O, 3) N, moments (O,) N*m)."""
         p = self.problem
         motor = np.array([p.travel]) if p.position else p.tensions
-        return np.concatenate([motor, np.ravel(p.external), np.ravel(p.external_moment), [float(p.position)]])
+        pulled = [0.0, 0.0] if p.pull is None else [p.pull[2], 1.0]  # a pull's displacement: no predictor
+        return np.concatenate([motor, np.ravel(p.external), np.ravel(p.external_moment), [float(p.position)], pulled])
 
     def _predicted(self, start: Array, load: Array) -> Optional[Array]:
         """A secant predictor of the step's solution along a closing: the last step's
@@ -1330,4 +1402,4 @@ class ContactSolver:
         tips = np.array([s.pose(c.tip_frame)[:3, 3] for c, s in zip(p.chains, states)])
         return StepResult(float(np.max(p.tensions)) if len(p.tensions) else 0.0, converged, message, p.tensions.copy(),
                           travel, tuple(q.copy() for q in qs), tips, tuple(contacts), tuple(g.copy() for g in poses),
-                          float(-worst))
+                          float(-worst), float(x[p.pull_index]) if p.pull is not None else 0.0)

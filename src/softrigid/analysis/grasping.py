@@ -153,11 +153,14 @@ class Resistance:
     failed_at: Optional[float] = None
     capacity: Optional[tuple[float, float]] = None
     certified: bool = False
+    control: str = "force"
+    peak_displacement: Optional[float] = None
 
     def as_dict(self) -> dict:
-        return {"direction": [float(v) for v in self.direction], "hold": self.hold, "max_force": float(self.max_force),
-                "failure": self.failure, "certified": bool(self.certified),
+        return {"direction": [float(v) for v in self.direction], "hold": self.hold, "control": self.control,
+                "max_force": float(self.max_force), "failure": self.failure, "certified": bool(self.certified),
                 "failed_at": None if self.failed_at is None else float(self.failed_at),
+                "peak_displacement": None if self.peak_displacement is None else float(self.peak_displacement),
                 "capacity": None if self.capacity is None else [float(v) for v in self.capacity],
                 "message": self.message, "history": list(self.history)}
 
@@ -235,26 +238,48 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
            friction: Optional[float] = None, force_step: float = 1.0, resolution: float = 0.05,
            relative: float = 0.01,
            max_force: float = 500.0, max_steps: int = 400, closing: Optional[tuple[ContactSolver, Grasp]] = None,
-           budget: int = 100, certain_budget: int = 30) -> Resistance:
-    """Close on the scene, hold the motor, raise a force on the object along ``direction``.
+           budget: int = 100, certain_budget: int = 30, control: str = "displacement",
+           displacement_step: float = 2e-4, max_displacement: float = 0.03) -> Resistance:
+    """Close on the scene, hold the motor, pull the object along ``direction`` until the grasp fails.
 
     ``hold``: ``"torque"`` (the motor keeps its tension) or ``"position"`` (it keeps the
-    sum of the travels: a non-backdrivable drive). The force rises by ``force_step`` N,
-    the step doubled after each load held and halved after each one not held, until it
-    is below ``resolution`` N or ``relative`` of the force held: the largest force held
-    is then known to within that step. At most ``max_steps`` solves and ``max_force`` N.
+    sum of the travels: a non-backdrivable drive).
 
-    A load step gets at most ``budget`` residual evaluations; one above the upper bound of
+    ``control="displacement"`` (the default, as a pull test on a testing machine): the
+    object's centre of mass is moved along ``direction`` in steps (``displacement_step``
+    m to start with, doubled after a step that Newton solves in few evaluations, halved
+    after one without equilibrium, down to 1e-3 of it) and the force along the direction
+    that holds it there is solved for at each step (:meth:`ContactSolver.step`'s
+    ``pull``). The path goes through the largest force, where a rising force has no
+    equilibrium beyond: ``max_force`` is the largest force on the path and
+    ``peak_displacement`` (m) where it was. The pull stops when the force has fallen to
+    half its largest value, when no finger touches the object any more, when every
+    contact on the object slips and the force has not grown by ``relative`` over the
+    last three steps (a sliding plateau), at ``max_displacement`` m, or when a step finds
+    no equilibrium at the smallest step. ``certified``: the path went past its largest
+    force (it fell by more than ``resolution`` N and ``relative`` of it after it) or
+    reached a sliding plateau: the answer is the grasp's limit, not a stalled solve.
+
+    ``control="force"``: the force rises by ``force_step`` N, doubled after each load
+    held and halved after each one not held, until the step is below ``resolution`` N or
+    ``relative`` of the force held: the largest force held is then known to within that
+    step. At most ``max_steps`` solves and ``max_force`` N. A load step gets at most
+    ``budget`` residual evaluations; one above the upper bound of
     :func:`friction_capacity` at the last held state, along a direction in which the
     contact normals do no work (``work <= 1e-3``), is expected to fail and gets
-    ``certain_budget`` and no exact inner solve (an equilibrium found anyway is kept: the search only ever reports
-    loads it has solved). The result says whether the failure just above the largest
-    load held is certified by that bound (``certified``).
+    ``certain_budget`` and no exact inner solve (an equilibrium found anyway is kept: the
+    search only ever reports loads it has solved). ``certified``: the failure just above
+    the largest load held is certified by that bound.
     """
     if not (isinstance(budget, (int, np.integer)) and budget >= 1):
         raise DesignError("budget", f"must be a positive number of evaluations, got {budget!r}")
     if not (isinstance(certain_budget, (int, np.integer)) and certain_budget >= 1):
         raise DesignError("certain_budget", f"must be a positive number of evaluations, got {certain_budget!r}")
+    if control not in ("displacement", "force"):
+        raise DesignError("control", f"must be displacement or force, got {control!r}")
+    for name, value in (("displacement_step", displacement_step), ("max_displacement", max_displacement)):
+        if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+            raise DesignError(name, f"must be a positive length in m, got {value!r}")
     d = np.asarray(direction, dtype=float)
     if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
         raise DesignError("direction", "must be three finite numbers, not all zero")
@@ -276,13 +301,129 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
     solver, grasp = closing or close_on(scene, friction=friction)
     if not grasp.steps or not grasp.steps[-1].converged:
         last = grasp.steps[-1].message if grasp.steps else "no step"
-        return Resistance(d, hold, 0.0, "loss of equilibrium", f"the closing failed: {last}", ())
-    travel = solver.travel
-    tensions = solver.finger_tensions.copy()
+        return Resistance(d, hold, 0.0, "loss of equilibrium", f"the closing failed: {last}", (), control=control)
     released = solver.release([o.name for o in scene.objects if not o.fixed])
     if not released.converged:
         return Resistance(d, hold, 0.0, "loss of equilibrium", f"the released object finds no equilibrium: "
-                          f"{released.message}", ())
+                          f"{released.message}", (), control=control)
+    search = _pull_search if control == "displacement" else _force_search
+    options = solver.problem.options
+    try:
+        return search(scene, solver, released, d, hold, target, locals())
+    finally:
+        solver.problem.options = options
+
+
+def _capacity(scene: Scene, solver: ContactSolver, target: int, d: Array):
+    """:func:`friction_capacity` at a held state (once per state); None unless friction
+    alone holds along ``d`` (the contact normals do no work along it)."""
+    obj = scene.objects[target]
+    weight = float(obj.mass or 0.0) * solver.problem.gravity
+    name = scene.objects[target].name
+    mu = solver.problem.options.friction
+    cache: dict = {}
+
+    def capacity(state: StepResult):
+        key = id(state)
+        if key not in cache:
+            pose = state.solid_poses[target]
+            center = pose[:3, :3] @ np.asarray(obj.center_of_mass, dtype=float) + pose[:3, 3]
+            cap = friction_capacity(state.contacts, name, pose, d, solver.problem.axis, weight, center, mu)
+            cache[key] = (state, cap if cap is not None and cap[2] <= 1e-3 else None)
+        return cache[key][1]
+
+    return capacity
+
+
+def _record(force: float, state: StepResult, target: int, start: Array) -> dict:
+    return {"force": float(force), "object_displacement": [float(v) for v in state.solid_poses[target][:3, 3] - start],
+            "contacts": [c.as_dict() for c in state.contacts]}
+
+
+def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: Array, hold: str, target: int,
+                 args: dict) -> Resistance:
+    """:func:`resist` under displacement control."""
+    name = scene.objects[target].name
+    fingers = {f.name for f in scene.gripper.fingers}
+    start = released.solid_poses[target][:3, 3].copy()
+    travel, tensions = solver.travel, solver.finger_tensions.copy()
+    options = solver.problem.options
+    budget = int(args["budget"])
+    base = replace(options, solver=replace(options.solver, max_evaluations=budget))
+    solver.problem.options = base
+    step, smallest = float(args["displacement_step"]), 1e-3 * float(args["displacement_step"])
+    largest = 8.0 * float(args["displacement_step"])
+    resolution, relative = float(args["resolution"]), float(args["relative"])
+    moved, peak, peak_state, peak_at = 0.0, -np.inf, released, 0.0
+    capacity = _capacity(scene, solver, target, d)
+    history: list[dict] = []
+    forces: list[float] = []
+    stop, message, certified = "", "", False
+    for _ in range(int(args["max_steps"])):
+        if moved >= args["max_displacement"] * (1 - 1e-12):
+            stop = f"the pull reached its largest displacement, {1e3 * args['max_displacement']:.4g} mm"
+            break
+        h = min(step, float(args["max_displacement"]) - moved)
+        before = solver.problem.evaluations
+        pull = (target, d, h)
+        res = solver.step(travel=travel, pull=pull) if hold == "position" else solver.step(tensions=tensions, pull=pull)
+        if not res.converged:
+            step *= 0.5
+            if step < smallest or certified:  # past the largest force, the rest of the path is not needed
+                stop = f"no equilibrium {1e3 * h:.3g} mm further along the pull: {res.message}"
+                break
+            continue
+        # a path on which Newton needed the exact inner solve goes on with it first
+        solver.problem.options = replace(base, exact_first=res.solved_by == "exact")
+        moved += h
+        force = float(res.pull_force)
+        forces.append(force)
+        history.append(_record(force, res, target, start))
+        if force > peak:
+            peak, peak_state, peak_at = force, res, moved
+        if solver.problem.evaluations - before <= 20:
+            step = min(2.0 * step, largest)
+        touching = [c for c in res.contacts if c.object == name and c.finger in fingers]
+        if not touching:
+            stop, certified = "no finger touches the object any more", True
+            break
+        if peak > 0 and force < peak - max(resolution, relative * peak):
+            certified = True  # past the largest force
+        if certified and force <= 0.5 * peak:
+            stop = "the force fell to half its largest value"
+            break
+        on_object = [c for c in res.contacts if c.object == name or (c.body == name and not c.finger)]
+        if len(forces) >= 4 and all(c.state == "slip" for c in on_object) and \
+                forces[-1] - forces[-4] <= relative * max(abs(peak), 1e-12):
+            cap = capacity(res)  # where the normals do no work along d: friction's bound at these normal forces
+            if cap is not None and force >= cap[0] * (1 - relative):
+                stop, certified = ("every contact on the object slips, the force no longer grows and it is what "
+                                   f"friction holds at the normal forces ({cap[0]:.4g} ... {cap[1]:.4g} N)"), True
+                break
+        if force >= args["max_force"]:
+            stop = f"the force reached {args['max_force']:.4g} N"
+            break
+    else:
+        stop = f"{args['max_steps']} steps"
+    if not history:
+        return Resistance(d, hold, 0.0, "loss of equilibrium", f"the pull found no equilibrium: {stop}", (),
+                          control="displacement")
+    capacity = capacity(peak_state)
+    failure = "none" if peak >= args["max_force"] else _failure(peak_state, name, scene, start, target)
+    if stop == "no finger touches the object any more" and failure != "slip":
+        failure = "ejected"
+    message = (f"the largest force, {peak:.4g} N, {1e3 * peak_at:.4g} mm along the pull; the pull stopped: {stop}" +
+               ("" if certified else " (not certified: the path did not go past its largest force)"))
+    return Resistance(d, hold, float(max(peak, 0.0)), failure, message, tuple(history), None,
+                      None if capacity is None else (capacity[0], capacity[1]), bool(certified), "displacement",
+                      float(peak_at))
+
+
+def _force_search(scene: Scene, solver: ContactSolver, released: StepResult, d: Array, hold: str, target: int,
+                  args: dict) -> Resistance:
+    """:func:`resist` under force control."""
+    names = [o.name for o in scene.objects]
+    travel, tensions = solver.travel, solver.finger_tensions.copy()
     start = released.solid_poses[target][:3, 3].copy()
     options = solver.problem.options
 
@@ -291,48 +432,30 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
                                          solver=replace(options.solver, max_evaluations=int(evaluations)))
 
     n_obj = len(solver.problem.solids)
-    obj = scene.objects[target]
-    weight = float(obj.mass or 0.0) * solver.problem.gravity
-    mu = solver.problem.options.friction
-    capacities: dict = {}
-
-    def capacity(state: StepResult):
-        """friction_capacity at a held state (once per state); None unless friction alone holds along d."""
-        key = id(state)
-        if key not in capacities:
-            pose = state.solid_poses[target]
-            center = pose[:3, :3] @ np.asarray(obj.center_of_mass, dtype=float) + pose[:3, 3]
-            cap = friction_capacity(state.contacts, names[target], pose, d, solver.problem.axis, weight, center, mu)
-            capacities[key] = cap if cap is not None and cap[2] <= 1e-3 else None
-        return capacities[key]
-
+    capacity = _capacity(scene, solver, target, d)
+    resolution, relative, max_force = float(args["resolution"]), float(args["relative"]), float(args["max_force"])
     history: list[dict] = []
-    force, step, last_ok = 0.0, float(force_step), released
-    failed: dict = {}  # trial load -> (message, the held state it started from)
+    force, step, last_ok = 0.0, float(args["force_step"]), released
+    failed: dict = {}  # trial load -> the solve's message
     message = ""
-    try:
-        for _ in range(max_steps):
-            if force >= max_force or step < max(resolution, relative * force):
-                break
-            trial = min(force + step, max_force)
-            cap = capacity(last_ok)
-            beyond = cap is not None and trial > cap[1]  # expected to fail: no exact solve, a small budget
-            budgeted(certain_budget if beyond else budget, exact=not beyond)
-            external = np.zeros((n_obj, 3))
-            external[target] = trial * d
-            res = solver.step(travel=travel, external=external) if hold == "position" else \
-                solver.step(tensions=tensions, external=external)
-            if res.converged:
-                force, last_ok = trial, res
-                step *= 2.0  # the force grows geometrically until the grasp fails, then bisects
-                history.append({"force": trial,
-                                "object_displacement": [float(v) for v in res.solid_poses[target][:3, 3] - start],
-                                "contacts": [c.as_dict() for c in res.contacts]})
-            else:
-                failed[trial] = res.message
-                step *= 0.5
-    finally:
-        solver.problem.options = options
+    for _ in range(int(args["max_steps"])):
+        if force >= max_force or step < max(resolution, relative * force):
+            break
+        trial = min(force + step, max_force)
+        cap = capacity(last_ok)
+        beyond = cap is not None and trial > cap[1]  # expected to fail: no exact solve, a small budget
+        budgeted(args["certain_budget"] if beyond else args["budget"], exact=not beyond)
+        external = np.zeros((n_obj, 3))
+        external[target] = trial * d
+        res = solver.step(travel=travel, external=external) if hold == "position" else \
+            solver.step(tensions=tensions, external=external)
+        if res.converged:
+            force, last_ok = trial, res
+            step *= 2.0  # the force grows geometrically until the grasp fails, then bisects
+            history.append(_record(trial, res, target, start))
+        else:
+            failed[trial] = res.message
+            step *= 0.5
     above = [t for t in failed if t > force]
     failed_at = min(above) if above else None
     cap = capacity(last_ok)
@@ -344,7 +467,7 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
             f"{failed_at:.4g} N: not certified (no bound excludes an equilibrium there); the solve: {message}"
     failure = "none" if force >= max_force else _failure(last_ok, names[target], scene, start, target)
     return Resistance(d, hold, force, failure, message, tuple(history), failed_at,
-                      None if cap is None else (cap[0], cap[1]), bool(certified))
+                      None if cap is None else (cap[0], cap[1]), bool(certified), "force")
 
 
 def _failure(last: StepResult, target: str, scene: Scene, start: Array, index: int) -> str:
