@@ -52,6 +52,33 @@ def test_residual_and_tangent_match_the_reference(name):
     assert np.allclose(a, ref.tangent, rtol=0, atol=1e-12 * np.abs(ref.tangent).max())
 
 
+def _polynomial_chain():
+    from dataclasses import replace
+
+    finger = soft_finger()
+    modules = tuple(replace(m, joint=replace(m.joint, strain_model="polynomial", order=2, substeps=3))
+                    for m in finger.modules)
+    return Chain.from_finger(replace(finger, modules=modules))
+
+
+@pytest.mark.parametrize("name", [*CHAINS, "polynomial"])
+def test_compiled_forward_equals_the_reference(name):
+    """compiled.forward (one q) gives kinematics.forward's state, to rounding."""
+    from softrigid.mechanics import compiled, kinematics
+
+    chain = _polynomial_chain() if name == "polynomial" else CHAINS[name]()
+    for seed, scale in enumerate([0.0, 1e-7, 20.0, 40.0]):
+        q = random_q(chain, scale, seed=seed)
+        ref, fast = kinematics.forward(chain, q), compiled.forward(chain, q)
+        assert np.array_equal(fast.q, ref.q) and np.array_equal(fast.q_elements, ref.q_elements)
+        for field in ("twists", "element_bases", "element_tips", "columns"):
+            want, got = getattr(ref, field), getattr(fast, field)
+            assert got.shape == want.shape
+            assert np.allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max()), field
+    with pytest.raises(ValueError, match="finite"):
+        compiled.forward(chain, np.full(chain.dof, np.nan))
+
+
 def test_compiled_and_numpy_solves_agree_on_a_batch():
     chain = Chain.from_finger(soft_finger())
     moduli = np.random.default_rng(1).uniform(1.5e6, 7e6, size=(40, 3))

@@ -56,7 +56,8 @@ from ..geometry._points import point_gap, primitive, separation
 from ..mechanics import driver
 from ..se3 import lie
 from ..mechanics.chain import Chain, Frame
-from ..mechanics.kinematics import KinematicState, forward
+from ..mechanics.compiled import forward
+from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _evaluator, _scale, tendon_length
 from . import _friction
 from ._kernels import POINT_RADIUS, gauss_solve, polish_line
@@ -340,8 +341,8 @@ class ContactProblem:
 
     # ------------------------------------------------------------------ geometry
     def kinematics(self, finger: int, q: Array) -> KinematicState:
-        """``forward(chain, q)`` of a finger, the last one kept: a step's last evaluation,
-        its end-of-step detection and its result are at the same ``q``."""
+        """``forward(chain, q)`` of a finger (the compiled one), the last one kept: a step's
+        last evaluation, its end-of-step detection and its result are at the same ``q``."""
         key = q.tobytes()
         last = self._kinematics.get(finger)
         if last is None or last[0] != key:

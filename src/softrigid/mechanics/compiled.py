@@ -14,7 +14,8 @@ from numba import njit, prange
 
 from ..se3 import _series
 from . import driver as _driver
-from .chain import ChainLayout
+from .chain import Chain, ChainLayout
+from .kinematics import KinematicState, _check_q
 from ..se3.lie import SERIES_SWITCH
 from ..se3.rod import ROD_SERIES_SWITCH
 
@@ -430,6 +431,22 @@ def _forward_into(d, q, xis, bases, tips, cols, fh, sv):
             for i in range(6):
                 cols[i, s0 + m] = tmp[i]
         _mul44(tips[e], d_after[e], current)
+
+
+def forward(chain: Chain, q) -> KinematicState:
+    """:func:`softrigid.mechanics.kinematics.forward` of one ``q`` (n,), by :func:`_forward_into`:
+    the same state (to rounding, ~1e-16 of the poses; ``tests/test_compiled.py``) in ~15 us
+    instead of ~1.5 ms, for callers that evaluate one configuration at a time (the contact
+    solver, per finger per evaluation)."""
+    q = _check_q(chain, q)
+    if q.ndim != 1:
+        raise ValueError(f"the compiled forward takes one q of shape ({chain.dof},), got {q.shape}")
+    qe = np.ascontiguousarray(chain.to_elements(q))
+    n_el = chain.n_elements
+    twists, bases, tips = np.empty((n_el, 6)), np.empty((n_el, 4, 4)), np.empty((n_el, 4, 4))
+    columns = np.empty((6, chain.n_element_dof))
+    _forward_into(chain.layout, qe, twists, bases, tips, columns, np.empty((n_el, 8)), np.empty(400))
+    return KinematicState(chain, q, qe, twists, bases, tips, columns)
 
 
 @njit(cache=True)
