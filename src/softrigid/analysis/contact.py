@@ -44,7 +44,9 @@ plane's normal): point contacts in one plane cannot hold the two tilts, which ar
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Optional, Sequence
 
 import numpy as np
@@ -54,9 +56,8 @@ from ..errors import DesignError
 from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Proximity, Shape, Sphere, bounding_radius, distance
 from ..geometry._points import point_gap, primitive, separation
 from ..mechanics import driver
-from ..se3 import lie
 from ..mechanics.chain import Chain, Frame
-from ..mechanics.compiled import forward
+from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _evaluator, _scale, tendon_length
 from . import _friction
@@ -124,6 +125,11 @@ class _Body:
     size: Optional[Array] = None  # link box size
     first: bool = False  # the finger's first joint: touches the palm at its root by design
 
+    @cached_property
+    def box(self) -> Box:
+        """A link's box (``size``), made once."""
+        return Box(tuple(self.size))
+
 
 def _finger_bodies(chains: Sequence[Chain]) -> list[_Body]:
     out = []
@@ -158,17 +164,17 @@ def _body_geometry(body: _Body, chain: Optional[Chain], state: Optional[Kinemati
     if body.kind == "link":
         pose = state.pose(chain.link_frames[body.module])
         centre = pose.copy()
-        centre[:3, 3] = pose[:3, :3] @ np.array([body.size[0] / 2, 0.0, 0.0]) + pose[:3, 3]
-        return Box(tuple(body.size)), centre
+        centre[:3, 3] = pose[:3, 0] * (0.5 * body.size[0]) + pose[:3, 3]
+        return body.box, centre
     e = body.element
     thickness, width = _joint_section(chain, e)
-    # the piece's section swept along its chord: a box between its end sections, on the
-    # mid-section frame (the arc's sag, l^2 kappa / 8, is within the section's rounding)
-    # the section poses of KinematicState.section, without its Jacobians
-    poses = state.element_bases[e][None] @ lie.exp(state.twists[e][None], np.array([0.0, 0.5, 1.0]) * chain.lengths[e])
-    chord = float(np.linalg.norm(poses[2, :3, 3] - poses[0, :3, 3]))
-    centre = poses[1].copy()
-    centre[:3, 3] = 0.5 * (poses[0, :3, 3] + poses[2, :3, 3])
+    # the piece's section swept along its chord: a box between its end sections (the
+    # element's base and tip), on the mid-section frame (the arc's sag, l^2 kappa / 8, is
+    # within the section's rounding)
+    start, end = state.element_bases[e, :3, 3], state.element_tips[e, :3, 3]
+    chord = math.sqrt((end[0] - start[0]) ** 2 + (end[1] - start[1]) ** 2 + (end[2] - start[2]) ** 2)
+    centre = section_pose(state, e, 0.5 * chain.lengths[e])
+    centre[:3, 3] = 0.5 * (start + end)
     return Box((max(chord, 1e-6), thickness, width)), centre
 
 

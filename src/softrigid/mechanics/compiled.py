@@ -449,6 +449,24 @@ def forward(chain: Chain, q) -> KinematicState:
     return KinematicState(chain, q, qe, twists, bases, tips, columns)
 
 
+@_kernel
+def _section_into(base, xi, x, out, sv):
+    """out (4, 4) = ``base @ exp(x hat(xi))``: the cross-section at abscissa ``x`` (m) of an
+    element of strain ``xi`` (6,) whose base pose is ``base`` (4, 4); ``sv`` (24,) scratch."""
+    f, h, g = sv[0:4], sv[4:8], sv[8:24].reshape(4, 4)
+    e2, e3 = _coefficients(x * np.sqrt(xi[0] ** 2 + xi[1] ** 2 + xi[2] ** 2), f, h)
+    _exp(xi, x, e2, e3, g)
+    _mul44(base, g, out)
+
+
+def section_pose(state: KinematicState, element: int, abscissa: float) -> np.ndarray:
+    """Pose (4, 4) of one cross-section of a rod element (the pose of
+    :meth:`KinematicState.section` for one abscissa, in m, without its Jacobian), compiled."""
+    out = np.empty((4, 4))
+    _section_into(state.element_bases[element], state.twists[element], float(abscissa), out, np.empty(24))
+    return out
+
+
 @njit(cache=True)
 def _evaluate(d, q, tension, gravity, load_elem, load_point, load_force, load_moment, load_follower,
               tangent, r, a_out):
