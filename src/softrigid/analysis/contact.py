@@ -55,11 +55,11 @@ from numpy.typing import NDArray
 from ..errors import DesignError
 from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Proximity, Shape, Sphere, bounding_radius, distance
 from ..geometry._points import point_gap, primitive, separation
-from ..mechanics import driver
+from ..mechanics import compiled, driver
 from ..mechanics.chain import Chain, Frame
 from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
-from ..mechanics.statics import SolverOptions, Wrench, _evaluator, _scale, tendon_length
+from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale, tendon_length
 from . import _friction
 from ._kernels import POINT_RADIUS, gauss_solve, polish_line
 from .gripper import CompiledGripper
@@ -625,7 +625,7 @@ class ContactProblem:
                 else:
                     f = body.finger
                     tip = states[f].element_tips[body.element]
-                    loads[f].append(Wrench(Frame(body.element), force=sign * force_b, point=_local(tip, point)))
+                    loads[f].append((body.element, _local(tip, point), sign * force_b))
                     a[cols, row:row + 3] += sign * jac.T @ basis
             if abs(cand.side) >= 4:  # a's corner on b's face (_corners): b's face is the one it slides on
                 self._rolling(replace(cand, a=cand.b, b=cand.a), sb, gb, sa, ga, prox.swapped(), -force_b, states,
@@ -1050,11 +1050,21 @@ def _axis_rotation(axis: Array, angle: float) -> Array:
 
 
 def _finger_forces(chain: Chain, q: Array, tension: float, gravity: Array, loads: list, backend: str):
-    """Residual and tangent of one finger (the solver's backend evaluator, one member)."""
-    size = 1
-    flat = [Wrench(l.frame, np.asarray(l.force, dtype=float)[None], np.zeros((1, 3)), l.point, False) for l in loads]
-    evaluate, data = _evaluator(chain, backend, np.array([tension], dtype=float), gravity[None].astype(float), flat,
-                                np.ones((size, chain.dof)))
+    """Residual (n,) and tangent (n, n) of one finger at ``q`` (n,) (the solver's backend
+    evaluator, one member) under the tendon ``tension`` (N), ``gravity`` (3,) m/s^2 and
+    dead point ``loads``: (element, point (3,) m in its tip frame, force (3,) N, palm frame)."""
+    tension, gravity, kscale = np.array([tension], dtype=float), gravity[None].astype(float), np.ones((1, chain.dof))
+    if backend == "compiled":  # the kernel's load arrays directly, without Wrenches
+        count = len(loads)
+        elems = np.array([l[0] for l in loads], dtype=np.int64)
+        points = np.array([l[1] for l in loads], dtype=float).reshape(count, 3)
+        forces = np.array([l[2] for l in loads], dtype=float).reshape(1, count, 3)
+        evaluate = compiled.statics_member
+        data = _compiled_data(chain, tension, gravity, kscale, elems, points, forces, np.zeros((1, count, 3)),
+                              np.zeros(count, dtype=np.bool_))
+    else:
+        flat = [Wrench(Frame(e), force[None], np.zeros((1, 3)), point, False) for e, point, force in loads]
+        evaluate, data = _evaluator(chain, backend, tension, gravity, flat, kscale)
     r, a = np.zeros(chain.dof), np.zeros((chain.dof, chain.dof))
     evaluate(data, 0, np.ascontiguousarray(q), 1.0, r, a)
     return r, a

@@ -666,11 +666,19 @@ def _evaluator(chain: Chain, backend: str, tension, gravity, loads, kscale):
     if backend == "compiled":
         from . import compiled
 
-        data = (chain.layout, tension, gravity, kscale, *_load_arrays(chain, loads, tension.shape[0]),
-                np.zeros((0, 0)) if chain.reduction is None else np.ascontiguousarray(chain.reduction),
-                np.ascontiguousarray(chain.stiffness), np.ascontiguousarray(chain.rest_q))
-        return compiled.statics_member, data
+        return compiled.statics_member, _compiled_data(chain, tension, gravity, kscale,
+                                                       *_load_arrays(chain, loads, tension.shape[0]))
     return statics_member, (chain, tension, gravity, loads, kscale)
+
+
+def _compiled_data(chain: Chain, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, follower):
+    """The data of :func:`softrigid.mechanics.compiled.statics_member` for B members: ``tension``
+    (B,) N, ``gravity`` (B, 3) m/s^2, ``kscale`` (B, n), and L loads (see :func:`_load_arrays`):
+    ``load_elem`` (L,) int, ``load_point`` (L, 3) m in the element-tip frame, ``load_force``,
+    ``load_moment`` (B, L, 3) N, N*m, ``follower`` (L,) bool; contiguous float arrays."""
+    return (chain.layout, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, follower,
+            np.zeros((0, 0)) if chain.reduction is None else np.ascontiguousarray(chain.reduction),
+            np.ascontiguousarray(chain.stiffness), np.ascontiguousarray(chain.rest_q))
 
 
 COMPILED_MIN_WORK = 64
