@@ -542,7 +542,7 @@ class ContactProblem:
             return slice(self.n_q + 4 * k, self.n_q + 4 * k + 4), j
         state = states[body.finger]
         # v + w x p of every column of the element's spatial Jacobian (KinematicState.point_jacobian)
-        spatial = state.spatial_jacobian(Frame(body.element))
+        spatial = state.element_jacobian(body.element)
         w, v = spatial[:3], spatial[3:]
         p0, p1, p2 = float(point[0]), float(point[1]), float(point[2])
         jac = np.empty_like(v)
@@ -709,7 +709,7 @@ class ContactProblem:
             j[:, 3] = self.axis
             return slice(self.n_q + 4 * k, self.n_q + 4 * k + 4), j
         f = body.finger
-        jac = states[f].spatial_jacobian(Frame(body.element))[:3]
+        jac = states[f].element_jacobian(body.element)[:3]
         return slice(self.q_start[f], self.q_start[f + 1]), jac
 
     def _rolling(self, cand, sa, ga, sb, gb, prox, force_b, states, jac_a, jac_b, a) -> None:

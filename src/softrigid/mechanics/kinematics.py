@@ -20,7 +20,7 @@ contracted with wrenches, in :mod:`softrigid.mechanics.statics`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -71,6 +71,7 @@ class KinematicState:
     element_bases: Array
     element_tips: Array
     columns: Array
+    _jacobians: dict = field(default_factory=dict, init=False, repr=False)  # element -> its spatial Jacobian
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -84,9 +85,19 @@ class KinematicState:
         return self.element_tips[..., frame.element, :, :] @ frame.offset
 
     def spatial_jacobian(self, frame: Frame) -> Array:
-        """Spatial Jacobian (..., 6, n) of a frame: twist in the palm frame."""
-        mask = self.chain.dof_element <= frame.element
-        return self._reduce(self.columns * mask)
+        """Spatial Jacobian (..., 6, n) of a frame: twist in the palm frame (read-only: that
+        of its element, see :meth:`element_jacobian`)."""
+        return self.element_jacobian(frame.element)
+
+    def element_jacobian(self, element: int) -> Array:
+        """Spatial Jacobian (..., 6, n) of every frame on the tip of ``element`` (-1: the
+        base, zero); computed once per state and element, returned read-only."""
+        jac = self._jacobians.get(element)
+        if jac is None:
+            jac = self._reduce(self.columns * (self.chain.dof_element <= element))
+            jac.flags.writeable = False
+            self._jacobians[element] = jac
+        return jac
 
     def _reduce(self, jacobian: Array) -> Array:
         """Element-variable Jacobian (..., m) to generalized coordinates (..., n)."""
