@@ -319,6 +319,7 @@ class ContactProblem:
         self.evaluations = 0  # residual-and-Jacobian evaluations so far (what a solve costs)
         self._kinematics: dict = {}  # finger -> (q bytes, its KinematicState)
         self._normals: dict = {}  # (id(a), id(b)) -> the normal of a finger-finger box pair (detect)
+        self._pairs_for = None  # (the solids' names and fixed flags, their body pairs, the bodies in them)
 
     # ------------------------------------------------------------------ unknowns
     @property
@@ -395,17 +396,35 @@ class ContactProblem:
             radius = self._radii[key] = extent
         return states[body.finger].element_tips[body.element][:3, 3], radius
 
-    def _bound(self, body: _Body, solids, point: Array) -> float:
-        """Signed distance (m) of ``point`` (3,) to a solid that is a primitive; -inf otherwise."""
-        if body.kind != "solid":
+    def _pair_list(self) -> tuple[list, list]:
+        """The body pairs of :meth:`_pairs` and the bodies in them, kept while the solids'
+        names and fixed flags stay the same."""
+        key = tuple((s.name, s.fixed) for s in self.solids)
+        if self._pairs_for is None or self._pairs_for[0] != key:
+            pairs = list(self._pairs())
+            self._pairs_for = (key, pairs, list({id(b): b for pair in pairs for b in pair}.values()))
+        return self._pairs_for[1], self._pairs_for[2]
+
+    @staticmethod
+    def _primitives(solids) -> list:
+        """Per solid, ``(kind, dims, rotation, origin)`` of a primitive at its pose (contiguous
+        arrays, for :func:`point_gap`), or None for other shapes."""
+        out = []
+        for solid in solids:
+            kind, dims = primitive(solid.shape)
+            out.append(None if kind < 0 else (kind, dims, np.ascontiguousarray(solid.pose[:3, :3]),
+                                              np.ascontiguousarray(solid.pose[:3, 3])))
+        return out
+
+    @staticmethod
+    def _bound(body: _Body, primitives, point: Array, work: Array) -> float:
+        """Signed distance (m) of ``point`` (3,) to a solid that is a primitive (``primitives``:
+        :meth:`_primitives`; ``work`` (2, 3) scratch); -inf otherwise."""
+        if body.kind != "solid" or primitives[body.solid] is None:
             return -np.inf
-        solid = solids[body.solid]
-        kind, dims = primitive(solid.shape)
-        if kind < 0:
-            return -np.inf
-        pose = solid.pose
-        return float(point_gap(kind, dims, np.ascontiguousarray(pose[:3, :3]), np.ascontiguousarray(pose[:3, 3]),
-                               np.ascontiguousarray(point, dtype=float), 0.0, np.empty(3), np.empty(3)))
+        kind, dims, rot, origin = primitives[body.solid]
+        return float(point_gap(kind, dims, rot, origin, np.ascontiguousarray(point, dtype=float), 0.0, work[0],
+                               work[1]))
 
     def _attachment(self, body: _Body, states, solids) -> Array:
         if body.kind == "solid":
@@ -420,14 +439,15 @@ class ContactProblem:
         solids = self.with_poses(self.solid_poses(u))
         geo = self._geometry(states, solids)
         found = []
-        pairs = list(self._pairs())
+        pairs, bodies = self._pair_list()
         if not pairs:
             return found
         normals, self._normals = self._normals, {}  # the finger-finger pairs' normals, kept while found
         # a cheap sphere test on the attachment frames first (no body geometry), for all pairs at once
         spheres = {}
-        for body in {id(b): b for pair in pairs for b in pair}.values():
+        for body in bodies:
             spheres[id(body)] = self._sphere(body, states, solids)
+        primitives, work = self._primitives(solids), np.empty((2, 3))
         centres = np.array([[spheres[id(a)][0], spheres[id(b)][0]] for a, b in pairs])  # (P, 2, 3)
         reach = np.array([spheres[id(a)][1] + spheres[id(b)][1] for a, b in pairs])
         apart = np.sqrt(np.sum((centres[:, 0] - centres[:, 1]) ** 2, axis=1))
@@ -436,7 +456,8 @@ class ContactProblem:
             (ca, ra), (cb, rb) = spheres[id(a)], spheres[id(b)]
             # then the distance of the other sphere's centre to a primitive solid, less its radius
             # (a lower bound of the gap: the distance to a convex set is 1-Lipschitz)
-            if self._bound(b, solids, ca) - ra > margin + 1e-9 or self._bound(a, solids, cb) - rb > margin + 1e-9:
+            if self._bound(b, primitives, ca, work) - ra > margin + 1e-9 or \
+                    self._bound(a, primitives, cb, work) - rb > margin + 1e-9:
                 continue
             sa, ga = geo[id(a)]
             sb, gb = geo[id(b)]
