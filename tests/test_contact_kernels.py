@@ -190,3 +190,77 @@ def test_line_contact_ends_without_a_distance_equal_those_with_it(dx):
             assert abs(fast.gap - slow.gap) < 1e-12 and np.allclose(fast.normal, slow.normal, rtol=0, atol=1e-9)
             checked += 1
     assert checked >= 60  # four line ends from the first touch (about 2 N) on
+
+
+def _contact_rows_reference(row, gap, lam, slip, n, tangents, rho, comp, friction, ja, cols_a, jb, cols_b, mja,
+                            mcols_a, mjb, mcols_b, size):
+    """Alart-Curnier's rows of one contact as they were written in numpy (whole rows)."""
+    r, a = np.zeros(size), np.zeros((size, size))
+    lam_n, lam_t = lam[0], lam[1:]
+    gap_rows = np.zeros(size)
+    gap_rows[cols_b] += n @ jb
+    gap_rows[cols_a] -= n @ ja
+    if lam_n - rho * (gap + comp * lam_n) > 0.0:
+        r[row] = rho * (gap + comp * lam_n)
+        a[row] = rho * gap_rows
+        a[row, row] += rho * comp
+    else:
+        r[row] = lam_n
+        a[row, row] = 1.0
+    slip_rows = np.zeros((2, size))
+    slip_rows[:, mcols_b] += tangents @ mjb
+    slip_rows[:, mcols_a] -= tangents @ mja
+    z = lam_t - rho * (slip + comp * lam_t)
+    bound = friction * max(lam_n, 0.0)
+    nz = float(np.linalg.norm(z))
+    t_rows = slice(row + 1, row + 3)
+    if bound <= 0.0:
+        r[t_rows] = lam_t
+        a[t_rows, t_rows] = np.eye(2)
+    elif nz <= bound:
+        r[t_rows] = rho * (slip + comp * lam_t)
+        a[t_rows] = rho * slip_rows
+        a[t_rows, t_rows] += rho * comp * np.eye(2)
+    else:
+        e = z / nz
+        r[t_rows] = lam_t - bound * e
+        dz = np.zeros((2, size))
+        dz[:, t_rows] = np.eye(2)
+        dz -= rho * slip_rows
+        dz[:, t_rows] -= rho * comp * np.eye(2)
+        de = (np.eye(2) - np.outer(e, e)) / nz @ dz
+        a[t_rows, t_rows] += np.eye(2)
+        a[t_rows] -= bound * de
+        if lam_n > 0.0:
+            a[t_rows, row] -= friction * e
+    return r, a
+
+
+@pytest.mark.parametrize("case", ["open", "no friction", "stick", "slip"])
+def test_compiled_contact_rows_equal_the_interpreted_ones(case):
+    """contact_rows (the complementarity rows of _evaluate) against the numpy rows, to
+    round-off, on every branch; a finger's columns on one side, a free solid's or none on the other."""
+    from softrigid.analysis._kernels import contact_rows
+
+    rng = np.random.default_rng(7)
+    size, row = 30, 24
+    rho, comp = 1e4, 1e-9
+    for trial in range(20):
+        gap = {"open": 1e-4}.get(case, -1e-6 * rng.uniform(0.1, 1.0))
+        lam = np.array([rng.uniform(0.1, 2.0), *rng.normal(scale=0.3, size=2)])
+        slip = rng.normal(scale={"stick": 1e-9, "slip": 1e-3}.get(case, 1e-6), size=2)
+        friction = 0.0 if case == "no friction" else (0.5 if case == "stick" else 0.1)
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        tangents = C._tangents(n)
+        ja, jb, mja, mjb = (rng.normal(size=(3, 9)), rng.normal(size=(3, 4)) if trial % 2 else np.zeros((3, 0)),
+                            rng.normal(size=(3, 9)), rng.normal(size=(3, 4)) if trial % 2 else np.zeros((3, 0)))
+        cols_a, cols_b = slice(3, 12), slice(18, 18 + jb.shape[1])
+        want_r, want_a = _contact_rows_reference(row, gap, lam, slip, n, tangents, rho, comp, friction, ja, cols_a,
+                                                 jb, cols_b, mja, cols_a, mjb, cols_b, size)
+        r, a = np.zeros(size), np.zeros((size, size))
+        contact_rows(row, gap, lam, slip, n, tangents, rho, comp, friction, ja, cols_a.start, jb, cols_b.start,
+                     mja, cols_a.start, mjb, cols_b.start, r, a)
+        assert np.allclose(r, want_r, rtol=0, atol=1e-12 * np.abs(want_r).max())
+        assert np.allclose(a, want_a, rtol=0, atol=1e-12 * np.abs(want_a).max())
+        assert np.array_equal(a != 0.0, want_a != 0.0)

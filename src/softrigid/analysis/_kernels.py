@@ -67,3 +67,79 @@ def polish_line(kind, dims, rot_b, org_b, rot_a, org_a, half, t_local, local, it
         p[i] = min(max(v, -half[i]), half[i])
     for i in range(3):
         out[i] = rot_a[i, 0] * p[0] + rot_a[i, 1] * p[1] + rot_a[i, 2] * p[2] + org_a[i]
+
+
+@njit(cache=True)
+def _along(v, jac, j):
+    """``v . jac[:, j]`` for a (3,) vector and a (3, k) Jacobian."""
+    return v[0] * jac[0, j] + v[1] * jac[1, j] + v[2] * jac[2, j]
+
+
+@njit(cache=True)
+def contact_rows(row, gap, lam, slip, normal, tangents, rho, compliance, friction, ja, start_a, jb, start_b,
+                 mja, mstart_a, mjb, mstart_b, r, a):
+    """Alart-Curnier's rows ``row``, ``row + 1``, ``row + 2`` of one contact (the normal and the
+    two friction equations of :meth:`softrigid.analysis.contact.ContactProblem._evaluate`)
+    into the residual ``r`` (N,) and its Jacobian ``a`` (N, N), whose rows are zero before.
+
+    ``gap`` m, ``lam`` (3,) the multipliers (N: normal, two tangents), ``slip`` (2,) m along
+    ``tangents`` (2, 3), ``normal`` (3,); ``rho`` N/m, ``compliance`` m/N, ``friction`` the
+    Coulomb coefficient. The gap's derivative is ``normal . (v_b - v_a)`` at the witness
+    points: ``ja`` (3, ka), ``jb`` (3, kb) their velocity Jacobians on the columns from
+    ``start_a``, ``start_b``; the slip's is ``tangents (v_b - v_a)`` at the tracked material
+    points: ``mja``, ``mjb`` on the columns from ``mstart_a``, ``mstart_b``.
+    """
+    lam_n = lam[0]
+    if lam_n - rho * (gap + compliance * lam_n) > 0.0:  # closed: rho (g + c lambda_n) = 0
+        r[row] = rho * (gap + compliance * lam_n)
+        for j in range(jb.shape[1]):
+            a[row, start_b + j] += rho * _along(normal, jb, j)
+        for j in range(ja.shape[1]):
+            a[row, start_a + j] -= rho * _along(normal, ja, j)
+        a[row, row] += rho * compliance
+    else:  # open: lambda_n = 0
+        r[row] = lam_n
+        a[row, row] = 1.0
+    z0 = lam[1] - rho * (slip[0] + compliance * lam[1])
+    z1 = lam[2] - rho * (slip[1] + compliance * lam[2])
+    bound = friction * max(lam_n, 0.0)
+    nz = np.sqrt(z0 * z0 + z1 * z1)
+    t0, t1 = tangents[0], tangents[1]
+    if bound <= 0.0:  # no normal force or no friction: lambda_t = 0
+        r[row + 1] = lam[1]
+        r[row + 2] = lam[2]
+        a[row + 1, row + 1] = 1.0
+        a[row + 2, row + 2] = 1.0
+    elif nz <= bound:  # stick: rho (s + c lambda_t) = 0
+        r[row + 1] = rho * (slip[0] + compliance * lam[1])
+        r[row + 2] = rho * (slip[1] + compliance * lam[2])
+        for j in range(mjb.shape[1]):
+            a[row + 1, mstart_b + j] += rho * _along(t0, mjb, j)
+            a[row + 2, mstart_b + j] += rho * _along(t1, mjb, j)
+        for j in range(mja.shape[1]):
+            a[row + 1, mstart_a + j] -= rho * _along(t0, mja, j)
+            a[row + 2, mstart_a + j] -= rho * _along(t1, mja, j)
+        a[row + 1, row + 1] += rho * compliance
+        a[row + 2, row + 2] += rho * compliance
+    else:  # slip: lambda_t = bound z / |z|, d lambda_t = bound (I - e e^T) / |z| dz
+        e0, e1 = z0 / nz, z1 / nz
+        r[row + 1] = lam[1] - bound * e0
+        r[row + 2] = lam[2] - bound * e1
+        p00, p01, p11 = (1.0 - e0 * e0) / nz, (0.0 - e0 * e1) / nz, (1.0 - e1 * e1) / nz
+        # dz = d lambda_t - rho (d slip + c d lambda_t): d slip on the material points' columns
+        for j in range(mjb.shape[1]):
+            d0, d1 = -rho * _along(t0, mjb, j), -rho * _along(t1, mjb, j)
+            a[row + 1, mstart_b + j] -= bound * (p00 * d0 + p01 * d1)
+            a[row + 2, mstart_b + j] -= bound * (p01 * d0 + p11 * d1)
+        for j in range(mja.shape[1]):
+            d0, d1 = rho * _along(t0, mja, j), rho * _along(t1, mja, j)
+            a[row + 1, mstart_a + j] -= bound * (p00 * d0 + p01 * d1)
+            a[row + 2, mstart_a + j] -= bound * (p01 * d0 + p11 * d1)
+        own = 1.0 - rho * compliance  # d z / d lambda_t = (1 - rho c) I
+        a[row + 1, row + 1] += 1.0 - bound * p00 * own
+        a[row + 1, row + 2] -= bound * p01 * own
+        a[row + 2, row + 1] -= bound * p01 * own
+        a[row + 2, row + 2] += 1.0 - bound * p11 * own
+        if lam_n > 0.0:
+            a[row + 1, row] -= friction * e0
+            a[row + 2, row] -= friction * e1

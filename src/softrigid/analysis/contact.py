@@ -61,7 +61,7 @@ from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale, tendon_length
 from . import _friction
-from ._kernels import POINT_RADIUS, gauss_solve, polish_line
+from ._kernels import POINT_RADIUS, contact_rows, gauss_solve, polish_line
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -653,46 +653,8 @@ class ContactProblem:
                               (cols_b, jb), (cols_a, ja), a)
             else:
                 self._rolling(cand, sa, ga, sb, gb, prox, force_b, states, (cols_a, ja), (cols_b, jb), a)
-            # complementarity rows
-            lam_n, lam_t = mult[c, 0], mult[c, 1:]
-            comp = o.compliance
-            gap_rows = np.zeros(self.size)
-            gap_rows[cols_b] += n @ jb
-            gap_rows[cols_a] -= n @ ja
-            z_n = lam_n - o.rho * (prox.gap + comp * lam_n)
-            if z_n > 0.0:  # closed: rho (g + c lambda_n) = 0
-                r[row] = o.rho * (prox.gap + comp * lam_n)
-                a[row] = o.rho * gap_rows
-                a[row, row] += o.rho * comp
-            else:  # open: lambda_n = 0
-                r[row] = lam_n
-                a[row, row] = 1.0
-            slip_rows = np.zeros((2, self.size))
-            slip_rows[:, mcols_b] += cand.tangents @ mjb
-            slip_rows[:, mcols_a] -= cand.tangents @ mja
-            z = lam_t - o.rho * (slip + comp * lam_t)
-            bound = o.friction * max(lam_n, 0.0)
-            nz = float(np.linalg.norm(z))
-            t_rows = slice(row + 1, row + 3)
-            if bound <= 0.0:  # no normal force or no friction: lambda_t = 0
-                r[t_rows] = lam_t
-                a[t_rows, t_rows] = np.eye(2)
-            elif nz <= bound:  # stick: rho (s + c lambda_t) = 0
-                r[t_rows] = o.rho * (slip + comp * lam_t)
-                a[t_rows] = o.rho * slip_rows
-                a[t_rows, t_rows] += o.rho * comp * np.eye(2)
-            else:  # slip: lambda_t = bound z / |z|
-                e = z / nz
-                r[t_rows] = lam_t - bound * e
-                dz = np.zeros((2, self.size))
-                dz[:, t_rows] = np.eye(2)
-                dz -= o.rho * slip_rows
-                dz[:, t_rows] -= o.rho * comp * np.eye(2)
-                de = (np.eye(2) - np.outer(e, e)) / nz @ dz
-                a[t_rows, t_rows] += np.eye(2)
-                a[t_rows] -= bound * de
-                if lam_n > 0.0:
-                    a[t_rows, row] -= o.friction * e
+            contact_rows(row, prox.gap, mult[c], slip, n, cand.tangents, o.rho, o.compliance, o.friction,
+                         ja, _start(cols_a), jb, _start(cols_b), mja, _start(mcols_a), mjb, _start(mcols_b), r, a)
         # fingers: their own forces with the contact forces as dead point loads
         for f, chain in enumerate(self.chains):
             s = slice(self.q_start[f], self.q_start[f + 1])
@@ -1055,6 +1017,11 @@ def _cross(a, b) -> Array:
     a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
     b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _start(cols: slice) -> int:
+    """The first column of a slice of ``x`` (0 for an empty one)."""
+    return int(cols.start or 0)
 
 
 def _local(g: Array, p: Array) -> Array:
