@@ -270,9 +270,8 @@ class _LazyGeometry(dict):
             normal = ga[:3, :3] @ cand.face_a[1]
             out = _contact(sa, ga, sb, gb, cand.side, Proximity(float("nan"), start, start, normal), iterations=8)
             # still inside that face along its length (not rolled onto an edge, maybe past it): done
-            along = np.abs(ga[:3, :3].T @ (out.point_a - ga[:3, 3]))
-            i = int(np.flatnonzero((np.abs(cand.face_a[1]) != 1.0) & (np.arange(3) != 2))[0])
-            if along[i] < 0.5 * sa.size[i] * (1 - 1e-9):
+            i = 0 if abs(cand.face_a[1][0]) != 1.0 else 1  # the face's axis in the plane along the length
+            if abs(float(ga[:3, i] @ (out.point_a - ga[:3, 3]))) < 0.5 * sa.size[i] * (1 - 1e-9):
                 return out
         key = (id(cand.a), id(cand.b))
         prox = self.pairs.get(key)
@@ -611,7 +610,8 @@ class ContactProblem:
             edge_on_flat = self._edge_on_flat(cand, sa, ga, sb, gb, prox)
             if n @ cand.normal < 0.5:  # the bodies passed through each other in a trial step
                 raise FloatingPointError("a contact normal turned by more than 60 degrees in one step")
-            basis = np.stack([n, cand.tangents[0], cand.tangents[1]], axis=1)  # (3, 3): columns n, t1, t2
+            basis = np.empty((3, 3))  # columns n, t1, t2
+            basis[:, 0], basis[:, 1:] = n, cand.tangents.T
             force_b = basis @ mult[c]
             # the tracked material points give the slip; the witness points carry the forces
             ta, tb = self._attachment(cand.a, states, solids), self._attachment(cand.b, states, solids)
@@ -712,11 +712,12 @@ class ContactProblem:
             return
         n = prox.normal
         t = _cross(ga[:3, 2], n)
-        if np.linalg.norm(t) < 1e-9:
+        size = _norm(t)
+        if size < 1e-9:
             return
-        t /= np.linalg.norm(t)
+        t /= size
         local = ga[:3, :3].T @ (prox.point_a - ga[:3, 3])
-        half = 0.5 * np.asarray(sa.size)
+        half = sa.half
         along = ga[:3, :3].T @ t
         i = int(np.argmax(np.abs(along)))
         if abs(local[i]) >= half[i] * (1 - 1e-9):
@@ -773,9 +774,10 @@ class ContactProblem:
         if _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal) is not None:
             return False  # b's point on an edge of b
         t = _cross(ga[:3, 2], prox.normal)
-        if np.linalg.norm(t) < 1e-9:
+        size = _norm(t)
+        if size < 1e-9:
             return False
-        along = ga[:3, :3].T @ (t / np.linalg.norm(t))
+        along = ga[:3, :3].T @ (t / size)
         i = int(np.argmax(np.abs(along)))
         local = ga[:3, :3].T @ (prox.point_a - ga[:3, 3])
         return bool(abs(local[i]) >= 0.5 * sa.size[i] * (1 - 1e-9))
@@ -798,9 +800,10 @@ def _radius_along(shape, pose, point, z_a, normal) -> Optional[float]:
     """Radius of curvature (m) of ``shape``'s surface at ``point`` along the tangent
     ``z_a x normal``; None where it is flat (a face) or not known."""
     t = _cross(z_a, normal)
-    if np.linalg.norm(t) < 1e-12:
+    size = _norm(t)
+    if size < 1e-12:
         return None
-    t /= np.linalg.norm(t)
+    t /= size
     if isinstance(shape, Sphere):
         return float(shape.radius)
     if isinstance(shape, (Cylinder, Capsule)):
@@ -862,14 +865,12 @@ def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
         # point-based one carries the polish's residual error over b's curvature
         rot = ga[:3, :3]
         local = rot.T @ (point - ga[:3, 3])
-        half = 0.5 * np.asarray(sa.size)
+        half = sa.half
         n_local = rot.T @ normal
         i = int(np.argmax(np.abs(n_local)))
         others = [j for j in range(3) if j != i and j != 2]
         if abs(local[i]) >= half[i] * (1 - 1e-9) and all(abs(local[j]) < half[j] * (1 - 1e-9) for j in others):
-            face = np.zeros(3)
-            face[i] = np.sign(n_local[i])
-            normal = rot @ face
+            normal = float(np.sign(n_local[i])) * rot[:, i]  # that face's outward normal
     return type(prox)(edge.gap, point, edge.point_b, normal)
 
 
@@ -881,11 +882,12 @@ def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4, compiled: 
     ``t = z x n`` is minimised by Newton steps with a central-difference slope, within
     the face, so that contact forces act at the right place."""
     rot, origin = ga[:3, :3], ga[:3, 3]
-    half = 0.5 * np.asarray(box.size)
+    half = box.half
     t_local = rot.T @ _cross(ga[:3, 2], normal)
-    if np.linalg.norm(t_local) < 1e-9:
+    size = _norm(t_local)
+    if size < 1e-9:
         return point
-    t_local /= np.linalg.norm(t_local)
+    t_local /= size
     local = rot.T @ (point - origin)
     kind, dims = primitive(sb)
     if compiled and kind >= 0:  # the same loop, compiled
@@ -1010,6 +1012,12 @@ def _at(p: Array) -> Array:
     g[:3, 3] = p
     return g
 
+
+
+def _norm(v) -> float:
+    """``|v|`` of a (3,) vector (numpy's norm costs ~3 us a call at this size)."""
+    v0, v1, v2 = float(v[0]), float(v[1]), float(v[2])
+    return math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
 
 
 def _cross(a, b) -> Array:
