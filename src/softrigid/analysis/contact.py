@@ -229,13 +229,27 @@ def _tangents(n: Array) -> Array:
 
 
 class _LazyGeometry(dict):
-    """Body geometry computed on first use (``geo[id(body)] -> (shape, pose)``)."""
+    """Body geometry computed on first use (``geo[id(body)] -> (shape, pose)``), and the
+    candidates' contacts (:meth:`contact`)."""
 
     def __init__(self, problem, states, solids):
         super().__init__()
-        self.bodies = {id(b): b for b in problem.fingers + problem.solid_bodies}
+        self.bodies = problem._bodies
         self.problem, self.states, self.solids = problem, states, solids
         self.pairs: dict = {}  # (id(a), id(b)) -> the pair's distance
+        self.contacts: dict = {}  # id(candidate) -> (the candidate, its contact)
+
+    def same(self, states, solids) -> bool:
+        """Whether this geometry holds at ``states`` (a finger's None: not needed) and
+        ``solids``: the same state objects where both have one, the same solid poses. The
+        states it lacks are taken from ``states``."""
+        if len(states) != len(self.states) or any(s is not None and t is not None and s is not t
+                                                  for s, t in zip(states, self.states)):
+            return False
+        if any(a.pose.tobytes() != b.pose.tobytes() for a, b in zip(solids, self.solids)):
+            return False
+        self.states = [t if t is not None else s for s, t in zip(states, self.states)]
+        return True
 
     def __missing__(self, key):
         body = self.bodies[key]
@@ -245,13 +259,21 @@ class _LazyGeometry(dict):
         return value
 
     def contact(self, cand: "_Candidate"):
-        """:func:`_contact` of a candidate; the pair's distance computed once for both ends
-        of a line contact.
+        """:func:`_contact` of a candidate (computed once per candidate: a step's last
+        evaluation and its result read the same); the pair's distance computed once for
+        both ends of a line contact.
 
         The end of a line contact found on a face of a box, against a curved primitive
         (cylinder, sphere, capsule), needs no distance: its polish along that face starts
         from the candidate's point, carried by the box (the gap along the face is convex
         there, and Newton's steps on it reach the same minimiser from either start)."""
+        known = self.contacts.get(id(cand))
+        if known is None or known[0] is not cand:
+            known = self.contacts[id(cand)] = (cand, self._measure(cand))
+        return known[1]
+
+    def _measure(self, cand: "_Candidate"):
+        """:meth:`contact`, computed."""
         sa, ga = self[id(cand.a)]
         sb, gb = self[id(cand.b)]
         if _finger_boxes(cand.a, sa, cand.b, sb):  # no distance: a corner on a face, or two corners
@@ -319,6 +341,8 @@ class ContactProblem:
         self._kinematics: dict = {}  # finger -> (q bytes, its KinematicState)
         self._normals: dict = {}  # (id(a), id(b)) -> the normal of a finger-finger box pair (detect)
         self._pairs_for = None  # (the solids' names and fixed flags, their body pairs, the bodies in them)
+        self._bodies = {id(b): b for b in self.fingers + self.solid_bodies}
+        self._last_geometry: Optional[_LazyGeometry] = None
 
     # ------------------------------------------------------------------ unknowns
     @property
@@ -355,8 +379,14 @@ class ContactProblem:
             last = self._kinematics[finger] = (key, forward(self.chains[finger], q.copy()))
         return last[1]
 
-    def _geometry(self, states, solids):
-        return _LazyGeometry(self, states, solids)
+    def _geometry(self, states, solids) -> _LazyGeometry:
+        """The bodies' geometry at ``states`` (per finger; None where not needed) and
+        ``solids``: the last one made, while it holds there (:meth:`_LazyGeometry.same`; a
+        step's last evaluation, its end-of-step detection and its result are at one state)."""
+        last = self._last_geometry
+        if last is None or not last.same(states, solids):
+            last = self._last_geometry = _LazyGeometry(self, states, solids)
+        return last
 
     def _pairs(self):
         for a in self.fingers:
@@ -596,7 +626,7 @@ class ContactProblem:
         states = [self.kinematics(f, q) if self.position or f in touching else None for f, q in enumerate(qs)]
         poses = self.solid_poses(u)
         solids = self.with_poses(poses)
-        geo = _LazyGeometry(self, states, solids)
+        geo = self._geometry(states, solids)
         r[:] = 0.0
         a[:] = 0.0
         loads = [[] for _ in self.chains]
