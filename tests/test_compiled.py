@@ -214,3 +214,13 @@ def test_design_sweep_of_polynomial_joints_equals_the_reference():
     for s, (q, pose, travel) in enumerate(_one_by_one(chain, tensions, (0.0, -9.81, 0.0))):
         assert np.allclose(sweep.tip_pose[0, s], pose, rtol=0, atol=3e-10)  # as in the sweep test above
         assert abs(sweep.tendon_travel[0, s] - travel) < 3e-12
+
+
+@pytest.mark.parametrize("name", [*CHAINS, "polynomial"])
+def test_compiled_tendon_length_equals_the_reference(name):
+    from softrigid.mechanics import compiled, kinematics
+
+    chain = _polynomial_chain() if name == "polynomial" else CHAINS[name]()
+    for seed, scale in enumerate([0.0, 20.0, 40.0]):
+        state = kinematics.forward(chain, random_q(chain, scale, seed=seed))
+        assert abs(compiled.tendon_length(state) - float(statics.tendon_length(chain, state))) < 1e-15

@@ -59,7 +59,7 @@ from ..mechanics import compiled, driver
 from ..mechanics.chain import Chain, Frame
 from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
-from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale, tendon_length
+from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
 from ._kernels import POINT_RADIUS, contact_rows, gauss_solve, polish_line
 from .gripper import CompiledGripper
@@ -331,7 +331,7 @@ class ContactProblem:
         self.position = False  # motor control: False tension, True position (sum of travels held)
         self.travel = 0.0
         self.travel_from = 0.0
-        self.rest_lengths = np.array([float(tendon_length(c, forward(c, c.rest_q))) for c in self.chains])
+        self.rest_lengths = np.array([compiled.tendon_length(forward(c, c.rest_q)) for c in self.chains])
         self.tensions = np.zeros(len(self.chains))
         self.external = np.zeros((len(self.solids), 3))  # external force at each solid's centre of mass (N)
         self.external_moment = np.zeros(len(self.solids))  # and moment about the plane's normal (N*m)
@@ -696,7 +696,7 @@ class ContactProblem:
                     _finger_forces(chain, qs[f], 0.0, np.zeros(3), [], o.solver.backend)[0]
                 a[s, -1] += unit
                 a[-1, s] += unit
-                r[-1] += self.rest_lengths[f] - float(tendon_length(chain, states[f]))
+                r[-1] += self.rest_lengths[f] - compiled.tendon_length(states[f])
         if self.position:
             r[-1] -= self.travel_from + lam * (self.travel - self.travel_from)
         # free solids: weight and external load at the centre of mass
@@ -1192,7 +1192,7 @@ class ContactSolver:
         """Sum of the fingers' tendon travels (m) at the current state: what a position-
         controlled motor holds through the differential."""
         p = self.problem
-        return float(np.sum(p.rest_lengths - [float(tendon_length(c, forward(c, q))) for c, q in zip(p.chains, self.q)]))
+        return float(np.sum(p.rest_lengths - [compiled.tendon_length(forward(c, q)) for c, q in zip(p.chains, self.q)]))
 
     def step(self, tensions: Optional[Array] = None, external: Optional[Array] = None,
              travel: Optional[float] = None, external_moment: Optional[Array] = None) -> StepResult:
@@ -1369,7 +1369,7 @@ class ContactSolver:
             self.finger_tensions = p.tensions.copy()
             p.start_poses = [g.copy() for g in poses]
             p.solids = p.with_poses(poses)
-        travel = p.rest_lengths - np.array([float(tendon_length(c, s)) for c, s in zip(p.chains, states)])
+        travel = p.rest_lengths - np.array([compiled.tendon_length(s) for s in states])
         tips = np.array([s.pose(c.tip_frame)[:3, 3] for c, s in zip(p.chains, states)])
         return StepResult(float(np.max(p.tensions)) if len(p.tensions) else 0.0, converged, message, p.tensions.copy(),
                           travel, tuple(q.copy() for q in qs), tips, tuple(contacts), tuple(g.copy() for g in poses),

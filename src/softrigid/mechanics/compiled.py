@@ -786,7 +786,14 @@ def _pose_and_length(d, q, tip_element, tip_offset, pose, buf):
     _forward_into(d, q, xis, bases, tips, cols, fh, sv)
     frame = d.base if tip_element < 0 else tips[tip_element]
     _mul44(frame, tip_offset, pose)
-    pi, pj = sv[351:354], sv[354:357]
+    return _tendon_length(d, q, tips, sv[351:354], sv[354:357])
+
+
+@_kernel
+def _tendon_length(d, q, tips, pi, pj):
+    """The tendon length (m, up to a constant: the straight runs minus the pulley terms, as
+    :func:`softrigid.mechanics.statics.tendon_length`) at element variables ``q`` (m,) whose
+    element tip poses are ``tips`` (E, 4, 4); ``pi``, ``pj`` (3,) scratch."""
     length = 0.0
     for k in range(d.run_start.shape[0]):
         _point_of(d.base, tips, d.hole_element[d.run_start[k]], d.hole_point, d.run_start[k], pi)
@@ -795,6 +802,12 @@ def _pose_and_length(d, q, tip_element, tip_offset, pose, buf):
     for k in range(d.tendon_pulley_dofs.shape[0]):
         length -= q[d.tendon_pulley_dofs[k]] * d.tendon_pulley_arms[k]
     return length
+
+
+def tendon_length(state: KinematicState) -> float:
+    """:func:`softrigid.mechanics.statics.tendon_length` (m) of one state (``q`` (n,)), compiled."""
+    return float(_tendon_length(state.chain.layout, np.ascontiguousarray(state.q_elements),
+                                np.ascontiguousarray(state.element_tips), np.empty(3), np.empty(3)))
 
 
 @njit(parallel=True, cache=True)
