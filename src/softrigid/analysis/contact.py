@@ -425,14 +425,18 @@ class ContactProblem:
             radius = self._radii[key] = extent
         return states[body.finger].element_tips[body.element][:3, 3], radius
 
-    def _pair_list(self) -> tuple[list, list]:
-        """The body pairs of :meth:`_pairs` and the bodies in them, kept while the solids'
-        names and fixed flags stay the same."""
+    def _pair_list(self) -> tuple[list, list, Array]:
+        """The body pairs of :meth:`_pairs`, the bodies in them and each pair's two bodies'
+        indices in that list ((P, 2) int), kept while the solids' names and fixed flags stay
+        the same."""
         key = tuple((s.name, s.fixed) for s in self.solids)
         if self._pairs_for is None or self._pairs_for[0] != key:
             pairs = list(self._pairs())
-            self._pairs_for = (key, pairs, list({id(b): b for pair in pairs for b in pair}.values()))
-        return self._pairs_for[1], self._pairs_for[2]
+            bodies = list({id(b): b for pair in pairs for b in pair}.values())
+            index = {id(b): i for i, b in enumerate(bodies)}
+            ends = np.array([[index[id(a)], index[id(b)]] for a, b in pairs], dtype=int).reshape(-1, 2)
+            self._pairs_for = (key, pairs, bodies, ends)
+        return self._pairs_for[1:]
 
     @staticmethod
     def _primitives(solids) -> list:
@@ -468,21 +472,20 @@ class ContactProblem:
         solids = self.with_poses(self.solid_poses(u))
         geo = self._geometry(states, solids)
         found = []
-        pairs, bodies = self._pair_list()
+        pairs, bodies, ends = self._pair_list()
         if not pairs:
             return found
         normals, self._normals = self._normals, {}  # the finger-finger pairs' normals, kept while found
         # a cheap sphere test on the attachment frames first (no body geometry), for all pairs at once
-        spheres = {}
-        for body in bodies:
-            spheres[id(body)] = self._sphere(body, states, solids)
+        spheres = [self._sphere(body, states, solids) for body in bodies]
         primitives, work = self._primitives(solids), np.empty((2, 3))
-        centres = np.array([[spheres[id(a)][0], spheres[id(b)][0]] for a, b in pairs])  # (P, 2, 3)
-        reach = np.array([spheres[id(a)][1] + spheres[id(b)][1] for a, b in pairs])
-        apart = np.sqrt(np.sum((centres[:, 0] - centres[:, 1]) ** 2, axis=1))
+        centres = np.array([c for c, _ in spheres])  # (B, 3)
+        radii = np.array([r for _, r in spheres])
+        reach = radii[ends[:, 0]] + radii[ends[:, 1]]
+        apart = np.sqrt(np.sum((centres[ends[:, 0]] - centres[ends[:, 1]]) ** 2, axis=1))
         for k in np.flatnonzero(~(apart > reach + margin + 1e-9)):
             a, b = pairs[k]
-            (ca, ra), (cb, rb) = spheres[id(a)], spheres[id(b)]
+            (ca, ra), (cb, rb) = spheres[ends[k, 0]], spheres[ends[k, 1]]
             # then the distance of the other sphere's centre to a primitive solid, less its radius
             # (a lower bound of the gap: the distance to a convex set is 1-Lipschitz)
             if self._bound(b, primitives, ca, work) - ra > margin + 1e-9 or \
