@@ -775,13 +775,17 @@ class ContactProblem:
         ds[cols_a] -= t @ ja
         ds[wcols_b] += rho * (nt @ wb)
         ds[wcols_a] -= rho * (nt @ wa)
+        # ds is zero but on the bodies' columns (each a finger's or a free solid's block)
+        blocks = {(c.start, c.stop): c for c in (cols_a, cols_b, wcols_a, wcols_b) if c.stop > c.start}.values()
         for body, sign in ((cand.a, -1.0), (cand.b, 1.0)):
             if sign > 0.0 and rho == 0.0:
                 continue  # a corner of b: the force stays at that point of b (its Jacobian has it)
             moment = _cross(t, sign * force_b)  # d(moment)/ds of the force on this body
             wcols, w = self._angular_jacobian(body, states)
             if w.shape[1]:
-                a[wcols] += np.outer(w.T @ moment, ds)
+                arm = w.T @ moment
+                for block in blocks:
+                    a[wcols, block] += np.outer(arm, ds[block])
         # the normal is a's face normal: it turns with a, and the normal force with it
         self._turning_normal(cand, cand.a, n, force_b, states, jac_a, jac_b, a)
 
