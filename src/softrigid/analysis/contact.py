@@ -340,7 +340,7 @@ class ContactProblem:
         self.evaluations = 0  # residual-and-Jacobian evaluations so far (what a solve costs)
         self._kinematics: dict = {}  # finger -> (q bytes, its KinematicState)
         self._normals: dict = {}  # (id(a), id(b)) -> the normal of a finger-finger box pair (detect)
-        self._pairs_for = None  # (the solids' names and fixed flags, their body pairs, the bodies in them)
+        self._pairs_for = None  # (the solids' names and fixed flags, then what _pair_list returns)
         self._bodies = {id(b): b for b in self.fingers + self.solid_bodies}
         self._last_geometry: Optional[_LazyGeometry] = None
 
