@@ -264,3 +264,57 @@ def test_compiled_contact_rows_equal_the_interpreted_ones(case):
         assert np.allclose(r, want_r, rtol=0, atol=1e-12 * np.abs(want_r).max())
         assert np.allclose(a, want_a, rtol=0, atol=1e-12 * np.abs(want_a).max())
         assert np.array_equal(a != 0.0, want_a != 0.0)
+
+
+def _rolling_reference(rho, t, n, force_b, ja, cols_a, jb, cols_b, wa, wcols_a, wb, wcols_b, size):
+    """The rolling terms of ContactProblem._rolling and its turning normal, as they were
+    written in numpy (whole rows)."""
+    a = np.zeros((size, size))
+    ds = np.zeros(size)
+    nt = np.cross(n, t)
+    ds[cols_b] += t @ jb
+    ds[cols_a] -= t @ ja
+    ds[wcols_b] += rho * (nt @ wb)
+    ds[wcols_a] -= rho * (nt @ wa)
+    for (wcols, w), sign in (((wcols_a, wa), -1.0), ((wcols_b, wb), 1.0)):
+        if sign > 0.0 and rho == 0.0:
+            continue
+        moment = np.cross(t, sign * force_b)
+        if w.shape[1]:
+            a[wcols] += np.outer(w.T @ moment, ds)
+    lam_n = float(force_b @ n)
+    skew = np.array([[0, -n[2], n[1]], [n[2], 0, -n[0]], [-n[1], n[0], 0]])
+    if wa.shape[1]:
+        if ja.shape[1]:
+            a[cols_a, wcols_a] += ja.T @ (lam_n * skew) @ wa
+        if jb.shape[1]:
+            a[cols_b, wcols_a] -= jb.T @ (lam_n * skew) @ wa
+    return a
+
+
+@pytest.mark.parametrize("other", ["finger", "free solid", "fixed solid", "corner"])
+def test_compiled_rolling_rows_equal_the_interpreted_ones(other):
+    """rolling_rows (the rolling kinematics' and turning normal's terms of _rolling) against
+    the numpy terms, to round-off: a finger's box rolling on another finger, a free or a
+    fixed solid, or on a corner (rho = 0)."""
+    from softrigid.analysis._kernels import rolling_rows
+
+    rng = np.random.default_rng(11)
+    size = 40
+    for _ in range(10):
+        rho = 0.0 if other == "corner" else rng.uniform(0.005, 0.05)
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        t = np.cross(rng.normal(size=3), n)
+        t /= np.linalg.norm(t)
+        force_b = rng.normal(size=3)
+        ja, wa = rng.normal(size=(3, 12)), rng.normal(size=(3, 12))
+        cols_a = slice(2, 14)
+        width = {"finger": 12, "free solid": 4, "fixed solid": 0, "corner": 12}[other]
+        jb, wb = rng.normal(size=(3, width)), rng.normal(size=(3, width))
+        cols_b = slice(20, 20 + width) if width else slice(0, 0)
+        want = _rolling_reference(rho, t, n, force_b, ja, cols_a, jb, cols_b, wa, cols_a, wb, cols_b, size)
+        a = np.zeros((size, size))
+        rolling_rows(rho, t, n, force_b, ja, cols_a.start, jb, cols_b.start, wa, cols_a.start, wb, cols_b.start, a)
+        assert np.allclose(a, want, rtol=0, atol=1e-12 * np.abs(want).max())
+        assert np.array_equal(a != 0.0, want != 0.0)

@@ -143,3 +143,71 @@ def contact_rows(row, gap, lam, slip, normal, tangents, rho, compliance, frictio
         if lam_n > 0.0:
             a[row + 1, row] -= friction * e0
             a[row + 2, row] -= friction * e1
+
+
+@njit(cache=True)
+def turning_normal_rows(n, force_b, ja, start_a, jb, start_b, w, wstart, a):
+    """The contact normal ``n`` (3,) is a face normal of a body of angular velocity
+    Jacobian ``w`` (3, kw) (columns from ``wstart``): it turns with it (``dn = w x n``), and
+    the normal force ``lambda_n n`` (``lambda_n = force_b . n``, N) on both bodies with it:
+    ``a[a's columns, w's] += ja^T (lambda_n [n]x) w``, minus that with ``jb`` for b (see
+    :meth:`softrigid.analysis.contact.ContactProblem._turning_normal`)."""
+    if w.shape[1] == 0:
+        return
+    lam_n = force_b[0] * n[0] + force_b[1] * n[1] + force_b[2] * n[2]
+    s = np.empty((3, 3))  # lambda_n [n]x
+    s[0, 0], s[0, 1], s[0, 2] = 0.0, -n[2] * lam_n, n[1] * lam_n
+    s[1, 0], s[1, 1], s[1, 2] = n[2] * lam_n, 0.0, -n[0] * lam_n
+    s[2, 0], s[2, 1], s[2, 2] = -n[1] * lam_n, n[0] * lam_n, 0.0
+    _add_triple(ja, start_a, s, w, wstart, 1.0, a)
+    _add_triple(jb, start_b, s, w, wstart, -1.0, a)
+
+
+@njit(cache=True)
+def _add_triple(j, start, s, w, wstart, sign, a):
+    """``a[start + i, wstart + k] += sign (j^T s w)[i, k]`` for ``j`` (3, kj), ``s`` (3, 3), ``w`` (3, kw)."""
+    for i in range(j.shape[1]):
+        p0 = j[0, i] * s[0, 0] + j[1, i] * s[1, 0] + j[2, i] * s[2, 0]
+        p1 = j[0, i] * s[0, 1] + j[1, i] * s[1, 1] + j[2, i] * s[2, 1]
+        p2 = j[0, i] * s[0, 2] + j[1, i] * s[1, 2] + j[2, i] * s[2, 2]
+        for k in range(w.shape[1]):
+            a[start + i, wstart + k] += sign * (p0 * w[0, k] + p1 * w[1, k] + p2 * w[2, k])
+
+
+@njit(cache=True)
+def rolling_rows(rho, t, n, force_b, ja, start_a, jb, start_b, wa, wstart_a, wb, wstart_b, a):
+    """The contact point slides on a flat face of body a as a rolls on a curved b (radius
+    ``rho`` m along the face's unit tangent ``t`` (3,), normal ``n`` (3,)):
+    ``ds = t.(v_b - v_a) + rho (n x t).(w_b - w_a)``, and the forces (``force_b`` (3,) N on
+    b, its opposite on a) act at a moving point: their moments change by ``ds (t x F)``;
+    the normal is a's face normal and turns with a (:func:`turning_normal_rows`). Adds
+    these terms of :meth:`softrigid.analysis.contact.ContactProblem._rolling` to ``a``
+    (N, N). ``ja``, ``jb`` (3, k): the contact points' velocity Jacobians on the columns from
+    ``start_a``, ``start_b``; ``wa``, ``wb`` the bodies' angular velocity Jacobians."""
+    ds = np.zeros(a.shape[1])
+    nt0, nt1, nt2 = n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]
+    for j in range(jb.shape[1]):
+        ds[start_b + j] += t[0] * jb[0, j] + t[1] * jb[1, j] + t[2] * jb[2, j]
+    for j in range(ja.shape[1]):
+        ds[start_a + j] -= t[0] * ja[0, j] + t[1] * ja[1, j] + t[2] * ja[2, j]
+    for j in range(wb.shape[1]):
+        ds[wstart_b + j] += rho * (nt0 * wb[0, j] + nt1 * wb[1, j] + nt2 * wb[2, j])
+    for j in range(wa.shape[1]):
+        ds[wstart_a + j] -= rho * (nt0 * wa[0, j] + nt1 * wa[1, j] + nt2 * wa[2, j])
+    _moment_rows(-1.0, t, force_b, wa, wstart_a, ds, a)
+    if rho != 0.0:  # else a corner of b: the force stays at that point of b (its Jacobian has it)
+        _moment_rows(1.0, t, force_b, wb, wstart_b, ds, a)
+    turning_normal_rows(n, force_b, ja, start_a, jb, start_b, wa, wstart_a, a)
+
+
+@njit(cache=True)
+def _moment_rows(sign, t, force_b, w, wstart, ds, a):
+    """``a[w's columns] += outer(w^T (t x sign force_b), ds)``: the change of the moment of
+    the force on a body (``sign``: -1 a, +1 b) as its point moves by ``ds``."""
+    f0, f1, f2 = sign * force_b[0], sign * force_b[1], sign * force_b[2]
+    m0, m1, m2 = t[1] * f2 - t[2] * f1, t[2] * f0 - t[0] * f2, t[0] * f1 - t[1] * f0
+    for i in range(w.shape[1]):
+        arm = w[0, i] * m0 + w[1, i] * m1 + w[2, i] * m2
+        for j in range(ds.shape[0]):
+            if ds[j] != 0.0:
+                a[wstart + i, j] += arm * ds[j]

@@ -61,7 +61,7 @@ from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
-from ._kernels import POINT_RADIUS, contact_rows, gauss_solve, polish_line
+from ._kernels import POINT_RADIUS, contact_rows, gauss_solve, polish_line, rolling_rows, turning_normal_rows
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -766,28 +766,11 @@ class ContactProblem:
                 a[cols_b] += jb.T @ d_force_b
                 a[cols_a] -= ja.T @ d_force_b
             return
-        ds = np.zeros(self.size)
         (cols_a, ja), (cols_b, jb) = jac_a, jac_b
         wcols_a, wa = self._angular_jacobian(cand.a, states)
         wcols_b, wb = self._angular_jacobian(cand.b, states)
-        nt = _cross(n, t)
-        ds[cols_b] += t @ jb
-        ds[cols_a] -= t @ ja
-        ds[wcols_b] += rho * (nt @ wb)
-        ds[wcols_a] -= rho * (nt @ wa)
-        # ds is zero but on the bodies' columns (each a finger's or a free solid's block)
-        blocks = {(c.start, c.stop): c for c in (cols_a, cols_b, wcols_a, wcols_b) if c.stop > c.start}.values()
-        for body, sign in ((cand.a, -1.0), (cand.b, 1.0)):
-            if sign > 0.0 and rho == 0.0:
-                continue  # a corner of b: the force stays at that point of b (its Jacobian has it)
-            moment = _cross(t, sign * force_b)  # d(moment)/ds of the force on this body
-            wcols, w = self._angular_jacobian(body, states)
-            if w.shape[1]:
-                arm = w.T @ moment
-                for block in blocks:
-                    a[wcols, block] += np.outer(arm, ds[block])
-        # the normal is a's face normal: it turns with a, and the normal force with it
-        self._turning_normal(cand, cand.a, n, force_b, states, jac_a, jac_b, a)
+        rolling_rows(float(rho), t, np.ascontiguousarray(n, dtype=float), force_b, ja, _start(cols_a), jb,
+                     _start(cols_b), wa, _start(wcols_a), wb, _start(wcols_b), a)
 
     def _turning_normal(self, cand, body, n, force_b, states, jac_a, jac_b, a) -> None:
         """The contact normal ``n`` (3,) is a face normal of ``body`` (a or b): it turns with
@@ -796,12 +779,8 @@ class ContactProblem:
         wcols, w = self._angular_jacobian(body, states)
         if not w.shape[1]:
             return
-        lam_n = float(force_b @ n)
-        skew = np.array([[0, -n[2], n[1]], [n[2], 0, -n[0]], [-n[1], n[0], 0]])
-        if ja.shape[1]:
-            a[cols_a, wcols] += ja.T @ (lam_n * skew) @ w
-        if jb.shape[1]:
-            a[cols_b, wcols] -= jb.T @ (lam_n * skew) @ w
+        turning_normal_rows(np.ascontiguousarray(n, dtype=float), force_b, ja, _start(cols_a), jb, _start(cols_b), w,
+                            _start(wcols), a)
 
     def _edge_on_flat(self, cand, sa, ga, sb, gb, prox) -> bool:
         """Whether a line contact's end sits on an edge of box a (along its length) against a
