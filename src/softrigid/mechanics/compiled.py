@@ -435,9 +435,9 @@ def _forward_into(d, q, xis, bases, tips, cols, fh, sv):
 
 def forward(chain: Chain, q) -> KinematicState:
     """:func:`softrigid.mechanics.kinematics.forward` of one ``q`` (n,), by :func:`_forward_into`:
-    the same state (to rounding, ~1e-16 of the poses; ``tests/test_compiled.py``) in ~15 us
-    instead of ~1.5 ms, for callers that evaluate one configuration at a time (the contact
-    solver, per finger per evaluation)."""
+    the same state (to rounding, ~1e-16 of the poses; ``tests/test_compiled.py``) in tens
+    of us instead of ~1.5 ms (the paper's finger), for callers that evaluate one
+    configuration at a time (the contact solver, per finger per evaluation)."""
     q = _check_q(chain, q)
     if q.ndim != 1:
         raise ValueError(f"the compiled forward takes one q of shape ({chain.dof},), got {q.shape}")
