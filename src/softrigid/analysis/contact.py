@@ -44,7 +44,9 @@ plane's normal): point contacts in one plane cannot hold the two tilts, which ar
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Optional, Sequence
 
 import numpy as np
@@ -53,13 +55,13 @@ from numpy.typing import NDArray
 from ..errors import DesignError
 from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Proximity, Shape, Sphere, bounding_radius, distance
 from ..geometry._points import point_gap, primitive, separation
-from ..mechanics import driver
-from ..se3 import lie
+from ..mechanics import compiled, driver
 from ..mechanics.chain import Chain, Frame
-from ..mechanics.kinematics import KinematicState, forward
-from ..mechanics.statics import SolverOptions, Wrench, _evaluator, _scale, tendon_length
+from ..mechanics.compiled import forward, section_pose
+from ..mechanics.kinematics import KinematicState
+from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
-from ._kernels import POINT_RADIUS, gauss_solve, polish_line
+from ._kernels import POINT_RADIUS, contact_rows, gauss_solve, polish_line, rolling_rows, turning_normal_rows
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -128,6 +130,11 @@ class _Body:
     size: Optional[Array] = None  # link box size
     first: bool = False  # the finger's first joint: touches the palm at its root by design
 
+    @cached_property
+    def box(self) -> Box:
+        """A link's box (``size``), made once."""
+        return Box(tuple(self.size))
+
 
 def _finger_bodies(chains: Sequence[Chain]) -> list[_Body]:
     out = []
@@ -162,17 +169,17 @@ def _body_geometry(body: _Body, chain: Optional[Chain], state: Optional[Kinemati
     if body.kind == "link":
         pose = state.pose(chain.link_frames[body.module])
         centre = pose.copy()
-        centre[:3, 3] = pose[:3, :3] @ np.array([body.size[0] / 2, 0.0, 0.0]) + pose[:3, 3]
-        return Box(tuple(body.size)), centre
+        centre[:3, 3] = pose[:3, 0] * (0.5 * body.size[0]) + pose[:3, 3]
+        return body.box, centre
     e = body.element
     thickness, width = _joint_section(chain, e)
-    # the piece's section swept along its chord: a box between its end sections, on the
-    # mid-section frame (the arc's sag, l^2 kappa / 8, is within the section's rounding)
-    # the section poses of KinematicState.section, without its Jacobians
-    poses = state.element_bases[e][None] @ lie.exp(state.twists[e][None], np.array([0.0, 0.5, 1.0]) * chain.lengths[e])
-    chord = float(np.linalg.norm(poses[2, :3, 3] - poses[0, :3, 3]))
-    centre = poses[1].copy()
-    centre[:3, 3] = 0.5 * (poses[0, :3, 3] + poses[2, :3, 3])
+    # the piece's section swept along its chord: a box between its end sections (the
+    # element's base and tip), on the mid-section frame (the arc's sag, l^2 kappa / 8, is
+    # within the section's rounding)
+    start, end = state.element_bases[e, :3, 3], state.element_tips[e, :3, 3]
+    chord = math.sqrt((end[0] - start[0]) ** 2 + (end[1] - start[1]) ** 2 + (end[2] - start[2]) ** 2)
+    centre = section_pose(state, e, 0.5 * chain.lengths[e])
+    centre[:3, 3] = 0.5 * (start + end)
     return Box((max(chord, 1e-6), thickness, width)), centre
 
 
@@ -227,13 +234,27 @@ def _tangents(n: Array) -> Array:
 
 
 class _LazyGeometry(dict):
-    """Body geometry computed on first use (``geo[id(body)] -> (shape, pose)``)."""
+    """Body geometry computed on first use (``geo[id(body)] -> (shape, pose)``), and the
+    candidates' contacts (:meth:`contact`)."""
 
     def __init__(self, problem, states, solids):
         super().__init__()
-        self.bodies = {id(b): b for b in problem.fingers + problem.solid_bodies}
+        self.bodies = problem._bodies
         self.problem, self.states, self.solids = problem, states, solids
         self.pairs: dict = {}  # (id(a), id(b)) -> the pair's distance
+        self.contacts: dict = {}  # id(candidate) -> (the candidate, its contact)
+
+    def same(self, states, solids) -> bool:
+        """Whether this geometry holds at ``states`` (a finger's None: not needed) and
+        ``solids``: the same state objects where both have one, the same solid poses. The
+        states it lacks are taken from ``states``."""
+        if len(states) != len(self.states) or any(s is not None and t is not None and s is not t
+                                                  for s, t in zip(states, self.states)):
+            return False
+        if any(a.pose.tobytes() != b.pose.tobytes() for a, b in zip(solids, self.solids)):
+            return False
+        self.states = [t if t is not None else s for s, t in zip(states, self.states)]
+        return True
 
     def __missing__(self, key):
         body = self.bodies[key]
@@ -243,13 +264,21 @@ class _LazyGeometry(dict):
         return value
 
     def contact(self, cand: "_Candidate"):
-        """:func:`_contact` of a candidate; the pair's distance computed once for both ends
-        of a line contact.
+        """:func:`_contact` of a candidate (computed once per candidate: a step's last
+        evaluation and its result read the same); the pair's distance computed once for
+        both ends of a line contact.
 
         The end of a line contact found on a face of a box, against a curved primitive
         (cylinder, sphere, capsule), needs no distance: its polish along that face starts
         from the candidate's point, carried by the box (the gap along the face is convex
         there, and Newton's steps on it reach the same minimiser from either start)."""
+        known = self.contacts.get(id(cand))
+        if known is None or known[0] is not cand:
+            known = self.contacts[id(cand)] = (cand, self._measure(cand))
+        return known[1]
+
+    def _measure(self, cand: "_Candidate"):
+        """:meth:`contact`, computed."""
         sa, ga = self[id(cand.a)]
         sb, gb = self[id(cand.b)]
         if _finger_boxes(cand.a, sa, cand.b, sb):  # no distance: a corner on a face, or two corners
@@ -268,9 +297,8 @@ class _LazyGeometry(dict):
             normal = ga[:3, :3] @ cand.face_a[1]
             out = _contact(sa, ga, sb, gb, cand.side, Proximity(float("nan"), start, start, normal), iterations=8)
             # still inside that face along its length (not rolled onto an edge, maybe past it): done
-            along = np.abs(ga[:3, :3].T @ (out.point_a - ga[:3, 3]))
-            i = int(np.flatnonzero((np.abs(cand.face_a[1]) != 1.0) & (np.arange(3) != 2))[0])
-            if along[i] < 0.5 * sa.size[i] * (1 - 1e-9):
+            i = 0 if abs(cand.face_a[1][0]) != 1.0 else 1  # the face's axis in the plane along the length
+            if abs(float(ga[:3, i] @ (out.point_a - ga[:3, 3]))) < 0.5 * sa.size[i] * (1 - 1e-9):
                 return out
         key = (id(cand.a), id(cand.b))
         prox = self.pairs.get(key)
@@ -311,7 +339,7 @@ class ContactProblem:
         self.pull: Optional[tuple[int, Array, float]] = None
         self.travel = 0.0
         self.travel_from = 0.0
-        self.rest_lengths = np.array([float(tendon_length(c, forward(c, c.rest_q))) for c in self.chains])
+        self.rest_lengths = np.array([compiled.tendon_length(forward(c, c.rest_q)) for c in self.chains])
         self.tensions = np.zeros(len(self.chains))
         self.external = np.zeros((len(self.solids), 3))  # external force at each solid's centre of mass (N)
         self.external_moment = np.zeros(len(self.solids))  # and moment about the plane's normal (N*m)
@@ -320,6 +348,9 @@ class ContactProblem:
         self.evaluations = 0  # residual-and-Jacobian evaluations so far (what a solve costs)
         self._kinematics: dict = {}  # finger -> (q bytes, its KinematicState)
         self._normals: dict = {}  # (id(a), id(b)) -> the normal of a finger-finger box pair (detect)
+        self._pairs_for = None  # (the solids' names and fixed flags, then what _pair_list returns)
+        self._bodies = {id(b): b for b in self.fingers + self.solid_bodies}
+        self._last_geometry: Optional[_LazyGeometry] = None
 
     # ------------------------------------------------------------------ unknowns
     @property
@@ -358,16 +389,22 @@ class ContactProblem:
 
     # ------------------------------------------------------------------ geometry
     def kinematics(self, finger: int, q: Array) -> KinematicState:
-        """``forward(chain, q)`` of a finger, the last one kept: a step's last evaluation,
-        its end-of-step detection and its result are at the same ``q``."""
+        """``forward(chain, q)`` of a finger (the compiled one), the last one kept: a step's
+        last evaluation, its end-of-step detection and its result are at the same ``q``."""
         key = q.tobytes()
         last = self._kinematics.get(finger)
         if last is None or last[0] != key:
             last = self._kinematics[finger] = (key, forward(self.chains[finger], q.copy()))
         return last[1]
 
-    def _geometry(self, states, solids):
-        return _LazyGeometry(self, states, solids)
+    def _geometry(self, states, solids) -> _LazyGeometry:
+        """The bodies' geometry at ``states`` (per finger; None where not needed) and
+        ``solids``: the last one made, while it holds there (:meth:`_LazyGeometry.same`; a
+        step's last evaluation, its end-of-step detection and its result are at one state)."""
+        last = self._last_geometry
+        if last is None or not last.same(states, solids):
+            last = self._last_geometry = _LazyGeometry(self, states, solids)
+        return last
 
     def _pairs(self):
         for a in self.fingers:
@@ -406,17 +443,39 @@ class ContactProblem:
             radius = self._radii[key] = extent
         return states[body.finger].element_tips[body.element][:3, 3], radius
 
-    def _bound(self, body: _Body, solids, point: Array) -> float:
-        """Signed distance (m) of ``point`` (3,) to a solid that is a primitive; -inf otherwise."""
-        if body.kind != "solid":
+    def _pair_list(self) -> tuple[list, list, Array]:
+        """The body pairs of :meth:`_pairs`, the bodies in them and each pair's two bodies'
+        indices in that list ((P, 2) int), kept while the solids' names and fixed flags stay
+        the same."""
+        key = tuple((s.name, s.fixed) for s in self.solids)
+        if self._pairs_for is None or self._pairs_for[0] != key:
+            pairs = list(self._pairs())
+            bodies = list({id(b): b for pair in pairs for b in pair}.values())
+            index = {id(b): i for i, b in enumerate(bodies)}
+            ends = np.array([[index[id(a)], index[id(b)]] for a, b in pairs], dtype=int).reshape(-1, 2)
+            self._pairs_for = (key, pairs, bodies, ends)
+        return self._pairs_for[1:]
+
+    @staticmethod
+    def _primitives(solids) -> list:
+        """Per solid, ``(kind, dims, rotation, origin)`` of a primitive at its pose (contiguous
+        arrays, for :func:`point_gap`), or None for other shapes."""
+        out = []
+        for solid in solids:
+            kind, dims = primitive(solid.shape)
+            out.append(None if kind < 0 else (kind, dims, np.ascontiguousarray(solid.pose[:3, :3]),
+                                              np.ascontiguousarray(solid.pose[:3, 3])))
+        return out
+
+    @staticmethod
+    def _bound(body: _Body, primitives, point: Array, work: Array) -> float:
+        """Signed distance (m) of ``point`` (3,) to a solid that is a primitive (``primitives``:
+        :meth:`_primitives`; ``work`` (2, 3) scratch); -inf otherwise."""
+        if body.kind != "solid" or primitives[body.solid] is None:
             return -np.inf
-        solid = solids[body.solid]
-        kind, dims = primitive(solid.shape)
-        if kind < 0:
-            return -np.inf
-        pose = solid.pose
-        return float(point_gap(kind, dims, np.ascontiguousarray(pose[:3, :3]), np.ascontiguousarray(pose[:3, 3]),
-                               np.ascontiguousarray(point, dtype=float), 0.0, np.empty(3), np.empty(3)))
+        kind, dims, rot, origin = primitives[body.solid]
+        return float(point_gap(kind, dims, rot, origin, np.ascontiguousarray(point, dtype=float), 0.0, work[0],
+                               work[1]))
 
     def _attachment(self, body: _Body, states, solids) -> Array:
         if body.kind == "solid":
@@ -431,23 +490,24 @@ class ContactProblem:
         solids = self.with_poses(self.solid_poses(u))
         geo = self._geometry(states, solids)
         found = []
-        pairs = list(self._pairs())
+        pairs, bodies, ends = self._pair_list()
         if not pairs:
             return found
         normals, self._normals = self._normals, {}  # the finger-finger pairs' normals, kept while found
         # a cheap sphere test on the attachment frames first (no body geometry), for all pairs at once
-        spheres = {}
-        for body in {id(b): b for pair in pairs for b in pair}.values():
-            spheres[id(body)] = self._sphere(body, states, solids)
-        centres = np.array([[spheres[id(a)][0], spheres[id(b)][0]] for a, b in pairs])  # (P, 2, 3)
-        reach = np.array([spheres[id(a)][1] + spheres[id(b)][1] for a, b in pairs])
-        apart = np.sqrt(np.sum((centres[:, 0] - centres[:, 1]) ** 2, axis=1))
+        spheres = [self._sphere(body, states, solids) for body in bodies]
+        primitives, work = self._primitives(solids), np.empty((2, 3))
+        centres = np.array([c for c, _ in spheres])  # (B, 3)
+        radii = np.array([r for _, r in spheres])
+        reach = radii[ends[:, 0]] + radii[ends[:, 1]]
+        apart = np.sqrt(np.sum((centres[ends[:, 0]] - centres[ends[:, 1]]) ** 2, axis=1))
         for k in np.flatnonzero(~(apart > reach + margin + 1e-9)):
             a, b = pairs[k]
-            (ca, ra), (cb, rb) = spheres[id(a)], spheres[id(b)]
+            (ca, ra), (cb, rb) = spheres[ends[k, 0]], spheres[ends[k, 1]]
             # then the distance of the other sphere's centre to a primitive solid, less its radius
             # (a lower bound of the gap: the distance to a convex set is 1-Lipschitz)
-            if self._bound(b, solids, ca) - ra > margin + 1e-9 or self._bound(a, solids, cb) - rb > margin + 1e-9:
+            if self._bound(b, primitives, ca, work) - ra > margin + 1e-9 or \
+                    self._bound(a, primitives, cb, work) - rb > margin + 1e-9:
                 continue
             sa, ga = geo[id(a)]
             sb, gb = geo[id(b)]
@@ -553,7 +613,7 @@ class ContactProblem:
             return slice(self.n_q + 4 * k, self.n_q + 4 * k + 4), j
         state = states[body.finger]
         # v + w x p of every column of the element's spatial Jacobian (KinematicState.point_jacobian)
-        spatial = state.spatial_jacobian(Frame(body.element))
+        spatial = state.element_jacobian(body.element)
         w, v = spatial[:3], spatial[3:]
         p0, p1, p2 = float(point[0]), float(point[1]), float(point[2])
         jac = np.empty_like(v)
@@ -592,7 +652,7 @@ class ContactProblem:
         states = [self.kinematics(f, q) if self.position or f in touching else None for f, q in enumerate(qs)]
         poses = self.solid_poses(u)
         solids = self.with_poses(poses)
-        geo = _LazyGeometry(self, states, solids)
+        geo = self._geometry(states, solids)
         r[:] = 0.0
         a[:] = 0.0
         loads = [[] for _ in self.chains]
@@ -606,7 +666,8 @@ class ContactProblem:
             edge_on_flat = self._edge_on_flat(cand, sa, ga, sb, gb, prox)
             if n @ cand.normal < 0.5:  # the bodies passed through each other in a trial step
                 raise FloatingPointError("a contact normal turned by more than 60 degrees in one step")
-            basis = np.stack([n, cand.tangents[0], cand.tangents[1]], axis=1)  # (3, 3): columns n, t1, t2
+            basis = np.empty((3, 3))  # columns n, t1, t2
+            basis[:, 0], basis[:, 1:] = n, cand.tangents.T
             force_b = basis @ mult[c]
             # the tracked material points give the slip; the witness points carry the forces
             ta, tb = self._attachment(cand.a, states, solids), self._attachment(cand.b, states, solids)
@@ -641,53 +702,15 @@ class ContactProblem:
                 else:
                     f = body.finger
                     tip = states[f].element_tips[body.element]
-                    loads[f].append(Wrench(Frame(body.element), force=sign * force_b, point=_local(tip, point)))
+                    loads[f].append((body.element, _local(tip, point), sign * force_b))
                     a[cols, row:row + 3] += sign * jac.T @ basis
             if abs(cand.side) >= 4:  # a's corner on b's face (_corners): b's face is the one it slides on
                 self._rolling(replace(cand, a=cand.b, b=cand.a), sb, gb, sa, ga, prox.swapped(), -force_b, states,
                               (cols_b, jb), (cols_a, ja), a)
             else:
                 self._rolling(cand, sa, ga, sb, gb, prox, force_b, states, (cols_a, ja), (cols_b, jb), a)
-            # complementarity rows
-            lam_n, lam_t = mult[c, 0], mult[c, 1:]
-            comp = o.compliance
-            gap_rows = np.zeros(self.size)
-            gap_rows[cols_b] += n @ jb
-            gap_rows[cols_a] -= n @ ja
-            z_n = lam_n - o.rho * (prox.gap + comp * lam_n)
-            if z_n > 0.0:  # closed: rho (g + c lambda_n) = 0
-                r[row] = o.rho * (prox.gap + comp * lam_n)
-                a[row] = o.rho * gap_rows
-                a[row, row] += o.rho * comp
-            else:  # open: lambda_n = 0
-                r[row] = lam_n
-                a[row, row] = 1.0
-            slip_rows = np.zeros((2, self.size))
-            slip_rows[:, mcols_b] += cand.tangents @ mjb
-            slip_rows[:, mcols_a] -= cand.tangents @ mja
-            z = lam_t - o.rho * (slip + comp * lam_t)
-            bound = o.friction * max(lam_n, 0.0)
-            nz = float(np.linalg.norm(z))
-            t_rows = slice(row + 1, row + 3)
-            if bound <= 0.0:  # no normal force or no friction: lambda_t = 0
-                r[t_rows] = lam_t
-                a[t_rows, t_rows] = np.eye(2)
-            elif nz <= bound:  # stick: rho (s + c lambda_t) = 0
-                r[t_rows] = o.rho * (slip + comp * lam_t)
-                a[t_rows] = o.rho * slip_rows
-                a[t_rows, t_rows] += o.rho * comp * np.eye(2)
-            else:  # slip: lambda_t = bound z / |z|
-                e = z / nz
-                r[t_rows] = lam_t - bound * e
-                dz = np.zeros((2, self.size))
-                dz[:, t_rows] = np.eye(2)
-                dz -= o.rho * slip_rows
-                dz[:, t_rows] -= o.rho * comp * np.eye(2)
-                de = (np.eye(2) - np.outer(e, e)) / nz @ dz
-                a[t_rows, t_rows] += np.eye(2)
-                a[t_rows] -= bound * de
-                if lam_n > 0.0:
-                    a[t_rows, row] -= o.friction * e
+            contact_rows(row, prox.gap, mult[c], slip, n, cand.tangents, o.rho, o.compliance, o.friction,
+                         ja, _start(cols_a), jb, _start(cols_b), mja, _start(mcols_a), mjb, _start(mcols_b), r, a)
         # fingers: their own forces with the contact forces as dead point loads
         for f, chain in enumerate(self.chains):
             s = slice(self.q_start[f], self.q_start[f + 1])
@@ -699,7 +722,7 @@ class ContactProblem:
                     _finger_forces(chain, qs[f], 0.0, np.zeros(3), [], o.solver.backend)[0]
                 a[s, ti] += unit
                 a[ti, s] += unit
-                r[ti] += self.rest_lengths[f] - float(tendon_length(chain, states[f]))
+                r[ti] += self.rest_lengths[f] - compiled.tendon_length(states[f])
         if self.position:
             r[ti] -= self.travel_from + lam * (self.travel - self.travel_from)
         # free solids: weight and external load at the centre of mass
@@ -737,7 +760,7 @@ class ContactProblem:
             j[:, 3] = self.axis
             return slice(self.n_q + 4 * k, self.n_q + 4 * k + 4), j
         f = body.finger
-        jac = states[f].spatial_jacobian(Frame(body.element))[:3]
+        jac = states[f].element_jacobian(body.element)[:3]
         return slice(self.q_start[f], self.q_start[f + 1]), jac
 
     def _rolling(self, cand, sa, ga, sb, gb, prox, force_b, states, jac_a, jac_b, a) -> None:
@@ -757,11 +780,12 @@ class ContactProblem:
             return
         n = prox.normal
         t = _cross(ga[:3, 2], n)
-        if np.linalg.norm(t) < 1e-9:
+        size = _norm(t)
+        if size < 1e-9:
             return
-        t /= np.linalg.norm(t)
+        t /= size
         local = ga[:3, :3].T @ (prox.point_a - ga[:3, 3])
-        half = 0.5 * np.asarray(sa.size)
+        half = sa.half
         along = ga[:3, :3].T @ t
         i = int(np.argmax(np.abs(along)))
         if abs(local[i]) >= half[i] * (1 - 1e-9):
@@ -777,24 +801,11 @@ class ContactProblem:
                 a[cols_b] += jb.T @ d_force_b
                 a[cols_a] -= ja.T @ d_force_b
             return
-        ds = np.zeros(self.size)
         (cols_a, ja), (cols_b, jb) = jac_a, jac_b
         wcols_a, wa = self._angular_jacobian(cand.a, states)
         wcols_b, wb = self._angular_jacobian(cand.b, states)
-        nt = _cross(n, t)
-        ds[cols_b] += t @ jb
-        ds[cols_a] -= t @ ja
-        ds[wcols_b] += rho * (nt @ wb)
-        ds[wcols_a] -= rho * (nt @ wa)
-        for body, sign in ((cand.a, -1.0), (cand.b, 1.0)):
-            if sign > 0.0 and rho == 0.0:
-                continue  # a corner of b: the force stays at that point of b (its Jacobian has it)
-            moment = _cross(t, sign * force_b)  # d(moment)/ds of the force on this body
-            wcols, w = self._angular_jacobian(body, states)
-            if w.shape[1]:
-                a[wcols] += np.outer(w.T @ moment, ds)
-        # the normal is a's face normal: it turns with a, and the normal force with it
-        self._turning_normal(cand, cand.a, n, force_b, states, jac_a, jac_b, a)
+        rolling_rows(float(rho), t, np.ascontiguousarray(n, dtype=float), force_b, ja, _start(cols_a), jb,
+                     _start(cols_b), wa, _start(wcols_a), wb, _start(wcols_b), a)
 
     def _turning_normal(self, cand, body, n, force_b, states, jac_a, jac_b, a) -> None:
         """The contact normal ``n`` (3,) is a face normal of ``body`` (a or b): it turns with
@@ -803,12 +814,8 @@ class ContactProblem:
         wcols, w = self._angular_jacobian(body, states)
         if not w.shape[1]:
             return
-        lam_n = float(force_b @ n)
-        skew = np.array([[0, -n[2], n[1]], [n[2], 0, -n[0]], [-n[1], n[0], 0]])
-        if ja.shape[1]:
-            a[cols_a, wcols] += ja.T @ (lam_n * skew) @ w
-        if jb.shape[1]:
-            a[cols_b, wcols] -= jb.T @ (lam_n * skew) @ w
+        turning_normal_rows(np.ascontiguousarray(n, dtype=float), force_b, ja, _start(cols_a), jb, _start(cols_b), w,
+                            _start(wcols), a)
 
     def _edge_on_flat(self, cand, sa, ga, sb, gb, prox) -> bool:
         """Whether a line contact's end sits on an edge of box a (along its length) against a
@@ -818,9 +825,10 @@ class ContactProblem:
         if _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal) is not None:
             return False  # b's point on an edge of b
         t = _cross(ga[:3, 2], prox.normal)
-        if np.linalg.norm(t) < 1e-9:
+        size = _norm(t)
+        if size < 1e-9:
             return False
-        along = ga[:3, :3].T @ (t / np.linalg.norm(t))
+        along = ga[:3, :3].T @ (t / size)
         i = int(np.argmax(np.abs(along)))
         local = ga[:3, :3].T @ (prox.point_a - ga[:3, 3])
         return bool(abs(local[i]) >= 0.5 * sa.size[i] * (1 - 1e-9))
@@ -845,9 +853,10 @@ def _radius_along(shape, pose, point, z_a, normal) -> Optional[float]:
     """Radius of curvature (m) of ``shape``'s surface at ``point`` along the tangent
     ``z_a x normal``; None where it is flat (a face) or not known."""
     t = _cross(z_a, normal)
-    if np.linalg.norm(t) < 1e-12:
+    size = _norm(t)
+    if size < 1e-12:
         return None
-    t /= np.linalg.norm(t)
+    t /= size
     if isinstance(shape, Sphere):
         return float(shape.radius)
     if isinstance(shape, (Cylinder, Capsule)):
@@ -909,14 +918,12 @@ def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
         # point-based one carries the polish's residual error over b's curvature
         rot = ga[:3, :3]
         local = rot.T @ (point - ga[:3, 3])
-        half = 0.5 * np.asarray(sa.size)
+        half = sa.half
         n_local = rot.T @ normal
         i = int(np.argmax(np.abs(n_local)))
         others = [j for j in range(3) if j != i and j != 2]
         if abs(local[i]) >= half[i] * (1 - 1e-9) and all(abs(local[j]) < half[j] * (1 - 1e-9) for j in others):
-            face = np.zeros(3)
-            face[i] = np.sign(n_local[i])
-            normal = rot @ face
+            normal = float(np.sign(n_local[i])) * rot[:, i]  # that face's outward normal
     return type(prox)(edge.gap, point, edge.point_b, normal)
 
 
@@ -928,11 +935,12 @@ def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4, compiled: 
     ``t = z x n`` is minimised by Newton steps with a central-difference slope, within
     the face, so that contact forces act at the right place."""
     rot, origin = ga[:3, :3], ga[:3, 3]
-    half = 0.5 * np.asarray(box.size)
+    half = box.half
     t_local = rot.T @ _cross(ga[:3, 2], normal)
-    if np.linalg.norm(t_local) < 1e-9:
+    size = _norm(t_local)
+    if size < 1e-9:
         return point
-    t_local /= np.linalg.norm(t_local)
+    t_local /= size
     local = rot.T @ (point - origin)
     kind, dims = primitive(sb)
     if compiled and kind >= 0:  # the same loop, compiled
@@ -1059,11 +1067,22 @@ def _at(p: Array) -> Array:
 
 
 
+def _norm(v) -> float:
+    """``|v|`` of a (3,) vector (numpy's norm costs ~3 us a call at this size)."""
+    v0, v1, v2 = float(v[0]), float(v[1]), float(v[2])
+    return math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+
+
 def _cross(a, b) -> Array:
     """``a x b`` of two (3,) vectors (numpy's cross costs ~10 us a call at this size)."""
     a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
     b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _start(cols: slice) -> int:
+    """The first column of a slice of ``x`` (0 for an empty one)."""
+    return int(cols.start or 0)
 
 
 def _local(g: Array, p: Array) -> Array:
@@ -1080,11 +1099,21 @@ def _axis_rotation(axis: Array, angle: float) -> Array:
 
 
 def _finger_forces(chain: Chain, q: Array, tension: float, gravity: Array, loads: list, backend: str):
-    """Residual and tangent of one finger (the solver's backend evaluator, one member)."""
-    size = 1
-    flat = [Wrench(l.frame, np.asarray(l.force, dtype=float)[None], np.zeros((1, 3)), l.point, False) for l in loads]
-    evaluate, data = _evaluator(chain, backend, np.array([tension], dtype=float), gravity[None].astype(float), flat,
-                                np.ones((size, chain.dof)))
+    """Residual (n,) and tangent (n, n) of one finger at ``q`` (n,) (the solver's backend
+    evaluator, one member) under the tendon ``tension`` (N), ``gravity`` (3,) m/s^2 and
+    dead point ``loads``: (element, point (3,) m in its tip frame, force (3,) N, palm frame)."""
+    tension, gravity, kscale = np.array([tension], dtype=float), gravity[None].astype(float), np.ones((1, chain.dof))
+    if backend == "compiled":  # the kernel's load arrays directly, without Wrenches
+        count = len(loads)
+        elems = np.array([l[0] for l in loads], dtype=np.int64)
+        points = np.array([l[1] for l in loads], dtype=float).reshape(count, 3)
+        forces = np.array([l[2] for l in loads], dtype=float).reshape(1, count, 3)
+        evaluate = compiled.statics_member
+        data = _compiled_data(chain, tension, gravity, kscale, elems, points, forces, np.zeros((1, count, 3)),
+                              np.zeros(count, dtype=np.bool_))
+    else:
+        flat = [Wrench(Frame(e), force[None], np.zeros((1, 3)), point, False) for e, point, force in loads]
+        evaluate, data = _evaluator(chain, backend, tension, gravity, flat, kscale)
     r, a = np.zeros(chain.dof), np.zeros((chain.dof, chain.dof))
     evaluate(data, 0, np.ascontiguousarray(q), 1.0, r, a)
     return r, a
@@ -1192,7 +1221,7 @@ class ContactSolver:
         """Sum of the fingers' tendon travels (m) at the current state: what a position-
         controlled motor holds through the differential."""
         p = self.problem
-        return float(np.sum(p.rest_lengths - [float(tendon_length(c, forward(c, q))) for c, q in zip(p.chains, self.q)]))
+        return float(np.sum(p.rest_lengths - [compiled.tendon_length(forward(c, q)) for c, q in zip(p.chains, self.q)]))
 
     def step(self, tensions: Optional[Array] = None, external: Optional[Array] = None,
              travel: Optional[float] = None, external_moment: Optional[Array] = None,
@@ -1398,7 +1427,7 @@ class ContactSolver:
             self.finger_tensions = p.tensions.copy()
             p.start_poses = [g.copy() for g in poses]
             p.solids = p.with_poses(poses)
-        travel = p.rest_lengths - np.array([float(tendon_length(c, s)) for c, s in zip(p.chains, states)])
+        travel = p.rest_lengths - np.array([compiled.tendon_length(s) for s in states])
         tips = np.array([s.pose(c.tip_frame)[:3, 3] for c, s in zip(p.chains, states)])
         return StepResult(float(np.max(p.tensions)) if len(p.tensions) else 0.0, converged, message, p.tensions.copy(),
                           travel, tuple(q.copy() for q in qs), tips, tuple(contacts), tuple(g.copy() for g in poses),

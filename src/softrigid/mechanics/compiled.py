@@ -14,7 +14,8 @@ from numba import njit, prange
 
 from ..se3 import _series
 from . import driver as _driver
-from .chain import ChainLayout
+from .chain import Chain, ChainLayout
+from .kinematics import KinematicState, _check_q
 from ..se3.lie import SERIES_SWITCH
 from ..se3.rod import ROD_SERIES_SWITCH
 
@@ -432,6 +433,40 @@ def _forward_into(d, q, xis, bases, tips, cols, fh, sv):
         _mul44(tips[e], d_after[e], current)
 
 
+def forward(chain: Chain, q) -> KinematicState:
+    """:func:`softrigid.mechanics.kinematics.forward` of one ``q`` (n,), by :func:`_forward_into`:
+    the same state (to rounding, ~1e-16 of the poses; ``tests/test_compiled.py``) in tens
+    of us instead of ~1.5 ms (the paper's finger), for callers that evaluate one
+    configuration at a time (the contact solver, per finger per evaluation)."""
+    q = _check_q(chain, q)
+    if q.ndim != 1:
+        raise ValueError(f"the compiled forward takes one q of shape ({chain.dof},), got {q.shape}")
+    qe = np.ascontiguousarray(chain.to_elements(q))
+    n_el = chain.n_elements
+    twists, bases, tips = np.empty((n_el, 6)), np.empty((n_el, 4, 4)), np.empty((n_el, 4, 4))
+    columns = np.empty((6, chain.n_element_dof))
+    _forward_into(chain.layout, qe, twists, bases, tips, columns, np.empty((n_el, 8)), np.empty(400))
+    return KinematicState(chain, q, qe, twists, bases, tips, columns)
+
+
+@_kernel
+def _section_into(base, xi, x, out, sv):
+    """out (4, 4) = ``base @ exp(x hat(xi))``: the cross-section at abscissa ``x`` (m) of an
+    element of strain ``xi`` (6,) whose base pose is ``base`` (4, 4); ``sv`` (24,) scratch."""
+    f, h, g = sv[0:4], sv[4:8], sv[8:24].reshape(4, 4)
+    e2, e3 = _coefficients(x * np.sqrt(xi[0] ** 2 + xi[1] ** 2 + xi[2] ** 2), f, h)
+    _exp(xi, x, e2, e3, g)
+    _mul44(base, g, out)
+
+
+def section_pose(state: KinematicState, element: int, abscissa: float) -> np.ndarray:
+    """Pose (4, 4) of one cross-section of a rod element (the pose of
+    :meth:`KinematicState.section` for one abscissa, in m, without its Jacobian), compiled."""
+    out = np.empty((4, 4))
+    _section_into(state.element_bases[element], state.twists[element], float(abscissa), out, np.empty(24))
+    return out
+
+
 @njit(cache=True)
 def _evaluate(d, q, tension, gravity, load_elem, load_point, load_force, load_moment, load_follower,
               tangent, r, a_out):
@@ -751,7 +786,14 @@ def _pose_and_length(d, q, tip_element, tip_offset, pose, buf):
     _forward_into(d, q, xis, bases, tips, cols, fh, sv)
     frame = d.base if tip_element < 0 else tips[tip_element]
     _mul44(frame, tip_offset, pose)
-    pi, pj = sv[351:354], sv[354:357]
+    return _tendon_length(d, q, tips, sv[351:354], sv[354:357])
+
+
+@_kernel
+def _tendon_length(d, q, tips, pi, pj):
+    """The tendon length (m, up to a constant: the straight runs minus the pulley terms, as
+    :func:`softrigid.mechanics.statics.tendon_length`) at element variables ``q`` (m,) whose
+    element tip poses are ``tips`` (E, 4, 4); ``pi``, ``pj`` (3,) scratch."""
     length = 0.0
     for k in range(d.run_start.shape[0]):
         _point_of(d.base, tips, d.hole_element[d.run_start[k]], d.hole_point, d.run_start[k], pi)
@@ -760,6 +802,12 @@ def _pose_and_length(d, q, tip_element, tip_offset, pose, buf):
     for k in range(d.tendon_pulley_dofs.shape[0]):
         length -= q[d.tendon_pulley_dofs[k]] * d.tendon_pulley_arms[k]
     return length
+
+
+def tendon_length(state: KinematicState) -> float:
+    """:func:`softrigid.mechanics.statics.tendon_length` (m) of one state (``q`` (n,)), compiled."""
+    return float(_tendon_length(state.chain.layout, np.ascontiguousarray(state.q_elements),
+                                np.ascontiguousarray(state.element_tips), np.empty(3), np.empty(3)))
 
 
 @njit(parallel=True, cache=True)
