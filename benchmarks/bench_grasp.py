@@ -6,8 +6,8 @@ settling the exported lumped gripper on the same object, in one run.
 
 softrigid (the scene's gripper, the paper's soft joints: six strain modes, two pieces each):
 the time per closing step of ``close_on`` (the scene's 40 steps to 12 N, objects held), the whole
-40-step closing, and ``resist`` searches (after a closing): along ``--direction`` (default the
-in-plane horizontal pull) and across the gripper plane (palm z, the paper's 50 N test). Then the lumped gripper (``lumped_gripper(g, "mid")``, hinges) closed by
+40-step closing, and ``resist`` pulls under displacement control (after a closing): along
+``--direction`` (default the in-plane horizontal pull) and across the gripper plane (palm z, the paper's 50 N test). Then the lumped gripper (``lumped_gripper(g, "mid")``, hinges) closed by
 softrigid, and by MuJoCo (``validation/mujoco_contact.py``: its MJCF from softrigid's export,
 the object and palm as fixed geoms, the motor ramped over 0.5 s of simulated time and held
 until ``max |qvel| < 1e-8 rad/s``; the whole call timed, model compile from the MJCF text
@@ -124,8 +124,8 @@ def main() -> None:
                 r = resist(scene, direction, closing=closing)
             spent = closing[0].problem.evaluations - before
             rows.append((f"softrigid: resist search along {direction} (after a closing)", (c.wall, c.cpu),
-                         f"holds {r.max_force:g} N, fails at {r.failed_at} N by {r.failure} "
-                         f"({'certified' if r.certified else 'not certified'}); {len(r.history)} held load steps; "
+                         f"largest force {r.max_force:.4g} N at {1e3 * (r.peak_displacement or 0.0):.3g} mm, {r.failure} "
+                         f"({'certified' if r.certified else 'not certified'}); {len(r.history)} pull steps; "
                          f"{spent} evaluations ({c.cpu / max(spent, 1) * 1e3:.2f} ms CPU each); target < 2000 ms"))
 
     t_lumped = None

@@ -22,6 +22,7 @@ class _Block:
         self.N = np.array([[0.0, 0.0, 1.0]])
         self.slips = np.zeros((1, 2))
         self.T = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        self.e = self.pull_gap = None  # no pull under displacement control
 
 
 @pytest.mark.parametrize("push", [0.3, 0.5 * 2.0 * (1 - 1e-6), 1.7])
@@ -34,7 +35,7 @@ def test_a_block_on_a_spring_sticks_below_mu_w_and_slides_to_the_closed_form_abo
     slide (k dy = 2e-6 N of friction, 2e-6 relative)."""
     mu, weight, k = 0.5, 2.0, 100.0
     lin = _Block(k, weight, push)
-    status, dy, forces = _friction._program(lin, np.array([mu * weight]), np.ones(3), mu)
+    status, dy, forces, _ = _friction._program(lin, np.array([mu * weight]), np.ones(3), mu)
     assert "Solved" in status
     kink = abs(push - mu * weight) < 1e-3
     slide = max(push - mu * weight, 0.0) / k
@@ -50,7 +51,7 @@ def test_a_push_above_friction_on_a_free_block_has_no_equilibrium():
     mu, weight = 0.5, 2.0
     for push, solved in ((0.9, True), (1.1, False)):
         lin = _Block(0.0, weight, push)
-        status, dy, forces = _friction._program(lin, np.array([mu * weight]), np.ones(3), mu)
+        status, dy, forces, _ = _friction._program(lin, np.array([mu * weight]), np.ones(3), mu)
         assert ("Solved" in status) == solved, status
         if solved:
             assert forces[0, 1] == pytest.approx(-push, rel=1e-7) and abs(dy[0]) <= 1e-8
@@ -91,7 +92,7 @@ def _held_state(scene, rho: float, budget: int, direction):
         return out
 
     solver.step = kept
-    held = resist(scene, direction, budget=budget, closing=(solver, grasp))
+    held = resist(scene, direction, budget=budget, closing=(solver, grasp), control="force")
     i = [s.name for s in solver.problem.solids].index(scene.objects[0].name)
     load = held.max_force * np.asarray(direction, dtype=float)
     state = [out for external, out in solved if np.allclose(external[i], load, rtol=0, atol=1e-12)][-1]
@@ -117,25 +118,93 @@ def test_pinch_across_the_plane_is_the_same_for_two_augmentations_and_budgets():
     d = (0.0, 0.0, 1.0)
     a, state, solver, load = _held_state(scene, 1e4, 100, d)
     _assert_equilibrium(state, solver, "cube", load, scene.contact.friction)
-    b = resist(scene, d, budget=200, closing=close_on(scene, solver=solver_for(scene, options=ContactOptions(rho=1e2))))
+    b = resist(scene, d, budget=200, closing=close_on(scene, solver=solver_for(scene, options=ContactOptions(rho=1e2))),
+               control="force")
     step = max(0.05, 0.01 * a.max_force)  # the search's resolution
     assert abs(a.max_force - b.max_force) <= step * (1 + 1e-12)
     assert a.certified and a.max_force <= a.capacity[1] * (1 + 1e-9) < a.failed_at
     assert a.max_force >= 0.5  # the friction bound at the held normal forces is 0.62 N
 
 
-def test_power_pull_in_the_plane_is_the_same_for_two_augmentations_and_budgets():
-    """Issue 9: the in-plane pull of the power grasp (before: 7.875 N at rho 1e4, 2.06 N at
-    rho 1e2) now gives the same answer within the search's bracket for two augmentations and
-    budgets: the brackets [held, failed_at] of the two searches touch or overlap (friction
-    makes the answer path-dependent, and the two searches load along different paths). The
-    held state is an equilibrium (recomputed from the contact records) and the failure above
-    it is one of the exact solve (no contact forces in the cones balance the load)."""
+def _pulled_state(scene, direction, **kwargs):
+    """resist() under displacement control with the state at its largest force (every
+    converged step is kept), to be verified independently of the solver."""
+    solver, grasp = close_on(scene)
+    solved = []
+    step = solver.step
+
+    def kept(*args, **kw):
+        out = step(*args, **kw)
+        if out.converged and kw.get("pull") is not None:
+            solved.append(out)
+        return out
+
+    solver.step = kept
+    held = resist(scene, direction, closing=(solver, grasp), **kwargs)
+    state = [s for s in solved if s.pull_force == held.max_force][-1]
+    return held, state, solver, held.max_force * np.asarray(direction, dtype=float)
+
+
+def test_power_pull_in_the_plane_goes_past_its_largest_force():
+    """Issue 9: the in-plane pull of the power grasp under displacement control follows the
+    equilibrium path through its largest force (the force falls after it: certified). The
+    state there is an equilibrium recomputed from the contact records alone, and the force
+    lies in the bracket of the force-controlled search along another path ([7.875, 8.125] N
+    with rho 1e4, docs/resist.md; friction makes the answer path-dependent, 0.1 N allowed)."""
     scene = load_scene("paper_power_cylinder")
     d = (1.0, 0.0, 0.0)
-    a, state, solver, load = _held_state(scene, 1e4, 100, d)
+    held, state, solver, load = _pulled_state(scene, d)
     _assert_equilibrium(state, solver, scene.objects[0].name, load, scene.contact.friction)
-    b = resist(scene, d, budget=200, closing=close_on(scene, solver=solver_for(scene, options=ContactOptions(rho=1e2))))
-    for r in (a, b):
-        assert r.failed_at is not None and "the exact contact solve" in r.message
-    assert b.max_force <= a.failed_at * (1 + 1e-12) and a.max_force <= b.failed_at * (1 + 1e-12)
+    assert held.certified and held.control == "displacement" and held.failure == "slip"
+    assert 7.875 - 0.1 <= held.max_force <= 8.125 + 0.1
+    forces = [h["force"] for h in held.history]
+    peak = forces.index(held.max_force)
+    assert 0 < peak < len(forces) - 1 and forces[-1] < held.max_force - 0.05
+
+
+def test_payload_pull_goes_past_its_largest_force():
+    """Issue 9: the payload pull (away from the palm), where the force-controlled search did
+    not settle beyond 4.125 N: under displacement control the path goes through its largest
+    force, an equilibrium checked from the contact records, above what the force search held."""
+    scene = load_scene("paper_power_cylinder")
+    d = (0.0, 1.0, 0.0)
+    held, state, solver, load = _pulled_state(scene, d)
+    _assert_equilibrium(state, solver, scene.objects[0].name, load, scene.contact.friction)
+    assert held.certified and held.max_force >= 4.125
+    forces = [h["force"] for h in held.history]
+    assert forces[-1] < held.max_force - 0.05
+
+
+def test_a_pull_step_rolls_the_cylinder_on_the_palm():
+    """One 0.5 mm in-plane pull step of the released power grasp: the semismooth Newton and the
+    exact inner solve give the same force (to the object rows' tolerance, 1e-3 N scaled by
+    1e-6 m/N: 1e-5 N between them), and the cylinder rolls on the palm without slipping: the palm
+    contact sticks, so that the cylinder turns by arcsin(displacement / radius) to the
+    compliance's nanometres. Before the spin check the Newton path turned it by
+    half a turn (the same forces: a cylinder is symmetric), a state no quasi-static path reaches."""
+    from dataclasses import replace
+
+    out = []
+    for newton_budget, exact in ((1500, False), (3, True)):
+        scene = load_scene("paper_power_cylinder")
+        solver, _ = close_on(scene)
+        solver.release([o.name for o in scene.objects if not o.fixed])
+        o = solver.problem.options
+        solver.problem.options = replace(o, exact=exact, solver=replace(o.solver, max_evaluations=newton_budget))
+        res = solver.step(tensions=solver.finger_tensions.copy(), pull=(solver.problem.free[0], (1.0, 0.0, 0.0), 5e-4))
+        assert res.converged and res.solved_by == ("exact" if exact else "newton")
+        out.append(res)
+    a, b = out
+    assert abs(a.pull_force - b.pull_force) <= 1e-5 and a.pull_force > 0
+    radius = scene.objects[0].shape.radius
+    for res in out:
+        pose = res.solid_poses[0]
+        turned = np.arctan2(pose[1, 0], pose[0, 0])
+        moved = pose[0, 3]
+        assert moved == pytest.approx(5e-4, abs=1e-9)
+        # no slip of the palm contact over the step: its material point's chord along the palm is
+        # zero, R sin(phi) = delta (rolling's R phi = delta is 1e-8 m away, delta^3 / 6 R^2: the
+        # incremental friction law measures the slip as the chord of the step), to the
+        # compliance's stick slip c lambda_t, 1e-9 m/N at about 1 N
+        assert radius * np.sin(abs(turned)) == pytest.approx(moved, abs=3e-9)
+        assert abs(radius * abs(turned) - moved) > 5e-9

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from softrigid.analysis.grasping import close_on, resist
@@ -67,11 +68,21 @@ def test_a_pinch_pulled_out_of_its_plane_holds_at_most_friction_times_the_normal
     """The bound of Coulomb friction: along the fingers' width (palm z), nothing but the
     friction forces resist, so the force held never exceeds mu * sum of normal forces."""
     scene = load_scene("paper_pinch_cube")
-    held = resist(scene, (0.0, 0.0, 1.0), force_step=0.1, resolution=0.02)
+    held = resist(scene, (0.0, 0.0, 1.0), force_step=0.1, resolution=0.02, control="force")
     assert held.failure == "slip" and held.max_force > 0
     last = held.history[-1]["contacts"]
     normal = sum(c["normal_force"] for c in last if c["finger"])
     assert held.max_force <= scene.contact.friction * normal * (1 + 1e-6)
+    # pulled under displacement control the cube slides at the largest force: every finger
+    # contact slips along the pull, so the force is mu times the normal forces (to 1e-4: the
+    # friction forces' small in-plane part, the cube's weight carried by them)
+    pulled = resist(scene, (0.0, 0.0, 1.0))
+    assert pulled.certified and pulled.failure == "slip"
+    at = next(h for h in pulled.history if h["force"] == pulled.max_force)["contacts"]
+    normal = sum(c["normal_force"] for c in at if c["finger"])
+    assert all(c["state"] == "slip" for c in at if c["finger"])
+    assert pulled.max_force == pytest.approx(scene.contact.friction * normal, rel=1e-3)
+    assert pulled.max_force >= held.max_force - 0.05
 
 
 def test_table_one_reports_measured_predicted_and_ratio(monkeypatch):
@@ -134,7 +145,7 @@ def test_power_pull_across_the_plane_is_bracketed_by_a_certified_failure():
     scene = load_scene("paper_power_cylinder")
     out = []
     for budget in (100, 200):
-        out.append(resist(scene, (0.0, 0.0, 1.0), budget=budget))
+        out.append(resist(scene, (0.0, 0.0, 1.0), budget=budget, control="force"))
     held = out[0]
     assert held.certified and held.failure == "slip" and held.max_force > 0
     lower, upper = held.capacity
@@ -145,3 +156,9 @@ def test_power_pull_across_the_plane_is_bracketed_by_a_certified_failure():
     again = out[1]
     assert (again.max_force, again.failure, again.certified, again.failed_at) == \
         (held.max_force, held.failure, held.certified, held.failed_at)
+    # pulled under displacement control the path ends sliding at what friction holds at its
+    # normal forces (the LP's bounds at that state), above the force search's held load
+    pulled = resist(scene, (0.0, 0.0, 1.0))
+    assert pulled.certified and pulled.failure == "slip" and pulled.capacity is not None
+    assert pulled.capacity[0] * (1 - 1e-9) <= pulled.max_force <= pulled.capacity[1] * (1 + 1e-9)
+    assert held.max_force <= pulled.max_force <= held.failed_at + 0.05

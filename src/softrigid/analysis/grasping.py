@@ -247,15 +247,19 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
 
     ``control="displacement"`` (the default, as a pull test on a testing machine): the
     object's centre of mass is moved along ``direction`` in steps (``displacement_step``
-    m to start with, doubled after a step that Newton solves in few evaluations, halved
-    after one without equilibrium, down to 1e-3 of it) and the force along the direction
+    m to start with, doubled after a step that Newton solves in few evaluations or after
+    two steps solved, up to 8 times it, halved after one without equilibrium, down to 1e-3
+    of it) and the force along the direction
     that holds it there is solved for at each step (:meth:`ContactSolver.step`'s
     ``pull``). The path goes through the largest force, where a rising force has no
     equilibrium beyond: ``max_force`` is the largest force on the path and
-    ``peak_displacement`` (m) where it was. The pull stops when the force has fallen to
-    half its largest value, when no finger touches the object any more, when every
-    contact on the object slips and the force has not grown by ``relative`` over the
-    last three steps (a sliding plateau), at ``max_displacement`` m, or when a step finds
+    ``peak_displacement`` (m) where it was. The pull stops when the force has fallen past its
+    largest value (by more than ``resolution`` N and ``relative`` of it, and over the last
+    two steps or by 10 %), when no finger touches the object any more, when every
+    contact on the object slips, the force has not grown by ``relative`` over the
+    last three steps and it is what friction holds at the state's normal forces
+    (:func:`friction_capacity`, where the normals do no work along the pull: a sliding
+    plateau), at ``max_displacement`` m, or when a step finds
     no equilibrium at the smallest step. ``certified``: the path went past its largest
     force (it fell by more than ``resolution`` N and ``relative`` of it after it) or
     reached a sliding plateau: the answer is the grasp's limit, not a stalled solve.
@@ -354,7 +358,7 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
     step, smallest = float(args["displacement_step"]), 1e-3 * float(args["displacement_step"])
     largest = 8.0 * float(args["displacement_step"])
     resolution, relative = float(args["resolution"]), float(args["relative"])
-    moved, peak, peak_state, peak_at = 0.0, -np.inf, released, 0.0
+    moved, peak, peak_state, peak_at, streak, falls = 0.0, -np.inf, released, 0.0, 0, 0
     capacity = _capacity(scene, solver, target, d)
     history: list[dict] = []
     forces: list[float] = []
@@ -369,6 +373,7 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
         res = solver.step(travel=travel, pull=pull) if hold == "position" else solver.step(tensions=tensions, pull=pull)
         if not res.converged:
             step *= 0.5
+            streak = 0
             if step < smallest or certified:  # past the largest force, the rest of the path is not needed
                 stop = f"no equilibrium {1e3 * h:.3g} mm further along the pull: {res.message}"
                 break
@@ -381,16 +386,18 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
         history.append(_record(force, res, target, start))
         if force > peak:
             peak, peak_state, peak_at = force, res, moved
-        if solver.problem.evaluations - before <= 20:
-            step = min(2.0 * step, largest)
+        streak += 1
+        if streak >= 2 or solver.problem.evaluations - before <= 20:  # two steps solved, or one solved at once
+            step, streak = min(2.0 * step, largest), 0
         touching = [c for c in res.contacts if c.object == name and c.finger in fingers]
         if not touching:
             stop, certified = "no finger touches the object any more", True
             break
         if peak > 0 and force < peak - max(resolution, relative * peak):
             certified = True  # past the largest force
-        if certified and force <= 0.5 * peak:
-            stop = "the force fell to half its largest value"
+        falls = falls + 1 if len(forces) > 1 and force < forces[-2] else 0
+        if certified and (falls >= 2 or force <= 0.9 * peak):
+            stop = "the force fell past its largest value"
             break
         on_object = [c for c in res.contacts if c.object == name or (c.body == name and not c.finger)]
         if len(forces) >= 4 and all(c.state == "slip" for c in on_object) and \

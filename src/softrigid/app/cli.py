@@ -498,21 +498,31 @@ def _grasp_report(model, result, figures=()) -> str:
               help="After closing the motor keeps its torque, or holds its position (non-backdrivable).")
 @click.option("--object", "object_name", default=None, help="The object to load (default: the first free one).")
 @click.option("--friction", type=float, default=None, help="Coulomb coefficient; default the scene's.")
-@click.option("--step", "force_step", type=float, default=1.0, show_default=True, help="Force increment (N).")
+@click.option("--control", type=click.Choice(["displacement", "force"]), default="displacement", show_default=True,
+              help="Pull the object by its displacement (the force solved for, through the largest force), or "
+                   "raise the force itself.")
+@click.option("--step", "force_step", type=float, default=1.0, show_default=True,
+              help="Force increment (N), force control.")
+@click.option("--displacement-step", type=float, default=2e-4, show_default=True,
+              help="First displacement step (m), displacement control.")
+@click.option("--max-displacement", type=float, default=0.03, show_default=True,
+              help="The longest pull (m), displacement control.")
 @click.option("--max-force", type=float, default=500.0, show_default=True, help="Stop the search here (N).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write resist.json, a figure, report.md and report.html here.")
-def resist(scene: str, direction, hold: str, object_name: Optional[str], friction: Optional[float],
-           force_step: float, max_force: float, as_json: bool, out: Optional[Path]) -> None:
-    """Close on SCENE, then raise a force on the object along a direction until the grasp fails."""
+def resist(scene: str, direction, hold: str, object_name: Optional[str], friction: Optional[float], control: str,
+           force_step: float, displacement_step: float, max_displacement: float, max_force: float, as_json: bool,
+           out: Optional[Path]) -> None:
+    """Close on SCENE, then pull the object along a direction until the grasp fails."""
     from ..analysis.grasping import resist as run
 
     model = _scene(scene)
     if not force_step > 0 or not max_force > 0:
         raise DesignError("step", "the force step and the largest force must be positive")
     result = run(model, direction, hold=hold, object_name=object_name, friction=friction, force_step=force_step,
-                 max_force=max_force)
+                 max_force=max_force, control=control, displacement_step=displacement_step,
+                 max_displacement=max_displacement)
     data = result.as_dict()
     if out is not None:
         folder = _out_dir(out)
@@ -524,8 +534,10 @@ def resist(scene: str, direction, hold: str, object_name: Optional[str], frictio
         rows = "\n".join(f"| {h['force']:.4g} | " + ", ".join(f"{1e3 * v:.4f}" for v in h["object_displacement"]) + " |"
                          for h in result.history)
         write_report(folder,
-                     f"# Resistance: {model.name}\n\nDirection {list(result.direction)}, motor held by {hold}: largest force "
-                     f"{result.max_force:.4g} N, failure: {result.failure}.\n\n![resist]({figures[0].name})\n\n"
+                     f"# Resistance: {model.name}\n\nDirection {list(result.direction)}, motor held by {hold}, "
+                     f"{control} control: largest force {result.max_force:.4g} N, failure: {result.failure} "
+                     f"({'certified' if result.certified else 'not certified'}).\n\n{result.message}\n\n"
+                     f"![resist]({figures[0].name})\n\n"
                      f"| force (N) | object displacement (mm) |\n|---|---|\n{rows}\n")
     if as_json:
         click.echo(json.dumps(data))
@@ -533,7 +545,8 @@ def resist(scene: str, direction, hold: str, object_name: Optional[str], frictio
         click.echo(f"scene {model.name or scene}: largest force {result.max_force:.4g} N along "
                    f"{np.round(result.direction, 4).tolist()} (motor holding its {hold}); failure: {result.failure}")
         if result.message:
-            click.echo(f"  the first step it did not hold: {result.message}")
+            click.echo(f"  {result.message}" if control == "displacement" else
+                       f"  the first step it did not hold: {result.message}")
 
 
 @main.command()

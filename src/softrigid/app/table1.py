@@ -51,7 +51,8 @@ def _predict(scene, direction, tension: float, friction: Optional[float] = None)
     held = resist(scene, direction, friction=friction, closing=closing)
     return {"tension": tension, "friction": friction if friction is not None else scene.contact.friction,
             "max_force": held.max_force, "failure": held.failure, "certified": held.certified,
-            "failed_at": held.failed_at, "capacity": None if held.capacity is None else list(held.capacity)}
+            "control": held.control, "peak_displacement": held.peak_displacement, "failed_at": held.failed_at,
+            "capacity": None if held.capacity is None else list(held.capacity), "message": held.message}
 
 
 def predict_table_one(echo: Callable[[str], None] = print, sensitivity: bool = True) -> dict:
@@ -74,8 +75,17 @@ def predict_table_one(echo: Callable[[str], None] = print, sensitivity: bool = T
 
 
 def _certified(p: dict) -> str:
-    """``yes (bound B N)`` when the failure just above the prediction is certified by the
-    friction-capacity bound, ``no`` when the solve merely stopped converging."""
+    """Under displacement control: ``yes`` when the pull went past its largest force (or
+    ended sliding at what friction holds), with where the largest force was; under force
+    control: ``yes (bound B N)`` when the failure just above the prediction is certified by
+    the friction-capacity bound, ``no`` when the solve merely stopped converging."""
+    if p.get("control", "force") == "displacement":
+        if p.get("peak_displacement") is None:
+            return "-"
+        where = f"at {1e3 * p['peak_displacement']:.3g} mm"
+        if p.get("certified") and p.get("capacity"):
+            return f"yes, sliding ({where}; friction holds {p['capacity'][0]:.3g}-{p['capacity'][1]:.3g} N)"
+        return f"yes ({where}, then the force falls)" if p.get("certified") else f"no ({where}; {p.get('message', '')})"
     if p.get("failed_at") is None:
         return "-"
     if p.get("certified"):
@@ -110,13 +120,14 @@ def table_one_markdown(table: dict) -> str:
         for p in [row["predicted"]] + row.get("friction_sweep", []):
             lines.append(f"| {row['key']} | {p['friction']:.3g} | {fmt(p['max_force'])} | {p['failure']} | "
                          f"{_certified(p)} |")
-    lines += ["", "A failure is *certified* when the load just above the prediction exceeds what friction can hold "
-                  "at the normal forces of the last state held (a linear program over the Coulomb cones, along a pull "
-                  "in which the contact normals do no work: across the closing plane). Otherwise the next load was not "
-                  "held by the solves: the exact inner solve either found no contact forces inside the cones that "
-                  "balance it at the linearised held state (an unbounded cone program: the power grasp's in-plane "
-                  "pull) or did not settle (the payload pull), softrigid's docs/resist.md section 4; the "
-                  "prediction is then a lower bound of what the model holds."]
+    lines += ["", "Each prediction is a pull under displacement control, as on a testing machine: the object is "
+                  "moved along the pull in steps and the force that holds it there is solved for, so that the path "
+                  "goes through the largest force (where a rising force has no equilibrium beyond). A prediction is "
+                  "*certified* when the pull went past that force (the force fell after it), or ended sliding with "
+                  "every contact slipping at what friction holds at its normal forces (a linear program over the "
+                  "Coulomb cones, where the contact normals do no work along the pull: across the closing plane). "
+                  "softrigid's docs/resist.md tells how force control (raising the force itself, `resist --control "
+                  "force`) stalled below these values on the payload and in-plane pulls."]
     rates = []
     for row in table["rows"]:
         caps = [(p["tension"], p["capacity"][1]) for p in row.get("tension_sweep", []) if p.get("capacity")]
