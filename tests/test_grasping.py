@@ -74,14 +74,16 @@ def test_a_pinch_pulled_out_of_its_plane_holds_at_most_friction_times_the_normal
     normal = sum(c["normal_force"] for c in last if c["finger"])
     assert held.max_force <= scene.contact.friction * normal * (1 + 1e-6)
     # pulled under displacement control the cube slides at the largest force: every finger
-    # contact slips along the pull, so the force is mu times the normal forces (to 1e-4: the
-    # friction forces' small in-plane part, the cube's weight carried by them)
+    # contact slips, and the force is what the cones hold beside the cube's weight (which
+    # friction carries too: less than mu times the normal forces), the friction LP's bracket
+    # at that state
     pulled = resist(scene, (0.0, 0.0, 1.0))
-    assert pulled.certified and pulled.failure == "slip"
+    assert pulled.certified and pulled.failure == "slip" and pulled.capacity is not None
     at = next(h for h in pulled.history if h["force"] == pulled.max_force)["contacts"]
     normal = sum(c["normal_force"] for c in at if c["finger"])
     assert all(c["state"] == "slip" for c in at if c["finger"])
-    assert pulled.max_force == pytest.approx(scene.contact.friction * normal, rel=1e-3)
+    assert pulled.capacity[0] * (1 - 1e-6) <= pulled.max_force <= pulled.capacity[1] * (1 + 1e-6)
+    assert pulled.max_force < scene.contact.friction * normal
     assert pulled.max_force >= held.max_force - 0.05
 
 

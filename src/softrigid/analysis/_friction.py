@@ -254,7 +254,8 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
         # the program's stick / slip / open set, held fixed by Newton on the true (unsymmetric)
         # equations: quadratic where the set is right; kept only if it is consistent
         sets = _sets(lin, factor * dy, forces, mu)
-        done = _newton(p, x, sets, mu, tol, scale_r)
+        # (a step cut to the reach is far from the solution: no Newton from there)
+        done = _newton(p, x, sets, mu, tol, scale_r) if factor == 1.0 else None
         if done is not None:
             return True, _on_cones(done, base, m, mu), ""
         if factor == 1.0 and change <= 1e-9 * max(1.0, float(np.max(bounds, initial=0.0))):
@@ -287,7 +288,7 @@ def _sets(lin: _Linear, dy: Array, forces: Array, mu: float) -> Array:
 
 
 def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Array,
-            iterations: int = 8) -> Optional[Array]:
+            iterations: int = 3) -> Optional[Array]:
     """Newton on the step's equations with each contact's state fixed (``sets``): the
     fingers' and solids' balance (n rows); per contact, open ``lambda = 0``; closed ``g = 0``
     and, sticking, ``s = 0`` or, slipping, ``lambda_t = mu lambda_n e`` with ``e = -s / |s|``;
