@@ -22,7 +22,7 @@ class _Block:
         self.N = np.array([[0.0, 0.0, 1.0]])
         self.slips = np.zeros((1, 2))
         self.T = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-        self.e = self.pull_gap = None  # no pull under displacement control
+        self.extra, self.E, self.extra_res = [], np.zeros((3, 0)), np.zeros(0)  # no equality-held unknowns
 
 
 @pytest.mark.parametrize("push", [0.3, 0.5 * 2.0 * (1 - 1e-6), 1.7])

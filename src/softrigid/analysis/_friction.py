@@ -47,7 +47,8 @@ PROBE = 1e6  # N: a normal force that closes every candidate's Alart-Curnier bra
 
 class _Linear:
     """The linearisation at ``x``: F (n,), K (n, n), G (n, 3m), gaps (m,), N (m, n), slips (m, 2), T (2m, n);
-    under a displacement-controlled pull its direction e (n,) and the displacement still to go (m)."""
+    the equality-held unknowns (position control's tension, a pull's force): their indices in
+    ``x`` (k,), directions E (n, k) and rows' residuals (k,)."""
 
     def __init__(self, problem, x: Array):
         p = self.problem = problem
@@ -84,20 +85,20 @@ class _Linear:
         # fixed point of the programs, their stationarity is the residual's root.
         lam3 = lam.reshape(m, 3)
         self.F = self.R - self.N.T @ lam3[:, 0] - self.T.T @ lam3[:, 1:].ravel()
-        # a pull under displacement control: its generalized direction e (n,), its row's
-        # residual (m: the displacement still to go) and its force (N), taken out of F
-        self.e = self.pull_gap = None
-        if p.pull is not None:
-            pi = p.pull_index
-            self.e = a[:n, pi].copy()
-            self.pull_gap = float(r[pi])
-            self.F -= self.e * x[pi]
+        # the unknowns held by an equality: the one tendon tension under position control (its
+        # row the sum of the travels), a pull's force under displacement control (its row the
+        # displacement): their generalized directions E (n, k) (the rows are their transposes),
+        # the rows' residuals (k,) (m still to go) and their values, taken out of F
+        self.extra = ([p.tension_index] if p.position else []) + ([p.pull_index] if p.pull is not None else [])
+        self.E = a[:n][:, self.extra].copy()
+        self.extra_res = r[self.extra].copy()
+        self.F -= self.E @ x[self.extra]
 
 
 def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Optional[Array] = None):
     """The SOCP at the linearisation (variables ``z = dy / scale`` (n,) and one ``t`` per
-    friction bound); returns (status, dy (n,), forces (m, 3), the pull's force (N) or None) or
-    (status, None, None, None).
+    friction bound); returns (status, dy (n,), forces (m, 3), the equality-held unknowns (k,):
+    tension or pull force, N) or (status, None, None, None).
 
     ``stick`` (m,) bool: contacts held without slip (``s_c + T_c dy = 0``, friction free) in
     place of their cones: the predictor of the normal forces where no bound is known yet."""
@@ -139,10 +140,11 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Option
         rows_b.append(lin.slips[c].copy())
     if held:
         cones.append(clarabel.ZeroConeT(2 * len(held)))
-    if lin.e is not None:  # the pull: e^T dy = the displacement still to go; its multiplier the force
-        rows_a.append(np.concatenate([lin.e * scale, np.zeros(nt)])[None])
-        rows_b.append(np.array([-lin.pull_gap]))
-        cones.append(clarabel.ZeroConeT(1))
+    n_eq = len(lin.extra)
+    if n_eq:  # the equalities E^T dy = what is still to go; their multipliers the tension or the pull's force
+        rows_a.append(np.hstack([lin.E.T * scale[None, :], np.zeros((n_eq, nt))]))
+        rows_b.append(-lin.extra_res)
+        cones.append(clarabel.ZeroConeT(n_eq))
     if not rows_a:
         return "no contact", None, None, None
     A = np.vstack(rows_a)
@@ -173,8 +175,8 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Option
         forces[c, 1:] = y[m + 3 * k + 1:m + 3 * k + 3]
     for k, c in enumerate(held):
         forces[c, 1:] = y[m + 3 * nt + 2 * k:m + 3 * nt + 2 * k + 2]
-    pulled = -float(y[-1]) if lin.e is not None else None  # N: the balance has + e F_pull
-    return status, scale * z[:n], forces, pulled
+    extras = -y[len(y) - n_eq:]  # N: the balance has + E x_extra
+    return status, scale * z[:n], forces, extras
 
 
 def _scales(problem, lin: _Linear) -> Array:
@@ -194,15 +196,13 @@ def _scales(problem, lin: _Linear) -> Array:
 
 def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> tuple[bool, Array, str]:
     """Solve the current step of ``problem`` (a :class:`~.contact.ContactProblem` set up for
-    the step, tension control) from ``start`` (its unknowns ``x``); the load at factor 1.
+    the step) from ``start`` (its unknowns ``x``); the load at factor 1.
 
     ``iterations`` bounds the convex programs; ``reach`` (m) bounds a solid's translation
     per iteration (the linearisation's validity: the candidates' margin). Each program is
     followed by :func:`_newton` on its contact states. Returns (converged, x (size,),
     message: why not, or "")."""
     p = problem
-    if p.position:
-        return False, start, "the exact contact solve takes tension control only"
     n, m = p.n_q + p.n_u, len(p.candidates)
     base = n
     mu = p.options.friction
@@ -224,7 +224,7 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
             _, _, held_forces, _ = _program(lin, bounds, _scales(p, lin), mu, stick=touching)
             if held_forces is not None:
                 bounds = np.where(touching, mu * np.maximum(held_forces[:, 0], 0.0), bounds)
-        status, dy, forces, pulled = _program(lin, bounds, _scales(p, lin), mu)
+        status, dy, forces, extras = _program(lin, bounds, _scales(p, lin), mu)
         if dy is None:
             if "DualInfeasible" in status:
                 return False, start, ("no contact forces inside the friction cones balance the load at the "
@@ -236,8 +236,7 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
         trial = x.copy()
         trial[:n] += factor * dy
         trial[base:base + 3 * m] = forces.ravel()
-        if pulled is not None:
-            trial[p.pull_index] = pulled
+        trial[lin.extra] = extras
         new_bounds = mu * np.maximum(forces[:, 0], 0.0)
         # converged: a full, small step, the bounds at the normal forces, the nonlinear balance
         delta = new_bounds - bounds
@@ -261,7 +260,7 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
         if factor == 1.0 and change <= 1e-9 * max(1.0, float(np.max(bounds, initial=0.0))):
             check = _Linear(p, x)
             outside = float(np.max(np.linalg.norm(forces[:, 1:], axis=1) - bounds, initial=0.0))
-            if check.ok and np.max(np.abs(check.R * scale_r)) <= tol and abs(check.pull_gap or 0.0) <= tol and \
+            if check.ok and np.max(np.abs(check.R * scale_r)) <= tol and np.max(np.abs(check.extra_res), initial=0.0) <= tol and \
                     outside <= 1e-9 * max(
                     1.0, float(np.max(bounds, initial=0.0))) and (m == 0 or float(np.min(check.gaps)) >= -1e-6):
                 return True, _on_cones(x, base, m, mu), ""
@@ -292,7 +291,7 @@ def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Arr
     """Newton on the step's equations with each contact's state fixed (``sets``): the
     fingers' and solids' balance (n rows); per contact, open ``lambda = 0``; closed ``g = 0``
     and, sticking, ``s = 0`` or, slipping, ``lambda_t = mu lambda_n e`` with ``e = -s / |s|``;
-    a pull's displacement row and its force, under displacement control.
+    the rows of the equality-held unknowns (position control's travel, a pull's displacement).
     Returns the solution if it converges (the balance under ``tol`` scaled, gaps and stick
     slips under 1e-10 m) and is consistent with the states (open: gap >= 0; closed:
     ``lambda_n >= 0``; stick: inside the cone to 1e-9; slip: a slip), else None."""
@@ -304,16 +303,17 @@ def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Arr
         if not lin.ok:
             return None
         lam = x[n:n + 3 * m].reshape(m, 3)
-        size = n + 3 * m + int(lin.e is not None)  # and a pull's force, under displacement control
+        k = len(lin.extra)
+        size = n + 3 * m + k  # and the equality-held unknowns (position control's tension, a pull's force)
         jac = np.zeros((size, size))
         res = np.zeros(size)
         res[:n] = lin.R
         jac[:n, :n] = -lin.K
         jac[:n, n:n + 3 * m] = lin.G
-        if lin.e is not None:
-            res[-1] = lin.pull_gap
-            jac[:n, -1] = lin.e
-            jac[-1, :n] = lin.e
+        if k:
+            res[n + 3 * m:] = lin.extra_res
+            jac[:n, n + 3 * m:] = lin.E
+            jac[n + 3 * m:, :n] = lin.E.T
         worst, unbalanced = 0.0, 0.0  # the gap and slip rows' residual (m), the force rows' (N)
         for c in range(m):
             r0 = n + 3 * c
@@ -347,8 +347,7 @@ def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Arr
             jac[r0 + 1:r0 + 3, :n] = -mu * lam[c, 0] * de @ t
             unbalanced = max(unbalanced, float(np.max(np.abs(res[r0 + 1:r0 + 3]))))
         balanced = float(np.max(np.abs(lin.R * scale_r), initial=0.0)) <= tol
-        if lin.e is not None:
-            worst = max(worst, abs(lin.pull_gap))
+        worst = max(worst, float(np.max(np.abs(lin.extra_res), initial=0.0)))
         if balanced and worst <= 1e-10 and unbalanced <= 1e-9 * max(1.0, float(np.max(np.abs(lam), initial=0.0))):
             return x if _consistent(lin, x, sets, mu, n, m) else None
         try:
@@ -359,8 +358,7 @@ def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Arr
             return None
         x = x.copy()
         x[:n + 3 * m] += step[:n + 3 * m]
-        if lin.e is not None:
-            x[p.pull_index] += step[-1]
+        x[lin.extra] += step[n + 3 * m:]
         if _motion(p, x[:n] - x0[:n]) > 2e-3:
             return None
     return None

@@ -98,8 +98,8 @@ class ContactOptions:
             not depend on it).
         max_rounds: re-solves of a step when new overlaps appear.
         solver: the driver's settings.
-        exact: where the semismooth Newton fails a step under tension control, solve it
-            by the exact inner contact solve of :mod:`._friction`.
+        exact: where the semismooth Newton fails a step, solve it by the exact inner
+            contact solve of :mod:`._friction`.
         exact_first: try the exact inner solve before the semismooth Newton (where the
             last steps needed it: a path along which Newton cycles on the stick/slip kink).
     """
@@ -1280,7 +1280,7 @@ class ContactSolver:
                 p.candidates = p.detect(np.concatenate(self.q + [np.zeros(p.n_u)]), margin)
             self._detected = None
             start = self._x(p.candidates)
-            exact = o.exact and not p.position  # the exact inner solve (issue 9)
+            exact = o.exact  # the exact inner solve (issue 9)
             ok, why = False, ""
             if exact and o.exact_first:
                 ok, x, why = _friction.solve(p, start)
