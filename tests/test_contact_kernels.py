@@ -75,6 +75,58 @@ def test_compiled_polish_equals_the_interpreted_one(shape):
             assert np.allclose(fast, slow, rtol=0, atol=1e-9)
 
 
+def _contact_reference(sa, ga, sb, gb, side, prox, iterations=4):
+    """contact._contact of a box and a primitive as it was written in numpy: the polish,
+    the probe ball's gap, then the face normal inside a face of the box."""
+    z = ga[:3, 2]
+    point = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z + side * C._half_width(sa) * z
+    point = C._polish(sa, ga, sb, gb, point, prox.normal, iterations)
+    edge = C._point_distance(point, sb, gb)
+    normal = edge.normal
+    rot = ga[:3, :3]
+    local = rot.T @ (point - ga[:3, 3])
+    half = sa.half
+    n_local = rot.T @ normal
+    i = int(np.argmax(np.abs(n_local)))
+    others = [j for j in range(3) if j != i and j != 2]
+    if abs(local[i]) >= half[i] * (1 - 1e-9) and all(abs(local[j]) < half[j] * (1 - 1e-9) for j in others):
+        normal = float(np.sign(n_local[i])) * rot[:, i]
+    return edge.gap, point, edge.point_b, normal
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)
+def test_compiled_box_contact_equals_the_numpy_one(shape):
+    """_contact of a phalanx face (a box) and each primitive, through the one compiled call
+    (box_contact: polish, point gap, face normal), against the numpy steps it replaced:
+    round-off only (gaps to 1e-12 m; points and normals to 1e-9, the polish's resolution:
+    round-off can move its stopping test by one step), at both ends of a line and at the
+    closest points, with the box's face normal found inside a face often. (The same numbers
+    in paper_power_cylinder's closing: its records to ~1e-10.)"""
+    rng = np.random.default_rng(4)
+    box = Box((0.03, 0.014, 0.015))
+    faces = 0
+    for _ in range(40):
+        ga = _pose(rng)
+        gb = ga.copy()
+        gb[:3, 3] = ga[:3, :3] @ np.array([rng.uniform(-0.02, 0.02), 0.007 + 0.03, rng.uniform(-0.003, 0.003)]) \
+            + ga[:3, 3]
+        prox = distance(box, ga, shape, gb)
+        for side in (-1, 0, 1):
+            out = C._contact(box, ga, shape, gb, side, prox)
+            gap, pa, pb, n = _contact_reference(box, ga, shape, gb, side, prox)
+            if side == 0 and gap > prox.gap + 1e-9:
+                gap, pa, pb, n = prox.gap, prox.point_a, prox.point_b, prox.normal
+            assert abs(out.gap - gap) < 1e-12
+            # box on box: the gap along the face is flat where faces are parallel, so round-off
+            # moves the minimiser along it (as in the polish's test): the gaps agree instead
+            pairs = ((out.normal, n),) if isinstance(shape, Box) else ((out.point_a, pa), (out.point_b, pb),
+                                                                         (out.normal, n))
+            for u, v in pairs:
+                assert np.allclose(u, v, rtol=0, atol=1e-9)
+            faces += bool(np.isclose(np.abs(ga[:3, :3].T @ out.normal).max(), 1.0, rtol=0, atol=1e-15))
+    assert faces >= 20
+
+
 def test_compiled_gauss_solve_equals_lapack():
     """The Newton system's solve: against numpy's LAPACK on a random well-conditioned
     system of a grasp's size (cond ~ 1e2: agreement to 1e-12 relative)."""

@@ -14,6 +14,8 @@ Python call per gap. ``tests/test_contact.py`` checks that both give the same po
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -67,6 +69,68 @@ def polish_line(kind, dims, rot_b, org_b, rot_a, org_a, half, t_local, local, it
         p[i] = min(max(v, -half[i]), half[i])
     for i in range(3):
         out[i] = rot_a[i, 0] * p[0] + rot_a[i, 1] * p[1] + rot_a[i, 2] * p[2] + org_a[i]
+
+
+@njit(cache=True)
+def face_normal(rot_a, org_a, half, point, normal, out):
+    """The normal ``out`` (3,) of a contact at ``point`` (3,) of box a (half sizes ``half``
+    (3,), m; pose ``rot_a`` (3, 3), ``org_a`` (3,)) with the unit ``normal`` (3,) from a:
+    inside a face of a (on it, not on its edges across the gripper plane's axes) that
+    face's outward normal, else ``normal``. The face is the one of a's axis most along
+    ``normal`` (the first such axis on a tie); its edges are checked along the axes other
+    than it and a's z (the width: a line contact's ends sit on those edges). World frame."""
+    best, top, sign = 0, -1.0, 0.0
+    for i in range(3):
+        n_i = rot_a[0, i] * normal[0] + rot_a[1, i] * normal[1] + rot_a[2, i] * normal[2]
+        if abs(n_i) > top:
+            best, top, sign = i, abs(n_i), n_i
+    inside = True
+    for j in range(3):
+        local_j = (rot_a[0, j] * (point[0] - org_a[0]) + rot_a[1, j] * (point[1] - org_a[1])
+                   + rot_a[2, j] * (point[2] - org_a[2]))
+        if j == best:
+            inside = inside and abs(local_j) >= half[j] * (1 - 1e-9)
+        elif j != 2:
+            inside = inside and abs(local_j) < half[j] * (1 - 1e-9)
+    s = 1.0 if sign > 0.0 else (-1.0 if sign < 0.0 else 0.0)
+    for i in range(3):
+        out[i] = s * rot_a[i, best] if inside else normal[i]
+    return inside
+
+
+@njit(cache=True)
+def box_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, point, normal, iterations, out_a, out_b, out_n):
+    """Gap (m) of a contact of box a (half sizes ``half`` (3,), pose ``rot_a`` (3, 3),
+    ``org_a`` (3,)) against primitive b (``kind``, ``dims``, pose ``rot_b``, ``org_b``; see
+    :mod:`softrigid.geometry._points`), from a start ``point`` (3,) on a's face and the
+    pair's unit ``normal`` (3,) from a to b: :func:`polish_line` along that face across
+    the direction ``z x normal`` (``iterations`` Newton steps; none where ``normal`` is
+    along a's z), the probe ball's gap there, and :func:`face_normal` of b's normal.
+
+    Writes a's point ``out_a`` (3,), b's closest point ``out_b`` (3,) and the contact's
+    normal ``out_n`` (3,), world frame, m. :func:`softrigid.analysis.contact._contact` of a
+    box and a primitive."""
+    t0 = rot_a[1, 2] * normal[2] - rot_a[2, 2] * normal[1]  # z x normal, z = a's local z
+    t1 = rot_a[2, 2] * normal[0] - rot_a[0, 2] * normal[2]
+    t2 = rot_a[0, 2] * normal[1] - rot_a[1, 2] * normal[0]
+    t_local = np.empty(3)
+    local = np.empty(3)
+    for i in range(3):
+        t_local[i] = rot_a[0, i] * t0 + rot_a[1, i] * t1 + rot_a[2, i] * t2
+        local[i] = (rot_a[0, i] * (point[0] - org_a[0]) + rot_a[1, i] * (point[1] - org_a[1])
+                    + rot_a[2, i] * (point[2] - org_a[2]))
+    size = math.sqrt(t_local[0] * t_local[0] + t_local[1] * t_local[1] + t_local[2] * t_local[2])
+    if size < 1e-9:
+        for i in range(3):
+            out_a[i] = point[i]
+    else:
+        for i in range(3):
+            t_local[i] /= size
+        polish_line(kind, dims, rot_b, org_b, rot_a, org_a, half, t_local, local, iterations, out_a)
+    edge = np.empty(3)
+    gap = point_gap(kind, dims, rot_b, org_b, out_a, POINT_RADIUS, out_b, edge)
+    face_normal(rot_a, org_a, half, out_a, edge, out_n)
+    return gap
 
 
 @njit(cache=True)

@@ -61,7 +61,8 @@ from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
-from ._kernels import POINT_RADIUS, contact_rows, gauss_solve, polish_line, rolling_rows, turning_normal_rows
+from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_normal, gauss_solve, polish_line, rolling_rows,
+                       turning_normal_rows)
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -908,6 +909,17 @@ def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
     z = ga[:3, 2]
     point = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z + side * _half_width(sa) * z
     if isinstance(sa, Box):
+        kind_a, half = primitive(sa)
+        kind, dims = primitive(sb)
+        rot_a, org_a = np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3])
+        if kind >= 0:  # polish, point gap and face normal in one compiled call
+            point_a, point_b, normal = np.empty(3), np.empty(3), np.empty(3)
+            gap = float(box_contact(kind, dims, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]),
+                                    rot_a, org_a, half, point, np.ascontiguousarray(prox.normal, dtype=float),
+                                    iterations, point_a, point_b, normal))
+            if side == 0 and gap > prox.gap + 1e-9:  # the polish left the closest point: keep the library's
+                return prox
+            return type(prox)(gap, point_a, point_b, normal)
         point = _polish(sa, ga, sb, gb, point, prox.normal, iterations)
     edge = _point_distance(point, sb, gb)
     if side == 0 and edge.gap > prox.gap + 1e-9:  # the polish left the closest point: keep the library's
@@ -916,14 +928,8 @@ def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
     if isinstance(sa, Box):
         # inside a face of a (not on its edges) the normal is that face's: exact, where the
         # point-based one carries the polish's residual error over b's curvature
-        rot = ga[:3, :3]
-        local = rot.T @ (point - ga[:3, 3])
-        half = sa.half
-        n_local = rot.T @ normal
-        i = int(np.argmax(np.abs(n_local)))
-        others = [j for j in range(3) if j != i and j != 2]
-        if abs(local[i]) >= half[i] * (1 - 1e-9) and all(abs(local[j]) < half[j] * (1 - 1e-9) for j in others):
-            normal = float(np.sign(n_local[i])) * rot[:, i]  # that face's outward normal
+        normal = np.empty(3)
+        face_normal(rot_a, org_a, half, point, np.ascontiguousarray(edge.normal, dtype=float), normal)
     return type(prox)(edge.gap, point, edge.point_b, normal)
 
 
