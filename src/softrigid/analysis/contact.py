@@ -941,7 +941,7 @@ def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4, compiled: 
     ``t = z x n`` is minimised by Newton steps with a central-difference slope, within
     the face, so that contact forces act at the right place."""
     rot, origin = ga[:3, :3], ga[:3, 3]
-    half = box.half
+    half = primitive(box)[1]
     t_local = rot.T @ _cross(ga[:3, 2], normal)
     size = _norm(t_local)
     if size < 1e-9:

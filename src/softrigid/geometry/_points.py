@@ -15,6 +15,7 @@ origin (3,) (world from shape frame), in m.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -25,16 +26,24 @@ SPHERE, BOX, CYLINDER, CAPSULE = 0, 1, 2, 3
 
 
 def primitive(shape) -> tuple[int, np.ndarray]:
-    """``(kind, dims (3,))`` of a sphere, box, cylinder or capsule; ``(-1, zeros)`` otherwise."""
+    """``(kind, dims (3,))`` of a sphere, box, cylinder or capsule; ``(-1, zeros)`` otherwise.
+
+    The same ``dims`` array for equal shapes (kept for the last 256): read it, do not
+    write it."""
+    if isinstance(shape, (Sphere, Box, Cylinder, Capsule)):
+        return _primitive(shape)
+    return -1, np.zeros(3)
+
+
+@lru_cache(maxsize=256)
+def _primitive(shape) -> tuple[int, np.ndarray]:
     if isinstance(shape, Sphere):
         return SPHERE, np.array([shape.radius, 0.0, 0.0])
     if isinstance(shape, Box):
         return BOX, np.asarray(shape.half, dtype=float).copy()
     if isinstance(shape, Cylinder):
         return CYLINDER, np.array([shape.radius, shape.length / 2, 0.0])
-    if isinstance(shape, Capsule):
-        return CAPSULE, np.array([shape.radius, shape.length / 2, 0.0])
-    return -1, np.zeros(3)
+    return CAPSULE, np.array([shape.radius, shape.length / 2, 0.0])
 
 
 @njit(cache=True)

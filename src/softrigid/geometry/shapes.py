@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Union
 
@@ -81,9 +82,12 @@ class Box:
             raise DesignError("size", f"must be a list of 3 edge lengths (m), got {self.size!r}")
         object.__setattr__(self, "size", tuple(_positive(f"size[{i}]", s) for i, s in enumerate(self.size)))
 
-    @property
+    @cached_property
     def half(self) -> np.ndarray:
-        return 0.5 * np.asarray(self.size)
+        """The half edge lengths (3,), m (one read-only array per box)."""
+        half = 0.5 * np.asarray(self.size)
+        half.setflags(write=False)
+        return half
 
 
 @dataclass(frozen=True)
