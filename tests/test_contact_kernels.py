@@ -12,7 +12,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from softrigid.analysis import contact as C
-from softrigid.analysis._kernels import POINT_RADIUS, gauss_solve
+from softrigid.analysis._kernels import POINT_RADIUS, gauss_solve, point_jacobian
 from softrigid.analysis.grasping import close_on, solver_for
 from softrigid.geometry import Box, Capsule, Cylinder, Sphere, distance
 from softrigid.geometry._points import point_gap, primitive
@@ -125,6 +125,18 @@ def test_compiled_box_contact_equals_the_numpy_one(shape):
                 assert np.allclose(u, v, rtol=0, atol=1e-9)
             faces += bool(np.isclose(np.abs(ga[:3, :3].T @ out.normal).max(), 1.0, rtol=0, atol=1e-15))
     assert faces >= 20
+
+
+def test_compiled_point_jacobian_equals_numpy():
+    """A point's velocity Jacobian v + w x p from a spatial Jacobian (6, k): the kernel
+    against numpy's cross product of each column (round-off only)."""
+    rng = np.random.default_rng(5)
+    for k in (1, 7, 12):
+        spatial, point = rng.standard_normal((6, k)), rng.uniform(-0.1, 0.1, 3)
+        out = np.empty((3, k))
+        point_jacobian(spatial, point, out)
+        ref = spatial[3:] + np.cross(spatial[:3].T, point).T
+        assert np.allclose(out, ref, rtol=0, atol=1e-15)
 
 
 def test_compiled_gauss_solve_equals_lapack():

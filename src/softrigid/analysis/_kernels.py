@@ -10,6 +10,10 @@ measured on 2 shared cores), and their summation order depends on the thread cou
 with central-difference slope and curvature on the point gap along the face), with the
 point gaps of :func:`softrigid.geometry._points.point_gap`: the same numbers, without a
 Python call per gap. ``tests/test_contact.py`` checks that both give the same point.
+:func:`box_contact` is one contact of a box (a phalanx, a joint piece) and a primitive:
+that polish, the point gap and :func:`face_normal` in one call (``contact._contact``).
+:func:`point_jacobian` is a point's velocity Jacobian from a spatial one.
+``tests/test_contact_kernels.py`` checks them against the numpy steps they replace.
 """
 
 from __future__ import annotations
@@ -131,6 +135,19 @@ def box_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, point, normal, ite
     gap = point_gap(kind, dims, rot_b, org_b, out_a, POINT_RADIUS, out_b, edge)
     face_normal(rot_a, org_a, half, out_a, edge, out_n)
     return gap
+
+
+@njit(cache=True)
+def point_jacobian(spatial, point, out):
+    """The (3, k) Jacobian ``out`` of the velocity of the point ``point`` (3,, m) moving with
+    a frame of spatial Jacobian ``spatial`` (6, k; angular rows first, then linear): ``v +
+    w x p`` of every column (:meth:`softrigid.mechanics.kinematics.KinematicState.point_jacobian`)."""
+    p0, p1, p2 = point[0], point[1], point[2]
+    for j in range(spatial.shape[1]):
+        w0, w1, w2 = spatial[0, j], spatial[1, j], spatial[2, j]
+        out[0, j] = spatial[3, j] - (p1 * w2 - p2 * w1)
+        out[1, j] = spatial[4, j] - (p2 * w0 - p0 * w2)
+        out[2, j] = spatial[5, j] - (p0 * w1 - p1 * w0)
 
 
 @njit(cache=True)

@@ -61,8 +61,8 @@ from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
-from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_normal, gauss_solve, polish_line, rolling_rows,
-                       turning_normal_rows)
+from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_normal, gauss_solve, point_jacobian, polish_line,
+                       rolling_rows, turning_normal_rows)
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -615,12 +615,8 @@ class ContactProblem:
         state = states[body.finger]
         # v + w x p of every column of the element's spatial Jacobian (KinematicState.point_jacobian)
         spatial = state.element_jacobian(body.element)
-        w, v = spatial[:3], spatial[3:]
-        p0, p1, p2 = float(point[0]), float(point[1]), float(point[2])
-        jac = np.empty_like(v)
-        jac[0] = v[0] - (p1 * w[2] - p2 * w[1])
-        jac[1] = v[1] - (p2 * w[0] - p0 * w[2])
-        jac[2] = v[2] - (p0 * w[1] - p1 * w[0])
+        jac = np.empty((3, spatial.shape[1]))
+        point_jacobian(spatial, point, jac)
         f = body.finger
         return slice(self.q_start[f], self.q_start[f + 1]), jac
 
