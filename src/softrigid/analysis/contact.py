@@ -61,7 +61,8 @@ from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
-from ._kernels import POINT_RADIUS, contact_rows, gauss_solve, polish_line, rolling_rows, turning_normal_rows
+from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_normal, gauss_solve, point_jacobian, polish_line,
+                       rolling_rows, turning_normal_rows)
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -614,12 +615,8 @@ class ContactProblem:
         state = states[body.finger]
         # v + w x p of every column of the element's spatial Jacobian (KinematicState.point_jacobian)
         spatial = state.element_jacobian(body.element)
-        w, v = spatial[:3], spatial[3:]
-        p0, p1, p2 = float(point[0]), float(point[1]), float(point[2])
-        jac = np.empty_like(v)
-        jac[0] = v[0] - (p1 * w[2] - p2 * w[1])
-        jac[1] = v[1] - (p2 * w[0] - p0 * w[2])
-        jac[2] = v[2] - (p0 * w[1] - p1 * w[0])
+        jac = np.empty((3, spatial.shape[1]))
+        point_jacobian(spatial, point, jac)
         f = body.finger
         return slice(self.q_start[f], self.q_start[f + 1]), jac
 
@@ -908,6 +905,17 @@ def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
     z = ga[:3, 2]
     point = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z + side * _half_width(sa) * z
     if isinstance(sa, Box):
+        kind_a, half = primitive(sa)
+        kind, dims = primitive(sb)
+        rot_a, org_a = np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3])
+        if kind >= 0:  # polish, point gap and face normal in one compiled call
+            point_a, point_b, normal = np.empty(3), np.empty(3), np.empty(3)
+            gap = float(box_contact(kind, dims, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]),
+                                    rot_a, org_a, half, point, np.ascontiguousarray(prox.normal, dtype=float),
+                                    iterations, point_a, point_b, normal))
+            if side == 0 and gap > prox.gap + 1e-9:  # the polish left the closest point: keep the library's
+                return prox
+            return type(prox)(gap, point_a, point_b, normal)
         point = _polish(sa, ga, sb, gb, point, prox.normal, iterations)
     edge = _point_distance(point, sb, gb)
     if side == 0 and edge.gap > prox.gap + 1e-9:  # the polish left the closest point: keep the library's
@@ -916,14 +924,8 @@ def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
     if isinstance(sa, Box):
         # inside a face of a (not on its edges) the normal is that face's: exact, where the
         # point-based one carries the polish's residual error over b's curvature
-        rot = ga[:3, :3]
-        local = rot.T @ (point - ga[:3, 3])
-        half = sa.half
-        n_local = rot.T @ normal
-        i = int(np.argmax(np.abs(n_local)))
-        others = [j for j in range(3) if j != i and j != 2]
-        if abs(local[i]) >= half[i] * (1 - 1e-9) and all(abs(local[j]) < half[j] * (1 - 1e-9) for j in others):
-            normal = float(np.sign(n_local[i])) * rot[:, i]  # that face's outward normal
+        normal = np.empty(3)
+        face_normal(rot_a, org_a, half, point, np.ascontiguousarray(edge.normal, dtype=float), normal)
     return type(prox)(edge.gap, point, edge.point_b, normal)
 
 
@@ -935,7 +937,7 @@ def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4, compiled: 
     ``t = z x n`` is minimised by Newton steps with a central-difference slope, within
     the face, so that contact forces act at the right place."""
     rot, origin = ga[:3, :3], ga[:3, 3]
-    half = box.half
+    half = primitive(box)[1]
     t_local = rot.T @ _cross(ga[:3, 2], normal)
     size = _norm(t_local)
     if size < 1e-9:
