@@ -208,3 +208,37 @@ def test_a_pull_step_rolls_the_cylinder_on_the_palm():
         # compliance's stick slip c lambda_t, 1e-9 m/N at about 1 N
         assert radius * np.sin(abs(turned)) == pytest.approx(moved, abs=3e-9)
         assert abs(radius * abs(turned) - moved) > 5e-9
+
+
+def test_the_exact_solve_under_position_control_equals_newton():
+    """The motor holding its position (the tension an unknown, the sum of the tendon travels
+    held): one 0.5 mm pull step across the plane from the released power grasp, by the
+    semismooth Newton and by the exact inner solve (the tension and the pull's force as
+    equality-held unknowns of the cone programs), gives the same force and tension (1e-5 N:
+    the object rows' tolerance) and the same travel (the row's, 1e-9 m)."""
+    from dataclasses import replace
+
+    out = []
+    for newton_budget, exact in ((1500, False), (3, True)):
+        scene = load_scene("paper_power_cylinder")
+        solver, _ = close_on(scene)
+        solver.release([o.name for o in scene.objects if not o.fixed])
+        travel = solver.travel
+        o = solver.problem.options
+        solver.problem.options = replace(o, exact=exact, solver=replace(o.solver, max_evaluations=newton_budget))
+        res = solver.step(travel=travel, pull=(solver.problem.free[0], (0.0, 0.0, 1.0), 5e-4))
+        assert res.converged and res.solved_by == ("exact" if exact else "newton")
+        assert abs(res.tendon_travel.sum() - travel) <= 1e-9
+        out.append(res)
+    a, b = out
+    assert abs(a.pull_force - b.pull_force) <= 1e-5 and a.pull_force > 0
+    assert abs(a.tension - b.tension) <= 1e-5
+
+
+def test_a_pull_with_the_motor_holding_its_position_slides_at_the_friction_bound():
+    """resist(hold="position") across the plane: the path ends sliding, every contact slipping,
+    at what friction holds at its normal forces (the friction LP's bracket at that state)."""
+    scene = load_scene("paper_power_cylinder")
+    held = resist(scene, (0.0, 0.0, 1.0), hold="position")
+    assert held.certified and held.failure == "slip" and held.capacity is not None
+    assert held.capacity[0] * (1 - 1e-9) <= held.max_force <= held.capacity[1] * (1 + 1e-9)

@@ -83,7 +83,7 @@ def _certified(p: dict) -> str:
         if p.get("peak_displacement") is None:
             return "-"
         where = f"at {1e3 * p['peak_displacement']:.3g} mm"
-        if p.get("certified") and p.get("capacity"):
+        if p.get("certified") and p.get("capacity") and p["max_force"] >= p["capacity"][0] * (1 - 1e-2):
             return f"yes, sliding ({where}; friction holds {p['capacity'][0]:.3g}-{p['capacity'][1]:.3g} N)"
         return f"yes ({where}, then the force falls)" if p.get("certified") else f"no ({where}; {p.get('message', '')})"
     if p.get("failed_at") is None:
