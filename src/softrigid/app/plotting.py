@@ -562,19 +562,26 @@ def plot_grasp(scene, grasp, folder: Path, snapshots: int = 3) -> list[str]:
 
 
 def plot_resist(scene, result, path: Path) -> list[Path]:
-    """The object's displacement (mm; along the load and its size) against the force raised
-    on it (N), up to where the grasp failed."""
+    """Under displacement control the force (N) against the object's displacement along the
+    pull (mm), through the largest force; under force control the displacement (along the
+    load and its size) against the force raised, up to where the grasp failed."""
     plt = _pyplot()
     force = np.array([h["force"] for h in result.history], dtype=float)
     disp = np.array([h["object_displacement"] for h in result.history], dtype=float).reshape(-1, 3)
     d = np.asarray(result.direction, dtype=float)
     d = d / np.linalg.norm(d)
     fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
-    ax.plot(force, 1e3 * disp @ d, "o-", ms=3, label="along the load")
-    ax.plot(force, 1e3 * np.linalg.norm(disp, axis=1), "s--", ms=3, label="magnitude")
-    ax.axvline(result.max_force, color="crimson", lw=1, label=f"largest force held {result.max_force:.3g} N")
-    ax.set_xlabel("force on the object (N)")
-    ax.set_ylabel("object displacement (mm)")
+    if getattr(result, "control", "force") == "displacement":  # the force along the pull's path, past its peak
+        ax.plot(1e3 * disp @ d, force, "o-", ms=3, label="force along the pull")
+        ax.axhline(result.max_force, color="crimson", lw=1, label=f"largest force {result.max_force:.3g} N")
+        ax.set_xlabel("object displacement along the pull (mm)")
+        ax.set_ylabel("force on the object (N)")
+    else:
+        ax.plot(force, 1e3 * disp @ d, "o-", ms=3, label="along the load")
+        ax.plot(force, 1e3 * np.linalg.norm(disp, axis=1), "s--", ms=3, label="magnitude")
+        ax.axvline(result.max_force, color="crimson", lw=1, label=f"largest force held {result.max_force:.3g} N")
+        ax.set_xlabel("force on the object (N)")
+        ax.set_ylabel("object displacement (mm)")
     ax.set_title(f"{scene.name}: load along {np.round(d, 3).tolist()} (palm frame); failure: {result.failure}",
                  fontsize=9)
     ax.grid(alpha=0.3)
