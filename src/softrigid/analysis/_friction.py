@@ -56,7 +56,13 @@ class _Linear:
         base = n
         size = p.size
         r, a = np.zeros(size), np.zeros((size, size))
-        p.evaluate(None, 0, x, 1.0, r, a)
+        # one evaluation: the balance at x, and the contact rows of the probe (every candidate
+        # closed and sticking, so that its rows are rho (g + c PROBE) and rho s)
+        p.probing = True
+        try:
+            p.evaluate(None, 0, x, 1.0, r, a)
+        finally:
+            p.probing = False
         self.ok = bool(np.all(np.isfinite(r)))
         if not self.ok:
             return
@@ -64,13 +70,7 @@ class _Linear:
         self.G = a[:n, base:base + 3 * m].copy()
         self.R = r[:n].copy()
         self.K = -a[:n, :n]
-        # the probe: every candidate closed and sticking, so that its rows are rho (g + c lambda_n) and rho s
-        probe = x.copy()
-        probe[base:base + 3 * m] = 0.0
-        probe[base:base + 3 * m:3] = PROBE
-        rp, ap = np.zeros(size), np.zeros((size, size))
-        p.evaluate(None, 0, probe, 1.0, rp, ap)
-        self.ok = bool(np.all(np.isfinite(rp)))
+        rp, ap = r, a
         rho, c = p.options.rho, p.options.compliance
         rows = base + 3 * np.arange(m)
         self.gaps = rp[rows] / rho - c * PROBE

@@ -338,6 +338,9 @@ class ContactProblem:
         # a pull under displacement control: (solid index, unit direction (3,), the step's
         # displacement of its centre of mass along it, m); its force (N) is an unknown
         self.pull: Optional[tuple[int, Array, float]] = None
+        # the exact solve's linearisation: the complementarity rows written as if every
+        # candidate were closed and sticking (their gap and slip rows), the balance at x
+        self.probing = False
         self.travel = 0.0
         self.travel_from = 0.0
         self.rest_lengths = np.array([compiled.tendon_length(forward(c, c.rest_q)) for c in self.chains])
@@ -654,6 +657,7 @@ class ContactProblem:
         a[:] = 0.0
         loads = [[] for _ in self.chains]
         base = self.n_q + self.n_u
+        probe = np.array([_friction.PROBE, 0.0, 0.0])
         for c, cand in enumerate(self.candidates):
             row = base + 3 * c
             sa, ga = geo[id(cand.a)]
@@ -706,7 +710,7 @@ class ContactProblem:
                               (cols_b, jb), (cols_a, ja), a)
             else:
                 self._rolling(cand, sa, ga, sb, gb, prox, force_b, states, (cols_a, ja), (cols_b, jb), a)
-            contact_rows(row, prox.gap, mult[c], slip, n, cand.tangents, o.rho, o.compliance, o.friction,
+            contact_rows(row, prox.gap, probe if self.probing else mult[c], slip, n, cand.tangents, o.rho, o.compliance, o.friction,
                          ja, _start(cols_a), jb, _start(cols_b), mja, _start(mcols_a), mjb, _start(mcols_b), r, a)
         # fingers: their own forces with the contact forces as dead point loads
         for f, chain in enumerate(self.chains):
