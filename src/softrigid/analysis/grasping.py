@@ -415,14 +415,14 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
     if not history:
         return Resistance(d, hold, 0.0, "loss of equilibrium", f"the pull found no equilibrium: {stop}", (),
                           control="displacement")
-    capacity = capacity(peak_state)
+    bounds = capacity(peak_state)
     failure = "none" if peak >= args["max_force"] else _failure(peak_state, name, scene, start, target)
     if stop == "no finger touches the object any more" and failure != "slip":
         failure = "ejected"
     message = (f"the largest force, {peak:.4g} N, {1e3 * peak_at:.4g} mm along the pull; the pull stopped: {stop}" +
                ("" if certified else " (not certified: the path did not go past its largest force)"))
     return Resistance(d, hold, float(max(peak, 0.0)), failure, message, tuple(history), None,
-                      None if capacity is None else (capacity[0], capacity[1]), bool(certified), "displacement",
+                      None if bounds is None else (bounds[0], bounds[1]), bool(certified), "displacement",
                       float(peak_at))
 
 
