@@ -50,6 +50,22 @@ def test_point_gap_equals_the_interpreted_closed_forms(shape):
         assert np.allclose(n, ref.normal, rtol=0, atol=1e-9)
 
 
+def _compiled_polish(box, ga, sb, gb, point, normal, iterations=4):
+    """The kernel polish_line on the same inputs as contact._polish (the face direction
+    t = z x n in the box's frame, the point in it)."""
+    from softrigid.analysis._kernels import polish_line
+
+    rot, origin = ga[:3, :3], ga[:3, 3]
+    t_local = rot.T @ np.cross(ga[:3, 2], normal)
+    t_local /= np.linalg.norm(t_local)
+    kind, dims = primitive(sb)
+    out = np.empty(3)
+    polish_line(kind, dims, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]),
+                np.ascontiguousarray(rot), np.ascontiguousarray(origin), primitive(box)[1], t_local,
+                rot.T @ (point - origin), iterations, out)
+    return out
+
+
 @pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)
 def test_compiled_polish_equals_the_interpreted_one(shape):
     """A phalanx face (a box) near each primitive: the compiled polish lands on the point
@@ -64,8 +80,8 @@ def test_compiled_polish_equals_the_interpreted_one(shape):
         # the primitive just off the box's +y face, in the face's plane of motion
         gb[:3, 3] = ga[:3, :3] @ np.array([rng.uniform(-0.01, 0.01), 0.007 + 0.03, 0.0]) + ga[:3, 3]
         prox = distance(box, ga, shape, gb)
-        fast = C._polish(box, ga, shape, gb, prox.point_a, prox.normal)
-        slow = C._polish(box, ga, shape, gb, prox.point_a, prox.normal, compiled=False)
+        fast = _compiled_polish(box, ga, shape, gb, prox.point_a, prox.normal)
+        slow = C._polish(box, ga, shape, gb, prox.point_a, prox.normal)
         if isinstance(shape, Box):
             # box on box: the gap along the face is piecewise linear (an edge or a face of b
             # nearest), so the minimiser need not be unique: the gaps agree instead
@@ -80,7 +96,7 @@ def _contact_reference(sa, ga, sb, gb, side, prox, iterations=4):
     the probe ball's gap, then the face normal inside a face of the box."""
     z = ga[:3, 2]
     point = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z + side * C._half_width(sa) * z
-    point = C._polish(sa, ga, sb, gb, point, prox.normal, iterations)
+    point = _compiled_polish(sa, ga, sb, gb, point, prox.normal, iterations)
     edge = C._point_distance(point, sb, gb)
     normal = edge.normal
     rot = ga[:3, :3]

@@ -61,14 +61,16 @@ from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
-from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_normal, gauss_solve, point_jacobian, polish_line,
-                       rolling_rows, turning_normal_rows)
+from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_normal, gauss_solve, point_jacobian, rolling_rows,
+                       turning_normal_rows)
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
 
 
 MAX_TURN = 0.5  # rad: the largest rotation of a free solid within one step
+_PROBED = np.array([_friction.PROBE, 0.0, 0.0])  # the multipliers of a closed, sticking contact (ContactProblem.probing)
+_PROBED.setflags(write=False)
 
 # ============================================================================ inputs
 @dataclass(frozen=True, eq=False)
@@ -657,7 +659,6 @@ class ContactProblem:
         a[:] = 0.0
         loads = [[] for _ in self.chains]
         base = self.n_q + self.n_u
-        probe = np.array([_friction.PROBE, 0.0, 0.0])
         for c, cand in enumerate(self.candidates):
             row = base + 3 * c
             sa, ga = geo[id(cand.a)]
@@ -710,8 +711,9 @@ class ContactProblem:
                               (cols_b, jb), (cols_a, ja), a)
             else:
                 self._rolling(cand, sa, ga, sb, gb, prox, force_b, states, (cols_a, ja), (cols_b, jb), a)
-            contact_rows(row, prox.gap, probe if self.probing else mult[c], slip, n, cand.tangents, o.rho, o.compliance, o.friction,
-                         ja, _start(cols_a), jb, _start(cols_b), mja, _start(mcols_a), mjb, _start(mcols_b), r, a)
+            contact_rows(row, prox.gap, _PROBED if self.probing else mult[c], slip, n, cand.tangents, o.rho,
+                         o.compliance, o.friction, ja, _start(cols_a), jb, _start(cols_b), mja, _start(mcols_a), mjb,
+                         _start(mcols_b), r, a)
         # fingers: their own forces with the contact forces as dead point loads
         for f, chain in enumerate(self.chains):
             s = slice(self.q_start[f], self.q_start[f + 1])
@@ -933,13 +935,15 @@ def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
     return type(prox)(edge.gap, point, edge.point_b, normal)
 
 
-def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4, compiled: bool = True):
+def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4):
     """The point of ``box``'s surface nearest to ``sb`` along the face through ``point``.
 
     The library's witness point on a flat face is fixed only to ~1e-5 m near contact
     (the gap is quadratic in it); the point gap along the face's in-plane direction
     ``t = z x n`` is minimised by Newton steps with a central-difference slope, within
-    the face, so that contact forces act at the right place."""
+    the face, so that contact forces act at the right place. Interpreted, on the
+    library's distances: for the shapes that are not primitives (the primitives' polish
+    is compiled, :func:`._kernels.box_contact`, checked against this one)."""
     rot, origin = ga[:3, :3], ga[:3, 3]
     half = primitive(box)[1]
     t_local = rot.T @ _cross(ga[:3, 2], normal)
@@ -948,12 +952,6 @@ def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4, compiled: 
         return point
     t_local /= size
     local = rot.T @ (point - origin)
-    kind, dims = primitive(sb)
-    if compiled and kind >= 0:  # the same loop, compiled
-        out = np.empty(3)
-        polish_line(kind, dims, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]),
-                    np.ascontiguousarray(rot), np.ascontiguousarray(origin), half, t_local, local, iterations, out)
-        return out
 
     def gap(s):
         p = np.clip(local + s * t_local, -half, half)

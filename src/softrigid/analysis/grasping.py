@@ -310,10 +310,15 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
     if not released.converged:
         return Resistance(d, hold, 0.0, "loss of equilibrium", f"the released object finds no equilibrium: "
                           f"{released.message}", (), control=control)
-    search = _pull_search if control == "displacement" else _force_search
     options = solver.problem.options
+    limits = dict(resolution=float(resolution), relative=float(relative), max_force=float(max_force),
+                  max_steps=int(max_steps), budget=int(budget))
     try:
-        return search(scene, solver, released, d, hold, target, locals())
+        if control == "displacement":
+            return _pull_search(scene, solver, released, d, hold, target, first_step=float(displacement_step),
+                                max_displacement=float(max_displacement), **limits)
+        return _force_search(scene, solver, released, d, hold, target, force_step=float(force_step),
+                             certain_budget=int(certain_budget), **limits)
     finally:
         solver.problem.options = options
 
@@ -344,30 +349,29 @@ def _record(force: float, state: StepResult, target: int, start: Array) -> dict:
             "contacts": [c.as_dict() for c in state.contacts]}
 
 
-def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: Array, hold: str, target: int,
-                 args: dict) -> Resistance:
-    """:func:`resist` under displacement control."""
+def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: Array, hold: str, target: int, *,
+                 first_step: float, max_displacement: float, resolution: float, relative: float, max_force: float,
+                 max_steps: int, budget: int) -> Resistance:
+    """:func:`resist` under displacement control (its arguments of the same names; ``first_step``
+    its ``displacement_step``)."""
     name = scene.objects[target].name
     fingers = {f.name for f in scene.gripper.fingers}
     start = released.solid_poses[target][:3, 3].copy()
     travel, tensions = solver.travel, solver.finger_tensions.copy()
     options = solver.problem.options
-    budget = int(args["budget"])
     base = replace(options, solver=replace(options.solver, max_evaluations=budget))
     solver.problem.options = base
-    step, smallest = float(args["displacement_step"]), 1e-3 * float(args["displacement_step"])
-    largest = 8.0 * float(args["displacement_step"])
-    resolution, relative = float(args["resolution"]), float(args["relative"])
+    step, smallest, largest = first_step, 1e-3 * first_step, 8.0 * first_step
     moved, peak, peak_state, peak_at, streak, falls = 0.0, -np.inf, released, 0.0, 0, 0
     capacity = _capacity(scene, solver, target, d)
     history: list[dict] = []
     forces: list[float] = []
     stop, message, certified = "", "", False
-    for _ in range(int(args["max_steps"])):
-        if moved >= args["max_displacement"] * (1 - 1e-12):
-            stop = f"the pull reached its largest displacement, {1e3 * args['max_displacement']:.4g} mm"
+    for _ in range(max_steps):
+        if moved >= max_displacement * (1 - 1e-12):
+            stop = f"the pull reached its largest displacement, {1e3 * max_displacement:.4g} mm"
             break
-        h = min(step, float(args["max_displacement"]) - moved)
+        h = min(step, max_displacement - moved)
         before = solver.problem.evaluations
         pull = (target, d, h)
         res = solver.step(travel=travel, pull=pull) if hold == "position" else solver.step(tensions=tensions, pull=pull)
@@ -407,16 +411,16 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
                 stop, certified = ("every contact on the object slips, the force no longer grows and it is what "
                                    f"friction holds at the normal forces ({cap[0]:.4g} ... {cap[1]:.4g} N)"), True
                 break
-        if force >= args["max_force"]:
-            stop = f"the force reached {args['max_force']:.4g} N"
+        if force >= max_force:
+            stop = f"the force reached {max_force:.4g} N"
             break
     else:
-        stop = f"{args['max_steps']} steps"
+        stop = f"{max_steps} steps"
     if not history:
         return Resistance(d, hold, 0.0, "loss of equilibrium", f"the pull found no equilibrium: {stop}", (),
                           control="displacement")
     bounds = capacity(peak_state)
-    failure = "none" if peak >= args["max_force"] else _failure(peak_state, name, scene, start, target)
+    failure = "none" if peak >= max_force else _failure(peak_state, name, scene, start, target)
     if stop == "no finger touches the object any more" and failure != "slip":
         failure = "ejected"
     message = (f"the largest force, {peak:.4g} N, {1e3 * peak_at:.4g} mm along the pull; the pull stopped: {stop}" +
@@ -426,9 +430,10 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
                       float(peak_at))
 
 
-def _force_search(scene: Scene, solver: ContactSolver, released: StepResult, d: Array, hold: str, target: int,
-                  args: dict) -> Resistance:
-    """:func:`resist` under force control."""
+def _force_search(scene: Scene, solver: ContactSolver, released: StepResult, d: Array, hold: str, target: int, *,
+                  force_step: float, certain_budget: int, resolution: float, relative: float, max_force: float,
+                  max_steps: int, budget: int) -> Resistance:
+    """:func:`resist` under force control (its arguments of the same names)."""
     names = [o.name for o in scene.objects]
     travel, tensions = solver.travel, solver.finger_tensions.copy()
     start = released.solid_poses[target][:3, 3].copy()
@@ -440,18 +445,17 @@ def _force_search(scene: Scene, solver: ContactSolver, released: StepResult, d: 
 
     n_obj = len(solver.problem.solids)
     capacity = _capacity(scene, solver, target, d)
-    resolution, relative, max_force = float(args["resolution"]), float(args["relative"]), float(args["max_force"])
     history: list[dict] = []
-    force, step, last_ok = 0.0, float(args["force_step"]), released
+    force, step, last_ok = 0.0, force_step, released
     failed: dict = {}  # trial load -> the solve's message
     message = ""
-    for _ in range(int(args["max_steps"])):
+    for _ in range(max_steps):
         if force >= max_force or step < max(resolution, relative * force):
             break
         trial = min(force + step, max_force)
         cap = capacity(last_ok)
         beyond = cap is not None and trial > cap[1]  # expected to fail: no exact solve, a small budget
-        budgeted(args["certain_budget"] if beyond else args["budget"], exact=not beyond)
+        budgeted(certain_budget if beyond else budget, exact=not beyond)
         external = np.zeros((n_obj, 3))
         external[target] = trial * d
         res = solver.step(travel=travel, external=external) if hold == "position" else \
