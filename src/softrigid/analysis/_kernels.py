@@ -25,6 +25,7 @@ from numba import njit
 
 from ..geometry._points import point_gap
 from ..mechanics import driver
+from ..mechanics.compiled import _point_velocity
 
 gauss_solve = njit(cache=True)(driver.gauss_solve)
 
@@ -142,12 +143,8 @@ def point_jacobian(spatial, point, out):
     """The (3, k) Jacobian ``out`` of the velocity of the point ``point`` (3,, m) moving with
     a frame of spatial Jacobian ``spatial`` (6, k; angular rows first, then linear): ``v +
     w x p`` of every column (:meth:`softrigid.mechanics.kinematics.KinematicState.point_jacobian`)."""
-    p0, p1, p2 = point[0], point[1], point[2]
     for j in range(spatial.shape[1]):
-        w0, w1, w2 = spatial[0, j], spatial[1, j], spatial[2, j]
-        out[0, j] = spatial[3, j] - (p1 * w2 - p2 * w1)
-        out[1, j] = spatial[4, j] - (p2 * w0 - p0 * w2)
-        out[2, j] = spatial[5, j] - (p0 * w1 - p1 * w0)
+        _point_velocity(spatial, j, point, out[:, j])
 
 
 @njit(cache=True)
