@@ -160,6 +160,37 @@ def test_power_pull_in_the_plane_goes_past_its_largest_force():
     forces = [h["force"] for h in held.history]
     peak = forces.index(held.max_force)
     assert 0 < peak < len(forces) - 1 and forces[-1] < held.max_force - 0.05
+    # the peak resolved: the samples on either side of it are one displacement step away (the
+    # pull grew its steps to 1.6 mm before the peak, and walked past it again in 0.2 mm steps)
+    along = [float(np.dot(h["object_displacement"], d)) for h in held.history]
+    assert max(np.diff(along)) > 1e-3
+    for k in (peak - 1, peak):
+        assert along[k + 1] - along[k] == pytest.approx(2e-4, abs=1e-9)
+
+
+def test_a_restored_solver_takes_the_same_step_again():
+    """The pull's refinement walks again from a kept state (grasping._snapshot / _restore): a step
+    from the restored solver gives the same equilibrium as the step from the original (bit for
+    bit: the same arithmetic on the same numbers), and the restored solver counts on from the
+    evaluations spent since."""
+    from softrigid.analysis.grasping import _restore, _snapshot
+
+    scene = load_scene("paper_power_cylinder")
+    solver, _ = close_on(scene)
+    solver.release([o.name for o in scene.objects if not o.fixed])
+    pull = (solver.problem.free[0], (1.0, 0.0, 0.0), 2e-4)
+    kept = _snapshot(solver)
+    first = solver.step(tensions=solver.finger_tensions.copy(), pull=pull)
+    spent = solver.problem.evaluations
+    _restore(solver, kept)
+    assert solver.problem.evaluations == spent
+    again = solver.step(tensions=solver.finger_tensions.copy(), pull=pull)
+    assert first.converged and again.converged and first.pull_force > 0
+    assert again.pull_force == first.pull_force
+    for a, b in zip(first.q, again.q):
+        assert np.array_equal(a, b)
+    assert np.array_equal(first.solid_poses[0], again.solid_poses[0])
+    assert [c.as_dict() for c in first.contacts] == [c.as_dict() for c in again.contacts]
 
 
 def test_payload_pull_goes_past_its_largest_force():

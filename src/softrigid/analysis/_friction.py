@@ -35,6 +35,7 @@ solver; the optional extra ``friction``).
 
 from __future__ import annotations
 
+import math
 from typing import Optional
 
 import numpy as np
@@ -96,8 +97,8 @@ class _Linear:
 
 
 def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Optional[Array] = None):
-    """The SOCP at the linearisation (variables ``z = dy / scale`` (n,) and one ``t`` per
-    friction bound); returns (status, dy (n,), forces (m, 3), the equality-held unknowns (k,):
+    """The SOCP at the linearisation (variables ``z = dy / scale`` (n,), in the eigenvectors of
+    the scaled tangent, and one ``t`` per friction bound); returns (status, dy (n,), forces (m, 3), the equality-held unknowns (k,):
     tension or pull force, N) or (status, None, None, None).
 
     ``stick`` (m,) bool: contacts held without slip (``s_c + T_c dy = 0``, friction free) in
@@ -112,15 +113,15 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Option
     w, v = np.linalg.eigh(Ks)
     top = max(float(np.max(np.abs(w))), 1e-300)
     w = np.where(w > 1e-12 * top, w, 0.0)
-    Ks = (v * w) @ v.T
+    # the program is posed in the tangent's eigenvectors (z = v y): its quadratic term diagonal
+    # (a sparse KKT system for the interior point solver), the same optimum
     fs = scale * lin.F
     unit = max(float(np.max(np.abs(fs))), top * 1e-6, 1e-12)  # the objective in units of order one
     rubbing = [c for c in range(m) if bounds[c] > 0.0 and mu > 0.0 and not stick[c]]
     held = [c for c in range(m) if stick[c]]
     nt = len(rubbing)
-    P = np.zeros((n + nt, n + nt))
-    P[:n, :n] = Ks / unit
-    q = np.concatenate([-fs / unit, bounds[rubbing] / unit])
+    P = sparse.diags(np.concatenate([w / unit, np.zeros(nt)]), format="csc")
+    q = np.concatenate([-(v.T @ fs) / unit, bounds[rubbing] / unit])
     rows_a, rows_b, cones = [], [], []
     if m:
         rows_a.append(np.hstack([-lin.N * scale[None, :], np.zeros((m, nt))]))
@@ -148,6 +149,7 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Option
     if not rows_a:
         return "no contact", None, None, None
     A = np.vstack(rows_a)
+    A[:, :n] = A[:, :n] @ v
     b = np.concatenate(rows_b)
     # the gap and slip rows in units of the largest gap-row coefficient: metres of order one
     # (one factor for the three rows of a cone: a row scaling would distort it)
@@ -161,8 +163,7 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Option
     settings.tol_feas = 1e-12
     settings.tol_ktratio = 1e-9
     settings.max_iter = 200
-    sol = clarabel.DefaultSolver(sparse.csc_matrix(np.triu(P)), q, sparse.csc_matrix(A / rs[:, None]), b / rs,
-                                 cones, settings)
+    sol = clarabel.DefaultSolver(P, q, sparse.csc_matrix(A / rs[:, None]), b / rs, cones, settings)
     res = sol.solve()
     status = str(res.status)
     if "Solved" not in status:
@@ -176,7 +177,7 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Option
     for k, c in enumerate(held):
         forces[c, 1:] = y[m + 3 * nt + 2 * k:m + 3 * nt + 2 * k + 2]
     extras = -y[len(y) - n_eq:]  # N: the balance has + E x_extra
-    return status, scale * z[:n], forces, extras
+    return status, scale * (v @ z[:n]), forces, extras
 
 
 def _scales(problem, lin: _Linear) -> Array:
@@ -213,8 +214,11 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
     bounds = mu * np.maximum(lam[:, 0], 0.0)
     message = f"no convergence in {iterations} convex programs"
     relax, last_change = 1.0, None  # the relaxation of the bounds' fixed point, the last change of the bounds (N)
+    previous = None  # the last iterate's bounds and their change (Anderson's memory)
+    ahead = None  # the linearisation at x if already made (by the last Newton's first iterate)
     for it in range(iterations):
-        lin = _Linear(p, x)
+        lin = ahead if ahead is not None else _Linear(p, x)
+        ahead = None
         if not lin.ok:
             return False, start, "the geometry could not be measured at an iterate"
         touching = (lin.gaps <= 1e-6) & (bounds <= 0.0)
@@ -247,24 +251,50 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
             relax = max(0.5 * relax, 0.125)
         elif last_change is not None:  # a monotone approach: undo the relaxation
             relax = min(2.0 * relax, 1.0)
-        last_change = delta
         x = trial
-        bounds = bounds + relax * (new_bounds - bounds)
+        bounds, previous = _next_bounds(bounds, delta, previous, relax), (bounds, delta)
+        last_change = delta
         # the program's stick / slip / open set, held fixed by Newton on the true (unsymmetric)
         # equations: quadratic where the set is right; kept only if it is consistent
         sets = _sets(lin, factor * dy, forces, mu)
         # (a step cut to the reach is far from the solution: no Newton from there)
-        done = _newton(p, x, sets, mu, tol, scale_r) if factor == 1.0 else None
+        done = None
+        if factor == 1.0:
+            ahead = _Linear(p, x)  # Newton's first iterate, and the next program's linearisation
+            done = _newton(p, x, sets, mu, tol, scale_r, first=ahead)
         if done is not None:
             return True, _on_cones(done, base, m, mu), ""
         if factor == 1.0 and change <= 1e-9 * max(1.0, float(np.max(bounds, initial=0.0))):
-            check = _Linear(p, x)
+            check = ahead if ahead is not None else _Linear(p, x)
             outside = float(np.max(np.linalg.norm(forces[:, 1:], axis=1) - bounds, initial=0.0))
             if check.ok and np.max(np.abs(check.R * scale_r)) <= tol and np.max(np.abs(check.extra_res), initial=0.0) <= tol and \
                     outside <= 1e-9 * max(
                     1.0, float(np.max(bounds, initial=0.0))) and (m == 0 or float(np.min(check.gaps)) >= -1e-6):
                 return True, _on_cones(x, base, m, mu), ""
     return False, start, message
+
+
+def _next_bounds(bounds: Array, delta: Array, previous: Optional[tuple[Array, Array]], relax: float) -> Array:
+    """The next friction bounds (m,) N of the fixed point ``b = mu lambda_n(b)``, from the
+    bounds ``b`` and their change ``delta = mu lambda_n(b) - b``: Anderson's acceleration with
+    a memory of one (``previous``: the last bounds and change), the secant of the change
+    along the last step,
+
+        ``b + delta - gamma (db + d delta)``,  ``gamma = (d delta . delta) / |d delta|^2``,
+
+    exact on a linear fixed point in the last step's direction (the bounds' approach is a
+    damped swing, a change of about -0.45 times the last per program, on the pulls of
+    docs/resist.md). Where it has no memory or its coefficient is not within
+    ``|gamma| <= 4`` (a jump of the programs' active sets), the relaxed step
+    ``b + relax delta``. The fixed points are the same either way (bounds kept >= 0)."""
+    if previous is not None:
+        db, dd = bounds - previous[0], delta - previous[1]
+        size = float(dd @ dd)
+        if size > 0.0:
+            gamma = float(dd @ delta) / size
+            if np.isfinite(gamma) and abs(gamma) <= 4.0:
+                return np.maximum(bounds + delta - gamma * (db + dd), 0.0)
+    return bounds + relax * delta
 
 
 OPEN, STICK, SLIP = 0, 1, 2
@@ -287,19 +317,27 @@ def _sets(lin: _Linear, dy: Array, forces: Array, mu: float) -> Array:
 
 
 def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Array,
-            iterations: int = 3) -> Optional[Array]:
+            iterations: int = 6, first: Optional[_Linear] = None) -> Optional[Array]:
     """Newton on the step's equations with each contact's state fixed (``sets``): the
     fingers' and solids' balance (n rows); per contact, open ``lambda = 0``; closed ``g = 0``
     and, sticking, ``s = 0`` or, slipping, ``lambda_t = mu lambda_n e`` with ``e = -s / |s|``;
     the rows of the equality-held unknowns (position control's travel, a pull's displacement).
     Returns the solution if it converges (the balance under ``tol`` scaled, gaps and stick
     slips under 1e-10 m) and is consistent with the states (open: gap >= 0; closed:
-    ``lambda_n >= 0``; stick: inside the cone to 1e-9; slip: a slip), else None."""
+    ``lambda_n >= 0``; stick: inside the cone to 1e-9; slip: a slip), else None.
+
+    Newton on the right states converges quadratically from a program's solution: it is
+    given up (None) as soon as an iterate's error, in units of the convergence thresholds,
+    has not fallen to a quarter of the last one, or an iterate after the first step has a
+    sticking contact's friction force above twice its cone's bound (a wrong state: the
+    programs go on and their bounds settle it). Giving up only costs speed: an answer is
+    accepted only as above. ``first``: the linearisation at ``x0`` if made already."""
     p = problem
     n, m = p.n_q + p.n_u, len(p.candidates)
     x = x0.copy()
-    for _ in range(iterations + 1):
-        lin = _Linear(p, x)
+    last = np.inf
+    for it in range(iterations + 1):
+        lin = first if it == 0 and first is not None else _Linear(p, x)
         if not lin.ok:
             return None
         lam = x[n:n + 3 * m].reshape(m, 3)
@@ -346,10 +384,15 @@ def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Arr
             jac[r0 + 1:r0 + 3, r0] = -mu * e
             jac[r0 + 1:r0 + 3, :n] = -mu * lam[c, 0] * de @ t
             unbalanced = max(unbalanced, float(np.max(np.abs(res[r0 + 1:r0 + 3]))))
-        balanced = float(np.max(np.abs(lin.R * scale_r), initial=0.0)) <= tol
+        balance = float(np.max(np.abs(lin.R * scale_r), initial=0.0))
         worst = max(worst, float(np.max(np.abs(lin.extra_res), initial=0.0)))
-        if balanced and worst <= 1e-10 and unbalanced <= 1e-9 * max(1.0, float(np.max(np.abs(lam), initial=0.0))):
+        force_tol = 1e-9 * max(1.0, float(np.max(np.abs(lam), initial=0.0)))
+        if balance <= tol and worst <= 1e-10 and unbalanced <= force_tol:
             return x if _consistent(lin, x, sets, mu, n, m) else None
+        error = max(balance / tol, worst / 1e-10, unbalanced / force_tol)  # 1: converged
+        if error > 0.25 * last or (it >= 1 and _far_outside(lam, sets, mu)):
+            return None
+        last = error
         try:
             step = np.linalg.solve(jac, -res)
         except np.linalg.LinAlgError:
@@ -362,6 +405,21 @@ def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Arr
         if _motion(p, x[:n] - x0[:n]) > 2e-3:
             return None
     return None
+
+
+def _far_outside(lam: Array, sets: Array, mu: float) -> bool:
+    """Whether a sticking contact's friction force (``lam`` (m, 3) N) is above twice its
+    bound ``mu lambda_n`` (or a closed contact pulls: ``lambda_n`` below zero by more than
+    1e-6 of the largest normal force)."""
+    top = max(float(np.max(lam[:, 0], initial=0.0)), 1e-12)
+    for c in range(lam.shape[0]):
+        if sets[c] == OPEN:
+            continue
+        if lam[c, 0] < -1e-6 * top:
+            return True
+        if sets[c] == STICK and mu > 0.0 and math.hypot(lam[c, 1], lam[c, 2]) > 2.0 * mu * lam[c, 0] + 1e-9 * top:
+            return True
+    return False
 
 
 def _consistent(lin: _Linear, x: Array, sets: Array, mu: float, n: int, m: int) -> bool:

@@ -20,6 +20,7 @@ grasp fails (:mod:`softrigid.analysis.contact` does the statics of each step).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, replace
 from typing import Optional, Sequence
 
@@ -238,7 +239,7 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
            friction: Optional[float] = None, force_step: float = 1.0, resolution: float = 0.05,
            relative: float = 0.01,
            max_force: float = 500.0, max_steps: int = 400, closing: Optional[tuple[ContactSolver, Grasp]] = None,
-           budget: int = 100, certain_budget: int = 30, control: str = "displacement",
+           budget: int = 30, certain_budget: int = 30, control: str = "displacement",
            displacement_step: float = 2e-4, max_displacement: float = 0.03) -> Resistance:
     """Close on the scene, hold the motor, pull the object along ``direction`` until the grasp fails.
 
@@ -263,6 +264,12 @@ def resist(scene: Scene, direction: Sequence[float], hold: str = "torque", objec
     no equilibrium at the smallest step. ``certified``: the path went past its largest
     force (it fell by more than ``resolution`` N and ``relative`` of it after it) or
     reached a sliding plateau: the answer is the grasp's limit, not a stalled solve.
+    Where the force fell past its largest value and a step into or out of that sample was
+    longer than ``displacement_step``, the path is walked again from the sample before it
+    in steps of ``displacement_step`` (the state there kept), growing again past the old
+    sample after it: the largest force is resolved to that step (a peak is often a cusp,
+    where the contacts change). A step gets ``budget`` evaluations of the semismooth Newton
+    before the exact inner solve (which a sliding pull needs: Newton cycles there).
 
     ``control="force"``: the force rises by ``force_step`` N, doubled after each load
     held and halved after each one not held, until the step is below ``resolution`` N or
@@ -349,6 +356,24 @@ def _record(force: float, state: StepResult, target: int, start: Array) -> dict:
             "contacts": [c.as_dict() for c in state.contacts]}
 
 
+def _snapshot(solver: ContactSolver) -> ContactSolver:
+    """A copy of the solver's state (its path: q, poses, multipliers, loads), sharing the
+    gripper, chains, options and bodies (immutable)."""
+    p = solver.problem
+    memo = {id(p.gripper): p.gripper, id(p.options): p.options}
+    memo.update({id(c): c for c in p.chains})
+    memo.update({key: body for key, body in p._bodies.items()})  # the bodies: keys of the caches are their ids
+    return copy.deepcopy(solver, memo)
+
+
+def _restore(solver: ContactSolver, snapshot: ContactSolver) -> None:
+    """Put ``solver`` back in the state of ``snapshot`` (kept reusable), counting on from its
+    evaluations."""
+    evaluations = solver.problem.evaluations
+    solver.__dict__.update(_snapshot(snapshot).__dict__)
+    solver.problem.evaluations = evaluations
+
+
 def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: Array, hold: str, target: int, *,
                  first_step: float, max_displacement: float, resolution: float, relative: float, max_force: float,
                  max_steps: int, budget: int) -> Resistance:
@@ -366,7 +391,13 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
     capacity = _capacity(scene, solver, target, d)
     history: list[dict] = []
     forces: list[float] = []
+    results: list[tuple[StepResult, float]] = []  # each sample's state and displacement (m)
     stop, message, certified = "", "", False
+    # the peak's refinement: the state at the sample before the largest force (its solver,
+    # and the path's length there), the steps into and out of the largest force, and
+    # whether the path past it has been walked again in steps of ``first_step``
+    here, before_peak, into, out_of, refined = _snapshot(solver), None, 0.0, 0.0, False
+    bracket_end = np.inf
     for _ in range(max_steps):
         if moved >= max_displacement * (1 - 1e-12):
             stop = f"the pull reached its largest displacement, {1e3 * max_displacement:.4g} mm"
@@ -386,10 +417,18 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
         solver.problem.options = replace(base, exact_first=res.solved_by == "exact")
         moved += h
         force = float(res.pull_force)
+        if force > peak:
+            before_peak, into, out_of = (here, len(history), moved - h), h, 0.0
+        elif forces and forces[-1] == peak:
+            out_of = h
         forces.append(force)
+        results.append((res, moved))
         history.append(_record(force, res, target, start))
+        here = _snapshot(solver)
         if force > peak:
             peak, peak_state, peak_at = force, res, moved
+        if moved >= bracket_end * (1 - 1e-12):
+            largest = 8.0 * first_step
         streak += 1
         if streak >= 2 or solver.problem.evaluations - before <= 20:  # two steps solved, or one solved at once
             step, streak = min(2.0 * step, largest), 0
@@ -401,6 +440,21 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
             certified = True  # past the largest force
         falls = falls + 1 if len(forces) > 1 and force < forces[-2] else 0
         if certified and (falls >= 2 or force <= 0.9 * peak):
+            if not refined and max(into, out_of) > first_step * (1 + 1e-9):
+                # the largest force is known at the samples only, up to the steps around it:
+                # walk the path again from the sample before it, in steps of first_step
+                snap, kept, moved = before_peak
+                bracket_end = moved + into + out_of  # past it, the steps may grow again
+                _restore(solver, snap)
+                del history[kept:], forces[kept:], results[kept:]
+                step = largest = first_step
+                refined, certified, falls, streak = True, False, 0, 0
+                peak, peak_state, peak_at = -np.inf, released, 0.0
+                if forces:
+                    k = int(np.argmax(forces))
+                    peak, (peak_state, peak_at) = forces[k], results[k]
+                here = _snapshot(solver)
+                continue
             stop = "the force fell past its largest value"
             break
         on_object = [c for c in res.contacts if c.object == name or (c.body == name and not c.finger)]
