@@ -117,46 +117,39 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Option
     # (a sparse KKT system for the interior point solver), the same optimum
     fs = scale * lin.F
     unit = max(float(np.max(np.abs(fs))), top * 1e-6, 1e-12)  # the objective in units of order one
-    rubbing = [c for c in range(m) if bounds[c] > 0.0 and mu > 0.0 and not stick[c]]
-    held = [c for c in range(m) if stick[c]]
-    nt = len(rubbing)
-    P = sparse.diags(np.concatenate([w / unit, np.zeros(nt)]), format="csc")
-    q = np.concatenate([-(v.T @ fs) / unit, bounds[rubbing] / unit])
-    rows_a, rows_b, cones = [], [], []
-    if m:
-        rows_a.append(np.hstack([-lin.N * scale[None, :], np.zeros((m, nt))]))
-        rows_b.append(lin.gaps)
-        cones.append(clarabel.NonnegativeConeT(m))
-    for k, c in enumerate(rubbing):
-        block = np.zeros((3, n + nt))
-        block[0, n + k] = -1.0
-        block[1:, :n] = -lin.T[2 * c:2 * c + 2] * scale[None, :]
-        rows_a.append(block)
-        rows_b.append(np.concatenate([[0.0], lin.slips[c]]))
-        cones.append(clarabel.SecondOrderConeT(3))
-    for c in held:
-        block = np.zeros((2, n + nt))
-        block[:, :n] = -lin.T[2 * c:2 * c + 2] * scale[None, :]
-        rows_a.append(block)
-        rows_b.append(lin.slips[c].copy())
-    if held:
-        cones.append(clarabel.ZeroConeT(2 * len(held)))
-    n_eq = len(lin.extra)
-    if n_eq:  # the equalities E^T dy = what is still to go; their multipliers the tension or the pull's force
-        rows_a.append(np.hstack([lin.E.T * scale[None, :], np.zeros((n_eq, nt))]))
-        rows_b.append(-lin.extra_res)
-        cones.append(clarabel.ZeroConeT(n_eq))
-    if not rows_a:
+    rubbing = np.flatnonzero((bounds > 0.0) & (mu > 0.0) & ~stick)
+    held = np.flatnonzero(stick)
+    nt, nh, n_eq = len(rubbing), len(held), len(lin.extra)
+    if not (m or n_eq):
         return "no contact", None, None, None
-    A = np.vstack(rows_a)
+    diagonal = np.concatenate([w / unit, np.zeros(nt)])
+    P = sparse.csc_matrix((diagonal, np.arange(n + nt), np.arange(n + nt + 1)), shape=(n + nt, n + nt))
+    q = np.concatenate([-(v.T @ fs) / unit, bounds[rubbing] / unit])
+    # the rows: the gaps (m, nonnegative), per rubbing contact its cone (t, slip: 3 rows), the
+    # held contacts' slips (2 each, zero), the equalities E^T dy = what is still to go (their
+    # multipliers the tension or the pull's force)
+    T = lin.T.reshape(m, 2, -1)
+    A = np.zeros((m + 3 * nt + 2 * nh + n_eq, n + nt))
+    b = np.zeros(A.shape[0])
+    A[:m, :n] = -lin.N * scale[None, :]
+    b[:m] = lin.gaps
+    cone_rows = m + 3 * np.arange(nt)
+    A[cone_rows, n + np.arange(nt)] = -1.0
+    A[m:m + 3 * nt, :n].reshape(nt, 3, n)[:, 1:, :] = -T[rubbing] * scale[None, None, :]
+    b[m:m + 3 * nt].reshape(nt, 3)[:, 1:] = lin.slips[rubbing]
+    h0 = m + 3 * nt
+    A[h0:h0 + 2 * nh, :n] = (-T[held] * scale[None, None, :]).reshape(2 * nh, n)
+    b[h0:h0 + 2 * nh] = lin.slips[held].ravel()
+    A[h0 + 2 * nh:, :n] = lin.E.T * scale[None, :]
+    b[h0 + 2 * nh:] = -lin.extra_res
+    cones = ([clarabel.NonnegativeConeT(m)] if m else []) + [clarabel.SecondOrderConeT(3)] * nt + \
+        ([clarabel.ZeroConeT(2 * nh + n_eq)] if nh + n_eq else [])
     A[:, :n] = A[:, :n] @ v
-    b = np.concatenate(rows_b)
     # the gap and slip rows in units of the largest gap-row coefficient: metres of order one
     # (one factor for the three rows of a cone: a row scaling would distort it)
     rs = np.maximum(np.max(np.abs(A), axis=1), 1e-12)
-    for k in range(nt):
-        block = slice(m + 3 * k, m + 3 * k + 3)
-        rs[block] = np.max(rs[block])
+    if nt:
+        rs[m:m + 3 * nt] = np.repeat(rs[m:m + 3 * nt].reshape(nt, 3).max(axis=1), 3)
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.tol_gap_abs = settings.tol_gap_rel = 1e-14
@@ -172,11 +165,9 @@ def _program(lin: _Linear, bounds: Array, scale: Array, mu: float, stick: Option
     y = np.asarray(res.z) * unit / rs  # the constraint multipliers, back to N
     forces = np.zeros((m, 3))
     forces[:, 0] = y[:m]
-    for k, c in enumerate(rubbing):
-        forces[c, 1:] = y[m + 3 * k + 1:m + 3 * k + 3]
-    for k, c in enumerate(held):
-        forces[c, 1:] = y[m + 3 * nt + 2 * k:m + 3 * nt + 2 * k + 2]
-    extras = -y[len(y) - n_eq:]  # N: the balance has + E x_extra
+    forces[rubbing, 1:] = y[m:m + 3 * nt].reshape(nt, 3)[:, 1:]
+    forces[held, 1:] = y[h0:h0 + 2 * nh].reshape(nh, 2)
+    extras = -y[len(y) - n_eq:] if n_eq else np.zeros(0)  # N: the balance has + E x_extra
     return status, scale * (v @ z[:n]), forces, extras
 
 
@@ -215,6 +206,7 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
     message = f"no convergence in {iterations} convex programs"
     relax, last_change = 1.0, None  # the relaxation of the bounds' fixed point, the last change of the bounds (N)
     previous = None  # the last iterate's bounds and their change (Anderson's memory)
+    last_sets = None  # the last program's contact states
     ahead = None  # the linearisation at x if already made (by the last Newton's first iterate)
     for it in range(iterations):
         lin = ahead if ahead is not None else _Linear(p, x)
@@ -257,11 +249,14 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
         # the program's stick / slip / open set, held fixed by Newton on the true (unsymmetric)
         # equations: quadratic where the set is right; kept only if it is consistent
         sets = _sets(lin, factor * dy, forces, mu)
-        # (a step cut to the reach is far from the solution: no Newton from there)
+        # (a step cut to the reach is far from the solution: no Newton from there; nor where
+        # the states changed since the last program: they are still settling)
         done = None
         if factor == 1.0:
             ahead = _Linear(p, x)  # Newton's first iterate, and the next program's linearisation
-            done = _newton(p, x, sets, mu, tol, scale_r, first=ahead)
+            if last_sets is None or np.array_equal(sets, last_sets):
+                done = _newton(p, x, sets, mu, tol, scale_r, first=ahead)
+        last_sets = sets
         if done is not None:
             return True, _on_cones(done, base, m, mu), ""
         if factor == 1.0 and change <= 1e-9 * max(1.0, float(np.max(bounds, initial=0.0))):
