@@ -35,6 +35,7 @@ solver; the optional extra ``friction``).
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Optional
 
@@ -190,10 +191,29 @@ def solve(problem, start: Array, iterations: int = 60, reach: float = 2e-3) -> t
     """Solve the current step of ``problem`` (a :class:`~.contact.ContactProblem` set up for
     the step) from ``start`` (its unknowns ``x``); the load at factor 1.
 
+    The dense algebra runs on one BLAS thread (threadpoolctl): its matrices are small (the
+    unknowns of a gripper, about 80), where more threads only wait on each other (and, on a
+    loaded machine, stall: an eigendecomposition took 35 ms instead of 1.7 ms).
+
     ``iterations`` bounds the convex programs; ``reach`` (m) bounds a solid's translation
     per iteration (the linearisation's validity: the candidates' margin). Each program is
     followed by :func:`_newton` on its contact states. Returns (converged, x (size,),
     message: why not, or "")."""
+    with _blas().limit(limits=1, user_api="blas"):
+        return _solve(problem, start, iterations, reach)
+
+
+@functools.lru_cache(maxsize=1)
+def _blas():
+    """The process's thread pools (threadpoolctl's controller: finding them takes ~1 ms,
+    limiting them then ~30 us)."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def _solve(problem, start: Array, iterations: int, reach: float) -> tuple[bool, Array, str]:
+    """:func:`solve`, on the threads it is given."""
     p = problem
     n, m = p.n_q + p.n_u, len(p.candidates)
     base = n
