@@ -239,12 +239,20 @@ def horizontal_span(view: GripperView, chains: Sequence[Chain], paths: Sequence[
 # ----------------------------------------------------------------------------- closing
 class Closing(NamedTuple):
     """One panel of a closing figure: a label, one sweep per finger, the gripper's palm, and
-    its view (``None``: :func:`closing_view` of the sweeps)."""
+    its view (``None``: :func:`closing_view` of the sweeps).
+
+    A closing with contact also gives ``contacts``: per step of the sweeps, the contacts
+    found there (:class:`~softrigid.analysis.contact.ContactRecord`, palm frame; drawn at
+    the last step), and ``meeting``: the step at which the fingers first touch (marked
+    instead of the step at which the fingertips come within one phalanx height, which
+    is what a closing without contact can tell)."""
 
     label: str
     sweeps: Sequence[ClosingSweep]
     palm: object = None
     view: Optional[GripperView] = None
+    contacts: Sequence[Sequence] = ()
+    meeting: Optional[int] = None
 
 
 def closing_view(sweeps: Sequence[ClosingSweep], chains: Sequence[Chain] = ()) -> GripperView:
@@ -266,7 +274,7 @@ def draw_closing(ax, closing: Closing, color: Optional[str], view: GripperView, 
     or each in its own for ``None``), the fingertip paths and, only where they meet, the
     fingertips' meeting point, in ``view`` (mm). Returns the meeting step or ``None``."""
     sweeps = closing.sweeps
-    met = closing_meets(sweeps)
+    met = closing.meeting if closing.meeting is not None else closing_meets(sweeps)
     draw_palm(ax, closing.palm, view,
               horizontal_span(view, [s.chain for s in sweeps], [s.tip_positions for s in sweeps]))
     n = len(sweeps[0].tensions)
@@ -287,10 +295,21 @@ def draw_closing(ax, closing: Closing, color: Optional[str], view: GripperView, 
         pts = np.stack([view.project(s.tip_positions[met]) for s in sweeps]) * 1e3
         ax.plot(pts[:, 0], pts[:, 1], "*", color="gold", mec="k", ms=12, zorder=11,
                 label=f"fingertips meet ({sweeps[0].tensions[met]:.3g} N)")
+    if len(closing.contacts):
+        draw_contact_points(ax, closing.contacts[steps[-1]], view, f"contacts at {sweeps[0].tensions[steps[-1]]:.3g} N")
     ax.set_title(closing.label, fontsize=10)
     label_axes(ax, view)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, framealpha=0.85)
     return met
+
+
+def draw_contact_points(ax, contacts: Sequence, view: GripperView, label: Optional[str] = None) -> None:
+    """The points of ``contacts`` (:class:`~softrigid.analysis.contact.ContactRecord`, palm
+    frame, m) as crosses in ``view`` (mm), labelled once; nothing for no contact."""
+    if not len(contacts):
+        return
+    pts = view.project(np.array([c.point for c in contacts], dtype=float).reshape(-1, 3)) * 1e3
+    ax.plot(pts[:, 0], pts[:, 1], "x", color="crimson", ms=8, mew=2, zorder=12, label=label)
 
 
 def plot_closing_comparison(configurations: Sequence[Closing], path: Path,
