@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from softrigid.app.cli import main
@@ -65,17 +66,136 @@ def test_non_converged_solve_exits_2_and_says_where():
     assert "did not converge" in res.output and "nearly meet" in res.output
 
 
+def _free_meeting(example: str, tensions):
+    """Where the contact-free closing of ``example`` (both fingers, no contact, the old
+    demo's solve) first overlaps, and where the old demo cut it.
+
+    The two fingers are mirror images about the palm's x = 0 plane (checked), so two of
+    their convex solids overlap exactly when the left one reaches x >= 0: the first step at
+    which a left solid's corner does is where the closing with contact must first find
+    the fingers touching (before it the two closings are the same equilibria). The old
+    cut (:func:`fingertips_meet`: the fingertip points one phalanx height ``h`` apart)
+    comes at or before it: a tip point at ``x = -a`` with its pad normal ``n`` has its
+    distal corners at ``x = -a + (h/2) |n_x|``, which reach 0 only once ``2a <= h``.
+    Returns (first overlapping step, cut step, the contact-free sweeps)."""
+    from softrigid.analysis.gripper import CompiledGripper, close_gripper, fingertips_meet
+    from softrigid.analysis.view import pad_gap
+    from softrigid.app.plotting import finger_solids
+    from softrigid.io.design import load_design
+    from softrigid.mechanics.statics import SolverOptions
+
+    model = CompiledGripper.from_gripper(load_design(example))
+    options = SolverOptions(backend="compiled")
+    # (it stops where a finger finds no equilibrium, bent far past the meeting: the steps before)
+    free = close_gripper(model, tensions, options=options)
+    left, right = free["left"], free["right"]
+    done = int(np.argmin(left.converged & right.converged)) if not (left.all_converged and right.all_converged) \
+        else len(left.tensions)
+    assert np.allclose(left.tip_positions[:done] * [-1, 1, 1], right.tip_positions[:done], atol=1e-9, rtol=0)
+    reach = [max(s.corners[..., 0].max() for s in finger_solids(left.chain, q)) for q in left.q[:done]]
+    assert max(reach) >= 0.0
+    overlap = int(np.argmax(np.array(reach) >= 0.0))
+    assert reach[overlap] >= 0.0 and max(reach[:overlap]) < 0.0
+    cut = close_gripper(model, tensions, until=fingertips_meet(pad_gap(model.chains[0])), options=options)
+    return overlap, len(cut["left"].tensions) - 1, free
+
+
+def _on_surface(contact, obj, shape):
+    """The distance (m) of the object's side of ``contact`` (its point moved by the gap
+    along the normal) from the surface of the object, ``obj`` its pose as closing.json
+    gives it, ``shape`` the scene's (cylinder along its local z, or box)."""
+    point = np.array(contact["point"]) + contact["gap"] * np.array(contact["normal"])
+    local = np.array(obj["rotation"]).T @ (point - np.array(obj["position"]))
+    if hasattr(shape, "radius"):
+        assert abs(local[2]) <= 0.5 * shape.length + 1e-9
+        return abs(np.hypot(local[0], local[1]) - shape.radius)
+    half = 0.5 * np.array(shape.size)
+    assert np.all(np.abs(local) <= half + 1e-9)
+    return float(np.min(half - np.abs(local)))
+
+
 def test_demo_writes_figures_data_and_report(tmp_path):
-    res = run("demo", "--out", str(tmp_path), "--steps", "30")
+    """The demo closes power and pinch with contact to the last tension (the fingers meet
+    and press instead of being cut at the meeting) and adds the grasps of the two built-in
+    scenes; checked against the contact-free closing (the old demo's, independent of the
+    contact solver) and the scenes' object geometry."""
+    res = run("demo", "--out", str(tmp_path))  # the defaults: 30 N in 60 steps
     assert res.exit_code == 0, res.output
-    for name in ("closing.png", "closing.svg", "closing.json", "report.md"):
+    for name in ("closing.png", "closing.svg", "closing.json", "report.md", "report.html",
+                 "paper_power_cylinder/grasp.json", "paper_power_cylinder/grasp.png",
+                 "paper_pinch_cube/grasp.json", "paper_pinch_cube/grasp.png"):
         assert (tmp_path / name).exists(), name
     summary = json.loads((tmp_path / "closing.json").read_text())
-    assert summary["power"]["all_converged"] and summary["pinch"]["all_converged"]
+    tensions = np.linspace(0.0, 30.0, 61)
+    for label, example in (("power", "paper_power"), ("pinch", "paper_pinch")):
+        s = summary[label]
+        # the closing goes to tension_max, every step converged, with no penetration to speak of
+        assert s["all_converged"] and s["reached_tension_max"] and s["failure"] is None
+        for f in s["fingers"]:
+            assert np.allclose(f["tension"], tensions, atol=1e-12, rtol=0) and all(f["converged"])
+        assert len(s["steps"]) == 61 and all(st["converged"] for st in s["steps"])
+        assert all(st["max_penetration_m"] < 1e-6 for st in s["steps"]) and s["max_penetration_m"] < 1e-6
+        assert s["tension_at_end"] == pytest.approx(30.0)
+        # the fingertips meet where the contact-free closing first overlaps, exactly, and at
+        # the old demo's cut or one step after it: the cut looks at the tip points only (one
+        # phalanx height h apart), contact at the solids, whose tilted distal corners reach
+        # the mirror plane when the tip points are h |n_x| apart (12 mm for the power tips,
+        # curled ~41 deg); the power tips close 4.1 mm in the step past the cut, more than
+        # the 3.9 mm between the two criteria: one step (the pinch tips, less curled, meet at it)
+        overlap, cut, free = _free_meeting(example, tensions)
+        m = s["meeting_step"]
+        assert s["fingertips_meet"] and m == overlap
+        assert s["tension_at_meeting"] == pytest.approx(tensions[m], abs=1e-12)
+        assert s["contact_free_cut"]["tension"] == pytest.approx(tensions[cut], abs=1e-12)
+        assert cut <= m <= cut + 1
+        # before they meet the closing with contact is the contact-free one
+        for f, name in enumerate(("left", "right")):
+            assert np.allclose(np.array(s["fingers"][f]["tip_position"])[:m], free[name].tip_positions[:m],
+                               atol=1e-7, rtol=0)
+        assert all(st["between_fingers"] == 0 for st in s["steps"][:m])
+        # from the meeting on they touch, and press harder as the tension rises
+        assert all(st["between_fingers"] >= 1 for st in s["steps"][m:])
+        assert s["force_between_fingers_at_end_N"] > 10 * s["steps"][m]["force_between_fingers_N"] > 0
+        ends = {(c["finger"], c["body"], c["object"]) for c in s["contacts_at_end"]}
+        assert ends == {("left", "link:2", "right")}, ends
+    p, q = summary["power"], summary["pinch"]
+    # the paper's verdict where they meet: the power tips lower and more curled
+    assert p["tip_height_at_meeting_mm"] < q["tip_height_at_meeting_mm"]
+    assert p["tip_curl_at_meeting_deg"] > q["tip_curl_at_meeting_deg"]
+    assert "as in the paper" in res.output and "NOT as in the paper" not in res.output
+
+    from softrigid.io.scene import load_scene
+
+    for name in ("paper_power_cylinder", "paper_pinch_cube"):
+        g = summary["grasps"][name]
+        scene = load_scene(name)
+        assert g["all_converged"] and g["tension_at_end"] == pytest.approx(scene.motor.tension_max)
+        steps = json.loads((tmp_path / name / "grasp.json").read_text())["steps"]
+        assert len(steps) == scene.motor.steps and len(steps[-1]["contacts"]) == g["contacts_at_end"]
+        # every contact at the end is a finger on the object, on its surface (to 1e-6 m)
+        obj = scene.objects[0]
+        (pose,) = g["object_poses_at_end"]
+        assert g["contacts_at_end"] >= 2 and len(g["contacts"]) == g["contacts_at_end"]
+        for c in g["contacts"]:
+            assert c["object"] == obj.name and c["finger"] in ("left", "right") and c["normal_force"] > 0
+            assert _on_surface(c, pose, obj.shape) < 1e-6
+            assert c["gap"] > -1e-6
+        forces = g["normal_force_at_end_N"]
+        assert forces["left"] > 0 and forces["left"] == pytest.approx(forces["right"], rel=1e-6)  # mirror images
+        assert g["max_penetration_m"] < 1e-6
+        assert f"{name} (" in res.output
     from test_figures import check_html_report
 
-    assert len(check_html_report(tmp_path).images) == 1  # the closing figure, embedded
-    assert "as in the paper" in res.output
+    # the closing figure and one grasp figure per scene, embedded
+    assert len(check_html_report(tmp_path).images) == 3
+
+
+def test_demo_bad_options_are_bad_input(tmp_path):
+    for option, value in (("--tension-max", "-1"), ("--tension-max", "nan"), ("--tension-max", "0")):
+        res = run("demo", "--out", str(tmp_path), option, value)
+        assert res.exit_code == 1 and "tension_max" in res.output, (value, res.output)
+    res = run("demo", "--out", str(tmp_path), "--steps", "1")
+    assert res.exit_code == 1 and "--steps" in res.output
 
 
 def test_analyze_json_holds_ellipsoids_and_grasp(tmp_path):
