@@ -28,7 +28,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..analysis.gripper import ClosingSweep, CompiledGripper, close_gripper, closing_sweep, fingertips_meet
-from ..errors import ConvergenceError
+from ..errors import ConvergenceError, DesignError
 from ..io.design import load_design
 from ..mechanics.statics import SolverOptions
 
@@ -108,6 +108,17 @@ def _on_palm(contacts) -> list:
     return [c for c in contacts if c.object == "palm"]
 
 
+def _failure(grasp, top: float, steps: int) -> Optional[dict]:
+    """The first step of a closing (``close_on`` to ``top`` N in ``steps``) without an
+    equilibrium: the tension it tried (its ``StepResult.tension`` is the last equilibrium's:
+    the state stays there), the last equilibrium's, and the solver's message; or None."""
+    for k, s in enumerate(grasp.steps):
+        if not s.converged:
+            return {"tension": float(np.linspace(top / steps, top, steps)[k]),
+                    "last_equilibrium_tension": float(s.tension), "message": s.message}
+    return None
+
+
 def _closing(label: str, example: str, tensions, tension_max: float, steps: int):
     """One configuration: the closing with contact, the contact-free sweep cut where the
     fingertips meet (the old demo's), one finger closing alone; its summary and panel."""
@@ -130,7 +141,9 @@ def _closing(label: str, example: str, tensions, tension_max: float, steps: int)
     view = closing_view(sweeps)
     height = view.height(left.tip_positions) * 1e3
     meeting = next((k for k, s in enumerate(good) if _between_fingers(s.contacts, fingers)), None)
-    failed = next((s for s in states if not s.converged), None)
+    failure = _failure(grasp, tension_max, steps)
+    if not rest.converged:  # (the first step of close_on then starts from the rest shape all the same)
+        failure = {"tension": 0.0, "last_equilibrium_tension": None, "message": f"at rest: {rest.message}"}
     end = good[-1]
     moduli = [m.joint.material.youngs_modulus / 1e6 for m in design.fingers[0].modules]
     at = (lambda values, k: None if k is None else values(k))
@@ -143,7 +156,7 @@ def _closing(label: str, example: str, tensions, tension_max: float, steps: int)
         "tip_height_at_end_mm": float(height[-1]),
         "lowest_tip_height_mm": float(height.min()),
         "tip_curl_at_end_deg": float(np.degrees(_tip_curl(left, -1))),
-        "all_converged": failed is None and len(grasp.steps) == steps,
+        "all_converged": failure is None and len(grasp.steps) == steps,
         "height_at_travel_mm": {str(d): _height_at_travel(free, d * 1e-3, view) for d in TRAVELS_MM},
         "fingers": [{"name": s.chain.finger.name, "tension": s.tensions.tolist(),
                      "tip_position": s.tip_positions.tolist(), "q": s.q.tolist(),
@@ -152,8 +165,8 @@ def _closing(label: str, example: str, tensions, tension_max: float, steps: int)
         "contact": True,
         "friction": FRICTION,
         "tension_max": float(tension_max),
-        "reached_tension_max": failed is None and len(grasp.steps) == steps,
-        "failure": None if failed is None else {"tension": float(failed.tension), "message": failed.message},
+        "reached_tension_max": failure is None and len(grasp.steps) == steps,
+        "failure": failure,
         "meeting_step": meeting,
         "tension_at_meeting": at(lambda k: float(good[k].tension), meeting),
         "tip_height_at_meeting_mm": at(lambda k: float(height[k]), meeting),
@@ -192,13 +205,13 @@ def _grasp(label: str, name: str, out: Path) -> tuple[dict, list[str]]:
     good = [s for s in grasp.steps if s.converged]
     end = good[-1] if good else None
     contacts = end.contacts if end is not None else ()
-    failed = next((s for s in grasp.steps if not s.converged), None)
+    failure = _failure(grasp, float(scene.motor.tension_max), int(scene.motor.steps))
     summary = {
         "scene": name, "configuration": label, "description": scene.description,
         "objects": [o.name for o in scene.objects], "friction": scene.contact.friction,
         "tension_max": float(scene.motor.tension_max), "steps": int(scene.motor.steps),
         "all_converged": grasp.converged and len(grasp.steps) == scene.motor.steps,
-        "failure": None if failed is None else {"tension": float(failed.tension), "message": failed.message},
+        "failure": failure,
         "tension_at_end": None if end is None else float(end.tension),
         "first_contact_tension": next((float(s.tension) for s in good if s.contacts), None),
         "contacts_at_end": len(contacts),
@@ -224,8 +237,6 @@ def run_demo(out: Path, tension_max: float = 30.0, steps: int = 60, echo: Callab
     from .plotting import plot_closing_comparison
     from .report import write_report
 
-    from ..errors import DesignError
-
     if not (isinstance(tension_max, (int, float)) and np.isfinite(tension_max) and tension_max > 0):
         raise DesignError("tension_max", f"must be a positive tension in N, got {tension_max!r}")
     if not (isinstance(steps, (int, np.integer)) and steps >= 1):
@@ -244,6 +255,7 @@ def run_demo(out: Path, tension_max: float = 30.0, steps: int = 60, echo: Callab
         grasps[name], grasp_figures[name] = _grasp(label, name, out)
 
     # ---------------------------------------------------------------- table
+    fmt = lambda h, spec="8.2f": f"{h:{spec}}" if h is not None else "     n/a"
     echo("softrigid demo: the paper's two-finger gripper, one motor, rising tendon tension, with contact")
     echo("left finger fingertip (palm frame, mm); the fingers meet and press against each other\n")
     for label, _ in CONFIGURATIONS:
@@ -262,10 +274,10 @@ def run_demo(out: Path, tension_max: float = 30.0, steps: int = 60, echo: Callab
             echo(f"  {f['tension'][k]:10.3f}  {x:8.2f}  {y:8.2f}   {st['contacts']:8d}   "
                  f"{st['force_between_fingers_N']:10.3f}{note}")
         if s["failure"] is not None:
-            echo(f"  STOPPED at {s['failure']['tension']:.4g} N: {s['failure']['message']}")
+            echo(f"  STOPPED: no equilibrium at {s['failure']['tension']:.4g} N (the last at "
+                 f"{fmt(s['failure']['last_equilibrium_tension'], '.4g')} N): {s['failure']['message']}")
     echo("")
     p, q = summary["power"], summary["pinch"]
-    fmt = lambda h, spec="8.2f": f"{h:{spec}}" if h is not None else "     n/a"
     echo("                                 power      pinch")
     echo(f"  fingertips meet at (N)      {fmt(p['tension_at_meeting'], '8.3f')}   {fmt(q['tension_at_meeting'], '8.3f')}"
          "   (first contact between the fingers)")
@@ -294,7 +306,8 @@ def run_demo(out: Path, tension_max: float = 30.0, steps: int = 60, echo: Callab
     echo("\ngrasps of the built-in scenes (each along its own motor, as softrigid grasp SCENE)")
     for name, g in grasps.items():
         state = "all converged" if g["all_converged"] else (
-            f"STOPPED at {g['failure']['tension']:.4g} N: {g['failure']['message']}" if g["failure"] else "incomplete")
+            f"STOPPED: no equilibrium at {g['failure']['tension']:.4g} N: {g['failure']['message']}"
+            if g["failure"] else "incomplete")
         forces = ", ".join(f"{f} {v:.3f} N" for f, v in g["normal_force_at_end_N"].items())
         pen = g["max_penetration_at_end_m"]
         echo(f"  {name} ({g['description']}): {g['steps']} steps to {g['tension_max']:g} N, {state}")
@@ -336,7 +349,8 @@ def run_demo(out: Path, tension_max: float = 30.0, steps: int = 60, echo: Callab
     for label in ("power", "pinch"):
         if summary[label]["failure"] is not None:
             f = summary[label]["failure"]
-            report += [f"**The {label} closing stopped at {f['tension']:.4g} N**: {f['message']}", ""]
+            report += [f"**The {label} closing found no equilibrium at {f['tension']:.4g} N** (the last at "
+                       f"{t(f['last_equilibrium_tension'], '.4g')} N): {f['message']}", ""]
     report += ["## Grasps of the built-in scenes", "",
                "Each scene closed along its own motor (`softrigid grasp SCENE`); the contacts at the last step.", "",
                "| scene | steps | last tension (N) | converged | contacts | normal force per finger (N) | "
