@@ -169,7 +169,8 @@ def test_the_meeting_mark_is_drawn_where_fingertips_meet(power, power_sweeps):
     paths = [s.tip_positions for s in power_sweeps]
     met = meeting_step(paths, gap)
     assert met is not None and met == _first_meeting(paths, gap)
-    # the stop condition of the demo agrees: the sweep stopped by it ends at the same step
+    # the contact-free sweep's stop condition (the demo reports it beside the first contact) agrees:
+    # the sweep stopped by it ends at the same step
     stopped = close_gripper(power, np.linspace(0.0, 15.0, 16), until=fingertips_meet(gap))
     assert len(stopped["left"].tensions) == met + 1
     fig, ax = plt.subplots()

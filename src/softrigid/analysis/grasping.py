@@ -358,11 +358,14 @@ def _record(force: float, state: StepResult, target: int, start: Array) -> dict:
 
 def _snapshot(solver: ContactSolver) -> ContactSolver:
     """A copy of the solver's state (its path: q, poses, multipliers, loads), sharing the
-    gripper, chains, options and bodies (immutable)."""
+    gripper, chains, options and bodies (immutable); its caches are not copied."""
     p = solver.problem
     memo = {id(p.gripper): p.gripper, id(p.options): p.options}
     memo.update({id(c): c for c in p.chains})
     memo.update({key: body for key, body in p._bodies.items()})  # the bodies: keys of the caches are their ids
+    # the caches: the body pairs shared (replaced, never changed), the last geometry and
+    # kinematics made again on use
+    memo.update({id(p._pairs_for): p._pairs_for, id(p._last_geometry): None, id(p._kinematics): {}})
     return copy.deepcopy(solver, memo)
 
 
