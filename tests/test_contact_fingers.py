@@ -255,3 +255,20 @@ def test_support_gap_is_the_distance_apart_and_the_depth_along_the_normal_overla
         for p, g in ((out.point_a, ga), (out.point_b, gb)):
             local = np.abs(g[:3, :3].T @ (p - g[:3, 3]))
             assert np.all(local <= box.half + 1e-12) and np.any(np.abs(local - box.half) < 1e-12)
+
+
+def test_unequal_fingers_stop_where_a_second_contact_opens_between_the_tips():
+    """Past 22 N the softer finger's tip corner slides ever faster down the stiffer one's pad
+    (1.4 mm per 0.5 N at 22 N); the step to 22.5 N finds a solution far along, where the two
+    tips' end edges overlap: a second contact between the same two phalanges, which the
+    candidates of a pair (its closest features) do not include. The step says so at once,
+    naming both bodies and the overlap, rather than re-detecting at wider margins (which
+    find the same features at the step's start); the closing keeps its last equilibrium."""
+    solver, grasp = _closing(_softer(load_design("paper_pinch"), 1, 0.7), 0.5, tension=24.0, steps=48)
+    assert not grasp.converged
+    failed = next(s for s in grasp.steps if not s.converged)
+    assert "link:2 of left and link:2 of right overlap by" in failed.message
+    assert "second contact between the same two bodies" in failed.message
+    last = [s for s in grasp.steps if s.converged][-1]
+    assert last.tension >= 20.0 and last.max_penetration < 1e-6
+    assert {(c.finger, c.body, c.object, c.state) for c in last.contacts} == {("left", "link:2", "right", "slip")}
