@@ -239,6 +239,89 @@ def test_separating_axis_bound_never_exceeds_the_distance(a, b):
     assert abs(C._separation(box, np.eye(4), ball, g) - 0.015) < 1e-15
 
 
+def _primitive_bodies(rng, count=12):
+    """Random bodies for the culling kernels: primitives of SHAPES (and a body that is not
+    one, kind -1) at random poses: kinds (B,), dims (B, 3), rots (B, 3, 3), origins (B, 3), and
+    the shapes and poses (None for the non-primitive)."""
+    kinds, dims = np.full(count, -1, dtype=np.int64), np.zeros((count, 3))
+    rots, origins, shapes, poses = np.zeros((count, 3, 3)), np.zeros((count, 3)), [], []
+    for i in range(count):
+        g = _pose(rng)
+        g[:3, 3] = rng.uniform(-0.08, 0.08, 3)
+        shape = SHAPES[i % len(SHAPES)] if i % 5 != 4 else None
+        shapes.append(shape)
+        poses.append(g)
+        if shape is not None:
+            kinds[i], dims[i] = primitive(shape)
+            rots[i], origins[i] = g[:3, :3], g[:3, 3]
+    return kinds, dims, rots, origins, shapes, poses
+
+
+def test_compiled_sphere_bounds_equal_the_per_pair_bounds():
+    """sphere_bounds over all pairs at once against the rule it replaces, per pair in
+    Python (``ContactProblem._bound``: point_gap of one body's sphere centre to the other
+    if that is a primitive, less the radius, b's side first): the same flags (the same
+    compiled point gap on the same numbers: no tolerance). And the culling is safe: no pair
+    it removes has an exact distance() within the limit."""
+    from softrigid.analysis._kernels import sphere_bounds
+
+    rng = np.random.default_rng(7)
+    kinds, dims, rots, origins, shapes, poses = _primitive_bodies(rng)
+    n = len(kinds)
+    centres = np.array([g[:3, 3] for g in poses])
+    radii = rng.uniform(0.0, 0.03, n)
+    ends = np.array([(i, j) for i in range(n) for j in range(n) if i != j], dtype=np.int64)
+    pairs = np.arange(len(ends))[rng.random(len(ends)) < 0.8]
+    wb, wn = np.empty(3), np.empty(3)
+    culled = 0
+    for limit in (0.0, 0.002, 0.02):
+        keep = np.empty(len(pairs), dtype=np.bool_)
+        sphere_bounds(pairs, ends, centres, radii, kinds, dims, rots, origins, limit, keep)
+        for k, p in enumerate(pairs):
+            i, j = ends[p]
+
+            def bound(body, point):
+                if kinds[body] < 0:
+                    return -np.inf
+                return point_gap(kinds[body], dims[body], rots[body], origins[body], point, 0.0, wb, wn)
+
+            expected = not (bound(j, centres[i]) - radii[i] > limit or bound(i, centres[j]) - radii[j] > limit)
+            assert bool(keep[k]) == expected
+            if not keep[k]:
+                culled += 1
+                # each body inside its sphere: a ball of that radius about the centre
+                for body, other in ((i, j), (j, i)):
+                    if kinds[other] >= 0:
+                        ball = Sphere(max(radii[body], 1e-6))
+                        at = np.eye(4)
+                        at[:3, 3] = centres[body]
+                        gap = distance(ball, at, shapes[other], poses[other]).gap
+                        assert gap > limit - 1e-6 or bound(other, centres[body]) - radii[body] <= limit
+    assert 0 < culled
+
+
+def test_compiled_separations_equal_the_per_pair_separation():
+    """separations over all pairs at once against contact._separation of each pair (the
+    same compiled separating-axis bound on the same numbers: equal, no tolerance); -inf
+    where a body is not a primitive."""
+    from softrigid.analysis._kernels import separations
+
+    rng = np.random.default_rng(8)
+    kinds, dims, rots, origins, shapes, poses = _primitive_bodies(rng)
+    n = len(kinds)
+    ends = np.array([(i, j) for i in range(n) for j in range(i + 1, n)], dtype=np.int64)
+    pairs = np.arange(len(ends))[::-1].copy()
+    out = np.empty(len(pairs))
+    separations(pairs, ends, kinds, dims, rots, origins, out)
+    for k, p in enumerate(pairs):
+        i, j = ends[p]
+        if shapes[i] is None or shapes[j] is None:
+            assert out[k] == -np.inf
+        else:
+            assert out[k] == C._separation(shapes[i], poses[i], shapes[j], poses[j])
+    assert np.isfinite(out).sum() > len(out) // 2
+
+
 @pytest.mark.parametrize("dx", [0.0, -0.004])
 def test_line_contact_ends_without_a_distance_equal_those_with_it(dx):
     """Inside a step, the ends of a phalanx face's line contact on the cylinder are

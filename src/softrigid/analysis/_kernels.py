@@ -13,6 +13,8 @@ Python call per gap. ``tests/test_contact.py`` checks that both give the same po
 :func:`box_contact` is one contact of a box (a phalanx, a joint piece) and a primitive:
 that polish, the point gap and :func:`face_normal` in one call (``contact._contact``).
 :func:`point_jacobian` is a point's velocity Jacobian from a spatial one.
+:func:`sphere_bounds` and :func:`separations` are the culling of contact detection
+(``ContactProblem.detect``) over all its pairs in one call each.
 ``tests/test_contact_kernels.py`` checks them against the numpy steps they replace.
 """
 
@@ -23,7 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..geometry._points import point_gap
+from ..geometry._points import point_gap, separation
 from ..mechanics import driver
 from ..mechanics.compiled import _point_velocity
 
@@ -289,3 +291,40 @@ def _moment_rows(sign, t, force_b, w, wstart, ds, a):
         for j in range(ds.shape[0]):
             if ds[j] != 0.0:
                 a[wstart + i, j] += arm * ds[j]
+
+
+@njit(cache=True)
+def sphere_bounds(pairs, ends, centres, radii, kinds, dims, rots, origins, limit, keep):
+    """Culling of body pairs by their bounding spheres against primitive solids: for each
+    pair ``pairs[k]`` (an index into ``ends`` (P, 2), the two bodies' indices), ``keep[k]``
+    is False where the distance of one body's sphere centre (``centres`` (B, 3), m) to the
+    other body, a primitive solid (``kinds`` (B,) its kind, -1 for any other body; ``dims``
+    (B, 3), ``rots`` (B, 3, 3), ``origins`` (B, 3): see :mod:`softrigid.geometry._points`),
+    less that sphere's radius (``radii`` (B,), m), exceeds ``limit`` (m): a lower bound of
+    the pair's gap (the distance to a convex set is 1-Lipschitz). The b side is tested
+    first, as ``ContactProblem._bound`` was called."""
+    work_b = np.empty(3)
+    work_n = np.empty(3)
+    for k in range(pairs.shape[0]):
+        i, j = ends[pairs[k], 0], ends[pairs[k], 1]
+        keep[k] = True
+        if kinds[j] >= 0 and point_gap(kinds[j], dims[j], rots[j], origins[j], centres[i], 0.0, work_b,
+                                       work_n) - radii[i] > limit:
+            keep[k] = False
+        elif kinds[i] >= 0 and point_gap(kinds[i], dims[i], rots[i], origins[i], centres[j], 0.0, work_b,
+                                         work_n) - radii[j] > limit:
+            keep[k] = False
+
+
+@njit(cache=True)
+def separations(pairs, ends, kinds, dims, rots, origins, out):
+    """:func:`softrigid.geometry._points.separation` (a lower bound of the gap, m) of the
+    body pairs ``ends[pairs[k]]`` (``ends`` (P, 2) body indices) into ``out[k]``; -inf
+    where a body is not a primitive (``kinds`` -1). The bodies at their poses: ``kinds``
+    (B,), ``dims`` (B, 3), ``rots`` (B, 3, 3), ``origins`` (B, 3) (world, m)."""
+    for k in range(pairs.shape[0]):
+        i, j = ends[pairs[k], 0], ends[pairs[k], 1]
+        if kinds[i] < 0 or kinds[j] < 0:
+            out[k] = -np.inf
+        else:
+            out[k] = separation(kinds[i], dims[i], rots[i], origins[i], kinds[j], dims[j], rots[j], origins[j])

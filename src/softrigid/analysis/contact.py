@@ -62,7 +62,7 @@ from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
 from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_normal, gauss_solve, point_jacobian, rolling_rows,
-                       turning_normal_rows)
+                       separations, sphere_bounds, turning_normal_rows)
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -132,6 +132,7 @@ class _Body:
     kind: str = ""  # "link", "joint", "solid"
     size: Optional[Array] = None  # link box size
     first: bool = False  # the finger's first joint: touches the palm at its root by design
+    section: tuple = ()  # a joint piece's (thickness, width) (m, _joint_section)
 
     @cached_property
     def box(self) -> Box:
@@ -145,7 +146,8 @@ def _finger_bodies(chains: Sequence[Chain]) -> list[_Body]:
         for m, module in enumerate(chain.finger.modules):
             for e in chain.joint_elements(m):
                 if not chain.is_revolute[e]:
-                    out.append(_Body(f"joint:{m}", f, m, int(e), kind="joint", first=(m == 0)))
+                    out.append(_Body(f"joint:{m}", f, m, int(e), kind="joint", first=(m == 0),
+                                     section=_joint_section(chain, int(e))))
             if module.link is not None:
                 link = module.link
                 out.append(_Body(f"link:{m}", f, m, chain.link_frames[m].element, kind="link",
@@ -175,7 +177,7 @@ def _body_geometry(body: _Body, chain: Optional[Chain], state: Optional[Kinemati
         centre[:3, 3] = pose[:3, 0] * (0.5 * body.size[0]) + pose[:3, 3]
         return body.box, centre
     e = body.element
-    thickness, width = _joint_section(chain, e)
+    thickness, width = body.section
     # the piece's section swept along its chord: a box between its end sections (the
     # element's base and tip), on the mid-section frame (the arc's sag, l^2 kappa / 8, is
     # within the section's rounding)
@@ -183,7 +185,15 @@ def _body_geometry(body: _Body, chain: Optional[Chain], state: Optional[Kinemati
     chord = math.sqrt((end[0] - start[0]) ** 2 + (end[1] - start[1]) ** 2 + (end[2] - start[2]) ** 2)
     centre = section_pose(state, e, 0.5 * chain.lengths[e])
     centre[:3, 3] = 0.5 * (start + end)
-    return Box((max(chord, 1e-6), thickness, width)), centre
+    return _box((max(chord, 1e-6), thickness, width)), centre
+
+
+def _box(size: tuple[float, float, float]) -> Box:
+    """``Box(size)`` without its checks, for sizes known valid (three positive finite
+    floats, m): a joint piece's box, made at every state."""
+    box = object.__new__(Box)
+    object.__setattr__(box, "size", size)
+    return box
 
 
 # ============================================================================ contacts
@@ -463,25 +473,21 @@ class ContactProblem:
         return self._pairs_for[1:]
 
     @staticmethod
-    def _primitives(solids) -> list:
-        """Per solid, ``(kind, dims, rotation, origin)`` of a primitive at its pose (contiguous
-        arrays, for :func:`point_gap`), or None for other shapes."""
-        out = []
-        for solid in solids:
-            kind, dims = primitive(solid.shape)
-            out.append(None if kind < 0 else (kind, dims, np.ascontiguousarray(solid.pose[:3, :3]),
-                                              np.ascontiguousarray(solid.pose[:3, 3])))
-        return out
-
-    @staticmethod
-    def _bound(body: _Body, primitives, point: Array, work: Array) -> float:
-        """Signed distance (m) of ``point`` (3,) to a solid that is a primitive (``primitives``:
-        :meth:`_primitives`; ``work`` (2, 3) scratch); -inf otherwise."""
-        if body.kind != "solid" or primitives[body.solid] is None:
-            return -np.inf
-        kind, dims, rot, origin = primitives[body.solid]
-        return float(point_gap(kind, dims, rot, origin, np.ascontiguousarray(point, dtype=float), 0.0, work[0],
-                               work[1]))
+    def _solid_primitives(bodies: Sequence[_Body], solids) -> tuple[Array, Array, Array, Array]:
+        """Per body of ``bodies`` (B), the primitive of a solid at its pose: ``kinds`` (B,)
+        (-1 for a finger's body and a solid that is not a primitive), ``dims`` (B, 3),
+        ``rots`` (B, 3, 3), ``origins`` (B, 3) (palm frame, m; zeros where no primitive), the
+        arrays of :func:`._kernels.sphere_bounds`."""
+        n = len(bodies)
+        kinds, dims = np.full(n, -1, dtype=np.int64), np.zeros((n, 3))
+        rots, origins = np.zeros((n, 3, 3)), np.zeros((n, 3))
+        for i, body in enumerate(bodies):
+            if body.kind == "solid":
+                solid = solids[body.solid]
+                kind, size = primitive(solid.shape)
+                if kind >= 0:
+                    kinds[i], dims[i], rots[i], origins[i] = kind, size, solid.pose[:3, :3], solid.pose[:3, 3]
+        return kinds, dims, rots, origins
 
     def _attachment(self, body: _Body, states, solids) -> Array:
         if body.kind == "solid":
@@ -502,23 +508,30 @@ class ContactProblem:
         normals, self._normals = self._normals, {}  # the finger-finger pairs' normals, kept while found
         # a cheap sphere test on the attachment frames first (no body geometry), for all pairs at once
         spheres = [self._sphere(body, states, solids) for body in bodies]
-        primitives, work = self._primitives(solids), np.empty((2, 3))
         centres = np.array([c for c, _ in spheres])  # (B, 3)
         radii = np.array([r for _, r in spheres])
         reach = radii[ends[:, 0]] + radii[ends[:, 1]]
         apart = np.sqrt(np.sum((centres[ends[:, 0]] - centres[ends[:, 1]]) ** 2, axis=1))
-        for k in np.flatnonzero(~(apart > reach + margin + 1e-9)):
+        near = np.flatnonzero(~(apart > reach + margin + 1e-9))
+        # then the distance of the other sphere's centre to a primitive solid, less its radius
+        # (a lower bound of the gap: the distance to a convex set is 1-Lipschitz), compiled over the pairs
+        kinds, dims, rots, origins = self._solid_primitives(bodies, solids)
+        keep = np.empty(len(near), dtype=np.bool_)
+        sphere_bounds(near, ends, centres, radii, kinds, dims, rots, origins, margin + 1e-9, keep)
+        near = near[keep]
+        # then a separating axis (apart by more than the margin), on the bodies' geometry
+        for i in np.unique(ends[near]):
+            shape, pose = geo[id(bodies[i])]
+            kind, size = primitive(shape)
+            kinds[i] = kind
+            if kind >= 0:
+                dims[i], rots[i], origins[i] = size, pose[:3, :3], pose[:3, 3]
+        bound = np.empty(len(near))
+        separations(near, ends, kinds, dims, rots, origins, bound)
+        for k in near[~(bound > margin + 1e-9)]:
             a, b = pairs[k]
-            (ca, ra), (cb, rb) = spheres[ends[k, 0]], spheres[ends[k, 1]]
-            # then the distance of the other sphere's centre to a primitive solid, less its radius
-            # (a lower bound of the gap: the distance to a convex set is 1-Lipschitz)
-            if self._bound(b, primitives, ca, work) - ra > margin + 1e-9 or \
-                    self._bound(a, primitives, cb, work) - rb > margin + 1e-9:
-                continue
             sa, ga = geo[id(a)]
             sb, gb = geo[id(b)]
-            if _separation(sa, ga, sb, gb) > margin + 1e-9:  # a separating axis: apart by more than the margin
-                continue
             prox = distance(sa, ga, sb, gb)
             if prox.gap > margin:
                 continue
