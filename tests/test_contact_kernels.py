@@ -143,6 +143,47 @@ def test_compiled_box_contact_equals_the_numpy_one(shape):
     assert faces >= 20
 
 
+@pytest.mark.parametrize("shape", [s for s in SHAPES if not isinstance(s, Box)], ids=lambda s: type(s).__name__)
+def test_compiled_face_contact_equals_the_interpreted_one(shape):
+    """face_contact (a line contact's end from its point on a phalanx face, carried by the
+    phalanx) against the interpreted steps it replaced in ContactProblem's contacts: the
+    face point and normal to the world, _contact from them (8 Newton steps), and the test
+    of the point still inside that face along its length. Round-off only: gaps to 1e-12 m,
+    points and normals to 1e-9 (the polish's resolution, as box_contact's test), the
+    inside flag the same (but within 1e-13 m of its threshold, 1.5e-11 m inside the face's
+    end: a point clipped to the end is outside on both sides)."""
+    from softrigid.analysis._kernels import face_contact
+
+    rng = np.random.default_rng(9)
+    box = Box((0.03, 0.014, 0.015))
+    kind, dims = primitive(shape)
+    inside_seen = outside_seen = 0
+    for _ in range(40):
+        ga = _pose(rng)
+        gb = ga.copy()
+        gb[:3, 3] = ga[:3, :3] @ np.array([rng.uniform(-0.03, 0.03), 0.007 + 0.03, rng.uniform(-0.003, 0.003)]) \
+            + ga[:3, 3]
+        axis = np.array([0.0, 1.0, 0.0])  # the pad: the face toward b
+        face_point = np.array([rng.uniform(-0.015, 0.015), 0.007, rng.uniform(-0.0075, 0.0075)])
+        for side in (-1, 1):
+            start = ga[:3, :3] @ face_point + ga[:3, 3]
+            ref = C._contact(box, ga, shape, gb, side, C.Proximity(float("nan"), start, start, ga[:3, :3] @ axis),
+                             iterations=8)
+            along = abs(float(ga[:3, 0] @ (ref.point_a - ga[:3, 3])))
+            pa, pb, n = np.empty(3), np.empty(3), np.empty(3)
+            gap, inside = face_contact(kind, dims, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]),
+                                       np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]), box.half,
+                                       face_point, axis, float(side), 8, pa, pb, n)
+            assert abs(gap - ref.gap) < 1e-12
+            for u, v in ((pa, ref.point_a), (pb, ref.point_b), (n, ref.normal)):
+                assert np.allclose(u, v, rtol=0, atol=1e-9)
+            if abs(along - 0.015 * (1 - 1e-9)) > 1e-13:
+                assert inside == (along < 0.015 * (1 - 1e-9))
+                inside_seen += inside
+                outside_seen += not inside
+    assert inside_seen >= 10 and outside_seen >= 5
+
+
 def test_compiled_point_jacobian_equals_numpy():
     """A point's velocity Jacobian v + w x p from a spatial Jacobian (6, k): the kernel
     against numpy's cross product of each column (round-off only)."""

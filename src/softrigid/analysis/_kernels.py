@@ -328,3 +328,33 @@ def separations(pairs, ends, kinds, dims, rots, origins, out):
             out[k] = -np.inf
         else:
             out[k] = separation(kinds[i], dims[i], rots[i], origins[i], kinds[j], dims[j], rots[j], origins[j])
+
+
+@njit(cache=True)
+def face_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, face_point, face_axis, side, iterations, out_a, out_b,
+                 out_n):
+    """One end (``side`` -1 / +1 along a's z) of a line contact of box a on primitive b,
+    from its point ``face_point`` (3,) on a face of a, carried by a (a's frame, m) and that
+    face's outward normal ``face_axis`` (3,) (a unit axis of a's frame): the point moved to
+    that end of a's width, then :func:`box_contact` (``iterations`` Newton steps). Writes
+    ``out_a``, ``out_b``, ``out_n`` (3,) as :func:`box_contact` (world, m) and returns its
+    gap (m) and whether a's point is still inside that face along its length (not rolled
+    onto an edge: the face's axis in the plane other than ``face_axis``'s, within
+    ``1e-9`` of its half size). ``ContactProblem``'s contact of a candidate with a face
+    point (``_LazyGeometry._measure``)."""
+    start = np.empty(3)
+    normal = np.empty(3)
+    point = np.empty(3)
+    for i in range(3):
+        start[i] = rot_a[i, 0] * face_point[0] + rot_a[i, 1] * face_point[1] + rot_a[i, 2] * face_point[2] + org_a[i]
+        normal[i] = rot_a[i, 0] * face_axis[0] + rot_a[i, 1] * face_axis[1] + rot_a[i, 2] * face_axis[2]
+    along = (rot_a[0, 2] * (start[0] - org_a[0]) + rot_a[1, 2] * (start[1] - org_a[1])
+             + rot_a[2, 2] * (start[2] - org_a[2]))
+    end = side * half[2]
+    for i in range(3):
+        point[i] = start[i] - along * rot_a[i, 2] + end * rot_a[i, 2]
+    gap = box_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, point, normal, iterations, out_a, out_b, out_n)
+    axis = 0 if abs(face_axis[0]) != 1.0 else 1
+    d = (rot_a[0, axis] * (out_a[0] - org_a[0]) + rot_a[1, axis] * (out_a[1] - org_a[1])
+         + rot_a[2, axis] * (out_a[2] - org_a[2]))
+    return gap, abs(d) < half[axis] * (1 - 1e-9)

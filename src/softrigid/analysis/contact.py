@@ -61,8 +61,8 @@ from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
-from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_normal, gauss_solve, point_jacobian, rolling_rows,
-                       separations, sphere_bounds, turning_normal_rows)
+from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_contact, face_normal, gauss_solve, point_jacobian,
+                       rolling_rows, separations, sphere_bounds, turning_normal_rows)
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -71,6 +71,7 @@ Array = NDArray[np.float64]
 MAX_TURN = 0.5  # rad: the largest rotation of a free solid within one step
 _PROBED = np.array([_friction.PROBE, 0.0, 0.0])  # the multipliers of a closed, sticking contact (ContactProblem.probing)
 _PROBED.setflags(write=False)
+_NO_COLUMNS, _NO_JACOBIAN = slice(0, 0), np.zeros((3, 0))  # a fixed solid's point or angular velocity Jacobian
 
 # ============================================================================ inputs
 @dataclass(frozen=True, eq=False)
@@ -306,13 +307,15 @@ class _LazyGeometry(dict):
             return _support_contact(sa, ga, sb, gb, cand.normal, hint)
         if cand.side != 0 and cand.face_a is not None and isinstance(sa, Box) and \
                 isinstance(sb, (Cylinder, Sphere, Capsule)):
-            start = _world(ga, cand.face_a[0])
-            normal = ga[:3, :3] @ cand.face_a[1]
-            out = _contact(sa, ga, sb, gb, cand.side, Proximity(float("nan"), start, start, normal), iterations=8)
+            # _contact from the face point (8 Newton steps), compiled with its moves to that end
+            kind, dims = primitive(sb)
+            point_a, point_b, normal = np.empty(3), np.empty(3), np.empty(3)
+            gap, inside = face_contact(kind, dims, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]),
+                                       np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]), sa.half,
+                                       cand.face_a[0], cand.face_a[1], float(cand.side), 8, point_a, point_b, normal)
             # still inside that face along its length (not rolled onto an edge, maybe past it): done
-            i = 0 if abs(cand.face_a[1][0]) != 1.0 else 1  # the face's axis in the plane along the length
-            if abs(float(ga[:3, i] @ (out.point_a - ga[:3, 3]))) < 0.5 * sa.size[i] * (1 - 1e-9):
-                return out
+            if inside:
+                return Proximity(float(gap), point_a, point_b, normal)
         key = (id(cand.a), id(cand.b))
         prox = self.pairs.get(key)
         if prox is None:
@@ -624,7 +627,7 @@ class ContactProblem:
         """Columns of ``x`` and the (3, k) Jacobian of the palm-frame velocity of a point of ``body``."""
         if body.kind == "solid":
             if body.solid not in self.free:
-                return slice(0, 0), np.zeros((3, 0))
+                return _NO_COLUMNS, _NO_JACOBIAN
             k = self.free.index(body.solid)
             j = np.zeros((3, 4))
             j[:, :3] = np.eye(3)
@@ -770,7 +773,7 @@ class ContactProblem:
         """Columns of ``x`` and the (3, k) Jacobian of the body's angular velocity."""
         if body.kind == "solid":
             if body.solid not in self.free:
-                return slice(0, 0), np.zeros((3, 0))
+                return _NO_COLUMNS, _NO_JACOBIAN
             k = self.free.index(body.solid)
             j = np.zeros((3, 4))
             j[:, 3] = self.axis
@@ -788,23 +791,33 @@ class ContactProblem:
             return
         if _finger_boxes(cand.a, sa, cand.b, sb) and np.abs(ga[:3, :3].T @ prox.normal).max() < 1.0 - 1e-12:
             return  # two finger boxes along a normal kept over the step (_support_contact): not a's face's
-        rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal)
+        rot = ga[:3, :3].tolist()
+        z0, z1, z2 = rot[0][2], rot[1][2], rot[2][2]
+        n0, n1, n2 = prox.normal.tolist()
+        # the face's tangent t = z x n (unit), as _radius_along's
+        t0, t1, t2 = z1 * n2 - z2 * n1, z2 * n0 - z0 * n2, z0 * n1 - z1 * n0
+        size = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+        rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal, (t0, t1, t2, size))
         if rho is None:
             if self._edge_on_flat(cand, sa, ga, sb, gb, prox):
                 # an edge of a on a flat face of b: the normal is b's face normal, turning with b
                 self._turning_normal(cand, cand.b, prox.normal, force_b, states, jac_a, jac_b, a)
             return
         n = prox.normal
-        t = _cross(ga[:3, 2], n)
-        size = _norm(t)
         if size < 1e-9:
             return
-        t /= size
-        local = ga[:3, :3].T @ (prox.point_a - ga[:3, 3])
+        t0, t1, t2 = t0 / size, t1 / size, t2 / size
+        t = np.array([t0, t1, t2])
+        d0, d1, d2 = (prox.point_a - ga[:3, 3]).tolist()
         half = sa.half
-        along = ga[:3, :3].T @ t
-        i = int(np.argmax(np.abs(along)))
-        if abs(local[i]) >= half[i] * (1 - 1e-9):
+        # a's axis most along t (the first of equal ones) and the point's coordinate on it
+        i, top = 0, -1.0
+        for k in range(3):
+            along = abs(rot[0][k] * t0 + rot[1][k] * t1 + rot[2][k] * t2)
+            if along > top:
+                i, top = k, along
+        local_i = rot[0][i] * d0 + rot[1][i] * d1 + rot[2][i] * d2
+        if abs(local_i) >= half[i] * (1 - 1e-9):
             # at an edge of a's face: the edge is the contact and stays a's material point;
             # it rolls over b, whose normal there turns: dn = -(t t^T)(v_a - v_b) / rho
             if rho > 0.0:
@@ -865,24 +878,31 @@ class ContactProblem:
 _POINT = Sphere(POINT_RADIUS)
 
 
-def _radius_along(shape, pose, point, z_a, normal) -> Optional[float]:
+def _radius_along(shape, pose, point, z_a, normal, tangent=None) -> Optional[float]:
     """Radius of curvature (m) of ``shape``'s surface at ``point`` along the tangent
-    ``z_a x normal``; None where it is flat (a face) or not known."""
-    t = _cross(z_a, normal)
-    size = _norm(t)
+    ``z_a x normal``; None where it is flat (a face) or not known. ``tangent``: that
+    cross product and its length, ``(t0, t1, t2, size)``, if known."""
+    if tangent is None:
+        z0, z1, z2 = z_a.tolist()
+        n0, n1, n2 = normal.tolist()
+        t0, t1, t2 = z1 * n2 - z2 * n1, z2 * n0 - z0 * n2, z0 * n1 - z1 * n0
+        size = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    else:
+        t0, t1, t2, size = tangent
     if size < 1e-12:
         return None
-    t /= size
     if isinstance(shape, Sphere):
         return float(shape.radius)
     if isinstance(shape, (Cylinder, Capsule)):
-        axis = pose[:3, 2]
-        height = float(axis @ (point - pose[:3, 3]))
+        t0, t1, t2 = t0 / size, t1 / size, t2 / size
+        a0, a1, a2 = pose[:3, 2].tolist()
+        d0, d1, d2 = (point - pose[:3, 3]).tolist()
+        height = a0 * d0 + a1 * d1 + a2 * d2
         if isinstance(shape, Cylinder) and abs(height) >= 0.5 * shape.length * (1 - 1e-9):
             return None  # on a flat end
         if isinstance(shape, Capsule) and abs(height) > 0.5 * shape.length:
             return float(shape.radius)  # on a spherical cap
-        across = 1.0 - float(t @ axis) ** 2
+        across = 1.0 - float(t0 * a0 + t1 * a1 + t2 * a2) ** 2
         return float(shape.radius) / across if across > 1e-9 else None
     if isinstance(shape, Box):  # on an edge or a corner: a sharp one (radius 0); on a face: flat
         local = np.abs(pose[:3, :3].T @ (point - pose[:3, 3]))
