@@ -522,3 +522,45 @@ def test_compiled_rolling_rows_equal_the_interpreted_ones(other):
         rolling_rows(rho, t, n, force_b, ja, cols_a.start, jb, cols_b.start, wa, cols_a.start, wb, cols_b.start, a)
         assert np.allclose(a, want, rtol=0, atol=1e-12 * np.abs(want).max())
         assert np.array_equal(a != 0.0, want != 0.0)
+
+
+@pytest.mark.parametrize("scene", ["paper_power_cylinder", "paper_pinch_cube"])
+def test_compiled_finger_contact_equals_the_interpreted_evaluation(scene):
+    """A contact problem's residual and Jacobian with the contacts of a finger on a fixed
+    solid in one compiled call each (finger_contact) against the interpreted steps
+    (ContactProblem.fast off), at states of a closing and around them, with multipliers
+    that open, stick and slip the contacts and with the probe's rows: round-off only (1e-12
+    of the largest entry: the same sums, in another order)."""
+    sc = load_scene(scene)
+    solver, grasp = close_on(sc, tension_max=sc.motor.tension_max, steps=12)
+    assert grasp.converged
+    p = solver.problem
+    fast = [c for c in p.candidates if c.a.kind != "solid" and c.b.kind == "solid" and c.b.solid not in p.free]
+    assert fast and len(fast) == len(p.candidates)
+    rng = np.random.default_rng(11)
+    base = solver._x(p.candidates)
+    rolled = 0
+    for trial in range(8):
+        x = base.copy()
+        if trial:
+            x[:p.n_q] += rng.normal(0.0, 1e-5, p.n_q)
+            lam = x[p.n_q + p.n_u:p.n_q + p.n_u + 3 * len(p.candidates)].reshape(-1, 3)
+            lam[:, 0] = rng.uniform(-0.5, 2.0, len(lam))
+            lam[:, 1:] = rng.normal(0.0, 0.5, (len(lam), 2))
+        p.probing = trial == 7
+        out = []
+        for flag in (False, True):
+            p.fast = flag
+            r, a = np.zeros(p.size), np.zeros((p.size, p.size))
+            p._evaluate(x, 0.7, r, a)
+            out.append((r, a))
+        p.fast, p.probing = True, False
+        (r0, a0), (r1, a1) = out
+        assert np.allclose(r1, r0, rtol=0, atol=1e-12 * np.abs(r0).max())
+        assert np.allclose(a1, a0, rtol=0, atol=1e-12 * np.abs(a0).max())
+        geo = p._geometry([p.kinematics(f, q) for f, q in enumerate(p.split(x)[0])], p.solids)
+        for cand in p.candidates:
+            sa, ga = geo[id(cand.a)]
+            sb, gb = geo[id(cand.b)]
+            rolled += C._roll(sa, ga, sb, gb, geo.contact(cand))[1] is not None
+    assert rolled > 0 or scene == "paper_pinch_cube"

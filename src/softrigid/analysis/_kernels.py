@@ -358,3 +358,54 @@ def face_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, face_point, face_
     d = (rot_a[0, axis] * (out_a[0] - org_a[0]) + rot_a[1, axis] * (out_a[1] - org_a[1])
          + rot_a[2, axis] * (out_a[2] - org_a[2]))
     return gap, abs(d) < half[axis] * (1 - 1e-9)
+
+
+@njit(cache=True)
+def finger_contact(row, start, spatial, tip, local_a, start_a, start_b, mb, point_a, gap, normal, tangents, mult,
+                   lam, rolling, rho_b, t, rho, compliance, friction, load_point, load_force, r, a):
+    """One contact's terms in the residual ``r`` (N,) and Jacobian ``a`` (N, N) of a
+    contact problem (:meth:`softrigid.analysis.contact.ContactProblem._evaluate`) where
+    body a is a finger's (columns of ``x`` from ``start``: its element's spatial Jacobian
+    ``spatial`` (6, k), tip pose ``tip`` (4, 4)) and b a fixed solid (no columns).
+
+    ``local_a`` (3,) a's tracked material point in its tip frame, ``start_a``, ``start_b``
+    (3,) both at the start of the step, ``mb`` (3,) b's (fixed); ``point_a`` (3,) a's
+    witness point, ``gap`` (m) and ``normal`` (3,) of the contact, ``tangents`` (2, 3);
+    ``mult`` (3,) its multipliers (N; the force ``force_b = [n t1 t2] mult`` on b) and
+    ``lam`` (3,) those its complementarity rows read (:func:`contact_rows`); palm frame, m.
+    ``rolling``: a's face rolls on b's curvature ``rho_b`` (m) along the face's unit tangent
+    ``t`` (3,) (:func:`rolling_rows`, b without columns); else none (b flat there, or the
+    normal along a's z). ``rho`` N/m, ``compliance`` m/N, ``friction``.
+
+    Writes the dead load on a's finger: ``load_point`` (3,) (the witness point in the tip
+    frame, m) and ``load_force`` (3,) (``-force_b``, N). The steps of ``_evaluate`` for such
+    a pair (a's rows of the contact force, ``_rolling``, :func:`contact_rows`), in their order."""
+    k = spatial.shape[1]
+    ja = np.empty((3, k))
+    mja = np.empty((3, k))
+    none = np.empty((3, 0))
+    point_jacobian(spatial, point_a, ja)
+    ma = np.empty(3)
+    for i in range(3):
+        ma[i] = tip[i, 0] * local_a[0] + tip[i, 1] * local_a[1] + tip[i, 2] * local_a[2] + tip[i, 3]
+    point_jacobian(spatial, ma, mja)
+    force_b = np.empty(3)
+    for i in range(3):
+        force_b[i] = normal[i] * mult[0] + tangents[0, i] * mult[1] + tangents[1, i] * mult[2]
+    slip = np.empty(2)
+    for m in range(2):
+        slip[m] = (tangents[m, 0] * ((mb[0] - ma[0]) - (start_b[0] - start_a[0]))
+                   + tangents[m, 1] * ((mb[1] - ma[1]) - (start_b[1] - start_a[1]))
+                   + tangents[m, 2] * ((mb[2] - ma[2]) - (start_b[2] - start_a[2])))
+    d0, d1, d2 = point_a[0] - tip[0, 3], point_a[1] - tip[1, 3], point_a[2] - tip[2, 3]
+    for i in range(3):
+        load_point[i] = tip[0, i] * d0 + tip[1, i] * d1 + tip[2, i] * d2
+        load_force[i] = -force_b[i]
+    for j in range(k):  # a's rows: -ja^T [n t1 t2]
+        a[start + j, row] -= _along(normal, ja, j)
+        a[start + j, row + 1] -= _along(tangents[0], ja, j)
+        a[start + j, row + 2] -= _along(tangents[1], ja, j)
+    if rolling:
+        rolling_rows(rho_b, t, normal, force_b, ja, start, none, 0, spatial[:3], start, none, 0, a)
+    contact_rows(row, gap, lam, slip, normal, tangents, rho, compliance, friction, ja, start, none, 0, mja, start,
+                 none, 0, r, a)

@@ -61,8 +61,8 @@ from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
-from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_contact, face_normal, gauss_solve, point_jacobian,
-                       rolling_rows, separations, sphere_bounds, turning_normal_rows)
+from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_contact, face_normal, finger_contact, gauss_solve,
+                       point_jacobian, rolling_rows, separations, sphere_bounds, turning_normal_rows)
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -72,6 +72,7 @@ MAX_TURN = 0.5  # rad: the largest rotation of a free solid within one step
 _PROBED = np.array([_friction.PROBE, 0.0, 0.0])  # the multipliers of a closed, sticking contact (ContactProblem.probing)
 _PROBED.setflags(write=False)
 _NO_COLUMNS, _NO_JACOBIAN = slice(0, 0), np.zeros((3, 0))  # a fixed solid's point or angular velocity Jacobian
+_NO_TANGENT = np.zeros(3)
 
 # ============================================================================ inputs
 @dataclass(frozen=True, eq=False)
@@ -241,10 +242,18 @@ class ContactRecord:
 
 
 def _tangents(n: Array) -> Array:
-    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    t1 = _cross(n, helper)
+    """Two unit tangents (2, 3) across the unit normal ``n`` (3,): ``t1`` across ``n`` and
+    the palm's x (or y, for ``n`` near x), and ``n x t1``."""
+    helper = _X if abs(n[0]) < 0.9 else _Y
+    out = np.empty((2, 3))
+    t1 = out[0]
+    t1[:] = _cross(n, helper)
     t1 /= np.linalg.norm(t1)
-    return np.stack([t1, _cross(n, t1)])
+    out[1] = _cross(n, t1)
+    return out
+
+
+_X, _Y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
 
 
 class _LazyGeometry(dict):
@@ -370,6 +379,9 @@ class ContactProblem:
         self._pairs_for = None  # (the solids' names and fixed flags, then what _pair_list returns)
         self._bodies = {id(b): b for b in self.fingers + self.solid_bodies}
         self._last_geometry: Optional[_LazyGeometry] = None
+        # the contacts of a finger's body on a fixed solid in one compiled call each
+        # (_kernels.finger_contact); False: the interpreted steps (what the tests compare it with)
+        self.fast = True
 
     # ------------------------------------------------------------------ unknowns
     @property
@@ -681,9 +693,26 @@ class ContactProblem:
             sb, gb = geo[id(cand.b)]
             prox = geo.contact(cand)
             n = prox.normal
-            edge_on_flat = self._edge_on_flat(cand, sa, ga, sb, gb, prox)
             if n @ cand.normal < 0.5:  # the bodies passed through each other in a trial step
                 raise FloatingPointError("a contact normal turned by more than 60 degrees in one step")
+            if self.fast and cand.a.kind != "solid" and cand.b.kind == "solid" and cand.b.solid not in self.free \
+                    and isinstance(sa, Box):
+                # a finger's body on a fixed solid: the steps below in one compiled call (but
+                # a's edge rolling over b: there the interpreted ones)
+                rho_b, t, edge = _roll(sa, ga, sb, gb, prox)
+                if not (t is not None and edge):
+                    f, e = cand.a.finger, cand.a.element
+                    state = states[f]
+                    load_point, load_force = np.empty(3), np.empty(3)
+                    finger_contact(row, int(self.q_start[f]), state.element_jacobian(e), state.element_tips[e],
+                                   cand.local_a, cand.start_a, cand.start_b,
+                                   _world(solids[cand.b.solid].pose, cand.local_b), prox.point_a, float(prox.gap), n,
+                                   cand.tangents, mult[c], _PROBED if self.probing else mult[c], t is not None,
+                                   0.0 if t is None else float(rho_b), _NO_TANGENT if t is None else t, o.rho,
+                                   o.compliance, o.friction, load_point, load_force, r, a)
+                    loads[f].append((e, load_point, load_force))
+                    continue
+            edge_on_flat = self._edge_on_flat(cand, sa, ga, sb, gb, prox)
             basis = np.empty((3, 3))  # columns n, t1, t2
             basis[:, 0], basis[:, 1:] = n, cand.tangents.T
             force_b = basis @ mult[c]
@@ -791,33 +820,16 @@ class ContactProblem:
             return
         if _finger_boxes(cand.a, sa, cand.b, sb) and np.abs(ga[:3, :3].T @ prox.normal).max() < 1.0 - 1e-12:
             return  # two finger boxes along a normal kept over the step (_support_contact): not a's face's
-        rot = ga[:3, :3].tolist()
-        z0, z1, z2 = rot[0][2], rot[1][2], rot[2][2]
-        n0, n1, n2 = prox.normal.tolist()
-        # the face's tangent t = z x n (unit), as _radius_along's
-        t0, t1, t2 = z1 * n2 - z2 * n1, z2 * n0 - z0 * n2, z0 * n1 - z1 * n0
-        size = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-        rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal, (t0, t1, t2, size))
+        rho, t, edge = _roll(sa, ga, sb, gb, prox)
         if rho is None:
             if self._edge_on_flat(cand, sa, ga, sb, gb, prox):
                 # an edge of a on a flat face of b: the normal is b's face normal, turning with b
                 self._turning_normal(cand, cand.b, prox.normal, force_b, states, jac_a, jac_b, a)
             return
         n = prox.normal
-        if size < 1e-9:
+        if t is None:
             return
-        t0, t1, t2 = t0 / size, t1 / size, t2 / size
-        t = np.array([t0, t1, t2])
-        d0, d1, d2 = (prox.point_a - ga[:3, 3]).tolist()
-        half = sa.half
-        # a's axis most along t (the first of equal ones) and the point's coordinate on it
-        i, top = 0, -1.0
-        for k in range(3):
-            along = abs(rot[0][k] * t0 + rot[1][k] * t1 + rot[2][k] * t2)
-            if along > top:
-                i, top = k, along
-        local_i = rot[0][i] * d0 + rot[1][i] * d1 + rot[2][i] * d2
-        if abs(local_i) >= half[i] * (1 - 1e-9):
+        if edge:
             # at an edge of a's face: the edge is the contact and stays a's material point;
             # it rolls over b, whose normal there turns: dn = -(t t^T)(v_a - v_b) / rho
             if rho > 0.0:
@@ -876,6 +888,31 @@ class ContactProblem:
 
 
 _POINT = Sphere(POINT_RADIUS)
+
+
+def _roll(sa: Box, ga: Array, sb, gb: Array, prox) -> tuple[Optional[float], Optional[Array], bool]:
+    """The rolling geometry of a contact on a face of box a (pose ``ga``) against ``sb``
+    at ``gb`` (:meth:`ContactProblem._rolling`): b's radius of curvature ``rho`` (m) along
+    the face's unit tangent ``t = z x n`` (3,) (``rho`` None where b is flat there; ``t``
+    None where ``n`` is along a's z) and whether a's point is on an edge of the face across
+    ``t`` (within 1e-9 of a's half size along a's axis most along ``t``)."""
+    rot = ga[:3, :3].tolist()
+    z0, z1, z2 = rot[0][2], rot[1][2], rot[2][2]
+    n0, n1, n2 = prox.normal.tolist()
+    t0, t1, t2 = z1 * n2 - z2 * n1, z2 * n0 - z0 * n2, z0 * n1 - z1 * n0
+    size = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal, (t0, t1, t2, size))
+    if rho is None or size < 1e-9:
+        return rho, None, False
+    t0, t1, t2 = t0 / size, t1 / size, t2 / size
+    d0, d1, d2 = (prox.point_a - ga[:3, 3]).tolist()
+    i, top = 0, -1.0  # a's axis most along t (the first of equal ones)
+    for k in range(3):
+        along = abs(rot[0][k] * t0 + rot[1][k] * t1 + rot[2][k] * t2)
+        if along > top:
+            i, top = k, along
+    local_i = rot[0][i] * d0 + rot[1][i] * d1 + rot[2][i] * d2
+    return rho, np.array([t0, t1, t2]), bool(abs(local_i) >= sa.half[i] * (1 - 1e-9))
 
 
 def _radius_along(shape, pose, point, z_a, normal, tangent=None) -> Optional[float]:
@@ -1142,9 +1179,9 @@ def _finger_forces(chain: Chain, q: Array, tension: float, gravity: Array, loads
     tension, gravity, kscale = np.array([tension], dtype=float), gravity[None].astype(float), np.ones((1, chain.dof))
     if backend == "compiled":  # the kernel's load arrays directly, without Wrenches
         count = len(loads)
-        elems = np.array([l[0] for l in loads], dtype=np.int64)
-        points = np.array([l[1] for l in loads], dtype=float).reshape(count, 3)
-        forces = np.array([l[2] for l in loads], dtype=float).reshape(1, count, 3)
+        elems, points, forces = np.empty(count, dtype=np.int64), np.empty((count, 3)), np.empty((1, count, 3))
+        for k, (element, point, force) in enumerate(loads):
+            elems[k], points[k], forces[0, k] = element, point, force
         evaluate = compiled.statics_member
         data = _compiled_data(chain, tension, gravity, kscale, elems, points, forces, np.zeros((1, count, 3)),
                               np.zeros(count, dtype=np.bool_))
@@ -1452,10 +1489,10 @@ class ContactSolver:
             else:
                 finger, body = names[cand.a.finger], cand.a.label
             other = names[cand.b.finger] if cand.b.kind != "solid" else cand.b.label
-            basis = np.stack([prox.normal, cand.tangents[0], cand.tangents[1]], axis=1)
-            contacts.append(ContactRecord(finger, body, other, tuple(float(v) for v in prox.point_a),
-                                          tuple(float(v) for v in prox.normal), float(prox.gap), lam_n, ft, state,
-                                          tuple(float(v) for v in basis @ mult[c])))
+            basis = np.empty((3, 3))  # columns n, t1, t2
+            basis[:, 0], basis[:, 1:] = prox.normal, cand.tangents.T
+            contacts.append(ContactRecord(finger, body, other, tuple(prox.point_a.tolist()), tuple(prox.normal.tolist()),
+                                          float(prox.gap), lam_n, ft, state, tuple((basis @ mult[c]).tolist())))
             self.multipliers[_key(cand)] = mult[c].copy()
         if record:
             keys = {_key(c) for c in p.candidates}
