@@ -45,6 +45,7 @@ plane's normal): point contacts in one plane cannot hold the two tilts, which ar
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Optional, Sequence
@@ -54,7 +55,7 @@ from numpy.typing import NDArray
 
 from ..errors import DesignError
 from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Proximity, Shape, Sphere, bounding_radius, distance
-from ..geometry._points import point_gap, primitive, separation
+from ..geometry._points import BOX, point_gap, primitive, separation
 from ..mechanics import compiled, driver
 from ..mechanics.chain import Chain, Frame
 from ..mechanics.compiled import forward, section_pose
@@ -537,7 +538,7 @@ class ContactProblem:
         # then a separating axis (apart by more than the margin), on the bodies' geometry
         for i in np.unique(ends[near]):
             shape, pose = geo[id(bodies[i])]
-            kind, size = primitive(shape)
+            kind, size = (BOX, shape.half) if type(shape) is Box else primitive(shape)  # a box's: its half sizes
             kinds[i] = kind
             if kind >= 0:
                 dims[i], rots[i], origins[i] = size, pose[:3, :3], pose[:3, 3]
@@ -1172,20 +1173,31 @@ def _axis_rotation(axis: Array, angle: float) -> Array:
     return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
 
 
+_FINGER_DATA = weakref.WeakKeyDictionary()  # chain -> (kscale, its _compiled_data): the data that stays the same
+
+
 def _finger_forces(chain: Chain, q: Array, tension: float, gravity: Array, loads: list, backend: str):
     """Residual (n,) and tangent (n, n) of one finger at ``q`` (n,) (the solver's backend
     evaluator, one member) under the tendon ``tension`` (N), ``gravity`` (3,) m/s^2 and
     dead point ``loads``: (element, point (3,) m in its tip frame, force (3,) N, palm frame)."""
-    tension, gravity, kscale = np.array([tension], dtype=float), gravity[None].astype(float), np.ones((1, chain.dof))
+    tension, gravity = np.array([tension], dtype=float), gravity[None].astype(float)
     if backend == "compiled":  # the kernel's load arrays directly, without Wrenches
         count = len(loads)
         elems, points, forces = np.empty(count, dtype=np.int64), np.empty((count, 3)), np.empty((1, count, 3))
         for k, (element, point, force) in enumerate(loads):
             elems[k], points[k], forces[0, k] = element, point, force
         evaluate = compiled.statics_member
-        data = _compiled_data(chain, tension, gravity, kscale, elems, points, forces, np.zeros((1, count, 3)),
-                              np.zeros(count, dtype=np.bool_))
+        known = _FINGER_DATA.get(chain)
+        if known is None:  # the chain's own arrays of the data (a frozen chain's), once per chain
+            kscale = np.ones((1, chain.dof))
+            known = _FINGER_DATA[chain] = (kscale, _compiled_data(
+                chain, tension, gravity, kscale, elems, points, forces, np.zeros((1, count, 3)),
+                np.zeros(count, dtype=np.bool_)))
+        kscale, chain_data = known
+        data = (chain_data[0], tension, gravity, kscale, elems, points, forces, np.zeros((1, count, 3)),
+                np.zeros(count, dtype=np.bool_)) + chain_data[9:]
     else:
+        kscale = np.ones((1, chain.dof))
         flat = [Wrench(Frame(e), force[None], np.zeros((1, 3)), point, False) for e, point, force in loads]
         evaluate, data = _evaluator(chain, backend, tension, gravity, flat, kscale)
     r, a = np.zeros(chain.dof), np.zeros((chain.dof, chain.dof))
