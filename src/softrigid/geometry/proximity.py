@@ -51,9 +51,16 @@ class Proximity:
 
 def _pose(g, field: str) -> np.ndarray:
     g = np.asarray(g, dtype=float)
-    if g.shape != (4, 4) or not np.all(np.isfinite(g)):
+    # a finite sum: every entry finite (the check of every entry only where it is not)
+    if g.shape != (4, 4) or (not math.isfinite(float(g.sum())) and not np.all(np.isfinite(g))):
         raise DesignError(field, f"must be a finite 4x4 homogeneous transform, got shape {g.shape}")
     return g
+
+
+def _finite3(v) -> bool:
+    """Whether the three entries of ``v`` (3,) are finite."""
+    v0, v1, v2 = v.tolist()
+    return math.isfinite(v0) and math.isfinite(v1) and math.isfinite(v2)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -212,6 +219,12 @@ def _coal_geometry(shape: Shape):
     raise DesignError("shape", f"no coal geometry for {type(shape).__name__}")  # pragma: no cover
 
 
+@lru_cache(maxsize=1024)
+def _bounding_radius(shape: Shape) -> float:
+    """:func:`bounding_radius`, kept per shape (coal's sanity bound on its gaps)."""
+    return bounding_radius(shape)
+
+
 @lru_cache(maxsize=8)
 def _coal_request(tolerance: float):
     import coal
@@ -230,14 +243,15 @@ def _coal_pair(a: Shape, ga, b: Shape, gb, tolerances=_TOLERANCES):
 
     oa, ob = _coal_geometry(a), _coal_geometry(b)
     ta, tb = coal.Transform3s(ga[:3, :3], ga[:3, 3]), coal.Transform3s(gb[:3, :3], gb[:3, 3])
-    bound = 10.0 * (bounding_radius(a) + bounding_radius(b) + float(np.linalg.norm(ga[:3, 3] - gb[:3, 3])))
+    d0, d1, d2 = (ga[:3, 3] - gb[:3, 3]).tolist()
+    bound = 10.0 * (_bounding_radius(a) + _bounding_radius(b) + math.sqrt(d0 * d0 + d1 * d1 + d2 * d2))
     for tol in tolerances:
         res = coal.DistanceResult()
         gap = coal.distance(oa, ta, ob, tb, _coal_request(tol), res)
         pa, pb = np.array(res.getNearestPoint1()), np.array(res.getNearestPoint2())
         normal = np.array(res.normal)
         nn = float(np.linalg.norm(normal))
-        if abs(gap) < bound and np.all(np.isfinite(pa)) and np.all(np.isfinite(pb)) and abs(nn - 1.0) < 1e-6:
+        if abs(gap) < bound and _finite3(pa) and _finite3(pb) and abs(nn - 1.0) < 1e-6:
             return float(gap), pa, pb, normal / nn
     raise RuntimeError(f"coal could not compute the distance between {a!r} and {b!r} (gap {gap})")  # pragma: no cover
 
@@ -288,6 +302,19 @@ def _polytope(shape, g, near: np.ndarray):
     return v, edges, normals, 0.0
 
 
+def _cylinder_module():
+    """:mod:`._cylinder` (numba: imported on first use, then kept)."""
+    global _CYL
+    if _CYL is None:
+        from . import _cylinder
+
+        _CYL = _cylinder
+    return _CYL
+
+
+_CYL = None
+
+
 def _polytope_cylinder(a, ga, b: Cylinder, gb):
     """Box, mesh or capsule ``a`` against the cylinder ``b``, exact by :mod:`._cylinder`.
 
@@ -295,7 +322,7 @@ def _polytope_cylinder(a, ga, b: Cylinder, gb):
     worth trying), and for the witness points where neither support is unique (a face or
     a straight edge flat on a disc or along the side).
     """
-    from . import _cylinder as _cyl  # numba: imported on first use
+    _cyl = _cylinder_module()
 
     rb, tb = gb[:3, :3], gb[:3, 3]
     large = isinstance(a, ConvexMesh) and len(a.vertices) > 64
@@ -310,7 +337,7 @@ def _polytope_cylinder(a, ga, b: Cylinder, gb):
     gap = gap_core - inflate
     if coal is not None and not gap >= coal[0] - 1e-6:  # pragma: no cover - a missed feature pair: keep coal's
         return coal
-    tol = 1e-12 * max(b.radius, b.length, float(np.ptp(vl, axis=0).max()))
+    tol = 1e-12 * max(b.radius, b.length, float((vl.max(axis=0) - vl.min(axis=0)).max()))  # np.ptp
     q = _cyl.cylinder_support(-n, b.radius, b.length / 2, 1e-12)
     if q is not None:
         pb_l = q
@@ -329,7 +356,7 @@ def _polytope_cylinder(a, ga, b: Cylinder, gb):
 
 def _cylinder_cylinder(a: Cylinder, ga, b: Cylinder, gb):
     """Two cylinders, exact by :mod:`._cylinder` (coal only for witness points of flat or straight contacts)."""
-    from . import _cylinder as _cyl  # numba: imported on first use
+    _cyl = _cylinder_module()
 
     rb, tb = gb[:3, :3], gb[:3, 3]
     c, u = rb.T @ (ga[:3, 3] - tb), rb.T @ ga[:3, 2]
