@@ -564,3 +564,35 @@ def test_compiled_finger_contact_equals_the_interpreted_evaluation(scene):
             sb, gb = geo[id(cand.b)]
             rolled += C._roll(sa, ga, sb, gb, geo.contact(cand))[1] is not None
     assert rolled > 0 or scene == "paper_pinch_cube"
+
+
+def test_compiled_joint_pieces_equal_the_interpreted_bodies():
+    """joint_pieces (every joint piece's box of a finger in one call) against
+    contact._body_geometry of each piece, at states of a closing and at random strains: the
+    same compiled cross-section and the same float operations on the chord, so the same
+    numbers (no tolerance: the closings' records were checked bit for bit)."""
+    from softrigid.analysis._kernels import joint_pieces
+
+    sc = load_scene("paper_power_cylinder")
+    solver, grasp = close_on(sc, tension_max=6.0, steps=6)
+    p = solver.problem
+    rng = np.random.default_rng(12)
+    checked = 0
+    for f, chain in enumerate(p.chains):
+        pieces, elements, half_lengths, _ = p._joint_pieces[f]
+        assert len(pieces) >= 2
+        for q in (solver.q[f], chain.rest_q, solver.q[f] + rng.normal(0.0, 0.5, chain.dof)):
+            state = C.forward(chain, np.array(q))
+            poses, chords = np.empty((len(pieces), 4, 4)), np.empty(len(pieces))
+            joint_pieces(state.element_bases, state.element_tips, state.twists, elements, half_lengths, poses, chords)
+            for body, pose, chord in zip(pieces, poses, chords):
+                box, ref = C._body_geometry(body, chain, state, p.solids)
+                assert np.array_equal(pose, ref)
+                assert box.size == (max(float(chord), 1e-6),) + body.section
+                checked += 1
+        # the boxes the geometry holds: their sizes and half sizes as Box's own
+        geo = p._geometry([p.kinematics(g, q) for g, q in enumerate(solver.q)], p.solids)
+        for body in pieces:
+            box = geo[id(body)][0]
+            assert np.array_equal(box.half, Box(box.size).half) and not box.half.flags.writeable
+    assert checked >= 12

@@ -14,7 +14,8 @@ Python call per gap. ``tests/test_contact.py`` checks that both give the same po
 that polish, the point gap and :func:`face_normal` in one call (``contact._contact``).
 :func:`point_jacobian` is a point's velocity Jacobian from a spatial one.
 :func:`sphere_bounds` and :func:`separations` are the culling of contact detection
-(``ContactProblem.detect``) over all its pairs in one call each.
+(``ContactProblem.detect``) over all its pairs in one call each, :func:`joint_pieces` the
+boxes of a finger's joint pieces at a state in one call.
 ``tests/test_contact_kernels.py`` checks them against the numpy steps they replace.
 """
 
@@ -27,7 +28,7 @@ from numba import njit
 
 from ..geometry._points import point_gap, separation
 from ..mechanics import driver
-from ..mechanics.compiled import _point_velocity
+from ..mechanics.compiled import _point_velocity, _section_into
 
 gauss_solve = njit(cache=True)(driver.gauss_solve)
 
@@ -409,3 +410,22 @@ def finger_contact(row, start, spatial, tip, local_a, start_a, start_b, mb, poin
         rolling_rows(rho_b, t, normal, force_b, ja, start, none, 0, spatial[:3], start, none, 0, a)
     contact_rows(row, gap, lam, slip, normal, tangents, rho, compliance, friction, ja, start, none, 0, mja, start,
                  none, 0, r, a)
+
+
+@njit(cache=True)
+def joint_pieces(element_bases, element_tips, twists, elements, half_lengths, poses, chords):
+    """The boxes of a finger's joint pieces at a state (``contact._body_geometry``): for the
+    rod element ``elements[i]`` (of bases and tips ``element_bases``, ``element_tips`` (E, 4,
+    4) and strains ``twists`` (E, 6)), ``poses[i]`` (4, 4) is its cross-section at the
+    abscissa ``half_lengths[i]`` (m, half its length) moved to the middle of its chord, and
+    ``chords[i]`` that chord's length (m), from its base to its tip (palm frame)."""
+    sv = np.empty(24)
+    for i in range(elements.shape[0]):
+        e = elements[i]
+        _section_into(element_bases[e], twists[e], half_lengths[i], poses[i], sv)
+        d0 = element_tips[e, 0, 3] - element_bases[e, 0, 3]
+        d1 = element_tips[e, 1, 3] - element_bases[e, 1, 3]
+        d2 = element_tips[e, 2, 3] - element_bases[e, 2, 3]
+        chords[i] = math.sqrt(d0 ** 2 + d1 ** 2 + d2 ** 2)
+        for k in range(3):
+            poses[i, k, 3] = 0.5 * (element_bases[e, k, 3] + element_tips[e, k, 3])

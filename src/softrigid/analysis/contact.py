@@ -63,7 +63,7 @@ from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
 from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_contact, face_normal, finger_contact, gauss_solve,
-                       point_jacobian, rolling_rows, separations, sphere_bounds, turning_normal_rows)
+                       joint_pieces, point_jacobian, rolling_rows, separations, sphere_bounds, turning_normal_rows)
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -191,11 +191,14 @@ def _body_geometry(body: _Body, chain: Optional[Chain], state: Optional[Kinemati
     return _box((max(chord, 1e-6), thickness, width)), centre
 
 
-def _box(size: tuple[float, float, float]) -> Box:
+def _box(size: tuple[float, float, float], half: Optional[Array] = None) -> Box:
     """``Box(size)`` without its checks, for sizes known valid (three positive finite
-    floats, m): a joint piece's box, made at every state."""
+    floats, m): a joint piece's box, made at every state; ``half``: its :attr:`Box.half`
+    (3,) if known (``0.5 * size``, read-only)."""
     box = object.__new__(Box)
     object.__setattr__(box, "size", size)
+    if half is not None:
+        box.__dict__["half"] = half  # the cached property's value
     return box
 
 
@@ -282,6 +285,18 @@ class _LazyGeometry(dict):
 
     def __missing__(self, key):
         body = self.bodies[key]
+        if body.kind == "joint":  # every joint piece of the finger at once
+            bodies, elements, half_lengths, sections = self.problem._joint_pieces[body.finger]
+            state = self.states[body.finger]
+            poses, chords = np.empty((len(bodies), 4, 4)), np.empty(len(bodies))
+            joint_pieces(state.element_bases, state.element_tips, state.twists, elements, half_lengths, poses, chords)
+            sizes = np.empty((len(bodies), 3))
+            sizes[:, 0], sizes[:, 1:] = np.maximum(chords, 1e-6), sections
+            halves = 0.5 * sizes  # Box.half of each
+            halves.setflags(write=False)
+            for piece, pose, size, half in zip(bodies, poses, sizes.tolist(), halves):
+                self[id(piece)] = (_box(tuple(size), half), pose)
+            return self[key]
         chain = self.problem.chains[body.finger] if body.finger >= 0 else None
         state = self.states[body.finger] if body.finger >= 0 else None
         value = self[key] = _body_geometry(body, chain, state, self.solids)
@@ -378,7 +393,15 @@ class ContactProblem:
         self._kinematics: dict = {}  # finger -> (q bytes, its KinematicState)
         self._normals: dict = {}  # (id(a), id(b)) -> the normal of a finger-finger box pair (detect)
         self._pairs_for = None  # (the solids' names and fixed flags, then what _pair_list returns)
+        self._sphere_rows = None  # (_pair_list's bodies, their radii, their rows per finger and solid): _spheres
         self._bodies = {id(b): b for b in self.fingers + self.solid_bodies}
+        # per finger, its joint pieces, their elements and half lengths (m): _kernels.joint_pieces
+        self._joint_pieces = []
+        for f, chain in enumerate(self.chains):
+            pieces = [b for b in self.fingers if b.finger == f and b.kind == "joint"]
+            self._joint_pieces.append((pieces, np.array([b.element for b in pieces], dtype=np.int64),
+                                       np.array([0.5 * chain.lengths[b.element] for b in pieces], dtype=float),
+                                       np.array([b.section for b in pieces], dtype=float).reshape(-1, 2)))
         self._last_geometry: Optional[_LazyGeometry] = None
         # the contacts of a finger's body on a fixed solid in one compiled call each
         # (_kernels.finger_contact); False: the interpreted steps (what the tests compare it with)
@@ -475,6 +498,25 @@ class ContactProblem:
             radius = self._radii[key] = extent
         return states[body.finger].element_tips[body.element][:3, 3], radius
 
+    def _spheres(self, bodies: Sequence[_Body], states, solids) -> tuple[Array, Array]:
+        """:meth:`_sphere` of each of ``bodies`` (B): centres (B, 3) (palm frame, m) and radii
+        (B,) (m; the radii and the bodies' rows per finger kept while ``bodies`` is the same list)."""
+        known = self._sphere_rows
+        if known is None or known[0] is not bodies:
+            radii = np.array([self._sphere(body, states, solids)[1] for body in bodies])
+            rows = [(f, np.array([i for i, b in enumerate(bodies) if b.kind != "solid" and b.finger == f], dtype=int))
+                    for f in range(len(self.chains))]
+            rows = [(f, r, np.array([bodies[i].element for i in r], dtype=int)) for f, r in rows if len(r)]
+            solid_rows = [(i, b.solid) for i, b in enumerate(bodies) if b.kind == "solid"]
+            known = self._sphere_rows = (bodies, radii, rows, solid_rows)
+        _, radii, rows, solid_rows = known
+        centres = np.empty((len(bodies), 3))
+        for f, r, elements in rows:
+            centres[r] = states[f].element_tips[elements, :3, 3]
+        for i, k in solid_rows:
+            centres[i] = solids[k].pose[:3, 3]
+        return centres, radii
+
     def _pair_list(self) -> tuple[list, list, Array]:
         """The body pairs of :meth:`_pairs`, the bodies in them and each pair's two bodies'
         indices in that list ((P, 2) int), kept while the solids' names and fixed flags stay
@@ -523,9 +565,7 @@ class ContactProblem:
             return found
         normals, self._normals = self._normals, {}  # the finger-finger pairs' normals, kept while found
         # a cheap sphere test on the attachment frames first (no body geometry), for all pairs at once
-        spheres = [self._sphere(body, states, solids) for body in bodies]
-        centres = np.array([c for c, _ in spheres])  # (B, 3)
-        radii = np.array([r for _, r in spheres])
+        centres, radii = self._spheres(bodies, states, solids)
         reach = radii[ends[:, 0]] + radii[ends[:, 1]]
         apart = np.sqrt(np.sum((centres[ends[:, 0]] - centres[ends[:, 1]]) ** 2, axis=1))
         near = np.flatnonzero(~(apart > reach + margin + 1e-9))
@@ -627,10 +667,12 @@ class ContactProblem:
         ga, gb = self._attachment(a, states, solids), self._attachment(b, states, solids)
         face = None
         if isinstance(shape_a, Box):  # a face contact: its point and face normal in the box's frame
-            n_local = pose_a[:3, :3].T @ prox.normal
-            i = int(np.argmax(np.abs(n_local)))
+            n_local = (pose_a[:3, :3].T @ prox.normal).tolist()
+            i = max(range(3), key=lambda k: abs(n_local[k]))  # the first of the largest
             if abs(n_local[i]) > 1.0 - 1e-12:  # _contact's exact face normal, up to the rotation's round-off
-                face = (_local(pose_a, prox.point_a), np.where(np.arange(3) == i, np.sign(n_local[i]), 0.0))
+                axis = np.zeros(3)
+                axis[i] = 1.0 if n_local[i] > 0.0 else -1.0
+                face = (_local(pose_a, prox.point_a), axis)
         return _Candidate(a, b, side, _tangents(prox.normal), prox.point_a.copy(), prox.point_b.copy(),
                           _local(ga, prox.point_a), _local(gb, prox.point_b), prox.normal.copy(),
                           float(prox.gap if gap is None else gap), face)
