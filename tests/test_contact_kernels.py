@@ -596,3 +596,46 @@ def test_compiled_joint_pieces_equal_the_interpreted_bodies():
             box = geo[id(body)][0]
             assert np.array_equal(box.half, Box(box.size).half) and not box.half.flags.writeable
     assert checked >= 12
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)
+def test_compiled_roll_geometry_equals_the_interpreted_one(shape):
+    """roll_geometry (a phalanx face's rolling on b: b's radius along the face's tangent,
+    the tangent, the face's edge) against contact._roll, on contacts of a phalanx box and
+    each primitive at random poses (off and on b's ends, faces, edges and caps; a's point on
+    and off its face's edges): the same radius (to 1e-12 relative: the same float steps, but
+    for a box's point in its frame: that is only compared with a threshold), the same cases,
+    the tangent to round-off (1e-15)."""
+    from softrigid.analysis._kernels import roll_geometry
+
+    rng = np.random.default_rng(13)
+    box = Box((0.03, 0.014, 0.015))
+    kind, dims = primitive(shape)
+    seen = set()
+    for _ in range(200):
+        ga = _pose(rng)
+        gb = ga.copy()
+        if rng.random() < 0.5:
+            gb[:3, :3] = ga[:3, :3] @ Rotation.from_rotvec([0.0, 0.0, rng.uniform(-1, 1)]).as_matrix()
+        gb[:3, 3] = ga[:3, :3] @ np.array([rng.uniform(-0.03, 0.03), 0.007 + 0.03, rng.uniform(-0.07, 0.07)]) \
+            + ga[:3, 3]
+        side = int(rng.integers(-1, 2))
+        prox = C._contact(box, ga, shape, gb, side, distance(box, ga, shape, gb))
+        if rng.random() < 0.2:  # a point on an edge of a's face
+            local = ga[:3, :3].T @ (prox.point_a - ga[:3, 3])
+            local[0] = np.sign(local[0]) * 0.015
+            prox = C.Proximity(prox.gap, ga[:3, :3] @ local + ga[:3, 3], prox.point_b, prox.normal)
+        rho, t, edge = C._roll(box, ga, shape, gb, prox)
+        out = np.empty(3)
+        rho_k, state = roll_geometry(kind, dims, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]),
+                                     prox.point_b, np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]),
+                                     box.half, prox.point_a, np.ascontiguousarray(prox.normal), out)
+        expected = 0 if rho is None else 1 if t is None else 3 if edge else 2
+        assert state == expected
+        if state:
+            assert abs(rho_k - rho) <= 1e-12 * abs(rho)
+        if state >= 2:
+            assert np.allclose(out, t, rtol=0, atol=1e-15)
+        seen.add(state)
+    # a sphere and a capsule are curved everywhere; a cylinder's flat ends and a box's faces are flat
+    assert {2, 3} <= seen and (0 in seen) == isinstance(shape, (Box, Cylinder))

@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..geometry._points import point_gap, separation
+from ..geometry._points import BOX, CAPSULE, CYLINDER, SPHERE, point_gap, separation
 from ..mechanics import driver
 from ..mechanics.compiled import _point_velocity, _section_into
 
@@ -429,3 +429,55 @@ def joint_pieces(element_bases, element_tips, twists, elements, half_lengths, po
         chords[i] = math.sqrt(d0 ** 2 + d1 ** 2 + d2 ** 2)
         for k in range(3):
             poses[i, k, 3] = 0.5 * (element_bases[e, k, 3] + element_tips[e, k, 3])
+
+
+@njit(cache=True)
+def roll_geometry(kind, dims, rot_b, org_b, point_b, rot_a, org_a, half_a, point_a, normal, t):
+    """The rolling geometry of a contact on a face of box a (half sizes ``half_a`` (3,), pose
+    ``rot_a`` (3, 3), ``org_a`` (3,)) at its point ``point_a`` (3,) against primitive b
+    (``kind``, ``dims``, ``rot_b``, ``org_b``; -1 for another shape) at ``point_b`` (3,), of
+    unit ``normal`` (3,) from a: ``contact._roll`` compiled. Returns ``(rho, state)``: b's
+    radius of curvature ``rho`` (m) along the face's unit tangent ``t = z_a x n`` (written to
+    ``t`` (3,)) and ``state`` 0 (b flat there: no radius), 1 (``n`` along a's z: no tangent),
+    2 (rolling) or 3 (a's point on an edge of its face across ``t``). Palm frame, m."""
+    z0, z1, z2 = rot_a[0, 2], rot_a[1, 2], rot_a[2, 2]
+    n0, n1, n2 = normal[0], normal[1], normal[2]
+    t0, t1, t2 = z1 * n2 - z2 * n1, z2 * n0 - z0 * n2, z0 * n1 - z1 * n0
+    size = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    # b's radius along t (contact._radius_along); -1: none (flat, or not known)
+    rho = -1.0
+    if size >= 1e-12:
+        if kind == SPHERE:
+            rho = dims[0]
+        elif kind == CYLINDER or kind == CAPSULE:
+            u0, u1, u2 = t0 / size, t1 / size, t2 / size
+            a0, a1, a2 = rot_b[0, 2], rot_b[1, 2], rot_b[2, 2]
+            height = a0 * (point_b[0] - org_b[0]) + a1 * (point_b[1] - org_b[1]) + a2 * (point_b[2] - org_b[2])
+            if kind == CYLINDER and abs(height) >= dims[1] * (1 - 1e-9):
+                rho = -1.0  # on a flat end
+            elif kind == CAPSULE and abs(height) > dims[1]:
+                rho = dims[0]  # on a spherical cap
+            else:
+                along = u0 * a0 + u1 * a1 + u2 * a2
+                across = 1.0 - along ** 2
+                rho = dims[0] / across if across > 1e-9 else -1.0
+        elif kind == BOX:  # on an edge or a corner: a sharp one (radius 0); on a face: flat
+            on = 0
+            for i in range(3):
+                local = abs(rot_b[0, i] * (point_b[0] - org_b[0]) + rot_b[1, i] * (point_b[1] - org_b[1])
+                            + rot_b[2, i] * (point_b[2] - org_b[2]))
+                on += local >= dims[i] * (1 - 1e-6)
+            rho = 0.0 if on >= 2 else -1.0
+    if rho < 0.0:
+        return 0.0, 0
+    if size < 1e-9:
+        return rho, 1
+    t[0], t[1], t[2] = t0 / size, t1 / size, t2 / size
+    d0, d1, d2 = point_a[0] - org_a[0], point_a[1] - org_a[1], point_a[2] - org_a[2]
+    best, top = 0, -1.0  # a's axis most along t (the first of equal ones)
+    for k in range(3):
+        along = abs(rot_a[0, k] * t[0] + rot_a[1, k] * t[1] + rot_a[2, k] * t[2])
+        if along > top:
+            best, top = k, along
+    local = rot_a[0, best] * d0 + rot_a[1, best] * d1 + rot_a[2, best] * d2
+    return rho, 3 if abs(local) >= half_a[best] * (1 - 1e-9) else 2

@@ -63,7 +63,8 @@ from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
 from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_contact, face_normal, finger_contact, gauss_solve,
-                       joint_pieces, point_jacobian, rolling_rows, separations, sphere_bounds, turning_normal_rows)
+                       joint_pieces, point_jacobian, roll_geometry, rolling_rows, separations, sphere_bounds,
+                       turning_normal_rows)
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -270,6 +271,7 @@ class _LazyGeometry(dict):
         self.problem, self.states, self.solids = problem, states, solids
         self.pairs: dict = {}  # (id(a), id(b)) -> the pair's distance
         self.contacts: dict = {}  # id(candidate) -> (the candidate, its contact)
+        self.frames: dict = {}  # id(body) -> its pose's rotation (3, 3) and origin (3,), contiguous
 
     def same(self, states, solids) -> bool:
         """Whether this geometry holds at ``states`` (a finger's None: not needed) and
@@ -301,6 +303,15 @@ class _LazyGeometry(dict):
         state = self.states[body.finger] if body.finger >= 0 else None
         value = self[key] = _body_geometry(body, chain, state, self.solids)
         return value
+
+    def frame(self, key) -> tuple[Array, Array]:
+        """The rotation (3, 3) and origin (3,) of a body's pose (``key``: its id), contiguous
+        copies (what the compiled kernels take), made once."""
+        known = self.frames.get(key)
+        if known is None:
+            g = self[key][1]
+            known = self.frames[key] = (np.ascontiguousarray(g[:3, :3]), np.ascontiguousarray(g[:3, 3]))
+        return known
 
     def contact(self, cand: "_Candidate"):
         """:func:`_contact` of a candidate (computed once per candidate: a step's last
@@ -335,8 +346,7 @@ class _LazyGeometry(dict):
             # _contact from the face point (8 Newton steps), compiled with its moves to that end
             kind, dims = primitive(sb)
             point_a, point_b, normal = np.empty(3), np.empty(3), np.empty(3)
-            gap, inside = face_contact(kind, dims, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]),
-                                       np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]), sa.half,
+            gap, inside = face_contact(kind, dims, *self.frame(id(cand.b)), *self.frame(id(cand.a)), sa.half,
                                        cand.face_a[0], cand.face_a[1], float(cand.side), 8, point_a, point_b, normal)
             # still inside that face along its length (not rolled onto an edge, maybe past it): done
             if inside:
@@ -742,16 +752,19 @@ class ContactProblem:
                     and isinstance(sa, Box):
                 # a finger's body on a fixed solid: the steps below in one compiled call (but
                 # a's edge rolling over b: there the interpreted ones)
-                rho_b, t, edge = _roll(sa, ga, sb, gb, prox)
-                if not (t is not None and edge):
+                kind, dims = primitive(sb)
+                t = np.empty(3)
+                rho_b, rolls = roll_geometry(kind, dims, *geo.frame(id(cand.b)), prox.point_b, *geo.frame(id(cand.a)),
+                                             sa.half, prox.point_a, n, t)  # _roll
+                if rolls != 3:
                     f, e = cand.a.finger, cand.a.element
                     state = states[f]
                     load_point, load_force = np.empty(3), np.empty(3)
                     finger_contact(row, int(self.q_start[f]), state.element_jacobian(e), state.element_tips[e],
                                    cand.local_a, cand.start_a, cand.start_b,
                                    _world(solids[cand.b.solid].pose, cand.local_b), prox.point_a, float(prox.gap), n,
-                                   cand.tangents, mult[c], _PROBED if self.probing else mult[c], t is not None,
-                                   0.0 if t is None else float(rho_b), _NO_TANGENT if t is None else t, o.rho,
+                                   cand.tangents, mult[c], _PROBED if self.probing else mult[c], rolls == 2,
+                                   float(rho_b) if rolls == 2 else 0.0, t if rolls == 2 else _NO_TANGENT, o.rho,
                                    o.compliance, o.friction, load_point, load_force, r, a)
                     loads[f].append((e, load_point, load_force))
                     continue
