@@ -249,16 +249,15 @@ class ContactRecord:
 def _tangents(n: Array) -> Array:
     """Two unit tangents (2, 3) across the unit normal ``n`` (3,): ``t1`` across ``n`` and
     the palm's x (or y, for ``n`` near x), and ``n x t1``."""
-    helper = _X if abs(n[0]) < 0.9 else _Y
+    n0, n1, n2 = n.tolist()
+    h0, h1, h2 = (1.0, 0.0, 0.0) if abs(n0) < 0.9 else (0.0, 1.0, 0.0)
     out = np.empty((2, 3))
     t1 = out[0]
-    t1[:] = _cross(n, helper)
-    t1 /= np.linalg.norm(t1)
-    out[1] = _cross(n, t1)
+    t1[:] = (n1 * h2 - n2 * h1, n2 * h0 - n0 * h2, n0 * h1 - n1 * h0)  # n x helper
+    t1 /= math.sqrt(t1.dot(t1))  # np.linalg.norm's
+    a0, a1, a2 = t1.tolist()
+    out[1] = (n1 * a2 - n2 * a1, n2 * a0 - n0 * a2, n0 * a1 - n1 * a0)  # n x t1
     return out
-
-
-_X, _Y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
 
 
 class _LazyGeometry(dict):
