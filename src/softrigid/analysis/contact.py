@@ -1557,8 +1557,9 @@ class ContactSolver:
             other = names[cand.b.finger] if cand.b.kind != "solid" else cand.b.label
             basis = np.empty((3, 3))  # columns n, t1, t2
             basis[:, 0], basis[:, 1:] = prox.normal, cand.tangents.T
-            contacts.append(ContactRecord(finger, body, other, tuple(prox.point_a.tolist()), tuple(prox.normal.tolist()),
-                                          float(prox.gap), lam_n, ft, state, tuple((basis @ mult[c]).tolist())))
+            contacts.append(ContactRecord(finger, body, other, tuple(prox.point_a.tolist()),
+                                          tuple(prox.normal.tolist()), float(prox.gap), lam_n, ft, state,
+                                          tuple((basis @ mult[c]).tolist())))
             self.multipliers[_key(cand)] = mult[c].copy()
         if record:
             keys = {_key(c) for c in p.candidates}
