@@ -143,6 +143,47 @@ def test_compiled_box_contact_equals_the_numpy_one(shape):
     assert faces >= 20
 
 
+@pytest.mark.parametrize("shape", [s for s in SHAPES if not isinstance(s, Box)], ids=lambda s: type(s).__name__)
+def test_compiled_face_contact_equals_the_interpreted_one(shape):
+    """face_contact (a line contact's end from its point on a phalanx face, carried by the
+    phalanx) against the interpreted steps it replaced in ContactProblem's contacts: the
+    face point and normal to the world, _contact from them (8 Newton steps), and the test
+    of the point still inside that face along its length. Round-off only: gaps to 1e-12 m,
+    points and normals to 1e-9 (the polish's resolution, as box_contact's test), the
+    inside flag the same (but within 1e-13 m of its threshold, 1.5e-11 m inside the face's
+    end: a point clipped to the end is outside on both sides)."""
+    from softrigid.analysis._kernels import face_contact
+
+    rng = np.random.default_rng(9)
+    box = Box((0.03, 0.014, 0.015))
+    kind, dims = primitive(shape)
+    inside_seen = outside_seen = 0
+    for _ in range(40):
+        ga = _pose(rng)
+        gb = ga.copy()
+        gb[:3, 3] = ga[:3, :3] @ np.array([rng.uniform(-0.03, 0.03), 0.007 + 0.03, rng.uniform(-0.003, 0.003)]) \
+            + ga[:3, 3]
+        axis = np.array([0.0, 1.0, 0.0])  # the pad: the face toward b
+        face_point = np.array([rng.uniform(-0.015, 0.015), 0.007, rng.uniform(-0.0075, 0.0075)])
+        for side in (-1, 1):
+            start = ga[:3, :3] @ face_point + ga[:3, 3]
+            ref = C._contact(box, ga, shape, gb, side, C.Proximity(float("nan"), start, start, ga[:3, :3] @ axis),
+                             iterations=8)
+            along = abs(float(ga[:3, 0] @ (ref.point_a - ga[:3, 3])))
+            pa, pb, n = np.empty(3), np.empty(3), np.empty(3)
+            gap, inside = face_contact(kind, dims, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]),
+                                       np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]), box.half,
+                                       face_point, axis, float(side), 8, pa, pb, n)
+            assert abs(gap - ref.gap) < 1e-12
+            for u, v in ((pa, ref.point_a), (pb, ref.point_b), (n, ref.normal)):
+                assert np.allclose(u, v, rtol=0, atol=1e-9)
+            if abs(along - 0.015 * (1 - 1e-9)) > 1e-13:
+                assert inside == (along < 0.015 * (1 - 1e-9))
+                inside_seen += inside
+                outside_seen += not inside
+    assert inside_seen >= 10 and outside_seen >= 5
+
+
 def test_compiled_point_jacobian_equals_numpy():
     """A point's velocity Jacobian v + w x p from a spatial Jacobian (6, k): the kernel
     against numpy's cross product of each column (round-off only)."""
@@ -237,6 +278,89 @@ def test_separating_axis_bound_never_exceeds_the_distance(a, b):
     g = np.eye(4)
     g[:3, 3] = (0.0, 0.03, 0.0)
     assert abs(C._separation(box, np.eye(4), ball, g) - 0.015) < 1e-15
+
+
+def _primitive_bodies(rng, count=12):
+    """Random bodies for the culling kernels: primitives of SHAPES (and a body that is not
+    one, kind -1) at random poses: kinds (B,), dims (B, 3), rots (B, 3, 3), origins (B, 3), and
+    the shapes and poses (None for the non-primitive)."""
+    kinds, dims = np.full(count, -1, dtype=np.int64), np.zeros((count, 3))
+    rots, origins, shapes, poses = np.zeros((count, 3, 3)), np.zeros((count, 3)), [], []
+    for i in range(count):
+        g = _pose(rng)
+        g[:3, 3] = rng.uniform(-0.08, 0.08, 3)
+        shape = SHAPES[i % len(SHAPES)] if i % 5 != 4 else None
+        shapes.append(shape)
+        poses.append(g)
+        if shape is not None:
+            kinds[i], dims[i] = primitive(shape)
+            rots[i], origins[i] = g[:3, :3], g[:3, 3]
+    return kinds, dims, rots, origins, shapes, poses
+
+
+def test_compiled_sphere_bounds_equal_the_per_pair_bounds():
+    """sphere_bounds over all pairs at once against the rule it replaces, per pair in
+    Python (``ContactProblem._bound``: point_gap of one body's sphere centre to the other
+    if that is a primitive, less the radius, b's side first): the same flags (the same
+    compiled point gap on the same numbers: no tolerance). And the culling is safe: no pair
+    it removes has an exact distance() within the limit."""
+    from softrigid.analysis._kernels import sphere_bounds
+
+    rng = np.random.default_rng(7)
+    kinds, dims, rots, origins, shapes, poses = _primitive_bodies(rng)
+    n = len(kinds)
+    centres = np.array([g[:3, 3] for g in poses])
+    radii = rng.uniform(0.0, 0.03, n)
+    ends = np.array([(i, j) for i in range(n) for j in range(n) if i != j], dtype=np.int64)
+    pairs = np.arange(len(ends))[rng.random(len(ends)) < 0.8]
+    wb, wn = np.empty(3), np.empty(3)
+    culled = 0
+    for limit in (0.0, 0.002, 0.02):
+        keep = np.empty(len(pairs), dtype=np.bool_)
+        sphere_bounds(pairs, ends, centres, radii, kinds, dims, rots, origins, limit, keep)
+        for k, p in enumerate(pairs):
+            i, j = ends[p]
+
+            def bound(body, point):
+                if kinds[body] < 0:
+                    return -np.inf
+                return point_gap(kinds[body], dims[body], rots[body], origins[body], point, 0.0, wb, wn)
+
+            expected = not (bound(j, centres[i]) - radii[i] > limit or bound(i, centres[j]) - radii[j] > limit)
+            assert bool(keep[k]) == expected
+            if not keep[k]:
+                culled += 1
+                # each body inside its sphere: a ball of that radius about the centre
+                for body, other in ((i, j), (j, i)):
+                    if kinds[other] >= 0:
+                        ball = Sphere(max(radii[body], 1e-6))
+                        at = np.eye(4)
+                        at[:3, 3] = centres[body]
+                        gap = distance(ball, at, shapes[other], poses[other]).gap
+                        assert gap > limit - 1e-6 or bound(other, centres[body]) - radii[body] <= limit
+    assert 0 < culled
+
+
+def test_compiled_separations_equal_the_per_pair_separation():
+    """separations over all pairs at once against contact._separation of each pair (the
+    same compiled separating-axis bound on the same numbers: equal, no tolerance); -inf
+    where a body is not a primitive."""
+    from softrigid.analysis._kernels import separations
+
+    rng = np.random.default_rng(8)
+    kinds, dims, rots, origins, shapes, poses = _primitive_bodies(rng)
+    n = len(kinds)
+    ends = np.array([(i, j) for i in range(n) for j in range(i + 1, n)], dtype=np.int64)
+    pairs = np.arange(len(ends))[::-1].copy()
+    out = np.empty(len(pairs))
+    separations(pairs, ends, kinds, dims, rots, origins, out)
+    for k, p in enumerate(pairs):
+        i, j = ends[p]
+        if shapes[i] is None or shapes[j] is None:
+            assert out[k] == -np.inf
+        else:
+            assert out[k] == C._separation(shapes[i], poses[i], shapes[j], poses[j])
+    assert np.isfinite(out).sum() > len(out) // 2
 
 
 @pytest.mark.parametrize("dx", [0.0, -0.004])
@@ -398,3 +522,120 @@ def test_compiled_rolling_rows_equal_the_interpreted_ones(other):
         rolling_rows(rho, t, n, force_b, ja, cols_a.start, jb, cols_b.start, wa, cols_a.start, wb, cols_b.start, a)
         assert np.allclose(a, want, rtol=0, atol=1e-12 * np.abs(want).max())
         assert np.array_equal(a != 0.0, want != 0.0)
+
+
+@pytest.mark.parametrize("scene", ["paper_power_cylinder", "paper_pinch_cube"])
+def test_compiled_finger_contact_equals_the_interpreted_evaluation(scene):
+    """A contact problem's residual and Jacobian with the contacts of a finger on a fixed
+    solid in one compiled call each (finger_contact) against the interpreted steps
+    (ContactProblem.fast off), at states of a closing and around them, with multipliers
+    that open, stick and slip the contacts and with the probe's rows: round-off only (1e-12
+    of the largest entry: the same sums, in another order)."""
+    sc = load_scene(scene)
+    solver, grasp = close_on(sc, tension_max=sc.motor.tension_max, steps=12)
+    assert grasp.converged
+    p = solver.problem
+    fast = [c for c in p.candidates if c.a.kind != "solid" and c.b.kind == "solid" and c.b.solid not in p.free]
+    assert fast and len(fast) == len(p.candidates)
+    rng = np.random.default_rng(11)
+    base = solver._x(p.candidates)
+    rolled = 0
+    for trial in range(8):
+        x = base.copy()
+        if trial:
+            x[:p.n_q] += rng.normal(0.0, 1e-5, p.n_q)
+            lam = x[p.n_q + p.n_u:p.n_q + p.n_u + 3 * len(p.candidates)].reshape(-1, 3)
+            lam[:, 0] = rng.uniform(-0.5, 2.0, len(lam))
+            lam[:, 1:] = rng.normal(0.0, 0.5, (len(lam), 2))
+        p.probing = trial == 7
+        out = []
+        for flag in (False, True):
+            p.fast = flag
+            r, a = np.zeros(p.size), np.zeros((p.size, p.size))
+            p._evaluate(x, 0.7, r, a)
+            out.append((r, a))
+        p.fast, p.probing = True, False
+        (r0, a0), (r1, a1) = out
+        assert np.allclose(r1, r0, rtol=0, atol=1e-12 * np.abs(r0).max())
+        assert np.allclose(a1, a0, rtol=0, atol=1e-12 * np.abs(a0).max())
+        geo = p._geometry([p.kinematics(f, q) for f, q in enumerate(p.split(x)[0])], p.solids)
+        for cand in p.candidates:
+            sa, ga = geo[id(cand.a)]
+            sb, gb = geo[id(cand.b)]
+            rolled += C._roll(sa, ga, sb, gb, geo.contact(cand))[1] is not None
+    assert rolled > 0 or scene == "paper_pinch_cube"
+
+
+def test_compiled_joint_pieces_equal_the_interpreted_bodies():
+    """joint_pieces (every joint piece's box of a finger in one call) against
+    contact._body_geometry of each piece, at states of a closing and at random strains: the
+    same compiled cross-section and the same float operations on the chord, so the same
+    numbers (no tolerance: the closings' records were checked bit for bit)."""
+    from softrigid.analysis._kernels import joint_pieces
+
+    sc = load_scene("paper_power_cylinder")
+    solver, grasp = close_on(sc, tension_max=6.0, steps=6)
+    p = solver.problem
+    rng = np.random.default_rng(12)
+    checked = 0
+    for f, chain in enumerate(p.chains):
+        pieces, elements, half_lengths, _ = p._joint_pieces[f]
+        assert len(pieces) >= 2
+        for q in (solver.q[f], chain.rest_q, solver.q[f] + rng.normal(0.0, 0.5, chain.dof)):
+            state = C.forward(chain, np.array(q))
+            poses, chords = np.empty((len(pieces), 4, 4)), np.empty(len(pieces))
+            joint_pieces(state.element_bases, state.element_tips, state.twists, elements, half_lengths, poses, chords)
+            for body, pose, chord in zip(pieces, poses, chords):
+                box, ref = C._body_geometry(body, chain, state, p.solids)
+                assert np.array_equal(pose, ref)
+                assert box.size == (max(float(chord), 1e-6),) + body.section
+                checked += 1
+        # the boxes the geometry holds: their sizes and half sizes as Box's own
+        geo = p._geometry([p.kinematics(g, q) for g, q in enumerate(solver.q)], p.solids)
+        for body in pieces:
+            box = geo[id(body)][0]
+            assert np.array_equal(box.half, Box(box.size).half) and not box.half.flags.writeable
+    assert checked >= 12
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)
+def test_compiled_roll_geometry_equals_the_interpreted_one(shape):
+    """roll_geometry (a phalanx face's rolling on b: b's radius along the face's tangent,
+    the tangent, the face's edge) against contact._roll, on contacts of a phalanx box and
+    each primitive at random poses (off and on b's ends, faces, edges and caps; a's point on
+    and off its face's edges): the same radius (to 1e-12 relative: the same float steps, but
+    for a box's point in its frame: that is only compared with a threshold), the same cases,
+    the tangent to round-off (1e-15)."""
+    from softrigid.analysis._kernels import roll_geometry
+
+    rng = np.random.default_rng(13)
+    box = Box((0.03, 0.014, 0.015))
+    kind, dims = primitive(shape)
+    seen = set()
+    for _ in range(200):
+        ga = _pose(rng)
+        gb = ga.copy()
+        if rng.random() < 0.5:
+            gb[:3, :3] = ga[:3, :3] @ Rotation.from_rotvec([0.0, 0.0, rng.uniform(-1, 1)]).as_matrix()
+        gb[:3, 3] = ga[:3, :3] @ np.array([rng.uniform(-0.03, 0.03), 0.007 + 0.03, rng.uniform(-0.07, 0.07)]) \
+            + ga[:3, 3]
+        side = int(rng.integers(-1, 2))
+        prox = C._contact(box, ga, shape, gb, side, distance(box, ga, shape, gb))
+        if rng.random() < 0.2:  # a point on an edge of a's face
+            local = ga[:3, :3].T @ (prox.point_a - ga[:3, 3])
+            local[0] = np.sign(local[0]) * 0.015
+            prox = C.Proximity(prox.gap, ga[:3, :3] @ local + ga[:3, 3], prox.point_b, prox.normal)
+        rho, t, edge = C._roll(box, ga, shape, gb, prox)
+        out = np.empty(3)
+        rho_k, state = roll_geometry(kind, dims, np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]),
+                                     prox.point_b, np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]),
+                                     box.half, prox.point_a, np.ascontiguousarray(prox.normal), out)
+        expected = 0 if rho is None else 1 if t is None else 3 if edge else 2
+        assert state == expected
+        if state:
+            assert abs(rho_k - rho) <= 1e-12 * abs(rho)
+        if state >= 2:
+            assert np.allclose(out, t, rtol=0, atol=1e-15)
+        seen.add(state)
+    # a sphere and a capsule are curved everywhere; a cylinder's flat ends and a box's faces are flat
+    assert {2, 3} <= seen and (0 in seen) == isinstance(shape, (Box, Cylinder))

@@ -13,6 +13,9 @@ Python call per gap. ``tests/test_contact.py`` checks that both give the same po
 :func:`box_contact` is one contact of a box (a phalanx, a joint piece) and a primitive:
 that polish, the point gap and :func:`face_normal` in one call (``contact._contact``).
 :func:`point_jacobian` is a point's velocity Jacobian from a spatial one.
+:func:`sphere_bounds` and :func:`separations` are the culling of contact detection
+(``ContactProblem.detect``) over all its pairs in one call each, :func:`joint_pieces` the
+boxes of a finger's joint pieces at a state in one call.
 ``tests/test_contact_kernels.py`` checks them against the numpy steps they replace.
 """
 
@@ -23,9 +26,9 @@ import math
 import numpy as np
 from numba import njit
 
-from ..geometry._points import point_gap
+from ..geometry._points import BOX, CAPSULE, CYLINDER, SPHERE, point_gap, separation
 from ..mechanics import driver
-from ..mechanics.compiled import _point_velocity
+from ..mechanics.compiled import _point_velocity, _section_into
 
 gauss_solve = njit(cache=True)(driver.gauss_solve)
 
@@ -289,3 +292,192 @@ def _moment_rows(sign, t, force_b, w, wstart, ds, a):
         for j in range(ds.shape[0]):
             if ds[j] != 0.0:
                 a[wstart + i, j] += arm * ds[j]
+
+
+@njit(cache=True)
+def sphere_bounds(pairs, ends, centres, radii, kinds, dims, rots, origins, limit, keep):
+    """Culling of body pairs by their bounding spheres against primitive solids: for each
+    pair ``pairs[k]`` (an index into ``ends`` (P, 2), the two bodies' indices), ``keep[k]``
+    is False where the distance of one body's sphere centre (``centres`` (B, 3), m) to the
+    other body, a primitive solid (``kinds`` (B,) its kind, -1 for any other body; ``dims``
+    (B, 3), ``rots`` (B, 3, 3), ``origins`` (B, 3): see :mod:`softrigid.geometry._points`),
+    less that sphere's radius (``radii`` (B,), m), exceeds ``limit`` (m): a lower bound of
+    the pair's gap (the distance to a convex set is 1-Lipschitz). The b side is tested
+    first, as ``ContactProblem._bound`` was called."""
+    work_b = np.empty(3)
+    work_n = np.empty(3)
+    for k in range(pairs.shape[0]):
+        i, j = ends[pairs[k], 0], ends[pairs[k], 1]
+        keep[k] = True
+        if kinds[j] >= 0 and point_gap(kinds[j], dims[j], rots[j], origins[j], centres[i], 0.0, work_b,
+                                       work_n) - radii[i] > limit:
+            keep[k] = False
+        elif kinds[i] >= 0 and point_gap(kinds[i], dims[i], rots[i], origins[i], centres[j], 0.0, work_b,
+                                         work_n) - radii[j] > limit:
+            keep[k] = False
+
+
+@njit(cache=True)
+def separations(pairs, ends, kinds, dims, rots, origins, out):
+    """:func:`softrigid.geometry._points.separation` (a lower bound of the gap, m) of the
+    body pairs ``ends[pairs[k]]`` (``ends`` (P, 2) body indices) into ``out[k]``; -inf
+    where a body is not a primitive (``kinds`` -1). The bodies at their poses: ``kinds``
+    (B,), ``dims`` (B, 3), ``rots`` (B, 3, 3), ``origins`` (B, 3) (world, m)."""
+    for k in range(pairs.shape[0]):
+        i, j = ends[pairs[k], 0], ends[pairs[k], 1]
+        if kinds[i] < 0 or kinds[j] < 0:
+            out[k] = -np.inf
+        else:
+            out[k] = separation(kinds[i], dims[i], rots[i], origins[i], kinds[j], dims[j], rots[j], origins[j])
+
+
+@njit(cache=True)
+def face_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, face_point, face_axis, side, iterations, out_a, out_b,
+                 out_n):
+    """One end (``side`` -1 / +1 along a's z) of a line contact of box a on primitive b,
+    from its point ``face_point`` (3,) on a face of a, carried by a (a's frame, m) and that
+    face's outward normal ``face_axis`` (3,) (a unit axis of a's frame): the point moved to
+    that end of a's width, then :func:`box_contact` (``iterations`` Newton steps). Writes
+    ``out_a``, ``out_b``, ``out_n`` (3,) as :func:`box_contact` (world, m) and returns its
+    gap (m) and whether a's point is still inside that face along its length (not rolled
+    onto an edge: the face's axis in the plane other than ``face_axis``'s, within
+    ``1e-9`` of its half size). ``ContactProblem``'s contact of a candidate with a face
+    point (``_LazyGeometry._measure``)."""
+    start = np.empty(3)
+    normal = np.empty(3)
+    point = np.empty(3)
+    for i in range(3):
+        start[i] = rot_a[i, 0] * face_point[0] + rot_a[i, 1] * face_point[1] + rot_a[i, 2] * face_point[2] + org_a[i]
+        normal[i] = rot_a[i, 0] * face_axis[0] + rot_a[i, 1] * face_axis[1] + rot_a[i, 2] * face_axis[2]
+    along = (rot_a[0, 2] * (start[0] - org_a[0]) + rot_a[1, 2] * (start[1] - org_a[1])
+             + rot_a[2, 2] * (start[2] - org_a[2]))
+    end = side * half[2]
+    for i in range(3):
+        point[i] = start[i] - along * rot_a[i, 2] + end * rot_a[i, 2]
+    gap = box_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, point, normal, iterations, out_a, out_b, out_n)
+    axis = 0 if abs(face_axis[0]) != 1.0 else 1
+    d = (rot_a[0, axis] * (out_a[0] - org_a[0]) + rot_a[1, axis] * (out_a[1] - org_a[1])
+         + rot_a[2, axis] * (out_a[2] - org_a[2]))
+    return gap, abs(d) < half[axis] * (1 - 1e-9)
+
+
+@njit(cache=True)
+def finger_contact(row, start, spatial, tip, local_a, start_a, start_b, mb, point_a, gap, normal, tangents, mult,
+                   lam, rolling, rho_b, t, rho, compliance, friction, load_point, load_force, r, a):
+    """One contact's terms in the residual ``r`` (N,) and Jacobian ``a`` (N, N) of a
+    contact problem (:meth:`softrigid.analysis.contact.ContactProblem._evaluate`) where
+    body a is a finger's (columns of ``x`` from ``start``: its element's spatial Jacobian
+    ``spatial`` (6, k), tip pose ``tip`` (4, 4)) and b a fixed solid (no columns).
+
+    ``local_a`` (3,) a's tracked material point in its tip frame, ``start_a``, ``start_b``
+    (3,) both at the start of the step, ``mb`` (3,) b's (fixed); ``point_a`` (3,) a's
+    witness point, ``gap`` (m) and ``normal`` (3,) of the contact, ``tangents`` (2, 3);
+    ``mult`` (3,) its multipliers (N; the force ``force_b = [n t1 t2] mult`` on b) and
+    ``lam`` (3,) those its complementarity rows read (:func:`contact_rows`); palm frame, m.
+    ``rolling``: a's face rolls on b's curvature ``rho_b`` (m) along the face's unit tangent
+    ``t`` (3,) (:func:`rolling_rows`, b without columns); else none (b flat there, or the
+    normal along a's z). ``rho`` N/m, ``compliance`` m/N, ``friction``.
+
+    Writes the dead load on a's finger: ``load_point`` (3,) (the witness point in the tip
+    frame, m) and ``load_force`` (3,) (``-force_b``, N). The steps of ``_evaluate`` for such
+    a pair (a's rows of the contact force, ``_rolling``, :func:`contact_rows`), in their order."""
+    k = spatial.shape[1]
+    ja = np.empty((3, k))
+    mja = np.empty((3, k))
+    none = np.empty((3, 0))
+    point_jacobian(spatial, point_a, ja)
+    ma = np.empty(3)
+    for i in range(3):
+        ma[i] = tip[i, 0] * local_a[0] + tip[i, 1] * local_a[1] + tip[i, 2] * local_a[2] + tip[i, 3]
+    point_jacobian(spatial, ma, mja)
+    force_b = np.empty(3)
+    for i in range(3):
+        force_b[i] = normal[i] * mult[0] + tangents[0, i] * mult[1] + tangents[1, i] * mult[2]
+    slip = np.empty(2)
+    for m in range(2):
+        slip[m] = (tangents[m, 0] * ((mb[0] - ma[0]) - (start_b[0] - start_a[0]))
+                   + tangents[m, 1] * ((mb[1] - ma[1]) - (start_b[1] - start_a[1]))
+                   + tangents[m, 2] * ((mb[2] - ma[2]) - (start_b[2] - start_a[2])))
+    d0, d1, d2 = point_a[0] - tip[0, 3], point_a[1] - tip[1, 3], point_a[2] - tip[2, 3]
+    for i in range(3):
+        load_point[i] = tip[0, i] * d0 + tip[1, i] * d1 + tip[2, i] * d2
+        load_force[i] = -force_b[i]
+    for j in range(k):  # a's rows: -ja^T [n t1 t2]
+        a[start + j, row] -= _along(normal, ja, j)
+        a[start + j, row + 1] -= _along(tangents[0], ja, j)
+        a[start + j, row + 2] -= _along(tangents[1], ja, j)
+    if rolling:
+        rolling_rows(rho_b, t, normal, force_b, ja, start, none, 0, spatial[:3], start, none, 0, a)
+    contact_rows(row, gap, lam, slip, normal, tangents, rho, compliance, friction, ja, start, none, 0, mja, start,
+                 none, 0, r, a)
+
+
+@njit(cache=True)
+def joint_pieces(element_bases, element_tips, twists, elements, half_lengths, poses, chords):
+    """The boxes of a finger's joint pieces at a state (``contact._body_geometry``): for the
+    rod element ``elements[i]`` (of bases and tips ``element_bases``, ``element_tips`` (E, 4,
+    4) and strains ``twists`` (E, 6)), ``poses[i]`` (4, 4) is its cross-section at the
+    abscissa ``half_lengths[i]`` (m, half its length) moved to the middle of its chord, and
+    ``chords[i]`` that chord's length (m), from its base to its tip (palm frame)."""
+    sv = np.empty(24)
+    for i in range(elements.shape[0]):
+        e = elements[i]
+        _section_into(element_bases[e], twists[e], half_lengths[i], poses[i], sv)
+        d0 = element_tips[e, 0, 3] - element_bases[e, 0, 3]
+        d1 = element_tips[e, 1, 3] - element_bases[e, 1, 3]
+        d2 = element_tips[e, 2, 3] - element_bases[e, 2, 3]
+        chords[i] = math.sqrt(d0 ** 2 + d1 ** 2 + d2 ** 2)
+        for k in range(3):
+            poses[i, k, 3] = 0.5 * (element_bases[e, k, 3] + element_tips[e, k, 3])
+
+
+@njit(cache=True)
+def roll_geometry(kind, dims, rot_b, org_b, point_b, rot_a, org_a, half_a, point_a, normal, t):
+    """The rolling geometry of a contact on a face of box a (half sizes ``half_a`` (3,), pose
+    ``rot_a`` (3, 3), ``org_a`` (3,)) at its point ``point_a`` (3,) against primitive b
+    (``kind``, ``dims``, ``rot_b``, ``org_b``; -1 for another shape) at ``point_b`` (3,), of
+    unit ``normal`` (3,) from a: ``contact._roll`` compiled. Returns ``(rho, state)``: b's
+    radius of curvature ``rho`` (m) along the face's unit tangent ``t = z_a x n`` (written to
+    ``t`` (3,)) and ``state`` 0 (b flat there: no radius), 1 (``n`` along a's z: no tangent),
+    2 (rolling) or 3 (a's point on an edge of its face across ``t``). Palm frame, m."""
+    z0, z1, z2 = rot_a[0, 2], rot_a[1, 2], rot_a[2, 2]
+    n0, n1, n2 = normal[0], normal[1], normal[2]
+    t0, t1, t2 = z1 * n2 - z2 * n1, z2 * n0 - z0 * n2, z0 * n1 - z1 * n0
+    size = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    # b's radius along t (contact._radius_along); -1: none (flat, or not known)
+    rho = -1.0
+    if size >= 1e-12:
+        if kind == SPHERE:
+            rho = dims[0]
+        elif kind == CYLINDER or kind == CAPSULE:
+            u0, u1, u2 = t0 / size, t1 / size, t2 / size
+            a0, a1, a2 = rot_b[0, 2], rot_b[1, 2], rot_b[2, 2]
+            height = a0 * (point_b[0] - org_b[0]) + a1 * (point_b[1] - org_b[1]) + a2 * (point_b[2] - org_b[2])
+            if kind == CYLINDER and abs(height) >= dims[1] * (1 - 1e-9):
+                rho = -1.0  # on a flat end
+            elif kind == CAPSULE and abs(height) > dims[1]:
+                rho = dims[0]  # on a spherical cap
+            else:
+                along = u0 * a0 + u1 * a1 + u2 * a2
+                across = 1.0 - along ** 2
+                rho = dims[0] / across if across > 1e-9 else -1.0
+        elif kind == BOX:  # on an edge or a corner: a sharp one (radius 0); on a face: flat
+            on = 0
+            for i in range(3):
+                local = abs(rot_b[0, i] * (point_b[0] - org_b[0]) + rot_b[1, i] * (point_b[1] - org_b[1])
+                            + rot_b[2, i] * (point_b[2] - org_b[2]))
+                on += local >= dims[i] * (1 - 1e-6)
+            rho = 0.0 if on >= 2 else -1.0
+    if rho < 0.0:
+        return 0.0, 0
+    if size < 1e-9:
+        return rho, 1
+    t[0], t[1], t[2] = t0 / size, t1 / size, t2 / size
+    d0, d1, d2 = point_a[0] - org_a[0], point_a[1] - org_a[1], point_a[2] - org_a[2]
+    best, top = 0, -1.0  # a's axis most along t (the first of equal ones)
+    for k in range(3):
+        along = abs(rot_a[0, k] * t[0] + rot_a[1, k] * t[1] + rot_a[2, k] * t[2])
+        if along > top:
+            best, top = k, along
+    local = rot_a[0, best] * d0 + rot_a[1, best] * d1 + rot_a[2, best] * d2
+    return rho, 3 if abs(local) >= half_a[best] * (1 - 1e-9) else 2

@@ -45,6 +45,7 @@ plane's normal): point contacts in one plane cannot hold the two tilts, which ar
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Optional, Sequence
@@ -54,14 +55,15 @@ from numpy.typing import NDArray
 
 from ..errors import DesignError
 from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Proximity, Shape, Sphere, bounding_radius, distance
-from ..geometry._points import point_gap, primitive, separation
+from ..geometry._points import BOX, point_gap, primitive, separation
 from ..mechanics import compiled, driver
 from ..mechanics.chain import Chain, Frame
 from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
-from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_normal, gauss_solve, point_jacobian, rolling_rows,
+from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_contact, face_normal, finger_contact, gauss_solve,
+                       joint_pieces, point_jacobian, roll_geometry, rolling_rows, separations, sphere_bounds,
                        turning_normal_rows)
 from .gripper import CompiledGripper
 
@@ -71,6 +73,8 @@ Array = NDArray[np.float64]
 MAX_TURN = 0.5  # rad: the largest rotation of a free solid within one step
 _PROBED = np.array([_friction.PROBE, 0.0, 0.0])  # the multipliers of a closed, sticking contact (ContactProblem.probing)
 _PROBED.setflags(write=False)
+_NO_COLUMNS, _NO_JACOBIAN = slice(0, 0), np.zeros((3, 0))  # a fixed solid's point or angular velocity Jacobian
+_NO_TANGENT = np.zeros(3)
 
 # ============================================================================ inputs
 @dataclass(frozen=True, eq=False)
@@ -132,6 +136,7 @@ class _Body:
     kind: str = ""  # "link", "joint", "solid"
     size: Optional[Array] = None  # link box size
     first: bool = False  # the finger's first joint: touches the palm at its root by design
+    section: tuple = ()  # a joint piece's (thickness, width) (m, _joint_section)
 
     @cached_property
     def box(self) -> Box:
@@ -145,7 +150,8 @@ def _finger_bodies(chains: Sequence[Chain]) -> list[_Body]:
         for m, module in enumerate(chain.finger.modules):
             for e in chain.joint_elements(m):
                 if not chain.is_revolute[e]:
-                    out.append(_Body(f"joint:{m}", f, m, int(e), kind="joint", first=(m == 0)))
+                    out.append(_Body(f"joint:{m}", f, m, int(e), kind="joint", first=(m == 0),
+                                     section=_joint_section(chain, int(e))))
             if module.link is not None:
                 link = module.link
                 out.append(_Body(f"link:{m}", f, m, chain.link_frames[m].element, kind="link",
@@ -175,7 +181,7 @@ def _body_geometry(body: _Body, chain: Optional[Chain], state: Optional[Kinemati
         centre[:3, 3] = pose[:3, 0] * (0.5 * body.size[0]) + pose[:3, 3]
         return body.box, centre
     e = body.element
-    thickness, width = _joint_section(chain, e)
+    thickness, width = body.section
     # the piece's section swept along its chord: a box between its end sections (the
     # element's base and tip), on the mid-section frame (the arc's sag, l^2 kappa / 8, is
     # within the section's rounding)
@@ -183,7 +189,18 @@ def _body_geometry(body: _Body, chain: Optional[Chain], state: Optional[Kinemati
     chord = math.sqrt((end[0] - start[0]) ** 2 + (end[1] - start[1]) ** 2 + (end[2] - start[2]) ** 2)
     centre = section_pose(state, e, 0.5 * chain.lengths[e])
     centre[:3, 3] = 0.5 * (start + end)
-    return Box((max(chord, 1e-6), thickness, width)), centre
+    return _box((max(chord, 1e-6), thickness, width)), centre
+
+
+def _box(size: tuple[float, float, float], half: Optional[Array] = None) -> Box:
+    """``Box(size)`` without its checks, for sizes known valid (three positive finite
+    floats, m): a joint piece's box, made at every state; ``half``: its :attr:`Box.half`
+    (3,) if known (``0.5 * size``, read-only)."""
+    box = object.__new__(Box)
+    object.__setattr__(box, "size", size)
+    if half is not None:
+        box.__dict__["half"] = half  # the cached property's value
+    return box
 
 
 # ============================================================================ contacts
@@ -230,10 +247,17 @@ class ContactRecord:
 
 
 def _tangents(n: Array) -> Array:
-    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    t1 = _cross(n, helper)
-    t1 /= np.linalg.norm(t1)
-    return np.stack([t1, _cross(n, t1)])
+    """Two unit tangents (2, 3) across the unit normal ``n`` (3,): ``t1`` across ``n`` and
+    the palm's x (or y, for ``n`` near x), and ``n x t1``."""
+    n0, n1, n2 = n.tolist()
+    h0, h1, h2 = (1.0, 0.0, 0.0) if abs(n0) < 0.9 else (0.0, 1.0, 0.0)
+    out = np.empty((2, 3))
+    t1 = out[0]
+    t1[:] = (n1 * h2 - n2 * h1, n2 * h0 - n0 * h2, n0 * h1 - n1 * h0)  # n x helper
+    t1 /= math.sqrt(t1.dot(t1))  # np.linalg.norm's
+    a0, a1, a2 = t1.tolist()
+    out[1] = (n1 * a2 - n2 * a1, n2 * a0 - n0 * a2, n0 * a1 - n1 * a0)  # n x t1
+    return out
 
 
 class _LazyGeometry(dict):
@@ -246,6 +270,7 @@ class _LazyGeometry(dict):
         self.problem, self.states, self.solids = problem, states, solids
         self.pairs: dict = {}  # (id(a), id(b)) -> the pair's distance
         self.contacts: dict = {}  # id(candidate) -> (the candidate, its contact)
+        self.frames: dict = {}  # id(body) -> its pose's rotation (3, 3) and origin (3,), contiguous
 
     def same(self, states, solids) -> bool:
         """Whether this geometry holds at ``states`` (a finger's None: not needed) and
@@ -261,10 +286,31 @@ class _LazyGeometry(dict):
 
     def __missing__(self, key):
         body = self.bodies[key]
+        if body.kind == "joint":  # every joint piece of the finger at once
+            bodies, elements, half_lengths, sections = self.problem._joint_pieces[body.finger]
+            state = self.states[body.finger]
+            poses, chords = np.empty((len(bodies), 4, 4)), np.empty(len(bodies))
+            joint_pieces(state.element_bases, state.element_tips, state.twists, elements, half_lengths, poses, chords)
+            sizes = np.empty((len(bodies), 3))
+            sizes[:, 0], sizes[:, 1:] = np.maximum(chords, 1e-6), sections
+            halves = 0.5 * sizes  # Box.half of each
+            halves.setflags(write=False)
+            for piece, pose, size, half in zip(bodies, poses, sizes.tolist(), halves):
+                self[id(piece)] = (_box(tuple(size), half), pose)
+            return self[key]
         chain = self.problem.chains[body.finger] if body.finger >= 0 else None
         state = self.states[body.finger] if body.finger >= 0 else None
         value = self[key] = _body_geometry(body, chain, state, self.solids)
         return value
+
+    def frame(self, key) -> tuple[Array, Array]:
+        """The rotation (3, 3) and origin (3,) of a body's pose (``key``: its id), contiguous
+        copies (what the compiled kernels take), made once."""
+        known = self.frames.get(key)
+        if known is None:
+            g = self[key][1]
+            known = self.frames[key] = (np.ascontiguousarray(g[:3, :3]), np.ascontiguousarray(g[:3, 3]))
+        return known
 
     def contact(self, cand: "_Candidate"):
         """:func:`_contact` of a candidate (computed once per candidate: a step's last
@@ -296,13 +342,14 @@ class _LazyGeometry(dict):
             return _support_contact(sa, ga, sb, gb, cand.normal, hint)
         if cand.side != 0 and cand.face_a is not None and isinstance(sa, Box) and \
                 isinstance(sb, (Cylinder, Sphere, Capsule)):
-            start = _world(ga, cand.face_a[0])
-            normal = ga[:3, :3] @ cand.face_a[1]
-            out = _contact(sa, ga, sb, gb, cand.side, Proximity(float("nan"), start, start, normal), iterations=8)
+            # _contact from the face point (8 Newton steps), compiled with its moves to that end
+            kind, dims = primitive(sb)
+            point_a, point_b, normal = np.empty(3), np.empty(3), np.empty(3)
+            gap, inside = face_contact(kind, dims, *self.frame(id(cand.b)), *self.frame(id(cand.a)), sa.half,
+                                       cand.face_a[0], cand.face_a[1], float(cand.side), 8, point_a, point_b, normal)
             # still inside that face along its length (not rolled onto an edge, maybe past it): done
-            i = 0 if abs(cand.face_a[1][0]) != 1.0 else 1  # the face's axis in the plane along the length
-            if abs(float(ga[:3, i] @ (out.point_a - ga[:3, 3]))) < 0.5 * sa.size[i] * (1 - 1e-9):
-                return out
+            if inside:
+                return Proximity(float(gap), point_a, point_b, normal)
         key = (id(cand.a), id(cand.b))
         prox = self.pairs.get(key)
         if prox is None:
@@ -355,8 +402,19 @@ class ContactProblem:
         self._kinematics: dict = {}  # finger -> (q bytes, its KinematicState)
         self._normals: dict = {}  # (id(a), id(b)) -> the normal of a finger-finger box pair (detect)
         self._pairs_for = None  # (the solids' names and fixed flags, then what _pair_list returns)
+        self._sphere_rows = None  # (_pair_list's bodies, their radii, their rows per finger and solid): _spheres
         self._bodies = {id(b): b for b in self.fingers + self.solid_bodies}
+        # per finger, its joint pieces, their elements and half lengths (m): _kernels.joint_pieces
+        self._joint_pieces = []
+        for f, chain in enumerate(self.chains):
+            pieces = [b for b in self.fingers if b.finger == f and b.kind == "joint"]
+            self._joint_pieces.append((pieces, np.array([b.element for b in pieces], dtype=np.int64),
+                                       np.array([0.5 * chain.lengths[b.element] for b in pieces], dtype=float),
+                                       np.array([b.section for b in pieces], dtype=float).reshape(-1, 2)))
         self._last_geometry: Optional[_LazyGeometry] = None
+        # the contacts of a finger's body on a fixed solid in one compiled call each
+        # (_kernels.finger_contact); False: the interpreted steps (what the tests compare it with)
+        self.fast = True
 
     # ------------------------------------------------------------------ unknowns
     @property
@@ -449,6 +507,25 @@ class ContactProblem:
             radius = self._radii[key] = extent
         return states[body.finger].element_tips[body.element][:3, 3], radius
 
+    def _spheres(self, bodies: Sequence[_Body], states, solids) -> tuple[Array, Array]:
+        """:meth:`_sphere` of each of ``bodies`` (B): centres (B, 3) (palm frame, m) and radii
+        (B,) (m; the radii and the bodies' rows per finger kept while ``bodies`` is the same list)."""
+        known = self._sphere_rows
+        if known is None or known[0] is not bodies:
+            radii = np.array([self._sphere(body, states, solids)[1] for body in bodies])
+            rows = [(f, np.array([i for i, b in enumerate(bodies) if b.kind != "solid" and b.finger == f], dtype=int))
+                    for f in range(len(self.chains))]
+            rows = [(f, r, np.array([bodies[i].element for i in r], dtype=int)) for f, r in rows if len(r)]
+            solid_rows = [(i, b.solid) for i, b in enumerate(bodies) if b.kind == "solid"]
+            known = self._sphere_rows = (bodies, radii, rows, solid_rows)
+        _, radii, rows, solid_rows = known
+        centres = np.empty((len(bodies), 3))
+        for f, r, elements in rows:
+            centres[r] = states[f].element_tips[elements, :3, 3]
+        for i, k in solid_rows:
+            centres[i] = solids[k].pose[:3, 3]
+        return centres, radii
+
     def _pair_list(self) -> tuple[list, list, Array]:
         """The body pairs of :meth:`_pairs`, the bodies in them and each pair's two bodies'
         indices in that list ((P, 2) int), kept while the solids' names and fixed flags stay
@@ -463,25 +540,21 @@ class ContactProblem:
         return self._pairs_for[1:]
 
     @staticmethod
-    def _primitives(solids) -> list:
-        """Per solid, ``(kind, dims, rotation, origin)`` of a primitive at its pose (contiguous
-        arrays, for :func:`point_gap`), or None for other shapes."""
-        out = []
-        for solid in solids:
-            kind, dims = primitive(solid.shape)
-            out.append(None if kind < 0 else (kind, dims, np.ascontiguousarray(solid.pose[:3, :3]),
-                                              np.ascontiguousarray(solid.pose[:3, 3])))
-        return out
-
-    @staticmethod
-    def _bound(body: _Body, primitives, point: Array, work: Array) -> float:
-        """Signed distance (m) of ``point`` (3,) to a solid that is a primitive (``primitives``:
-        :meth:`_primitives`; ``work`` (2, 3) scratch); -inf otherwise."""
-        if body.kind != "solid" or primitives[body.solid] is None:
-            return -np.inf
-        kind, dims, rot, origin = primitives[body.solid]
-        return float(point_gap(kind, dims, rot, origin, np.ascontiguousarray(point, dtype=float), 0.0, work[0],
-                               work[1]))
+    def _solid_primitives(bodies: Sequence[_Body], solids) -> tuple[Array, Array, Array, Array]:
+        """Per body of ``bodies`` (B), the primitive of a solid at its pose: ``kinds`` (B,)
+        (-1 for a finger's body and a solid that is not a primitive), ``dims`` (B, 3),
+        ``rots`` (B, 3, 3), ``origins`` (B, 3) (palm frame, m; zeros where no primitive), the
+        arrays of :func:`._kernels.sphere_bounds`."""
+        n = len(bodies)
+        kinds, dims = np.full(n, -1, dtype=np.int64), np.zeros((n, 3))
+        rots, origins = np.zeros((n, 3, 3)), np.zeros((n, 3))
+        for i, body in enumerate(bodies):
+            if body.kind == "solid":
+                solid = solids[body.solid]
+                kind, size = primitive(solid.shape)
+                if kind >= 0:
+                    kinds[i], dims[i], rots[i], origins[i] = kind, size, solid.pose[:3, :3], solid.pose[:3, 3]
+        return kinds, dims, rots, origins
 
     def _attachment(self, body: _Body, states, solids) -> Array:
         if body.kind == "solid":
@@ -501,24 +574,29 @@ class ContactProblem:
             return found
         normals, self._normals = self._normals, {}  # the finger-finger pairs' normals, kept while found
         # a cheap sphere test on the attachment frames first (no body geometry), for all pairs at once
-        spheres = [self._sphere(body, states, solids) for body in bodies]
-        primitives, work = self._primitives(solids), np.empty((2, 3))
-        centres = np.array([c for c, _ in spheres])  # (B, 3)
-        radii = np.array([r for _, r in spheres])
+        centres, radii = self._spheres(bodies, states, solids)
         reach = radii[ends[:, 0]] + radii[ends[:, 1]]
         apart = np.sqrt(np.sum((centres[ends[:, 0]] - centres[ends[:, 1]]) ** 2, axis=1))
-        for k in np.flatnonzero(~(apart > reach + margin + 1e-9)):
+        near = np.flatnonzero(~(apart > reach + margin + 1e-9))
+        # then the distance of the other sphere's centre to a primitive solid, less its radius
+        # (a lower bound of the gap: the distance to a convex set is 1-Lipschitz), compiled over the pairs
+        kinds, dims, rots, origins = self._solid_primitives(bodies, solids)
+        keep = np.empty(len(near), dtype=np.bool_)
+        sphere_bounds(near, ends, centres, radii, kinds, dims, rots, origins, margin + 1e-9, keep)
+        near = near[keep]
+        # then a separating axis (apart by more than the margin), on the bodies' geometry
+        for i in np.unique(ends[near]):
+            shape, pose = geo[id(bodies[i])]
+            kind, size = (BOX, shape.half) if type(shape) is Box else primitive(shape)  # a box's: its half sizes
+            kinds[i] = kind
+            if kind >= 0:
+                dims[i], rots[i], origins[i] = size, pose[:3, :3], pose[:3, 3]
+        bound = np.empty(len(near))
+        separations(near, ends, kinds, dims, rots, origins, bound)
+        for k in near[~(bound > margin + 1e-9)]:
             a, b = pairs[k]
-            (ca, ra), (cb, rb) = spheres[ends[k, 0]], spheres[ends[k, 1]]
-            # then the distance of the other sphere's centre to a primitive solid, less its radius
-            # (a lower bound of the gap: the distance to a convex set is 1-Lipschitz)
-            if self._bound(b, primitives, ca, work) - ra > margin + 1e-9 or \
-                    self._bound(a, primitives, cb, work) - rb > margin + 1e-9:
-                continue
             sa, ga = geo[id(a)]
             sb, gb = geo[id(b)]
-            if _separation(sa, ga, sb, gb) > margin + 1e-9:  # a separating axis: apart by more than the margin
-                continue
             prox = distance(sa, ga, sb, gb)
             if prox.gap > margin:
                 continue
@@ -598,10 +676,12 @@ class ContactProblem:
         ga, gb = self._attachment(a, states, solids), self._attachment(b, states, solids)
         face = None
         if isinstance(shape_a, Box):  # a face contact: its point and face normal in the box's frame
-            n_local = pose_a[:3, :3].T @ prox.normal
-            i = int(np.argmax(np.abs(n_local)))
+            n_local = (pose_a[:3, :3].T @ prox.normal).tolist()
+            i = max(range(3), key=lambda k: abs(n_local[k]))  # the first of the largest
             if abs(n_local[i]) > 1.0 - 1e-12:  # _contact's exact face normal, up to the rotation's round-off
-                face = (_local(pose_a, prox.point_a), np.where(np.arange(3) == i, np.sign(n_local[i]), 0.0))
+                axis = np.zeros(3)
+                axis[i] = 1.0 if n_local[i] > 0.0 else -1.0
+                face = (_local(pose_a, prox.point_a), axis)
         return _Candidate(a, b, side, _tangents(prox.normal), prox.point_a.copy(), prox.point_b.copy(),
                           _local(ga, prox.point_a), _local(gb, prox.point_b), prox.normal.copy(),
                           float(prox.gap if gap is None else gap), face)
@@ -611,7 +691,7 @@ class ContactProblem:
         """Columns of ``x`` and the (3, k) Jacobian of the palm-frame velocity of a point of ``body``."""
         if body.kind == "solid":
             if body.solid not in self.free:
-                return slice(0, 0), np.zeros((3, 0))
+                return _NO_COLUMNS, _NO_JACOBIAN
             k = self.free.index(body.solid)
             j = np.zeros((3, 4))
             j[:, :3] = np.eye(3)
@@ -665,9 +745,29 @@ class ContactProblem:
             sb, gb = geo[id(cand.b)]
             prox = geo.contact(cand)
             n = prox.normal
-            edge_on_flat = self._edge_on_flat(cand, sa, ga, sb, gb, prox)
             if n @ cand.normal < 0.5:  # the bodies passed through each other in a trial step
                 raise FloatingPointError("a contact normal turned by more than 60 degrees in one step")
+            if self.fast and cand.a.kind != "solid" and cand.b.kind == "solid" and cand.b.solid not in self.free \
+                    and isinstance(sa, Box):
+                # a finger's body on a fixed solid: the steps below in one compiled call (but
+                # a's edge rolling over b: there the interpreted ones)
+                kind, dims = primitive(sb)
+                t = np.empty(3)
+                rho_b, rolls = roll_geometry(kind, dims, *geo.frame(id(cand.b)), prox.point_b, *geo.frame(id(cand.a)),
+                                             sa.half, prox.point_a, n, t)  # _roll
+                if rolls != 3:
+                    f, e = cand.a.finger, cand.a.element
+                    state = states[f]
+                    load_point, load_force = np.empty(3), np.empty(3)
+                    finger_contact(row, int(self.q_start[f]), state.element_jacobian(e), state.element_tips[e],
+                                   cand.local_a, cand.start_a, cand.start_b,
+                                   _world(solids[cand.b.solid].pose, cand.local_b), prox.point_a, float(prox.gap), n,
+                                   cand.tangents, mult[c], _PROBED if self.probing else mult[c], rolls == 2,
+                                   float(rho_b) if rolls == 2 else 0.0, t if rolls == 2 else _NO_TANGENT, o.rho,
+                                   o.compliance, o.friction, load_point, load_force, r, a)
+                    loads[f].append((e, load_point, load_force))
+                    continue
+            edge_on_flat = self._edge_on_flat(cand, sa, ga, sb, gb, prox)
             basis = np.empty((3, 3))  # columns n, t1, t2
             basis[:, 0], basis[:, 1:] = n, cand.tangents.T
             force_b = basis @ mult[c]
@@ -757,7 +857,7 @@ class ContactProblem:
         """Columns of ``x`` and the (3, k) Jacobian of the body's angular velocity."""
         if body.kind == "solid":
             if body.solid not in self.free:
-                return slice(0, 0), np.zeros((3, 0))
+                return _NO_COLUMNS, _NO_JACOBIAN
             k = self.free.index(body.solid)
             j = np.zeros((3, 4))
             j[:, 3] = self.axis
@@ -775,23 +875,16 @@ class ContactProblem:
             return
         if _finger_boxes(cand.a, sa, cand.b, sb) and np.abs(ga[:3, :3].T @ prox.normal).max() < 1.0 - 1e-12:
             return  # two finger boxes along a normal kept over the step (_support_contact): not a's face's
-        rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal)
+        rho, t, edge = _roll(sa, ga, sb, gb, prox)
         if rho is None:
             if self._edge_on_flat(cand, sa, ga, sb, gb, prox):
                 # an edge of a on a flat face of b: the normal is b's face normal, turning with b
                 self._turning_normal(cand, cand.b, prox.normal, force_b, states, jac_a, jac_b, a)
             return
         n = prox.normal
-        t = _cross(ga[:3, 2], n)
-        size = _norm(t)
-        if size < 1e-9:
+        if t is None:
             return
-        t /= size
-        local = ga[:3, :3].T @ (prox.point_a - ga[:3, 3])
-        half = sa.half
-        along = ga[:3, :3].T @ t
-        i = int(np.argmax(np.abs(along)))
-        if abs(local[i]) >= half[i] * (1 - 1e-9):
+        if edge:
             # at an edge of a's face: the edge is the contact and stays a's material point;
             # it rolls over b, whose normal there turns: dn = -(t t^T)(v_a - v_b) / rho
             if rho > 0.0:
@@ -852,24 +945,56 @@ class ContactProblem:
 _POINT = Sphere(POINT_RADIUS)
 
 
-def _radius_along(shape, pose, point, z_a, normal) -> Optional[float]:
+def _roll(sa: Box, ga: Array, sb, gb: Array, prox) -> tuple[Optional[float], Optional[Array], bool]:
+    """The rolling geometry of a contact on a face of box a (pose ``ga``) against ``sb``
+    at ``gb`` (:meth:`ContactProblem._rolling`): b's radius of curvature ``rho`` (m) along
+    the face's unit tangent ``t = z x n`` (3,) (``rho`` None where b is flat there; ``t``
+    None where ``n`` is along a's z) and whether a's point is on an edge of the face across
+    ``t`` (within 1e-9 of a's half size along a's axis most along ``t``)."""
+    rot = ga[:3, :3].tolist()
+    z0, z1, z2 = rot[0][2], rot[1][2], rot[2][2]
+    n0, n1, n2 = prox.normal.tolist()
+    t0, t1, t2 = z1 * n2 - z2 * n1, z2 * n0 - z0 * n2, z0 * n1 - z1 * n0
+    size = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal, (t0, t1, t2, size))
+    if rho is None or size < 1e-9:
+        return rho, None, False
+    t0, t1, t2 = t0 / size, t1 / size, t2 / size
+    d0, d1, d2 = (prox.point_a - ga[:3, 3]).tolist()
+    i, top = 0, -1.0  # a's axis most along t (the first of equal ones)
+    for k in range(3):
+        along = abs(rot[0][k] * t0 + rot[1][k] * t1 + rot[2][k] * t2)
+        if along > top:
+            i, top = k, along
+    local_i = rot[0][i] * d0 + rot[1][i] * d1 + rot[2][i] * d2
+    return rho, np.array([t0, t1, t2]), bool(abs(local_i) >= sa.half[i] * (1 - 1e-9))
+
+
+def _radius_along(shape, pose, point, z_a, normal, tangent=None) -> Optional[float]:
     """Radius of curvature (m) of ``shape``'s surface at ``point`` along the tangent
-    ``z_a x normal``; None where it is flat (a face) or not known."""
-    t = _cross(z_a, normal)
-    size = _norm(t)
+    ``z_a x normal``; None where it is flat (a face) or not known. ``tangent``: that
+    cross product and its length, ``(t0, t1, t2, size)``, if known."""
+    if tangent is None:
+        z0, z1, z2 = z_a.tolist()
+        n0, n1, n2 = normal.tolist()
+        t0, t1, t2 = z1 * n2 - z2 * n1, z2 * n0 - z0 * n2, z0 * n1 - z1 * n0
+        size = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    else:
+        t0, t1, t2, size = tangent
     if size < 1e-12:
         return None
-    t /= size
     if isinstance(shape, Sphere):
         return float(shape.radius)
     if isinstance(shape, (Cylinder, Capsule)):
-        axis = pose[:3, 2]
-        height = float(axis @ (point - pose[:3, 3]))
+        t0, t1, t2 = t0 / size, t1 / size, t2 / size
+        a0, a1, a2 = pose[:3, 2].tolist()
+        d0, d1, d2 = (point - pose[:3, 3]).tolist()
+        height = a0 * d0 + a1 * d1 + a2 * d2
         if isinstance(shape, Cylinder) and abs(height) >= 0.5 * shape.length * (1 - 1e-9):
             return None  # on a flat end
         if isinstance(shape, Capsule) and abs(height) > 0.5 * shape.length:
             return float(shape.radius)  # on a spherical cap
-        across = 1.0 - float(t @ axis) ** 2
+        across = 1.0 - float(t0 * a0 + t1 * a1 + t2 * a2) ** 2
         return float(shape.radius) / across if across > 1e-9 else None
     if isinstance(shape, Box):  # on an edge or a corner: a sharp one (radius 0); on a face: flat
         local = np.abs(pose[:3, :3].T @ (point - pose[:3, 3]))
@@ -1102,20 +1227,31 @@ def _axis_rotation(axis: Array, angle: float) -> Array:
     return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
 
 
+_FINGER_DATA = weakref.WeakKeyDictionary()  # chain -> (kscale, its _compiled_data): the data that stays the same
+
+
 def _finger_forces(chain: Chain, q: Array, tension: float, gravity: Array, loads: list, backend: str):
     """Residual (n,) and tangent (n, n) of one finger at ``q`` (n,) (the solver's backend
     evaluator, one member) under the tendon ``tension`` (N), ``gravity`` (3,) m/s^2 and
     dead point ``loads``: (element, point (3,) m in its tip frame, force (3,) N, palm frame)."""
-    tension, gravity, kscale = np.array([tension], dtype=float), gravity[None].astype(float), np.ones((1, chain.dof))
+    tension, gravity = np.array([tension], dtype=float), gravity[None].astype(float)
     if backend == "compiled":  # the kernel's load arrays directly, without Wrenches
         count = len(loads)
-        elems = np.array([l[0] for l in loads], dtype=np.int64)
-        points = np.array([l[1] for l in loads], dtype=float).reshape(count, 3)
-        forces = np.array([l[2] for l in loads], dtype=float).reshape(1, count, 3)
+        elems, points, forces = np.empty(count, dtype=np.int64), np.empty((count, 3)), np.empty((1, count, 3))
+        for k, (element, point, force) in enumerate(loads):
+            elems[k], points[k], forces[0, k] = element, point, force
         evaluate = compiled.statics_member
-        data = _compiled_data(chain, tension, gravity, kscale, elems, points, forces, np.zeros((1, count, 3)),
-                              np.zeros(count, dtype=np.bool_))
+        known = _FINGER_DATA.get(chain)
+        if known is None:  # the chain's own arrays of the data (a frozen chain's), once per chain
+            kscale = np.ones((1, chain.dof))
+            known = _FINGER_DATA[chain] = (kscale, _compiled_data(
+                chain, tension, gravity, kscale, elems, points, forces, np.zeros((1, count, 3)),
+                np.zeros(count, dtype=np.bool_)))
+        kscale, chain_data = known
+        data = (chain_data[0], tension, gravity, kscale, elems, points, forces, np.zeros((1, count, 3)),
+                np.zeros(count, dtype=np.bool_)) + chain_data[9:]
     else:
+        kscale = np.ones((1, chain.dof))
         flat = [Wrench(Frame(e), force[None], np.zeros((1, 3)), point, False) for e, point, force in loads]
         evaluate, data = _evaluator(chain, backend, tension, gravity, flat, kscale)
     r, a = np.zeros(chain.dof), np.zeros((chain.dof, chain.dof))
@@ -1444,10 +1580,11 @@ class ContactSolver:
             else:
                 finger, body = names[cand.a.finger], cand.a.label
             other = names[cand.b.finger] if cand.b.kind != "solid" else cand.b.label
-            basis = np.stack([prox.normal, cand.tangents[0], cand.tangents[1]], axis=1)
-            contacts.append(ContactRecord(finger, body, other, tuple(float(v) for v in prox.point_a),
-                                          tuple(float(v) for v in prox.normal), float(prox.gap), lam_n, ft, state,
-                                          tuple(float(v) for v in basis @ mult[c])))
+            basis = np.empty((3, 3))  # columns n, t1, t2
+            basis[:, 0], basis[:, 1:] = prox.normal, cand.tangents.T
+            contacts.append(ContactRecord(finger, body, other, tuple(prox.point_a.tolist()),
+                                          tuple(prox.normal.tolist()), float(prox.gap), lam_n, ft, state,
+                                          tuple((basis @ mult[c]).tolist())))
             self.multipliers[_key(cand)] = mult[c].copy()
         if record:
             keys = {_key(c) for c in p.candidates}
