@@ -1411,6 +1411,7 @@ class ContactSolver:
         x = None
         load = self._load_vector()
         what = (f"travel {1e3 * p.travel:.4g} mm" if p.position else f"tension {float(np.max(p.tensions)):.4g} N")
+        overlapped: frozenset = frozenset()  # the last round's overlaps between bodies already paired
         for round_ in range(o.max_rounds):
             p.candidates = []
             solved_by = "newton"
@@ -1450,12 +1451,14 @@ class ContactSolver:
             if worst >= -1e-6:
                 after = (x, found)
                 break
-            missed = self._missed_features(found)
-            if missed:  # a wider margin finds the same features at the start: fail now
+            missed, over = self._missed_features(found)
+            if missed and over == overlapped:  # the wider margin changed nothing there: fail now
                 ok, message = False, (f"no equilibrium found at {what}: at the step's solution {missed}, at features "
-                                      "other than those its contacts hold (a second contact between the same two "
-                                      "bodies, which the candidates of a pair do not include)")
+                                      "other than those its contacts hold, again with a wider margin (a second "
+                                      "contact between the same two bodies, which the candidates of a pair do not "
+                                      "include)")
                 break
+            overlapped = over
             margin *= 2.0  # something the candidates missed closed in the step: look wider
         else:
             ok, message = False, f"new overlaps kept appearing after {o.max_rounds} rounds of contact detection"
@@ -1526,24 +1529,26 @@ class ContactSolver:
         return (tuple(q.tobytes() for q in self.q), tuple(g.tobytes() for g in p.start_poses),
                 tuple(s.fixed for s in p.solids), p.options.margin)
 
-    def _missed_features(self, found: Sequence[_Candidate]) -> str:
+    def _missed_features(self, found: Sequence[_Candidate]) -> tuple[str, frozenset]:
         """Where every overlap at a solved state (``found``: its candidates) is between two
-        bodies that the step's candidates already paired (other features of them: a wider
-        margin at the step's start finds the same), a description of the deepest one
-        (which bodies, by how much); else "" (a pair the margin missed: look wider)."""
+        bodies that the step's candidates already paired (other features of them), a
+        description of the deepest one (which bodies, by how much) and the overlapping
+        candidates' keys; else ``("", {})`` (a pair the margin missed). A wider margin may
+        still add those features (a corner within the margin of a face): the step fails only
+        where the same overlap comes back after one."""
         p = self.problem
         keys = {_key(c) for c in p.candidates}
         paired = {(id(c.a), id(c.b)) for c in p.candidates}
         over = [c for c in found if c.gap < -1e-6 and _key(c) not in keys]
         if not over or any((id(c.a), id(c.b)) not in paired for c in over):
-            return ""
+            return "", frozenset()
         c = min(over, key=lambda c: c.gap)
         names = [chain.finger.name for chain in p.chains]
 
         def who(body: _Body) -> str:
             return body.label if body.kind == "solid" else f"{body.label} of {names[body.finger]}"
 
-        return f"{who(c.a)} and {who(c.b)} overlap by {-1e3 * c.gap:.3g} mm"
+        return f"{who(c.a)} and {who(c.b)} overlap by {-1e3 * c.gap:.3g} mm", frozenset(_key(c) for c in over)
 
     def _overlap(self, found: Sequence[_Candidate]) -> float:
         """The most negative gap over the pairs ``found`` at a solved state (0 if none
