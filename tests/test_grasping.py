@@ -137,6 +137,18 @@ def test_friction_capacity_is_mu_times_the_normal_forces_for_a_pull_across_the_n
                                         np.array([0.0, -1.2, 0.0]), np.zeros(3), mu)
     exact = 2 * np.sqrt((mu * 2.0) ** 2 - 0.6 ** 2)  # each side carries 0.6 N of the weight (the moment balance)
     assert lower <= exact * (1 + 1e-9) <= upper * (1 + 2e-9) and upper / lower <= 1 / np.cos(np.pi / 64) ** 2 * (1 + 1e-9)
+    # the normal forces of a solved state balance to the solver's tolerance, not exactly: a
+    # residual of 1e-8 N along x, which no friction force (all in the y-z planes) can take,
+    # is the state's and leaves the bounds as they were (the pinch across the plane at 20 N
+    # had no bound from it: HiGHS found 0 = 1e-8 infeasible); 1e-3 N is a real imbalance
+    for residual, holds in ((1e-8, True), (1e-3, False)):
+        uneven = [_record("box", (-0.01, 0.0, 0.0), (1.0, 0.0, 0.0), 2.0 + residual), contacts[1]]
+        out = friction_capacity(uneven, "box", pose, np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0]),
+                                np.array([0.0, -1.2, 0.0]), np.zeros(3), mu)
+        if holds:
+            assert out is not None and out[0] <= exact * (1 + 1e-6) <= out[1] * (1 + 1e-6)
+        else:
+            assert out is None
 
 
 def test_power_pull_across_the_plane_is_bracketed_by_a_certified_failure():

@@ -219,6 +219,15 @@ def friction_capacity(contacts: Sequence[ContactRecord], target: str, pose: Arra
         b_eq[:3] -= sign * lam_n * normal
         b_eq[3] -= sign * lam_n * (axis @ np.cross(arm, normal))
         work = max(work, abs(float(normal @ d)))
+    # a balance row the unknowns do not enter (coefficients below 1e-6 of a unit force: a
+    # pull across the normals, friction in their tangent planes, up to round-off) holds the
+    # normal forces' own residual, the state's: within the solver's tolerance (1e-6 of the
+    # normal forces) it is met (the row dropped); beyond it no friction balances it
+    scale = max(1.0, sum(abs(r[3]) for r in rows))
+    idle = np.max(np.abs(a_eq), axis=1) <= 1e-6
+    if np.any(np.abs(b_eq[idle]) > 1e-6 * scale):
+        return None
+    a_eq, b_eq = a_eq[~idle], b_eq[~idle]
     out = []
     for radius in (np.cos(np.pi / sides), 1.0):  # inscribed polygon: facets at cos(pi/m) of the radius
         a_ub = np.zeros((sides * len(rows), n_var))
