@@ -224,3 +224,19 @@ def test_compiled_tendon_length_equals_the_reference(name):
     for seed, scale in enumerate([0.0, 20.0, 40.0]):
         state = kinematics.forward(chain, random_q(chain, scale, seed=seed))
         assert abs(compiled.tendon_length(state) - float(statics.tendon_length(chain, state))) < 1e-15
+
+
+@pytest.mark.parametrize("where", [0, 3, 5])
+def test_the_scaled_norm_is_nan_wherever_the_residual_has_one(where):
+    """The driver's convergence test, interpreted and compiled: a NaN in any entry of the
+    residual (not only the last) makes the norm NaN, so no step is accepted on it (before,
+    a NaN followed by finite entries was lost: max(NaN, 1.0) came out as 1.0)."""
+    from softrigid.mechanics import compiled, driver
+
+    r = np.array([0.5, -2.0, 1.0, 0.25, 3.0, -1.5])
+    scale = np.full(6, 2.0)
+    for norm in (driver.scaled_norm, compiled.scaled_norm):
+        assert norm(r, scale) == 6.0  # max |r_i scale_i|
+        bad = r.copy()
+        bad[where] = np.nan
+        assert np.isnan(norm(bad, scale))

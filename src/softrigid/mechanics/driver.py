@@ -44,11 +44,14 @@ CAUSE_ITERATIONS = 3
 
 
 def scaled_norm(r, scale):
-    """``max |r_i scale_i|``, NaN-safe (a NaN gives NaN)."""
+    """``max |r_i scale_i|``, NaN-safe: a NaN anywhere gives NaN (a residual the evaluator
+    could not compute is never small)."""
     out = 0.0
     for i in range(r.shape[0]):
         v = abs(r[i] * scale[i])
-        if not v <= out:  # also catches NaN
+        if v != v:
+            return v
+        if v > out:
             out = v
     return out
 
