@@ -169,20 +169,18 @@ def test_power_pull_in_the_plane_goes_past_its_largest_force():
 
 
 def test_a_restored_solver_takes_the_same_step_again():
-    """The pull's refinement walks again from a kept state (grasping._snapshot / _restore): a step
+    """The pull's refinement walks again from a kept state (ContactSolver.snapshot / restore): a step
     from the restored solver gives the same equilibrium as the step from the original (bit for
     bit: the same arithmetic on the same numbers), and the restored solver counts on from the
     evaluations spent since."""
-    from softrigid.analysis.grasping import _restore, _snapshot
-
     scene = load_scene("paper_power_cylinder")
     solver, _ = close_on(scene)
     solver.release([o.name for o in scene.objects if not o.fixed])
     pull = (solver.problem.free[0], (1.0, 0.0, 0.0), 2e-4)
-    kept = _snapshot(solver)
+    kept = solver.snapshot()
     first = solver.step(tensions=solver.finger_tensions.copy(), pull=pull)
     spent = solver.problem.evaluations
-    _restore(solver, kept)
+    solver.restore(kept)
     assert solver.problem.evaluations == spent
     again = solver.step(tensions=solver.finger_tensions.copy(), pull=pull)
     assert first.converged and again.converged and first.pull_force > 0

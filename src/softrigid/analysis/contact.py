@@ -44,6 +44,7 @@ plane's normal): point contacts in one plane cannot hold the two tilts, which ar
 
 from __future__ import annotations
 
+import copy
 import math
 import weakref
 from dataclasses import dataclass, field, replace
@@ -1316,6 +1317,26 @@ class ContactSolver:
         p.solids = [replace(s, fixed=held) if s.name in chosen else s for s in p.solids]
         p.free = [i for i, s in enumerate(p.solids) if not s.fixed]
         p.n_u = 4 * len(p.free)
+
+    def snapshot(self) -> "ContactSolver":
+        """A copy of the solver's state (its path: q, poses, multipliers, loads), to go back
+        to with :meth:`restore`; it shares the gripper, chains, options and bodies
+        (immutable) and does not copy the caches."""
+        p = self.problem
+        memo = {id(p.gripper): p.gripper, id(p.options): p.options}
+        memo.update({id(c): c for c in p.chains})
+        memo.update({key: body for key, body in p._bodies.items()})  # the bodies: keys of the caches are their ids
+        # the caches: the body pairs shared (replaced, never changed), the last geometry and
+        # kinematics made again on use
+        memo.update({id(p._pairs_for): p._pairs_for, id(p._last_geometry): None, id(p._kinematics): {}})
+        return copy.deepcopy(self, memo)
+
+    def restore(self, snapshot: "ContactSolver") -> None:
+        """Go back to the state of ``snapshot`` (:meth:`snapshot`; kept reusable), counting
+        on from this solver's evaluations."""
+        evaluations = self.problem.evaluations
+        self.__dict__.update(snapshot.snapshot().__dict__)
+        self.problem.evaluations = evaluations
 
     def release(self, names: Sequence[str], steps: int = 8) -> StepResult:
         """Release held solids: the fixture's reaction (what held them, found from their

@@ -20,7 +20,6 @@ grasp fails (:mod:`softrigid.analysis.contact` does the statics of each step).
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, replace
 from typing import Optional, Sequence
 
@@ -365,25 +364,7 @@ def _record(force: float, state: StepResult, target: int, start: Array) -> dict:
             "contacts": [c.as_dict() for c in state.contacts]}
 
 
-def _snapshot(solver: ContactSolver) -> ContactSolver:
-    """A copy of the solver's state (its path: q, poses, multipliers, loads), sharing the
-    gripper, chains, options and bodies (immutable); its caches are not copied."""
-    p = solver.problem
-    memo = {id(p.gripper): p.gripper, id(p.options): p.options}
-    memo.update({id(c): c for c in p.chains})
-    memo.update({key: body for key, body in p._bodies.items()})  # the bodies: keys of the caches are their ids
-    # the caches: the body pairs shared (replaced, never changed), the last geometry and
-    # kinematics made again on use
-    memo.update({id(p._pairs_for): p._pairs_for, id(p._last_geometry): None, id(p._kinematics): {}})
-    return copy.deepcopy(solver, memo)
-
-
-def _restore(solver: ContactSolver, snapshot: ContactSolver) -> None:
-    """Put ``solver`` back in the state of ``snapshot`` (kept reusable), counting on from its
-    evaluations."""
-    evaluations = solver.problem.evaluations
-    solver.__dict__.update(_snapshot(snapshot).__dict__)
-    solver.problem.evaluations = evaluations
+_GROWTH = 8.0  # a pull's steps grow up to this many times its first step
 
 
 def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: Array, hold: str, target: int, *,
@@ -398,7 +379,7 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
     options = solver.problem.options
     base = replace(options, solver=replace(options.solver, max_evaluations=budget))
     solver.problem.options = base
-    step, smallest, largest = first_step, 1e-3 * first_step, 8.0 * first_step
+    step, smallest, largest = first_step, 1e-3 * first_step, _GROWTH * first_step
     moved, peak, peak_state, peak_at, streak, falls = 0.0, -np.inf, released, 0.0, 0, 0
     capacity = _capacity(scene, solver, target, d)
     history: list[dict] = []
@@ -408,7 +389,7 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
     # the peak's refinement: the state at the sample before the largest force (its solver,
     # and the path's length there), the steps into and out of the largest force, and
     # whether the path past it has been walked again in steps of ``first_step``
-    here, before_peak, into, out_of, refined = _snapshot(solver), None, 0.0, 0.0, False
+    here, before_peak, into, out_of, refined = solver.snapshot(), None, 0.0, 0.0, False
     bracket_end = np.inf
     for _ in range(max_steps):
         if moved >= max_displacement * (1 - 1e-12):
@@ -436,11 +417,11 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
         forces.append(force)
         results.append((res, moved))
         history.append(_record(force, res, target, start))
-        here = _snapshot(solver)
+        here = solver.snapshot()
         if force > peak:
             peak, peak_state, peak_at = force, res, moved
         if moved >= bracket_end * (1 - 1e-12):
-            largest = 8.0 * first_step
+            largest = _GROWTH * first_step
         streak += 1
         if streak >= 2 or solver.problem.evaluations - before <= 20:  # two steps solved, or one solved at once
             step, streak = min(2.0 * step, largest), 0
@@ -457,7 +438,7 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
                 # walk the path again from the sample before it, in steps of first_step
                 snap, kept, moved = before_peak
                 bracket_end = moved + into + out_of  # past it, the steps may grow again
-                _restore(solver, snap)
+                solver.restore(snap)
                 del history[kept:], forces[kept:], results[kept:]
                 step = largest = first_step
                 refined, certified, falls, streak = True, False, 0, 0
@@ -465,7 +446,7 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
                 if forces:
                     k = int(np.argmax(forces))
                     peak, (peak_state, peak_at) = forces[k], results[k]
-                here = _snapshot(solver)
+                here = solver.snapshot()
                 continue
             stop = "the force fell past its largest value"
             break
