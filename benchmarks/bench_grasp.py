@@ -6,7 +6,8 @@ settling the exported lumped gripper on the same object, in one run.
 
 softrigid (the scene's gripper, the paper's soft joints: six strain modes, two pieces each):
 the time per closing step of ``close_on`` (the scene's 40 steps to 12 N, objects held), the whole
-40-step closing, and ``resist`` pulls under displacement control (after a closing): along
+40-step closing, the same with the object let go where both fingers touch it (``release=True``:
+the steps with the object free, the fingers' and its unknowns together), and ``resist`` pulls under displacement control (after a closing): along
 ``--direction`` (default the in-plane horizontal pull) and across the gripper plane (palm z, the paper's 50 N test). Then the lumped gripper (``lumped_gripper(g, "mid")``, hinges) closed by
 softrigid, and by MuJoCo (``validation/mujoco_contact.py``: its MJCF from softrigid's export,
 the object and palm as fixed geoms, the motor ramped over 0.5 s of simulated time and held
@@ -62,21 +63,30 @@ def timed(fun, repeats):
     return (statistics.median(walls), statistics.median(cpus)), out
 
 
-def step_times(scene) -> tuple[list[float], list[float], int]:
-    """Each step of the scene's closing, timed alone (the loop of ``close_on``, tension
-    control): wall and CPU times (s) per step, and the evaluations of the whole closing."""
+def step_times(scene, release: bool = False) -> tuple[list[float], list[float], int]:
+    """Each step of the scene's closing (``close_on``), timed alone: wall and CPU times (s)
+    per step, and the evaluations of those steps. With ``release`` (the object let go where
+    both fingers touch it), the steps taken with the object free only (its release, eight
+    steps of the fixture letting go, not counted)."""
     solver = solver_for(scene)
-    solver.hold(True)
-    motor = scene.motor
-    walls, cpus = [], []
-    for t in np.linspace(motor.tension_max / motor.steps, motor.tension_max, motor.steps):
+    walls, cpus, spent = [], [], [0]
+    step = solver.step
+
+    def timed_step(*args, **kwargs):
+        free, before = bool(solver.problem.free), solver.problem.evaluations
         with Clock() as c:
-            res = solver.step(tensions=scene.gripper.tensions(t))
-        walls.append(c.wall)
-        cpus.append(c.cpu)
-        if not res.converged:
-            raise RuntimeError(f"the closing failed at {t:g} N: {res.message}")
-    return walls, cpus, solver.problem.evaluations
+            res = step(*args, **kwargs)
+        if (free or not release) and kwargs.get("external") is None:
+            walls.append(c.wall)
+            cpus.append(c.cpu)
+            spent[0] += solver.problem.evaluations - before
+        return res
+
+    solver.step = timed_step
+    _, grasp = close_on(scene, solver=solver, release=release)
+    if not grasp.converged:
+        raise RuntimeError(f"the closing failed at {grasp.steps[-1].tension:g} N: {grasp.steps[-1].message}")
+    return walls, cpus, spent[0]
 
 
 def ms(t) -> str:
@@ -114,6 +124,19 @@ def main() -> None:
     rows.append((f"softrigid: {len(grasp.steps)}-step closing to {last.tension:g} N (whole)", t_close,
                  f"{'converged' if grasp.converged else 'FAILED'}; CPU per step {t_close[1] / len(grasp.steps) * 1e3:.1f} "
                  f"ms; normal force per finger {', '.join(f'{v:.4f}' for v in normal)} N; target < 500 ms"))
+    # the object free (issue 9's "free cylinder": the fingers' and the object's unknowns
+    # together), let go where both fingers touch it
+    walls, cpus, evaluations = step_times(scene, release=True)
+    rows.append((f"softrigid: one closing step, the object free (median of {len(walls)})",
+                 (statistics.median(walls), statistics.median(cpus)),
+                 f"CPU min {min(cpus) * 1e3:.1f} ms, max {max(cpus) * 1e3:.1f} ms; {evaluations / len(walls):.2f} "
+                 f"evaluations per step; target <= 5 ms"))
+    t_free, (_, grasp_free) = timed(lambda: close_on(scene, release=True), args.repeats)
+    last = grasp_free.steps[-1]
+    normal = [sum(c.normal_force for c in last.contacts if c.finger == f.name) for f in scene.gripper.fingers]
+    rows.append((f"softrigid: {len(grasp_free.steps)}-step closing to {last.tension:g} N, the object let go (whole)",
+                 t_free, f"{'converged' if grasp_free.converged else 'FAILED'}; normal force per finger "
+                 f"{', '.join(f'{v:.4f}' for v in normal)} N; target < 500 ms"))
 
     if not args.no_resist:
         directions = [tuple(args.direction)] + ([(0.0, 0.0, 1.0)] if tuple(args.direction) != (0.0, 0.0, 1.0) else [])

@@ -149,3 +149,60 @@ def test_contact_jacobian_of_a_phalanx_edge_on_a_free_box_equals_finite_differen
         p._evaluate(x - e, 1.0, rm, work)
         worst = max(worst, float(np.max(np.abs((rp - rm) / (2 * h) - a[:, j]) * scale)))
     assert worst < 5e-6
+
+
+def test_contact_jacobian_of_a_free_cylinder_between_phalanges_on_the_palm_equals_finite_differences():
+    """The power grasp of the 85 mm cylinder, released onto the palm at first touch and
+    closing on (issue 9's free cylinder): the phalanges' faces on its side, its side on the
+    palm. A smooth surface has no material point at its contact: the point follows the
+    cylinder along the normal and the other body (the face) across it, sliding on the face
+    as they roll. The cylinder's four rows (forces N, moment N*m about the plane normal)
+    and the fingers' rows equal central differences in every finger and cylinder unknown
+    (h = 1e-5 m or rad). Before, the moment row's derivative in the cylinder's own turn was
+    0.146 N*m/rad against 1e-6 (a cylinder turning about its axis moves no contact point),
+    and Newton needed 250 to 1500 evaluations a step of this closing instead of 3.
+
+    The tolerance: coal's witness point on the palm moves by up to ~1e-8 m between its
+    touching and separated branches (h crosses the 2.7e-9 m compliance overlap), a jump of
+    the moment by ``lambda_palm * 1e-8`` N*m, i.e. ``lambda_palm * 1e-8 / h`` in a
+    central difference; truncation is ~h^2 of the curvatures (~1e-7)."""
+    from softrigid.analysis.grasping import solver_for
+    from softrigid.io.scene import load_scene
+
+    scene = load_scene("paper_power_cylinder")
+    solver = solver_for(scene)
+    solver.hold(True)
+    for t in np.arange(0.3, 6.01, 0.3):
+        res = solver.step(tensions=scene.gripper.tensions(t))
+        assert res.converged, res.message
+        if not solver.problem.free and len({c.finger for c in res.contacts if c.object == "cylinder"}) == 2:
+            assert solver.release(["cylinder"]).converged
+    p = solver.problem
+    assert p.free == [0]
+    p.tension_from, p.external_from = solver.finger_tensions.copy(), p.external.copy()
+    p.tensions = scene.gripper.tensions(6.3)
+    p.external_moment_from = p.external_moment.copy()
+    p.candidates = solver._detected[1]
+    assert sorted((c.a.label, c.b.label) for c in p.candidates) == [("cylinder", "palm")] + [("link:1", "cylinder")] * 4
+    x = solver._x(p.candidates)
+    n = p.size
+    r, a = np.zeros(n), np.zeros((n, n))
+    p._evaluate(x, 1.0, r, a)
+    x = x + np.linalg.solve(a, -r)  # one Newton step: the fingers closing, the cylinder moved
+    p._evaluate(x, 1.0, r, a)
+    mult = p.split(x)[2]
+    palm = mult[[c.b.label for c in p.candidates].index("palm"), 0]
+    assert 2.0 < palm < 4.0  # the cylinder's weight (2.45 N) and the fingers' push, N
+    h = 1e-5
+    fd = np.zeros((n, p.n_q + p.n_u))
+    for j in range(p.n_q + p.n_u):
+        e = np.zeros(n)
+        e[j] = h
+        rp, rm, work = np.zeros(n), np.zeros(n), np.zeros((n, n))
+        p._evaluate(x + e, 1.0, rp, work)
+        p._evaluate(x - e, 1.0, rm, work)
+        fd[:, j] = (rp - rm) / (2 * h)
+    rows = slice(p.n_q, p.n_q + p.n_u)
+    assert np.abs(a[rows, :p.n_q + p.n_u] - fd[rows]).max() <= palm * 1e-8 / h
+    fingers = slice(0, p.n_q)
+    assert np.abs(a[fingers, :p.n_q + p.n_u] - fd[fingers]).max() <= 1e-7 * np.abs(a[fingers]).max()

@@ -524,6 +524,34 @@ def test_compiled_rolling_rows_equal_the_interpreted_ones(other):
         assert np.array_equal(a != 0.0, want != 0.0)
 
 
+def _fast_and_interpreted(p, base, rng, moved: int, trials: int = 8):
+    """The residual and Jacobian of a contact problem ``p`` with the compiled contacts and
+    with the interpreted steps (``fast`` on and off), asserted equal to round-off (1e-12 of
+    the largest entry: the same sums, in another order), at ``base`` (its unknowns) and
+    around it: the first ``moved`` unknowns moved by ~1e-5, the multipliers drawn so that
+    the contacts open, stick and slip, the last trial with the probe's rows. Yields each
+    trial's unknowns, residual and Jacobian."""
+    for trial in range(trials):
+        x = base.copy()
+        if trial:
+            x[:moved] += rng.normal(0.0, 1e-5, moved)
+            lam = x[p.n_q + p.n_u:p.n_q + p.n_u + 3 * len(p.candidates)].reshape(-1, 3)
+            lam[:, 0] = rng.uniform(-0.5, 2.0, len(lam))
+            lam[:, 1:] = rng.normal(0.0, 0.5, (len(lam), 2))
+        p.probing = trial == trials - 1
+        out = []
+        for flag in (False, True):
+            p.fast = flag
+            r, a = np.zeros(p.size), np.zeros((p.size, p.size))
+            p._evaluate(x, 0.7, r, a)
+            out.append((r, a))
+        p.fast, p.probing = True, False
+        (r0, a0), (r1, a1) = out
+        assert np.allclose(r1, r0, rtol=0, atol=1e-12 * np.abs(r0).max())
+        assert np.allclose(a1, a0, rtol=0, atol=1e-12 * np.abs(a0).max())
+        yield x, r1, a1
+
+
 @pytest.mark.parametrize("scene", ["paper_power_cylinder", "paper_pinch_cube"])
 def test_compiled_finger_contact_equals_the_interpreted_evaluation(scene):
     """A contact problem's residual and Jacobian with the contacts of a finger on a fixed
@@ -537,27 +565,8 @@ def test_compiled_finger_contact_equals_the_interpreted_evaluation(scene):
     p = solver.problem
     fast = [c for c in p.candidates if c.a.kind != "solid" and c.b.kind == "solid" and c.b.solid not in p.free]
     assert fast and len(fast) == len(p.candidates)
-    rng = np.random.default_rng(11)
-    base = solver._x(p.candidates)
     rolled = 0
-    for trial in range(8):
-        x = base.copy()
-        if trial:
-            x[:p.n_q] += rng.normal(0.0, 1e-5, p.n_q)
-            lam = x[p.n_q + p.n_u:p.n_q + p.n_u + 3 * len(p.candidates)].reshape(-1, 3)
-            lam[:, 0] = rng.uniform(-0.5, 2.0, len(lam))
-            lam[:, 1:] = rng.normal(0.0, 0.5, (len(lam), 2))
-        p.probing = trial == 7
-        out = []
-        for flag in (False, True):
-            p.fast = flag
-            r, a = np.zeros(p.size), np.zeros((p.size, p.size))
-            p._evaluate(x, 0.7, r, a)
-            out.append((r, a))
-        p.fast, p.probing = True, False
-        (r0, a0), (r1, a1) = out
-        assert np.allclose(r1, r0, rtol=0, atol=1e-12 * np.abs(r0).max())
-        assert np.allclose(a1, a0, rtol=0, atol=1e-12 * np.abs(a0).max())
+    for x, _, _ in _fast_and_interpreted(p, solver._x(p.candidates), np.random.default_rng(11), p.n_q):
         geo = p._geometry([p.kinematics(f, q) for f, q in enumerate(p.split(x)[0])], p.solids)
         for cand in p.candidates:
             sa, ga = geo[id(cand.a)]
@@ -639,3 +648,102 @@ def test_compiled_roll_geometry_equals_the_interpreted_one(shape):
         seen.add(state)
     # a sphere and a capsule are curved everywhere; a cylinder's flat ends and a box's faces are flat
     assert {2, 3} <= seen and (0 in seen) == isinstance(shape, (Box, Cylinder))
+
+
+def _free_closing(tension: float = 9.0):
+    """The power grasp of the 85 mm cylinder, the cylinder released onto the palm where both
+    fingers first touch it, closing on to ``tension`` N: the solver and its steps."""
+    sc = load_scene("paper_power_cylinder")
+    solver = solver_for(sc)
+    solver.hold(True)
+    steps = []
+    for t in np.arange(0.3, tension + 1e-9, 0.3):
+        steps.append(solver.step(tensions=sc.gripper.tensions(t)))
+        assert steps[-1].converged, steps[-1].message
+        if not solver.problem.free and len({c.finger for c in steps[-1].contacts if c.object == "cylinder"}) == 2:
+            assert solver.release(["cylinder"]).converged
+    assert solver.problem.free == [0]
+    return sc, solver, steps
+
+
+def test_compiled_finger_contact_on_a_free_cylinder_equals_the_interpreted_evaluation():
+    """The phalanges' faces on the side of a free cylinder in one compiled call each
+    (finger_free_contact: the cylinder's rows and columns too) against the interpreted
+    steps, at the closing's state and around it, the multipliers opening, sticking and
+    slipping the contacts, and with the probe's rows: round-off only (1e-12 of the largest
+    entry)."""
+    _, solver, _ = _free_closing()
+    p = solver.problem
+    fingers = [c for c in p.candidates if c.a.kind != "solid"]
+    assert len(fingers) == 4 and all(c.b.solid in p.free for c in fingers)
+    for _, _, a in _fast_and_interpreted(p, solver._x(p.candidates), np.random.default_rng(5), p.n_q + p.n_u):
+        assert np.abs(a[p.n_q:p.n_q + p.n_u]).max() > 0.0  # the cylinder's rows are there
+
+
+def test_detection_from_the_line_contacts_equals_a_fresh_one():
+    """At the end of a step the detection measures the line contacts of the phalanges on a
+    curved object from their face points (no distance), where both ends stay on the face;
+    at every solved step of a closing (held, then the cylinder free) it finds the pairs
+    and ends a detection without that (ContactProblem.fast off) finds, with the same
+    points within the polish's resolution (~1.5e-10 m) and gaps within 1e-12 m."""
+    sc = load_scene("paper_power_cylinder")
+    solver = solver_for(sc)
+    solver.hold(True)
+    p = solver.problem
+    checked = 0
+    for t in np.arange(0.3, 9.0 + 1e-9, 0.3):
+        res = solver.step(tensions=sc.gripper.tensions(t))
+        assert res.converged
+        if not p.free and len({c.finger for c in res.contacts}) == 2:
+            assert solver.release(["cylinder"]).converged
+        x = solver._x(p.candidates)
+        found = {}
+        for flag in (True, False):
+            p.fast = flag
+            found[flag] = p.detect(x, p.options.margin)
+        p.fast = True
+        assert [C._key(c) for c in found[True]] == [C._key(c) for c in found[False]]
+        for a, b in zip(found[True], found[False]):
+            assert abs(a.gap - b.gap) < 1e-12
+            for name in ("start_a", "start_b", "normal"):
+                assert np.allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-9)
+            checked += a.side in (-1, 1)
+    assert p.free and checked >= 60
+
+
+@pytest.mark.parametrize("shape", [Sphere(0.02), Cylinder(0.0425, 0.1), Capsule(0.01, 0.04)])
+def test_smooth_solid_on_a_box_face_equals_the_distance(shape):
+    """An object over the palm: its contact with the box's face from its support point
+    (contact._smooth_above_face) against the library's distance, at random turns (a
+    cylinder or capsule lying along the face, and tilted: a rim or an end nearest),
+    apart and overlapping by up to 1 mm: the same gap within 1e-9 m (coal's
+    tolerance), the same points within 1e-6 m (the library's witness point along a line
+    lying on the face is any of its points: only tilted ones are compared) and normal."""
+    rng = np.random.default_rng(2)
+    box = Box((0.3, 0.01, 0.2))
+    gb = np.eye(4)
+    gb[:3, 3] = (0.0, -0.005, 0.0)  # the top face at y = 0
+    compared = 0
+    for k in range(40):
+        g = np.eye(4)
+        tilted = k % 2 == 1
+        if tilted:
+            g[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+        else:  # lying along the face: its axis along palm z, turned about it
+            g[:3, :3] = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi)).as_matrix()
+        g[:3, 3] = (rng.uniform(-0.05, 0.05), 0.08, rng.uniform(-0.02, 0.02))
+        g[1, 3] -= C._smooth_above_face(shape, g, box, gb).gap - rng.uniform(-1e-3, 2e-3)  # that gap
+        ours = C._smooth_above_face(shape, g, box, gb)
+        theirs = distance(shape, g, box, gb)
+        assert ours is not None
+        assert abs(ours.gap - theirs.gap) < 1e-9
+        assert np.allclose(ours.normal, theirs.normal, rtol=0, atol=1e-9)
+        assert np.allclose(ours.point_b - ours.point_a, ours.gap * ours.normal, rtol=0, atol=1e-15)
+        if tilted or isinstance(shape, Sphere):
+            assert np.allclose(ours.point_a, theirs.point_a, rtol=0, atol=1e-6)
+            compared += 1
+    assert compared >= 20
+    # centred beyond the face's extent: the box's edge may be nearest: not this contact
+    g = np.eye(4)
+    g[:3, 3] = (0.2, 0.03, 0.0)
+    assert C._smooth_above_face(shape, g, box, gb) is None

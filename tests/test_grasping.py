@@ -39,6 +39,19 @@ def test_grasp_json_follows_the_contract():
         assert c["body"].split(":")[0] in ("link", "joint") and c["object"] == "cylinder"
 
 
+def test_grasp_release_lets_the_cylinder_go_onto_the_palm():
+    """``grasp --release``: the cylinder, free once both fingers touch it, rests on the palm
+    (a contact of the object on the palm, carrying its weight and the fingers' push down);
+    held (the default), no such contact (two fixed solids)."""
+    args = ["grasp", "paper_power_cylinder", "--tension-max", "8", "--steps", "16", "--json"]
+    held, released = (json.loads(CliRunner().invoke(main, args + extra).output)["steps"][-1] for extra in ([], ["--release"]))
+    assert not [c for c in held["contacts"] if c["object"] == "palm"]
+    palm = [c for c in released["contacts"] if c["object"] == "palm"]
+    assert len(palm) == 1 and palm[0]["finger"] == "" and palm[0]["body"] == "cylinder"
+    assert 0.25 * 9.81 < palm[0]["normal_force"] < 0.25 * 9.81 + 2.0
+    assert {c["finger"] for c in released["contacts"] if c["object"] == "cylinder"} == {"left", "right"}
+
+
 def test_differential_off_centre_object_is_met_by_one_finger_then_both():
     """Tension control: every tendon carries the motor's tension; the finger that meets
     the object first stops (its travel grows less), the other goes on closing."""
@@ -176,3 +189,64 @@ def test_power_pull_across_the_plane_is_bracketed_by_a_certified_failure():
     assert pulled.certified and pulled.failure == "slip" and pulled.capacity is not None
     assert pulled.capacity[0] * (1 - 1e-9) <= pulled.max_force <= pulled.capacity[1] * (1 + 1e-9)
     assert held.max_force <= pulled.max_force <= held.failed_at + 0.05
+
+
+def _forces_on(step, name: str) -> np.ndarray:
+    """The sum (3,) N of the contact forces on the solid ``name`` at a step (a record's
+    ``force`` is on its ``object``; on its ``body`` where that is the solid)."""
+    total = np.zeros(3)
+    for c in step.contacts:
+        if c.object == name:
+            total += c.force
+        elif c.body == name:
+            total -= c.force
+    return total
+
+
+def test_closing_on_a_free_cylinder_releases_it_where_both_fingers_touch_it():
+    """close_on(release=True): the cylinder is held until both fingers touch it (before
+    that it may roll on the palm: no unique rest), then the fingers close on with it free
+    on the palm, a step by Newton within 4 evaluations (the cylinder's moment rows had a
+    wrong derivative: 250 to 1500 evaluations a step). Independent of the solver's
+    equations: at every free step the records' contact forces on the cylinder carry its
+    weight (2.4525 N) within 1e-6 N, and by symmetry it stays centred."""
+    scene = load_scene("paper_power_cylinder")
+    weight = 0.25 * 9.81
+    solver, grasp = close_on(scene, release=True)
+    assert grasp.converged and len(grasp.steps) == scene.motor.steps and solver.problem.free == [0]
+    first = next(k for k, s in enumerate(grasp.steps) if {c.finger for c in s.contacts if c.object == "cylinder"} ==
+                 {"left", "right"})
+    assert 4.0 < grasp.steps[first].tension < 6.0  # the 5 mm gap closed at ~5 N
+    assert grasp.released == (("cylinder", first),) and grasp.held == ()
+    evaluations = solver.problem.evaluations
+    for s in grasp.steps[first + 1:]:
+        assert s.solved_by == "newton" and s.max_penetration < 1e-6
+        balance = _forces_on(s, "cylinder") + np.array([0.0, -weight, 0.0])
+        assert np.abs(balance).max() < 1e-6
+        assert abs(s.solid_poses[0][0, 3]) < 1e-9
+        assert {c.object for c in s.contacts} == {"cylinder", "palm"}
+    # the free steps' evaluations: those of the whole closing less those of the closing up
+    # to the release (the same first steps)
+    free_steps = len(grasp.steps) - first - 1
+    solver3, _ = close_on(scene, release=True, tension_max=grasp.steps[first].tension, steps=first + 1)
+    assert (evaluations - solver3.problem.evaluations) <= 4 * free_steps
+
+
+def test_closing_on_a_pinched_cube_releases_it_once_friction_can_carry_it():
+    """The pinched cube is in the air: released at first touch it would drop. close_on
+    lets it go at the first step where it finds an equilibrium free: there the friction
+    forces carry its weight (0.147 N) within 1e-6 N, which needs mu * (sum of the normal
+    forces) >= the weight (mu 0.5), and the grasp holds it to the end."""
+    scene = load_scene("paper_pinch_cube")
+    weight = 0.015 * 9.81
+    solver, grasp = close_on(scene, release=True)
+    assert grasp.converged and solver.problem.free == [0]
+    free = [k for k, s in enumerate(grasp.steps) if abs(s.solid_poses[0][1, 3] - grasp.steps[0].solid_poses[0][1, 3]) > 0]
+    assert free and grasp.released == (("cube", free[0]),) and grasp.held == ()
+    for s in grasp.steps[free[0]:]:
+        normal = sum(c.normal_force for c in s.contacts if c.object == "cube")
+        assert 0.5 * normal >= weight * (1 - 1e-9)
+        assert np.abs(_forces_on(s, "cube") + np.array([0.0, -weight, 0.0])).max() < 1e-6
+    # touched by both fingers well before: held on while the grip was too weak
+    touched = next(k for k, s in enumerate(grasp.steps) if len({c.finger for c in s.contacts}) == 2)
+    assert touched < free[0]

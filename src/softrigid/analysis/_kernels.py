@@ -362,29 +362,15 @@ def face_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, face_point, face_
 
 
 @njit(cache=True)
-def finger_contact(row, start, spatial, tip, local_a, start_a, start_b, mb, point_a, gap, normal, tangents, mult,
-                   lam, rolling, rho_b, t, rho, compliance, friction, load_point, load_force, r, a):
-    """One contact's terms in the residual ``r`` (N,) and Jacobian ``a`` (N, N) of a
-    contact problem (:meth:`softrigid.analysis.contact.ContactProblem._evaluate`) where
-    body a is a finger's (columns of ``x`` from ``start``: its element's spatial Jacobian
-    ``spatial`` (6, k), tip pose ``tip`` (4, 4)) and b a fixed solid (no columns).
-
-    ``local_a`` (3,) a's tracked material point in its tip frame, ``start_a``, ``start_b``
-    (3,) both at the start of the step, ``mb`` (3,) b's (fixed); ``point_a`` (3,) a's
-    witness point, ``gap`` (m) and ``normal`` (3,) of the contact, ``tangents`` (2, 3);
-    ``mult`` (3,) its multipliers (N; the force ``force_b = [n t1 t2] mult`` on b) and
-    ``lam`` (3,) those its complementarity rows read (:func:`contact_rows`); palm frame, m.
-    ``rolling``: a's face rolls on b's curvature ``rho_b`` (m) along the face's unit tangent
-    ``t`` (3,) (:func:`rolling_rows`, b without columns); else none (b flat there, or the
-    normal along a's z). ``rho`` N/m, ``compliance`` m/N, ``friction``.
-
-    Writes the dead load on a's finger: ``load_point`` (3,) (the witness point in the tip
-    frame, m) and ``load_force`` (3,) (``-force_b``, N). The steps of ``_evaluate`` for such
-    a pair (a's rows of the contact force, ``_rolling``, :func:`contact_rows`), in their order."""
+def _finger_side(row, start, spatial, tip, local_a, start_a, start_b, mb, point_a, normal, tangents, mult,
+                 load_point, load_force, a):
+    """The finger's side of :func:`finger_contact` and :func:`finger_free_contact`: a's
+    point Jacobians at its witness point and at its tracked material point (3, k), the
+    force on b (3,), N, the slip over the step (2,), m, the dead load on a's finger
+    (written to ``load_point``, ``load_force``) and a's rows of the contact force."""
     k = spatial.shape[1]
     ja = np.empty((3, k))
     mja = np.empty((3, k))
-    none = np.empty((3, 0))
     point_jacobian(spatial, point_a, ja)
     ma = np.empty(3)
     for i in range(3):
@@ -406,10 +392,95 @@ def finger_contact(row, start, spatial, tip, local_a, start_a, start_b, mb, poin
         a[start + j, row] -= _along(normal, ja, j)
         a[start + j, row + 1] -= _along(tangents[0], ja, j)
         a[start + j, row + 2] -= _along(tangents[1], ja, j)
+    return ja, mja, force_b, slip
+
+
+@njit(cache=True)
+def finger_contact(row, start, spatial, tip, local_a, start_a, start_b, mb, point_a, gap, normal, tangents, mult,
+                   lam, rolling, rho_b, t, rho, compliance, friction, load_point, load_force, r, a):
+    """One contact's terms in the residual ``r`` (N,) and Jacobian ``a`` (N, N) of a
+    contact problem (:meth:`softrigid.analysis.contact.ContactProblem._evaluate`) where
+    body a is a finger's (columns of ``x`` from ``start``: its element's spatial Jacobian
+    ``spatial`` (6, k), tip pose ``tip`` (4, 4)) and b a fixed solid (no columns).
+
+    ``local_a`` (3,) a's tracked material point in its tip frame, ``start_a``, ``start_b``
+    (3,) both at the start of the step, ``mb`` (3,) b's (fixed); ``point_a`` (3,) a's
+    witness point, ``gap`` (m) and ``normal`` (3,) of the contact, ``tangents`` (2, 3);
+    ``mult`` (3,) its multipliers (N; the force ``force_b = [n t1 t2] mult`` on b) and
+    ``lam`` (3,) those its complementarity rows read (:func:`contact_rows`); palm frame, m.
+    ``rolling``: a's face rolls on b's curvature ``rho_b`` (m) along the face's unit tangent
+    ``t`` (3,) (:func:`rolling_rows`, b without columns); else none (b flat there, or the
+    normal along a's z). ``rho`` N/m, ``compliance`` m/N, ``friction``.
+
+    Writes the dead load on a's finger: ``load_point`` (3,) (the witness point in the tip
+    frame, m) and ``load_force`` (3,) (``-force_b``, N). The steps of ``_evaluate`` for such
+    a pair (a's rows of the contact force, ``_rolling``, :func:`contact_rows`), in their order."""
+    none = np.empty((3, 0))
+    ja, mja, force_b, slip = _finger_side(row, start, spatial, tip, local_a, start_a, start_b, mb, point_a, normal,
+                                          tangents, mult, load_point, load_force, a)
     if rolling:
         rolling_rows(rho_b, t, normal, force_b, ja, start, none, 0, spatial[:3], start, none, 0, a)
     contact_rows(row, gap, lam, slip, normal, tangents, rho, compliance, friction, ja, start, none, 0, mja, start,
                  none, 0, r, a)
+
+
+@njit(cache=True)
+def finger_free_contact(row, start, spatial, tip, local_a, start_a, start_b, mb, point_a, point_b, gap, normal,
+                        tangents, mult, lam, rolling, rho_b, t, rho, compliance, friction, ub, origin_b, axis,
+                        load_point, load_force, r, a):
+    """:func:`finger_contact` where b is a free solid, smooth at the contact (a sphere, a
+    capsule, a cylinder's side: ``contact._smooth_at``), of four unknowns from column
+    ``ub`` (three translations, m, and a turn about the plane normal ``axis`` (3,), rad, about
+    its origin ``origin_b`` (3,)): its point ``point_b`` (3,) and tracked material point
+    ``mb`` (3,) move with it. Adds b's rows of the contact force (its force and its moment
+    about ``axis``), the moment's change as its arm turns with b and as the point follows a
+    across the normal (a smooth surface has no material point there), and b's columns of
+    the rolling and complementarity rows: the steps of ``_evaluate`` for such a pair, in
+    their order. The other arguments are :func:`finger_contact`'s (palm frame, m, N)."""
+    k = spatial.shape[1]
+    ja, mja, force_b, slip = _finger_side(row, start, spatial, tip, local_a, start_a, start_b, mb, point_a, normal,
+                                          tangents, mult, load_point, load_force, a)
+    # b's point Jacobians (3, 4): [I, axis x (p - origin)], and its angular one (axis on the turn)
+    jb = np.zeros((3, 4))
+    mjb = np.zeros((3, 4))
+    wb = np.zeros((3, 4))
+    arm = np.empty(3)
+    marm = np.empty(3)
+    for i in range(3):
+        jb[i, i] = 1.0
+        mjb[i, i] = 1.0
+        wb[i, 3] = axis[i]
+        arm[i] = point_b[i] - origin_b[i]
+        marm[i] = mb[i] - origin_b[i]
+    jb[0, 3], jb[1, 3], jb[2, 3] = (axis[1] * arm[2] - axis[2] * arm[1], axis[2] * arm[0] - axis[0] * arm[2],
+                                    axis[0] * arm[1] - axis[1] * arm[0])
+    mjb[0, 3], mjb[1, 3], mjb[2, 3] = (axis[1] * marm[2] - axis[2] * marm[1], axis[2] * marm[0] - axis[0] * marm[2],
+                                       axis[0] * marm[1] - axis[1] * marm[0])
+    for j in range(4):  # b's rows: jb^T force_b and jb^T [n t1 t2]
+        r[ub + j] += _along(force_b, jb, j)
+        a[ub + j, row] += _along(normal, jb, j)
+        a[ub + j, row + 1] += _along(tangents[0], jb, j)
+        a[ub + j, row + 2] += _along(tangents[1], jb, j)
+    # the arm turns with b: axis . ((axis x arm) x F)
+    c0, c1, c2 = jb[0, 3], jb[1, 3], jb[2, 3]
+    a[ub + 3, ub + 3] += (axis[0] * (c1 * force_b[2] - c2 * force_b[1]) + axis[1] * (c2 * force_b[0] - c0 * force_b[2])
+                          + axis[2] * (c0 * force_b[1] - c1 * force_b[0]))
+    # but the point follows a across the normal: (F x axis), less its normal part, on (J_a - J_b)
+    mv = np.empty(3)
+    mv[0] = force_b[1] * axis[2] - force_b[2] * axis[1]
+    mv[1] = force_b[2] * axis[0] - force_b[0] * axis[2]
+    mv[2] = force_b[0] * axis[1] - force_b[1] * axis[0]
+    along = mv[0] * normal[0] + mv[1] * normal[1] + mv[2] * normal[2]
+    for i in range(3):
+        mv[i] -= along * normal[i]
+    for j in range(k):
+        a[ub + 3, start + j] += _along(mv, ja, j)
+    for j in range(4):
+        a[ub + 3, ub + j] -= _along(mv, jb, j)
+    if rolling:
+        rolling_rows(rho_b, t, normal, force_b, ja, start, jb, ub, spatial[:3], start, wb, ub, a)
+    contact_rows(row, gap, lam, slip, normal, tangents, rho, compliance, friction, ja, start, jb, ub, mja, start,
+                 mjb, ub, r, a)
 
 
 @njit(cache=True)

@@ -63,9 +63,9 @@ from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
-from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_contact, face_normal, finger_contact, gauss_solve,
-                       joint_pieces, point_jacobian, roll_geometry, rolling_rows, separations, sphere_bounds,
-                       turning_normal_rows)
+from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_contact, face_normal, finger_contact,
+                       finger_free_contact, gauss_solve, joint_pieces, point_jacobian, roll_geometry, rolling_rows,
+                       separations, sphere_bounds, turning_normal_rows)
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -272,6 +272,7 @@ class _LazyGeometry(dict):
         self.pairs: dict = {}  # (id(a), id(b)) -> the pair's distance
         self.contacts: dict = {}  # id(candidate) -> (the candidate, its contact)
         self.frames: dict = {}  # id(body) -> its pose's rotation (3, 3) and origin (3,), contiguous
+        self.on_face: dict = {}  # id(candidate) -> whether its contact was measured from its face point
 
     def same(self, states, solids) -> bool:
         """Whether this geometry holds at ``states`` (a finger's None: not needed) and
@@ -327,6 +328,13 @@ class _LazyGeometry(dict):
             known = self.contacts[id(cand)] = (cand, self._measure(cand))
         return known[1]
 
+    def face_end(self, cand: "_Candidate"):
+        """The contact of a line contact's end measured from its face point (as
+        :meth:`contact`), or None where that does not hold (not such a candidate, or the
+        point rolled off the face)."""
+        prox = self.contact(cand)
+        return prox if self.on_face.get(id(cand), False) else None
+
     def _measure(self, cand: "_Candidate"):
         """:meth:`contact`, computed."""
         sa, ga = self[id(cand.a)]
@@ -349,8 +357,13 @@ class _LazyGeometry(dict):
             gap, inside = face_contact(kind, dims, *self.frame(id(cand.b)), *self.frame(id(cand.a)), sa.half,
                                        cand.face_a[0], cand.face_a[1], float(cand.side), 8, point_a, point_b, normal)
             # still inside that face along its length (not rolled onto an edge, maybe past it): done
+            self.on_face[id(cand)] = bool(inside)
             if inside:
                 return Proximity(float(gap), point_a, point_b, normal)
+        if cand.side == 0 and cand.a.kind == "solid" and isinstance(sb, Box):
+            on_face = _smooth_on_face(sa, ga, sb, gb, cand.normal)  # an object lying on the palm
+            if on_face is not None:
+                return on_face
         key = (id(cand.a), id(cand.b))
         prox = self.pairs.get(key)
         if prox is None:
@@ -413,6 +426,7 @@ class ContactProblem:
                                        np.array([0.5 * chain.lengths[b.element] for b in pieces], dtype=float),
                                        np.array([b.section for b in pieces], dtype=float).reshape(-1, 2)))
         self._last_geometry: Optional[_LazyGeometry] = None
+        self._swaps: dict = {}  # id(candidate) -> (it, its copy with a and b swapped): _swapped
         # the contacts of a finger's body on a fixed solid in one compiled call each
         # (_kernels.finger_contact); False: the interpreted steps (what the tests compare it with)
         self.fast = True
@@ -594,11 +608,28 @@ class ContactProblem:
                 dims[i], rots[i], origins[i] = size, pose[:3, :3], pose[:3, 3]
         bound = np.empty(len(near))
         separations(near, ends, kinds, dims, rots, origins, bound)
+        # the line contacts of a finger's face on a curved solid among the current candidates:
+        # their ends measured from their face points (no distance), where both stay on the face
+        lines: dict = {}
+        if self.fast:
+            for c in self.candidates:
+                if c.side in (-1, 1) and c.face_a is not None and c.a.kind != "solid" and c.b.kind == "solid":
+                    lines.setdefault((id(c.a), id(c.b)), []).append(c)
         for k in near[~(bound > margin + 1e-9)]:
             a, b = pairs[k]
             sa, ga = geo[id(a)]
             sb, gb = geo[id(b)]
-            prox = distance(sa, ga, sb, gb)
+            line = lines.get((id(a), id(b)))
+            if line is not None and sorted(c.side for c in line) == [-1, 1]:
+                ends_ = [geo.face_end(c) for c in line]
+                if all(e is not None for e in ends_):
+                    if min(e.gap for e in ends_) <= margin:
+                        found += [self._candidate(a, b, c.side, e, states, solids, shape_a=sa, pose_a=ga)
+                                  for c, e in sorted(zip(line, ends_), key=lambda ce: ce[0].side)]
+                    continue
+            prox = _smooth_above_face(sa, ga, sb, gb) if a.kind == "solid" and isinstance(sb, Box) else None
+            if prox is None:
+                prox = distance(sa, ga, sb, gb)
             if prox.gap > margin:
                 continue
             if _finger_boxes(a, sa, b, sb):
@@ -768,6 +799,28 @@ class ContactProblem:
                                    o.compliance, o.friction, load_point, load_force, r, a)
                     loads[f].append((e, load_point, load_force))
                     continue
+            elif self.fast and cand.a.kind != "solid" and cand.b.kind == "solid" and isinstance(sa, Box) and \
+                    _smooth_at(sb, gb, prox.point_b):
+                # a finger's body on a free solid, smooth there (a cylinder's side): in one
+                # compiled call (but for a's edge rolling over b)
+                kind, dims = primitive(sb)
+                t = np.empty(3)
+                rho_b, rolls = roll_geometry(kind, dims, *geo.frame(id(cand.b)), prox.point_b, *geo.frame(id(cand.a)),
+                                             sa.half, prox.point_a, n, t)  # _roll
+                if rolls in (1, 2):
+                    f, e = cand.a.finger, cand.a.element
+                    state = states[f]
+                    load_point, load_force = np.empty(3), np.empty(3)
+                    pose_b = solids[cand.b.solid].pose
+                    finger_free_contact(row, int(self.q_start[f]), state.element_jacobian(e), state.element_tips[e],
+                                        cand.local_a, cand.start_a, cand.start_b, _world(pose_b, cand.local_b),
+                                        prox.point_a, prox.point_b, float(prox.gap), n, cand.tangents, mult[c],
+                                        _PROBED if self.probing else mult[c], rolls == 2,
+                                        float(rho_b) if rolls == 2 else 0.0, t if rolls == 2 else _NO_TANGENT, o.rho,
+                                        o.compliance, o.friction, self.n_q + 4 * self.free.index(cand.b.solid),
+                                        np.ascontiguousarray(pose_b[:3, 3]), self.axis, load_point, load_force, r, a)
+                    loads[f].append((e, load_point, load_force))
+                    continue
             edge_on_flat = self._edge_on_flat(cand, sa, ga, sb, gb, prox)
             basis = np.empty((3, 3))  # columns n, t1, t2
             basis[:, 0], basis[:, 1:] = n, cand.tangents.T
@@ -802,14 +855,30 @@ class ContactProblem:
                             # the moment arm turns with the solid: d(axis . (arm x F))/dphi
                             a[cols.start + 3, cols.start + 3] += sign * self.axis @ _cross(_cross(self.axis, arm),
                                                                                           force_b)
+                            if _smooth_at(*geo[id(body)], point):
+                                # but a smooth surface has no material point there: its point
+                                # follows the body along the normal and the other body across it
+                                # (a flat face's point, a corner or an edge; the slide on a flat
+                                # face as the bodies roll is _rolling's), so that d arm =
+                                # n n^T J_self dx + (I - n n^T) J_other dx - d origin
+                                other_cols, other_jac = (cols_b, jb) if body is cand.a else (cols_a, ja)
+                                m = sign * _cross(force_b, self.axis)  # (force on the body) x axis
+                                m = m - (m @ n) * n
+                                a[cols.start + 3, other_cols] += m @ other_jac
+                                a[cols.start + 3, cols] -= m @ jac
                 else:
                     f = body.finger
                     tip = states[f].element_tips[body.element]
                     loads[f].append((body.element, _local(tip, point), sign * force_b))
                     a[cols, row:row + 3] += sign * jac.T @ basis
             if abs(cand.side) >= 4:  # a's corner on b's face (_corners): b's face is the one it slides on
-                self._rolling(replace(cand, a=cand.b, b=cand.a), sb, gb, sa, ga, prox.swapped(), -force_b, states,
+                self._rolling(self._swapped(cand), sb, gb, sa, ga, prox.swapped(), -force_b, states,
                               (cols_b, jb), (cols_a, ja), a)
+            elif cand.a.kind == "solid" and isinstance(sb, Box) and _smooth_at(sa, ga, prox.point_a):
+                # a smooth solid rolling on a solid's face (an object on the palm): the point
+                # slides on b's face
+                self._rolling(self._swapped(cand), sb, gb, sa, ga, prox.swapped(), -force_b, states,
+                              (cols_b, jb), (cols_a, ja), a, flat_solid=True)
             else:
                 self._rolling(cand, sa, ga, sb, gb, prox, force_b, states, (cols_a, ja), (cols_b, jb), a)
             contact_rows(row, prox.gap, _PROBED if self.probing else mult[c], slip, n, cand.tangents, o.rho,
@@ -854,6 +923,16 @@ class ContactProblem:
             r[cols.start + 3] += self.external_moment_from[i] + lam * (self.external_moment[i] - self.external_moment_from[i])
             a[cols.start + 3, cols.start + 3] += self.axis @ _cross(_cross(self.axis, arm), load)
 
+    def _swapped(self, cand: _Candidate) -> _Candidate:
+        """The candidate with its bodies a and b swapped (made once per candidate: a
+        dataclass copy per evaluation costs more than the rows it serves)."""
+        known = self._swaps.get(id(cand))
+        if known is None or known[0] is not cand:
+            if len(self._swaps) > 256:  # those of past steps
+                self._swaps.clear()
+            known = self._swaps[id(cand)] = (cand, replace(cand, a=cand.b, b=cand.a))
+        return known[1]
+
     def _angular_jacobian(self, body: _Body, states) -> tuple[slice, Array]:
         """Columns of ``x`` and the (3, k) Jacobian of the body's angular velocity."""
         if body.kind == "solid":
@@ -867,12 +946,13 @@ class ContactProblem:
         jac = states[f].element_jacobian(body.element)[:3]
         return slice(self.q_start[f], self.q_start[f + 1]), jac
 
-    def _rolling(self, cand, sa, ga, sb, gb, prox, force_b, states, jac_a, jac_b, a) -> None:
+    def _rolling(self, cand, sa, ga, sb, gb, prox, force_b, states, jac_a, jac_b, a, flat_solid: bool = False) -> None:
         """The contact point slides on a flat face of body a as a rolls on a curved b
         (radius rho along the face's tangent t): ``ds = t.(v_b - v_a) + rho (n x t).(w_b - w_a)``
         (the rolling kinematics of a flat face on a curved surface). The forces then act
-        at a moving point: their moments change by ``ds (t x F)``, on both bodies."""
-        if not isinstance(sa, Box) or cand.a.kind == "solid":
+        at a moving point: their moments change by ``ds (t x F)``, on both bodies. A face of a
+        solid (a box: the palm) is a's only with ``flat_solid``."""
+        if not isinstance(sa, Box) or (cand.a.kind == "solid" and not flat_solid):
             return
         if _finger_boxes(cand.a, sa, cand.b, sb) and np.abs(ga[:3, :3].T @ prox.normal).max() < 1.0 - 1e-12:
             return  # two finger boxes along a normal kept over the step (_support_contact): not a's face's
@@ -944,6 +1024,73 @@ class ContactProblem:
 
 
 _POINT = Sphere(POINT_RADIUS)
+
+
+def _smooth_on_face(sa, ga: Array, box: Box, gb: Array, normal: Array) -> Optional[Proximity]:
+    """The contact of a smooth solid ``sa`` (a sphere, a capsule, a cylinder: None for
+    another shape) at ``ga`` with the face of ``box`` (at ``gb``) that faces it (its outward
+    normal the box axis nearest ``-normal``, the contact's normal (3,) from a to the box at
+    detection), exactly: a's point is its support point towards the face (a line along it:
+    its middle), the box's that point's projection on the face, the gap their signed
+    distance along the face normal (the shortest translation that separates them while
+    the point stays on the face). None where the projection falls outside the face (an
+    edge of the box is nearest: the general distance)."""
+    if not isinstance(sa, (Sphere, Capsule, Cylinder)):
+        return None
+    rot_b = gb[:3, :3]
+    local = rot_b.T @ normal
+    i = int(np.argmax(np.abs(local)))
+    if abs(local[i]) < 0.9:
+        return None
+    face = -float(np.sign(local[i])) * rot_b[:, i]  # the face's outward normal (towards a)
+    d = -face  # a's support direction: towards the box
+    rot_a, centre = ga[:3, :3], ga[:3, 3]
+    axis = rot_a[:, 2]
+    along = float(axis @ d)
+    point = centre.copy()
+    if isinstance(sa, Sphere):
+        point += sa.radius * d
+    else:
+        if abs(along) > 1e-12:  # an end (a cylinder's rim, a capsule's end sphere) is nearest
+            point += 0.5 * sa.length * math.copysign(1.0, along) * axis
+        radial = d - along * axis if isinstance(sa, Cylinder) else d
+        size = float(np.linalg.norm(radial))
+        if size > 1e-12:
+            point += sa.radius * radial / size
+    rel = rot_b.T @ (point - gb[:3, 3])
+    half = box.half
+    others = [k for k in range(3) if k != i]
+    if any(abs(rel[k]) > half[k] for k in others):
+        return None
+    gap = float(face @ (point - gb[:3, 3])) - float(half[i])
+    return Proximity(gap, point, point - gap * face, d.copy())
+
+
+def _smooth_above_face(sa, ga: Array, box: Box, gb: Array) -> Optional[Proximity]:
+    """:func:`_smooth_on_face` where the smooth solid's centre lies outside ``box`` over
+    one of its faces (within the face's extent along the other two axes: that face is then
+    the box's nearest feature), e.g. an object over the palm; else None."""
+    if not isinstance(sa, (Sphere, Capsule, Cylinder)):
+        return None
+    rel = gb[:3, :3].T @ (ga[:3, 3] - gb[:3, 3])
+    half = box.half
+    out = np.abs(rel) - half
+    i = int(np.argmax(out))
+    if out[i] <= 0.0 or any(out[k] > 0.0 for k in range(3) if k != i):
+        return None
+    return _smooth_on_face(sa, ga, box, gb, -math.copysign(1.0, rel[i]) * gb[:3, i])
+
+
+def _smooth_at(shape: Shape, pose: Array, point: Array) -> bool:
+    """Whether ``shape`` at ``pose`` is smooth (curved, no edge or corner) at its surface
+    ``point`` (3,): a sphere's or a capsule's anywhere, a cylinder's on its side (not on an
+    end face or its rim). There the contact point is no material point of the shape."""
+    if isinstance(shape, (Sphere, Capsule)):
+        return True
+    if isinstance(shape, Cylinder):
+        along = float(pose[:3, 2] @ (point - pose[:3, 3]))
+        return abs(along) < 0.5 * shape.length * (1.0 - 1e-9)
+    return False
 
 
 def _roll(sa: Box, ga: Array, sb, gb: Array, prox) -> tuple[Optional[float], Optional[Array], bool]:
@@ -1306,7 +1453,7 @@ class ContactSolver:
         self.problem.external_from = np.zeros((len(p.solids), 3))
         self._detected = None  # (state signature, candidates) found at the end of the last step
         self._load = np.zeros(0)  # the load parameters of the current state (_load_vector)
-        self._increment = None  # the last step's (load, q, multiplier) increments: the predictor's secant
+        self._increment = None  # the last step's (load, q, multiplier, solid displacement) increments: the predictor's secant
         self.pull_force = 0.0  # N: the last pull's force (the next pull's warm start)
 
     def hold(self, held: bool, names: Optional[Sequence[str]] = None) -> None:
@@ -1328,7 +1475,8 @@ class ContactSolver:
         memo.update({key: body for key, body in p._bodies.items()})  # the bodies: keys of the caches are their ids
         # the caches: the body pairs shared (replaced, never changed), the last geometry and
         # kinematics made again on use
-        memo.update({id(p._pairs_for): p._pairs_for, id(p._last_geometry): None, id(p._kinematics): {}})
+        memo.update({id(p._pairs_for): p._pairs_for, id(p._last_geometry): None, id(p._kinematics): {},
+                     id(p._swaps): {}})
         return copy.deepcopy(self, memo)
 
     def restore(self, snapshot: "ContactSolver") -> None:
@@ -1344,9 +1492,10 @@ class ContactSolver:
         its equilibrium in the grasp continuously."""
         p = self.problem
         p.pull = None
+        before = p.n_u
         x = self._x(p.candidates)
-        self.hold(False, names)
-        x = np.concatenate([x[:p.n_q], np.zeros(p.n_u), x[p.n_q:]])
+        self.hold(False, names)  # (a solid already free stays so)
+        x = np.concatenate([x[:p.n_q], np.zeros(p.n_u), x[p.n_q + before:]])
         r, a = np.zeros(p.size), np.zeros((p.size, p.size))
         p.tension_from = p.tensions = self.finger_tensions.copy()
         p.external_from = p.external.copy()
@@ -1442,25 +1591,7 @@ class ContactSolver:
                 p.candidates = p.detect(np.concatenate(self.q + [np.zeros(p.n_u)]), margin)
             self._detected = None
             start = self._x(p.candidates)
-            exact = o.exact  # the exact inner solve (issue 9)
-            ok, why = False, ""
-            if exact and o.exact_first:
-                ok, x, why = _friction.solve(p, start)
-                solved_by = "exact" if ok else solved_by
-            if not ok:
-                guess = self._predicted(start, load)
-                for x in ([start] if guess is None else [guess, start.copy()]):  # the prediction, else the last state
-                    lam, its, steps, status, cause, r, a = driver.drive_batch(
-                        driver.drive, p.evaluate, gauss_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
-                    ok = bool(status[0] == driver.STATUS_CONVERGED)
-                    if ok:
-                        break
-            if not ok:
-                message = driver.status_message(status, cause, lam, o.solver.settings, what)
-                if exact and not o.exact_first:
-                    ok, x, why = _friction.solve(p, start)
-                    solved_by = "exact" if ok else solved_by
-                message = "" if ok else (f"{message}; the exact contact solve: {why}" if exact else message)
+            ok, x, solved_by, message = self._solve(start, load, what)
             if not ok:
                 break
             if p.position and x[p.tension_index] < 0.0:
@@ -1501,9 +1632,38 @@ class ContactSolver:
         self._detected = (self._signature(), after[1])
         self._increment = None if self._load.shape != load.shape else (
             load - self._load, [q1 - q0 for q1, q0 in zip(self.q, before_q)],
-            {k: m - before_m[k] for k, m in self.multipliers.items() if k in before_m})
+            {k: m - before_m[k] for k, m in self.multipliers.items() if k in before_m},
+            x[p.n_q:p.n_q + p.n_u].copy())
         self._load = load
         return result
+
+    def _solve(self, start: Array, load: Array, what: str) -> tuple[bool, Array, str, str]:
+        """One solve of the step at its candidates, from ``start`` (the last state's
+        unknowns): the semismooth Newton (from the predicted state, then from ``start``),
+        then, where it fails, the exact inner solve (first with ``exact_first``). Returns
+        (converged, x, "newton" or "exact", why not: every failed attempt's reason)."""
+        p, o = self.problem, self.problem.options
+        exact = o.exact
+        if exact and o.exact_first:
+            ok, x, why = _friction.solve(p, start)
+            if ok:
+                return True, x, "exact", ""
+        guess = self._predicted(start, load)
+        # the prediction, else the last state (without a prediction Newton works on ``start``
+        # itself: the exact solve then starts where Newton's load steps got to)
+        for x in ([start] if guess is None else [guess, start.copy()]):
+            lam, its, steps, status, cause, r, a = driver.drive_batch(
+                driver.drive, p.evaluate, gauss_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
+            if status[0] == driver.STATUS_CONVERGED:
+                return True, x, "newton", ""
+        message = driver.status_message(status, cause, lam, o.solver.settings, what)
+        if not exact:
+            return False, start, "newton", message
+        if not o.exact_first:
+            ok, x, why = _friction.solve(p, start)
+            if ok:
+                return True, x, "exact", ""
+        return False, start, "newton", f"{message}; the exact contact solve: {why}"
 
     def _load_vector(self) -> Array:
         """The step's load parameters: the motor (tensions (F,) N, or the travel, m) and the
@@ -1523,7 +1683,7 @@ class ContactSolver:
         if self._increment is None or self._load.shape != load.shape:
             return None
         p = self.problem
-        d_load, dq, dm = self._increment
+        d_load, dq, dm, du = self._increment
         step = load - self._load
         motor = 1 if p.position else len(p.chains)
         if np.any(step[motor:] != 0.0) or np.any(d_load[motor:] != 0.0):
@@ -1536,6 +1696,8 @@ class ContactSolver:
             return None
         x = start.copy()
         x[:p.n_q] += ratio * np.concatenate(dq)
+        if du.shape == (p.n_u,):  # the free solids' displacements over the last step (from its start)
+            x[p.n_q:p.n_q + p.n_u] = ratio * du
         base = p.n_q + p.n_u
         for c, cand in enumerate(p.candidates):
             change = dm.get(_key(cand))

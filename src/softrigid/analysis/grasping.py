@@ -58,12 +58,16 @@ def solver_for(scene: Scene, friction: Optional[float] = None, options: Optional
 
 @dataclass(frozen=True, eq=False)
 class Grasp:
-    """The steps of a closing (or of a load history) on a scene."""
+    """The steps of a closing (or of a load history) on a scene. ``released``: with
+    ``close_on(release=True)``, the free objects let go and the step (its index) of each;
+    ``held``: those that never found an equilibrium free (held to the end)."""
 
     finger_names: tuple[str, ...]
     object_names: tuple[str, ...]
     control: str
     steps: tuple[StepResult, ...]
+    released: tuple[tuple[str, int], ...] = ()
+    held: tuple[str, ...] = ()
 
     @property
     def converged(self) -> bool:
@@ -71,7 +75,11 @@ class Grasp:
 
     def as_dict(self) -> dict:
         """The JSON layout of ``softrigid grasp --json``."""
-        return {"steps": [step_dict(self, s) for s in self.steps]}
+        out = {"steps": [step_dict(self, s) for s in self.steps]}
+        if self.released or self.held:
+            out["released"] = [{"name": name, "step": k} for name, k in self.released]
+            out["held"] = list(self.held)
+        return out
 
 
 def step_dict(grasp: Grasp, s: StepResult) -> dict:
@@ -91,40 +99,70 @@ def step_dict(grasp: Grasp, s: StepResult) -> dict:
 
 def close_on(scene: Scene, tension_max: Optional[float] = None, steps: Optional[int] = None,
              friction: Optional[float] = None, travel_max: Optional[float] = None,
-             solver: Optional[ContactSolver] = None) -> tuple[ContactSolver, Grasp]:
+             solver: Optional[ContactSolver] = None, release: bool = False) -> tuple[ContactSolver, Grasp]:
     """Close the scene's gripper along its motor (or the given ``tension_max`` N /
     ``travel_max`` m, in ``steps``); stops at the first step without equilibrium (which
-    is reported, the state staying at the last good one)."""
+    is reported, the state staying at the last good one).
+
+    The objects are held in place while the fingers close on them (as a hand places them
+    for a test: before the fingers hold it, a cylinder on the palm has no unique rest, as
+    it may roll); with ``release``, each free object of the scene is let go at the first
+    step where every finger touches it and it finds an equilibrium free (a cube pinched in
+    the air needs enough grip to carry its weight: tried again once the normal forces on it
+    have grown by half), and the fingers close on with it free
+    (that step's result is its state after the release: :meth:`ContactSolver.release`)."""
     motor = scene.motor
     steps = int(motor.steps if steps is None else steps)
     if not 1 <= steps <= 10_000:
         raise DesignError("steps", f"must be in 1..10000, got {steps}")
     solver = solver or solver_for(scene, friction)
-    # the objects are held in place while the fingers close on them (as a hand places them
-    # for a test); resist() releases the scene's free objects
+    # the objects are held in place while the fingers close on them; resist() releases the
+    # scene's free objects
     solver.hold(True)
     names = tuple(f.name for f in scene.gripper.fingers)
     objects = tuple(o.name for o in scene.objects)
+    held = [o.name for o in scene.objects if not o.fixed] if release else []
     position = (travel_max is not None) or (tension_max is None and motor.control == "position")
-    results = []
     if position:
         top = float(motor.travel_max if travel_max is None else travel_max)
         if not np.isfinite(top) or top <= 0:
             raise DesignError("travel_max", f"must be a positive travel in m, got {top!r}")
-        for travel in np.linspace(top / steps, top, steps):
-            results.append(solver.step(travel=travel))
-            if not results[-1].converged:
-                break
     else:
         top = float(motor.tension_max if tension_max is None else tension_max)
         if not np.isfinite(top) or top <= 0:
             raise DesignError("tension_max", f"must be a positive tension in N, got {top!r}")
-        for t in np.linspace(top / steps, top, steps):
-            results.append(solver.step(tensions=scene.gripper.tensions(t)))
-            if not results[-1].converged:
-                break
-    return solver, Grasp(names, objects, "position" if position else "tension", tuple(results))
+    results = []
+    retry: dict = {}  # an object's grip (N) at which to try its release again
+    let_go: list = []  # (object, step index) of each release
+    for value in np.linspace(top / steps, top, steps):
+        res = solver.step(travel=value) if position else solver.step(tensions=scene.gripper.tensions(value))
+        grip = {n: sum(c.normal_force for c in res.contacts if c.object == n) for n in held}
+        gripped = [n for n in held if {c.finger for c in res.contacts if c.object == n} >= set(names)
+                   and grip[n] >= retry.get(n, 0.0)]
+        if res.converged and gripped:
+            kept, options = solver.snapshot(), solver.problem.options
+            # an attempt on a short budget (a grip too weak to carry the object fails fast)
+            solver.problem.options = replace(options, exact=False,
+                                             solver=replace(options.solver, max_evaluations=_RELEASE_BUDGET))
+            try:
+                released = solver.release(gripped)
+            finally:
+                solver.problem.options = options
+            if released.converged:
+                res = released
+                held = [n for n in held if n not in gripped]
+                let_go += [(n, len(results)) for n in gripped]
+            else:  # not held firmly enough yet (a pinched cube would drop): held on, let go once the grip
+                solver.restore(kept)  # (the normal forces on it) has grown by half
+                retry.update({n: 1.5 * grip[n] for n in gripped})
+        results.append(res)
+        if not res.converged:
+            break
+    return solver, Grasp(names, objects, "position" if position else "tension", tuple(results), tuple(let_go),
+                         tuple(held))
 
+
+_RELEASE_BUDGET = 150  # Newton evaluations per step of an object's release in a closing (3 to 11; ~60 where it lands on the palm)
 
 FAILURES = ("slip", "finger opening", "ejected", "loss of equilibrium", "none")
 

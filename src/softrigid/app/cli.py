@@ -429,16 +429,20 @@ def _contact_line(c) -> str:
 @click.option("--travel-max", type=float, default=None, help="Position control: last total tendon travel (m).")
 @click.option("--steps", type=click.IntRange(1, 10000), default=None, help="Motor steps; default the scene's.")
 @click.option("--friction", type=float, default=None, help="Coulomb coefficient; default the scene's.")
+@click.option("--release", is_flag=True,
+              help="Let each free object go once every finger touches it and it finds an equilibrium free "
+                   "(by default the objects are held in place while the fingers close).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write grasp.json, the figures, report.md and report.html here.")
 def grasp(scene: str, tension_max: Optional[float], travel_max: Optional[float], steps: Optional[int],
-          friction: Optional[float], as_json: bool, out: Optional[Path]) -> None:
+          friction: Optional[float], release: bool, as_json: bool, out: Optional[Path]) -> None:
     """Close the gripper of SCENE on its objects, with contact, friction and the differential."""
     from ..analysis.grasping import close_on
 
     model = _scene(scene)
-    _, result = close_on(model, tension_max=tension_max, steps=steps, friction=friction, travel_max=travel_max)
+    _, result = close_on(model, tension_max=tension_max, steps=steps, friction=friction, travel_max=travel_max,
+                         release=release)
     data = result.as_dict()
     if out is not None:
         folder = _out_dir(out)
@@ -455,6 +459,10 @@ def grasp(scene: str, tension_max: Optional[float], travel_max: Optional[float],
         last = result.steps[-1]
         click.echo(f"scene {model.name or scene}: {len(result.steps)} steps ({result.control} control), "
                    f"{'all converged' if result.converged else 'stopped: ' + last.message}")
+        for name, k in result.released:
+            click.echo(f"  {name} let go at step {k + 1} (tension {result.steps[k].tension:.4g} N)")
+        for name in result.held:
+            click.echo(f"  {name} held to the end: it found no equilibrium free when let go")
         good = [s for s in result.steps if s.converged]
         if good:
             s = good[-1]
