@@ -10,9 +10,10 @@ with a compliance of 1e-9 m/N: it penetrates by c * lambda < 1e-9 m at these for
 import numpy as np
 import pytest
 
+from softrigid.analysis import contact as C
 from softrigid.analysis.contact import ContactOptions, ContactSolver, Solid
 from softrigid.analysis.gripper import CompiledGripper
-from softrigid.geometry import Box, Cylinder
+from softrigid.geometry import Box, Cylinder, bounding_radius
 from softrigid.model import Finger, Gripper, Module, RevoluteJoint, RigidLink, Tendon
 from validation import contact_reference as cr
 
@@ -162,10 +163,16 @@ def test_contact_jacobian_of_a_free_cylinder_between_phalanges_on_the_palm_equal
     0.146 N*m/rad against 1e-6 (a cylinder turning about its axis moves no contact point),
     and Newton needed 250 to 1500 evaluations a step of this closing instead of 3.
 
-    The tolerance: coal's witness point on the palm moves by up to ~1e-8 m between its
-    touching and separated branches (h crosses the 2.7e-9 m compliance overlap), a jump of
-    the moment by ``lambda_palm * 1e-8`` N*m, i.e. ``lambda_palm * 1e-8 / h`` in a
-    central difference; truncation is ~h^2 of the curvatures (~1e-7)."""
+    The tangent damps the turn of a smooth free solid (TURN_DAMPING times its contacts'
+    normal forces times its radius: where every contact slips along the turn it is neutral
+    and the tangent singular): that known term is taken out before the comparison.
+
+    The tolerance, 1e-6 (N/m, N/rad, N*m/rad): the turning normal's force is read as
+    ``force . n``, which takes in the friction force's component along a normal turned since
+    the tangents were made (|t . n| ~ 1e-3 here): ~5e-7 in the force rows; truncation is
+    ~h^2 of the curvatures (~1e-9). The palm's contact is exact (the cylinder's support
+    point), the phalanges' from their face points.
+    """
     from softrigid.analysis.grasping import solver_for
     from softrigid.io.scene import load_scene
 
@@ -193,6 +200,9 @@ def test_contact_jacobian_of_a_free_cylinder_between_phalanges_on_the_palm_equal
     mult = p.split(x)[2]
     palm = mult[[c.b.label for c in p.candidates].index("palm"), 0]
     assert 2.0 < palm < 4.0  # the cylinder's weight (2.45 N) and the fingers' push, N
+    # the tangent's damping of the cylinder's turn (not in the residual: ContactProblem._evaluate)
+    pressed = float(np.sum(np.maximum(mult[:, 0], 0.0)))
+    a[p.n_q + 3, p.n_q + 3] += C.TURN_DAMPING * pressed * bounding_radius(p.solids[0].shape)
     h = 1e-5
     fd = np.zeros((n, p.n_q + p.n_u))
     for j in range(p.n_q + p.n_u):
@@ -203,6 +213,6 @@ def test_contact_jacobian_of_a_free_cylinder_between_phalanges_on_the_palm_equal
         p._evaluate(x - e, 1.0, rm, work)
         fd[:, j] = (rp - rm) / (2 * h)
     rows = slice(p.n_q, p.n_q + p.n_u)
-    assert np.abs(a[rows, :p.n_q + p.n_u] - fd[rows]).max() <= palm * 1e-8 / h
+    assert np.abs(a[rows, :p.n_q + p.n_u] - fd[rows]).max() <= 1e-6
     fingers = slice(0, p.n_q)
     assert np.abs(a[fingers, :p.n_q + p.n_u] - fd[fingers]).max() <= 1e-7 * np.abs(a[fingers]).max()

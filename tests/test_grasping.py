@@ -250,3 +250,33 @@ def test_closing_on_a_pinched_cube_releases_it_once_friction_can_carry_it():
     # touched by both fingers well before: held on while the grip was too weak
     touched = next(k for k, s in enumerate(grasp.steps) if len({c.finger for c in s.contacts}) == 2)
     assert touched < free[0]
+
+
+def test_a_payload_pull_step_with_every_contact_slipping_is_solved_by_newton():
+    """Pulled out between the phalanges (the payload pull), the cylinder slips at every
+    contact along its turn: its turn is neutral (any spin holds the same forces) and the
+    exact tangent singular. The tangent's damping of a smooth solid's turn
+    (contact.TURN_DAMPING) gives Newton its step: the first pull step converges within
+    resist's budget of 30 evaluations, every contact slipping, at the same force as the
+    exact inner solve's (to its tolerance); without the damping Newton fails there."""
+    from dataclasses import replace as _replace
+
+    from softrigid.analysis import contact as C
+
+    scene = load_scene("paper_power_cylinder")
+    results = {}
+    for damping in (C.TURN_DAMPING, 0.0):
+        solver, _ = close_on(scene)
+        assert solver.release(["cylinder"]).converged
+        o = solver.problem.options
+        solver.problem.options = _replace(o, exact=False, solver=_replace(o.solver, max_evaluations=30))
+        saved, C.TURN_DAMPING = C.TURN_DAMPING, damping
+        try:
+            results[damping] = solver.step(tensions=solver.finger_tensions.copy(), pull=(0, (0.0, 1.0, 0.0), 2e-4))
+        finally:
+            C.TURN_DAMPING = saved
+    damped, bare = results[C.TURN_DAMPING], results[0.0]
+    assert damped.converged and damped.solved_by == "newton"
+    assert all(c.state == "slip" for c in damped.contacts if c.object == "cylinder")
+    assert abs(damped.pull_force - 4.1132) < 1e-3  # the exact solve's force at this step (docs/resist.md 7)
+    assert not bare.converged

@@ -902,6 +902,16 @@ class ContactProblem:
         for k, i in enumerate(self.free):
             s = self.solids[i]
             cols = slice(self.n_q + 4 * k, self.n_q + 4 * k + 4)
+            if isinstance(s.shape, (Sphere, Cylinder, Capsule)):
+                # the tangent only (not the residual): a smooth solid's turn is neutral where
+                # every contact on it slips along the turn (any spin holds the same forces:
+                # a cylinder pulled out between slipping fingers), and the tangent singular
+                # there; a stiffness of TURN_DAMPING times the contacts' rolling stiffness
+                # about its centre (sum of lambda_n times its radius) picks no spin in that
+                # mode and changes Newton's steps elsewhere by that fraction
+                pressed = sum(max(float(mult[c, 0]), 0.0) for c, cand in enumerate(self.candidates)
+                              if i in (cand.a.solid, cand.b.solid))
+                a[cols.start + 3, cols.start + 3] -= TURN_DAMPING * pressed * bounding_radius(s.shape)
             g = poses[i]
             com = g[:3, :3] @ s.center_of_mass + g[:3, 3]
             load = s.mass * self.gravity + external[i]
@@ -1024,6 +1034,7 @@ class ContactProblem:
 
 
 _POINT = Sphere(POINT_RADIUS)
+TURN_DAMPING = 1e-2  # the free smooth solids' turn in the tangent (ContactProblem._evaluate)
 
 
 def _smooth_on_face(sa, ga: Array, box: Box, gb: Array, normal: Array) -> Optional[Proximity]:
