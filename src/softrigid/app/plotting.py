@@ -555,10 +555,15 @@ def plot_grasp(scene, grasp, folder: Path, snapshots: int = 3) -> list[str]:
                 ax.fill(o[:, 0], o[:, 1], fc="#f2d7a0", ec="#a0783c", lw=1.0, zorder=1.5)
         for f, chain in enumerate(chains):
             draw_finger(ax, chain, s.q[f], view, finger_color(f))
+        heads = []
         for c in s.contacts:
             p, n = view.project(np.array(c.point)) * 1e3, view.basis @ np.array(c.normal)
-            ax.annotate("", xy=p + 1e3 * scale * c.normal_force * n, xytext=p, zorder=30,
+            heads.append(p + 1e3 * scale * c.normal_force * n)
+            ax.annotate("", xy=heads[-1], xytext=p, zorder=30, annotation_clip=False,
                         arrowprops=dict(arrowstyle="->", color="crimson", lw=1.2))
+        if heads:  # an arrow into the palm ends below it: in the axes too
+            ax.update_datalim(np.array(heads))
+            ax.autoscale_view()
         label_axes(ax, view)
         ax.set_title(f"tension {s.tension:.3g} N, {len(s.contacts)} contacts", fontsize=9)
     fig.suptitle(f"{scene.name}: {view.description}; arrows: contact forces on the objects "
