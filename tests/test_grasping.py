@@ -280,3 +280,25 @@ def test_a_payload_pull_step_with_every_contact_slipping_is_solved_by_newton():
     assert all(c.state == "slip" for c in damped.contacts if c.object == "cylinder")
     assert abs(damped.pull_force - 4.1132) < 1e-3  # the exact solve's force at this step (docs/resist.md 7)
     assert not bare.converged
+
+
+def test_an_off_centre_cylinder_let_go_rolls_toward_the_middle_and_is_held():
+    """The differential's case with the cylinder let go (close_on(release=True)): 4 mm off
+    centre, the left finger meets it first and both hold it; let go, it rolls toward the
+    middle in the first step of its release (an exact inner solve: millimetres of rolling
+    at a stick/slip change) and the fingers close on it free. Independent of the solver:
+    at every free step the records' forces on it carry its weight (1e-6 N) and the palm's
+    friction stays within its cone."""
+    scene = off_centre_scene(-0.004)
+    weight = 0.25 * 9.81
+    solver, grasp = close_on(scene, release=True)
+    assert grasp.converged and grasp.held == () and len(grasp.released) == 1
+    k = grasp.released[0][1]
+    both = next(j for j, s in enumerate(grasp.steps) if {c.finger for c in s.contacts if c.object == "cylinder"} ==
+                {"left", "right"})
+    assert k >= both
+    assert -0.0035 < grasp.steps[k].solid_poses[0][0, 3] < -0.0005  # it rolled toward the middle (1.5 mm)
+    for s in grasp.steps[k:]:
+        assert np.abs(_forces_on(s, "cylinder") + np.array([0.0, -weight, 0.0])).max() < 1e-6
+        palm = [c for c in s.contacts if c.object == "palm"]
+        assert len(palm) == 1 and palm[0].friction_force <= 0.5 * palm[0].normal_force * (1 + 1e-9)

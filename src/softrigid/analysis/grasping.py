@@ -141,9 +141,9 @@ def close_on(scene: Scene, tension_max: Optional[float] = None, steps: Optional[
                    and grip[n] >= retry.get(n, 0.0)]
         if res.converged and gripped:
             kept, options = solver.snapshot(), solver.problem.options
-            # an attempt on a short budget (a grip too weak to carry the object fails fast)
-            solver.problem.options = replace(options, exact=False,
-                                             solver=replace(options.solver, max_evaluations=_RELEASE_BUDGET))
+            # an attempt on a short budget of Newton (a grip too weak to carry the object fails
+            # fast), then the exact solve (an off-centre object rolls millimetres in a step)
+            solver.problem.options = replace(options, solver=replace(options.solver, max_evaluations=_RELEASE_BUDGET))
             try:
                 released = solver.release(gripped)
             finally:
