@@ -258,27 +258,33 @@ def test_a_payload_pull_step_with_every_contact_slipping_is_solved_by_newton():
     exact tangent singular. The tangent's damping of a smooth solid's turn
     (contact.TURN_DAMPING) gives Newton its step: the first pull step converges within
     resist's budget of 30 evaluations, every contact slipping, at the same force as the
-    exact inner solve's (to its tolerance); without the damping Newton fails there."""
+    exact inner solve's on the same step (an independent algorithm: cone programs, no
+    tangent), to the solves' tolerance; without the damping Newton fails there."""
     from dataclasses import replace as _replace
 
     from softrigid.analysis import contact as C
 
     scene = load_scene("paper_power_cylinder")
     results = {}
-    for damping in (C.TURN_DAMPING, 0.0):
+    for damping in (C.TURN_DAMPING, 0.0, "exact"):
         solver, _ = close_on(scene)
         assert solver.release(["cylinder"]).converged
         o = solver.problem.options
-        solver.problem.options = _replace(o, exact=False, solver=_replace(o.solver, max_evaluations=30))
+        solver.problem.options = _replace(o, exact_first=True) if damping == "exact" else \
+            _replace(o, exact=False, solver=_replace(o.solver, max_evaluations=30))
+        damping = C.TURN_DAMPING if damping == "exact" else damping
         saved, C.TURN_DAMPING = C.TURN_DAMPING, damping
         try:
-            results[damping] = solver.step(tensions=solver.finger_tensions.copy(), pull=(0, (0.0, 1.0, 0.0), 2e-4))
+            step = solver.step(tensions=solver.finger_tensions.copy(), pull=(0, (0.0, 1.0, 0.0), 2e-4))
         finally:
             C.TURN_DAMPING = saved
-    damped, bare = results[C.TURN_DAMPING], results[0.0]
+        results["exact" if solver.problem.options.exact_first else damping] = step
+    damped, bare, exact = results[C.TURN_DAMPING], results[0.0], results["exact"]
     assert damped.converged and damped.solved_by == "newton"
+    assert exact.converged and exact.solved_by == "exact"
     assert all(c.state == "slip" for c in damped.contacts if c.object == "cylinder")
-    assert abs(damped.pull_force - 4.1132) < 1e-3  # the exact solve's force at this step (docs/resist.md 7)
+    # the same step's force, N: the solves stop at 1e-9 in the scaled residual
+    assert abs(damped.pull_force - exact.pull_force) < 1e-6 * abs(exact.pull_force)
     assert not bare.converged
 
 

@@ -902,7 +902,7 @@ class ContactProblem:
         for k, i in enumerate(self.free):
             s = self.solids[i]
             cols = slice(self.n_q + 4 * k, self.n_q + 4 * k + 4)
-            if isinstance(s.shape, (Sphere, Cylinder, Capsule)):
+            if isinstance(s.shape, _SMOOTH):
                 # the tangent only (not the residual): a smooth solid's turn is neutral where
                 # every contact on it slips along the turn (any spin holds the same forces:
                 # a cylinder pulled out between slipping fingers), and the tangent singular
@@ -1035,6 +1035,7 @@ class ContactProblem:
 
 _POINT = Sphere(POINT_RADIUS)
 TURN_DAMPING = 1e-2  # the free smooth solids' turn in the tangent (ContactProblem._evaluate)
+_SMOOTH = (Sphere, Capsule, Cylinder)  # the shapes with a smooth surface (a cylinder: its side; _smooth_at)
 
 
 def _smooth_on_face(sa, ga: Array, box: Box, gb: Array, normal: Array) -> Optional[Proximity]:
@@ -1046,7 +1047,7 @@ def _smooth_on_face(sa, ga: Array, box: Box, gb: Array, normal: Array) -> Option
     distance along the face normal (the shortest translation that separates them while
     the point stays on the face). None where the projection falls outside the face (an
     edge of the box is nearest: the general distance)."""
-    if not isinstance(sa, (Sphere, Capsule, Cylinder)):
+    if not isinstance(sa, _SMOOTH):
         return None
     rot_b = gb[:3, :3]
     local = rot_b.T @ normal
@@ -1081,7 +1082,7 @@ def _smooth_above_face(sa, ga: Array, box: Box, gb: Array) -> Optional[Proximity
     """:func:`_smooth_on_face` where the smooth solid's centre lies outside ``box`` over
     one of its faces (within the face's extent along the other two axes: that face is then
     the box's nearest feature), e.g. an object over the palm; else None."""
-    if not isinstance(sa, (Sphere, Capsule, Cylinder)):
+    if not isinstance(sa, _SMOOTH):
         return None
     rel = gb[:3, :3].T @ (ga[:3, 3] - gb[:3, 3])
     half = box.half

@@ -139,27 +139,35 @@ def close_on(scene: Scene, tension_max: Optional[float] = None, steps: Optional[
         grip = {n: sum(c.normal_force for c in res.contacts if c.object == n) for n in held}
         gripped = [n for n in held if {c.finger for c in res.contacts if c.object == n} >= set(names)
                    and grip[n] >= retry.get(n, 0.0)]
-        if res.converged and gripped:
-            kept, options = solver.snapshot(), solver.problem.options
-            # an attempt on a short budget of Newton (a grip too weak to carry the object fails
-            # fast), then the exact solve (an off-centre object rolls millimetres in a step)
-            solver.problem.options = replace(options, solver=replace(options.solver, max_evaluations=_RELEASE_BUDGET))
-            try:
-                released = solver.release(gripped)
-            finally:
-                solver.problem.options = options
-            if released.converged:
-                res = released
-                held = [n for n in held if n not in gripped]
-                let_go += [(n, len(results)) for n in gripped]
-            else:  # not held firmly enough yet (a pinched cube would drop): held on, let go once the grip
-                solver.restore(kept)  # (the normal forces on it) has grown by half
-                retry.update({n: 1.5 * grip[n] for n in gripped})
+        released = _let_go(solver, gripped) if res.converged and gripped else None
+        if released is not None:
+            res = released
+            held = [n for n in held if n not in gripped]
+            let_go += [(n, len(results)) for n in gripped]
+        elif res.converged and gripped:  # not held firmly enough yet (a pinched cube would drop):
+            retry.update({n: 1.5 * grip[n] for n in gripped})  # let go once the grip has grown by half
         results.append(res)
         if not res.converged:
             break
     return solver, Grasp(names, objects, "position" if position else "tension", tuple(results), tuple(let_go),
                          tuple(held))
+
+
+def _let_go(solver: ContactSolver, names: Sequence[str]) -> Optional[StepResult]:
+    """An attempt to release the solids ``names`` during a closing: Newton on a short budget
+    (a grip too weak to carry the object fails fast), then the exact solve (an off-centre
+    object rolls millimetres in a step). Returns the released state, or None with the
+    solver back at its state before the attempt (the objects still held)."""
+    kept, options = solver.snapshot(), solver.problem.options
+    solver.problem.options = replace(options, solver=replace(options.solver, max_evaluations=_RELEASE_BUDGET))
+    try:
+        released = solver.release(names)
+    finally:
+        solver.problem.options = options
+    if released.converged:
+        return released
+    solver.restore(kept)
+    return None
 
 
 _RELEASE_BUDGET = 150  # Newton evaluations per step of an object's release in a closing (3 to 11; ~60 where it lands on the palm)
