@@ -308,3 +308,41 @@ def test_an_off_centre_cylinder_let_go_rolls_toward_the_middle_and_is_held():
         assert np.abs(_forces_on(s, "cylinder") + np.array([0.0, -weight, 0.0])).max() < 1e-6
         palm = [c for c in s.contacts if c.object == "palm"]
         assert len(palm) == 1 and palm[0].friction_force <= 0.5 * palm[0].normal_force * (1 + 1e-9)
+
+
+def test_the_closing_predictor_is_quadratic_and_moves_only_newtons_start():
+    # along the power closing on the held cylinder, both fingers touching it (constant
+    # 0.3 N steps): the predicted start from the last three states (the quadratic) is
+    # closer to the step's solution than the secant from the last two by a factor of ten
+    # (its error is third order in the step, the secant's second; measured ~50), and the
+    # step solved from either start is the same equilibrium (within Newton's tolerance,
+    # 1e-9 of the scaled residual: a few 1e-9 of the strains, curvatures of about 30 1/m
+    # here; 1e-7 allows for the conditioning)
+    from softrigid.analysis.grasping import solver_for
+
+    scene = load_scene("paper_power_cylinder")
+    solver = solver_for(scene)
+    solver.hold(True)
+    for tension in np.arange(1, 31) * 0.3:  # to 9 N: both fingers touch from 5.4 N
+        assert solver.step(tensions=tension).converged
+    touching = solver.step(tensions=9.3).contacts
+    assert {c.finger for c in touching if c.object == "cylinder"} == {f.name for f in scene.gripper.fingers}
+    p = solver.problem
+    p.tensions = np.full(len(p.chains), 9.6)
+    load = solver._load_vector()
+    start = solver._x(p.candidates)
+    quadratic = solver._predicted(start, load)
+    secant_solver = solver.snapshot()
+    secant_solver._previous = None
+    secant = secant_solver._predicted(start, load)
+    assert quadratic is not None and secant is not None
+    one = solver.step(tensions=9.6)
+    other = secant_solver.step(tensions=9.6)
+    assert one.converged and other.converged
+    solution = np.concatenate(one.q)
+    moved = np.abs(solution - start[:p.n_q]).max()
+    err_quadratic = np.abs(quadratic[:p.n_q] - solution).max()
+    err_secant = np.abs(secant[:p.n_q] - solution).max()
+    assert err_secant < 0.05 * moved  # the secant is a fair predictor already (q moves by ~1 1/m)
+    assert err_quadratic < 0.1 * err_secant
+    assert np.abs(np.concatenate(other.q) - solution).max() < 1e-7

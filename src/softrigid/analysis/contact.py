@@ -1466,6 +1466,7 @@ class ContactSolver:
         self._detected = None  # (state signature, candidates) found at the end of the last step
         self._load = np.zeros(0)  # the load parameters of the current state (_load_vector)
         self._increment = None  # the last step's (load, q, multiplier, solid displacement) increments: the predictor's secant
+        self._previous = None  # the increments of the step before it: with them the predictor's curvature
         self.pull_force = 0.0  # N: the last pull's force (the next pull's warm start)
 
     def hold(self, held: bool, names: Optional[Sequence[str]] = None) -> None:
@@ -1642,6 +1643,7 @@ class ContactSolver:
         before_q, before_m = [q.copy() for q in self.q], dict(self.multipliers)
         result = replace(self._result(x, True, "", record=True), solved_by=solved_by)
         self._detected = (self._signature(), after[1])
+        self._previous = self._increment
         self._increment = None if self._load.shape != load.shape else (
             load - self._load, [q1 - q0 for q1, q0 in zip(self.q, before_q)],
             {k: m - before_m[k] for k, m in self.multipliers.items() if k in before_m},
@@ -1686,36 +1688,75 @@ class ContactSolver:
         return np.concatenate([motor, np.ravel(p.external), np.ravel(p.external_moment), [float(p.position)], pulled])
 
     def _predicted(self, start: Array, load: Array) -> Optional[Array]:
-        """A secant predictor of the step's solution along a closing: the last step's
-        increment of ``q`` and of the multipliers (per contact), scaled to this step's motor
-        increment when both steps moved the motor alone, the same way. None otherwise (a
+        """A predictor of the step's solution along a closing: the last step's increment of
+        ``q``, of the multipliers (per contact) and of the free solids' displacements,
+        scaled to this step's motor increment when both steps moved the motor alone, the
+        same way (a secant); with the step before it, moved the same way too, the quadratic
+        through the three states (the secant's error is second order in the step, the
+        quadratic's third: Newton then starts close enough to converge in one iteration
+        where the secant's start needs two). The curvature is dropped where it is not small
+        beside the secant (a contact that came or went between the steps). None otherwise (a
         load on a solid: near the limit of a grasp a predicted start costs more Newton
         iterations than it saves). It only moves Newton's start: the equations (and the
         slip, measured from the step's start) are those of the step."""
-        if self._increment is None or self._load.shape != load.shape:
+        last = self._along(self._increment, load)
+        if last is None:
             return None
         p = self.problem
-        d_load, dq, dm, du = self._increment
+        h, (_, dq, dm, du) = last, self._increment
+        # the quadratic's second divided difference, in units of the last step's load
+        # increment: (d1 / h1 - d0 / h0) / (h0 + h1), h1 = 1 (Newton's form of the
+        # interpolant through the states at -h0, 0 and 1 step, extrapolated to h)
+        before = self._along(self._previous, self._increment[0] + self._load) if self._previous is not None else None
+        q1 = np.concatenate(dq)
+        curve = None
+        if before is not None and before > 0.0 and len(self._previous[1]) == len(dq):
+            h0 = 1.0 / before  # the step before, in units of the last one
+            q0 = np.concatenate(self._previous[1])
+            second = (q1 - q0 / h0) / (h0 + 1.0)
+            if h * (h + 1.0) * np.linalg.norm(second) <= 0.5 * h * np.linalg.norm(q1):
+                curve = h0, h * (h + 1.0)
+        x = start.copy()
+        x[:p.n_q] += h * q1
+        if curve is not None:
+            x[:p.n_q] += curve[1] * second
+
+        def extrapolated(d1, d0):
+            if curve is None or d0 is None or d0.shape != d1.shape:
+                return h * d1
+            return h * d1 + curve[1] * (d1 - d0 / curve[0]) / (curve[0] + 1.0)
+
+        if du.shape == (p.n_u,):  # the free solids' displacements over the last step (from its start)
+            x[p.n_q:p.n_q + p.n_u] = extrapolated(du, self._previous[3] if curve is not None else None)
+        base = p.n_q + p.n_u
+        for c, cand in enumerate(p.candidates):
+            key = _key(cand)
+            change = dm.get(key)
+            if change is not None:
+                x[base + 3 * c:base + 3 * c + 3] += extrapolated(change, self._previous[2].get(key)
+                                                                 if curve is not None else None)
+        return x
+
+    def _along(self, increment, load: Array) -> Optional[float]:
+        """The ratio of the step from the current load parameters to ``load`` (the
+        :meth:`_load_vector` layout) over ``increment``'s load increment, where both moved
+        the motor alone, the same way (0 < ratio <= 2); else None."""
+        if increment is None or self._load.shape != load.shape or len(increment[1]) != len(self.q):
+            return None
+        d_load = increment[0]
+        if d_load.shape != load.shape:
+            return None
         step = load - self._load
-        motor = 1 if p.position else len(p.chains)
+        motor = 1 if self.problem.position else len(self.problem.chains)
         if np.any(step[motor:] != 0.0) or np.any(d_load[motor:] != 0.0):
             return None
         size = float(d_load @ d_load)
-        if size <= 0.0 or len(dq) != len(self.q):
+        if size <= 0.0:
             return None
         ratio = float(step @ d_load) / size
         if not 0.0 < ratio <= 2.0 or np.linalg.norm(step - ratio * d_load) > 1e-9 * np.linalg.norm(step):
             return None
-        x = start.copy()
-        x[:p.n_q] += ratio * np.concatenate(dq)
-        if du.shape == (p.n_u,):  # the free solids' displacements over the last step (from its start)
-            x[p.n_q:p.n_q + p.n_u] = ratio * du
-        base = p.n_q + p.n_u
-        for c, cand in enumerate(p.candidates):
-            change = dm.get(_key(cand))
-            if change is not None:
-                x[base + 3 * c:base + 3 * c + 3] += ratio * change
-        return x
+        return ratio
 
     def _signature(self) -> tuple:
         """What the candidates found at a state depend on: the fingers' q, the solids' poses
