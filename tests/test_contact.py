@@ -216,3 +216,19 @@ def test_contact_jacobian_of_a_free_cylinder_between_phalanges_on_the_palm_equal
     assert np.abs(a[rows, :p.n_q + p.n_u] - fd[rows]).max() <= 1e-6
     fingers = slice(0, p.n_q)
     assert np.abs(a[fingers, :p.n_q + p.n_u] - fd[fingers]).max() <= 1e-7 * np.abs(a[fingers]).max()
+
+
+def test_a_free_solids_turn_is_scipys_rotation_about_the_plane_normal():
+    # the turn of a free solid (ContactProblem.solid_poses: Rodrigues' formula written out)
+    # against scipy's rotation vector, about unit axes and at angles up to MAX_TURN and past
+    from scipy.spatial.transform import Rotation
+
+    from softrigid.analysis.contact import _axis_rotation
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        angle = float(rng.uniform(-3.0, 3.0))
+        assert np.allclose(_axis_rotation(axis, angle), Rotation.from_rotvec(angle * axis).as_matrix(),
+                           rtol=0, atol=1e-14)

@@ -671,11 +671,13 @@ def test_compiled_finger_contact_on_a_free_cylinder_equals_the_interpreted_evalu
     (finger_free_contact: the cylinder's rows and columns too) against the interpreted
     steps, at the closing's state and around it, the multipliers opening, sticking and
     slipping the contacts, and with the probe's rows: round-off only (1e-12 of the largest
-    entry)."""
+    entry). The cylinder on the palm's face is one compiled call too (solid_face_contact)."""
     _, solver, _ = _free_closing()
     p = solver.problem
     fingers = [c for c in p.candidates if c.a.kind != "solid"]
     assert len(fingers) == 4 and all(c.b.solid in p.free for c in fingers)
+    on_palm = [c for c in p.candidates if c.a.kind == "solid"]
+    assert [(c.a.label, c.b.label, c.side) for c in on_palm] == [("cylinder", "palm", 0)]
     for _, _, a in _fast_and_interpreted(p, solver._x(p.candidates), np.random.default_rng(5), p.n_q + p.n_u):
         assert np.abs(a[p.n_q:p.n_q + p.n_u]).max() > 0.0  # the cylinder's rows are there
 
@@ -747,3 +749,43 @@ def test_smooth_solid_on_a_box_face_equals_the_distance(shape):
     g = np.eye(4)
     g[:3, 3] = (0.2, 0.03, 0.0)
     assert C._smooth_above_face(shape, g, box, gb) is None
+
+
+@pytest.mark.parametrize("shape", ["sphere", "capsule", "cylinder"])
+def test_compiled_smooth_solid_on_the_palm_equals_the_interpreted_evaluation(shape):
+    """A free smooth solid lying on the palm's face under its weight alone (the fingers
+    open, away from it) in one compiled call (solid_face_contact: its rows, the turning arm,
+    the point held on the face, the rolling on it) against the interpreted steps, at the
+    solved state and around it, the multipliers opening, sticking and slipping the contact,
+    and with the probe's rows: round-off only (1e-12 of the largest entry). And the state
+    itself: the palm carries the weight (m g, within the solve's tolerance)."""
+    from softrigid.examples import scene_path
+    from softrigid.io.scene import loads_scene
+
+    text = scene_path("paper_power_cylinder").read_text()
+    design = scene_path("paper_power_cylinder").parent / "designs" / "paper_power_wide.toml"
+    text = text.replace('design = "designs/paper_power_wide.toml"', f'design = "{design}"')
+    body = {"sphere": 'shape = "sphere"\nradius = 0.02\nposition = [0.0, 0.02, 0.0]',
+            "capsule": 'shape = "capsule"\nradius = 0.015\nlength = 0.04\nposition = [0.0, 0.035, 0.0]\n'
+                       'rpy = [1.5707963267948966, 0.0, 0.0]',  # standing on an end: a point contact
+            "cylinder": 'shape = "cylinder"\nradius = 0.02\nlength = 0.05\nposition = [0.0, 0.02, 0.0]'}[shape]
+    text = text.replace('shape = "cylinder"\nradius = 0.0425\nlength = 0.10\nposition = [0.0, 0.0425, 0.0]\n'
+                        'rpy = [0.0, 0.0, 0.0]', body if "rpy" in body else body + '\nrpy = [0.0, 0.0, 0.0]')
+    text = text.replace('name = "cylinder"', f'name = "{shape}"')
+    sc = loads_scene(text)
+    solver = solver_for(sc)
+    p = solver.problem
+    res = solver.step(tensions=sc.gripper.tensions(0.3))
+    assert res.converged and p.free == [0]
+    assert [(c.a.label, c.b.label, c.side) for c in p.candidates] == [(shape, "palm", 0)]
+    weight = sc.objects[0].mass * np.linalg.norm(p.gravity)
+    assert abs(sum(c.normal_force for c in res.contacts) - weight) < 1e-6 * weight
+    calls = []
+    compiled = C.solid_face_contact
+    C.solid_face_contact = lambda *args: calls.append(1) or compiled(*args)
+    try:
+        for _, _, a in _fast_and_interpreted(p, solver._x(p.candidates), np.random.default_rng(7), p.n_q + p.n_u):
+            assert np.abs(a[p.n_q:p.n_q + p.n_u]).max() > 0.0
+    finally:
+        C.solid_face_contact = compiled
+    assert len(calls) == 8  # every trial's fast evaluation took the compiled call

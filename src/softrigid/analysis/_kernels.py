@@ -13,6 +13,10 @@ Python call per gap. ``tests/test_contact.py`` checks that both give the same po
 :func:`box_contact` is one contact of a box (a phalanx, a joint piece) and a primitive:
 that polish, the point gap and :func:`face_normal` in one call (``contact._contact``).
 :func:`point_jacobian` is a point's velocity Jacobian from a spatial one.
+:func:`finger_contact`, :func:`finger_free_contact` and :func:`solid_face_contact` are one
+contact's rows in a contact problem's residual and Jacobian (a phalanx on a fixed solid, a
+phalanx on a smooth free solid, a smooth free solid on a fixed solid's face: an object on
+the palm), each in one call.
 :func:`sphere_bounds` and :func:`separations` are the culling of contact detection
 (``ContactProblem.detect``) over all its pairs in one call each, :func:`joint_pieces` the
 boxes of a finger's joint pieces at a state in one call.
@@ -481,6 +485,87 @@ def finger_free_contact(row, start, spatial, tip, local_a, start_a, start_b, mb,
         rolling_rows(rho_b, t, normal, force_b, ja, start, jb, ub, spatial[:3], start, wb, ub, a)
     contact_rows(row, gap, lam, slip, normal, tangents, rho, compliance, friction, ja, start, jb, ub, mja, start,
                  mjb, ub, r, a)
+
+
+@njit(cache=True)
+def solid_face_contact(row, ua, rot_a, org_a, axis, local_a, start_a, start_b, rot_b, org_b, local_b, point_a, gap,
+                       normal, tangents, mult, lam, rolling, rho_a, t, rho, compliance, friction, r, a):
+    """One contact's terms in the residual ``r`` (N,) and Jacobian ``a`` (N, N) of a contact
+    problem (:meth:`softrigid.analysis.contact.ContactProblem._evaluate`) where body a is a
+    free solid, smooth at the contact (a sphere, a capsule, a cylinder's side:
+    ``contact._smooth_at``), lying on a flat face of b, a fixed solid (an object on the
+    palm): a's four unknowns from column ``ua`` (three translations, m, and a turn about the
+    plane normal ``axis`` (3,), rad, about its origin ``org_a`` (3,), rotation ``rot_a``
+    (3, 3)); b (pose ``rot_b``, ``org_b``) has no columns.
+
+    ``local_a``, ``local_b`` (3,) the tracked material points in a's and b's frames,
+    ``start_a``, ``start_b`` (3,) both at the start of the step; ``point_a`` (3,) a's
+    witness point, ``gap`` (m) and ``normal`` (3,, from a to b) of the contact, ``tangents``
+    (2, 3); ``mult`` (3,) its multipliers (N; the force ``force_b = [n t1 t2] mult`` on b)
+    and ``lam`` (3,) those its complementarity rows read (:func:`contact_rows`); palm frame,
+    m. ``rolling``: a rolls on b's face, a's curvature ``rho_a`` (m) along the face's unit
+    tangent ``t`` (3,) (:func:`roll_geometry` of the pair seen from b: :func:`rolling_rows`
+    with b's face first); else none. ``rho`` N/m, ``compliance`` m/N, ``friction``.
+
+    The steps of ``_evaluate`` for such a pair, in their order: a's rows of the contact
+    force (its force and its moment about ``axis``), the moment's change as its arm turns
+    with a and as the point stays on b's face across the normal (a smooth surface has no
+    material point there), the rolling on b's face, the complementarity rows."""
+    none = np.empty((3, 0))
+    ja = np.zeros((3, 4))
+    mja = np.zeros((3, 4))
+    wa = np.zeros((3, 4))
+    ma = np.empty(3)
+    mb = np.empty(3)
+    arm = np.empty(3)
+    marm = np.empty(3)
+    force_b = np.empty(3)
+    for i in range(3):
+        ma[i] = rot_a[i, 0] * local_a[0] + rot_a[i, 1] * local_a[1] + rot_a[i, 2] * local_a[2] + org_a[i]
+        mb[i] = rot_b[i, 0] * local_b[0] + rot_b[i, 1] * local_b[1] + rot_b[i, 2] * local_b[2] + org_b[i]
+        ja[i, i] = 1.0
+        mja[i, i] = 1.0
+        wa[i, 3] = axis[i]
+        arm[i] = point_a[i] - org_a[i]
+        marm[i] = ma[i] - org_a[i]
+        force_b[i] = normal[i] * mult[0] + tangents[0, i] * mult[1] + tangents[1, i] * mult[2]
+    ja[0, 3], ja[1, 3], ja[2, 3] = (axis[1] * arm[2] - axis[2] * arm[1], axis[2] * arm[0] - axis[0] * arm[2],
+                                    axis[0] * arm[1] - axis[1] * arm[0])
+    mja[0, 3], mja[1, 3], mja[2, 3] = (axis[1] * marm[2] - axis[2] * marm[1], axis[2] * marm[0] - axis[0] * marm[2],
+                                       axis[0] * marm[1] - axis[1] * marm[0])
+    slip = np.empty(2)
+    for m in range(2):
+        slip[m] = (tangents[m, 0] * ((mb[0] - ma[0]) - (start_b[0] - start_a[0]))
+                   + tangents[m, 1] * ((mb[1] - ma[1]) - (start_b[1] - start_a[1]))
+                   + tangents[m, 2] * ((mb[2] - ma[2]) - (start_b[2] - start_a[2])))
+    for j in range(4):  # a's rows: -ja^T force_b and -ja^T [n t1 t2]
+        r[ua + j] -= _along(force_b, ja, j)
+        a[ua + j, row] -= _along(normal, ja, j)
+        a[ua + j, row + 1] -= _along(tangents[0], ja, j)
+        a[ua + j, row + 2] -= _along(tangents[1], ja, j)
+    # the arm turns with a: -axis . ((axis x arm) x F)
+    c0, c1, c2 = ja[0, 3], ja[1, 3], ja[2, 3]
+    a[ua + 3, ua + 3] -= (axis[0] * (c1 * force_b[2] - c2 * force_b[1]) + axis[1] * (c2 * force_b[0] - c0 * force_b[2])
+                          + axis[2] * (c0 * force_b[1] - c1 * force_b[0]))
+    # but the point stays on b across the normal: -(F x axis), less its normal part, on -J_a
+    mv = np.empty(3)
+    mv[0] = -(force_b[1] * axis[2] - force_b[2] * axis[1])
+    mv[1] = -(force_b[2] * axis[0] - force_b[0] * axis[2])
+    mv[2] = -(force_b[0] * axis[1] - force_b[1] * axis[0])
+    along = mv[0] * normal[0] + mv[1] * normal[1] + mv[2] * normal[2]
+    for i in range(3):
+        mv[i] -= along * normal[i]
+    for j in range(4):
+        a[ua + 3, ua + j] -= _along(mv, ja, j)
+    if rolling:  # seen from b's face: its normal -n, the force on a -force_b
+        n_b = np.empty(3)
+        force_a = np.empty(3)
+        for i in range(3):
+            n_b[i] = -normal[i]
+            force_a[i] = -force_b[i]
+        rolling_rows(rho_a, t, n_b, force_a, none, 0, ja, ua, none, 0, wa, ua, a)
+    contact_rows(row, gap, lam, slip, normal, tangents, rho, compliance, friction, ja, ua, none, 0, mja, ua, none, 0,
+                 r, a)
 
 
 @njit(cache=True)

@@ -65,6 +65,7 @@ from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluato
 from . import _friction
 from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_contact, face_normal, finger_contact,
                        finger_free_contact, gauss_solve, joint_pieces, point_jacobian, roll_geometry, rolling_rows,
+                       solid_face_contact,
                        separations, sphere_bounds, turning_normal_rows)
 from .gripper import CompiledGripper
 
@@ -426,6 +427,7 @@ class ContactProblem:
                                        np.array([0.5 * chain.lengths[b.element] for b in pieces], dtype=float),
                                        np.array([b.section for b in pieces], dtype=float).reshape(-1, 2)))
         self._last_geometry: Optional[_LazyGeometry] = None
+        self._posed = None  # (u bytes, the start poses and solids it was made from, poses, solids): posed
         self._swaps: dict = {}  # id(candidate) -> (it, its copy with a and b swapped): _swapped
         # the contacts of a finger's body on a fixed solid in one compiled call each
         # (_kernels.finger_contact); False: the interpreted steps (what the tests compare it with)
@@ -465,6 +467,18 @@ class ContactProblem:
 
     def with_poses(self, poses) -> list[Solid]:
         return [Solid(s.name, s.shape, p, s.fixed, s.mass, s.center_of_mass) for s, p in zip(self.solids, poses)]
+
+    def posed(self, u: Array) -> tuple[list[Array], list[Solid]]:
+        """:meth:`solid_poses` of the free solids' displacements ``u`` (O_free, 4) and the
+        solids at them (:meth:`with_poses`), the last ones kept while ``u``, the start poses
+        and the solids are the same (a step's last evaluation, its detection and its result
+        are at one ``u``). Read them, never write to them."""
+        key = u.tobytes()
+        last = self._posed
+        if last is None or last[0] != key or last[1] is not self.start_poses or last[2] is not self.solids:
+            poses = self.solid_poses(u)
+            last = self._posed = (key, self.start_poses, self.solids, poses, self.with_poses(poses))
+        return last[3], last[4]
 
     # ------------------------------------------------------------------ geometry
     def kinematics(self, finger: int, q: Array) -> KinematicState:
@@ -581,7 +595,7 @@ class ContactProblem:
         or the two ends of a line contact across the width."""
         qs, u, _ = self.split(x)
         states = [self.kinematics(f, q) for f, q in enumerate(qs)]
-        solids = self.with_poses(self.solid_poses(u))
+        solids = self.posed(u)[1]
         geo = self._geometry(states, solids)
         found = []
         pairs, bodies, ends = self._pair_list()
@@ -764,8 +778,7 @@ class ContactProblem:
         # the kinematics of the fingers that touch something (all of them in position control)
         touching = {c.a.finger for c in self.candidates} | {c.b.finger for c in self.candidates}
         states = [self.kinematics(f, q) if self.position or f in touching else None for f, q in enumerate(qs)]
-        poses = self.solid_poses(u)
-        solids = self.with_poses(poses)
+        poses, solids = self.posed(u)
         geo = self._geometry(states, solids)
         r[:] = 0.0
         a[:] = 0.0
@@ -820,6 +833,24 @@ class ContactProblem:
                                         o.compliance, o.friction, self.n_q + 4 * self.free.index(cand.b.solid),
                                         np.ascontiguousarray(pose_b[:3, 3]), self.axis, load_point, load_force, r, a)
                     loads[f].append((e, load_point, load_force))
+                    continue
+            elif self.fast and cand.side == 0 and cand.a.kind == "solid" and cand.a.solid in self.free and \
+                    cand.b.kind == "solid" and cand.b.solid not in self.free and isinstance(sb, Box) and \
+                    _smooth_at(sa, ga, prox.point_a):
+                # a free solid, smooth there, on a fixed solid's face (an object on the palm): in
+                # one compiled call (but for the face's edge under it)
+                kind, dims = primitive(sa)
+                t = np.empty(3)
+                rot_b, org_b = geo.frame(id(cand.b))
+                rho_a, rolls = roll_geometry(kind, dims, *geo.frame(id(cand.a)), prox.point_a, rot_b, org_b, sb.half,
+                                             prox.point_b, -n, t)  # _roll, seen from b's face
+                if rolls != 3:
+                    solid_face_contact(row, self.n_q + 4 * self.free.index(cand.a.solid), *geo.frame(id(cand.a)),
+                                       self.axis, cand.local_a, cand.start_a, cand.start_b, rot_b, org_b,
+                                       cand.local_b, prox.point_a, float(prox.gap), n, cand.tangents, mult[c],
+                                       _PROBED if self.probing else mult[c], rolls == 2,
+                                       float(rho_a) if rolls == 2 else 0.0, t if rolls == 2 else _NO_TANGENT, o.rho,
+                                       o.compliance, o.friction, r, a)
                     continue
             edge_on_flat = self._edge_on_flat(cand, sa, ga, sb, gb, prox)
             basis = np.empty((3, 3))  # columns n, t1, t2
@@ -1383,8 +1414,13 @@ def _world(g: Array, p: Array) -> Array:
 
 
 def _axis_rotation(axis: Array, angle: float) -> Array:
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+    """Rodrigues' rotation (3, 3) by ``angle`` (rad) about the unit ``axis`` (3,):
+    ``I + sin [k]x + (1 - cos) [k]x^2``, ``[k]x^2 = k k^T - I``."""
+    x, y, z = float(axis[0]), float(axis[1]), float(axis[2])
+    s, c = math.sin(angle), 1.0 - math.cos(angle)
+    return np.array([[1.0 + c * (x * x - 1.0), c * x * y - s * z, c * x * z + s * y],
+                     [c * x * y + s * z, 1.0 + c * (y * y - 1.0), c * y * z - s * x],
+                     [c * x * z - s * y, c * y * z + s * x, 1.0 + c * (z * z - 1.0)]])
 
 
 _FINGER_DATA = weakref.WeakKeyDictionary()  # chain -> (kscale, its _compiled_data): the data that stays the same
@@ -1490,6 +1526,8 @@ class ContactSolver:
         # kinematics made again on use
         memo.update({id(p._pairs_for): p._pairs_for, id(p._last_geometry): None, id(p._kinematics): {},
                      id(p._swaps): {}})
+        if p._posed is not None:
+            memo[id(p._posed)] = None
         return copy.deepcopy(self, memo)
 
     def restore(self, snapshot: "ContactSolver") -> None:
@@ -1801,9 +1839,8 @@ class ContactSolver:
     def _result(self, x: Array, converged: bool, message: str, record: bool) -> StepResult:
         p = self.problem
         qs, u, mult = p.split(x)
-        poses = p.solid_poses(u)
+        poses, solids = p.posed(u)
         states = [p.kinematics(f, q) for f, q in enumerate(qs)]
-        solids = p.with_poses(poses)
         geo = p._geometry(states, solids)
         contacts = []
         worst = 0.0
