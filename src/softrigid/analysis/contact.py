@@ -1054,7 +1054,7 @@ class ContactProblem:
     def scale(self) -> Array:
         """Residual scales: joint rows as the finger solver; object rows per N (1e-6 m/N),
         contact rows to m (``1/rho``: the tolerance is then a gap or a slip in m)."""
-        parts = [_scale(c, np.ones(c.dof)) for c in self.chains]
+        parts = [_finger_scale(c) for c in self.chains]
         parts.append(np.full(self.n_u, 1e-6))
         parts.append(np.full(3 * len(self.candidates), 1.0 / self.options.rho))
         if self.position:
@@ -1424,6 +1424,17 @@ def _axis_rotation(axis: Array, angle: float) -> Array:
 
 
 _FINGER_DATA = weakref.WeakKeyDictionary()  # chain -> (kscale, its _compiled_data): the data that stays the same
+_FINGER_SCALES = weakref.WeakKeyDictionary()  # chain -> its joint rows' residual scales (read-only)
+
+
+def _finger_scale(chain: Chain) -> Array:
+    """The residual scales (n,) of a finger's joint rows, as the finger solver's
+    (``statics._scale`` at unit stiffness scale), made once per chain."""
+    known = _FINGER_SCALES.get(chain)
+    if known is None:
+        known = _FINGER_SCALES[chain] = _scale(chain, np.ones(chain.dof))
+        known.setflags(write=False)
+    return known
 
 
 def _finger_forces(chain: Chain, q: Array, tension: float, gravity: Array, loads: list, backend: str):
@@ -1786,13 +1797,14 @@ class ContactSolver:
             return None
         step = load - self._load
         motor = 1 if self.problem.position else len(self.problem.chains)
-        if np.any(step[motor:] != 0.0) or np.any(d_load[motor:] != 0.0):
+        if step[motor:].any() or d_load[motor:].any():
             return None
         size = float(d_load @ d_load)
         if size <= 0.0:
             return None
         ratio = float(step @ d_load) / size
-        if not 0.0 < ratio <= 2.0 or np.linalg.norm(step - ratio * d_load) > 1e-9 * np.linalg.norm(step):
+        off = step - ratio * d_load  # not along the last increment by more than 1e-9 of the step
+        if not 0.0 < ratio <= 2.0 or float(off @ off) > 1e-18 * float(step @ step):
             return None
         return ratio
 
