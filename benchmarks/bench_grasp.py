@@ -19,7 +19,9 @@ runs with the settings that reproduce softrigid's forces (``tc = 2 ms``, ``d = 0
 over softrigid's for the same job: the grasp at rest. Every figure is given as wall-clock time
 and as the CPU time of this process (``time.process_time``: on a machine shared with other
 jobs the wall clock also counts the waits for a core; the CPU time is what the job costs),
-medians of ``--repeats`` runs, in one process; the ratios use the same clock on both sides.
+medians of ``--repeats`` runs, in one process (and the fastest run's, in the notes: a host
+that lends its cores to others slows every run alike, by up to 2x on this machine); the ratios
+use the same clock on both sides.
 Issue 9's targets (2 cores): a closing step <= 5 ms, the 40-step closing < 0.5 s, resist < 2 s.
 """
 
@@ -53,14 +55,15 @@ class Clock:
 
 
 def timed(fun, repeats):
-    """Median wall and CPU times (s) of ``repeats`` calls, and the last result."""
+    """Median wall and CPU times (s) of ``repeats`` calls, the last result, and the fastest
+    call's CPU time (s)."""
     walls, cpus, out = [], [], None
     for _ in range(repeats):
         with Clock() as c:
             out = fun()
         walls.append(c.wall)
         cpus.append(c.cpu)
-    return (statistics.median(walls), statistics.median(cpus)), out
+    return (statistics.median(walls), statistics.median(cpus)), out, min(cpus)
 
 
 def step_times(scene, release: bool = False) -> tuple[list[float], list[float], int]:
@@ -89,6 +92,20 @@ def step_times(scene, release: bool = False) -> tuple[list[float], list[float], 
     return walls, cpus, spent[0]
 
 
+def step_row(label: str, runs) -> tuple:
+    """The row of closing steps timed in ``runs`` (each :func:`step_times`' output): the
+    median over the runs of each run's median step, wall and CPU, and the fastest run's."""
+    walls = [statistics.median(w) for w, _, _ in runs]
+    cpus = [statistics.median(c) for _, c, _ in runs]
+    steps = sum(len(c) for _, c, _ in runs)
+    evaluations = sum(e for _, _, e in runs)
+    every = [t for _, c, _ in runs for t in c]
+    return (f"softrigid: {label} (median of {len(runs[0][1])}, {len(runs)} runs)",
+            (statistics.median(walls), statistics.median(cpus)),
+            f"fastest run {min(cpus) * 1e3:.1f} ms CPU; steps CPU min {min(every) * 1e3:.1f} ms, max "
+            f"{max(every) * 1e3:.1f} ms; {evaluations / steps:.2f} evaluations per step; target <= 5 ms")
+
+
 def ms(t) -> str:
     return f"{t[0] * 1e3:9.1f} {t[1] * 1e3:9.1f}"
 
@@ -113,43 +130,44 @@ def main() -> None:
     rows.append(("softrigid: first closing (loads the compiled kernels)", (c.wall, c.cpu),
                  "~30 s more the very first time: numba compiles into its disk cache"))
 
-    walls, cpus, evaluations = step_times(scene)
-    rows.append((f"softrigid: one closing step (median of {len(walls)})",
-                 (statistics.median(walls), statistics.median(cpus)),
-                 f"CPU min {min(cpus) * 1e3:.1f} ms, max {max(cpus) * 1e3:.1f} ms; {evaluations / len(walls):.2f} "
-                 f"evaluations per step; target <= 5 ms"))
-    t_close, (_, grasp) = timed(lambda: close_on(scene), args.repeats)
+    rows.append(step_row("one closing step", [step_times(scene) for _ in range(args.repeats)]))
+    t_close, (_, grasp), fastest = timed(lambda: close_on(scene), args.repeats)
     last = grasp.steps[-1]
     normal = [sum(c.normal_force for c in last.contacts if c.finger == f.name) for f in scene.gripper.fingers]
     rows.append((f"softrigid: {len(grasp.steps)}-step closing to {last.tension:g} N (whole)", t_close,
-                 f"{'converged' if grasp.converged else 'FAILED'}; CPU per step {t_close[1] / len(grasp.steps) * 1e3:.1f} "
-                 f"ms; normal force per finger {', '.join(f'{v:.4f}' for v in normal)} N; target < 500 ms"))
+                 f"{'converged' if grasp.converged else 'FAILED'}; fastest {fastest * 1e3:.0f} ms CPU; CPU per step "
+                 f"{t_close[1] / len(grasp.steps) * 1e3:.1f} ms; normal force per finger {', '.join(f'{v:.4f}' for v in normal)} N; target < 500 ms"))
     # the object free (issue 9's "free cylinder": the fingers' and the object's unknowns
     # together), let go where both fingers touch it
-    walls, cpus, evaluations = step_times(scene, release=True)
-    rows.append((f"softrigid: one closing step, the object free (median of {len(walls)})",
-                 (statistics.median(walls), statistics.median(cpus)),
-                 f"CPU min {min(cpus) * 1e3:.1f} ms, max {max(cpus) * 1e3:.1f} ms; {evaluations / len(walls):.2f} "
-                 f"evaluations per step; target <= 5 ms"))
-    t_free, (_, grasp_free) = timed(lambda: close_on(scene, release=True), args.repeats)
+    rows.append(step_row("one closing step, the object free",
+                         [step_times(scene, release=True) for _ in range(args.repeats)]))
+    t_free, (_, grasp_free), fastest_free = timed(lambda: close_on(scene, release=True), args.repeats)
     last = grasp_free.steps[-1]
     normal = [sum(c.normal_force for c in last.contacts if c.finger == f.name) for f in scene.gripper.fingers]
     rows.append((f"softrigid: {len(grasp_free.steps)}-step closing to {last.tension:g} N, the object let go (whole)",
-                 t_free, f"{'converged' if grasp_free.converged else 'FAILED'}; normal force per finger "
+                 t_free, f"{'converged' if grasp_free.converged else 'FAILED'}; fastest {fastest_free * 1e3:.0f} ms CPU; "
+                 f"normal force per finger "
                  f"{', '.join(f'{v:.4f}' for v in normal)} N; target < 500 ms"))
 
     if not args.no_resist:
         directions = [tuple(args.direction)] + ([(0.0, 0.0, 1.0)] if tuple(args.direction) != (0.0, 0.0, 1.0) else [])
         for direction in directions:  # the pull asked for, and the pull across the plane (a certified failure)
-            closing = close_on(scene)
-            before = closing[0].problem.evaluations
-            with Clock() as c:
-                r = resist(scene, direction, closing=closing)
-            spent = closing[0].problem.evaluations - before
-            rows.append((f"softrigid: resist search along {direction} (after a closing)", (c.wall, c.cpu),
-                         f"largest force {r.max_force:.4g} N at {1e3 * (r.peak_displacement or 0.0):.3g} mm, {r.failure} "
+            walls, cpus = [], []
+            for _ in range(args.repeats):  # each after its own closing (not timed)
+                closing = close_on(scene)
+                before = closing[0].problem.evaluations
+                with Clock() as c:
+                    r = resist(scene, direction, closing=closing)
+                spent = closing[0].problem.evaluations - before
+                walls.append(c.wall)
+                cpus.append(c.cpu)
+            rows.append((f"softrigid: resist search along {direction} (after a closing)",
+                         (statistics.median(walls), statistics.median(cpus)),
+                         f"fastest {min(cpus) * 1e3:.0f} ms CPU; largest force {r.max_force:.4g} N at "
+                         f"{1e3 * (r.peak_displacement or 0.0):.3g} mm, {r.failure} "
                          f"({'certified' if r.certified else 'not certified'}); {len(r.history)} pull steps; "
-                         f"{spent} evaluations ({c.cpu / max(spent, 1) * 1e3:.2f} ms CPU each); target < 2000 ms"))
+                         f"{spent} evaluations ({statistics.median(cpus) / max(spent, 1) * 1e3:.2f} ms CPU each); "
+                         f"target < 2000 ms"))
 
     t_lumped = None
     mujoco_rows = []
@@ -160,7 +178,7 @@ def main() -> None:
         args.no_mujoco = True
     if not args.no_mujoco:
         lumped = lumped_scene(scene, "mid")
-        t_lumped, ours = timed(lambda: softrigid_grasp(lumped), args.repeats)
+        t_lumped, ours, _ = timed(lambda: softrigid_grasp(lumped), args.repeats)
         rows.append((f"softrigid: the lumped gripper (hinges), {ours.steps}-step closing", t_lumped,
                      f"normal force per finger {', '.join(f'{v:.4f}' for v in ours.normal_force)} N"))
         try:
@@ -174,7 +192,7 @@ def main() -> None:
                      MujocoContactSettings(timeconst=0.01, impedance=0.9, timestep=1e-3))):
                 mujoco_grasp(lumped, ours.tension, settings)  # warm up
                 runs = []
-                t_mj, m = timed(lambda: runs.append(mujoco_grasp(lumped, ours.tension, settings)) or runs[-1],
+                t_mj, m, _ = timed(lambda: runs.append(mujoco_grasp(lumped, ours.tension, settings)) or runs[-1],
                                 args.repeats)
                 stepping = statistics.median(r.seconds for r in runs)
                 err = m.normal_force / ours.normal_force - 1  # per finger
