@@ -232,3 +232,70 @@ def test_a_free_solids_turn_is_scipys_rotation_about_the_plane_normal():
         angle = float(rng.uniform(-3.0, 3.0))
         assert np.allclose(_axis_rotation(axis, angle), Rotation.from_rotvec(angle * axis).as_matrix(),
                            rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("length", [0.02, 0.04])
+def test_a_capsule_lying_on_the_palm_rests_on_a_line_contact_whose_jacobian_equals_finite_differences(length):
+    """A free capsule lying along the palm's face (its axis across the gripper plane) under
+    its weight alone: a line contact, its two ends the support points of the end spheres
+    (contact._smooth_on_face with a side), also where the segment ends on the palm's edges
+    (length 0.04 on the 0.04 m wide palm: there a point's distance has no unique normal, and
+    the first step failed). It rests: the ends carry its weight, half each (its centre of
+    mass between them), within the solve's tolerance; each end's gap equals the library's
+    distance from that end's sphere to the palm (1e-9 m, coal's tolerance). Its rows equal
+    central differences in its four unknowns and the multipliers (h = 1e-7 m or rad; the
+    turn's damping taken out, as for the cylinder; 1e-6 N/m, N/rad, N*m/rad)."""
+    from softrigid.analysis.grasping import solver_for
+    from softrigid.examples import scene_path
+    from softrigid.geometry import Sphere, distance
+    from softrigid.io.scene import loads_scene
+
+    text = scene_path("paper_power_cylinder").read_text()
+    design = scene_path("paper_power_cylinder").parent / "designs" / "paper_power_wide.toml"
+    text = text.replace('design = "designs/paper_power_wide.toml"', f'design = "{design}"')
+    text = text.replace('name = "cylinder"\nshape = "cylinder"\nradius = 0.0425\nlength = 0.10\n'
+                        'position = [0.0, 0.0425, 0.0]',
+                        f'name = "capsule"\nshape = "capsule"\nradius = 0.015\nlength = {length}\n'
+                        'position = [0.0, 0.015, 0.0]')
+    sc = loads_scene(text)
+    solver = solver_for(sc)
+    res = solver.step(tensions=sc.gripper.tensions(0.3))
+    assert res.converged, res.message
+    p = solver.problem
+    assert sorted((c.a.label, c.b.label, c.side) for c in p.candidates) == [("capsule", "palm", -1),
+                                                                           ("capsule", "palm", 1)]
+    weight = sc.objects[0].mass * np.linalg.norm(p.gravity)
+    for c in res.contacts:
+        assert abs(c.normal_force - weight / 2) < 1e-6 * weight
+    # each end's gap: the library's distance of that end's sphere to the palm
+    palm = p.solids[[s.name for s in p.solids].index("palm")]
+    pose = res.solid_poses[0]
+    for c in p.candidates:
+        end = pose.copy()
+        end[:3, 3] += 0.5 * length * c.side * pose[:3, 2]
+        gap = C._LazyGeometry(p, [p.kinematics(f, q) for f, q in enumerate(solver.q)], p.solids).contact(c).gap
+        assert abs(gap - distance(Sphere(0.015), end, palm.shape, palm.pose).gap) < 1e-9
+    # the Jacobian of the capsule's rows and the contacts' rows against central differences
+    p.tension_from, p.external_from = solver.finger_tensions.copy(), p.external.copy()
+    p.tensions = sc.gripper.tensions(0.3)
+    p.external_moment_from = p.external_moment.copy()
+    p.candidates = solver._detected[1]
+    x = solver._x(p.candidates)
+    x[p.n_q:p.n_q + p.n_u] += (2e-6, -1e-7, 1e-6, 1e-5)  # moved off the rest: sliding, turned
+    n = p.size
+    r, a = np.zeros(n), np.zeros((n, n))
+    p._evaluate(x, 1.0, r, a)
+    pressed = float(np.sum(np.maximum(p.split(x)[2][:, 0], 0.0)))
+    a[p.n_q + 3, p.n_q + 3] += C.TURN_DAMPING * pressed * bounding_radius(p.solids[0].shape)
+    cols = list(range(p.n_q, n))
+    h = 1e-7
+    fd = np.zeros((n, len(cols)))
+    for k, j in enumerate(cols):
+        e = np.zeros(n)
+        e[j] = h
+        rp, rm, work = np.zeros(n), np.zeros(n), np.zeros((n, n))
+        p._evaluate(x + e, 1.0, rp, work)
+        p._evaluate(x - e, 1.0, rm, work)
+        fd[:, k] = (rp - rm) / (2 * h)
+    rows = slice(p.n_q, n)
+    assert np.abs(a[rows][:, cols] - fd[rows]).max() <= 1e-6

@@ -361,8 +361,8 @@ class _LazyGeometry(dict):
             self.on_face[id(cand)] = bool(inside)
             if inside:
                 return Proximity(float(gap), point_a, point_b, normal)
-        if cand.side == 0 and cand.a.kind == "solid" and isinstance(sb, Box):
-            on_face = _smooth_on_face(sa, ga, sb, gb, cand.normal)  # an object lying on the palm
+        if abs(cand.side) <= 1 and cand.a.kind == "solid" and isinstance(sb, Box):
+            on_face = _smooth_on_face(sa, ga, sb, gb, cand.normal, cand.side)  # an object lying on the palm
             if on_face is not None:
                 return on_face
         key = (id(cand.a), id(cand.b))
@@ -650,8 +650,12 @@ class ContactProblem:
                 found += self._finger_pair(a, sa, ga, b, sb, gb, prox, states, solids, normals, margin)
                 continue
             if _line_contact(sa, ga, sb, gb, prox):
-                found += [self._candidate(a, b, side, _contact(sa, ga, sb, gb, side, prox), states, solids,
-                                          shape_a=sa, pose_a=ga) for side in (-1, 1)]
+                for side in (-1, 1):  # its ends (an object lying along the palm's face: exact there)
+                    end = _smooth_on_face(sa, ga, sb, gb, prox.normal, side) if a.kind == "solid" and \
+                        isinstance(sb, Box) else None
+                    found.append(self._candidate(a, b, side, end if end is not None else
+                                                 _contact(sa, ga, sb, gb, side, prox), states, solids, shape_a=sa,
+                                                 pose_a=ga))
             else:
                 # an overlapping pair carries the contact's own gap (what the overlap check reads)
                 gap = prox.gap if prox.gap > 0.0 else _contact(sa, ga, sb, gb, 0, prox).gap
@@ -1069,16 +1073,20 @@ TURN_DAMPING = 1e-2  # the free smooth solids' turn in the tangent (ContactProbl
 _SMOOTH = (Sphere, Capsule, Cylinder)  # the shapes with a smooth surface (a cylinder: its side; _smooth_at)
 
 
-def _smooth_on_face(sa, ga: Array, box: Box, gb: Array, normal: Array) -> Optional[Proximity]:
+def _smooth_on_face(sa, ga: Array, box: Box, gb: Array, normal: Array, side: int = 0) -> Optional[Proximity]:
     """The contact of a smooth solid ``sa`` (a sphere, a capsule, a cylinder: None for
     another shape) at ``ga`` with the face of ``box`` (at ``gb``) that faces it (its outward
     normal the box axis nearest ``-normal``, the contact's normal (3,) from a to the box at
     detection), exactly: a's point is its support point towards the face (a line along it:
     its middle), the box's that point's projection on the face, the gap their signed
     distance along the face normal (the shortest translation that separates them while
-    the point stays on the face). None where the projection falls outside the face (an
-    edge of the box is nearest: the general distance)."""
-    if not isinstance(sa, _SMOOTH):
+    the point stays on the face). ``side`` -1 / +1: an end of a line contact of a capsule
+    or cylinder lying along the face (``_contact``'s sides: along a's axis): its support
+    line towards the face, where it leaves the face on that side: the support point of that
+    end's sphere or rim, or the face's edge under the solid where the solid reaches past it
+    (the edge, a point of the box, carries the end). None where the projection falls outside
+    the face (an edge of the box is nearest: the general distance)."""
+    if not isinstance(sa, _SMOOTH) or (side != 0 and isinstance(sa, Sphere)):
         return None
     rot_b = gb[:3, :3]
     local = rot_b.T @ normal
@@ -1091,19 +1099,33 @@ def _smooth_on_face(sa, ga: Array, box: Box, gb: Array, normal: Array) -> Option
     axis = rot_a[:, 2]
     along = float(axis @ d)
     point = centre.copy()
+    half = box.half
+    others = [k for k in range(3) if k != i]
     if isinstance(sa, Sphere):
         point += sa.radius * d
     else:
-        if abs(along) > 1e-12:  # an end (a cylinder's rim, a capsule's end sphere) is nearest
+        if side == 0 and abs(along) > 1e-12:  # an end (a cylinder's rim, a capsule's end sphere) is nearest
             point += 0.5 * sa.length * math.copysign(1.0, along) * axis
         radial = d - along * axis if isinstance(sa, Cylinder) else d
         size = float(np.linalg.norm(radial))
         if size > 1e-12:
             point += sa.radius * radial / size
+        if side != 0:
+            # the line contact's end: the support line (point + s axis, |s| <= length / 2)
+            # where it leaves the face on that side (its end, or the face's edge under it)
+            rel0, ax = rot_b.T @ (point - gb[:3, 3]), rot_b.T @ axis
+            lo, hi = -0.5 * sa.length, 0.5 * sa.length
+            for k in others:
+                if abs(ax[k]) > 1e-12:
+                    s0, s1 = (-half[k] - rel0[k]) / ax[k], (half[k] - rel0[k]) / ax[k]
+                    lo, hi = max(lo, min(s0, s1)), min(hi, max(s0, s1))
+                elif abs(rel0[k]) > half[k]:
+                    return None
+            if lo > hi:
+                return None
+            point = point + (hi if side > 0 else lo) * axis
     rel = rot_b.T @ (point - gb[:3, 3])
-    half = box.half
-    others = [k for k in range(3) if k != i]
-    if any(abs(rel[k]) > half[k] for k in others):
+    if any(abs(rel[k]) > half[k] * (1.0 + 1e-9) for k in others):
         return None
     gap = float(face @ (point - gb[:3, 3])) - float(half[i])
     return Proximity(gap, point, point - gap * face, d.copy())
