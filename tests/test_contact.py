@@ -140,16 +140,25 @@ def test_contact_jacobian_of_a_phalanx_edge_on_a_free_box_equals_finite_differen
     qs, u, _ = p.split(x)
     geo = p._geometry([p.kinematics(f, q) for f, q in enumerate(qs)], p.with_poses(p.solid_poses(u)))
     assert any(p._edge_on_flat(c, *geo[id(c.a)], *geo[id(c.b)], geo.contact(c)) for c in p.candidates)
-    worst = 0.0
-    for j in range(p.n_q, p.n_q + p.n_u):
-        h = 1e-9
+    cols = list(range(p.n_q, p.n_q + p.n_u))
+    worst = float(np.max(np.abs(_central_differences(p, x, cols, 1e-9) - a[:, cols]) * scale[:, None]))
+    assert worst < 5e-6
+
+
+def _central_differences(p, x, columns, h: float):
+    """The central differences (size, len(columns)) of a contact problem's residual at its
+    unknowns ``x`` in the unknowns ``columns``, step ``h`` (m or rad, N for multipliers)."""
+    n = p.size
+    columns = list(columns)
+    fd = np.zeros((n, len(columns)))
+    for k, j in enumerate(columns):
         e = np.zeros(n)
         e[j] = h
         rp, rm, work = np.zeros(n), np.zeros(n), np.zeros((n, n))
         p._evaluate(x + e, 1.0, rp, work)
         p._evaluate(x - e, 1.0, rm, work)
-        worst = max(worst, float(np.max(np.abs((rp - rm) / (2 * h) - a[:, j]) * scale)))
-    assert worst < 5e-6
+        fd[:, k] = (rp - rm) / (2 * h)
+    return fd
 
 
 def test_contact_jacobian_of_a_free_cylinder_between_phalanges_on_the_palm_equals_finite_differences():
@@ -203,15 +212,7 @@ def test_contact_jacobian_of_a_free_cylinder_between_phalanges_on_the_palm_equal
     # the tangent's damping of the cylinder's turn (not in the residual: ContactProblem._evaluate)
     pressed = float(np.sum(np.maximum(mult[:, 0], 0.0)))
     a[p.n_q + 3, p.n_q + 3] += C.TURN_DAMPING * pressed * bounding_radius(p.solids[0].shape)
-    h = 1e-5
-    fd = np.zeros((n, p.n_q + p.n_u))
-    for j in range(p.n_q + p.n_u):
-        e = np.zeros(n)
-        e[j] = h
-        rp, rm, work = np.zeros(n), np.zeros(n), np.zeros((n, n))
-        p._evaluate(x + e, 1.0, rp, work)
-        p._evaluate(x - e, 1.0, rm, work)
-        fd[:, j] = (rp - rm) / (2 * h)
+    fd = _central_differences(p, x, range(p.n_q + p.n_u), 1e-5)
     rows = slice(p.n_q, p.n_q + p.n_u)
     assert np.abs(a[rows, :p.n_q + p.n_u] - fd[rows]).max() <= 1e-6
     fingers = slice(0, p.n_q)
@@ -288,14 +289,6 @@ def test_a_capsule_lying_on_the_palm_rests_on_a_line_contact_whose_jacobian_equa
     pressed = float(np.sum(np.maximum(p.split(x)[2][:, 0], 0.0)))
     a[p.n_q + 3, p.n_q + 3] += C.TURN_DAMPING * pressed * bounding_radius(p.solids[0].shape)
     cols = list(range(p.n_q, n))
-    h = 1e-7
-    fd = np.zeros((n, len(cols)))
-    for k, j in enumerate(cols):
-        e = np.zeros(n)
-        e[j] = h
-        rp, rm, work = np.zeros(n), np.zeros(n), np.zeros((n, n))
-        p._evaluate(x + e, 1.0, rp, work)
-        p._evaluate(x - e, 1.0, rm, work)
-        fd[:, k] = (rp - rm) / (2 * h)
+    fd = _central_differences(p, x, cols, 1e-7)
     rows = slice(p.n_q, n)
     assert np.abs(a[rows][:, cols] - fd[rows]).max() <= 1e-6
