@@ -366,6 +366,18 @@ def face_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, face_point, face_
 
 
 @njit(cache=True)
+def _slip(tangents, ma, mb, start_a, start_b):
+    """The slip (2,) m along ``tangents`` (2, 3) of the tracked material points ``ma``, ``mb``
+    (3,) over the step, from ``start_a``, ``start_b`` (3,): ``T ((mb - ma) - (start_b - start_a))``."""
+    slip = np.empty(2)
+    for m in range(2):
+        slip[m] = (tangents[m, 0] * ((mb[0] - ma[0]) - (start_b[0] - start_a[0]))
+                   + tangents[m, 1] * ((mb[1] - ma[1]) - (start_b[1] - start_a[1]))
+                   + tangents[m, 2] * ((mb[2] - ma[2]) - (start_b[2] - start_a[2])))
+    return slip
+
+
+@njit(cache=True)
 def _finger_side(row, start, spatial, tip, local_a, start_a, start_b, mb, point_a, normal, tangents, mult,
                  load_point, load_force, a):
     """The finger's side of :func:`finger_contact` and :func:`finger_free_contact`: a's
@@ -383,11 +395,7 @@ def _finger_side(row, start, spatial, tip, local_a, start_a, start_b, mb, point_
     force_b = np.empty(3)
     for i in range(3):
         force_b[i] = normal[i] * mult[0] + tangents[0, i] * mult[1] + tangents[1, i] * mult[2]
-    slip = np.empty(2)
-    for m in range(2):
-        slip[m] = (tangents[m, 0] * ((mb[0] - ma[0]) - (start_b[0] - start_a[0]))
-                   + tangents[m, 1] * ((mb[1] - ma[1]) - (start_b[1] - start_a[1]))
-                   + tangents[m, 2] * ((mb[2] - ma[2]) - (start_b[2] - start_a[2])))
+    slip = _slip(tangents, ma, mb, start_a, start_b)
     d0, d1, d2 = point_a[0] - tip[0, 3], point_a[1] - tip[1, 3], point_a[2] - tip[2, 3]
     for i in range(3):
         load_point[i] = tip[0, i] * d0 + tip[1, i] * d1 + tip[2, i] * d2
@@ -397,6 +405,56 @@ def _finger_side(row, start, spatial, tip, local_a, start_a, start_b, mb, point_
         a[start + j, row + 1] -= _along(tangents[0], ja, j)
         a[start + j, row + 2] -= _along(tangents[1], ja, j)
     return ja, mja, force_b, slip
+
+
+@njit(cache=True)
+def _free_solid_side(sign, row, u, origin, axis, point, mpoint, normal, tangents, force_b, r, a):
+    """A free solid's side of a contact (:func:`finger_free_contact`: the solid is b,
+    ``sign`` +1; :func:`solid_face_contact`: it is a, -1), smooth at the contact, its four
+    unknowns from column ``u`` (three translations, m, and a turn about the plane normal
+    ``axis`` (3,), rad, about its origin ``origin`` (3,)): its point Jacobians (3, 4)
+    ``[I, axis x (p - origin)]`` at its witness point ``point`` and its tracked material
+    point ``mpoint`` and its angular one (``axis`` on the turn); adds its rows of the contact
+    force (``sign force_b``, N, and its moment about ``axis``) and the moment's change as its
+    arm turns with it and as the point follows the other body across the normal (a smooth
+    surface has no material point there): ``- m . J``, with ``m = sign (force_b x axis)``
+    less its normal part, returned for the other body's columns (``+ m . J_other``)."""
+    j = np.zeros((3, 4))
+    mj = np.zeros((3, 4))
+    w = np.zeros((3, 4))
+    arm = np.empty(3)
+    marm = np.empty(3)
+    for i in range(3):
+        j[i, i] = 1.0
+        mj[i, i] = 1.0
+        w[i, 3] = axis[i]
+        arm[i] = point[i] - origin[i]
+        marm[i] = mpoint[i] - origin[i]
+    j[0, 3], j[1, 3], j[2, 3] = (axis[1] * arm[2] - axis[2] * arm[1], axis[2] * arm[0] - axis[0] * arm[2],
+                                 axis[0] * arm[1] - axis[1] * arm[0])
+    mj[0, 3], mj[1, 3], mj[2, 3] = (axis[1] * marm[2] - axis[2] * marm[1], axis[2] * marm[0] - axis[0] * marm[2],
+                                    axis[0] * marm[1] - axis[1] * marm[0])
+    for k in range(4):  # its rows: sign j^T force_b and sign j^T [n t1 t2]
+        r[u + k] += sign * _along(force_b, j, k)
+        a[u + k, row] += sign * _along(normal, j, k)
+        a[u + k, row + 1] += sign * _along(tangents[0], j, k)
+        a[u + k, row + 2] += sign * _along(tangents[1], j, k)
+    # the arm turns with the solid: sign axis . ((axis x arm) x F)
+    c0, c1, c2 = j[0, 3], j[1, 3], j[2, 3]
+    a[u + 3, u + 3] += sign * (axis[0] * (c1 * force_b[2] - c2 * force_b[1])
+                               + axis[1] * (c2 * force_b[0] - c0 * force_b[2])
+                               + axis[2] * (c0 * force_b[1] - c1 * force_b[0]))
+    # but the point follows the other body across the normal
+    m = np.empty(3)
+    m[0] = sign * (force_b[1] * axis[2] - force_b[2] * axis[1])
+    m[1] = sign * (force_b[2] * axis[0] - force_b[0] * axis[2])
+    m[2] = sign * (force_b[0] * axis[1] - force_b[1] * axis[0])
+    along = m[0] * normal[0] + m[1] * normal[1] + m[2] * normal[2]
+    for i in range(3):
+        m[i] -= along * normal[i]
+    for k in range(4):
+        a[u + 3, u + k] -= _along(m, j, k)
+    return j, mj, w, m
 
 
 @njit(cache=True)
@@ -444,43 +502,9 @@ def finger_free_contact(row, start, spatial, tip, local_a, start_a, start_b, mb,
     k = spatial.shape[1]
     ja, mja, force_b, slip = _finger_side(row, start, spatial, tip, local_a, start_a, start_b, mb, point_a, normal,
                                           tangents, mult, load_point, load_force, a)
-    # b's point Jacobians (3, 4): [I, axis x (p - origin)], and its angular one (axis on the turn)
-    jb = np.zeros((3, 4))
-    mjb = np.zeros((3, 4))
-    wb = np.zeros((3, 4))
-    arm = np.empty(3)
-    marm = np.empty(3)
-    for i in range(3):
-        jb[i, i] = 1.0
-        mjb[i, i] = 1.0
-        wb[i, 3] = axis[i]
-        arm[i] = point_b[i] - origin_b[i]
-        marm[i] = mb[i] - origin_b[i]
-    jb[0, 3], jb[1, 3], jb[2, 3] = (axis[1] * arm[2] - axis[2] * arm[1], axis[2] * arm[0] - axis[0] * arm[2],
-                                    axis[0] * arm[1] - axis[1] * arm[0])
-    mjb[0, 3], mjb[1, 3], mjb[2, 3] = (axis[1] * marm[2] - axis[2] * marm[1], axis[2] * marm[0] - axis[0] * marm[2],
-                                       axis[0] * marm[1] - axis[1] * marm[0])
-    for j in range(4):  # b's rows: jb^T force_b and jb^T [n t1 t2]
-        r[ub + j] += _along(force_b, jb, j)
-        a[ub + j, row] += _along(normal, jb, j)
-        a[ub + j, row + 1] += _along(tangents[0], jb, j)
-        a[ub + j, row + 2] += _along(tangents[1], jb, j)
-    # the arm turns with b: axis . ((axis x arm) x F)
-    c0, c1, c2 = jb[0, 3], jb[1, 3], jb[2, 3]
-    a[ub + 3, ub + 3] += (axis[0] * (c1 * force_b[2] - c2 * force_b[1]) + axis[1] * (c2 * force_b[0] - c0 * force_b[2])
-                          + axis[2] * (c0 * force_b[1] - c1 * force_b[0]))
-    # but the point follows a across the normal: (F x axis), less its normal part, on (J_a - J_b)
-    mv = np.empty(3)
-    mv[0] = force_b[1] * axis[2] - force_b[2] * axis[1]
-    mv[1] = force_b[2] * axis[0] - force_b[0] * axis[2]
-    mv[2] = force_b[0] * axis[1] - force_b[1] * axis[0]
-    along = mv[0] * normal[0] + mv[1] * normal[1] + mv[2] * normal[2]
-    for i in range(3):
-        mv[i] -= along * normal[i]
-    for j in range(k):
-        a[ub + 3, start + j] += _along(mv, ja, j)
-    for j in range(4):
-        a[ub + 3, ub + j] -= _along(mv, jb, j)
+    jb, mjb, wb, m = _free_solid_side(1.0, row, ub, origin_b, axis, point_b, mb, normal, tangents, force_b, r, a)
+    for j in range(k):  # the point follows a across the normal: m . J_a
+        a[ub + 3, start + j] += _along(m, ja, j)
     if rolling:
         rolling_rows(rho_b, t, normal, force_b, ja, start, jb, ub, spatial[:3], start, wb, ub, a)
     contact_rows(row, gap, lam, slip, normal, tangents, rho, compliance, friction, ja, start, jb, ub, mja, start,
@@ -512,51 +536,16 @@ def solid_face_contact(row, ua, rot_a, org_a, axis, local_a, start_a, start_b, r
     with a and as the point stays on b's face across the normal (a smooth surface has no
     material point there), the rolling on b's face, the complementarity rows."""
     none = np.empty((3, 0))
-    ja = np.zeros((3, 4))
-    mja = np.zeros((3, 4))
-    wa = np.zeros((3, 4))
     ma = np.empty(3)
     mb = np.empty(3)
-    arm = np.empty(3)
-    marm = np.empty(3)
     force_b = np.empty(3)
     for i in range(3):
         ma[i] = rot_a[i, 0] * local_a[0] + rot_a[i, 1] * local_a[1] + rot_a[i, 2] * local_a[2] + org_a[i]
         mb[i] = rot_b[i, 0] * local_b[0] + rot_b[i, 1] * local_b[1] + rot_b[i, 2] * local_b[2] + org_b[i]
-        ja[i, i] = 1.0
-        mja[i, i] = 1.0
-        wa[i, 3] = axis[i]
-        arm[i] = point_a[i] - org_a[i]
-        marm[i] = ma[i] - org_a[i]
         force_b[i] = normal[i] * mult[0] + tangents[0, i] * mult[1] + tangents[1, i] * mult[2]
-    ja[0, 3], ja[1, 3], ja[2, 3] = (axis[1] * arm[2] - axis[2] * arm[1], axis[2] * arm[0] - axis[0] * arm[2],
-                                    axis[0] * arm[1] - axis[1] * arm[0])
-    mja[0, 3], mja[1, 3], mja[2, 3] = (axis[1] * marm[2] - axis[2] * marm[1], axis[2] * marm[0] - axis[0] * marm[2],
-                                       axis[0] * marm[1] - axis[1] * marm[0])
-    slip = np.empty(2)
-    for m in range(2):
-        slip[m] = (tangents[m, 0] * ((mb[0] - ma[0]) - (start_b[0] - start_a[0]))
-                   + tangents[m, 1] * ((mb[1] - ma[1]) - (start_b[1] - start_a[1]))
-                   + tangents[m, 2] * ((mb[2] - ma[2]) - (start_b[2] - start_a[2])))
-    for j in range(4):  # a's rows: -ja^T force_b and -ja^T [n t1 t2]
-        r[ua + j] -= _along(force_b, ja, j)
-        a[ua + j, row] -= _along(normal, ja, j)
-        a[ua + j, row + 1] -= _along(tangents[0], ja, j)
-        a[ua + j, row + 2] -= _along(tangents[1], ja, j)
-    # the arm turns with a: -axis . ((axis x arm) x F)
-    c0, c1, c2 = ja[0, 3], ja[1, 3], ja[2, 3]
-    a[ua + 3, ua + 3] -= (axis[0] * (c1 * force_b[2] - c2 * force_b[1]) + axis[1] * (c2 * force_b[0] - c0 * force_b[2])
-                          + axis[2] * (c0 * force_b[1] - c1 * force_b[0]))
-    # but the point stays on b across the normal: -(F x axis), less its normal part, on -J_a
-    mv = np.empty(3)
-    mv[0] = -(force_b[1] * axis[2] - force_b[2] * axis[1])
-    mv[1] = -(force_b[2] * axis[0] - force_b[0] * axis[2])
-    mv[2] = -(force_b[0] * axis[1] - force_b[1] * axis[0])
-    along = mv[0] * normal[0] + mv[1] * normal[1] + mv[2] * normal[2]
-    for i in range(3):
-        mv[i] -= along * normal[i]
-    for j in range(4):
-        a[ua + 3, ua + j] -= _along(mv, ja, j)
+    slip = _slip(tangents, ma, mb, start_a, start_b)
+    # b is fixed: the point's move across the normal adds nothing
+    ja, mja, wa, _ = _free_solid_side(-1.0, row, ua, org_a, axis, point_a, ma, normal, tangents, force_b, r, a)
     if rolling:  # seen from b's face: its normal -n, the force on a -force_b
         n_b = np.empty(3)
         force_a = np.empty(3)

@@ -329,6 +329,17 @@ class _LazyGeometry(dict):
             known = self.contacts[id(cand)] = (cand, self._measure(cand))
         return known[1]
 
+    def roll(self, curved: "_Body", point_c: Array, flat: "_Body", point_f: Array, normal: Array):
+        """:func:`._kernels.roll_geometry` (``_roll`` compiled) of a face of box ``flat``
+        at its point ``point_f`` (3,) on the primitive ``curved`` at ``point_c`` (3,), the unit
+        ``normal`` (3,) from the box: ``(rho, state, t)``, b's radius (m) and the face's unit
+        tangent (3,) where it rolls (``state`` 2), else ``(0.0, state, zeros)``."""
+        kind, dims = primitive(self[id(curved)][0])
+        t = np.empty(3)
+        rho, state = roll_geometry(kind, dims, *self.frame(id(curved)), point_c, *self.frame(id(flat)),
+                                   self[id(flat)][0].half, point_f, normal, t)
+        return (float(rho), state, t) if state == 2 else (0.0, state, _NO_TANGENT)
+
     def face_end(self, cand: "_Candidate"):
         """The contact of a line contact's end measured from its face point (as
         :meth:`contact`), or None where that does not hold (not such a candidate, or the
@@ -361,7 +372,7 @@ class _LazyGeometry(dict):
             self.on_face[id(cand)] = bool(inside)
             if inside:
                 return Proximity(float(gap), point_a, point_b, normal)
-        if abs(cand.side) <= 1 and cand.a.kind == "solid" and isinstance(sb, Box):
+        if abs(cand.side) <= 1:
             on_face = _smooth_on_face(sa, ga, sb, gb, cand.normal, cand.side)  # an object lying on the palm
             if on_face is not None:
                 return on_face
@@ -641,7 +652,7 @@ class ContactProblem:
                         found += [self._candidate(a, b, c.side, e, states, solids, shape_a=sa, pose_a=ga)
                                   for c, e in sorted(zip(line, ends_), key=lambda ce: ce[0].side)]
                     continue
-            prox = _smooth_above_face(sa, ga, sb, gb) if a.kind == "solid" and isinstance(sb, Box) else None
+            prox = _smooth_above_face(sa, ga, sb, gb)  # an object over the palm, else None
             if prox is None:
                 prox = distance(sa, ga, sb, gb)
             if prox.gap > margin:
@@ -651,8 +662,7 @@ class ContactProblem:
                 continue
             if _line_contact(sa, ga, sb, gb, prox):
                 for side in (-1, 1):  # its ends (an object lying along the palm's face: exact there)
-                    end = _smooth_on_face(sa, ga, sb, gb, prox.normal, side) if a.kind == "solid" and \
-                        isinstance(sb, Box) else None
+                    end = _smooth_on_face(sa, ga, sb, gb, prox.normal, side)
                     found.append(self._candidate(a, b, side, end if end is not None else
                                                  _contact(sa, ga, sb, gb, side, prox), states, solids, shape_a=sa,
                                                  pose_a=ga))
@@ -800,10 +810,7 @@ class ContactProblem:
                     and isinstance(sa, Box):
                 # a finger's body on a fixed solid: the steps below in one compiled call (but
                 # a's edge rolling over b: there the interpreted ones)
-                kind, dims = primitive(sb)
-                t = np.empty(3)
-                rho_b, rolls = roll_geometry(kind, dims, *geo.frame(id(cand.b)), prox.point_b, *geo.frame(id(cand.a)),
-                                             sa.half, prox.point_a, n, t)  # _roll
+                rho_b, rolls, t = geo.roll(cand.b, prox.point_b, cand.a, prox.point_a, n)
                 if rolls != 3:
                     f, e = cand.a.finger, cand.a.element
                     state = states[f]
@@ -811,19 +818,15 @@ class ContactProblem:
                     finger_contact(row, int(self.q_start[f]), state.element_jacobian(e), state.element_tips[e],
                                    cand.local_a, cand.start_a, cand.start_b,
                                    _world(solids[cand.b.solid].pose, cand.local_b), prox.point_a, float(prox.gap), n,
-                                   cand.tangents, mult[c], _PROBED if self.probing else mult[c], rolls == 2,
-                                   float(rho_b) if rolls == 2 else 0.0, t if rolls == 2 else _NO_TANGENT, o.rho,
-                                   o.compliance, o.friction, load_point, load_force, r, a)
+                                   cand.tangents, mult[c], _PROBED if self.probing else mult[c], rolls == 2, rho_b, t,
+                                   o.rho, o.compliance, o.friction, load_point, load_force, r, a)
                     loads[f].append((e, load_point, load_force))
                     continue
             elif self.fast and cand.a.kind != "solid" and cand.b.kind == "solid" and isinstance(sa, Box) and \
                     _smooth_at(sb, gb, prox.point_b):
                 # a finger's body on a free solid, smooth there (a cylinder's side): in one
                 # compiled call (but for a's edge rolling over b)
-                kind, dims = primitive(sb)
-                t = np.empty(3)
-                rho_b, rolls = roll_geometry(kind, dims, *geo.frame(id(cand.b)), prox.point_b, *geo.frame(id(cand.a)),
-                                             sa.half, prox.point_a, n, t)  # _roll
+                rho_b, rolls, t = geo.roll(cand.b, prox.point_b, cand.a, prox.point_a, n)
                 if rolls in (1, 2):
                     f, e = cand.a.finger, cand.a.element
                     state = states[f]
@@ -832,8 +835,7 @@ class ContactProblem:
                     finger_free_contact(row, int(self.q_start[f]), state.element_jacobian(e), state.element_tips[e],
                                         cand.local_a, cand.start_a, cand.start_b, _world(pose_b, cand.local_b),
                                         prox.point_a, prox.point_b, float(prox.gap), n, cand.tangents, mult[c],
-                                        _PROBED if self.probing else mult[c], rolls == 2,
-                                        float(rho_b) if rolls == 2 else 0.0, t if rolls == 2 else _NO_TANGENT, o.rho,
+                                        _PROBED if self.probing else mult[c], rolls == 2, rho_b, t, o.rho,
                                         o.compliance, o.friction, self.n_q + 4 * self.free.index(cand.b.solid),
                                         np.ascontiguousarray(pose_b[:3, 3]), self.axis, load_point, load_force, r, a)
                     loads[f].append((e, load_point, load_force))
@@ -843,17 +845,13 @@ class ContactProblem:
                     _smooth_at(sa, ga, prox.point_a):
                 # a free solid, smooth there, on a fixed solid's face (an object on the palm): in
                 # one compiled call (but for the face's edge under it)
-                kind, dims = primitive(sa)
-                t = np.empty(3)
+                rho_a, rolls, t = geo.roll(cand.a, prox.point_a, cand.b, prox.point_b, -n)  # seen from b's face
                 rot_b, org_b = geo.frame(id(cand.b))
-                rho_a, rolls = roll_geometry(kind, dims, *geo.frame(id(cand.a)), prox.point_a, rot_b, org_b, sb.half,
-                                             prox.point_b, -n, t)  # _roll, seen from b's face
                 if rolls != 3:
                     solid_face_contact(row, self.n_q + 4 * self.free.index(cand.a.solid), *geo.frame(id(cand.a)),
                                        self.axis, cand.local_a, cand.start_a, cand.start_b, rot_b, org_b,
                                        cand.local_b, prox.point_a, float(prox.gap), n, cand.tangents, mult[c],
-                                       _PROBED if self.probing else mult[c], rolls == 2,
-                                       float(rho_a) if rolls == 2 else 0.0, t if rolls == 2 else _NO_TANGENT, o.rho,
+                                       _PROBED if self.probing else mult[c], rolls == 2, rho_a, t, o.rho,
                                        o.compliance, o.friction, r, a)
                     continue
             edge_on_flat = self._edge_on_flat(cand, sa, ga, sb, gb, prox)
@@ -1074,8 +1072,9 @@ _SMOOTH = (Sphere, Capsule, Cylinder)  # the shapes with a smooth surface (a cyl
 
 
 def _smooth_on_face(sa, ga: Array, box: Box, gb: Array, normal: Array, side: int = 0) -> Optional[Proximity]:
-    """The contact of a smooth solid ``sa`` (a sphere, a capsule, a cylinder: None for
-    another shape) at ``ga`` with the face of ``box`` (at ``gb``) that faces it (its outward
+    """The contact of a smooth solid ``sa`` (a sphere, a capsule, a cylinder; None for
+    another shape, or where ``box`` is not a box) at ``ga`` with the face of ``box`` (at
+    ``gb``) that faces it (its outward
     normal the box axis nearest ``-normal``, the contact's normal (3,) from a to the box at
     detection), exactly: a's point is its support point towards the face (a line along it:
     its middle), the box's that point's projection on the face, the gap their signed
@@ -1086,7 +1085,7 @@ def _smooth_on_face(sa, ga: Array, box: Box, gb: Array, normal: Array, side: int
     end's sphere or rim, or the face's edge under the solid where the solid reaches past it
     (the edge, a point of the box, carries the end). None where the projection falls outside
     the face (an edge of the box is nearest: the general distance)."""
-    if not isinstance(sa, _SMOOTH) or (side != 0 and isinstance(sa, Sphere)):
+    if not isinstance(sa, _SMOOTH) or not isinstance(box, Box) or (side != 0 and isinstance(sa, Sphere)):
         return None
     rot_b = gb[:3, :3]
     local = rot_b.T @ normal
@@ -1135,7 +1134,7 @@ def _smooth_above_face(sa, ga: Array, box: Box, gb: Array) -> Optional[Proximity
     """:func:`_smooth_on_face` where the smooth solid's centre lies outside ``box`` over
     one of its faces (within the face's extent along the other two axes: that face is then
     the box's nearest feature), e.g. an object over the palm; else None."""
-    if not isinstance(sa, _SMOOTH):
+    if not isinstance(sa, _SMOOTH) or not isinstance(box, Box):
         return None
     rel = gb[:3, :3].T @ (ga[:3, 3] - gb[:3, 3])
     half = box.half
@@ -1770,42 +1769,38 @@ class ContactSolver:
         load on a solid: near the limit of a grasp a predicted start costs more Newton
         iterations than it saves). It only moves Newton's start: the equations (and the
         slip, measured from the step's start) are those of the step."""
-        last = self._along(self._increment, load)
-        if last is None:
+        h = self._along(self._increment, load)
+        if h is None:
             return None
         p = self.problem
-        h, (_, dq, dm, du) = last, self._increment
-        # the quadratic's second divided difference, in units of the last step's load
-        # increment: (d1 / h1 - d0 / h0) / (h0 + h1), h1 = 1 (Newton's form of the
-        # interpolant through the states at -h0, 0 and 1 step, extrapolated to h)
-        before = self._along(self._previous, self._increment[0] + self._load) if self._previous is not None else None
+        _, dq, dm, du = self._increment
+        # the step before, in units of the last one (h0), where it too moved the motor alone
+        before = self._along(self._previous, self._increment[0] + self._load)
+        h0 = None if before is None else 1.0 / before
         q1 = np.concatenate(dq)
-        curve = None
-        if before is not None and before > 0.0 and len(self._previous[1]) == len(dq):
-            h0 = 1.0 / before  # the step before, in units of the last one
-            q0 = np.concatenate(self._previous[1])
-            second = (q1 - q0 / h0) / (h0 + 1.0)
-            if h * (h + 1.0) * np.linalg.norm(second) <= 0.5 * h * np.linalg.norm(q1):
-                curve = h0, h * (h + 1.0)
-        x = start.copy()
-        x[:p.n_q] += h * q1
-        if curve is not None:
-            x[:p.n_q] += curve[1] * second
+        q0 = None if h0 is None else np.concatenate(self._previous[1])
+        # the quadratic's second divided difference (d1 / h1 - d0 / h0) / (h0 + h1), h1 = 1
+        # (Newton's form of the interpolant through the states at -h0, 0 and 1 step,
+        # extrapolated to h), kept where its term is at most half the secant's
+        if h0 is not None and (h + 1.0) * np.linalg.norm((q1 - q0 / h0) / (h0 + 1.0)) > 0.5 * np.linalg.norm(q1):
+            h0 = q0 = None
+        previous = self._previous if h0 is not None else (None, None, {}, None)
 
         def extrapolated(d1, d0):
-            if curve is None or d0 is None or d0.shape != d1.shape:
+            if d0 is None or d0.shape != d1.shape:
                 return h * d1
-            return h * d1 + curve[1] * (d1 - d0 / curve[0]) / (curve[0] + 1.0)
+            return h * d1 + h * (h + 1.0) * (d1 - d0 / h0) / (h0 + 1.0)
 
+        x = start.copy()
+        x[:p.n_q] += extrapolated(q1, q0)
         if du.shape == (p.n_u,):  # the free solids' displacements over the last step (from its start)
-            x[p.n_q:p.n_q + p.n_u] = extrapolated(du, self._previous[3] if curve is not None else None)
+            x[p.n_q:p.n_q + p.n_u] = extrapolated(du, previous[3])
         base = p.n_q + p.n_u
         for c, cand in enumerate(p.candidates):
             key = _key(cand)
             change = dm.get(key)
             if change is not None:
-                x[base + 3 * c:base + 3 * c + 3] += extrapolated(change, self._previous[2].get(key)
-                                                                 if curve is not None else None)
+                x[base + 3 * c:base + 3 * c + 3] += extrapolated(change, previous[2].get(key))
         return x
 
     def _along(self, increment, load: Array) -> Optional[float]:
