@@ -216,7 +216,11 @@ def test_closing_on_a_free_cylinder_releases_it_where_both_fingers_touch_it():
     assert grasp.converged and len(grasp.steps) == scene.motor.steps and solver.problem.free == [0]
     first = next(k for k, s in enumerate(grasp.steps) if {c.finger for c in s.contacts if c.object == "cylinder"} ==
                  {"left", "right"})
-    assert 4.0 < grasp.steps[first].tension < 6.0  # the 5 mm gap closed at ~5 N
+    # the closing with the cylinder held to the end (no release) first touches it with both
+    # fingers at the same step: the release waited for that, no longer
+    _, held = close_on(scene)
+    assert first == next(k for k, s in enumerate(held.steps) if {c.finger for c in s.contacts if c.object == "cylinder"}
+                         == {"left", "right"})
     assert grasp.released == (("cylinder", first),) and grasp.held == ()
     evaluations = solver.problem.evaluations
     for s in grasp.steps[first + 1:]:
