@@ -1,6 +1,9 @@
 """Compiled (numba) kernels of the contact solver.
 
-:func:`gauss_solve` is :func:`softrigid.mechanics.driver.gauss_solve` compiled: the Newton
+:func:`gauss_solve` is :func:`softrigid.mechanics.driver.gauss_solve` compiled, and
+:func:`drive` is :func:`softrigid.mechanics.driver.drive` (interpreted: it calls the contact
+problem's Python evaluator) with its scaled norm compiled (0.09 ms a call interpreted, on
+~100 unknowns, twice a closing step). The Newton
 systems of a grasp (~100 unknowns) are solved on one thread. LAPACK through numpy costs
 about as much per call at this size when it runs on one thread, but OpenBLAS's threads
 make each call wait for a free core on a loaded machine (17 ms instead of 0.1 ms per solve
@@ -26,6 +29,7 @@ boxes of a finger's joint pieces at a state in one call.
 from __future__ import annotations
 
 import math
+from types import FunctionType
 
 import numpy as np
 from numba import njit
@@ -35,6 +39,8 @@ from ..mechanics import driver
 from ..mechanics.compiled import _point_velocity, _section_into
 
 gauss_solve = njit(cache=True)(driver.gauss_solve)
+scaled_norm = njit(cache=True)(driver.scaled_norm)
+drive = FunctionType(driver.drive.__code__, dict(vars(driver), scaled_norm=scaled_norm), "drive")
 
 POINT_RADIUS = 1e-9  # the radius of the probe ball of contact._POINT (m)
 

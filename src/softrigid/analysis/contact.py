@@ -20,7 +20,7 @@ normal ``n`` from ``A`` to ``B`` and two tangents). The equations:
   or slip per contact, so the result depends on the path).
 
 The steps are solved by the one driver (:mod:`softrigid.mechanics.driver`,
-interpreted; its linear systems by the compiled Gauss elimination of
+interpreted; its scaled norm and its linear systems (Gauss elimination) compiled in
 :mod:`._kernels`, on one thread), with its load stepping inside each step. Contacts are
 found, not assumed: before a step, every body pair closer than ``margin`` becomes a
 candidate (its closest points; where the gap is the same across a body's width, as
@@ -63,7 +63,7 @@ from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
-from ._kernels import (POINT_RADIUS, box_contact, contact_rows, face_contact, face_normal, finger_contact,
+from ._kernels import (POINT_RADIUS, box_contact, contact_rows, drive, face_contact, face_normal, finger_contact,
                        finger_free_contact, gauss_solve, joint_pieces, point_jacobian, roll_geometry, rolling_rows,
                        solid_face_contact,
                        separations, sphere_bounds, turning_normal_rows)
@@ -1737,7 +1737,7 @@ class ContactSolver:
         # itself: the exact solve then starts where Newton's load steps got to)
         for x in ([start] if guess is None else [guess, start.copy()]):
             lam, its, steps, status, cause, r, a = driver.drive_batch(
-                driver.drive, p.evaluate, gauss_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
+                drive, p.evaluate, gauss_solve, None, x[None], p.scale()[None], o.solver.settings, 0)
             if status[0] == driver.STATUS_CONVERGED:
                 return True, x, "newton", ""
         message = driver.status_message(status, cause, lam, o.solver.settings, what)

@@ -138,8 +138,7 @@ def drive(evaluate, linsolve, data, member, x, scale, settings, r, a):
             break
         target = min(lam + step, 1.0)
         steps += 1
-        for i in range(n):
-            xn[i] = x[i]
+        xn[:] = x  # slice copies and ufuncs into buffers: one call each when interpreted, loops when compiled
         evaluate(data, member, xn, target, r, a)
         evals += 1
         norm = scaled_norm(r, scale)
@@ -155,8 +154,7 @@ def drive(evaluate, linsolve, data, member, x, scale, settings, r, a):
             if k >= max_iter or evals >= max_evals:
                 step_cause = CAUSE_ITERATIONS
                 break
-            for i in range(n):
-                minus_r[i] = -r[i]
+            np.negative(r, minus_r)
             if not linsolve(a, minus_r, work, dx):
                 step_cause = CAUSE_SINGULAR
                 break
@@ -164,15 +162,15 @@ def drive(evaluate, linsolve, data, member, x, scale, settings, r, a):
             n_try = np.inf
             reference = history.max()
             for ls in range(line_steps + 1):
-                for i in range(n):
-                    x_try[i] = xn[i] + alpha * dx[i]
+                np.multiply(dx, alpha, x_try)
+                np.add(x_try, xn, x_try)
                 evaluate(data, member, x_try, target, r_try, a_try)
                 evals += 1
                 n_try = scaled_norm(r_try, scale)
                 if n_try <= reference * (1 - 1e-4 * alpha) + tol:
                     break
                 alpha *= 0.5
-            xn[:] = x_try  # slice copies: one call each when interpreted, loops when compiled
+            xn[:] = x_try
             r[:] = r_try
             a[:, :] = a_try
             norm = n_try
@@ -181,8 +179,7 @@ def drive(evaluate, linsolve, data, member, x, scale, settings, r, a):
             its += 1
             ok = norm <= tol
         if ok:
-            for i in range(n):
-                x[i] = xn[i]
+            x[:] = xn
             lam = target
             step = min(step * 2.0, 1.0)
         else:
