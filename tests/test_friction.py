@@ -45,6 +45,23 @@ def test_a_block_on_a_spring_sticks_below_mu_w_and_slides_to_the_closed_form_abo
     assert forces[0, 1] == pytest.approx(-min(push, mu * weight), rel=2e-6 if kink else 1e-9)  # against the push
 
 
+@pytest.mark.parametrize("bound, push, state", [(0.6, 1.7, "slip"), (1.4, 1.7, "slip"), (0.6, 0.3, "stick")])
+def test_a_contact_is_read_against_the_bound_of_its_program(bound, push, state):
+    """A program's contact states (_friction._sets), for Newton: the block on its spring (mu W =
+    1 N) solved at a friction bound b that lags (0.6 N) or leads (1.4 N) mu lambda_n, as the
+    bounds do before their fixed point: pushed by 1.7 N it slides by (P - b) / k with friction
+    b, a slip, whatever b is beside mu W; pushed by 0.3 N below b it sticks."""
+    mu, weight, k = 0.5, 2.0, 100.0
+    lin = _Block(k, weight, push)
+    bounds = np.array([bound])
+    status, dy, forces, _ = _friction._program(lin, bounds, np.ones(3), mu)
+    assert "Solved" in status
+    assert dy[0] == pytest.approx(max(push - bound, 0.0) / k, abs=1e-12)
+    assert forces[0, 1] == pytest.approx(-min(push, bound), rel=1e-9)
+    expected = _friction.SLIP if state == "slip" else _friction.STICK
+    assert _friction._sets(lin, dy, forces, bounds, mu)[0] == expected
+
+
 def test_a_push_above_friction_on_a_free_block_has_no_equilibrium():
     """Without the spring nothing but friction holds the block: a push above mu W leaves the
     program unbounded (no contact forces in the cone balance it), below it the block sticks."""
@@ -189,6 +206,84 @@ def test_a_restored_solver_takes_the_same_step_again():
         assert np.array_equal(a, b)
     assert np.array_equal(first.solid_poses[0], again.solid_poses[0])
     assert [c.as_dict() for c in first.contacts] == [c.as_dict() for c in again.contacts]
+
+
+class _Seen(Exception):
+    """Stops a pull once the state under test has been looked at."""
+
+
+def test_newton_keeps_the_friction_split_of_a_sticking_line_contact():
+    """The two ends of a phalanx's line contact on the pulled cylinder, both sticking: their
+    slip rows along the line are one row twice (_friction._redundant_pairs), so how the
+    friction along the line splits between them is not determined, and the Newton matrix of
+    the fixed contact states is singular. Solved as it is, round-off gives that split any
+    size, far outside the cones, and Newton gives up (the programs then went on, up to ten a
+    pull step, until their start was close enough). With the second end's row along the line
+    replaced by "keep the split", Newton converges from the program's solution, to an
+    equilibrium checked here, and it is the one the programs reach alone (Newton switched
+    off): the same configuration within 1e-8 of the largest strain, the same normal forces,
+    the same friction across the line and the same sum along it within 1e-8 N (both are
+    solutions of the same equations to the driver's tolerance, 1e-9 scaled; measured: 5e-9
+    of strains up to 39, 2e-9 N)."""
+    scene = load_scene("paper_power_cylinder")
+    solve, newton, pairs_of = _friction._solve, _friction._newton, _friction._redundant_pairs
+    seen = {}
+
+    def spy_solve(problem, start, iterations, reach):
+        seen["step"] = (start.copy(), iterations, reach)
+        return solve(problem, start, iterations, reach)
+
+    def spy_newton(problem, x0, sets, mu, tol, scale_r, iterations=6, first=None):
+        lin = first if first is not None else _friction._Linear(problem, x0)
+        pairs = pairs_of(problem, lin, sets)
+        if not pairs:
+            return newton(problem, x0, sets, mu, tol, scale_r, iterations, first)
+        seen.update(problem=problem, x0=x0.copy(), sets=sets.copy(), pairs=pairs, mu=mu, tol=tol, scale=scale_r)
+        seen["kept"] = newton(problem, x0, sets, mu, tol, scale_r, iterations, first)
+        _friction._redundant_pairs = lambda *args: []
+        try:
+            seen["plain"] = newton(problem, x0, sets, mu, tol, scale_r, iterations, first)
+        finally:
+            _friction._redundant_pairs = pairs_of
+        _friction._newton = lambda *args, **kwargs: None
+        try:
+            seen["programs"] = solve(problem, *seen["step"])
+        finally:
+            _friction._newton = spy_newton
+        raise _Seen
+
+    _friction._solve, _friction._newton = spy_solve, spy_newton
+    try:
+        with pytest.raises(_Seen):
+            resist(scene, (1.0, 0.0, 0.0))
+    finally:
+        _friction._solve, _friction._newton = solve, newton
+    p, sets, mu = seen["problem"], seen["sets"], seen["mu"]
+    n, m = p.n_q + p.n_u, len(p.candidates)
+    assert seen["plain"] is None and seen["kept"] is not None
+    x = seen["kept"]
+    lin = _friction._Linear(p, x)
+    assert np.max(np.abs(lin.R * seen["scale"])) <= seen["tol"]
+    lam, start = x[n:n + 3 * m].reshape(m, 3), seen["x0"][n:n + 3 * m].reshape(m, 3)
+    for c in range(m):
+        if sets[c] == _friction.STICK:
+            assert np.max(np.abs(lin.slips[c])) <= 1e-10 and abs(lin.gaps[c]) <= 1e-10
+            assert np.hypot(*lam[c, 1:]) <= mu * lam[c, 0] * (1 + 1e-9)
+    ok, alone, why = seen["programs"]
+    assert ok, why
+    other = alone[n:n + 3 * m].reshape(m, 3)
+    assert np.max(np.abs(x[:n] - alone[:n])) <= 1e-8 * np.max(np.abs(x[:n]))
+    assert np.max(np.abs(lam[:, 0] - other[:, 0])) <= 1e-8
+    paired = {c for c1, c2, _, _ in seen["pairs"] for c in (c1, c2)}
+    rest = [c for c in range(m) if c not in paired]
+    assert np.max(np.abs(lam[rest] - other[rest])) <= 1e-8
+    for c1, c2, d1, d2 in seen["pairs"]:
+        assert p.candidates[c1].a is p.candidates[c2].a and p.candidates[c1].b is p.candidates[c2].b
+        assert d2 @ lam[c2, 1:] - d1 @ lam[c1, 1:] == pytest.approx(d2 @ start[c2, 1:] - d1 @ start[c1, 1:], abs=1e-12)
+        assert d2 @ lam[c2, 1:] + d1 @ lam[c1, 1:] == pytest.approx(d2 @ other[c2, 1:] + d1 @ other[c1, 1:], abs=1e-8)
+        for c, d in ((c1, d1), (c2, d2)):
+            across = np.array([-d[1], d[0]])
+            assert across @ lam[c, 1:] == pytest.approx(across @ other[c, 1:], abs=1e-8)
 
 
 def test_payload_pull_goes_past_its_largest_force():

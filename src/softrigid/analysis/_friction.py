@@ -264,11 +264,11 @@ def _solve(problem, start: Array, iterations: int, reach: float) -> tuple[bool, 
         elif last_change is not None:  # a monotone approach: undo the relaxation
             relax = min(2.0 * relax, 1.0)
         x = trial
-        bounds, previous = _next_bounds(bounds, delta, previous, relax), (bounds, delta)
-        last_change = delta
         # the program's stick / slip / open set, held fixed by Newton on the true (unsymmetric)
         # equations: quadratic where the set is right; kept only if it is consistent
-        sets = _sets(lin, factor * dy, forces, mu)
+        sets = _sets(lin, factor * dy, forces, bounds, mu)
+        bounds, previous = _next_bounds(bounds, delta, previous, relax), (bounds, delta)
+        last_change = delta
         # (a step cut to the reach is far from the solution: no Newton from there; nor where
         # the states changed since the last program: they are still settling)
         done = None
@@ -315,9 +315,18 @@ def _next_bounds(bounds: Array, delta: Array, previous: Optional[tuple[Array, Ar
 OPEN, STICK, SLIP = 0, 1, 2
 
 
-def _sets(lin: _Linear, dy: Array, forces: Array, mu: float) -> Array:
-    """Each contact's state (m,) in a program's solution: OPEN (no normal force), SLIP (the
-    friction force on its bound and a slip), else STICK."""
+def _sets(lin: _Linear, dy: Array, forces: Array, bounds: Array, mu: float) -> Array:
+    """Each contact's state (m,) in a program's solution (its step ``dy`` (n,), forces
+    (m, 3) N, at the friction ``bounds`` (m,) N it was solved with): OPEN (no normal force),
+    SLIP (the friction force on the program's bound and a slip over the step, above 1e-10 m),
+    else STICK.
+
+    A contact that slips in the program carries the friction force of its bound ``b_c``,
+    which is ``mu lambda_n`` only once the bounds' fixed point has converged: before, a
+    slipping contact's force is below ``mu lambda_n`` where the bound lags the normal force,
+    above it where it leads. Its state is read against the program's bound: Newton's
+    equations for it are then Coulomb's sliding law (the friction force on the cone of its
+    own normal force, against the slip)."""
     m = forces.shape[0]
     out = np.full(m, STICK)
     top = max(float(np.max(forces[:, 0], initial=0.0)), 1e-12)
@@ -325,8 +334,7 @@ def _sets(lin: _Linear, dy: Array, forces: Array, mu: float) -> Array:
         slip = lin.slips[c] + lin.T[2 * c:2 * c + 2] @ dy
         if forces[c, 0] <= 1e-9 * top:
             out[c] = OPEN
-        elif mu > 0.0 and np.linalg.norm(forces[c, 1:]) >= mu * forces[c, 0] * (1 - 1e-6) and \
-                np.linalg.norm(slip) > 1e-10:
+        elif mu > 0.0 and np.linalg.norm(forces[c, 1:]) >= bounds[c] * (1 - 1e-6) and np.linalg.norm(slip) > 1e-10:
             out[c] = SLIP
     return out
 
@@ -345,7 +353,8 @@ def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Arr
     given up (None) as soon as an iterate's error, in units of the convergence thresholds,
     has not fallen to a quarter of the last one, or an iterate after the first step has a
     sticking contact's friction force above twice its cone's bound (a wrong state: the
-    programs go on and their bounds settle it). Giving up only costs speed: an answer is
+    programs go on and their bounds settle it; found before the iterate is evaluated, as
+    such an iterate is never accepted). Giving up only costs speed: an answer is
     accepted only as above. ``first``: the linearisation at ``x0`` if made already."""
     p = problem
     n, m = p.n_q + p.n_u, len(p.candidates)
@@ -399,13 +408,24 @@ def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Arr
             jac[r0 + 1:r0 + 3, r0] = -mu * e
             jac[r0 + 1:r0 + 3, :n] = -mu * lam[c, 0] * de @ t
             unbalanced = max(unbalanced, float(np.max(np.abs(res[r0 + 1:r0 + 3]))))
+        for c1, c2, d1, d2 in _redundant_pairs(p, lin, sets) if mu > 0.0 else ():
+            # the two ends of a sticking line contact: their slip rows along the line are one
+            # row twice, so the split of the friction along it between them is not determined
+            # (a statically indeterminate pair: a singular Newton matrix, whose round-off gave
+            # that split any size). Newton keeps the split it starts from, in place of the
+            # second end's row along the line (its slip there equals the first end's)
+            r1, r2 = n + 3 * c1, n + 3 * c2
+            across = np.array([-d2[1], d2[0]])
+            res[r2 + 1], res[r2 + 2] = across @ lin.slips[c2], 0.0
+            jac[r2 + 1, :n], jac[r2 + 2, :n] = across @ lin.T[2 * c2:2 * c2 + 2], 0.0
+            jac[r2 + 2, r2 + 1:r2 + 3], jac[r2 + 2, r1 + 1:r1 + 3] = d2, -d1
         balance = float(np.max(np.abs(lin.R * scale_r), initial=0.0))
         worst = max(worst, float(np.max(np.abs(lin.extra_res), initial=0.0)))
         force_tol = 1e-9 * max(1.0, float(np.max(np.abs(lam), initial=0.0)))
         if balance <= tol and worst <= 1e-10 and unbalanced <= force_tol:
             return x if _consistent(lin, x, sets, mu, n, m) else None
         error = max(balance / tol, worst / 1e-10, unbalanced / force_tol)  # 1: converged
-        if error > 0.25 * last or (it >= 1 and _far_outside(lam, sets, mu)):
+        if error > 0.25 * last:
             return None
         last = error
         try:
@@ -417,9 +437,40 @@ def _newton(problem, x0: Array, sets: Array, mu: float, tol: float, scale_r: Arr
         x = x.copy()
         x[:n + 3 * m] += step[:n + 3 * m]
         x[lin.extra] += step[n + 3 * m:]
-        if _motion(p, x[:n] - x0[:n]) > 2e-3:
-            return None
+        if _motion(p, x[:n] - x0[:n]) > 2e-3 or _far_outside(x[n:n + 3 * m].reshape(m, 3), sets, mu):
+            return None  # (an iterate far outside a cone is not consistent: no evaluation to find that out)
     return None
+
+
+def _redundant_pairs(problem, lin: _Linear, sets: Array) -> list[tuple[int, int, Array, Array]]:
+    """The pairs of sticking contacts whose slip rows along one direction are the same row:
+    the two ends (sides -1 and +1) of a line contact between the same two bodies (each rigid
+    where it is touched), whose line ``d`` (the unit vector between their points at the
+    step's start) lies in both tangent planes, with their rows along it equal within 1e-9 of
+    their size. Returns ``(c1, c2, d1, d2)``: the contacts' indices and ``d`` in each one's
+    tangent basis (2,)."""
+    out = []
+    ends: dict = {}
+    for c, cand in enumerate(problem.candidates):
+        if sets[c] == STICK and cand.side in (-1, 1):
+            ends.setdefault((id(cand.a), id(cand.b)), {})[cand.side] = c
+    for pair in ends.values():
+        if len(pair) != 2:
+            continue
+        c1, c2 = pair[-1], pair[1]
+        first, second = problem.candidates[c1], problem.candidates[c2]
+        d = second.start_a - first.start_a
+        size = float(np.linalg.norm(d))
+        if size <= 0.0:
+            continue
+        d = d / size
+        d1, d2 = first.tangents @ d, second.tangents @ d
+        if min(float(np.linalg.norm(d1)), float(np.linalg.norm(d2))) < 1.0 - 1e-9:
+            continue  # the line leaves a tangent plane
+        row1, row2 = d1 @ lin.T[2 * c1:2 * c1 + 2], d2 @ lin.T[2 * c2:2 * c2 + 2]
+        if float(np.linalg.norm(row1 - row2)) <= 1e-9 * float(np.linalg.norm(row1)):
+            out.append((c1, c2, d1, d2))
+    return out
 
 
 def _far_outside(lam: Array, sets: Array, mu: float) -> bool:
