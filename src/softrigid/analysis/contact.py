@@ -253,13 +253,10 @@ def _tangents(n: Array) -> Array:
     the palm's x (or y, for ``n`` near x), and ``n x t1``."""
     n0, n1, n2 = n.tolist()
     h0, h1, h2 = (1.0, 0.0, 0.0) if abs(n0) < 0.9 else (0.0, 1.0, 0.0)
-    out = np.empty((2, 3))
-    t1 = out[0]
-    t1[:] = (n1 * h2 - n2 * h1, n2 * h0 - n0 * h2, n0 * h1 - n1 * h0)  # n x helper
-    t1 /= math.sqrt(t1.dot(t1))  # np.linalg.norm's
-    a0, a1, a2 = t1.tolist()
-    out[1] = (n1 * a2 - n2 * a1, n2 * a0 - n0 * a2, n0 * a1 - n1 * a0)  # n x t1
-    return out
+    c0, c1, c2 = n1 * h2 - n2 * h1, n2 * h0 - n0 * h2, n0 * h1 - n1 * h0  # n x helper
+    size = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    a0, a1, a2 = c0 / size, c1 / size, c2 / size
+    return np.array(((a0, a1, a2), (n1 * a2 - n2 * a1, n2 * a0 - n0 * a2, n0 * a1 - n1 * a0)))  # t1, n x t1
 
 
 class _LazyGeometry(dict):
@@ -1087,47 +1084,57 @@ def _smooth_on_face(sa, ga: Array, box: Box, gb: Array, normal: Array, side: int
     the face (an edge of the box is nearest: the general distance)."""
     if not isinstance(sa, _SMOOTH) or not isinstance(box, Box) or (side != 0 and isinstance(sa, Sphere)):
         return None
-    rot_b = gb[:3, :3]
-    local = rot_b.T @ normal
-    i = int(np.argmax(np.abs(local)))
+    # on floats (3-vectors: numpy's per-call cost is most of the time at this size)
+    (b00, b01, b02, o0), (b10, b11, b12, o1), (b20, b21, b22, o2) = gb[:3].tolist()
+    axes = ((b00, b10, b20), (b01, b11, b21), (b02, b12, b22))  # the box's axes (columns of its rotation)
+    n0, n1, n2 = normal.tolist()
+    local = [u0 * n0 + u1 * n1 + u2 * n2 for u0, u1, u2 in axes]
+    i = max(range(3), key=lambda k: abs(local[k]))  # the first of the largest
     if abs(local[i]) < 0.9:
         return None
-    face = -float(np.sign(local[i])) * rot_b[:, i]  # the face's outward normal (towards a)
-    d = -face  # a's support direction: towards the box
-    rot_a, centre = ga[:3, :3], ga[:3, 3]
-    axis = rot_a[:, 2]
-    along = float(axis @ d)
-    point = centre.copy()
-    half = box.half
+    flip = -1.0 if local[i] > 0.0 else 1.0
+    f0, f1, f2 = (flip * c for c in axes[i])  # the face's outward normal (towards a)
+    d0, d1, d2 = -f0, -f1, -f2  # a's support direction: towards the box
+    (_, _, a0, c0), (_, _, a1, c1), (_, _, a2, c2) = ga[:3].tolist()  # a's axis (its z) and centre
+    along = a0 * d0 + a1 * d1 + a2 * d2
+    half = box.half.tolist()
     others = [k for k in range(3) if k != i]
     if isinstance(sa, Sphere):
-        point += sa.radius * d
+        r = sa.radius
+        c0, c1, c2 = c0 + r * d0, c1 + r * d1, c2 + r * d2
     else:
         if side == 0 and abs(along) > 1e-12:  # an end (a cylinder's rim, a capsule's end sphere) is nearest
-            point += 0.5 * sa.length * math.copysign(1.0, along) * axis
-        radial = d - along * axis if isinstance(sa, Cylinder) else d
-        size = float(np.linalg.norm(radial))
+            e = 0.5 * sa.length * math.copysign(1.0, along)
+            c0, c1, c2 = c0 + e * a0, c1 + e * a1, c2 + e * a2
+        r0, r1, r2 = (d0 - along * a0, d1 - along * a1, d2 - along * a2) if isinstance(sa, Cylinder) else (d0, d1, d2)
+        size = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
         if size > 1e-12:
-            point += sa.radius * radial / size
+            r = sa.radius
+            c0, c1, c2 = c0 + r * r0 / size, c1 + r * r1 / size, c2 + r * r2 / size
         if side != 0:
             # the line contact's end: the support line (point + s axis, |s| <= length / 2)
             # where it leaves the face on that side (its end, or the face's edge under it)
-            rel0, ax = rot_b.T @ (point - gb[:3, 3]), rot_b.T @ axis
             lo, hi = -0.5 * sa.length, 0.5 * sa.length
             for k in others:
-                if abs(ax[k]) > 1e-12:
-                    s0, s1 = (-half[k] - rel0[k]) / ax[k], (half[k] - rel0[k]) / ax[k]
+                u0, u1, u2 = axes[k]
+                rel0 = u0 * (c0 - o0) + u1 * (c1 - o1) + u2 * (c2 - o2)
+                ax = u0 * a0 + u1 * a1 + u2 * a2
+                if abs(ax) > 1e-12:
+                    s0, s1 = (-half[k] - rel0) / ax, (half[k] - rel0) / ax
                     lo, hi = max(lo, min(s0, s1)), min(hi, max(s0, s1))
-                elif abs(rel0[k]) > half[k]:
+                elif abs(rel0) > half[k]:
                     return None
             if lo > hi:
                 return None
-            point = point + (hi if side > 0 else lo) * axis
-    rel = rot_b.T @ (point - gb[:3, 3])
-    if any(abs(rel[k]) > half[k] * (1.0 + 1e-9) for k in others):
-        return None
-    gap = float(face @ (point - gb[:3, 3])) - float(half[i])
-    return Proximity(gap, point, point - gap * face, d.copy())
+            t = hi if side > 0 else lo
+            c0, c1, c2 = c0 + t * a0, c1 + t * a1, c2 + t * a2
+    for k in others:
+        u0, u1, u2 = axes[k]
+        if abs(u0 * (c0 - o0) + u1 * (c1 - o1) + u2 * (c2 - o2)) > half[k] * (1.0 + 1e-9):
+            return None
+    gap = f0 * (c0 - o0) + f1 * (c1 - o1) + f2 * (c2 - o2) - half[i]
+    return Proximity(gap, np.array((c0, c1, c2)), np.array((c0 - gap * f0, c1 - gap * f1, c2 - gap * f2)),
+                     np.array((d0, d1, d2)))
 
 
 def _smooth_above_face(sa, ga: Array, box: Box, gb: Array) -> Optional[Proximity]:
@@ -1427,11 +1434,21 @@ def _start(cols: slice) -> int:
 
 
 def _local(g: Array, p: Array) -> Array:
-    return g[:3, :3].T @ (p - g[:3, 3])
+    """``R^T (p - o)``: the point ``p`` (3,) in the frame of the pose ``g`` (4, 4) (on floats:
+    numpy's per-call cost is most of the time for one 3-vector)."""
+    (r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z) = g[:3].tolist()
+    d0, d1, d2 = p.tolist()
+    d0, d1, d2 = d0 - x, d1 - y, d2 - z
+    return np.array((r00 * d0 + r10 * d1 + r20 * d2, r01 * d0 + r11 * d1 + r21 * d2, r02 * d0 + r12 * d1 + r22 * d2))
 
 
 def _world(g: Array, p: Array) -> Array:
-    return g[:3, :3] @ p + g[:3, 3]
+    """``R p + o``: the point ``p`` (3,) given in the frame of the pose ``g`` (4, 4), in the
+    palm frame (on floats, as :func:`_local`)."""
+    (r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z) = g[:3].tolist()
+    p0, p1, p2 = p.tolist()
+    return np.array((r00 * p0 + r01 * p1 + r02 * p2 + x, r10 * p0 + r11 * p1 + r12 * p2 + y,
+                     r20 * p0 + r21 * p1 + r22 * p2 + z))
 
 
 def _axis_rotation(axis: Array, angle: float) -> Array:
