@@ -185,6 +185,19 @@ def test_power_pull_in_the_plane_goes_past_its_largest_force():
         assert along[k + 1] - along[k] == pytest.approx(2e-4, abs=1e-9)
 
 
+def test_a_pull_that_reaches_its_largest_displacement_with_the_force_rising_has_not_failed():
+    """A pull stopped by its largest displacement (here 0.6 mm of the in-plane power pull,
+    where the force still rises: its peak is at 15.2 mm) held the object the whole way: no
+    failure ("none", the search's limit, as for ``max_force``), not certified, and its largest
+    force is the last one, a lower bound of what the grasp holds."""
+    scene = load_scene("paper_power_cylinder")
+    held = resist(scene, (1.0, 0.0, 0.0), max_displacement=6e-4)
+    forces = [h["force"] for h in held.history]
+    assert held.failure == "none" and not held.certified
+    assert "largest displacement" in held.message
+    assert held.max_force == forces[-1] and forces[-1] > forces[0] > 0.0
+
+
 def test_a_restored_solver_takes_the_same_step_again():
     """The pull's refinement walks again from a kept state (ContactSolver.snapshot / restore): a step
     from the restored solver gives the same equilibrium as the step from the original (bit for

@@ -180,7 +180,9 @@ class Resistance:
     """How much a grasp holds along a direction, and how it failed.
 
     ``max_force`` N: the largest external force held (on top of the object's weight);
-    ``failure``: one of :data:`FAILURES` (``"none"``: held up to the search's limit);
+    ``failure``: one of :data:`FAILURES` (``"none"``: held up to the search's limit, its
+    largest force or, for a pull whose force still rises at its end, its largest
+    displacement: ``max_force`` is then a lower bound);
     ``history``: the force, the object's displacement (m, palm frame) and the contacts at
     every held step. ``failed_at`` N: the smallest load above ``max_force`` that was not
     held (None if none failed); ``capacity`` N: :func:`friction_capacity` (lower, upper)
@@ -431,7 +433,7 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
     history: list[dict] = []
     forces: list[float] = []
     results: list[tuple[StepResult, float]] = []  # each sample's state and displacement (m)
-    stop, message, certified = "", "", False
+    stop, message, certified, held_to_limit = "", "", False, False
     # the peak's refinement: the state at the sample before the largest force (its solver,
     # and the path's length there), the steps into and out of the largest force, and
     # whether the path past it has been walked again in steps of ``first_step``
@@ -440,6 +442,7 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
     for _ in range(max_steps):
         if moved >= max_displacement * (1 - 1e-12):
             stop = f"the pull reached its largest displacement, {1e3 * max_displacement:.4g} mm"
+            held_to_limit = peak_at >= moved * (1 - 1e-12)  # the force still rising there: nothing failed
             break
         h = min(step, max_displacement - moved)
         before = solver.problem.evaluations
@@ -513,7 +516,7 @@ def _pull_search(scene: Scene, solver: ContactSolver, released: StepResult, d: A
         return Resistance(d, hold, 0.0, "loss of equilibrium", f"the pull found no equilibrium: {stop}", (),
                           control="displacement")
     bounds = capacity(peak_state)
-    failure = "none" if peak >= max_force else _failure(peak_state, name, scene, start, target)
+    failure = "none" if peak >= max_force or held_to_limit else _failure(peak_state, name, scene, start, target)
     if stop == "no finger touches the object any more" and failure != "slip":
         failure = "ejected"
     message = (f"the largest force, {peak:.4g} N, {1e3 * peak_at:.4g} mm along the pull; the pull stopped: {stop}" +
