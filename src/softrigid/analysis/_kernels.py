@@ -19,7 +19,8 @@ that polish, the point gap and :func:`face_normal` in one call (``contact._conta
 :func:`finger_contact`, :func:`finger_free_contact` and :func:`solid_face_contact` are one
 contact's rows in a contact problem's residual and Jacobian (a phalanx on a fixed solid, a
 phalanx on a smooth free solid, a smooth free solid on a fixed solid's face: an object on
-the palm), each in one call.
+the palm), each in one call; :func:`finger_face_contact` is the end of a phalanx's line
+contact on a smooth solid, fixed or free, from its measure to its rows in one call.
 :func:`sphere_bounds` and :func:`separations` are the culling of contact detection
 (``ContactProblem.detect``) over all its pairs in one call each, :func:`joint_pieces` the
 boxes of a finger's joint pieces at a state in one call.
@@ -515,6 +516,58 @@ def finger_free_contact(row, start, spatial, tip, local_a, start_a, start_b, mb,
         rolling_rows(rho_b, t, normal, force_b, ja, start, jb, ub, spatial[:3], start, wb, ub, a)
     contact_rows(row, gap, lam, slip, normal, tangents, rho, compliance, friction, ja, start, jb, ub, mja, start,
                  mjb, ub, r, a)
+
+
+@njit(cache=True)
+def finger_face_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, face_point, face_axis, side, cand_normal,
+                        free, row, start, spatial, tip, local_a, start_a, start_b, local_b, tangents, mult, lam, rho,
+                        compliance, friction, ub, axis, out_a, out_b, out_n, load_point, load_force, r, a):
+    """The steps of ``ContactProblem._evaluate`` for one end (``side`` -1 / +1) of a line
+    contact of a finger's box a (``rot_a``, ``org_a``, half sizes ``half``) on a smooth
+    primitive b (``kind``, ``dims``, ``rot_b``, ``org_b``: a sphere, a capsule, a cylinder),
+    fixed or ``free`` (its unknowns from column ``ub``), in one call: the contact from the
+    candidate's face point (:func:`face_contact`, 8 Newton steps, written to ``out_a``,
+    ``out_b``, ``out_n``), the normal's check against the candidate's ``cand_normal`` (3,),
+    a free b's smoothness there (``contact._smooth_at``), the rolling geometry
+    (:func:`roll_geometry`) and the rows (:func:`finger_contact` or
+    :func:`finger_free_contact`, whose arguments the others are; ``local_b`` (3,) b's
+    tracked material point in its frame).
+
+    Returns ``(status, gap, inside)``: status 0 (the rows written), 1 (the contact measured,
+    its rows left to the interpreted steps: a's edge rolling over b, or a free b touched on
+    its flat end or along its axis), 2 (the normal turned by more than 60 degrees: the bodies
+    passed through each other in a trial step), 3 (a's point rolled off its face, ``inside``
+    False: the contact is measured otherwise). Nothing is written to ``r`` and ``a`` but
+    with status 0. Palm frame, m, N."""
+    gap, inside = face_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, face_point, face_axis, side, 8, out_a,
+                               out_b, out_n)
+    if not inside:
+        return 3, gap, inside
+    if out_n[0] * cand_normal[0] + out_n[1] * cand_normal[1] + out_n[2] * cand_normal[2] < 0.5:
+        return 2, gap, inside
+    if free and kind == CYLINDER:  # smooth on its side only
+        height = (rot_b[0, 2] * (out_b[0] - org_b[0]) + rot_b[1, 2] * (out_b[1] - org_b[1])
+                  + rot_b[2, 2] * (out_b[2] - org_b[2]))
+        if not abs(height) < dims[1] * (1.0 - 1e-9):
+            return 1, gap, inside
+    t = np.zeros(3)
+    rho_b, state = roll_geometry(kind, dims, rot_b, org_b, out_b, rot_a, org_a, half, out_a, out_n, t)
+    if state == 3 or (free and state == 0):
+        return 1, gap, inside
+    if state != 2:
+        rho_b = 0.0
+        t[:] = 0.0
+    mb = np.empty(3)
+    for i in range(3):
+        mb[i] = rot_b[i, 0] * local_b[0] + rot_b[i, 1] * local_b[1] + rot_b[i, 2] * local_b[2] + org_b[i]
+    if free:
+        finger_free_contact(row, start, spatial, tip, local_a, start_a, start_b, mb, out_a, out_b, gap, out_n,
+                            tangents, mult, lam, state == 2, rho_b, t, rho, compliance, friction, ub, org_b, axis,
+                            load_point, load_force, r, a)
+    else:
+        finger_contact(row, start, spatial, tip, local_a, start_a, start_b, mb, out_a, gap, out_n, tangents, mult,
+                       lam, state == 2, rho_b, t, rho, compliance, friction, load_point, load_force, r, a)
+    return 0, gap, inside
 
 
 @njit(cache=True)

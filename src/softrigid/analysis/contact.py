@@ -64,7 +64,7 @@ from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
 from ._kernels import (POINT_RADIUS, box_contact, contact_rows, drive, face_contact, face_normal, finger_contact,
-                       finger_free_contact, gauss_solve, joint_pieces, point_jacobian, roll_geometry, rolling_rows,
+                       finger_face_contact, finger_free_contact, gauss_solve, joint_pieces, point_jacobian, roll_geometry, rolling_rows,
                        solid_face_contact,
                        separations, sphere_bounds, turning_normal_rows)
 from .gripper import CompiledGripper
@@ -325,6 +325,17 @@ class _LazyGeometry(dict):
         if known is None or known[0] is not cand:
             known = self.contacts[id(cand)] = (cand, self._measure(cand))
         return known[1]
+
+    def measured(self, cand: "_Candidate") -> bool:
+        """Whether the candidate's contact is known here (:meth:`contact` or :meth:`keep`)."""
+        known = self.contacts.get(id(cand))
+        return known is not None and known[0] is cand
+
+    def keep(self, cand: "_Candidate", prox, on_face: bool) -> None:
+        """Keep a candidate's contact measured elsewhere (by a compiled call, as
+        :meth:`_measure` would: from its face point, ``on_face`` whether it is still on that face)."""
+        self.contacts[id(cand)] = (cand, prox)
+        self.on_face[id(cand)] = on_face
 
     def roll(self, curved: "_Body", point_c: Array, flat: "_Body", point_f: Array, normal: Array):
         """:func:`._kernels.roll_geometry` (``_roll`` compiled) of a face of box ``flat``
@@ -799,6 +810,10 @@ class ContactProblem:
             row = base + 3 * c
             sa, ga = geo[id(cand.a)]
             sb, gb = geo[id(cand.b)]
+            if self.fast and cand.side != 0 and cand.face_a is not None and cand.a.kind != "solid" and \
+                    cand.b.kind == "solid" and isinstance(sa, Box) and isinstance(sb, _SMOOTH) and \
+                    not geo.measured(cand) and self._face_end(c, cand, sa, sb, geo, states, mult, r, a, loads):
+                continue  # a phalanx's line contact end on a smooth solid: in one compiled call
             prox = geo.contact(cand)
             n = prox.normal
             if n @ cand.normal < 0.5:  # the bodies passed through each other in a trial step
@@ -962,6 +977,37 @@ class ContactProblem:
             r[cols.start + 3] += self.axis @ _cross(arm, load)
             r[cols.start + 3] += self.external_moment_from[i] + lam * (self.external_moment[i] - self.external_moment_from[i])
             a[cols.start + 3, cols.start + 3] += self.axis @ _cross(_cross(self.axis, arm), load)
+
+    def _face_end(self, c: int, cand: _Candidate, sa: Box, sb, geo: _LazyGeometry, states, mult: Array, r: Array,
+                  a: Array, loads: list) -> bool:
+        """The steps of :meth:`_evaluate` for candidate ``c``, the end of a finger's box's line
+        contact on a smooth solid (fixed or free), in one compiled call
+        (:func:`._kernels.finger_face_contact`): its contact, kept in ``geo`` for the step's
+        detection and result, and its rows in ``r`` and ``a`` and load in ``loads``. Returns
+        False where the rows are left to the interpreted steps (a's edge rolling over b, a
+        free b's flat end, a's point rolled off its face: then not measured here either)."""
+        o = self.options
+        f, e = cand.a.finger, cand.a.element
+        state = states[f]
+        free = cand.b.solid in self.free
+        kind, dims = primitive(sb)
+        out_a, out_b, out_n, load_point, load_force = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+        status, gap, _ = finger_face_contact(
+            kind, dims, *geo.frame(id(cand.b)), *geo.frame(id(cand.a)), sa.half, cand.face_a[0], cand.face_a[1],
+            float(cand.side), cand.normal, free, self.n_q + self.n_u + 3 * c, int(self.q_start[f]),
+            state.element_jacobian(e), state.element_tips[e], cand.local_a, cand.start_a, cand.start_b, cand.local_b,
+            cand.tangents, mult[c], _PROBED if self.probing else mult[c], o.rho, o.compliance, o.friction,
+            self.n_q + 4 * self.free.index(cand.b.solid) if free else -1, self.axis, out_a, out_b, out_n, load_point,
+            load_force, r, a)
+        if status == 3:
+            return False
+        geo.keep(cand, Proximity(float(gap), out_a, out_b, out_n), True)
+        if status == 2:
+            raise FloatingPointError("a contact normal turned by more than 60 degrees in one step")
+        if status == 1:
+            return False
+        loads[f].append((e, load_point, load_force))
+        return True
 
     def _swapped(self, cand: _Candidate) -> _Candidate:
         """The candidate with its bodies a and b swapped (made once per candidate: a
