@@ -20,7 +20,8 @@ that polish, the point gap and :func:`face_normal` in one call (``contact._conta
 contact's rows in a contact problem's residual and Jacobian (a phalanx on a fixed solid, a
 phalanx on a smooth free solid, a smooth free solid on a fixed solid's face: an object on
 the palm), each in one call; :func:`finger_face_contact` is the end of a phalanx's line
-contact on a smooth solid, fixed or free, from its measure to its rows in one call.
+contact on a smooth solid, fixed or free, from its measure to its rows in one call, and
+:func:`solid_on_face_contact` an object on the palm (its measure :func:`smooth_on_face`).
 :func:`sphere_bounds` and :func:`separations` are the culling of contact detection
 (``ContactProblem.detect``) over all its pairs in one call each, :func:`joint_pieces` the
 boxes of a finger's joint pieces at a state in one call.
@@ -614,6 +615,114 @@ def solid_face_contact(row, ua, rot_a, org_a, axis, local_a, start_a, start_b, r
         rolling_rows(rho_a, t, n_b, force_a, none, 0, ja, ua, none, 0, wa, ua, a)
     contact_rows(row, gap, lam, slip, normal, tangents, rho, compliance, friction, ja, ua, none, 0, mja, ua, none, 0,
                  r, a)
+
+
+@njit(cache=True)
+def smooth_on_face(kind, radius, length, rot_a, org_a, rot_b, org_b, half, normal, side, out_a, out_b, out_n):
+    """``contact._smooth_on_face`` compiled: the contact of a smooth solid a (``kind``
+    SPHERE, CAPSULE or CYLINDER, of ``radius`` and ``length`` m, pose ``rot_a``, ``org_a``)
+    with the face of box b (``rot_b``, ``org_b``, half sizes ``half``) that faces it, from the
+    contact's ``normal`` (3,) at detection; ``side`` 0, or -1 / +1 an end of a line contact
+    along a's axis. Writes a's point, b's point and the normal (from a to b) to ``out_a``,
+    ``out_b``, ``out_n`` (3,) and returns ``(found, gap)``: ``found`` False where the
+    interpreted function returns None (its projection off the face). The same arithmetic in
+    the same order as the interpreted one."""
+    local = np.empty(3)
+    for k in range(3):
+        local[k] = rot_b[0, k] * normal[0] + rot_b[1, k] * normal[1] + rot_b[2, k] * normal[2]
+    i = 0
+    for k in range(1, 3):  # the first of the largest
+        if abs(local[k]) > abs(local[i]):
+            i = k
+    if abs(local[i]) < 0.9:
+        return False, 0.0
+    flip = -1.0 if local[i] > 0.0 else 1.0
+    f0, f1, f2 = flip * rot_b[0, i], flip * rot_b[1, i], flip * rot_b[2, i]  # the face's outward normal
+    d0, d1, d2 = -f0, -f1, -f2  # a's support direction: towards the box
+    a0, a1, a2 = rot_a[0, 2], rot_a[1, 2], rot_a[2, 2]
+    c0, c1, c2 = org_a[0], org_a[1], org_a[2]
+    o0, o1, o2 = org_b[0], org_b[1], org_b[2]
+    along = a0 * d0 + a1 * d1 + a2 * d2
+    if kind == SPHERE:
+        c0, c1, c2 = c0 + radius * d0, c1 + radius * d1, c2 + radius * d2
+    else:
+        if side == 0 and abs(along) > 1e-12:  # an end (a cylinder's rim, a capsule's end sphere) is nearest
+            e = 0.5 * length * math.copysign(1.0, along)
+            c0, c1, c2 = c0 + e * a0, c1 + e * a1, c2 + e * a2
+        if kind == CYLINDER:
+            r0, r1, r2 = d0 - along * a0, d1 - along * a1, d2 - along * a2
+        else:
+            r0, r1, r2 = d0, d1, d2
+        size = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+        if size > 1e-12:
+            c0, c1, c2 = c0 + radius * r0 / size, c1 + radius * r1 / size, c2 + radius * r2 / size
+        if side != 0:  # the line contact's end: the support line where it leaves the face on that side
+            lo, hi = -0.5 * length, 0.5 * length
+            for k in range(3):
+                if k == i:
+                    continue
+                u0, u1, u2 = rot_b[0, k], rot_b[1, k], rot_b[2, k]
+                rel0 = u0 * (c0 - o0) + u1 * (c1 - o1) + u2 * (c2 - o2)
+                ax = u0 * a0 + u1 * a1 + u2 * a2
+                if abs(ax) > 1e-12:
+                    s0, s1 = (-half[k] - rel0) / ax, (half[k] - rel0) / ax
+                    lo, hi = max(lo, min(s0, s1)), min(hi, max(s0, s1))
+                elif abs(rel0) > half[k]:
+                    return False, 0.0
+            if lo > hi:
+                return False, 0.0
+            t = hi if side > 0 else lo
+            c0, c1, c2 = c0 + t * a0, c1 + t * a1, c2 + t * a2
+    for k in range(3):
+        if k != i and abs(rot_b[0, k] * (c0 - o0) + rot_b[1, k] * (c1 - o1) + rot_b[2, k] * (c2 - o2)) > \
+                half[k] * (1.0 + 1e-9):
+            return False, 0.0
+    gap = f0 * (c0 - o0) + f1 * (c1 - o1) + f2 * (c2 - o2) - half[i]
+    out_a[0], out_a[1], out_a[2] = c0, c1, c2
+    out_b[0], out_b[1], out_b[2] = c0 - gap * f0, c1 - gap * f1, c2 - gap * f2
+    out_n[0], out_n[1], out_n[2] = d0, d1, d2
+    return True, gap
+
+
+@njit(cache=True)
+def solid_on_face_contact(kind, dims, radius, length, rot_a, org_a, rot_b, org_b, half_b, cand_normal, row, ua, axis,
+                          local_a, start_a, start_b, local_b, tangents, mult, lam, rho, compliance, friction, out_a,
+                          out_b, out_n, r, a):
+    """The steps of ``ContactProblem._evaluate`` for a free smooth solid a (``kind``,
+    ``dims`` as ``primitive``'s, ``radius``, ``length``) on the face of a fixed box b (an
+    object on the palm; the candidate's side 0) in one call: its contact
+    (:func:`smooth_on_face`, written to ``out_a``, ``out_b``, ``out_n``), the normal's check
+    against the candidate's ``cand_normal`` (3,), a's smoothness there (a cylinder's side),
+    the rolling geometry seen from b's face (:func:`roll_geometry`) and the rows
+    (:func:`solid_face_contact`, whose arguments the others are). Returns ``(status, gap)``:
+    status 0 (the rows written), 1 (the contact measured, its rows left to the interpreted
+    steps: a cylinder's rim on the face, or the face's edge under a), 2 (the normal turned by
+    more than 60 degrees), 3 (not on the face: the contact is measured otherwise). Nothing is
+    written to ``r`` and ``a`` but with status 0. Palm frame, m, N."""
+    found, gap = smooth_on_face(kind, radius, length, rot_a, org_a, rot_b, org_b, half_b, cand_normal, 0, out_a,
+                                out_b, out_n)
+    if not found:
+        return 3, gap
+    if out_n[0] * cand_normal[0] + out_n[1] * cand_normal[1] + out_n[2] * cand_normal[2] < 0.5:
+        return 2, gap
+    if kind == CYLINDER:  # smooth on its side only
+        height = (rot_a[0, 2] * (out_a[0] - org_a[0]) + rot_a[1, 2] * (out_a[1] - org_a[1])
+                  + rot_a[2, 2] * (out_a[2] - org_a[2]))
+        if not abs(height) < dims[1] * (1.0 - 1e-9):
+            return 1, gap
+    t = np.zeros(3)
+    seen = np.empty(3)  # the normal seen from b's face
+    for k in range(3):
+        seen[k] = -out_n[k]
+    rho_a, state = roll_geometry(kind, dims, rot_a, org_a, out_a, rot_b, org_b, half_b, out_b, seen, t)
+    if state == 3:
+        return 1, gap
+    if state != 2:
+        rho_a = 0.0
+        t[:] = 0.0
+    solid_face_contact(row, ua, rot_a, org_a, axis, local_a, start_a, start_b, rot_b, org_b, local_b, out_a, gap,
+                       out_n, tangents, mult, lam, state == 2, rho_a, t, rho, compliance, friction, r, a)
+    return 0, gap
 
 
 @njit(cache=True)

@@ -64,7 +64,7 @@ from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
 from ._kernels import (POINT_RADIUS, box_contact, contact_rows, drive, face_contact, face_normal, finger_contact,
-                       finger_face_contact, finger_free_contact, gauss_solve, joint_pieces, point_jacobian, roll_geometry, rolling_rows,
+                       finger_face_contact, finger_free_contact, gauss_solve, solid_on_face_contact, joint_pieces, point_jacobian, roll_geometry, rolling_rows,
                        solid_face_contact,
                        separations, sphere_bounds, turning_normal_rows)
 from .gripper import CompiledGripper
@@ -331,11 +331,12 @@ class _LazyGeometry(dict):
         known = self.contacts.get(id(cand))
         return known is not None and known[0] is cand
 
-    def keep(self, cand: "_Candidate", prox, on_face: bool) -> None:
+    def keep(self, cand: "_Candidate", prox, on_face: Optional[bool] = None) -> None:
         """Keep a candidate's contact measured elsewhere (by a compiled call, as
-        :meth:`_measure` would: from its face point, ``on_face`` whether it is still on that face)."""
+        :meth:`_measure` would; from its face point: ``on_face``, whether it is still on that face)."""
         self.contacts[id(cand)] = (cand, prox)
-        self.on_face[id(cand)] = on_face
+        if on_face is not None:
+            self.on_face[id(cand)] = on_face
 
     def roll(self, curved: "_Body", point_c: Array, flat: "_Body", point_f: Array, normal: Array):
         """:func:`._kernels.roll_geometry` (``_roll`` compiled) of a face of box ``flat``
@@ -814,6 +815,10 @@ class ContactProblem:
                     cand.b.kind == "solid" and isinstance(sa, Box) and isinstance(sb, _SMOOTH) and \
                     not geo.measured(cand) and self._face_end(c, cand, sa, sb, geo, states, mult, r, a, loads):
                 continue  # a phalanx's line contact end on a smooth solid: in one compiled call
+            if self.fast and cand.side == 0 and cand.a.kind == "solid" and cand.a.solid in self.free and \
+                    cand.b.kind == "solid" and cand.b.solid not in self.free and isinstance(sa, _SMOOTH) and \
+                    isinstance(sb, Box) and not geo.measured(cand) and self._on_face(c, cand, sa, sb, geo, mult, r, a):
+                continue  # a free smooth solid on a fixed box's face (an object on the palm): in one compiled call
             prox = geo.contact(cand)
             n = prox.normal
             if n @ cand.normal < 0.5:  # the bodies passed through each other in a trial step
@@ -1008,6 +1013,30 @@ class ContactProblem:
             return False
         loads[f].append((e, load_point, load_force))
         return True
+
+    def _on_face(self, c: int, cand: _Candidate, sa, sb: Box, geo: _LazyGeometry, mult: Array, r: Array,
+                 a: Array) -> bool:
+        """The steps of :meth:`_evaluate` for candidate ``c``, a free smooth solid on the face of
+        a fixed box (an object on the palm), in one compiled call
+        (:func:`._kernels.solid_on_face_contact`): its contact, kept in ``geo``, and its rows.
+        Returns False where the rows are left to the interpreted steps (a cylinder's rim on the
+        face, the face's edge under the solid; not on the face: then not measured here either)."""
+        o = self.options
+        kind, dims = primitive(sa)
+        out_a, out_b, out_n = np.empty(3), np.empty(3), np.empty(3)
+        rot_a, org_a = geo.frame(id(cand.a))
+        status, gap = solid_on_face_contact(
+            kind, dims, sa.radius, 0.0 if isinstance(sa, Sphere) else sa.length, rot_a, org_a,
+            *geo.frame(id(cand.b)), sb.half, cand.normal, self.n_q + self.n_u + 3 * c,
+            self.n_q + 4 * self.free.index(cand.a.solid), self.axis, cand.local_a, cand.start_a, cand.start_b,
+            cand.local_b, cand.tangents, mult[c], _PROBED if self.probing else mult[c], o.rho, o.compliance,
+            o.friction, out_a, out_b, out_n, r, a)
+        if status == 3:
+            return False
+        geo.keep(cand, Proximity(float(gap), out_a, out_b, out_n))
+        if status == 2:
+            raise FloatingPointError("a contact normal turned by more than 60 degrees in one step")
+        return status == 0
 
     def _swapped(self, cand: _Candidate) -> _Candidate:
         """The candidate with its bodies a and b swapped (made once per candidate: a
