@@ -12,7 +12,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from softrigid.analysis import contact as C
-from softrigid.analysis._kernels import POINT_RADIUS, gauss_solve, point_jacobian, smooth_on_face
+from softrigid.analysis._kernels import POINT_RADIUS, gauss_solve, point_jacobian
 from softrigid.analysis.grasping import close_on, solver_for
 from softrigid.geometry import Box, Capsule, Cylinder, Sphere, distance
 from softrigid.geometry._points import point_gap, primitive
@@ -749,36 +749,6 @@ def test_smooth_solid_on_a_box_face_equals_the_distance(shape):
     g = np.eye(4)
     g[:3, 3] = (0.2, 0.03, 0.0)
     assert C._smooth_above_face(shape, g, box, gb) is None
-
-
-def test_compiled_smooth_on_face_equals_the_interpreted_one():
-    """_kernels.smooth_on_face (an object on the palm, compiled) against contact._smooth_on_face
-    at 3000 random poses of spheres, capsules and cylinders over a turned box, with random
-    and face normals and each side (the middle, a line contact's two ends): the same
-    answer where there is one and None where there is none, the same numbers to round-off
-    (measured: equal bit for bit)."""
-    rng = np.random.default_rng(4)
-    box = Box((0.06, 0.01, 0.04))
-    found = 0
-    for k in range(3000):
-        shape = [Cylinder(0.02, 0.05), Capsule(0.01, 0.03), Sphere(0.015)][k % 3]
-        ga, gb = _pose(rng), _pose(rng)
-        normal = -gb[:3, 1].copy() if k % 4 == 0 else rng.normal(size=3)
-        normal /= np.linalg.norm(normal)
-        side = 0 if isinstance(shape, Sphere) else [0, -1, 1][(k // 3) % 3]
-        theirs = C._smooth_on_face(shape, ga, box, gb, normal, side)
-        kind, _ = primitive(shape)
-        out_a, out_b, out_n = np.empty(3), np.empty(3), np.empty(3)
-        ok, gap = smooth_on_face(kind, shape.radius, getattr(shape, "length", 0.0), np.ascontiguousarray(ga[:3, :3]),
-                                 np.ascontiguousarray(ga[:3, 3]), np.ascontiguousarray(gb[:3, :3]),
-                                 np.ascontiguousarray(gb[:3, 3]), box.half, normal, side, out_a, out_b, out_n)
-        assert ok == (theirs is not None)
-        if ok:
-            found += 1
-            assert abs(gap - theirs.gap) <= 1e-15
-            for ours, other in ((out_a, theirs.point_a), (out_b, theirs.point_b), (out_n, theirs.normal)):
-                assert np.allclose(ours, other, rtol=0, atol=1e-15)
-    assert found >= 600, found  # 857: each side about a quarter of its cases
 
 
 @pytest.mark.parametrize("shape", ["sphere", "capsule", "cylinder"])

@@ -619,14 +619,13 @@ def solid_face_contact(row, ua, rot_a, org_a, axis, local_a, start_a, start_b, r
 
 @njit(cache=True)
 def smooth_on_face(kind, radius, length, rot_a, org_a, rot_b, org_b, half, normal, side, out_a, out_b, out_n):
-    """``contact._smooth_on_face`` compiled: the contact of a smooth solid a (``kind``
+    """``contact._smooth_on_face``'s arithmetic: the contact of a smooth solid a (``kind``
     SPHERE, CAPSULE or CYLINDER, of ``radius`` and ``length`` m, pose ``rot_a``, ``org_a``)
     with the face of box b (``rot_b``, ``org_b``, half sizes ``half``) that faces it, from the
     contact's ``normal`` (3,) at detection; ``side`` 0, or -1 / +1 an end of a line contact
     along a's axis. Writes a's point, b's point and the normal (from a to b) to ``out_a``,
-    ``out_b``, ``out_n`` (3,) and returns ``(found, gap)``: ``found`` False where the
-    interpreted function returns None (its projection off the face). The same arithmetic in
-    the same order as the interpreted one."""
+    ``out_b``, ``out_n`` (3,) and returns ``(found, gap)``: ``found`` False where there is
+    no such contact (a's point projects off the face: an edge of the box is nearest)."""
     local = np.empty(3)
     for k in range(3):
         local[k] = rot_b[0, k] * normal[0] + rot_b[1, k] * normal[1] + rot_b[2, k] * normal[2]

@@ -64,9 +64,9 @@ from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
 from ._kernels import (POINT_RADIUS, box_contact, contact_rows, drive, face_contact, face_normal, finger_contact,
-                       finger_face_contact, finger_free_contact, gauss_solve, solid_on_face_contact, joint_pieces, point_jacobian, roll_geometry, rolling_rows,
-                       solid_face_contact,
-                       separations, sphere_bounds, turning_normal_rows)
+                       finger_face_contact, finger_free_contact, gauss_solve, joint_pieces, point_jacobian,
+                       roll_geometry, rolling_rows, separations, smooth_on_face, solid_face_contact,
+                       solid_on_face_contact, sphere_bounds, turning_normal_rows)
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -1159,57 +1159,13 @@ def _smooth_on_face(sa, ga: Array, box: Box, gb: Array, normal: Array, side: int
     the face (an edge of the box is nearest: the general distance)."""
     if not isinstance(sa, _SMOOTH) or not isinstance(box, Box) or (side != 0 and isinstance(sa, Sphere)):
         return None
-    # on floats (3-vectors: numpy's per-call cost is most of the time at this size)
-    (b00, b01, b02, o0), (b10, b11, b12, o1), (b20, b21, b22, o2) = gb[:3].tolist()
-    axes = ((b00, b10, b20), (b01, b11, b21), (b02, b12, b22))  # the box's axes (columns of its rotation)
-    n0, n1, n2 = normal.tolist()
-    local = [u0 * n0 + u1 * n1 + u2 * n2 for u0, u1, u2 in axes]
-    i = max(range(3), key=lambda k: abs(local[k]))  # the first of the largest
-    if abs(local[i]) < 0.9:
-        return None
-    flip = -1.0 if local[i] > 0.0 else 1.0
-    f0, f1, f2 = (flip * c for c in axes[i])  # the face's outward normal (towards a)
-    d0, d1, d2 = -f0, -f1, -f2  # a's support direction: towards the box
-    (_, _, a0, c0), (_, _, a1, c1), (_, _, a2, c2) = ga[:3].tolist()  # a's axis (its z) and centre
-    along = a0 * d0 + a1 * d1 + a2 * d2
-    half = box.half.tolist()
-    others = [k for k in range(3) if k != i]
-    if isinstance(sa, Sphere):
-        r = sa.radius
-        c0, c1, c2 = c0 + r * d0, c1 + r * d1, c2 + r * d2
-    else:
-        if side == 0 and abs(along) > 1e-12:  # an end (a cylinder's rim, a capsule's end sphere) is nearest
-            e = 0.5 * sa.length * math.copysign(1.0, along)
-            c0, c1, c2 = c0 + e * a0, c1 + e * a1, c2 + e * a2
-        r0, r1, r2 = (d0 - along * a0, d1 - along * a1, d2 - along * a2) if isinstance(sa, Cylinder) else (d0, d1, d2)
-        size = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-        if size > 1e-12:
-            r = sa.radius
-            c0, c1, c2 = c0 + r * r0 / size, c1 + r * r1 / size, c2 + r * r2 / size
-        if side != 0:
-            # the line contact's end: the support line (point + s axis, |s| <= length / 2)
-            # where it leaves the face on that side (its end, or the face's edge under it)
-            lo, hi = -0.5 * sa.length, 0.5 * sa.length
-            for k in others:
-                u0, u1, u2 = axes[k]
-                rel0 = u0 * (c0 - o0) + u1 * (c1 - o1) + u2 * (c2 - o2)
-                ax = u0 * a0 + u1 * a1 + u2 * a2
-                if abs(ax) > 1e-12:
-                    s0, s1 = (-half[k] - rel0) / ax, (half[k] - rel0) / ax
-                    lo, hi = max(lo, min(s0, s1)), min(hi, max(s0, s1))
-                elif abs(rel0) > half[k]:
-                    return None
-            if lo > hi:
-                return None
-            t = hi if side > 0 else lo
-            c0, c1, c2 = c0 + t * a0, c1 + t * a1, c2 + t * a2
-    for k in others:
-        u0, u1, u2 = axes[k]
-        if abs(u0 * (c0 - o0) + u1 * (c1 - o1) + u2 * (c2 - o2)) > half[k] * (1.0 + 1e-9):
-            return None
-    gap = f0 * (c0 - o0) + f1 * (c1 - o1) + f2 * (c2 - o2) - half[i]
-    return Proximity(gap, np.array((c0, c1, c2)), np.array((c0 - gap * f0, c1 - gap * f1, c2 - gap * f2)),
-                     np.array((d0, d1, d2)))
+    kind, _ = primitive(sa)
+    point_a, point_b, out_n = np.empty(3), np.empty(3), np.empty(3)
+    found, gap = smooth_on_face(kind, sa.radius, 0.0 if isinstance(sa, Sphere) else sa.length,
+                                np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]),
+                                np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]), box.half,
+                                np.ascontiguousarray(normal, dtype=float), side, point_a, point_b, out_n)
+    return Proximity(float(gap), point_a, point_b, out_n) if found else None
 
 
 def _smooth_above_face(sa, ga: Array, box: Box, gb: Array) -> Optional[Proximity]:
