@@ -520,6 +520,23 @@ def finger_free_contact(row, start, spatial, tip, local_a, start_a, start_b, mb,
 
 
 @njit(cache=True)
+def _turned(normal, cand_normal):
+    """Whether a contact's ``normal`` (3,) turned by more than 60 degrees from the candidate's
+    (the bodies passed through each other in a trial step)."""
+    return normal[0] * cand_normal[0] + normal[1] * cand_normal[1] + normal[2] * cand_normal[2] < 0.5
+
+
+@njit(cache=True)
+def _smooth_at(kind, dims, rot, org, point):
+    """``contact._smooth_at`` of a primitive (``kind``, ``dims``; pose ``rot``, ``org``) at its
+    surface ``point`` (3,): a cylinder on its side only (not on an end face or its rim)."""
+    if kind != CYLINDER:
+        return True
+    height = rot[0, 2] * (point[0] - org[0]) + rot[1, 2] * (point[1] - org[1]) + rot[2, 2] * (point[2] - org[2])
+    return abs(height) < dims[1] * (1.0 - 1e-9)
+
+
+@njit(cache=True)
 def finger_face_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, face_point, face_axis, side, cand_normal,
                         free, row, start, spatial, tip, local_a, start_a, start_b, local_b, tangents, mult, lam, rho,
                         compliance, friction, ub, axis, out_a, out_b, out_n, load_point, load_force, r, a):
@@ -534,27 +551,24 @@ def finger_face_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, face_point
     :func:`finger_free_contact`, whose arguments the others are; ``local_b`` (3,) b's
     tracked material point in its frame).
 
-    Returns ``(status, gap, inside)``: status 0 (the rows written), 1 (the contact measured,
-    its rows left to the interpreted steps: a's edge rolling over b, or a free b touched on
-    its flat end or along its axis), 2 (the normal turned by more than 60 degrees: the bodies
-    passed through each other in a trial step), 3 (a's point rolled off its face, ``inside``
-    False: the contact is measured otherwise). Nothing is written to ``r`` and ``a`` but
+    Returns ``(status, gap)``: status 0 (the rows written), 1 (the contact measured, its rows
+    left to the interpreted steps: a's edge rolling over b, or a free b touched on its flat
+    end or along its axis), 2 (the normal turned by more than 60 degrees: the bodies passed
+    through each other in a trial step), 3 (a's point rolled off its face: the contact is
+    measured otherwise). Nothing is written to ``r`` and ``a`` but
     with status 0. Palm frame, m, N."""
     gap, inside = face_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, face_point, face_axis, side, 8, out_a,
                                out_b, out_n)
     if not inside:
-        return 3, gap, inside
-    if out_n[0] * cand_normal[0] + out_n[1] * cand_normal[1] + out_n[2] * cand_normal[2] < 0.5:
-        return 2, gap, inside
-    if free and kind == CYLINDER:  # smooth on its side only
-        height = (rot_b[0, 2] * (out_b[0] - org_b[0]) + rot_b[1, 2] * (out_b[1] - org_b[1])
-                  + rot_b[2, 2] * (out_b[2] - org_b[2]))
-        if not abs(height) < dims[1] * (1.0 - 1e-9):
-            return 1, gap, inside
+        return 3, gap
+    if _turned(out_n, cand_normal):
+        return 2, gap
+    if free and not _smooth_at(kind, dims, rot_b, org_b, out_b):
+        return 1, gap
     t = np.zeros(3)
     rho_b, state = roll_geometry(kind, dims, rot_b, org_b, out_b, rot_a, org_a, half, out_a, out_n, t)
     if state == 3 or (free and state == 0):
-        return 1, gap, inside
+        return 1, gap
     if state != 2:
         rho_b = 0.0
         t[:] = 0.0
@@ -568,7 +582,7 @@ def finger_face_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, face_point
     else:
         finger_contact(row, start, spatial, tip, local_a, start_a, start_b, mb, out_a, gap, out_n, tangents, mult,
                        lam, state == 2, rho_b, t, rho, compliance, friction, load_point, load_force, r, a)
-    return 0, gap, inside
+    return 0, gap
 
 
 @njit(cache=True)
@@ -702,13 +716,10 @@ def solid_on_face_contact(kind, dims, radius, length, rot_a, org_a, rot_b, org_b
                                 out_b, out_n)
     if not found:
         return 3, gap
-    if out_n[0] * cand_normal[0] + out_n[1] * cand_normal[1] + out_n[2] * cand_normal[2] < 0.5:
+    if _turned(out_n, cand_normal):
         return 2, gap
-    if kind == CYLINDER:  # smooth on its side only
-        height = (rot_a[0, 2] * (out_a[0] - org_a[0]) + rot_a[1, 2] * (out_a[1] - org_a[1])
-                  + rot_a[2, 2] * (out_a[2] - org_a[2]))
-        if not abs(height) < dims[1] * (1.0 - 1e-9):
-            return 1, gap
+    if not _smooth_at(kind, dims, rot_a, org_a, out_a):
+        return 1, gap
     t = np.zeros(3)
     seen = np.empty(3)  # the normal seen from b's face
     for k in range(3):

@@ -997,7 +997,7 @@ class ContactProblem:
         free = cand.b.solid in self.free
         kind, dims = primitive(sb)
         out_a, out_b, out_n, load_point, load_force = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
-        status, gap, _ = finger_face_contact(
+        status, gap = finger_face_contact(
             kind, dims, *geo.frame(id(cand.b)), *geo.frame(id(cand.a)), sa.half, cand.face_a[0], cand.face_a[1],
             float(cand.side), cand.normal, free, self.n_q + self.n_u + 3 * c, int(self.q_start[f]),
             state.element_jacobian(e), state.element_tips[e], cand.local_a, cand.start_a, cand.start_b, cand.local_b,
