@@ -525,12 +525,14 @@ def test_compiled_rolling_rows_equal_the_interpreted_ones(other):
 
 
 def _fast_and_interpreted(p, base, rng, moved: int, trials: int = 8):
-    """The residual and Jacobian of a contact problem ``p`` with the compiled contacts and
-    with the interpreted steps (``fast`` on and off), asserted equal to round-off (1e-12 of
-    the largest entry: the same sums, in another order), at ``base`` (its unknowns) and
-    around it: the first ``moved`` unknowns moved by ~1e-5, the multipliers drawn so that
-    the contacts open, stick and slip, the last trial with the probe's rows. Yields each
-    trial's unknowns, residual and Jacobian."""
+    """The residual and Jacobian of a contact problem ``p`` with the compiled contacts (a
+    call per contact: ``fast`` on, ``fused`` off) and with the interpreted steps (``fast``
+    off), asserted equal to round-off (1e-12 of the largest entry: the same sums, in another
+    order), at ``base`` (its unknowns) and around it: the first ``moved`` unknowns moved by
+    ~1e-5, the multipliers drawn so that the contacts open, stick and slip, the last trial
+    with the probe's rows; and the whole evaluation in one call (``fused`` on:
+    _kernels.evaluate_common, where it takes the candidates) equal to both the same way.
+    Yields each trial's unknowns, residual and Jacobian (the calls per contact)."""
     for trial in range(trials):
         x = base.copy()
         if trial:
@@ -540,15 +542,16 @@ def _fast_and_interpreted(p, base, rng, moved: int, trials: int = 8):
             lam[:, 1:] = rng.normal(0.0, 0.5, (len(lam), 2))
         p.probing = trial == trials - 1
         out = []
-        for flag in (False, True):
-            p.fast = flag
+        for fast, fused in ((False, False), (True, False), (True, True)):
+            p.fast, p.fused = fast, fused
             r, a = np.zeros(p.size), np.zeros((p.size, p.size))
             p._evaluate(x, 0.7, r, a)
             out.append((r, a))
-        p.fast, p.probing = True, False
-        (r0, a0), (r1, a1) = out
-        assert np.allclose(r1, r0, rtol=0, atol=1e-12 * np.abs(r0).max())
-        assert np.allclose(a1, a0, rtol=0, atol=1e-12 * np.abs(a0).max())
+        p.fast, p.fused, p.probing = True, True, False
+        (r0, a0), (r1, a1), (r2, a2) = out
+        for r, a in ((r1, a1), (r2, a2)):
+            assert np.allclose(r, r0, rtol=0, atol=1e-12 * np.abs(r0).max())
+            assert np.allclose(a, a0, rtol=0, atol=1e-12 * np.abs(a0).max())
         yield x, r1, a1
 
 
@@ -678,8 +681,83 @@ def test_compiled_finger_contact_on_a_free_cylinder_equals_the_interpreted_evalu
     assert len(fingers) == 4 and all(c.b.solid in p.free for c in fingers)
     on_palm = [c for c in p.candidates if c.a.kind == "solid"]
     assert [(c.a.label, c.b.label, c.side) for c in on_palm] == [("cylinder", "palm", 0)]
+    before = p.fused_evaluations
     for _, _, a in _fast_and_interpreted(p, solver._x(p.candidates), np.random.default_rng(5), p.n_q + p.n_u):
         assert np.abs(a[p.n_q:p.n_q + p.n_u]).max() > 0.0  # the cylinder's rows are there
+    assert p.fused_evaluations - before == 8  # every trial's one-call evaluation took these candidates
+
+
+def test_one_call_evaluation_with_a_pull_and_loads_equals_the_interpreted_one():
+    """The whole evaluation in one call (_kernels.evaluate_common) on the free cylinder with
+    what a resist search adds: a displacement-controlled pull across the gripper plane (its
+    force an unknown, its row and column), an external force and moment ramping with the
+    load factor, tensions ramping too: equal to the interpreted steps and to a call per
+    contact to round-off (1e-12 of the largest entry), at the state and around it, with the
+    multipliers opening, sticking and slipping the contacts and with the probe's rows; every
+    trial took the one call. Under position control (the travel's row) it is not used."""
+    _, solver, _ = _free_closing()
+    p = solver.problem
+    p.pull = (0, np.array([0.6, 0.0, 0.8]), 2e-4)
+    solver.pull_force = 0.4
+    p.tension_from = p.tensions - 0.5
+    p.external_from, p.external = np.zeros((1, 3)), np.array([[0.2, -0.3, 0.1]])
+    p.external_moment_from, p.external_moment = np.zeros(1), np.array([0.004])
+    x = solver._x(p.candidates)
+    assert x.shape == (p.size,) and p.size == p.pull_index + 1
+    before = p.fused_evaluations
+    for _, r, a in _fast_and_interpreted(p, x, np.random.default_rng(8), p.n_q + p.n_u):
+        assert r[p.pull_index] != 0.0 and np.abs(a[p.pull_index, p.n_q:p.n_q + p.n_u]).max() > 0.0
+    assert p.fused_evaluations - before == 8
+    p.position, p.travel_from, p.travel = True, 0.0, 0.0
+    r, a = np.zeros(p.size), np.zeros((p.size, p.size))
+    p._evaluate(np.concatenate([x[:p.tension_index], [12.0], x[p.tension_index:]]), 1.0, r, a)
+    assert p.fused_evaluations == before + 8
+
+
+def test_one_call_evaluation_leaves_the_kinematics_and_contacts_of_its_state():
+    """After an evaluation in one call, the step's detection and result read the fingers'
+    kinematics and the candidates' contacts it computed, where they are at its unknowns: the
+    kinematics equal the compiled forward kinematics' (1e-15 m, rad), the contacts a fresh
+    measure's (gaps and points within 1e-15 m, normals 1e-15); at other unknowns neither is
+    used."""
+    _, solver, _ = _free_closing()
+    p = solver.problem
+    x = solver._x(p.candidates)
+    x[:p.n_q + p.n_u] += np.random.default_rng(9).normal(0.0, 1e-6, p.n_q + p.n_u)
+    r, a = np.zeros(p.size), np.zeros((p.size, p.size))
+    before = p.fused_evaluations
+    p._kinematics.clear()
+    p._evaluate(x, 1.0, r, a)
+    assert p.fused_evaluations == before + 1
+    qs, u, _ = p.split(x)
+    states, fresh = [], []
+    for f, q in enumerate(qs):
+        ours, theirs = p.kinematics(f, q), C.forward(p.chains[f], q.copy())
+        assert ours is not theirs and np.array_equal(ours.q, theirs.q)
+        for name in ("q_elements", "twists", "element_bases", "element_tips", "columns"):
+            assert np.allclose(getattr(ours, name), getattr(theirs, name), rtol=0, atol=1e-15)
+        states.append(ours)
+        fresh.append(theirs)
+    solids = p.posed(u)[1]
+    geo = C._LazyGeometry(p, states, solids)
+    p._keep_fused(geo, x)
+    again = C._LazyGeometry(p, fresh, solids)
+    assert len(p.candidates) == 5
+    for cand in p.candidates:
+        assert geo.measured(cand) and not again.measured(cand)
+        ours, theirs = geo.contact(cand), again.contact(cand)
+        assert abs(ours.gap - theirs.gap) <= 1e-15
+        for name in ("point_a", "point_b", "normal"):
+            assert np.allclose(getattr(ours, name), getattr(theirs, name), rtol=0, atol=1e-15)
+        if cand.a.kind != "solid":
+            assert geo.face_end(cand) is not None and again.face_end(cand) is not None
+    other = x.copy()
+    other[0] += 1e-9
+    geo = C._LazyGeometry(p, states, solids)
+    p._keep_fused(geo, other)
+    assert not any(geo.measured(c) for c in p.candidates)
+    p._kinematics.clear()
+    assert p._fused_kinematics(0, other[:p.q_start[1]].tobytes()) is None
 
 
 def test_detection_from_the_line_contacts_equals_a_fresh_one():

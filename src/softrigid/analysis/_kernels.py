@@ -23,8 +23,8 @@ the palm), each in one call; :func:`finger_face_contact` is the end of a phalanx
 contact on a smooth solid, fixed or free, from its measure to its rows in one call, and
 :func:`solid_on_face_contact` an object on the palm (its measure :func:`smooth_on_face`).
 :func:`sphere_bounds` and :func:`separations` are the culling of contact detection
-(``ContactProblem.detect``) over all its pairs in one call each, :func:`joint_pieces` the
-boxes of a finger's joint pieces at a state in one call.
+(``ContactProblem.detect``) over all its pairs in one call each, :func:`joint_pieces` and
+:func:`link_boxes` the boxes of a finger's joint pieces and phalanges at a state in one call each.
 ``tests/test_contact_kernels.py`` checks them against the numpy steps they replace.
 """
 
@@ -38,7 +38,7 @@ from numba import njit
 
 from ..geometry._points import BOX, CAPSULE, CYLINDER, SPHERE, point_gap, separation
 from ..mechanics import driver
-from ..mechanics.compiled import _point_velocity, _section_into
+from ..mechanics.compiled import _forward_into, _mul44, _point_velocity, _section_into, statics_member
 
 gauss_solve = njit(cache=True)(driver.gauss_solve)
 scaled_norm = njit(cache=True)(driver.scaled_norm)
@@ -755,6 +755,18 @@ def joint_pieces(element_bases, element_tips, twists, elements, half_lengths, po
 
 
 @njit(cache=True)
+def link_boxes(element_tips, elements, offsets, half_lengths, poses):
+    """The boxes of a finger's phalanges at a state (``contact._body_geometry``): ``poses[i]``
+    (4, 4) is the pose of the phalanx's frame (``offsets[i]`` (4, 4) on the tip of element
+    ``elements[i]``, of tips ``element_tips`` (E, 4, 4)) moved along its x by
+    ``half_lengths[i]`` (m, half its length): its box's centre (palm frame)."""
+    for i in range(elements.shape[0]):
+        _mul44(element_tips[elements[i]], offsets[i], poses[i])
+        for k in range(3):
+            poses[i, k, 3] = poses[i, k, 0] * half_lengths[i] + poses[i, k, 3]
+
+
+@njit(cache=True)
 def roll_geometry(kind, dims, rot_b, org_b, point_b, rot_a, org_a, half_a, point_a, normal, t):
     """The rolling geometry of a contact on a face of box a (half sizes ``half_a`` (3,), pose
     ``rot_a`` (3, 3), ``org_a`` (3,)) at its point ``point_a`` (3,) against primitive b
@@ -804,3 +816,249 @@ def roll_geometry(kind, dims, rot_b, org_b, point_b, rot_a, org_a, half_a, point
             best, top = k, along
     local = rot_a[0, best] * d0 + rot_a[1, best] * d1 + rot_a[2, best] * d2
     return rho, 3 if abs(local) >= half_a[best] * (1 - 1e-9) else 2
+
+
+FACE_END, ON_FACE = 0, 1  # the kinds of contact evaluate_common takes
+
+
+@njit(cache=True)
+def _contact_out(gap, point_a, point_b, normal, out):
+    out[0] = gap
+    for i in range(3):
+        out[1 + i], out[4 + i], out[7 + i] = point_a[i], point_b[i], normal[i]
+
+
+@njit(cache=True)
+def evaluate_common(x, lam, n_q, q_starts, layouts, reductions, stiffnesses, rest_qs, tensions, gravity, solid_rots,
+                    solid_origins, free_index, axis, masses, coms, turn_stiffness, external, moments, pull_solid,
+                    pull_dir, pull_disp, pull_index, start_coms, kinds, fingers, elements, offsets, lengths, halves,
+                    solid_a, solid_b, prim_kinds, prim_dims, prim_radii, prim_lengths, face_points, face_axes, sides,
+                    normals, local_a, start_a, start_b, local_b, tangents, probed, rho, compliance, friction, out_qe,
+                    out_twists, out_bases, out_tips, out_cols, out_contacts, r, a):
+    """``ContactProblem._evaluate`` in one call where every candidate is one of the two kinds
+    the compiled contacts take whole: ``FACE_END``, an end of a phalanx's line contact on a
+    smooth solid, fixed or free (:func:`finger_face_contact`), and ``ON_FACE``, a free smooth
+    solid on a fixed box's face (:func:`solid_on_face_contact`); tension control. The same
+    steps in the same order: the fingers' forward kinematics (``compiled._forward_into``) and
+    their elements' spatial Jacobians, the solids' poses from their displacements, each
+    contact's measure and rows, each finger's statics with the contacts' forces as dead point
+    loads (``compiled.statics_member``), each free solid's weight, external load, pull and
+    turn. Writes ``r`` (N,) and ``a`` (N, N) (zeroed first).
+
+    Unknowns ``x`` (N,) and load factor ``lam``; fingers (F): ``q_starts`` (F + 1,) their
+    first unknowns, ``layouts``, ``reductions`` ((m, n), or (0, 0)), ``stiffnesses`` (n, n),
+    ``rest_qs`` (n,) (tuples of F: their chains' arrays), ``tensions`` (F,) N at ``lam``,
+    ``gravity`` (3,) m/s^2. Solids (O): their poses at the step's start ``solid_rots`` (O,
+    3, 3), ``solid_origins`` (O, 3), ``free_index`` (O,) (the free solid's index among the
+    free, -1 fixed), the plane's unit normal ``axis`` (3,), ``masses`` (O,) kg, centres of
+    mass ``coms`` (O, 3) in their frames and ``start_coms`` (O, 3) at the start (palm frame),
+    ``turn_stiffness`` (O,) (``TURN_DAMPING`` times the radius of a smooth solid, else 0; m),
+    ``external`` (O, 3) N and ``moments`` (O,) N*m at ``lam``; the pull on solid
+    ``pull_solid`` (-1: none) along ``pull_dir`` (3,) by ``pull_disp`` (m), its force
+    ``x[pull_index]``. Candidates (C): ``kinds`` (C,), the finger ``fingers`` (C,) and
+    element ``elements`` (C,) of a face end's phalanx, its frame's ``offsets`` (C, 4, 4) on
+    the element's tip, ``lengths`` (C,) and half sizes ``halves`` (C, 3) (m); the solids
+    ``solid_a``, ``solid_b`` (C,) (-1: a finger's body); the smooth solid's primitive
+    ``prim_kinds`` (C,), ``prim_dims`` (C, 3), ``prim_radii``, ``prim_lengths`` (C,) (m),
+    and the candidates' own arrays (``face_points``, ``face_axes``, ``sides``, ``normals``,
+    ``local_a``, ``start_a``, ``start_b``, ``local_b``: (C, 3) or (C,); ``tangents`` (C, 2,
+    3)); ``probed`` (3,) the multipliers of the probe's rows, or empty (C's own).
+
+    Also writes the fingers' kinematics, each finger's rows one after the other (its
+    ``KinematicState``'s arrays): element variables ``out_qe`` (sum m,), strains
+    ``out_twists`` (sum E, 6), element bases and tips ``out_bases``, ``out_tips`` (sum E, 4,
+    4), Jacobian columns ``out_cols`` (6, sum m); and each contact ``out_contacts`` (C, 10):
+    its gap, a's and b's points and the normal (m; the contact's ``Proximity``).
+
+    Returns 0 (written), 1 (a contact the interpreted steps must do: rolled off its face, or
+    on an edge, a rim or a flat end; ``r`` and ``a`` then mean nothing) or 2 (a contact's
+    normal turned by more than 60 degrees: the bodies passed through each other)."""
+    n_f = q_starts.shape[0] - 1
+    n_o = solid_rots.shape[0]
+    n_c = kinds.shape[0]
+    n_u = 0
+    for i in range(n_o):
+        if free_index[i] >= 0:
+            n_u += 4
+    r[:] = 0.0
+    a[:] = 0.0
+    # the solids' poses
+    rots = np.empty((n_o, 3, 3))
+    origins = np.empty((n_o, 3))
+    for i in range(n_o):
+        k = free_index[i]
+        if k < 0:
+            rots[i] = solid_rots[i]
+            origins[i] = solid_origins[i]
+            continue
+        u0 = n_q + 4 * k
+        x0, x1, x2 = axis[0], axis[1], axis[2]
+        s, c = math.sin(x[u0 + 3]), 1.0 - math.cos(x[u0 + 3])
+        turn = np.array([[1.0 + c * (x0 * x0 - 1.0), c * x0 * x1 - s * x2, c * x0 * x2 + s * x1],
+                         [c * x0 * x1 + s * x2, 1.0 + c * (x1 * x1 - 1.0), c * x1 * x2 - s * x0],
+                         [c * x0 * x2 - s * x1, c * x1 * x2 + s * x0, 1.0 + c * (x2 * x2 - 1.0)]])
+        for p in range(3):
+            for q in range(3):
+                rots[i, p, q] = turn[p, 0] * solid_rots[i, 0, q] + turn[p, 1] * solid_rots[i, 1, q] + \
+                    turn[p, 2] * solid_rots[i, 2, q]
+            origins[i, p] = solid_origins[i, p] + x[u0 + p]
+    # the fingers' kinematics: element tips and spatial Jacobian columns, one flat layout
+    tip_start = np.zeros(n_f + 1, dtype=np.int64)
+    col_start = np.zeros(n_f + 1, dtype=np.int64)
+    for f in range(n_f):
+        tip_start[f + 1] = tip_start[f] + layouts[f].lengths.shape[0]
+        col_start[f + 1] = col_start[f] + layouts[f].dof_element.shape[0]
+    tips, cols = out_tips, out_cols
+    sv = np.empty(400)
+    for f in range(n_f):
+        red = reductions[f]
+        q = x[q_starts[f]:q_starts[f + 1]]
+        m = layouts[f].dof_element.shape[0]
+        qe = out_qe[col_start[f]:col_start[f + 1]]
+        if red.shape[0] == 0:
+            qe[:] = q
+        else:
+            for i in range(m):
+                acc = 0.0
+                for j in range(q.shape[0]):
+                    acc += red[i, j] * q[j]
+                qe[i] = acc
+        n_el = layouts[f].lengths.shape[0]
+        fcols = np.empty((6, m))
+        _forward_into(layouts[f], qe, out_twists[tip_start[f]:tip_start[f + 1]], out_bases[tip_start[f]:tip_start[f + 1]],
+                      tips[tip_start[f]:tip_start[f + 1]], fcols, np.empty((n_el, 8)), sv)
+        cols[:, col_start[f]:col_start[f + 1]] = fcols
+    # the contacts
+    load_count = np.zeros(n_f, dtype=np.int64)
+    load_elem = np.empty(n_c, dtype=np.int64)
+    load_points = np.empty((n_c, 3))
+    load_forces = np.empty((n_c, 3))
+    out_a, out_b, out_n = np.empty(3), np.empty(3), np.empty(3)
+    rot_a, org_a = np.empty((3, 3)), np.empty(3)
+    pose = np.empty((4, 4))
+    last_f, last_e = -1, -1
+    spatial = np.empty((6, 0))
+    base = n_q + n_u
+    for c in range(n_c):
+        row = base + 3 * c
+        mult = x[row:row + 3]
+        lam_c = probed if probed.shape[0] == 3 else mult
+        if kinds[c] == FACE_END:
+            f, e, b = fingers[c], elements[c], solid_b[c]
+            tip = tips[tip_start[f] + e]
+            if f != last_f or e != last_e:  # the element's spatial Jacobian (KinematicState.element_jacobian)
+                red = reductions[f]
+                dof_element = layouts[f].dof_element
+                m = dof_element.shape[0]
+                n = q_starts[f + 1] - q_starts[f]
+                spatial = np.zeros((6, n))
+                for k in range(m):
+                    if dof_element[k] <= e:
+                        for i in range(6):
+                            v = cols[i, col_start[f] + k]
+                            if red.shape[0] == 0:
+                                spatial[i, k] += v
+                            else:
+                                for j in range(n):
+                                    spatial[i, j] += v * red[k, j]
+                last_f, last_e = f, e
+            _mul44(tip, offsets[c], pose)  # the phalanx's box: on its frame, from 0 to its length along x
+            for i in range(3):
+                for j in range(3):
+                    rot_a[i, j] = pose[i, j]
+                org_a[i] = pose[i, 0] * (0.5 * lengths[c]) + pose[i, 3]
+            free = free_index[b] >= 0
+            ub = n_q + 4 * free_index[b] if free else -1
+            load_point, load_force = load_points[c], load_forces[c]
+            status, gap = finger_face_contact(
+                prim_kinds[c], prim_dims[c], rots[b], origins[b], rot_a, org_a, halves[c], face_points[c],
+                face_axes[c], float(sides[c]), normals[c], free, row, q_starts[f], spatial, tip, local_a[c], start_a[c],
+                start_b[c], local_b[c], tangents[c], mult, lam_c, rho, compliance, friction, ub, axis, out_a, out_b,
+                out_n, load_point, load_force, r, a)
+            _contact_out(gap, out_a, out_b, out_n, out_contacts[c])
+            if status == 2:
+                return 2
+            if status != 0:
+                return 1
+            load_elem[c] = e
+            load_count[f] += 1
+        else:
+            i, b = solid_a[c], solid_b[c]
+            status, gap = solid_on_face_contact(
+                prim_kinds[c], prim_dims[c], prim_radii[c], prim_lengths[c], rots[i], origins[i], rots[b], origins[b],
+                halves[c], normals[c], row, n_q + 4 * free_index[i], axis, local_a[c], start_a[c], start_b[c],
+                local_b[c], tangents[c], mult, lam_c, rho, compliance, friction, out_a, out_b, out_n, r, a)
+            _contact_out(gap, out_a, out_b, out_n, out_contacts[c])
+            if status == 2:
+                return 2
+            if status != 0:
+                return 1
+    # the fingers: their own forces with the contacts' forces as dead point loads
+    for f in range(n_f):
+        count = load_count[f]
+        elems = np.empty(count, dtype=np.int64)
+        points = np.empty((count, 3))
+        forces = np.empty((1, count, 3))
+        k = 0
+        for c in range(n_c):
+            if kinds[c] == FACE_END and fingers[c] == f:
+                elems[k] = load_elem[c]
+                points[k] = load_points[c]
+                forces[0, k] = load_forces[c]
+                k += 1
+        n = q_starts[f + 1] - q_starts[f]
+        data = (layouts[f], tensions[f:f + 1], gravity.reshape(1, 3), np.ones((1, n)), elems, points, forces,
+                np.zeros((1, count, 3)), np.zeros(count, dtype=np.bool_), reductions[f], stiffnesses[f], rest_qs[f])
+        rf, af = np.zeros(n), np.zeros((n, n))
+        statics_member(data, 0, np.ascontiguousarray(x[q_starts[f]:q_starts[f + 1]]), 1.0, rf, af)
+        s = q_starts[f]
+        for i in range(n):
+            r[s + i] += rf[i]
+            for j in range(n):
+                a[s + i, s + j] += af[i, j]
+    # the free solids: weight, external load and pull at the centre of mass, the turn
+    for i in range(n_o):
+        k = free_index[i]
+        if k < 0:
+            continue
+        cs = n_q + 4 * k
+        if turn_stiffness[i] != 0.0:
+            pressed = 0.0
+            for c in range(n_c):
+                if solid_a[c] == i or solid_b[c] == i:
+                    pressed += max(x[base + 3 * c], 0.0)
+            a[cs + 3, cs + 3] -= turn_stiffness[i] * pressed
+        com = np.empty(3)
+        arm = np.empty(3)
+        load = np.empty(3)
+        for p in range(3):
+            com[p] = rots[i, p, 0] * coms[i, 0] + rots[i, p, 1] * coms[i, 1] + rots[i, p, 2] * coms[i, 2] + \
+                origins[i, p]
+            arm[p] = com[p] - origins[i, p]
+            load[p] = masses[i] * gravity[p] + external[i, p]
+        if pull_solid == i:
+            for p in range(3):
+                load[p] += x[pull_index] * pull_dir[p]
+            turn = axis[0] * (arm[1] * pull_dir[2] - arm[2] * pull_dir[1]) + \
+                axis[1] * (arm[2] * pull_dir[0] - arm[0] * pull_dir[2]) + \
+                axis[2] * (arm[0] * pull_dir[1] - arm[1] * pull_dir[0])
+            for p in range(3):
+                a[cs + p, pull_index] += pull_dir[p]
+                a[pull_index, cs + p] += pull_dir[p]
+            a[cs + 3, pull_index] += turn
+            a[pull_index, cs + 3] += turn
+            moved = 0.0
+            for p in range(3):
+                moved += pull_dir[p] * (com[p] - start_coms[i, p])
+            r[pull_index] = moved - lam * pull_disp
+        for p in range(3):
+            r[cs + p] += load[p]
+        r[cs + 3] += axis[0] * (arm[1] * load[2] - arm[2] * load[1]) + \
+            axis[1] * (arm[2] * load[0] - arm[0] * load[2]) + axis[2] * (arm[0] * load[1] - arm[1] * load[0])
+        r[cs + 3] += moments[i]
+        w0 = axis[1] * arm[2] - axis[2] * arm[1]  # axis x arm
+        w1 = axis[2] * arm[0] - axis[0] * arm[2]
+        w2 = axis[0] * arm[1] - axis[1] * arm[0]
+        a[cs + 3, cs + 3] += axis[0] * (w1 * load[2] - w2 * load[1]) + axis[1] * (w2 * load[0] - w0 * load[2]) + \
+            axis[2] * (w0 * load[1] - w1 * load[0])
+    return 0

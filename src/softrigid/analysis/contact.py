@@ -49,7 +49,7 @@ import math
 import weakref
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import Optional, Sequence
+from typing import NamedTuple, Optional, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -63,10 +63,10 @@ from ..mechanics.compiled import forward, section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions, Wrench, _compiled_data, _evaluator, _scale
 from . import _friction
-from ._kernels import (POINT_RADIUS, box_contact, contact_rows, drive, face_contact, face_normal, finger_contact,
-                       finger_face_contact, finger_free_contact, gauss_solve, joint_pieces, point_jacobian,
-                       roll_geometry, rolling_rows, separations, smooth_on_face, solid_face_contact,
-                       solid_on_face_contact, sphere_bounds, turning_normal_rows)
+from ._kernels import (FACE_END, ON_FACE, POINT_RADIUS, box_contact, contact_rows, drive, evaluate_common,
+                       face_contact, face_normal, finger_contact, finger_face_contact, finger_free_contact, gauss_solve,
+                       joint_pieces, link_boxes, point_jacobian, roll_geometry, rolling_rows, separations,
+                       smooth_on_face, solid_face_contact, solid_on_face_contact, sphere_bounds, turning_normal_rows)
 from .gripper import CompiledGripper
 
 Array = NDArray[np.float64]
@@ -77,6 +77,22 @@ _PROBED = np.array([_friction.PROBE, 0.0, 0.0])  # the multipliers of a closed, 
 _PROBED.setflags(write=False)
 _NO_COLUMNS, _NO_JACOBIAN = slice(0, 0), np.zeros((3, 0))  # a fixed solid's point or angular velocity Jacobian
 _NO_TANGENT = np.zeros(3)
+# evaluate_common's probe multipliers: _PROBED (writable: a read-only array is another type to
+# numba, and another compilation), or none where not probing (each contact's own)
+_PROBED_ARG, _NO_PROBE = _PROBED.copy(), np.zeros(0)
+
+class _Plan(NamedTuple):
+    """What :func:`._kernels.evaluate_common` takes that stays the same over a step
+    (``ContactProblem._common_plan``), in its order."""
+
+    fingers: tuple  # the first unknowns (F + 1,) and the chains' layouts, reductions, stiffnesses, rest q
+    solids: tuple  # the start poses' rotations and origins, free indices, plane normal, masses, centres, radii
+    start_coms: Array  # (O, 3) the solids' centres of mass at the step's start (palm frame, m)
+    candidates: tuple  # the candidates' arrays (kinds first)
+    buffers: tuple  # what the call writes besides the rows: the fingers' kinematics, the contacts (C, 10)
+    cands: list  # the candidates (C)
+    rows: tuple  # each finger's first rows in the kinematics' buffers: elements (F + 1,), variables (F + 1,)
+
 
 # ============================================================================ inputs
 @dataclass(frozen=True, eq=False)
@@ -271,6 +287,8 @@ class _LazyGeometry(dict):
         self.contacts: dict = {}  # id(candidate) -> (the candidate, its contact)
         self.frames: dict = {}  # id(body) -> its pose's rotation (3, 3) and origin (3,), contiguous
         self.on_face: dict = {}  # id(candidate) -> whether its contact was measured from its face point
+        self.joints: dict = {}  # finger -> its joint pieces' box poses (J, 4, 4), half sizes (J, 3), sizes: _joints
+        self.links: dict = {}  # finger -> its phalanges' box poses (L, 4, 4) (those of ContactProblem._links)
 
     def same(self, states, solids) -> bool:
         """Whether this geometry holds at ``states`` (a finger's None: not needed) and
@@ -286,22 +304,51 @@ class _LazyGeometry(dict):
 
     def __missing__(self, key):
         body = self.bodies[key]
-        if body.kind == "joint":  # every joint piece of the finger at once
-            bodies, elements, half_lengths, sections = self.problem._joint_pieces[body.finger]
-            state = self.states[body.finger]
+        at = self.problem._box_at.get(key)
+        if at is not None:  # a joint piece or a phalanx: from its finger's boxes, made at once
+            if body.kind == "joint":
+                poses, halves, sizes = self._joints(body.finger)
+                value = self[key] = (_box(sizes[at], halves[at]), poses[at])
+            else:
+                value = self[key] = (body.box, self._links(body.finger)[at])
+            return value
+        chain = self.problem.chains[body.finger] if body.finger >= 0 else None
+        state = self.states[body.finger] if body.finger >= 0 else None
+        value = self[key] = _body_geometry(body, chain, state, self.solids)
+        return value
+
+    def finger_boxes(self, finger: int) -> tuple[Array, Array, Array]:
+        """The box poses of a finger's phalanges (L, 4, 4; those of ``ContactProblem._links``)
+        and of its joint pieces (J, 4, 4; ``ContactProblem._joint_pieces``), and the pieces'
+        half sizes (J, 3) (m)."""
+        joints = self._joints(finger)
+        return self._links(finger), joints[0], joints[1]
+
+    def _joints(self, finger: int) -> tuple[Array, Array, list]:
+        """The poses (J, 4, 4), half sizes (J, 3, read-only) and sizes (J tuples) (m) of a
+        finger's joint pieces' boxes, every piece's in one call (:func:`._kernels.joint_pieces`)."""
+        known = self.joints.get(finger)
+        if known is None:
+            bodies, elements, half_lengths, sections = self.problem._joint_pieces[finger]
+            state = self.states[finger]
             poses, chords = np.empty((len(bodies), 4, 4)), np.empty(len(bodies))
             joint_pieces(state.element_bases, state.element_tips, state.twists, elements, half_lengths, poses, chords)
             sizes = np.empty((len(bodies), 3))
             sizes[:, 0], sizes[:, 1:] = np.maximum(chords, 1e-6), sections
             halves = 0.5 * sizes  # Box.half of each
             halves.setflags(write=False)
-            for piece, pose, size, half in zip(bodies, poses, sizes.tolist(), halves):
-                self[id(piece)] = (_box(tuple(size), half), pose)
-            return self[key]
-        chain = self.problem.chains[body.finger] if body.finger >= 0 else None
-        state = self.states[body.finger] if body.finger >= 0 else None
-        value = self[key] = _body_geometry(body, chain, state, self.solids)
-        return value
+            known = self.joints[finger] = (poses, halves, [tuple(size) for size in sizes.tolist()])
+        return known
+
+    def _links(self, finger: int) -> Array:
+        """The poses (L, 4, 4) of a finger's phalanges' boxes (those of
+        ``ContactProblem._links``), in one call (:func:`._kernels.link_boxes`)."""
+        known = self.links.get(finger)
+        if known is None:
+            bodies, elements, offsets, half_lengths = self.problem._links[finger]
+            known = self.links[finger] = np.empty((len(bodies), 4, 4))
+            link_boxes(self.states[finger].element_tips, elements, offsets, half_lengths, known)
+        return known
 
     def frame(self, key) -> tuple[Array, Array]:
         """The rotation (3, 3) and origin (3,) of a body's pose (``key``: its id), contiguous
@@ -446,12 +493,37 @@ class ContactProblem:
             self._joint_pieces.append((pieces, np.array([b.element for b in pieces], dtype=np.int64),
                                        np.array([0.5 * chain.lengths[b.element] for b in pieces], dtype=float),
                                        np.array([b.section for b in pieces], dtype=float).reshape(-1, 2)))
+        # per finger, its phalanges on an element (a box on its frame), their elements, frames
+        # on the element's tip and half lengths (m): _kernels.link_boxes; and the ids of those bodies
+        self._links = []
+        for f, chain in enumerate(self.chains):
+            links = [b for b in self.fingers if b.finger == f and b.kind == "link" and
+                     chain.link_frames[b.module].element == b.element >= 0]
+            self._links.append((links, np.array([b.element for b in links], dtype=np.int64),
+                                np.array([chain.link_frames[b.module].offset for b in links],
+                                         dtype=float).reshape(-1, 4, 4),
+                                np.array([0.5 * b.size[0] for b in links], dtype=float)))
+        # a finger's joint piece's or phalanx's id -> its row in _joint_pieces' or _links' arrays
+        self._box_at = {id(b): k for bodies in [j[0] for j in self._joint_pieces] + [l[0] for l in self._links]
+                        for k, b in enumerate(bodies)}
+        self._link_halves = [np.array([b.box.half for b in links[0]], dtype=float).reshape(-1, 3)
+                             for links in self._links]
+        self._body_rows = None  # (_pair_list's bodies, their rows per finger in finger_boxes' arrays): detect
         self._last_geometry: Optional[_LazyGeometry] = None
         self._posed = None  # (u bytes, the start poses and solids it was made from, poses, solids): posed
         self._swaps: dict = {}  # id(candidate) -> (it, its copy with a and b swapped): _swapped
         # the contacts of a finger's body on a fixed solid in one compiled call each
         # (_kernels.finger_contact); False: the interpreted steps (what the tests compare it with)
         self.fast = True
+        # the whole evaluation in one compiled call (_kernels.evaluate_common) where every
+        # candidate is of the kinds it takes (_common_plan); False: a call per contact
+        self.fused = True
+        self.fused_evaluations = 0  # evaluations done by that one call so far
+        self._plan = None  # (the candidates, start poses, solids and free solids; their plan or None)
+        # (the solids' shapes, fixed flags, masses and centres, the free ones; the plan's fingers'
+        # and solids' arrays)
+        self._plan_static = None
+        self._fused_last = None  # (the plan, x) of the last evaluation by evaluate_common: its buffers hold x's
 
     # ------------------------------------------------------------------ unknowns
     @property
@@ -507,8 +579,46 @@ class ContactProblem:
         key = q.tobytes()
         last = self._kinematics.get(finger)
         if last is None or last[0] != key:
-            last = self._kinematics[finger] = (key, forward(self.chains[finger], q.copy()))
+            state = self._fused_kinematics(finger, key)  # the last evaluation's, if in one call at q
+            if state is None:
+                state = forward(self.chains[finger], q.copy())
+            last = self._kinematics[finger] = (key, state)
         return last[1]
+
+    def _fused_kinematics(self, finger: int, key: bytes) -> Optional[KinematicState]:
+        """The finger's state at the last evaluation by :func:`._kernels.evaluate_common`
+        (copies of its arrays), where that was at its ``q`` (``key``: its bytes); else None."""
+        fused = self._fused_last
+        if fused is None:
+            return None
+        plan, x = fused
+        s, e = self.q_start[finger], self.q_start[finger + 1]
+        if x[s:e].tobytes() != key:
+            return None
+        qe, twists, bases, tips, cols = plan.buffers[:5]
+        elements, variables = plan.rows
+        el, v = slice(elements[finger], elements[finger + 1]), slice(variables[finger], variables[finger + 1])
+        return KinematicState(self.chains[finger], x[s:e].copy(), qe[v].copy(), twists[el].copy(), bases[el].copy(),
+                              tips[el].copy(), cols[:, v].copy())
+
+    def _keep_fused(self, geo: "_LazyGeometry", x: Array) -> None:
+        """Keep in ``geo`` the contacts the last evaluation by :func:`._kernels.evaluate_common`
+        measured, where it was at ``x`` (its bodies' unknowns) with these candidates."""
+        fused = self._fused_last
+        if fused is None:
+            return
+        plan, xf = fused
+        n = self.n_q + self.n_u
+        cands = plan.cands
+        if len(cands) != len(self.candidates) or any(c is not d for c, d in zip(cands, self.candidates)) or \
+                xf[:n].tobytes() != x[:n].tobytes():
+            return
+        kinds, contacts = plan.candidates[0], plan.buffers[5]
+        for c, cand in enumerate(cands):
+            if not geo.measured(cand):
+                out = contacts[c]
+                geo.keep(cand, Proximity(float(out[0]), out[1:4].copy(), out[4:7].copy(), out[7:10].copy()),
+                         True if kinds[c] == FACE_END else None)
 
     def _geometry(self, states, solids) -> _LazyGeometry:
         """The bodies' geometry at ``states`` (per finger; None where not needed) and
@@ -605,6 +715,27 @@ class ContactProblem:
                     kinds[i], dims[i], rots[i], origins[i] = kind, size, solid.pose[:3, :3], solid.pose[:3, 3]
         return kinds, dims, rots, origins
 
+    def _finger_rows(self, bodies: Sequence[_Body]) -> list:
+        """Per finger, the rows in ``bodies`` of its phalanges and their rows in
+        :meth:`_LazyGeometry.finger_boxes`' arrays, of its joint pieces and theirs, and of the
+        phalanges that are not there (on the finger's base); kept while ``bodies`` is the
+        same list."""
+        known = self._body_rows
+        if known is None or known[0] is not bodies:
+            out = []
+            for f in range(len(self.chains)):
+                link_at = {id(b): k for k, b in enumerate(self._links[f][0])}
+                joint_at = {id(b): k for k, b in enumerate(self._joint_pieces[f][0])}
+                links = [i for i, b in enumerate(bodies) if b.finger == f and id(b) in link_at]
+                joints = [i for i, b in enumerate(bodies) if b.finger == f and id(b) in joint_at]
+                others = [i for i, b in enumerate(bodies)
+                          if b.finger == f and b.kind == "link" and id(b) not in link_at]
+                out.append((f, np.array(links, dtype=int), np.array([link_at[id(bodies[i])] for i in links], dtype=int),
+                            np.array(joints, dtype=int), np.array([joint_at[id(bodies[i])] for i in joints], dtype=int),
+                            others))
+            known = self._body_rows = (bodies, out)
+        return known[1]
+
     def _attachment(self, body: _Body, states, solids) -> Array:
         if body.kind == "solid":
             return solids[body.solid].pose
@@ -617,6 +748,7 @@ class ContactProblem:
         states = [self.kinematics(f, q) for f, q in enumerate(qs)]
         solids = self.posed(u)[1]
         geo = self._geometry(states, solids)
+        self._keep_fused(geo, x)
         found = []
         pairs, bodies, ends = self._pair_list()
         if not pairs:
@@ -633,13 +765,19 @@ class ContactProblem:
         keep = np.empty(len(near), dtype=np.bool_)
         sphere_bounds(near, ends, centres, radii, kinds, dims, rots, origins, margin + 1e-9, keep)
         near = near[keep]
-        # then a separating axis (apart by more than the margin), on the bodies' geometry
-        for i in np.unique(ends[near]):
-            shape, pose = geo[id(bodies[i])]
-            kind, size = (BOX, shape.half) if type(shape) is Box else primitive(shape)  # a box's: its half sizes
-            kinds[i] = kind
-            if kind >= 0:
-                dims[i], rots[i], origins[i] = size, pose[:3, :3], pose[:3, 3]
+        # then a separating axis (apart by more than the margin), on the bodies' geometry: the
+        # fingers' boxes, a finger's at once (the solids' are their primitives, above)
+        for f, links, link_at, joints, joint_at, others in self._finger_rows(bodies):
+            if len(links) or len(joints):
+                link_poses, joint_poses, joint_halves = geo.finger_boxes(f)
+                kinds[links], kinds[joints] = BOX, BOX
+                dims[links] = self._link_halves[f][link_at]
+                rots[links], origins[links] = link_poses[link_at, :3, :3], link_poses[link_at, :3, 3]
+                dims[joints] = joint_halves[joint_at]
+                rots[joints], origins[joints] = joint_poses[joint_at, :3, :3], joint_poses[joint_at, :3, 3]
+            for i in others:  # a phalanx on the finger's base
+                shape, pose = geo[id(bodies[i])]
+                kinds[i], dims[i], rots[i], origins[i] = BOX, shape.half, pose[:3, :3], pose[:3, 3]
         bound = np.empty(len(near))
         separations(near, ends, kinds, dims, rots, origins, bound)
         # the line contacts of a finger's face on a curved solid among the current candidates:
@@ -792,6 +930,17 @@ class ContactProblem:
             # a solid spun in one step (a cylinder or sphere about its axis costs no energy but
             # friction's): not a quasi-static path; the driver shortens the step
             raise FloatingPointError(f"a solid turned by more than {MAX_TURN:g} rad in one step")
+        plan = self._common_plan() if self.fast and self.fused and not self.position else None
+        if plan is not None:
+            self._fused_last = None  # its buffers are written over
+            status = self._evaluate_common(plan, x, lam, r, a)
+            if status == 2:
+                raise FloatingPointError("a contact normal turned by more than 60 degrees in one step")
+            if status == 0:
+                self.fused_evaluations += 1
+                self._fused_last = (plan, x.copy())
+                return
+            # status 1: a contact the steps below do (rolled off its face, on an edge or a rim)
         ti = self.tension_index
         if self.position:  # the differential: one tension in every tendon, an unknown
             tension = np.full(len(self.chains), x[ti])
@@ -982,6 +1131,114 @@ class ContactProblem:
             r[cols.start + 3] += self.axis @ _cross(arm, load)
             r[cols.start + 3] += self.external_moment_from[i] + lam * (self.external_moment[i] - self.external_moment_from[i])
             a[cols.start + 3, cols.start + 3] += self.axis @ _cross(_cross(self.axis, arm), load)
+
+    def _common_plan(self) -> Optional[_Plan]:
+        """The arrays of :func:`._kernels.evaluate_common` that stay the same over a step
+        (made once per candidate list), or None where a candidate is not of the kinds it
+        takes: the end of a phalanx's line contact on a smooth solid, found on the
+        phalanx's face (``FACE_END``), or a free smooth solid on a fixed box's face, the
+        palm's (``ON_FACE``). Tension control only (the caller's test)."""
+        cands = tuple(self.candidates)
+        known = self._plan
+        if known is not None and known[0] == cands and known[1] is self.start_poses and known[2] is self.solids \
+                and known[3] == self.free:
+            return known[4]
+        plan = None
+        rows = []
+        for cand in cands:
+            a, b = cand.a, cand.b
+            if cand.side in (-1, 1) and cand.face_a is not None and id(a) in self._box_at and a.kind == "link" and \
+                    b.kind == "solid" and isinstance(self.solids[b.solid].shape, _SMOOTH):
+                rows.append((FACE_END, cand, self.solids[b.solid].shape))
+            elif cand.side == 0 and a.kind == "solid" and a.solid in self.free and b.kind == "solid" and \
+                    b.solid not in self.free and isinstance(self.solids[a.solid].shape, _SMOOTH) and \
+                    isinstance(self.solids[b.solid].shape, Box):
+                rows.append((ON_FACE, cand, self.solids[a.solid].shape))
+            else:
+                break
+        else:
+            plan = self._make_plan(rows)
+        self._plan = (cands, self.start_poses, self.solids, list(self.free), plan)
+        return plan
+
+    def _make_plan(self, rows) -> _Plan:
+        """:meth:`_common_plan`'s arrays, of its candidates ``rows`` ((kind, candidate, the
+        smooth solid's shape), C): the fingers' and the solids' (kept while the solids are
+        the same), the step's start poses and the candidates'."""
+        n_c, n_o = len(rows), len(self.solids)
+        static = self._plan_static
+        # what of the solids the arrays hold (the solids are made again at each step's poses)
+        solids = [(s.shape, s.fixed, s.mass, s.center_of_mass) for s in self.solids]
+        if static is None or len(static[0]) != n_o or static[1] != self.free or \
+                any(a is not b for old, new in zip(static[0], solids) for a, b in zip(old, new)):
+            chains = self.chains
+            fingers_data = (np.array(self.q_start, dtype=np.int64), tuple(c.layout for c in chains),
+                            tuple(np.zeros((0, 0)) if c.reduction is None else
+                                  np.ascontiguousarray(c.reduction, dtype=float) for c in chains),
+                            tuple(np.ascontiguousarray(c.stiffness, dtype=float) for c in chains),
+                            tuple(np.ascontiguousarray(c.rest_q, dtype=float) for c in chains))
+            free_index = np.array([self.free.index(i) if i in self.free else -1 for i in range(n_o)], dtype=np.int64)
+            coms = np.array([s.center_of_mass for s in self.solids], dtype=float).reshape(n_o, 3)
+            turn = np.array([bounding_radius(s.shape) if not s.fixed and isinstance(s.shape, _SMOOTH) else 0.0
+                             for s in self.solids])  # the smooth free solids' radii (m): their turns' damping
+            solids_data = (free_index, np.ascontiguousarray(self.axis, dtype=float),
+                           np.array([s.mass for s in self.solids], dtype=float), coms, turn)
+            # each finger's rows in the kinematics' buffers: its elements', its element variables'
+            elements = np.concatenate([[0], np.cumsum([c.n_elements for c in chains])]).astype(int)
+            variables = np.concatenate([[0], np.cumsum([c.n_element_dof for c in chains])]).astype(int)
+            static = self._plan_static = (solids, list(self.free), fingers_data, solids_data, elements, variables)
+        fingers_data, (free_index, axis, masses, coms, turn), elements, variables = static[2:]
+        starts = np.array(self.start_poses, dtype=float).reshape(n_o, 4, 4)
+        start_coms = np.einsum("oij,oj->oi", starts[:, :3, :3], coms) + starts[:, :3, 3]
+        solids_data = (np.ascontiguousarray(starts[:, :3, :3]), np.ascontiguousarray(starts[:, :3, 3]), free_index,
+                       axis, masses, coms, turn)  # turn: TURN_DAMPING's factor, at each call (what the tests vary)
+        # the candidates: their integers, then their floats, a row each
+        ints = np.array([(kind, cand.a.finger if kind == FACE_END else -1, cand.a.element if kind == FACE_END else -1,
+                          cand.a.solid, cand.b.solid, primitive(shape)[0], cand.side) for kind, cand, shape in rows],
+                        dtype=np.int64).reshape(n_c, 7).T.copy()
+        offsets, lengths, halves = np.zeros((n_c, 4, 4)), np.zeros(n_c), np.zeros((n_c, 3))
+        prim_dims, prim_radii, prim_lengths = np.zeros((n_c, 3)), np.zeros(n_c), np.zeros(n_c)
+        face_points, face_axes = np.zeros((n_c, 3)), np.zeros((n_c, 3))
+        for c, (kind, cand, shape) in enumerate(rows):
+            prim_dims[c] = primitive(shape)[1]
+            if kind == FACE_END:
+                offsets[c] = self.chains[cand.a.finger].link_frames[cand.a.module].offset
+                lengths[c], halves[c] = cand.a.size[0], cand.a.box.half
+                face_points[c], face_axes[c] = cand.face_a
+            else:
+                prim_radii[c] = shape.radius
+                prim_lengths[c] = 0.0 if isinstance(shape, Sphere) else shape.length
+                halves[c] = self.solids[cand.b.solid].shape.half
+        cands = [cand for _, cand, _ in rows]
+        vectors = np.array([(c.normal, c.local_a, c.start_a, c.start_b, c.local_b) for c in cands],
+                           dtype=float).reshape(n_c, 5, 3).transpose(1, 0, 2).copy()
+        tangents = np.array([c.tangents for c in cands], dtype=float).reshape(n_c, 2, 3)
+        candidates_data = (ints[0], ints[1], ints[2], offsets, lengths, halves, ints[3], ints[4], ints[5], prim_dims,
+                           prim_radii, prim_lengths, face_points, face_axes, ints[6], *vectors, tangents)
+        # what the call writes besides the rows: the fingers' kinematics and the contacts
+        buffers = (np.empty(variables[-1]), np.empty((elements[-1], 6)), np.empty((elements[-1], 4, 4)),
+                   np.empty((elements[-1], 4, 4)), np.empty((6, variables[-1])), np.empty((n_c, 10)))
+        return _Plan(fingers_data, solids_data, start_coms, candidates_data, buffers, cands, (elements, variables))
+
+    def _evaluate_common(self, plan: _Plan, x, lam, r, a) -> int:
+        """:func:`._kernels.evaluate_common` of :meth:`_common_plan`'s ``plan`` at ``x`` and
+        load factor ``lam``: its status (0: ``r`` and ``a`` written)."""
+        o = self.options
+        solids_data = plan.solids[:6] + (TURN_DAMPING * plan.solids[6],)
+        tension = self.tension_from + lam * (self.tensions - self.tension_from)
+        external = self.external_from + lam * (self.external - self.external_from)
+        moments = self.external_moment_from + lam * (self.external_moment - self.external_moment_from)
+        if self.pull is not None:
+            pull_solid, pull_dir, pull_disp, pull_index = self.pull[0], self.pull[1], self.pull[2], self.pull_index
+        else:
+            pull_solid, pull_dir, pull_disp, pull_index = -1, _NO_TANGENT, 0.0, 0
+        return evaluate_common(x, float(lam), self.n_q, *plan.fingers, np.ascontiguousarray(tension, dtype=float),
+                               np.ascontiguousarray(self.gravity, dtype=float), *solids_data,
+                               np.ascontiguousarray(external, dtype=float), np.ascontiguousarray(moments, dtype=float),
+                               int(pull_solid), np.ascontiguousarray(pull_dir, dtype=float), float(pull_disp),
+                               int(pull_index), plan.start_coms, *plan.candidates,
+                               _PROBED_ARG if self.probing else _NO_PROBE, o.rho, o.compliance, o.friction,
+                               *plan.buffers, r, a)
 
     def _face_end(self, c: int, cand: _Candidate, sa: Box, sb, geo: _LazyGeometry, states, mult: Array, r: Array,
                   a: Array, loads: list) -> bool:
@@ -1608,6 +1865,9 @@ class ContactSolver:
                      id(p._swaps): {}})
         if p._posed is not None:
             memo[id(p._posed)] = None
+        for cache in (p._plan, p._plan_static, p._fused_last):  # made again on use
+            if cache is not None:
+                memo[id(cache)] = None
         return copy.deepcopy(self, memo)
 
     def restore(self, snapshot: "ContactSolver") -> None:
