@@ -31,7 +31,12 @@ contacts are detected once per step; pairs are culled by bounding spheres, then 
 compiled point-to-primitive and separating-axis bounds, before their exact distance.
 Inside a step only the candidates' points are updated: the ends of a face's line
 contact on a curved primitive are polished along the face from their detection point
-(compiled point gaps, :mod:`softrigid.geometry._points`), without a new distance. Along
+(compiled point gaps, :mod:`softrigid.geometry._points`), without a new distance. Where
+every candidate is such an end or a smooth object on the palm's face (under the motor's
+tension), an evaluation is one compiled call (:func:`._kernels.evaluate_common`: the
+fingers' kinematics, the contacts, the fingers' statics, the objects' rows), whose
+kinematics and contacts the end-of-step detection reads; elsewhere it is the steps in
+:meth:`ContactProblem._evaluate`, some contacts one compiled call each. Along
 a closing Newton starts from a secant prediction (the last step's increments scaled to
 the motor's), falling back to the last state if that fails.
 
