@@ -292,3 +292,41 @@ def test_a_capsule_lying_on_the_palm_rests_on_a_line_contact_whose_jacobian_equa
     fd = _central_differences(p, x, cols, 1e-7)
     rows = slice(p.n_q, n)
     assert np.abs(a[rows][:, cols] - fd[rows]).max() <= 1e-6
+
+
+def test_a_step_tried_again_after_a_failure_starts_from_the_same_candidates():
+    """A step that fails keeps the last state and the candidates found at the end of the
+    last step, at that state: the step tried again from it (shorter, as resist's pull does)
+    starts from the same candidates, the same objects. A detection made afresh there has no
+    line contacts' face points to go on from: a tilted phalanx's line contact would become
+    one point, and Table I's pull across the plane at four times the tension stopped 0.8 mm
+    early that way. Both attempts are seen through the solve they call."""
+    from softrigid.analysis.grasping import close_on
+    from softrigid.io.scene import load_scene
+
+    sc = load_scene("paper_power_cylinder")
+    solver, grasp = close_on(sc, tension_max=6.0, steps=6)
+    assert grasp.converged
+    kept = solver._detected
+    assert kept is not None and sum(c.side in (-1, 1) for c in kept[1]) == 4  # two line contacts, their ends
+    seen, real = [], solver._solve
+
+    def failing(start, load, what):
+        seen.append(list(solver.problem.candidates))
+        return False, start, "newton", "made to fail"
+
+    solver._solve = failing
+    res = solver.step(tensions=sc.gripper.tensions(6.5))
+    assert not res.converged and solver._detected is kept
+
+    def watched(start, load, what):
+        seen.append(list(solver.problem.candidates))
+        return real(start, load, what)
+
+    solver._solve = watched
+    res = solver.step(tensions=sc.gripper.tensions(6.25))
+    assert res.converged
+    assert len(seen) == 2
+    for attempt in seen:
+        assert len(attempt) == len(kept[1]) and all(a is b for a, b in zip(attempt, kept[1]))
+    assert solver._detected is not kept  # the next step's, found at the end of this one

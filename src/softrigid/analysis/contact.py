@@ -1978,11 +1978,16 @@ class ContactSolver:
         load = self._load_vector()
         what = (f"travel {1e3 * p.travel:.4g} mm" if p.position else f"tension {float(np.max(p.tensions)):.4g} N")
         overlapped: frozenset = frozenset()  # the last round's overlaps between bodies already paired
+        # the candidates found at the end of the last step, at this state: kept for a step tried
+        # again from it (a shorter one, after this one fails), which must start from the same
+        # candidates (detected afresh, without the line contacts' face points to go on from,
+        # a phalanx's line contact on a tilted face would become one point)
+        detected = self._detected
         for round_ in range(o.max_rounds):
             p.candidates = []
             solved_by = "newton"
-            if round_ == 0 and self._detected is not None and self._detected[0] == self._signature():
-                p.candidates = self._detected[1]  # found at the end of the last step, at this state
+            if round_ == 0 and detected is not None and detected[0] == self._signature():
+                p.candidates = detected[1]  # found at the end of the last step, at this state
             else:
                 p.candidates = p.detect(np.concatenate(self.q + [np.zeros(p.n_u)]), margin)
             self._detected = None
@@ -2010,7 +2015,8 @@ class ContactSolver:
             margin *= 2.0  # something the candidates missed closed in the step: look wider
         else:
             ok, message = False, f"new overlaps kept appearing after {o.max_rounds} rounds of contact detection"
-        if not ok:  # keep the last good state; report it
+        if not ok:  # keep the last good state and its candidates; report it
+            self._detected = detected
             p.tensions, p.external = p.tension_from.copy(), p.external_from.copy()
             p.external_moment = p.external_moment_from.copy()
             if p.position:
