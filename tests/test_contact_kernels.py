@@ -694,7 +694,8 @@ def test_one_call_evaluation_with_a_pull_and_loads_equals_the_interpreted_one():
     load factor, tensions ramping too: equal to the interpreted steps and to a call per
     contact to round-off (1e-12 of the largest entry), at the state and around it, with the
     multipliers opening, sticking and slipping the contacts and with the probe's rows; every
-    trial took the one call. Under position control (the travel's row) it is not used."""
+    trial took the one call. The same under position control (the one tension an unknown,
+    its column, the travel's row), with the travel ramping too."""
     _, solver, _ = _free_closing()
     p = solver.problem
     p.pull = (0, np.array([0.6, 0.0, 0.8]), 2e-4)
@@ -708,10 +709,13 @@ def test_one_call_evaluation_with_a_pull_and_loads_equals_the_interpreted_one():
     for _, r, a in _fast_and_interpreted(p, x, np.random.default_rng(8), p.n_q + p.n_u):
         assert r[p.pull_index] != 0.0 and np.abs(a[p.pull_index, p.n_q:p.n_q + p.n_u]).max() > 0.0
     assert p.fused_evaluations - before == 8
-    p.position, p.travel_from, p.travel = True, 0.0, 0.0
-    r, a = np.zeros(p.size), np.zeros((p.size, p.size))
-    p._evaluate(np.concatenate([x[:p.tension_index], [12.0], x[p.tension_index:]]), 1.0, r, a)
-    assert p.fused_evaluations == before + 8
+    p.position, p.travel_from, p.travel = True, solver.travel, solver.travel + 1e-4
+    x = np.concatenate([x[:p.tension_index], [float(p.tensions[0])], x[p.tension_index:]])
+    assert x.shape == (p.size,) and p.pull_index == p.tension_index + 1
+    for _, r, a in _fast_and_interpreted(p, x, np.random.default_rng(10), p.n_q + p.n_u):
+        assert r[p.tension_index] != 0.0 and np.abs(a[p.tension_index, :p.n_q]).max() > 0.0
+        assert np.abs(a[:p.n_q, p.tension_index]).max() > 0.0
+    assert p.fused_evaluations - before == 16
 
 
 def test_one_call_evaluation_leaves_the_kinematics_and_contacts_of_its_state():

@@ -38,7 +38,7 @@ from numba import njit
 
 from ..geometry._points import BOX, CAPSULE, CYLINDER, SPHERE, point_gap, separation
 from ..mechanics import driver
-from ..mechanics.compiled import _forward_into, _mul44, _point_velocity, _section_into, statics_member
+from ..mechanics.compiled import _forward_into, _mul44, _point_velocity, _section_into, _tendon_length, statics_member
 
 gauss_solve = njit(cache=True)(driver.gauss_solve)
 scaled_norm = njit(cache=True)(driver.scaled_norm)
@@ -833,12 +833,13 @@ def evaluate_common(x, lam, n_q, q_starts, layouts, reductions, stiffnesses, res
                     solid_origins, free_index, axis, masses, coms, turn_stiffness, external, moments, pull_solid,
                     pull_dir, pull_disp, pull_index, start_coms, kinds, fingers, elements, offsets, lengths, halves,
                     solid_a, solid_b, prim_kinds, prim_dims, prim_radii, prim_lengths, face_points, face_axes, sides,
-                    normals, local_a, start_a, start_b, local_b, tangents, probed, rho, compliance, friction, out_qe,
-                    out_twists, out_bases, out_tips, out_cols, out_contacts, r, a):
+                    normals, local_a, start_a, start_b, local_b, tangents, probed, rho, compliance, friction,
+                    tension_index, rest_lengths, travel, out_qe, out_twists, out_bases, out_tips, out_cols,
+                    out_contacts, r, a):
     """``ContactProblem._evaluate`` in one call where every candidate is one of the two kinds
     the compiled contacts take whole: ``FACE_END``, an end of a phalanx's line contact on a
     smooth solid, fixed or free (:func:`finger_face_contact`), and ``ON_FACE``, a free smooth
-    solid on a fixed box's face (:func:`solid_on_face_contact`); tension control. The same
+    solid on a fixed box's face (:func:`solid_on_face_contact`). The same
     steps in the same order: the fingers' forward kinematics (``compiled._forward_into``) and
     their elements' spatial Jacobians, the solids' poses from their displacements, each
     contact's measure and rows, each finger's statics with the contacts' forces as dead point
@@ -863,6 +864,11 @@ def evaluate_common(x, lam, n_q, q_starts, layouts, reductions, stiffnesses, res
     and the candidates' own arrays (``face_points``, ``face_axes``, ``sides``, ``normals``,
     ``local_a``, ``start_a``, ``start_b``, ``local_b``: (C, 3) or (C,); ``tangents`` (C, 2,
     3)); ``probed`` (3,) the multipliers of the probe's rows, or empty (C's own).
+
+    Position control (``tension_index`` >= 0, the one tension's unknown, in ``tensions``
+    too): each finger's column of the tension, ``-dl_f/dq`` (its statics at unit tension less
+    at none, without gravity or loads), and the travel's row, the sum of the fingers' tendon
+    shortenings from their ``rest_lengths`` (F,) less the motor's ``travel`` (m) at ``lam``.
 
     Also writes the fingers' kinematics, each finger's rows one after the other (its
     ``KinematicState``'s arrays): element variables ``out_qe`` (sum m,), strains
@@ -1016,6 +1022,26 @@ def evaluate_common(x, lam, n_q, q_starts, layouts, reductions, stiffnesses, res
             r[s + i] += rf[i]
             for j in range(n):
                 a[s + i, s + j] += af[i, j]
+        if tension_index >= 0:  # the differential: the tension's column, the travel's row
+            q = np.ascontiguousarray(x[q_starts[f]:q_starts[f + 1]])
+            unit = np.zeros(n)
+            for t, sign in ((1.0, 1.0), (0.0, -1.0)):
+                data = (layouts[f], np.full(1, t), np.zeros((1, 3)), np.ones((1, n)), np.empty(0, dtype=np.int64),
+                        np.empty((0, 3)), np.empty((1, 0, 3)), np.zeros((1, 0, 3)), np.zeros(0, dtype=np.bool_),
+                        reductions[f], stiffnesses[f], rest_qs[f])
+                rf[:] = 0.0
+                af[:] = 0.0
+                statics_member(data, 0, q, 1.0, rf, af)
+                for i in range(n):
+                    unit[i] += sign * rf[i]
+            for i in range(n):
+                a[s + i, tension_index] += unit[i]
+                a[tension_index, s + i] += unit[i]
+            r[tension_index] += rest_lengths[f] - _tendon_length(
+                layouts[f], out_qe[col_start[f]:col_start[f + 1]], tips[tip_start[f]:tip_start[f + 1]], np.empty(3),
+                np.empty(3))
+    if tension_index >= 0:
+        r[tension_index] -= travel
     # the free solids: weight, external load and pull at the centre of mass, the turn
     for i in range(n_o):
         k = free_index[i]

@@ -32,8 +32,8 @@ compiled point-to-primitive and separating-axis bounds, before their exact dista
 Inside a step only the candidates' points are updated: the ends of a face's line
 contact on a curved primitive are polished along the face from their detection point
 (compiled point gaps, :mod:`softrigid.geometry._points`), without a new distance. Where
-every candidate is such an end or a smooth object on the palm's face (under the motor's
-tension), an evaluation is one compiled call (:func:`._kernels.evaluate_common`: the
+every candidate is such an end or a smooth object on the palm's face, an evaluation is
+one compiled call (:func:`._kernels.evaluate_common`: the
 fingers' kinematics, the contacts, the fingers' statics, the objects' rows), whose
 kinematics and contacts the end-of-step detection reads; elsewhere it is the steps in
 :meth:`ContactProblem._evaluate`, some contacts one compiled call each. Along
@@ -935,7 +935,7 @@ class ContactProblem:
             # a solid spun in one step (a cylinder or sphere about its axis costs no energy but
             # friction's): not a quasi-static path; the driver shortens the step
             raise FloatingPointError(f"a solid turned by more than {MAX_TURN:g} rad in one step")
-        plan = self._common_plan() if self.fast and self.fused and not self.position else None
+        plan = self._common_plan() if self.fast and self.fused else None
         if plan is not None:
             self._fused_last = None  # its buffers are written over
             status = self._evaluate_common(plan, x, lam, r, a)
@@ -1142,7 +1142,7 @@ class ContactProblem:
         (made once per candidate list), or None where a candidate is not of the kinds it
         takes: the end of a phalanx's line contact on a smooth solid, found on the
         phalanx's face (``FACE_END``), or a free smooth solid on a fixed box's face, the
-        palm's (``ON_FACE``). Tension control only (the caller's test)."""
+        palm's (``ON_FACE``)."""
         cands = tuple(self.candidates)
         known = self._plan
         if known is not None and known[0] == cands and known[1] is self.start_poses and known[2] is self.solids \
@@ -1230,7 +1230,12 @@ class ContactProblem:
         load factor ``lam``: its status (0: ``r`` and ``a`` written)."""
         o = self.options
         solids_data = plan.solids[:6] + (TURN_DAMPING * plan.solids[6],)
-        tension = self.tension_from + lam * (self.tensions - self.tension_from)
+        if self.position:  # the differential: one tension in every tendon, an unknown
+            tension = np.full(len(self.chains), x[self.tension_index])
+            position = (self.tension_index, self.rest_lengths, self.travel_from + lam * (self.travel - self.travel_from))
+        else:
+            tension = self.tension_from + lam * (self.tensions - self.tension_from)
+            position = (-1, self.rest_lengths, 0.0)
         external = self.external_from + lam * (self.external - self.external_from)
         moments = self.external_moment_from + lam * (self.external_moment - self.external_moment_from)
         if self.pull is not None:
@@ -1243,7 +1248,7 @@ class ContactProblem:
                                int(pull_solid), np.ascontiguousarray(pull_dir, dtype=float), float(pull_disp),
                                int(pull_index), plan.start_coms, *plan.candidates,
                                _PROBED_ARG if self.probing else _NO_PROBE, o.rho, o.compliance, o.friction,
-                               *plan.buffers, r, a)
+                               int(position[0]), position[1], float(position[2]), *plan.buffers, r, a)
 
     def _face_end(self, c: int, cand: _Candidate, sa: Box, sb, geo: _LazyGeometry, states, mult: Array, r: Array,
                   a: Array, loads: list) -> bool:
