@@ -582,14 +582,17 @@ def test_compiled_joint_pieces_equal_the_interpreted_bodies():
     """joint_pieces (every joint piece's box of a finger in one call) against
     contact._body_geometry of each piece, at states of a closing and at random strains: the
     same compiled cross-section and the same float operations on the chord, so the same
-    numbers (no tolerance: the closings' records were checked bit for bit)."""
-    from softrigid.analysis._kernels import joint_pieces
+    numbers (no tolerance: the closings' records were checked bit for bit). And link_boxes
+    (every phalanx's box of a finger in one call) against _body_geometry of each phalanx: the
+    same box, and its pose within 1e-15 (the 4 x 4 product of the tip and the frame's offset,
+    summed in another order; the same steps after it)."""
+    from softrigid.analysis._kernels import joint_pieces, link_boxes
 
     sc = load_scene("paper_power_cylinder")
     solver, grasp = close_on(sc, tension_max=6.0, steps=6)
     p = solver.problem
     rng = np.random.default_rng(12)
-    checked = 0
+    checked = linked = 0
     for f, chain in enumerate(p.chains):
         pieces, elements, half_lengths, _ = p._joint_pieces[f]
         assert len(pieces) >= 2
@@ -602,12 +605,20 @@ def test_compiled_joint_pieces_equal_the_interpreted_bodies():
                 assert np.array_equal(pose, ref)
                 assert box.size == (max(float(chord), 1e-6),) + body.section
                 checked += 1
+            links, link_elements, offsets, link_halves = p._links[f]
+            assert len(links) == len([b for b in p.fingers if b.finger == f and b.kind == "link"]) >= 2
+            link_poses = np.empty((len(links), 4, 4))
+            link_boxes(state.element_tips, link_elements, offsets, link_halves, link_poses)
+            for body, pose in zip(links, link_poses):
+                box, ref = C._body_geometry(body, chain, state, p.solids)
+                assert box is body.box and np.allclose(pose, ref, rtol=0, atol=1e-15)
+                linked += 1
         # the boxes the geometry holds: their sizes and half sizes as Box's own
         geo = p._geometry([p.kinematics(g, q) for g, q in enumerate(solver.q)], p.solids)
         for body in pieces:
             box = geo[id(body)][0]
             assert np.array_equal(box.half, Box(box.size).half) and not box.half.flags.writeable
-    assert checked >= 12
+    assert checked >= 12 and linked >= 12
 
 
 @pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)

@@ -38,7 +38,8 @@ from numba import njit
 
 from ..geometry._points import BOX, CAPSULE, CYLINDER, SPHERE, point_gap, separation
 from ..mechanics import driver
-from ..mechanics.compiled import _forward_into, _mul44, _point_velocity, _section_into, _tendon_length, statics_member
+from ..mechanics.compiled import (_evaluate as _finger_loads, _forward_into, _mul44, _point_velocity, _section_into,
+                                  _tendon_length, _to_elements, statics_member)
 
 gauss_solve = njit(cache=True)(driver.gauss_solve)
 scaled_norm = njit(cache=True)(driver.scaled_norm)
@@ -866,8 +867,8 @@ def evaluate_common(x, lam, n_q, q_starts, layouts, reductions, stiffnesses, res
     3)); ``probed`` (3,) the multipliers of the probe's rows, or empty (C's own).
 
     Position control (``tension_index`` >= 0, the one tension's unknown, in ``tensions``
-    too): each finger's column of the tension, ``-dl_f/dq`` (its statics at unit tension less
-    at none, without gravity or loads), and the travel's row, the sum of the fingers' tendon
+    too): each finger's column of the tension, ``-dl_f/dq`` (the tendon's forces at unit
+    tension, ``compiled._evaluate`` without gravity or loads), and the travel's row, the sum of the fingers' tendon
     shortenings from their ``rest_lengths`` (F,) less the motor's ``travel`` (m) at ``lam``.
 
     Also writes the fingers' kinematics, each finger's rows one after the other (its
@@ -917,18 +918,9 @@ def evaluate_common(x, lam, n_q, q_starts, layouts, reductions, stiffnesses, res
     tips, cols = out_tips, out_cols
     sv = np.empty(400)
     for f in range(n_f):
-        red = reductions[f]
-        q = x[q_starts[f]:q_starts[f + 1]]
         m = layouts[f].dof_element.shape[0]
         qe = out_qe[col_start[f]:col_start[f + 1]]
-        if red.shape[0] == 0:
-            qe[:] = q
-        else:
-            for i in range(m):
-                acc = 0.0
-                for j in range(q.shape[0]):
-                    acc += red[i, j] * q[j]
-                qe[i] = acc
+        _to_elements(reductions[f], x[q_starts[f]:q_starts[f + 1]], qe)
         n_el = layouts[f].lengths.shape[0]
         fcols = np.empty((6, m))
         _forward_into(layouts[f], qe, out_twists[tip_start[f]:tip_start[f + 1]], out_bases[tip_start[f]:tip_start[f + 1]],
@@ -1023,23 +1015,21 @@ def evaluate_common(x, lam, n_q, q_starts, layouts, reductions, stiffnesses, res
             for j in range(n):
                 a[s + i, s + j] += af[i, j]
         if tension_index >= 0:  # the differential: the tension's column, the travel's row
-            q = np.ascontiguousarray(x[q_starts[f]:q_starts[f + 1]])
-            unit = np.zeros(n)
-            for t, sign in ((1.0, 1.0), (0.0, -1.0)):
-                data = (layouts[f], np.full(1, t), np.zeros((1, 3)), np.ones((1, n)), np.empty(0, dtype=np.int64),
-                        np.empty((0, 3)), np.empty((1, 0, 3)), np.zeros((1, 0, 3)), np.zeros(0, dtype=np.bool_),
-                        reductions[f], stiffnesses[f], rest_qs[f])
-                rf[:] = 0.0
-                af[:] = 0.0
-                statics_member(data, 0, q, 1.0, rf, af)
-                for i in range(n):
-                    unit[i] += sign * rf[i]
+            # the tendon's force at unit tension, -dl/dq: the forces alone (no elastic term),
+            # without gravity or loads, on the element variables, then by the reduction's transpose
+            qe = out_qe[col_start[f]:col_start[f + 1]]
+            re = np.zeros(qe.shape[0])
+            _finger_loads(layouts[f], qe, 1.0, np.zeros(3), np.empty(0, dtype=np.int64), np.empty((0, 3)),
+                          np.empty((0, 3)), np.empty((0, 3)), np.zeros(0, dtype=np.bool_), False, re, np.empty((0, 0)))
+            red = reductions[f]
             for i in range(n):
-                a[s + i, tension_index] += unit[i]
-                a[tension_index, s + i] += unit[i]
-            r[tension_index] += rest_lengths[f] - _tendon_length(
-                layouts[f], out_qe[col_start[f]:col_start[f + 1]], tips[tip_start[f]:tip_start[f + 1]], np.empty(3),
-                np.empty(3))
+                unit = re[i] if red.shape[0] == 0 else 0.0
+                for j in range(red.shape[0]):
+                    unit += red[j, i] * re[j]
+                a[s + i, tension_index] += unit
+                a[tension_index, s + i] += unit
+            r[tension_index] += rest_lengths[f] - _tendon_length(layouts[f], qe, tips[tip_start[f]:tip_start[f + 1]],
+                                                                  np.empty(3), np.empty(3))
     if tension_index >= 0:
         r[tension_index] -= travel
     # the free solids: weight, external load and pull at the centre of mass, the turn

@@ -82,6 +82,7 @@ _PROBED = np.array([_friction.PROBE, 0.0, 0.0])  # the multipliers of a closed, 
 _PROBED.setflags(write=False)
 _NO_COLUMNS, _NO_JACOBIAN = slice(0, 0), np.zeros((3, 0))  # a fixed solid's point or angular velocity Jacobian
 _NO_TANGENT = np.zeros(3)
+_NO_PULL = np.zeros(3)  # evaluate_common's pull direction where there is no pull
 # evaluate_common's probe multipliers: _PROBED (writable: a read-only array is another type to
 # numba, and another compilation), or none where not probing (each contact's own)
 _PROBED_ARG, _NO_PROBE = _PROBED.copy(), np.zeros(0)
@@ -524,9 +525,9 @@ class ContactProblem:
         # candidate is of the kinds it takes (_common_plan); False: a call per contact
         self.fused = True
         self.fused_evaluations = 0  # evaluations done by that one call so far
-        self._plan = None  # (the candidates, start poses, solids and free solids; their plan or None)
-        # (the solids' shapes, fixed flags, masses and centres, the free ones; the plan's fingers'
-        # and solids' arrays)
+        self._plan = None  # (the candidates, start poses and solids; their plan or None)
+        # (the solids' shapes, fixed flags (which are free), masses and centres; the plan's
+        # fingers' and solids' arrays)
         self._plan_static = None
         self._fused_last = None  # (the plan, x) of the last evaluation by evaluate_common: its buffers hold x's
 
@@ -1145,9 +1146,8 @@ class ContactProblem:
         palm's (``ON_FACE``)."""
         cands = tuple(self.candidates)
         known = self._plan
-        if known is not None and known[0] == cands and known[1] is self.start_poses and known[2] is self.solids \
-                and known[3] == self.free:
-            return known[4]
+        if known is not None and known[0] == cands and known[1] is self.start_poses and known[2] is self.solids:
+            return known[3]  # (the free solids are the solids' that are not fixed)
         plan = None
         rows = []
         for cand in cands:
@@ -1163,7 +1163,7 @@ class ContactProblem:
                 break
         else:
             plan = self._make_plan(rows)
-        self._plan = (cands, self.start_poses, self.solids, list(self.free), plan)
+        self._plan = (cands, self.start_poses, self.solids, plan)
         return plan
 
     def _make_plan(self, rows) -> _Plan:
@@ -1174,7 +1174,7 @@ class ContactProblem:
         static = self._plan_static
         # what of the solids the arrays hold (the solids are made again at each step's poses)
         solids = [(s.shape, s.fixed, s.mass, s.center_of_mass) for s in self.solids]
-        if static is None or len(static[0]) != n_o or static[1] != self.free or \
+        if static is None or len(static[0]) != n_o or \
                 any(a is not b for old, new in zip(static[0], solids) for a, b in zip(old, new)):
             chains = self.chains
             fingers_data = (np.array(self.q_start, dtype=np.int64), tuple(c.layout for c in chains),
@@ -1191,22 +1191,23 @@ class ContactProblem:
             # each finger's rows in the kinematics' buffers: its elements', its element variables'
             elements = np.concatenate([[0], np.cumsum([c.n_elements for c in chains])]).astype(int)
             variables = np.concatenate([[0], np.cumsum([c.n_element_dof for c in chains])]).astype(int)
-            static = self._plan_static = (solids, list(self.free), fingers_data, solids_data, elements, variables)
-        fingers_data, (free_index, axis, masses, coms, turn), elements, variables = static[2:]
+            static = self._plan_static = (solids, fingers_data, solids_data, elements, variables)
+        fingers_data, (free_index, axis, masses, coms, turn), elements, variables = static[1:]
         starts = np.array(self.start_poses, dtype=float).reshape(n_o, 4, 4)
         start_coms = np.einsum("oij,oj->oi", starts[:, :3, :3], coms) + starts[:, :3, 3]
         solids_data = (np.ascontiguousarray(starts[:, :3, :3]), np.ascontiguousarray(starts[:, :3, 3]), free_index,
                        axis, masses, coms, turn)  # turn: TURN_DAMPING's factor, at each call (what the tests vary)
-        # the candidates: their integers, then their floats, a row each
-        ints = np.array([(kind, cand.a.finger if kind == FACE_END else -1, cand.a.element if kind == FACE_END else -1,
-                          cand.a.solid, cand.b.solid, primitive(shape)[0], cand.side) for kind, cand, shape in rows],
-                        dtype=np.int64).reshape(n_c, 7).T.copy()
+        # the candidates: their integers (kind, finger, element, solids a and b, primitive, side)
+        # and their floats, a row each
+        ints = np.full((7, n_c), -1, dtype=np.int64)
         offsets, lengths, halves = np.zeros((n_c, 4, 4)), np.zeros(n_c), np.zeros((n_c, 3))
         prim_dims, prim_radii, prim_lengths = np.zeros((n_c, 3)), np.zeros(n_c), np.zeros(n_c)
         face_points, face_axes = np.zeros((n_c, 3)), np.zeros((n_c, 3))
         for c, (kind, cand, shape) in enumerate(rows):
-            prim_dims[c] = primitive(shape)[1]
+            ints[[0, 3, 4, 6], c] = kind, cand.a.solid, cand.b.solid, cand.side
+            ints[5, c], prim_dims[c] = primitive(shape)
             if kind == FACE_END:
+                ints[1:3, c] = cand.a.finger, cand.a.element
                 offsets[c] = self.chains[cand.a.finger].link_frames[cand.a.module].offset
                 lengths[c], halves[c] = cand.a.size[0], cand.a.box.half
                 face_points[c], face_axes[c] = cand.face_a
@@ -1241,7 +1242,7 @@ class ContactProblem:
         if self.pull is not None:
             pull_solid, pull_dir, pull_disp, pull_index = self.pull[0], self.pull[1], self.pull[2], self.pull_index
         else:
-            pull_solid, pull_dir, pull_disp, pull_index = -1, _NO_TANGENT, 0.0, 0
+            pull_solid, pull_dir, pull_disp, pull_index = -1, _NO_PULL, 0.0, 0
         return evaluate_common(x, float(lam), self.n_q, *plan.fingers, np.ascontiguousarray(tension, dtype=float),
                                np.ascontiguousarray(self.gravity, dtype=float), *solids_data,
                                np.ascontiguousarray(external, dtype=float), np.ascontiguousarray(moments, dtype=float),
