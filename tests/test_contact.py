@@ -310,7 +310,7 @@ def test_a_step_tried_again_after_a_failure_starts_from_the_same_candidates():
     assert kept is not None and sum(c.side in (-1, 1) for c in kept[1]) == 4  # two line contacts, their ends
     seen, real = [], solver._solve
 
-    def failing(start, load, vector, what):
+    def failing(start, load, vector, what, budget=None):
         seen.append(list(solver.problem.candidates))
         return False, start, "newton", "made to fail"
 
@@ -318,9 +318,9 @@ def test_a_step_tried_again_after_a_failure_starts_from_the_same_candidates():
     res = solver.step(tensions=sc.gripper.tensions(6.5))
     assert not res.converged and solver._detected is kept
 
-    def watched(start, load, vector, what):
+    def watched(start, load, vector, what, budget=None):
         seen.append(list(solver.problem.candidates))
-        return real(start, load, vector, what)
+        return real(start, load, vector, what, budget)
 
     solver._solve = watched
     res = solver.step(tensions=sc.gripper.tensions(6.25))

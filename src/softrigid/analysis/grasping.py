@@ -169,7 +169,8 @@ def close_on(scene: Scene, tension_max: Optional[float] = None, steps: Optional[
     travels = [solver.travel]  # the motor's travel at each state (the first travel step through a limit)
     for value in np.linspace(top / steps, top, steps):
         before = solver.mark()
-        res = solver.step(travel=value) if position else solver.step(tensions=scene.gripper.tensions(value))
+        res = solver.step(travel=value) if position else \
+            solver.step(tensions=scene.gripper.tensions(value), budget=STEP_BUDGET if through_limits else None)
         if not position and through_limits:
             last = travels[-1] - travels[-2] if len(travels) > 1 else 1e-4
             jumped = res.converged and len(travels) > 1 and solver.travel - travels[-1] > JUMP * max(last, 1e-9)
@@ -224,6 +225,13 @@ def _let_go(solver: ContactSolver, names: Sequence[str]) -> Optional[StepResult]
     solver.restore(kept)
     return None
 
+
+STEP_BUDGET = 100
+"""The residual evaluations each Newton attempt of a closing's tension step may use
+(``ContactSolver.step``'s ``budget``) where a failed step is followed in travel control
+(``through_limits``): a step Newton has not solved within this many is one it cycles on (a
+stick/slip kink, a limit point), and the exact solve, then the travel path, take it over at
+once (the solver's own 1,500 evaluations cost 3 s there and gain nothing)."""
 
 JUMP = 4.0
 """A tension step whose tendon travel grows by more than this many times the last step's is

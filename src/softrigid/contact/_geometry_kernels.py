@@ -8,6 +8,8 @@ primitive: that polish, the point gap and :func:`face_normal` in one call
 (``pairs._contact``); :func:`face_contact` the same from a line contact's face point.
 :func:`smooth_on_face` is a smooth solid on a box's face (an object on the palm),
 :func:`roll_geometry` the rolling geometry of a contact on a box's face.
+:func:`support_contact` is two boxes' contact along a given normal (two finger boxes:
+``pairs._support_contact``, with :func:`box_support` and :func:`box_face_normal`).
 :func:`sphere_bounds` and :func:`separations` are the culling of contact detection over all
 its pairs in one call each, :func:`joint_pieces` and :func:`link_boxes` the boxes of a
 finger's joint pieces and phalanges at a state in one call each.
@@ -131,6 +133,69 @@ def box_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, point, normal, ite
     return gap
 
 
+
+
+@njit(cache=True)
+def box_support(rot, origin, half, n, hint, out):
+    """The point ``out`` (3,) of a box (half sizes ``half`` (3,), pose ``rot`` (3, 3),
+    ``origin`` (3,)) furthest along the unit ``n`` (3,); where that is an edge or a face
+    (``n`` across it within 1e-9), its point nearest to ``hint`` (3,). World frame, m."""
+    local = np.empty(3)
+    for i in range(3):
+        n_i = rot[0, i] * n[0] + rot[1, i] * n[1] + rot[2, i] * n[2]
+        if abs(n_i) > 1e-9:
+            local[i] = half[i] if n_i > 0.0 else -half[i]
+        else:
+            h = rot[0, i] * (hint[0] - origin[0]) + rot[1, i] * (hint[1] - origin[1]) + rot[2, i] * (hint[2] - origin[2])
+            local[i] = min(max(h, -half[i]), half[i])
+    for i in range(3):
+        out[i] = rot[i, 0] * local[0] + rot[i, 1] * local[1] + rot[i, 2] * local[2] + origin[i]
+
+
+@njit(cache=True)
+def box_face_normal(rot_a, rot_b, normal, out):
+    """The outward normal ``out`` (3,) of a face of box a (rotation ``rot_a``), or minus one
+    of box b's (``rot_b``), within 10 mrad of the unit ``normal`` (3,) from a to b (the first
+    of a's +axes, a's -axes, b's -axes, b's +axes); else (no face, or one of each: two
+    faces flat on each other) ``normal``."""
+    found_a, found_b = -1, -1
+    for k in range(12):
+        rot = rot_a if k < 6 else rot_b
+        i = k % 3
+        sign = 1.0 if (k < 3 or k >= 9) else -1.0
+        if sign * (rot[0, i] * normal[0] + rot[1, i] * normal[1] + rot[2, i] * normal[2]) > 1.0 - 5e-5:
+            if k < 6 and found_a < 0:
+                found_a = k
+            elif k >= 6 and found_b < 0:
+                found_b = k
+    if (found_a >= 0) == (found_b >= 0):
+        for i in range(3):
+            out[i] = normal[i]
+        return
+    k = found_a if found_a >= 0 else found_b
+    rot = rot_a if k < 6 else rot_b
+    sign = 1.0 if (k < 3 or k >= 9) else -1.0
+    for i in range(3):
+        out[i] = sign * rot[i, k % 3]
+
+
+@njit(cache=True)
+def support_contact(rot_a, org_a, half_a, rot_b, org_b, half_b, normal, hint, out_a, out_b, out_n):
+    """Gap (m) of two boxes along the unit ``normal`` (3,) from a to b (made a face's where
+    within 10 mrad of one: :func:`box_face_normal`, written to ``out_n``): the separating-axis
+    gap ``min_b n.y - max_a n.y`` between a's support point nearest ``hint`` (3,) and b's
+    nearest to it, each found twice (a's face, where b's corner is on it: the point facing
+    that corner). Writes a's and b's points ``out_a``, ``out_b`` (3,). World frame, m;
+    :func:`softrigid.contact.pairs._support_contact`."""
+    box_face_normal(rot_a, rot_b, normal, out_n)
+    minus = np.empty(3)
+    for i in range(3):
+        minus[i] = -out_n[i]
+    box_support(rot_a, org_a, half_a, out_n, hint, out_a)
+    box_support(rot_b, org_b, half_b, minus, out_a, out_b)
+    box_support(rot_a, org_a, half_a, out_n, out_b, out_a)
+    box_support(rot_b, org_b, half_b, minus, out_a, out_b)
+    return out_n[0] * (out_b[0] - out_a[0]) + out_n[1] * (out_b[1] - out_a[1]) + out_n[2] * (out_b[2] - out_a[2])
 
 
 @njit(cache=True)

@@ -11,7 +11,15 @@ from numpy.typing import NDArray
 
 from ..geometry import Box, Capsule, Cylinder, Proximity, Shape, Sphere, distance
 from ..geometry.points import point_gap, primitive, separation
-from ._geometry_kernels import POINT_RADIUS, box_contact, face_normal, smooth_on_face
+from ._geometry_kernels import (
+    POINT_RADIUS,
+    box_contact,
+    box_face_normal,
+    box_support,
+    face_normal,
+    smooth_on_face,
+    support_contact,
+)
 from .bodies import _SMOOTH, Body
 from .frames import _at, _cross, _norm
 from .kinds import BodyKind
@@ -258,22 +266,21 @@ def _finger_boxes(a: Body, sa, b: Body, sb) -> bool:
 def _box_support(box: Box, g: Array, n: Array, hint: Array) -> Array:
     """The point (3,) of ``box`` at pose ``g`` (4, 4) furthest along the unit ``n`` (3,);
     where that is an edge or a face (``n`` across it within 1e-9), its point nearest to
-    ``hint`` (3,). Palm frame, m."""
-    rot, origin = g[:3, :3], g[:3, 3]
-    n_local, half = rot.T @ n, box.half
-    local = np.where(np.abs(n_local) > 1e-9, np.sign(n_local) * half, np.clip(rot.T @ (hint - origin), -half, half))
-    return rot @ local + origin
+    ``hint`` (3,). Palm frame, m (:func:`._geometry_kernels.box_support`)."""
+    out = np.empty(3)
+    box_support(np.ascontiguousarray(g[:3, :3]), np.ascontiguousarray(g[:3, 3]), box.half,
+                np.ascontiguousarray(n, dtype=float), np.ascontiguousarray(hint, dtype=float), out)
+    return out
 
 
 def _face_normal(ga: Array, gb: Array, normal: Array) -> Array:
     """The outward normal (3,) of a face of box a (pose ``ga``), or minus one of box b's,
     within 10 mrad of the unit ``normal`` (3,) from a to b; else (no face, or one of
-    each: two faces flat on each other) ``normal``."""
-    faces = np.concatenate([ga[:3, :3].T, -ga[:3, :3].T, -gb[:3, :3].T, gb[:3, :3].T])  # (12, 3)
-    near = faces @ normal > 1.0 - 5e-5
-    if near[:6].any() == near[6:].any():
-        return normal
-    return faces[int(np.flatnonzero(near)[0])].copy()
+    each: two faces flat on each other) ``normal`` (:func:`._geometry_kernels.box_face_normal`)."""
+    out = np.empty(3)
+    box_face_normal(np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(gb[:3, :3]),
+                    np.ascontiguousarray(normal, dtype=float), out)
+    return out
 
 
 def _face(g: Array, normal: Array) -> Array:
@@ -310,11 +317,11 @@ def _support_contact(sa: Box, ga: Array, sb: Box, gb: Array, normal: Array, hint
     penetration (the least translation is no longer than it). A ``normal`` within 10 mrad
     of a face's is that face's now (a corner on a face: it turns with the face; on a's,
     :meth:`ContactProblem._rolling` carries that in the Jacobian)."""
-    normal = _face_normal(ga, gb, normal)
-    pa = _box_support(sa, ga, normal, hint)
-    pb = _box_support(sb, gb, -normal, pa)
-    pa = _box_support(sa, ga, normal, pb)  # a's face, where b's corner is on it: the point facing that corner
-    pb = _box_support(sb, gb, -normal, pa)
-    return Proximity(float(normal @ (pb - pa)), pa, pb, normal.copy())
+    point_a, point_b, out_n = np.empty(3), np.empty(3), np.empty(3)
+    gap = support_contact(np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]), sa.half,
+                          np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]), sb.half,
+                          np.ascontiguousarray(normal, dtype=float), np.ascontiguousarray(hint, dtype=float),
+                          point_a, point_b, out_n)
+    return Proximity(float(gap), point_a, point_b, out_n)
 
 

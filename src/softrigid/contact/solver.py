@@ -178,7 +178,8 @@ class ContactSolver:
 
     def step(self, tensions: Optional[Array] = None, external: Optional[Array] = None,
              travel: Optional[float] = None, external_moment: Optional[Array] = None,
-             pull: Optional[tuple[int, Sequence[float], float]] = None) -> StepResult:
+             pull: Optional[tuple[int, Sequence[float], float]] = None,
+             budget: Optional[int] = None) -> StepResult:
         """Go from the current state to new motor and load values; returns the new state
         (also kept as the start of the next step).
 
@@ -193,8 +194,15 @@ class ContactSolver:
         direction, and the force is solved for (``StepResult.pull_force``, N; added to
         ``external``). A pull goes through the largest force a grasp holds, where a
         rising force has no equilibrium beyond.
+
+        ``budget``: the residual evaluations each Newton attempt of this step may use (None:
+        the solver settings' ``max_evaluations``): a caller that has a better way on where
+        Newton struggles (a closing under tension control: travel control through a limit
+        point) makes the step fail fast.
         """
         p, o = self.problem, self.problem.options
+        if budget is not None and not (isinstance(budget, (int, np.integer)) and budget >= 1):
+            raise DesignError("budget", f"must be a whole number of evaluations >= 1, got {budget!r}")
         if (tensions is None) == (travel is None):
             raise DesignError("motor", "give either the tensions (tension control) or the travel (position control)")
         if pull is not None:
@@ -237,7 +245,7 @@ class ContactSolver:
                 p.candidates = p.detect(np.concatenate(self.q + [np.zeros(p.n_u)]), margin)
             self._detected = None
             start = self._x(p.candidates, load)
-            ok, x, solved_by, message = self._solve(start, load, vector, what)
+            ok, x, solved_by, message = self._solve(start, load, vector, what, budget)
             if not ok:
                 break
             if load.position and x[p.tension_index(load)] < 0.0:
@@ -282,7 +290,8 @@ class ContactSolver:
         self._load = vector
         return result
 
-    def _solve(self, start: Array, load: StepLoad, vector: Array, what: str) -> tuple[bool, Array, str, str]:
+    def _solve(self, start: Array, load: StepLoad, vector: Array, what: str,
+               budget: Optional[int] = None) -> tuple[bool, Array, str, str]:
         """One solve of the step at its candidates, from ``start`` (the last state's
         unknowns): the semismooth Newton (from the predicted state, then from ``start``),
         then, where it fails, the exact inner solve (first with ``exact_first``). Returns
@@ -296,14 +305,17 @@ class ContactSolver:
             if ok:
                 return True, x, "exact", ""
         guess = self._predicted(start, vector)
+        settings = o.solver.settings
+        if budget is not None:  # the step's own budget of evaluations for each Newton attempt
+            settings = settings[:6] + (min(settings[6], int(budget)),) + settings[7:]
         # the prediction, else the last state (without a prediction Newton works on ``start``
         # itself: the exact solve then starts where Newton's load steps got to)
         for x in ([start] if guess is None else [guess, start.copy()]):
             lam, its, steps, status, cause, r, a = driver.drive_batch(
-                drive, p.evaluate, gauss_solve, data, x[None], p.scale(load)[None], o.solver.settings, 0)
+                drive, p.evaluate, gauss_solve, data, x[None], p.scale(load)[None], settings, 0)
             if status[0] == driver.STATUS_CONVERGED:
                 return True, x, "newton", ""
-        message = driver.status_message(status, cause, lam, o.solver.settings, what)
+        message = driver.status_message(status, cause, lam, settings, what)
         if not exact:
             return False, start, "newton", message
         if not o.exact_first:
