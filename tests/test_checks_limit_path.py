@@ -121,7 +121,7 @@ def test_the_limit_tensions_are_the_closed_forms_peaks(tension_closing):
     for e in tension_closing.events:
         lo, hi = (float(np.sum(steps[i].tendon_travel)) for i in (e.step - 1, e.step))
         near = steps[e.step - 1].q[0][0]
-        res = minimize_scalar(lambda s: -closed_form(s, near)[0], bounds=(lo, hi), method="bounded",
+        res = minimize_scalar(lambda s, near=near: -closed_form(s, near)[0], bounds=(lo, hi), method="bounded",
                               options={"xatol": 1e-13})
         assert "joint 1" in e.cause  # the soft pin swings its link over the top
         assert e.tension == pytest.approx(-res.fun, rel=1e-7)

@@ -81,8 +81,8 @@ from softrigid.io.scene import load_scene
 from softrigid.model import RevoluteJoint
 from softrigid.model.scene import Scene
 
-__all__ = ["MujocoContactSettings", "GraspForces", "Comparison", "lumped_scene", "scene_mjcf", "mujoco_grasp",
-           "softrigid_grasp", "compare", "refinement", "report", "main"]
+__all__ = ["MujocoContactSettings", "GraspForces", "Comparison", "lumped_scene", "scene_mjcf", "finger_body_map",
+           "mujoco_grasp", "softrigid_grasp", "compare", "refinement", "report", "main"]
 
 
 @dataclass(frozen=True)
@@ -260,7 +260,7 @@ def scene_mjcf(scene: Scene, settings: MujocoContactSettings = MujocoContactSett
 
 
 # ----------------------------------------------------------------------------- the two sides
-def _finger_body_map(model, scene: Scene) -> dict:
+def finger_body_map(model, scene: Scene) -> dict:
     """MuJoCo body id -> (finger index, softrigid body label ``link:i``)."""
     import mujoco
 
@@ -303,7 +303,7 @@ def mujoco_grasp(scene: Scene, tension, settings: MujocoContactSettings = Mujoco
             break
     seconds = time.perf_counter() - t0
     mujoco.mj_forward(model, data)
-    bodies = _finger_body_map(model, scene)
+    bodies = finger_body_map(model, scene)
     normal = np.zeros(len(names))
     friction = np.zeros(len(names))
     per_body = [dict() for _ in names]

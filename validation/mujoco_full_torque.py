@@ -49,9 +49,9 @@ from softrigid.io.scene import load_scene
 from softrigid.model.scene import Scene
 
 try:  # imported as the package (the tests), or run as a script (its folder on sys.path)
-    from .mujoco_contact import MujocoContactSettings, _finger_body_map, lumped_scene, scene_mjcf
+    from .mujoco_contact import MujocoContactSettings, finger_body_map, lumped_scene, scene_mjcf
 except ImportError:  # pragma: no cover - python validation/mujoco_full_torque.py
-    from mujoco_contact import MujocoContactSettings, _finger_body_map, lumped_scene, scene_mjcf
+    from mujoco_contact import MujocoContactSettings, finger_body_map, lumped_scene, scene_mjcf
 
 __all__ = ["FULL_TORQUE_TENSION", "PullSettings", "SideResult", "at_tension", "softrigid_side", "mujoco_side",
            "pull_mjcf", "report", "main"]
@@ -263,7 +263,7 @@ def mujoco_side(scene: Scene, tension: float, direction=None, settings: MujocoCo
         mujoco.mj_step(model, data)
     rest = _settle(mujoco, model, data, pull.settle_tolerance, pull.settle_steps)
     mujoco.mj_forward(model, data)
-    bodies_map = _finger_body_map(model, scene)
+    bodies_map = finger_body_map(model, scene)
     obj_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, obj.name)
     normal, friction, bodies = _mujoco_totals(mujoco, model, data, obj_body, bodies_map, len(names))
     deepest = max([-float(data.contact[k].dist) for k in range(data.ncon)
