@@ -333,7 +333,33 @@ def report(scene_name: str, tension: float, direction, sides) -> str:
             lines.append(f"  {s.label} vs {ref.label}: dN/N {', '.join(f'{v:+.2e}' for v in rel)}; "
                          f"|d tip| max {1e6 * np.max(np.linalg.norm(s.tip_positions - ref.tip_positions, axis=1)):.1f} um"
                          f"{'' if pull_rel is None else f'; d(max pull)/max pull {pull_rel:+.2e}'}")
+    lines += _explanations(sides)
     return "\n".join(lines)
+
+
+def _explanations(sides) -> list[str]:
+    """Why the sides differ (validation/NOTES.md section 4 has the numbers behind each)."""
+    by = {s.label: s for s in sides}
+    ours, theirs, soft = by.get("softrigid lumped"), by.get("MuJoCo"), by.get("softrigid soft")
+    out = ["  why they differ:"]
+    if theirs is not None:
+        out.append(f"    MuJoCo's contact is soft: the object's deepest overlap is {1e6 * theirs.penetration:.1f} um "
+                   "((1 - d) tc^2 A f at rest), which the fingertips' difference shows; softrigid's is rigid (nm)")
+        if theirs.raw_max_force is not None:
+            out.append(f"    MuJoCo's pull is a slow dynamic test: its breakaway overshoots (raw largest "
+                       f"{theirs.raw_max_force:.4g} N) and sliding it sticks and slips; its largest running median "
+                       "(7 samples, 0.35 mm) is compared")
+    if ours is not None:
+        out.append("    softrigid's Coulomb friction is incremental, first order in its load steps (1e-3 of the normal "
+                   "force at 40 steps on the power grasp); its largest pull is resolved to its displacement step")
+    if soft is not None and ours is not None and soft.settled and ours.settled:
+        tips = 1e3 * np.max(np.linalg.norm(soft.tip_positions - ours.tip_positions, axis=1))
+        out.append(f"    the soft gripper against its lumping: normal force {soft.normal_force.sum() / ours.normal_force.sum() - 1:+.1%}"
+                   + (f", largest pull {soft.max_force / ours.max_force - 1:+.1%}" if soft.max_force and ours.max_force else "")
+                   + f", fingertips {tips:.1f} mm apart: under the tendon the soft joints shorten (axial compression) and "
+                   "the proximal ones bend outward, which a hinge of fixed length does not; the soft joints also bend "
+                   "sideways and twist with the object")
+    return out
 
 
 def main(argv=None) -> None:
