@@ -130,15 +130,12 @@ def test_the_limit_tensions_are_the_closed_forms_peaks(tension_closing):
     assert expected == pytest.approx([7.339744, 19.147631], abs=1e-6)  # the docstring's numbers
 
 
-@pytest.mark.xfail(strict=True, reason="limits.through_limit: where the first travel step from the last "
-                                       "equilibrium already passes the fold, the path has two samples, no "
-                                       "refinement runs (it needs three) and the event reports the last step's "
-                                       "tension (10 N) instead of the fold's (10.0158 N)")
 def test_a_fold_within_the_first_travel_step():
     """Pins of rates k and 2k (k = 0.01 N*m/rad), closed to 20 N in 1 N steps: the 10 N step lands
     0.5 mm short of the fold (10.0158 N, by the closed form); the next step has no equilibrium
     nearby, and the first travel step of the path (as long as the last step's travel, 3.4 mm)
-    passes the fold at once."""
+    passes the fold at once: the steps around it are walked again (limits.REFINEMENTS) from
+    the last equilibrium, as where the fold lies further along the path."""
     a, b = 0.01, 0.02
     _, grasp = close_on(_scene(a, b, 20.0, 20))
     assert grasp.converged, grasp.steps[-1].message

@@ -102,7 +102,7 @@ def through_limit(solver: ContactSolver, tensions: Sequence[float], step: int, l
             if tension > peak:
                 peak = tension
             elif tension < peak * (1 - 1e-6):
-                if refined < REFINEMENTS and len(samples) >= 3:
+                if refined < REFINEMENTS and len(samples) >= 2:
                     # the fold lies within the steps around the largest sample: walk them again,
                     # in steps a tenth as long, from the sample before it
                     k = max(range(len(samples)), key=lambda i: samples[i][1])
