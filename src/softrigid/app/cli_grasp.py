@@ -32,18 +32,34 @@ def _event_line(e) -> str:
 @click.option("--release", is_flag=True,
               help="Let each free object go once every finger touches it and it finds an equilibrium free "
                    "(by default the objects are held in place while the fingers close).")
+@click.option("--sensitivity", "sensitivity_fields", multiple=True, metavar="FIELD",
+              help="Also the exact derivatives of the result with respect to this field: a design field by its "
+                   "field path, or a scene field (scene.contact.friction, scene.objects[0].position[1]); repeat "
+                   "for several.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write grasp.json, the figures, report.md and report.html here.")
 def grasp(scene: str, tension_max: Optional[float], travel_max: Optional[float], steps: Optional[int],
-          friction: Optional[float], release: bool, as_json: bool, out: Optional[Path]) -> None:
+          friction: Optional[float], release: bool, sensitivity_fields: tuple, as_json: bool,
+          out: Optional[Path]) -> None:
     """Close the gripper of SCENE on its objects, with contact, friction and the differential."""
     from ..analysis.grasping import close_on
 
     model = _scene(scene)
-    solver, result = close_on(model, tension_max=tension_max, steps=steps, friction=friction, travel_max=travel_max,
-                              release=release)
+    sensitivities = []
+    closing = dict(tension_max=tension_max, steps=steps, travel_max=travel_max, release=release)
+    if sensitivity_fields:
+        from ..design.grasp_sensitivity import grasp_sensitivities
+        from .scene_fields import scene_fields
+
+        _no_friction(friction)
+        result, solver, sensitivities = grasp_sensitivities(scene_fields(scene, sensitivity_fields),
+                                                            sensitivity_fields, closing=closing)
+    else:
+        solver, result = close_on(model, friction=friction, **closing)
     data = result.as_dict(solver.problem.chains)
+    if sensitivity_fields:
+        data["sensitivity"] = [s.to_dict() for s in sensitivities]
     if out is not None:
         folder = _out_dir(out)
         (folder / "grasp.json").write_text(json.dumps(data, indent=1))
@@ -75,6 +91,8 @@ def grasp(scene: str, tension_max: Optional[float], travel_max: Optional[float],
                            f"{1e3 * s.tendon_travel[f]:.3f} mm, fingertip [{tip[0]:.2f}, {tip[1]:.2f}, {tip[2]:.2f}] mm")
             for c in s.contacts:
                 click.echo(_contact_line(c))
+        for line in _sensitivity_lines(sensitivities):
+            click.echo(line)
         if out is not None:
             click.echo(f"wrote {', '.join(str(folder / w) for w in written)}")
     if not result.converged:
@@ -82,6 +100,31 @@ def grasp(scene: str, tension_max: Optional[float], travel_max: Optional[float],
         click.echo(f"error: {scene}: the closing stopped at step {failed + 1} of {len(result.steps)}: "
                    f"{result.steps[failed].message}", err=True)
         sys.exit(EXIT_NO_EQUILIBRIUM)
+
+
+def _no_friction(friction: Optional[float]) -> None:
+    if friction is not None:
+        raise DesignError("friction", "with --sensitivity give the friction in the scene file (the field "
+                                      "scene.contact.friction), not by --friction")
+
+
+def _sensitivity_lines(sensitivities) -> list[str]:
+    """The sensitivities of ``grasp`` or ``resist`` for people."""
+    if not sensitivities:
+        return []
+    lines = ["sensitivity (per unit of the field; implicit derivatives along the path, contact states held):"]
+    for s in sensitivities:
+        head = f"  {s.field} = {s.value:.6g}:"
+        d = s.to_dict()
+        if not d["differentiable"]:
+            lines.append(f"{head} not differentiable: {s.reason}")
+        elif "d_max_force" in d:
+            lines.append(f"{head} d max_force {d['d_max_force']:.6g} N per unit ({s.at})")
+        else:
+            forces = ", ".join(f"{k} {v:.6g} N" for k, v in d["d_normal_force"].items())
+            tips = ", ".join(f"{k} [{', '.join(f'{x:.4g}' for x in v)}] m" for k, v in d["d_tip_position"].items())
+            lines.append(f"{head} d normal force {forces}; d fingertip {tips} per unit")
+    return lines
 
 
 def _grasp_report(model, result, figures=()) -> str:
@@ -121,22 +164,39 @@ def _grasp_report(model, result, figures=()) -> str:
 @click.option("--max-displacement", type=float, default=0.03, show_default=True,
               help="The longest pull (m), displacement control.")
 @click.option("--max-force", type=float, default=500.0, show_default=True, help="Stop the search here (N).")
+@click.option("--sensitivity", "sensitivity_fields", multiple=True, metavar="FIELD",
+              help="Also the exact derivatives of the result with respect to this field: a design field by its "
+                   "field path, or a scene field (scene.contact.friction, scene.objects[0].position[1]); repeat "
+                   "for several.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write resist.json, a figure, report.md and report.html here.")
 def resist(scene: str, direction, hold: str, object_name: Optional[str], friction: Optional[float], control: str,
-           force_step: float, displacement_step: float, max_displacement: float, max_force: float, as_json: bool,
-           out: Optional[Path]) -> None:
+           force_step: float, displacement_step: float, max_displacement: float, max_force: float,
+           sensitivity_fields: tuple, as_json: bool, out: Optional[Path]) -> None:
     """Close on SCENE, then pull the object along a direction until the grasp fails."""
     from ..analysis.grasping import resist as run
 
     model = _scene(scene)
     if not force_step > 0 or not max_force > 0:
         raise DesignError("step", "the force step and the largest force must be positive")
-    result = run(model, direction, hold=hold, object_name=object_name, friction=friction, force_step=force_step,
-                 max_force=max_force, control=control, displacement_step=displacement_step,
-                 max_displacement=max_displacement)
+    sensitivities = []
+    if sensitivity_fields:
+        from ..design.grasp_sensitivity import resist_sensitivities
+        from .scene_fields import scene_fields
+
+        _no_friction(friction)
+        result, sensitivities = resist_sensitivities(
+            scene_fields(scene, sensitivity_fields), sensitivity_fields, direction, hold=hold,
+            object_name=object_name, control=control, max_force=max_force, displacement_step=displacement_step,
+            max_displacement=max_displacement)
+    else:
+        result = run(model, direction, hold=hold, object_name=object_name, friction=friction, force_step=force_step,
+                     max_force=max_force, control=control, displacement_step=displacement_step,
+                     max_displacement=max_displacement)
     data = result.as_dict()
+    if sensitivity_fields:
+        data["sensitivity"] = [s.to_dict() for s in sensitivities]
     if out is not None:
         folder = _out_dir(out)
         (folder / "resist.json").write_text(json.dumps(data, indent=1))
@@ -160,3 +220,5 @@ def resist(scene: str, direction, hold: str, object_name: Optional[str], frictio
         if result.message:
             click.echo(f"  {result.message}" if control == "displacement" else
                        f"  the first step it did not hold: {result.message}")
+        for line in _sensitivity_lines(sensitivities):
+            click.echo(line)

@@ -1,0 +1,538 @@
+"""Exact sensitivities of a grasp and of its holding force, along the contact solver's path.
+
+A grasp is a path: the contact solver (:class:`~softrigid.contact.ContactSolver`) goes from
+one converged step to the next, and each step's residual ``r_k(x_k; s_k, p) = 0`` depends on
+its start ``s_k`` (the fingers' ``q``, the solids' poses and the contact points at the end of
+the step before: Coulomb friction acts on the slip over the step, so the path matters) and on
+a field ``p`` of the design or of the scene. Differentiating the converged step with its
+active contact set and its stick/slip states held (the solver's own semismooth Jacobian
+``J_k = dr_k/dx_k`` at ``x_k``):
+
+    dx_k/dp = -J_k^-1 (dr_k/dp + dr_k/ds_k ds_k/dp),     ds_k/dp from dx_{k-1}/dp,
+
+one linear solve per step and field (forward mode: the derivative follows the path as the
+state does, so a closing's last step, a release and every sample of a pull get theirs).
+The bracket is the derivative of the residual alone, by a central difference of its
+evaluation (never of a solve) at the step's end ``x_k``: the same step evaluated on the
+scene rebuilt at ``p +- h`` (``h = STEP * |p|``), started from ``s_k +- h ds_k/dp`` (its
+contact candidates found there by the solver's detection, matched to the step's by their
+keys). Its truncation error is ``O(h^2)`` (about 1e-8 relative).
+
+Where the output is not differentiable, the result says so instead of giving a number: a
+singular Jacobian (condition above :data:`~.sensitivity.SINGULAR`), a state change within
+``+-h`` of the field's value (the residual's one-sided differences disagree by more than
+:data:`~.sensitivity.KINK`: a contact opening or closing, a contact at the stick/slip limit),
+a contact of the step that detection does not find at the perturbed start, a limit point
+passed by the closing (the path jumps there), a step that did not converge.
+
+Assumptions stated where the user reads the result: the motor's tensions (tension control)
+and the pull's displacements are the same for every value of the field (the fields of the
+motor, which would change them, are not differentiated); a pull's largest force is the
+largest sampled force along the pull (``resist``), whose derivative is that sample's at its
+displacement (at a smooth largest force ``dF/du = 0``, so the sample's own displacement does
+not enter to first order; at a cusp, a state change at the peak, it is the derivative of
+the branch the sample lies on).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from types import MappingProxyType
+from typing import Callable, Mapping, Optional, Sequence
+
+import numpy as np
+
+from ..analysis.grasping import Grasp, Resistance, close_on, resist, solver_for
+from ..contact import BodyKind, ContactSolver, StepResult
+from ..contact.load import Pull, StepLoad
+from ..contact.records import candidate_key
+from ..errors import DesignError
+from ..mechanics.kernels import forward
+from ..model.scene import Scene
+from .sensitivity import KINK, SINGULAR, STEP
+
+__all__ = ["SceneFields", "PathSolver", "GraspSensitivity", "ResistSensitivity", "grasp_sensitivities",
+           "resist_sensitivities"]
+
+_ACTIVE = 1e-9  # N: a contact with a smaller normal force is open (the solver's records)
+
+
+@dataclass(frozen=True, eq=False)
+class SceneFields:
+    """A scene addressed by its fields: ``build({field: value})`` -> the validated
+    :class:`~softrigid.model.scene.Scene` (design fields by their field paths, scene fields as
+    ``scene.contact.friction``, ``scene.objects[0].position[1]``...; the fields not named keep
+    their values), ``values``: the scene's value of every field differentiated."""
+
+    build: Callable[[Mapping[str, float]], Scene]
+    values: Mapping[str, float]
+
+    def __post_init__(self) -> None:
+        values = {}
+        for name, v in dict(self.values).items():
+            if not isinstance(v, (int, float, np.floating)) or isinstance(v, bool) or not math.isfinite(v):
+                raise DesignError(name, f"its value must be a finite number, got {v!r}")
+            values[name] = float(v)
+        if not values:
+            raise DesignError("sensitivity", "name at least one field")
+        object.__setattr__(self, "values", MappingProxyType(values))
+
+    def scene(self, changes: Optional[Mapping[str, float]] = None) -> Scene:
+        return self.build(dict(changes or {}))
+
+
+def _angle(rot: np.ndarray, axis: np.ndarray) -> float:
+    """The angle (rad) of a rotation ``rot`` (3, 3) about the unit ``axis``:
+    ``vee(R - R^T) / 2 = sin(t) axis``, ``trace(R) - axis^T R axis = 2 cos(t)``."""
+    s = 0.5 * float(axis @ np.array([rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0], rot[1, 0] - rot[0, 1]]))
+    return math.atan2(s, 0.5 * (float(np.trace(rot)) - float(axis @ rot @ axis)))
+
+
+def _rotate(pose: np.ndarray, axis: np.ndarray, dx: np.ndarray) -> np.ndarray:
+    """``pose`` moved by ``dx`` = (translation (3,), rotation about ``axis`` (rad)), as the
+    solver's displacement of a free solid (rotation about its origin)."""
+    out = pose.copy()
+    c, s = math.cos(dx[3]), math.sin(dx[3])
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    out[:3, :3] = (np.eye(3) + s * k + (1 - c) * k @ k) @ pose[:3, :3]
+    out[:3, 3] = pose[:3, 3] + dx[:3]
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class StepDerivative:
+    """One converged step's derivatives (F fields): ``x`` its unknowns, ``dx`` (F, n) their
+    derivatives (NaN rows where ``reasons`` says why not), the candidates' keys and which
+    are active, per finger the fingertip's derivative ``d_tips`` (F, fingers, 3); ``base``:
+    the index of the first multiplier in ``x``."""
+
+    x: np.ndarray
+    dx: np.ndarray
+    base: int
+    keys: tuple
+    active: tuple[bool, ...]
+    bodies: tuple
+    d_tips: np.ndarray
+    reasons: tuple[str, ...]
+
+
+class PathSolver(ContactSolver):
+    """A :class:`~softrigid.contact.ContactSolver` that carries the derivatives of its state with
+    respect to the fields of ``fields`` along its path (see the module docstring): after each
+    converged step, ``derivative(result)`` gives that step's :class:`StepDerivative`.
+
+    ``mark``/``back`` and ``snapshot``/``restore`` carry the derivatives with the state."""
+
+    def __init__(self, fields: SceneFields, names: Sequence[str], steps: Optional[Mapping[str, float]] = None):
+        scene = fields.scene()
+        base = solver_for(scene)
+        super().__init__(base.problem.gripper, base.problem.solids, base.problem.options)
+        p = self.problem
+        self.names = tuple(names)
+        self.values = tuple(fields.values.get(n, 0.0) for n in self.names)
+        for n in self.names:
+            if n not in fields.values:
+                raise DesignError(n, f"has no value in the scene (fields: {', '.join(fields.values)})")
+            if list(self.names).count(n) > 1:
+                raise DesignError(n, "is named twice")
+        self.steps_h = []
+        shadows = []
+        for n in self.names:
+            v = fields.values[n]
+            h = float((steps or {}).get(n, STEP * (abs(v) if v != 0.0 else 1.0)))
+            pair = []
+            for side in (-1.0, 1.0):
+                try:
+                    other = solver_for(fields.scene({n: v + side * h})).problem
+                except DesignError as err:
+                    raise DesignError(n, f"the scene refuses its value {v + side * h:g} (a step of {h:g}): no "
+                                         f"derivative here ({err})") from None
+                if other.dof != p.dof or len(other.solids) != len(p.solids):
+                    raise DesignError(n, "changes the unknowns (the fingers' variables or the solids): no derivative "
+                                         "at fixed unknowns")
+                pair.append(other)
+            self.steps_h.append(h)
+            shadows.append(tuple(pair))
+        self._shadows = tuple(shadows)
+        nf = len(self.names)
+        # the state's derivatives: the fingers' q (F, n_q), each solid's pose (F, O, 4): translation, angle
+        self.d_q = np.zeros((nf, p.n_q))
+        self.d_pose = np.zeros((nf, len(p.solids), 4))
+        for j, (minus, plus) in enumerate(self._shadows):
+            for i, (a, b) in enumerate(zip(minus.solids, plus.solids)):
+                self.d_pose[j, i, :3] = (b.pose[:3, 3] - a.pose[:3, 3]) / (2 * self.steps_h[j])
+                self.d_pose[j, i, 3] = _angle(b.pose[:3, :3] @ a.pose[:3, :3].T, p.axis) / (2 * self.steps_h[j])
+        self.why = [""] * nf  # why a field has no derivative from here on ("" where it has)
+        self.d_external = np.zeros((nf, len(p.solids), 3))
+        self.d_moment = np.zeros((nf, len(p.solids)))
+        self._release = None  # while releasing: [the reaction's derivative (F, O, 4), steps, steps done]
+        self._last: Optional[StepDerivative] = None  # the last converged step's
+        self.derivatives: dict = {}  # id(StepResult) -> (it, StepDerivative)
+
+    # ------------------------------------------------------------------ the state's bookkeeping
+    def mark(self) -> tuple:
+        return super().mark() + (self.d_q, self.d_pose, tuple(self.why), self.d_external, self.d_moment)
+
+    def back(self, mark: tuple) -> None:
+        super().back(mark[:-5])
+        self.d_q, self.d_pose, why, self.d_external, self.d_moment = mark[-5:]
+        self.why = list(why)
+
+    def snapshot(self) -> "PathSolver":
+        shadows, derivatives = self._shadows, self.derivatives
+        self._shadows, self.derivatives = (), {}
+        try:
+            out = super().snapshot()
+        finally:
+            self._shadows, self.derivatives = shadows, derivatives
+        out._shadows, out.derivatives = shadows, derivatives
+        return out
+
+    def derivative(self, result: StepResult) -> Optional[StepDerivative]:
+        kept = self.derivatives.get(id(result))
+        return None if kept is None or kept[0] is not result else kept[1]
+
+    # ------------------------------------------------------------------ steps
+    def release(self, names: Sequence[str], steps: int = 8) -> StepResult:
+        """:meth:`ContactSolver.release`, with the derivative of the fixture's reaction (the
+        release ramps it to zero over ``steps`` steps, ``(1 - k / steps)`` of it at the k-th:
+        those loads depend on the field). The reaction is the held solids' imbalance at the
+        held state with the fixture gone; its derivative that of the residual's rows."""
+        p = self.problem
+        before = p.n_u
+        held = self._held_load()
+        x = self._x(p.candidates, held)
+        last = getattr(self, "_last", None)
+        reaction = np.zeros((len(self.names), len(p.solids), 4))
+        mark = self.mark()
+        try:
+            self.hold(False, names)
+            xr = np.concatenate([x[:p.n_q], np.zeros(p.n_u), x[p.n_q + before:]])
+            for j in range(len(self.names)):
+                if self.why[j]:
+                    continue
+                if last is None or last.dx.shape[1] != x.size:
+                    self.why[j] = "the state before the release has no derivative"
+                    continue
+                dxr = np.concatenate([last.dx[j, :p.n_q], np.zeros(p.n_u), last.dx[j, p.n_q + before:]])
+                rows = []
+                for s, shadow in zip((-1.0, 1.0), self._shadows[j]):
+                    r, why = self._shadow_residual(j, shadow, s, held, xr + s * self.steps_h[j] * dxr)
+                    if why:
+                        self.why[j] = why
+                        break
+                    rows.append(r)
+                if self.why[j]:
+                    continue
+                dr = (rows[1] - rows[0]) / (2 * self.steps_h[j])
+                for k, i in enumerate(p.free):
+                    reaction[j, i, :3] = self.d_external[j, i] - dr[p.n_q + 4 * k:p.n_q + 4 * k + 3]
+                    reaction[j, i, 3] = self.d_moment[j, i] - dr[p.n_q + 4 * k + 3]
+            why = list(self.why)
+        finally:
+            self.back(mark)
+        self.why = why
+        self._release = [reaction, int(steps), 0]
+        try:
+            return super().release(names, steps)
+        finally:
+            self._release = None
+
+    def step(self, tensions=None, external=None, travel=None, external_moment=None, pull=None) -> StepResult:
+        """:meth:`ContactSolver.step`, then (where it converged) the derivatives of its end."""
+        before = self.mark()
+        p = self.problem
+        ext_from, mom_from, tens_from = self.external, self.external_moment, self.finger_tensions.copy()
+        res = super().step(tensions, external, travel, external_moment, pull)
+        if self._release is not None:
+            self._release[2] += 1
+        if not res.converged:
+            return res
+        if self._release is not None:  # the release's ramp: (1 - k / steps) of the reaction
+            reaction, steps, k = self._release
+            d_ext, d_mom = (1.0 - k / steps) * reaction[..., :3], (1.0 - k / steps) * reaction[..., 3]
+        elif external is None:  # the loads on the solids kept
+            d_ext, d_mom = self.d_external, self.d_moment
+        else:  # given: the same for every value of the field
+            d_ext, d_mom = np.zeros_like(self.d_external), np.zeros_like(self.d_moment)
+        pulled = None if pull is None else Pull(int(pull[0]), np.asarray(pull[1], float) /
+                                               np.linalg.norm(pull[1]), float(pull[2]))
+        end_t = tens_from if travel is not None else np.broadcast_to(np.asarray(tensions, float), (len(p.chains),))
+        load = StepLoad(tens_from, np.array(end_t, dtype=float), ext_from,
+                        ext_from if external is None else np.asarray(external, dtype=float), mom_from,
+                        mom_from if external_moment is None else np.asarray(external_moment, dtype=float),
+                        0.0, None if travel is None else float(travel), pulled)
+        self.d_external, self.d_moment = d_ext, d_mom
+        self._propagate(before, res, load)
+        return res
+
+    def _base_residual(self, load: StepLoad, x: np.ndarray):
+        p = self.problem
+        size = p.size(load)
+        r, a = np.zeros(size), np.zeros((size, size))
+        data = p.data(load)
+        p.evaluate(data, 0, x, 1.0, r, a)
+        return r, a, data
+
+    def _shadow_residual(self, j: int, shadow, side: float, load: StepLoad, x: np.ndarray, at_start: bool = False,
+                         start=None) -> tuple[Optional[np.ndarray], str]:
+        """The residual of the step ``load`` at ``x`` on the scene at ``p + side h`` (``shadow``
+        its problem), from the start perturbed by ``side h`` times the derivatives (the
+        current state's, or ``start`` = (q list, start poses, solids) of the step). Returns
+        (r, "") or (None, why)."""
+        p = self.problem
+        h = side * self.steps_h[j]
+        q0, poses0, solids0 = start if start is not None else (self.q, p.start_poses, p.solids)
+        q_start = np.concatenate(q0) + h * self.d_q[j]
+        poses = [_rotate(g, p.axis, h * self.d_pose[j, i]) for i, g in enumerate(poses0)]
+        shadow.solids = shadow.with_poses(poses)
+        shadow.solids = [replace(s, fixed=b.fixed) for s, b in zip(shadow.solids, solids0)]
+        shadow.start_poses = poses
+        shadow.free = [i for i, s in enumerate(shadow.solids) if not s.fixed]
+        shadow.n_u = 4 * len(shadow.free)
+        found = {candidate_key(c): c for c in shadow.detect(np.concatenate([q_start, np.zeros(shadow.n_u)]),
+                                                             4.0 * p.options.margin)}
+        cands = []
+        for c in p.candidates:
+            k = candidate_key(c)
+            if k not in found:
+                return None, (f"{self.names[j]}: a contact candidate of the step ({c.a.label} on {c.b.label}) is not "
+                              "found at the perturbed start (a change of the contact set): no derivative")
+            cands.append(found[k])
+        shadow.candidates = cands
+        size = shadow.size(load)
+        r, a = np.zeros(size), np.zeros((size, size))
+        shadow_load = load
+        if np.any(self.d_external[j]) or np.any(self.d_moment[j]):
+            shadow_load = replace(load, external=load.external + h * self.d_external[j],
+                                  moment=load.moment + h * self.d_moment[j])
+        shadow.evaluate(shadow.data(shadow_load), 0, x, 1.0, r, a)
+        if not np.all(np.isfinite(r)):
+            return None, f"{self.names[j]}: the perturbed step cannot be evaluated: no derivative"
+        return r, ""
+
+    def _propagate(self, before: tuple, res: StepResult, load: StepLoad) -> None:
+        p = self.problem
+        after = self.mark()
+        q0, start_poses, solids0, free0, n_u0 = before[0], before[10], before[11], before[12], before[13]
+        cands = list(p.candidates)
+        # the step's unknowns at its end, from the state the step recorded
+        u = np.zeros((len(free0), 4))
+        for k, i in enumerate(free0):
+            u[k, :3] = res.solid_poses[i][:3, 3] - start_poses[i][:3, 3]
+            u[k, 3] = _angle(res.solid_poses[i][:3, :3] @ start_poses[i][:3, :3].T, p.axis)
+        lam = [self.multipliers.get(candidate_key(c), np.zeros(3)) for c in cands]
+        tail = [[float(np.max(res.finger_tensions))]] if load.position else []
+        if load.pull is not None:
+            tail.append([res.pull_force])
+        x = np.concatenate([np.concatenate(res.q), u.ravel()] + [np.asarray(v, float) for v in lam] +
+                           [np.asarray(t, float) for t in tail])
+        p.start_poses, p.solids, p.free, p.n_u = start_poses, solids0, free0, n_u0
+        try:
+            r, a, data = self._base_residual(load, x)
+            if np.all(np.isfinite(r)) and np.all(np.isfinite(a)):
+                try:  # one Newton step: an open contact's multipliers (kept from before) to zero
+                    x = x - np.linalg.solve(a, r)
+                    r, a, data = self._base_residual(load, x)
+                except np.linalg.LinAlgError:
+                    pass
+            n_f = len(self.names)
+            dx = np.full((n_f, x.size), np.nan)
+            reasons = list(self.why)
+            finite = np.all(np.isfinite(a)) and np.all(np.isfinite(r))
+            cond = np.linalg.cond(a) if finite else np.inf
+            base = p.n_q + p.n_u
+            mult = x[base:base + 3 * len(cands)].reshape(-1, 3)
+            active = tuple(bool(m[0] > _ACTIVE) for m in mult)
+            for j in range(n_f):
+                if reasons[j]:
+                    continue
+                if not cond < SINGULAR:
+                    reasons[j] = f"the contact Jacobian is singular (condition number {cond:.3g}): no derivative"
+                    continue
+                rs = []
+                start = (q0, start_poses, solids0)
+                for s, shadow in zip((-1.0, 1.0), self._shadows[j]):
+                    rj, why = self._shadow_residual(j, shadow, s, load, x, start=start)
+                    if why:
+                        reasons[j] = why
+                        break
+                    rs.append(rj)
+                if reasons[j]:
+                    continue
+                h = self.steps_h[j]
+                fwd, bwd = (rs[1] - r) / h, (r - rs[0]) / h
+                scale = max(float(np.abs(fwd).max()), float(np.abs(bwd).max()))
+                if float(np.abs(fwd - bwd).max()) > KINK * scale + 1e-300 and scale > 0:
+                    reasons[j] = (f"{self.names[j]}: a state change within {h:g} of its value at tension "
+                                  f"{res.tension:.4g} N (a contact opening or closing, or at the stick/slip limit: "
+                                  "the residual's one-sided differences disagree): no derivative")
+                    continue
+                dx[j] = -np.linalg.solve(a, (rs[1] - rs[0]) / (2 * h))
+        finally:
+            self.back(after)
+        # the state's derivatives for the next step; the fingertips'
+        d_q = self.d_q.copy()
+        d_pose = self.d_pose.copy()
+        d_tips = np.full((n_f, len(p.chains), 3), np.nan)
+        for j in range(n_f):
+            self.why[j] = reasons[j]
+            if reasons[j]:
+                continue
+            d_q[j] = dx[j, :p.n_q]
+            for k, i in enumerate(free0):
+                d_pose[j, i] += dx[j, p.n_q + 4 * k:p.n_q + 4 * k + 4]
+            h = self.steps_h[j]
+            for f, chain in enumerate(p.chains):
+                s, e = p.q_start[f], p.q_start[f + 1]
+                tips = []
+                for side, shadow in zip((-1.0, 1.0), self._shadows[j]):
+                    c = shadow.chains[f]
+                    tips.append(forward(c, res.q[f] + side * h * dx[j, s:e]).pose(c.tip_frame)[:3, 3])
+                d_tips[j, f] = (tips[1] - tips[0]) / (2 * h)
+        self.d_q, self.d_pose = d_q, d_pose
+        bodies = tuple((c.a, c.b) for c in cands)
+        d = StepDerivative(x, dx, base, tuple(candidate_key(c) for c in cands), active, bodies, d_tips, tuple(reasons))
+        self._last = d
+        self.derivatives[id(res)] = (res, d)
+
+
+# ============================================================================ the results
+@dataclass(frozen=True, eq=False)
+class GraspSensitivity:
+    """The derivatives of a grasp's last step with respect to one field: ``d_normal_force``
+    {object: N per unit} (the fingers' total normal force on it), ``d_tip_position`` {finger:
+    (3,) m per unit}, or None with ``reason`` where not differentiable."""
+
+    field: str
+    value: float
+    step: float
+    normal_force: Mapping[str, float]
+    d_normal_force: Optional[Mapping[str, float]]
+    d_tip_position: Optional[Mapping[str, np.ndarray]]
+    reason: str = ""
+
+    def to_dict(self) -> dict:
+        ok = self.d_normal_force is not None
+        return {"field": self.field, "value": self.value, "step": self.step,
+                "normal_force": dict(self.normal_force),
+                "d_normal_force": dict(self.d_normal_force) if ok else None,
+                "d_tip_position": {n: [float(v) for v in t] for n, t in self.d_tip_position.items()} if ok else None,
+                "differentiable": ok, "reason": self.reason}
+
+
+def _object_forces(d: StepDerivative, objects: Sequence[str], j: Optional[int]) -> dict:
+    """Per object, the fingers' total normal force on it at the step (``j`` None) or its
+    derivative for field ``j``."""
+    out = {o: 0.0 for o in objects}
+    for c, ((a, b), on) in enumerate(zip(d.bodies, d.active)):
+        if not on or b.kind != BodyKind.SOLID or a.kind == BodyKind.SOLID or b.label not in out:
+            continue
+        v = d.x[d.base + 3 * c] if j is None else d.dx[j, d.base + 3 * c]
+        out[b.label] += float(v)
+    return out
+
+
+def grasp_sensitivities(fields: SceneFields, names: Sequence[str], *, closing: Optional[dict] = None,
+                        steps: Optional[Mapping[str, float]] = None) -> tuple[Grasp, PathSolver, list[GraspSensitivity]]:
+    """Close the scene (``close_on``, its arguments in ``closing``) carrying the derivatives with
+    respect to ``names``; the grasp, its solver and each field's :class:`GraspSensitivity` at
+    the last step."""
+    scene = fields.scene()
+    solver = PathSolver(fields, names, steps)
+    solver, grasp = close_on(scene, solver=solver, **(closing or {}))
+    return grasp, solver, _grasp_records(scene, grasp, solver)
+
+
+def _grasp_records(scene: Scene, grasp: Grasp, solver: PathSolver) -> list[GraspSensitivity]:
+    last = grasp.steps[-1] if grasp.steps else None
+    d = solver.derivative(last) if last is not None and last.converged else None
+    objects = [o.name for o in scene.objects]
+    out = []
+    for j, name in enumerate(solver.names):
+        value, h = solver.values[j], solver.steps_h[j]
+        if d is None:
+            out.append(GraspSensitivity(name, value, h, {}, None, None,
+                                        "the grasp's last step did not converge: no derivative"))
+            continue
+        forces = _object_forces(d, objects, None)
+        why = d.reasons[j] or ("the closing passed a limit point (the path jumps there): no derivative"
+                               if grasp.events else "")
+        if why:
+            out.append(GraspSensitivity(name, value, h, forces, None, None, why))
+            continue
+        out.append(GraspSensitivity(name, value, h, forces, _object_forces(d, objects, j),
+                                    {f: d.d_tips[j, k].copy() for k, f in enumerate(grasp.finger_names)}))
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class ResistSensitivity:
+    """The derivative of ``resist``'s largest force (displacement control) with respect to one
+    field: ``d_max_force`` N per unit of the field, or None with ``reason``. ``at``: what was
+    differentiated (the largest sampled force along the pull, at its displacement)."""
+
+    field: str
+    value: float
+    step: float
+    max_force: float
+    d_max_force: Optional[float]
+    reason: str = ""
+    at: str = ""
+
+    def to_dict(self) -> dict:
+        return {"field": self.field, "value": self.value, "step": self.step, "max_force": self.max_force,
+                "d_max_force": self.d_max_force, "differentiable": self.d_max_force is not None,
+                "reason": self.reason, "at": self.at}
+
+
+def resist_sensitivities(fields: SceneFields, names: Sequence[str], direction: Sequence[float], *,
+                         hold: str = "torque", object_name: Optional[str] = None,
+                         steps: Optional[Mapping[str, float]] = None,
+                         **options) -> tuple[Resistance, list[ResistSensitivity]]:
+    """``resist`` (displacement control; ``options`` its other arguments) on the scene, carrying
+    the derivatives with respect to ``names``; the result and each field's
+    :class:`ResistSensitivity` of its largest force.
+
+    The largest force is the largest sampled pull force; its derivative is that sample's at
+    its displacement, by the derivatives carried along the closing, the release and the pull
+    (see the module docstring). Not differentiable where the path to that sample is not (a
+    state change, a limit point of the closing), where the pull found no force (0 N), or
+    where the search stopped at its limit (``failure == "none"``: ``max_force`` is then the
+    search's bound, not the grasp's).
+
+    Raises:
+        DesignError: for ``hold="position"`` (the held travel depends on the field: not
+            carried) or a force-controlled search (its largest force is a bisection's load).
+    """
+    if hold != "torque":
+        raise DesignError("hold", "sensitivities of resist are carried with the motor holding its torque only")
+    if options.get("control", "displacement") != "displacement":
+        raise DesignError("control", "sensitivities of resist need displacement control (a force-controlled "
+                                     "search's largest force is the bisection's load, not a state's)")
+    scene = fields.scene()
+    solver = PathSolver(fields, names, steps)
+    closing = close_on(scene, solver=solver)
+    result = resist(scene, direction, hold=hold, object_name=object_name, closing=closing, **options)
+    peak = None
+    for res, d in solver.derivatives.values():
+        if res.converged and res.pull_force == result.max_force and d.x.size and result.max_force > 0:
+            peak = d
+    at = ("the largest sampled pull force, at "
+          f"{1e3 * (result.peak_displacement or 0.0):.4g} mm along the pull (its displacement held)")
+    out = []
+    for j, name in enumerate(solver.names):
+        value, h = solver.values[j], solver.steps_h[j]
+        why = ""
+        if closing[1].events:
+            why = "the closing passed a limit point (the path jumps there): no derivative"
+        elif result.failure == "none":
+            why = "the search stopped at its limit (max_force or max_displacement), not at the grasp's: no derivative"
+        elif peak is None:
+            why = "no pull step holds the largest force: no derivative"
+        elif peak.reasons[j]:
+            why = peak.reasons[j]
+        d = None if why else float(peak.dx[j, -1])  # the pull's force: the last unknown
+        out.append(ResistSensitivity(name, value, h, float(result.max_force), d, why, at))
+    return result, out
