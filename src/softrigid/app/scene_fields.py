@@ -17,6 +17,8 @@ from ..errors import DesignError
 from ..io.scene import parse_scene, resolve_scene_path
 from ..io.variables import parse_field
 
+__all__ = ["scene_fields", "SCENE"]
+
 SCENE = "scene."
 
 

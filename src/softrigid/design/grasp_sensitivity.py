@@ -52,7 +52,7 @@ from ..mechanics.kernels import forward
 from ..model.scene import Scene
 from .sensitivity import KINK, SINGULAR, STEP
 
-__all__ = ["SceneFields", "PathSolver", "GraspSensitivity", "ResistSensitivity", "grasp_sensitivities",
+__all__ = ["SceneFields", "PathSolver", "StepDerivative", "GraspSensitivity", "ResistSensitivity", "grasp_sensitivities",
            "resist_sensitivities"]
 
 _ACTIVE = 1e-9  # N: a contact with a smaller normal force is open (the solver's records)
@@ -275,8 +275,20 @@ class PathSolver(ContactSolver):
         p.evaluate(data, 0, x, 1.0, r, a)
         return r, a, data
 
-    def _shadow_residual(self, j: int, shadow, side: float, load: StepLoad, x: np.ndarray, at_start: bool = False,
-                         start=None) -> tuple[Optional[np.ndarray], str]:
+    def _bodies_of(self, shadow) -> dict:
+        """id(a body of this solver's problem) -> the same body of ``shadow``."""
+        p = self.problem
+        mine, theirs = p.fingers + p.solid_bodies, shadow.fingers + shadow.solid_bodies
+        if len(mine) != len(theirs) or any(a.label != b.label for a, b in zip(mine, theirs)):
+            raise DesignError(self.names[0], "changes the gripper's or the scene's bodies: no derivative")
+        return {id(a): b for a, b in zip(mine, theirs)}
+
+    def _fresh(self, shadow, x_start: np.ndarray) -> list:
+        shadow.candidates = []
+        return shadow.detect(x_start, 4.0 * self.problem.options.margin)
+
+    def _shadow_residual(self, j: int, shadow, side: float, load: StepLoad, x: np.ndarray, start=None,
+                         prior=None) -> tuple[Optional[np.ndarray], str]:
         """The residual of the step ``load`` at ``x`` on the scene at ``p + side h`` (``shadow``
         its problem), from the start perturbed by ``side h`` times the derivatives (the
         current state's, or ``start`` = (q list, start poses, solids) of the step). Returns
@@ -284,6 +296,7 @@ class PathSolver(ContactSolver):
         p = self.problem
         h = side * self.steps_h[j]
         q0, poses0, solids0 = start if start is not None else (self.q, p.start_poses, p.solids)
+        prior = list(p.candidates) if prior is None else prior
         q_start = np.concatenate(q0) + h * self.d_q[j]
         poses = [_rotate(g, p.axis, h * self.d_pose[j, i]) for i, g in enumerate(poses0)]
         shadow.solids = shadow.with_poses(poses)
@@ -291,15 +304,23 @@ class PathSolver(ContactSolver):
         shadow.start_poses = poses
         shadow.free = [i for i, s in enumerate(shadow.solids) if not s.fixed]
         shadow.n_u = 4 * len(shadow.free)
-        found = {candidate_key(c): c for c in shadow.detect(np.concatenate([q_start, np.zeros(shadow.n_u)]),
-                                                             4.0 * p.options.margin)}
+        # the step's candidates as the solver finds them at its start: from the candidates before
+        # (a line contact's ends from its face points), else afresh; of two with a key, the one
+        # nearer the step's own (they differ by O(h))
+        x_start = np.concatenate([q_start, np.zeros(shadow.n_u)])
+        bodies = self._bodies_of(shadow)
+        shadow.candidates = [replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]) for c in prior]
+        options = {}
+        for found in (shadow.detect(x_start, 4.0 * p.options.margin), self._fresh(shadow, x_start)):
+            for c in found:
+                options.setdefault(candidate_key(c), []).append(c)
         cands = []
         for c in p.candidates:
-            k = candidate_key(c)
-            if k not in found:
+            near = options.get(candidate_key(c))
+            if not near:
                 return None, (f"{self.names[j]}: a contact candidate of the step ({c.a.label} on {c.b.label}) is not "
                               "found at the perturbed start (a change of the contact set): no derivative")
-            cands.append(found[k])
+            cands.append(min(near, key=lambda d: float(np.sum((d.start_a - c.start_a) ** 2))))
         shadow.candidates = cands
         size = shadow.size(load)
         r, a = np.zeros(size), np.zeros((size, size))
@@ -354,7 +375,7 @@ class PathSolver(ContactSolver):
                 rs = []
                 start = (q0, start_poses, solids0)
                 for s, shadow in zip((-1.0, 1.0), self._shadows[j]):
-                    rj, why = self._shadow_residual(j, shadow, s, load, x, start=start)
+                    rj, why = self._shadow_residual(j, shadow, s, load, x, start=start, prior=before[14])
                     if why:
                         reasons[j] = why
                         break

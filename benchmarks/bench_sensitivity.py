@@ -1,0 +1,59 @@
+"""Benchmark of the exact sensitivities of a grasp (prints figures; not a test): ``resist`` on
+the built-in power scene alone, and with the derivatives of its largest force with respect to
+ten fields carried along the path (design.grasp_sensitivity.resist_sensitivities), in one
+process; CPU time (``time.process_time``) and wall clock, the fastest of ``--repeats``.
+
+    python benchmarks/bench_sensitivity.py [--scene paper_power_cylinder] [--repeats 1] [--fields N]
+
+Issue 23's target: the sensitivities for 10 fields in under 2x the time of the resist alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from softrigid.analysis.grasping import resist
+from softrigid.app.scene_fields import scene_fields
+from softrigid.design.grasp_sensitivity import resist_sensitivities
+
+FIELDS = ["scene.contact.friction", "materials.tpu_622.youngs_modulus", "materials.tpu_302.youngs_modulus",
+          "materials.tpu_175.youngs_modulus", "fingers[*].tendon_offset", "links.phalanx.length",
+          "joints.medium.length", "scene.objects[0].position[0]", "scene.objects[0].position[1]",
+          "scene.objects[0].mass"]
+
+
+def _timed(job, repeats):
+    best = None
+    for _ in range(repeats):
+        c, w = time.process_time(), time.perf_counter()
+        out = job()
+        t = (time.process_time() - c, time.perf_counter() - w)
+        best = t if best is None or t[0] < best[0] else best
+    return out, best
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--scene", default="paper_power_cylinder")
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--fields", type=int, default=len(FIELDS))
+    args = ap.parse_args()
+    names = FIELDS[:args.fields]
+    fields = scene_fields(args.scene, names)
+    direction = [1.0, 0.0, 0.0]
+    resist(fields.scene(), direction)  # compiles the kernels
+    alone, (c0, w0) = _timed(lambda: resist(fields.scene(), direction), args.repeats)
+    (result, sens), (c1, w1) = _timed(lambda: resist_sensitivities(fields, names, direction), args.repeats)
+    print(f"{args.scene}: resist alone {c0:.2f} s CPU ({w0:.2f} s wall), largest force {alone.max_force:.5g} N")
+    print(f"with the sensitivities of {len(names)} fields {c1:.2f} s CPU ({w1:.2f} s wall): {c1 / c0:.1f}x "
+          f"(target < 2x); {(c1 - c0) / len(names):.2f} s CPU a field")
+    for s in sens:
+        d = s.to_dict()
+        print(f"  {s.field:<36s} {s.value:>11.5g}  " +
+              (f"d max_force {d['d_max_force']:.6g} N per unit" if d["differentiable"] else
+               f"not differentiable: {s.reason}"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,83 @@
+"""Exact sensitivities of a grasp and of its holding force (design.grasp_sensitivity: the
+derivatives carried along the contact solver's path) against central finite differences of
+whole runs on the built-in power scene, and the command lines' JSON.
+
+The reference: central differences of whole closings (``close_on``) and pulls (``resist``)
+at a relative step H = 1e-3 of the field. Their truncation is about H^2 relative for an
+output whose scale of variation is the field's size (1e-6); the contact solver's tolerance
+(a residual of about 1e-10 of the loads) over 2 H adds about 1e-7. Measured agreement: 2e-5
+(normal force and fingertips to the friction and to a modulus), 1.5e-5 (the largest pull
+force to the friction). The tests assert 1e-3, ten times below the 1 % asked.
+"""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from softrigid.analysis.grasping import close_on, resist
+from softrigid.app.cli import main
+from softrigid.app.scene_fields import scene_fields
+from softrigid.design.grasp_sensitivity import grasp_sensitivities, resist_sensitivities
+from softrigid.errors import DesignError
+
+H = 1e-3
+SCENE = "paper_power_cylinder"
+FIELDS = ["scene.contact.friction", "materials.tpu_302.youngs_modulus"]
+
+
+def _outputs(grasp):
+    s = grasp.steps[-1]
+    assert s.converged
+    force = sum(c.normal_force for c in s.contacts if c.finger and c.object == "cylinder")
+    return force, np.asarray(s.tip_positions)
+
+
+@pytest.fixture(scope="module")
+def power():
+    fields = scene_fields(SCENE, FIELDS)
+    return fields, grasp_sensitivities(fields, FIELDS)
+
+
+@pytest.mark.parametrize("name", FIELDS)
+def test_grasp_sensitivities_match_differences_of_whole_closings(power, name):
+    fields, (grasp, _, sens) = power
+    s = next(s for s in sens if s.field == name)
+    assert s.d_normal_force is not None, s.reason
+    v = fields.values[name]
+    (fp, tp), (fm, tm) = [_outputs(close_on(fields.scene({name: v + k * H * v}))[1]) for k in (1, -1)]
+    fd_force, fd_tips = (fp - fm) / (2 * H * v), (tp - tm) / (2 * H * v)
+    assert s.normal_force["cylinder"] == pytest.approx(_outputs(grasp)[0], rel=1e-9)
+    assert s.d_normal_force["cylinder"] == pytest.approx(fd_force, rel=1e-3)
+    tips = np.array([s.d_tip_position[f] for f in grasp.finger_names])
+    assert np.max(np.abs(tips - fd_tips)) <= 1e-3 * np.max(np.abs(fd_tips))
+
+
+def test_resist_sensitivity_of_the_largest_force_matches_differences_of_whole_pulls():
+    name = "scene.contact.friction"
+    fields = scene_fields(SCENE, [name])
+    result, (s,) = resist_sensitivities(fields, [name], [1.0, 0.0, 0.0])
+    assert s.d_max_force is not None, s.reason
+    v = fields.values[name]
+    plus, minus = [resist(fields.scene({name: v + k * H * v}), [1.0, 0.0, 0.0]) for k in (1, -1)]
+    assert plus.peak_displacement == minus.peak_displacement == result.peak_displacement  # the same sample
+    assert s.d_max_force == pytest.approx((plus.max_force - minus.max_force) / (2 * H * v), rel=1e-3)
+    assert s.max_force == result.max_force > 0
+
+
+def test_grasp_command_gives_the_sensitivity_records():
+    out = CliRunner().invoke(main, ["grasp", SCENE, "--sensitivity", "scene.contact.friction", "--json"])
+    assert out.exit_code == 0, out.output
+    (record,) = json.loads(out.output)["sensitivity"]
+    assert record["field"] == "scene.contact.friction" and record["value"] == 0.5 and record["differentiable"]
+    assert set(record["d_normal_force"]) == {"cylinder"}
+    assert set(record["d_tip_position"]) == {"left", "right"}
+    assert all(len(v) == 3 for v in record["d_tip_position"].values())
+
+
+def test_a_field_the_scene_does_not_have_is_named():
+    with pytest.raises(DesignError, match=r"scene.contact.frixion"):
+        scene_fields(SCENE, ["scene.contact.frixion"])
+    with pytest.raises(DesignError, match=r"materials.tpu_999"):
+        scene_fields(SCENE, ["materials.tpu_999.youngs_modulus"])
