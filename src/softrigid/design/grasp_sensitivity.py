@@ -56,6 +56,12 @@ __all__ = ["SceneFields", "PathSolver", "StepDerivative", "GraspSensitivity", "R
            "resist_sensitivities"]
 
 _ACTIVE = 1e-9  # N: a contact with a smaller normal force is open (the solver's records)
+FINER = (1e-2, 1e-4)
+"""Where the residual's one-sided differences at the field's step disagree, they are taken
+again at these fractions of it: a contact that closed within the step carries a small normal
+force, and a step of the field that moves its gap by more than that force's share of it
+crosses the law's kink at the fixed state (not a state change of the path). A disagreement
+at the finest is a state change."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,6 +161,8 @@ class PathSolver(ContactSolver):
             self.steps_h.append(h)
             shadows.append(tuple(pair))
         self._shadows = tuple(shadows)
+        self._fields = fields
+        self._finer: dict = {}  # (field, level) -> (h, the scenes' problems at p -+ h): _pair
         nf = len(self.names)
         # the state's derivatives: the fingers' q (F, n_q), each solid's pose (F, O, 4): translation, angle
         self.d_q = np.zeros((nf, p.n_q))
@@ -180,13 +188,13 @@ class PathSolver(ContactSolver):
         self.why = list(why)
 
     def snapshot(self) -> "PathSolver":
-        shadows, derivatives = self._shadows, self.derivatives
-        self._shadows, self.derivatives = (), {}
+        kept = self._shadows, self.derivatives, self._finer, self._fields
+        self._shadows, self.derivatives, self._finer, self._fields = (), {}, {}, None
         try:
             out = super().snapshot()
         finally:
-            self._shadows, self.derivatives = shadows, derivatives
-        out._shadows, out.derivatives = shadows, derivatives
+            self._shadows, self.derivatives, self._finer, self._fields = kept
+        out._shadows, out.derivatives, out._finer, out._fields = kept
         return out
 
     def derivative(self, result: StepResult) -> Optional[StepDerivative]:
@@ -275,6 +283,19 @@ class PathSolver(ContactSolver):
         p.evaluate(data, 0, x, 1.0, r, a)
         return r, a, data
 
+    def _pair(self, j: int, level: int) -> tuple[float, tuple]:
+        """Field ``j``'s difference step and its scenes at ``p -+ h``: the field's own (level 0),
+        or ``FINER[level - 1]`` times it (made on first use)."""
+        if level == 0:
+            return self.steps_h[j], self._shadows[j]
+        key = (j, level)
+        if key not in self._finer:
+            h = FINER[level - 1] * self.steps_h[j]
+            v = self.values[j]
+            self._finer[key] = (h, tuple(solver_for(self._fields.scene({self.names[j]: v + side * h})).problem
+                                         for side in (-1.0, 1.0)))
+        return self._finer[key]
+
     def _bodies_of(self, shadow) -> dict:
         """id(a body of this solver's problem) -> the same body of ``shadow``."""
         p = self.problem
@@ -288,13 +309,13 @@ class PathSolver(ContactSolver):
         return shadow.detect(x_start, 4.0 * self.problem.options.margin)
 
     def _shadow_residual(self, j: int, shadow, side: float, load: StepLoad, x: np.ndarray, start=None,
-                         prior=None) -> tuple[Optional[np.ndarray], str]:
+                         prior=None, step: Optional[float] = None) -> tuple[Optional[np.ndarray], str]:
         """The residual of the step ``load`` at ``x`` on the scene at ``p + side h`` (``shadow``
         its problem), from the start perturbed by ``side h`` times the derivatives (the
         current state's, or ``start`` = (q list, start poses, solids) of the step). Returns
         (r, "") or (None, why)."""
         p = self.problem
-        h = side * self.steps_h[j]
+        h = side * (self.steps_h[j] if step is None else step)
         q0, poses0, solids0 = start if start is not None else (self.q, p.start_poses, p.solids)
         prior = list(p.candidates) if prior is None else prior
         q_start = np.concatenate(q0) + h * self.d_q[j]
@@ -315,12 +336,21 @@ class PathSolver(ContactSolver):
             for c in found:
                 options.setdefault(candidate_key(c), []).append(c)
         cands = []
-        for c in p.candidates:
+        base = p.n_q + p.n_u
+        for k, c in enumerate(p.candidates):
             near = options.get(candidate_key(c))
-            if not near:
-                return None, (f"{self.names[j]}: a contact candidate of the step ({c.a.label} on {c.b.label}) is not "
+            if near:
+                cands.append(min(near, key=lambda d: float(np.sum((d.start_a - c.start_a) ** 2))))
+                continue
+            # not found so at the perturbed start (a line contact's end at its face's edge is
+            # found as one point there): the step's own candidate, its start points unperturbed,
+            # which only a sticking contact's rows read (a sliding one's force is mu lambda_n
+            # along its slip, whose direction in the closing plane does not change)
+            lam_n, lam_t = x[base + 3 * k], x[base + 3 * k + 1:base + 3 * k + 3]
+            if lam_n > _ACTIVE and float(np.linalg.norm(lam_t)) < p.options.friction * lam_n * (1 - 1e-6):
+                return None, (f"{self.names[j]}: a sticking contact of the step ({c.a.label} on {c.b.label}) is not "
                               "found at the perturbed start (a change of the contact set): no derivative")
-            cands.append(min(near, key=lambda d: float(np.sum((d.start_a - c.start_a) ** 2))))
+            cands.append(replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]))
         shadow.candidates = cands
         size = shadow.size(load)
         r, a = np.zeros(size), np.zeros((size, size))
@@ -372,23 +402,27 @@ class PathSolver(ContactSolver):
                 if not cond < SINGULAR:
                     reasons[j] = f"the contact Jacobian is singular (condition number {cond:.3g}): no derivative"
                     continue
-                rs = []
                 start = (q0, start_poses, solids0)
-                for s, shadow in zip((-1.0, 1.0), self._shadows[j]):
-                    rj, why = self._shadow_residual(j, shadow, s, load, x, start=start, prior=before[14])
+                for level in range(len(FINER) + 1):  # the field's step, then finer ones past a kink of the step
+                    h, shadows = self._pair(j, level)
+                    rs, why = [], ""
+                    for side, shadow in zip((-1.0, 1.0), shadows):
+                        rj, why = self._shadow_residual(j, shadow, side, load, x, start=start, prior=before[14], step=h)
+                        if why:
+                            break
+                        rs.append(rj)
                     if why:
                         reasons[j] = why
                         break
-                    rs.append(rj)
-                if reasons[j]:
-                    continue
-                h = self.steps_h[j]
-                fwd, bwd = (rs[1] - r) / h, (r - rs[0]) / h
-                scale = max(float(np.abs(fwd).max()), float(np.abs(bwd).max()))
-                if float(np.abs(fwd - bwd).max()) > KINK * scale + 1e-300 and scale > 0:
+                    fwd, bwd = (rs[1] - r) / h, (r - rs[0]) / h
+                    scale = max(float(np.abs(fwd).max()), float(np.abs(bwd).max()))
+                    if not float(np.abs(fwd - bwd).max()) > KINK * scale:
+                        break
+                else:
                     reasons[j] = (f"{self.names[j]}: a state change within {h:g} of its value at tension "
                                   f"{res.tension:.4g} N (a contact opening or closing, or at the stick/slip limit: "
                                   "the residual's one-sided differences disagree): no derivative")
+                if reasons[j]:
                     continue
                 dx[j] = -np.linalg.solve(a, (rs[1] - rs[0]) / (2 * h))
         finally:
