@@ -304,10 +304,6 @@ class PathSolver(ContactSolver):
             raise DesignError(self.names[0], "changes the gripper's or the scene's bodies: no derivative")
         return {id(a): b for a, b in zip(mine, theirs)}
 
-    def _fresh(self, shadow, x_start: np.ndarray) -> list:
-        shadow.candidates = []
-        return shadow.detect(x_start, 4.0 * self.problem.options.margin)
-
     def _shadow_residual(self, j: int, shadow, side: float, load: StepLoad, x: np.ndarray, start=None,
                          prior=None, step: Optional[float] = None) -> tuple[Optional[np.ndarray], str]:
         """The residual of the step ``load`` at ``x`` on the scene at ``p + side h`` (``shadow``
@@ -331,10 +327,14 @@ class PathSolver(ContactSolver):
         x_start = np.concatenate([q_start, np.zeros(shadow.n_u)])
         bodies = self._bodies_of(shadow)
         shadow.candidates = [replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]) for c in prior]
-        options = {}
-        for found in (shadow.detect(x_start, 4.0 * p.options.margin), self._fresh(shadow, x_start)):
-            for c in found:
+        options: dict = {}
+        prior_here = shadow.candidates
+        for margin, fresh in ((1.0, False), (4.0, False), (4.0, True)):  # wider (a later round's), then afresh
+            shadow.candidates = [] if fresh else prior_here
+            for c in shadow.detect(x_start, margin * p.options.margin):
                 options.setdefault(candidate_key(c), []).append(c)
+            if all(candidate_key(c) in options for c in p.candidates):
+                break
         cands = []
         base = p.n_q + p.n_u
         for k, c in enumerate(p.candidates):
