@@ -27,10 +27,10 @@ SCENE = "paper_power_cylinder"
 FIELDS = ["scene.contact.friction", "materials.tpu_302.youngs_modulus"]
 
 
-def _outputs(grasp):
+def _outputs(grasp, name="cylinder"):
     s = grasp.steps[-1]
     assert s.converged
-    force = sum(c.normal_force for c in s.contacts if c.finger and c.object == "cylinder")
+    force = sum(c.normal_force for c in s.contacts if c.finger and c.object == name)
     return force, np.asarray(s.tip_positions)
 
 
@@ -52,6 +52,34 @@ def test_grasp_sensitivities_match_differences_of_whole_closings(power, name):
     assert s.d_normal_force["cylinder"] == pytest.approx(fd_force, rel=1e-3)
     tips = np.array([s.d_tip_position[f] for f in grasp.finger_names])
     assert np.max(np.abs(tips - fd_tips)) <= 1e-3 * np.max(np.abs(fd_tips))
+
+
+PINCH = ["fingers[*].tendon_offset", "links.phalanx.length", "scene.objects[0].position[0]"]
+
+
+@pytest.fixture(scope="module")
+def pinch():
+    fields = scene_fields("paper_pinch_cube", PINCH)
+    return fields, grasp_sensitivities(fields, PINCH)
+
+
+@pytest.mark.parametrize("name", PINCH)
+def test_pinch_sensitivities_match_differences_of_whole_closings(pinch, name):
+    """The cube pinched between the fingertips (line contacts on its faces, all sliding): the
+    routing, a length and the cube's sideways position (a field at 0: a step of 1e-4 m)."""
+    fields, (grasp, _, sens) = pinch
+    s = next(s for s in sens if s.field == name)
+    assert s.d_normal_force is not None, s.reason
+    v = fields.values[name]
+    h = H * v if v else 1e-4
+    (fp, tp), (fm, tm) = [_outputs(close_on(fields.scene({name: v + k * h}))[1], "cube") for k in (1, -1)]
+    fd_force, fd_tips = (fp - fm) / (2 * h), (tp - tm) / (2 * h)
+    tips = np.array([s.d_tip_position[f] for f in grasp.finger_names])
+    assert np.max(np.abs(tips - fd_tips)) <= 1e-3 * np.max(np.abs(fd_tips))
+    if abs(fd_force) > 1e-6:  # (the cube's sideways position leaves the grip unchanged: 1e-15 both)
+        assert s.d_normal_force["cube"] == pytest.approx(fd_force, rel=1e-3)
+    else:
+        assert abs(s.d_normal_force["cube"]) < 1e-9
 
 
 def test_resist_sensitivity_of_the_largest_force_matches_differences_of_whole_pulls():
@@ -81,3 +109,25 @@ def test_a_field_the_scene_does_not_have_is_named():
         scene_fields(SCENE, ["scene.contact.frixion"])
     with pytest.raises(DesignError, match=r"materials.tpu_999"):
         scene_fields(SCENE, ["materials.tpu_999.youngs_modulus"])
+
+
+def test_a_designed_gripper_holds_the_asked_force_in_its_scene(tmp_path):
+    """The hold target (paper_power_hold: 9 N sideways on the power scene's cylinder, 8.03 N
+    as designed in the paper) designed, then checked by an independent run: designed.toml as
+    the scene's gripper, pulled by ``resist``."""
+    out = CliRunner().invoke(main, ["design", "paper_power_hold", "--out", str(tmp_path), "--json"])
+    assert out.exit_code == 0, out.output
+    record = json.loads(out.output.strip().splitlines()[-1])
+    (target,) = record["targets"]
+    assert target["type"] == "hold" and target["achieved"] >= 9.0
+    from softrigid.io.scene import resolve_scene_path
+
+    text = resolve_scene_path(SCENE).read_text()
+    lines = [f'design = "{tmp_path / "designed.toml"}"' if line.startswith("design =") else line
+             for line in text.splitlines()]
+    (tmp_path / "scene.toml").write_text("\n".join(lines))
+    pulled = CliRunner().invoke(main, ["resist", str(tmp_path / "scene.toml"), "--direction", "1", "0", "0", "--json"])
+    assert pulled.exit_code == 0, pulled.output
+    held = json.loads(pulled.output)["max_force"]
+    assert held >= 9.0
+    assert held == pytest.approx(target["achieved"], rel=1e-9)  # designed.toml reproduces the design

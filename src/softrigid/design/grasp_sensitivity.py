@@ -416,7 +416,8 @@ class PathSolver(ContactSolver):
                         break
                     fwd, bwd = (rs[1] - r) / h, (r - rs[0]) / h
                     scale = max(float(np.abs(fwd).max()), float(np.abs(bwd).max()))
-                    if not float(np.abs(fwd - bwd).max()) > KINK * scale:
+                    noise = 1e-12 * max(1.0, float(np.abs(rs[0]).max()), float(np.abs(rs[1]).max())) / h
+                    if not float(np.abs(fwd - bwd).max()) > KINK * scale + noise:  # (a field the step does not read: 0)
                         break
                 else:
                     reasons[j] = (f"{self.names[j]}: a state change within {h:g} of its value at tension "

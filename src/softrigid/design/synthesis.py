@@ -152,6 +152,9 @@ def analytic_guess(problem: DesignProblem, bounds: tuple) -> np.ndarray:
             return np.clip(k * per_stiffness, lo, hi)
     # fingertip targets: fit the lumped model's planar closed form
     pairs = [pair for t in problem.targets for pair in t.fingertip_points()]
+    if not pairs and problem.targets and all(t.expensive for t in problem.targets):
+        # targets the lumped model says nothing of (holding forces): the base design's own values
+        return np.clip([float(j.nominal_value) for j in joints], lo, hi)
     if not pairs:
         return np.sqrt(lo * hi)
     tensions = [tension for tension, _ in pairs]
@@ -328,6 +331,22 @@ def synthesize(problem: DesignProblem, catalogue: Catalogue = SAMPLE_CATALOGUE,
             at = problem_at(np.array(candidate)) if nf else problem
             if len(field_candidates) > 1:
                 say(f"  fields at {dict(zip(fields.names, candidate))}")
+            if any(t.expensive for t in at.targets) and not interrupted:
+                # each design costs a closing and a pull: the floor and ceiling roundings of
+                # the continuous optimum (every joint's neighbouring printable values) only
+                method = "the roundings of the continuous optimum (a hold target: a closing and a pull a design)"
+                near = [sorted({float(level[max(i - 1, 0)]), float(level[min(i, len(level) - 1)])})
+                        for level, i in zip(levels, [int(np.searchsorted(level, c)) for level, c in
+                                                     zip(levels, continuous)])]
+                combos = np.array(list(itertools.product(*near)))
+                cost = _cost(evaluate(combos, at))
+                # of equal costs (every rounding that holds: 0), the nearest to the optimum (log)
+                far = np.sum(np.log(combos / continuous) ** 2, axis=1)
+                k = int(np.lexsort((far, cost))[0])
+                if cost[k] < best_cost:
+                    best, best_cost, best_fields = combos[k], float(cost[k]), np.array(candidate)
+                say(f"  {len(combos)} roundings of the continuous optimum, best cost {best_cost:.4g}")
+                continue
             if total <= EXHAUSTIVE_LIMIT and not interrupted:
                 method = f"exhaustive over {total} combinations"
                 combos = np.array(list(itertools.product(*levels)))

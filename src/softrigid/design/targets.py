@@ -26,6 +26,11 @@ tension = 10.0                  # centre), the fingertip below the centre (reach
 type = "stiffness"              # fingertip linear stiffness at `tension`: principal values (N/m)
 tension = 8.0
 principal = [5000.0, 30.0, 30.0]
+[[targets]]
+type = "hold"                   # in this scene (its gripper replaced by the design), resist holds at
+scene = "scene.toml"            # least `force` N along `direction` (palm frame): softrigid.design.hold
+direction = [1.0, 0.0, 0.0]
+force = 9.0
 ```
 
 Each target turns a batch of designs into dimensionless residuals (..., r): lengths over
@@ -91,6 +96,9 @@ class Target(ABC):
 
     kind: ClassVar[str] = ""
     has_sensitivity: ClassVar[bool] = False
+    expensive: ClassVar[bool] = False
+    """Each design evaluated costs whole runs (a closing and a pull): the printable search tries
+    the roundings of the continuous optimum only."""
     display_unit: ClassVar[tuple[float, str]] = (1.0, "")
     """``(scale, unit)``: what was achieved (SI) times ``scale`` is in ``unit``, the unit the
     description uses."""
@@ -400,6 +408,73 @@ class Stiffness(Target):
 
     def describe(self):
         return f"fingertip stiffness {self.principal} N/m at {self.tension:g} N"
+
+
+@register
+@dataclass(frozen=True, eq=False)
+class Hold(Target):
+    """The design, in ``scene`` (a :class:`~softrigid.model.scene.Scene`: its objects, contact
+    law and motor; its gripper replaced by the design), holds at least ``force`` N along
+    ``direction`` (palm frame) on ``object`` (default: the scene's first free object):
+    ``resist``'s largest force (:mod:`softrigid.design.hold`). Residual ``max(0, 1 - F /
+    force)``: zero once held. The scene is read from the file's ``scene`` (a scene file
+    beside the target file, or a built-in scene) by :mod:`softrigid.io.targets`.
+    """
+
+    scene: Any = None
+    direction: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
+    force: float = 1.0
+    object: Optional[str] = None
+
+    kind: ClassVar[str] = "hold"
+    has_sensitivity: ClassVar[bool] = True
+    expensive: ClassVar[bool] = True
+    display_unit: ClassVar[tuple[float, str]] = (1.0, "N")
+
+    @classmethod
+    def parse(cls, table, path, chain, weight=1.0):
+        from ..model.scene import Scene
+
+        scene = table.get("scene")
+        if not isinstance(scene, Scene):
+            raise DesignError(f"{path}.scene", "is required: a scene file (beside the target file) or a built-in "
+                                               "scene, whose gripper is the design being designed")
+        d = _vec(table, "direction", path, 3)
+        if not np.linalg.norm(d) > 0:
+            raise DesignError(f"{path}.direction", "must not be zero")
+        force = float(_vec(table, "force", path))
+        if not force > 0:
+            raise DesignError(f"{path}.force", f"must be a positive force in N, got {force:g}")
+        name = table.get("object")
+        if name is not None and name not in [o.name for o in scene.objects]:
+            raise DesignError(f"{path}.object", f"no object {name!r} in the scene")
+        return cls(scene, d / np.linalg.norm(d), force, name, weight=weight)
+
+    def residual(self, problem, moduli):
+        from .hold import hold_force
+
+        moduli = np.atleast_2d(moduli)
+        forces = np.array([np.nan if f is None else f for f in
+                           (hold_force(self.scene, problem.model.gripper, m, self.direction, self.object)
+                            for m in moduli)])
+        ok = np.isfinite(forces)
+        r = np.where(ok, np.maximum(0.0, 1.0 - np.nan_to_num(forces) / self.force), 1.0)
+        return r[:, None], ok, forces
+
+    def sensitivity(self, problem, moduli):
+        from .hold import hold_gradient
+
+        force, grad = hold_gradient(self.scene, problem.model.gripper, moduli, self.direction, self.object)
+        if force is None or grad is None:
+            return None
+        if force >= self.force:  # held: the residual is zero around
+            return np.zeros((1, len(moduli)))
+        return (-grad * np.asarray(moduli, dtype=float) / self.force)[None]
+
+    def describe(self):
+        where = f" on {self.object}" if self.object else ""
+        return (f"hold at least {self.force:g} N along {np.round(self.direction, 4).tolist()}{where} in scene "
+                f"{self.scene.name or '(unnamed)'}")
 
 
 TARGET_TYPES: tuple[str, ...] = tuple(TARGETS)

@@ -60,7 +60,29 @@ def parse_targets(data: Mapping[str, Any], source: str = "<targets>") -> DesignP
     """The design problem of a target file's contents; ``source`` is the file's path (its
     folder is searched for the base design)."""
     check_target_keys(data)
-    return DesignProblem.from_dict(load_design(_base_design(data, source)), data, source)
+    return DesignProblem.from_dict(load_design(_base_design(data, source)), _with_scenes(data, source), source)
+
+
+def _with_scenes(data: Mapping[str, Any], source: str) -> Mapping[str, Any]:
+    """The file's contents with each ``hold`` target's ``scene`` read (a scene file beside the
+    target file, or a path or built-in scene name)."""
+    items = data.get("targets")
+    if not isinstance(items, list) or not any(isinstance(t, Mapping) and t.get("type") == "hold" for t in items):
+        return data
+    from .scene import load_scene
+
+    targets = []
+    for i, t in enumerate(items):
+        if isinstance(t, Mapping) and t.get("type") == "hold" and isinstance(t.get("scene"), str):
+            name = t["scene"]
+            beside = Path(source).parent / name if source else None
+            try:
+                scene = load_scene(beside if beside is not None and beside.is_file() else name)
+            except DesignError as err:
+                raise DesignError(f"targets[{i}].scene", f"{name}: {err}") from None
+            t = {**t, "scene": scene}
+        targets.append(t)
+    return {**data, "targets": targets}
 
 
 def _read(path: Path) -> dict:
