@@ -9,7 +9,6 @@ from __future__ import annotations
 import copy
 import tomllib
 from dataclasses import replace
-from pathlib import Path
 from typing import Any, Sequence
 
 from ..design.grasp_sensitivity import SceneFields

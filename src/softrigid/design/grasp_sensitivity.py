@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from types import MappingProxyType
 from typing import Callable, Mapping, Optional, Sequence
 
 import numpy as np
@@ -50,7 +49,7 @@ from ..contact.records import candidate_key
 from ..errors import DesignError
 from ..mechanics.kernels import forward
 from ..model.scene import Scene
-from .sensitivity import KINK, SINGULAR, STEP
+from .sensitivity import KINK, SINGULAR, STEP, field_values
 
 __all__ = ["SceneFields", "PathSolver", "StepDerivative", "GraspSensitivity", "ResistSensitivity", "grasp_sensitivities",
            "resist_sensitivities"]
@@ -75,14 +74,10 @@ class SceneFields:
     values: Mapping[str, float]
 
     def __post_init__(self) -> None:
-        values = {}
-        for name, v in dict(self.values).items():
-            if not isinstance(v, (int, float, np.floating)) or isinstance(v, bool) or not math.isfinite(v):
-                raise DesignError(name, f"its value must be a finite number, got {v!r}")
-            values[name] = float(v)
+        values = field_values(self.values)
         if not values:
             raise DesignError("sensitivity", "name at least one field")
-        object.__setattr__(self, "values", MappingProxyType(values))
+        object.__setattr__(self, "values", values)
 
     def scene(self, changes: Optional[Mapping[str, float]] = None) -> Scene:
         return self.build(dict(changes or {}))
@@ -321,36 +316,38 @@ class PathSolver(ContactSolver):
         shadow.start_poses = poses
         shadow.free = [i for i, s in enumerate(shadow.solids) if not s.fixed]
         shadow.n_u = 4 * len(shadow.free)
-        # the step's candidates as the solver finds them at its start: from the candidates before
-        # (a line contact's ends from its face points), else afresh; of two with a key, the one
-        # nearer the step's own (they differ by O(h))
-        x_start = np.concatenate([q_start, np.zeros(shadow.n_u)])
         bodies = self._bodies_of(shadow)
-        shadow.candidates = [replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]) for c in prior]
-        options: dict = {}
-        prior_here = shadow.candidates
-        for margin, fresh in ((1.0, False), (4.0, False), (4.0, True)):  # wider (a later round's), then afresh
-            shadow.candidates = [] if fresh else prior_here
-            for c in shadow.detect(x_start, margin * p.options.margin):
-                options.setdefault(candidate_key(c), []).append(c)
-            if all(candidate_key(c) in options for c in p.candidates):
-                break
-        cands = []
         base = p.n_q + p.n_u
-        for k, c in enumerate(p.candidates):
+        mult = x[base:base + 3 * len(p.candidates)].reshape(-1, 3)
+        sticking = [bool(m[0] > _ACTIVE and float(np.linalg.norm(m[1:])) < p.options.friction * m[0] * (1 - 1e-6))
+                    for m in mult]
+        options: dict = {}
+        if any(sticking):
+            # a sticking contact's rows read its start points (its material points must not
+            # slide): the step's candidates as the solver finds them at the perturbed start,
+            # from the candidates before (a line contact's ends from its face points), wider (a
+            # later round's), else afresh; of two with a key, the one nearer the step's own
+            x_start = np.concatenate([q_start, np.zeros(shadow.n_u)])
+            prior_here = [replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]) for c in prior]
+            for margin, fresh in ((1.0, False), (4.0, False), (4.0, True)):
+                shadow.candidates = [] if fresh else prior_here
+                for c in shadow.detect(x_start, margin * p.options.margin):
+                    options.setdefault(candidate_key(c), []).append(c)
+                if all(candidate_key(c) in options for c, stuck in zip(p.candidates, sticking) if stuck):
+                    break
+        cands = []
+        for c, stuck in zip(p.candidates, sticking):
             near = options.get(candidate_key(c))
             if near:
                 cands.append(min(near, key=lambda d: float(np.sum((d.start_a - c.start_a) ** 2))))
-                continue
-            # not found so at the perturbed start (a line contact's end at its face's edge is
-            # found as one point there): the step's own candidate, its start points unperturbed,
-            # which only a sticking contact's rows read (a sliding one's force is mu lambda_n
-            # along its slip, whose direction in the closing plane does not change)
-            lam_n, lam_t = x[base + 3 * k], x[base + 3 * k + 1:base + 3 * k + 3]
-            if lam_n > _ACTIVE and float(np.linalg.norm(lam_t)) < p.options.friction * lam_n * (1 - 1e-6):
+            elif stuck:
                 return None, (f"{self.names[j]}: a sticking contact of the step ({c.a.label} on {c.b.label}) is not "
                               "found at the perturbed start (a change of the contact set): no derivative")
-            cands.append(replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]))
+            else:
+                # an open or sliding contact: the step's own candidate (its start points unperturbed:
+                # a sliding contact's force is mu lambda_n along its slip, whose direction in the
+                # closing plane they do not change; an open one's rows read its gap alone)
+                cands.append(replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]))
         shadow.candidates = cands
         size = shadow.size(load)
         r, a = np.zeros(size), np.zeros((size, size))

@@ -57,7 +57,7 @@ from ..mechanics.statics import Equilibrium, SolverOptions, Wrench, residual_and
     tendon_length
 from ..model import Gripper
 
-__all__ = ["FieldDesign", "Sensitivity", "Perturbation", "FingerDerivatives", "perturb", "finger_derivatives",
+__all__ = ["field_values", "FieldDesign", "Sensitivity", "Perturbation", "FingerDerivatives", "perturb", "finger_derivatives",
            "equilibrium_sensitivities", "sensitivity_table", "STEP", "SINGULAR", "KINK", "METHODS"]
 
 STEP = 1e-4
@@ -79,6 +79,17 @@ _TOPOLOGY = ("modes", "n_modes", "dof_start", "dof_element", "com_element", "hol
 
 
 # ============================================================================ the design and its fields
+def field_values(values: Mapping[str, float]) -> Mapping[str, float]:
+    """``{field path: value}`` checked (each a finite number, else a DesignError naming the
+    field) and frozen."""
+    out = {}
+    for name, v in dict(values).items():
+        if not isinstance(v, (int, float, np.floating)) or isinstance(v, bool) or not math.isfinite(v):
+            raise DesignError(name, f"its value must be a finite number, got {v!r}")
+        out[name] = float(v)
+    return MappingProxyType(out)
+
+
 @dataclass(frozen=True, eq=False)
 class FieldDesign:
     """A design addressed by its fields.
@@ -94,12 +105,7 @@ class FieldDesign:
     values: Mapping[str, float]
 
     def __post_init__(self) -> None:
-        values = {}
-        for name, v in dict(self.values).items():
-            if not isinstance(v, (int, float, np.floating)) or isinstance(v, bool) or not math.isfinite(v):
-                raise DesignError(name, f"its value must be a finite number, got {v!r}")
-            values[name] = float(v)
-        object.__setattr__(self, "values", MappingProxyType(values))
+        object.__setattr__(self, "values", field_values(self.values))
 
     def gripper(self, changes: Optional[Mapping[str, float]] = None) -> Gripper:
         """The gripper at the design's values, with ``changes`` applied last (a changed field wins
