@@ -36,11 +36,14 @@ the branch the sample lies on).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from typing import Callable, Mapping, Optional, Sequence
 
 import numpy as np
+from scipy.linalg import lu_factor, lu_solve
+from scipy.linalg.lapack import dgecon
 
 from ..analysis.grasping import Grasp, Resistance, close_on, resist, solver_for
 from ..contact import BodyKind, ContactSolver, StepResult
@@ -116,6 +119,28 @@ class StepDerivative:
     bodies: tuple
     d_tips: np.ndarray
     reasons: tuple[str, ...]
+
+
+@functools.lru_cache(maxsize=1)
+def _threads():
+    """The process's thread pools (threadpoolctl): the algebra of a step (a few hundred
+    unknowns) runs on one BLAS thread, where more only wait on each other (on a loaded
+    machine a threaded solve of ten columns took 11 ms instead of 0.2 ms)."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def _factor(a: np.ndarray):
+    """The LU factors of ``a`` and its condition number (1-norm, LAPACK's estimate), or
+    (None, inf) where it is singular."""
+    try:
+        factors = lu_factor(a, check_finite=False)
+    except (ValueError, np.linalg.LinAlgError):
+        return None, np.inf
+    rcond, info = dgecon(factors[0], float(np.linalg.norm(a, 1)), norm="1")
+    cond = 1.0 / rcond if info == 0 and rcond > 0 else np.inf
+    return (factors if cond < SINGULAR else None), cond
 
 
 class PathSolver(ContactSolver):
@@ -245,13 +270,21 @@ class PathSolver(ContactSolver):
     def step(self, tensions=None, external=None, travel=None, external_moment=None, pull=None) -> StepResult:
         """:meth:`ContactSolver.step`, then (where it converged) the derivatives of its end."""
         before = self.mark()
-        p = self.problem
         ext_from, mom_from, tens_from = self.external, self.external_moment, self.finger_tensions.copy()
         res = super().step(tensions, external, travel, external_moment, pull)
         if self._release is not None:
             self._release[2] += 1
         if not res.converged:
             return res
+        with _threads().limit(limits=1, user_api="blas"):
+            self._after_step(res, before, ext_from, mom_from, tens_from, tensions, external, travel,
+                             external_moment, pull)
+        return res
+
+    def _after_step(self, res, before, ext_from, mom_from, tens_from, tensions, external, travel, external_moment,
+                    pull) -> None:
+        """The derivatives of a converged step's end (:meth:`step`'s arguments)."""
+        p = self.problem
         if self._release is not None:  # the release's ramp: (1 - k / steps) of the reaction
             reaction, steps, k = self._release
             d_ext, d_mom = (1.0 - k / steps) * reaction[..., :3], (1.0 - k / steps) * reaction[..., 3]
@@ -268,7 +301,6 @@ class PathSolver(ContactSolver):
                         0.0, None if travel is None else float(travel), pulled)
         self.d_external, self.d_moment = d_ext, d_mom
         self._propagate(before, res, load)
-        return res
 
     def _base_residual(self, load: StepLoad, x: np.ndarray):
         p = self.problem
@@ -321,20 +353,19 @@ class PathSolver(ContactSolver):
         mult = x[base:base + 3 * len(p.candidates)].reshape(-1, 3)
         sticking = [bool(m[0] > _ACTIVE and float(np.linalg.norm(m[1:])) < p.options.friction * m[0] * (1 - 1e-6))
                     for m in mult]
+        # the step's candidates as the solver finds them at the perturbed start (a line contact's
+        # ends polished from their detection points: those points enter the residual): from
+        # the candidates before (the ends from their face points), wider (a later round's),
+        # else afresh; of two with a key, the one nearer the step's own
         options: dict = {}
-        if any(sticking):
-            # a sticking contact's rows read its start points (its material points must not
-            # slide): the step's candidates as the solver finds them at the perturbed start,
-            # from the candidates before (a line contact's ends from its face points), wider (a
-            # later round's), else afresh; of two with a key, the one nearer the step's own
-            x_start = np.concatenate([q_start, np.zeros(shadow.n_u)])
-            prior_here = [replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]) for c in prior]
-            for margin, fresh in ((1.0, False), (4.0, False), (4.0, True)):
-                shadow.candidates = [] if fresh else prior_here
-                for c in shadow.detect(x_start, margin * p.options.margin):
-                    options.setdefault(candidate_key(c), []).append(c)
-                if all(candidate_key(c) in options for c, stuck in zip(p.candidates, sticking) if stuck):
-                    break
+        x_start = np.concatenate([q_start, np.zeros(shadow.n_u)])
+        prior_here = [replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]) for c in prior]
+        for margin, fresh in ((1.0, False), (4.0, False), (4.0, True)):
+            shadow.candidates = [] if fresh else prior_here
+            for c in shadow.detect(x_start, margin * p.options.margin):
+                options.setdefault(candidate_key(c), []).append(c)
+            if all(candidate_key(c) in options for c in p.candidates):
+                break
         cands = []
         for c, stuck in zip(p.candidates, sticking):
             near = options.get(candidate_key(c))
@@ -344,9 +375,10 @@ class PathSolver(ContactSolver):
                 return None, (f"{self.names[j]}: a sticking contact of the step ({c.a.label} on {c.b.label}) is not "
                               "found at the perturbed start (a change of the contact set): no derivative")
             else:
-                # an open or sliding contact: the step's own candidate (its start points unperturbed:
-                # a sliding contact's force is mu lambda_n along its slip, whose direction in the
-                # closing plane they do not change; an open one's rows read its gap alone)
+                # an open or sliding contact not found so (a line contact's end at its face's edge
+                # is found as one point there): the step's own candidate, its start points
+                # unperturbed (a sliding contact's force is mu lambda_n along its slip, whose
+                # direction in the closing plane they do not change; an open one's rows read its gap)
                 cands.append(replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]))
         shadow.candidates = cands
         size = shadow.size(load)
@@ -379,17 +411,18 @@ class PathSolver(ContactSolver):
         p.start_poses, p.solids, p.free, p.n_u = start_poses, solids0, free0, n_u0
         try:
             r, a, data = self._base_residual(load, x)
-            if np.all(np.isfinite(r)) and np.all(np.isfinite(a)):
-                try:  # one Newton step: an open contact's multipliers (kept from before) to zero
-                    x = x - np.linalg.solve(a, r)
-                    r, a, data = self._base_residual(load, x)
-                except np.linalg.LinAlgError:
-                    pass
+            finite = bool(np.all(np.isfinite(r)) and np.all(np.isfinite(a)))
+            factors, cond = _factor(a) if finite else (None, np.inf)
+            if factors is not None and float(np.max(np.abs(r) / p.scale(load), initial=0.0)) > 1e-8:
+                # one Newton step: an open contact's multipliers (kept from before) to zero
+                x = x - lu_solve(factors, r)
+                r, a, data = self._base_residual(load, x)
+                finite = bool(np.all(np.isfinite(r)) and np.all(np.isfinite(a)))
+                factors, cond = _factor(a) if finite else (None, np.inf)
             n_f = len(self.names)
             dx = np.full((n_f, x.size), np.nan)
             reasons = list(self.why)
-            finite = np.all(np.isfinite(a)) and np.all(np.isfinite(r))
-            cond = np.linalg.cond(a) if finite else np.inf
+            rhs = {}  # field -> dr/dp (its central difference)
             base = p.n_q + p.n_u
             mult = x[base:base + 3 * len(cands)].reshape(-1, 3)
             active = tuple(bool(m[0] > _ACTIVE) for m in mult)
@@ -413,7 +446,7 @@ class PathSolver(ContactSolver):
                         break
                     fwd, bwd = (rs[1] - r) / h, (r - rs[0]) / h
                     scale = max(float(np.abs(fwd).max()), float(np.abs(bwd).max()))
-                    noise = 1e-12 * max(1.0, float(np.abs(rs[0]).max()), float(np.abs(rs[1]).max())) / h
+                    noise = 1e-9 * max(1.0, float(np.abs(rs[0]).max()), float(np.abs(rs[1]).max())) / h
                     if not float(np.abs(fwd - bwd).max()) > KINK * scale + noise:  # (a field the step does not read: 0)
                         break
                 else:
@@ -422,7 +455,10 @@ class PathSolver(ContactSolver):
                                   "the residual's one-sided differences disagree): no derivative")
                 if reasons[j]:
                     continue
-                dx[j] = -np.linalg.solve(a, (rs[1] - rs[0]) / (2 * h))
+                rhs[j] = (rs[1] - rs[0]) / (2 * h)
+            if rhs:  # dx/dp = -J^-1 dr/dp, every field at once on the one factorisation
+                columns = list(rhs)
+                dx[columns] = -lu_solve(factors, np.stack([rhs[j] for j in columns], axis=1)).T
         finally:
             self.back(after)
         # the state's derivatives for the next step; the fingertips'
