@@ -198,8 +198,8 @@ def test_every_target_kind_is_a_registered_class():
     from softrigid.design import TARGETS, Target
     from softrigid.design.targets import SENSITIVE_TARGETS, TARGET_TYPES
 
-    assert TARGET_TYPES == ("fingertip_path", "fingertip_position", "posture", "pinch", "power", "stiffness")
-    assert SENSITIVE_TARGETS == ("fingertip_path", "fingertip_position", "posture")
+    assert TARGET_TYPES == ("fingertip_path", "fingertip_position", "posture", "pinch", "power", "stiffness", "hold")
+    assert SENSITIVE_TARGETS == ("fingertip_path", "fingertip_position", "posture", "hold")
     assert all(issubclass(cls, Target) and cls.kind == kind for kind, cls in TARGETS.items())
     tables = {
         "fingertip_path": {"tensions": [3.0, 6.0], "points": [[-0.03, 0.1, 0.0], [-0.01, 0.09, 0.0]]},
@@ -209,7 +209,8 @@ def test_every_target_kind_is_a_registered_class():
         "power": {"tension": 8.0, "radius": 0.04},
         "stiffness": {"tension": 8.0, "principal": [30.0, 5000.0, 30.0]},
     }
-    assert set(tables) == set(TARGETS)
+    # (the hold target's residual is a closing and a pull: tests/test_grasp_sensitivity.py)
+    assert set(tables) == set(TARGETS) - {"hold"}
     problem = parse_targets({"design": "paper_power", "targets": [
         {"type": kind, "weight": 0.5 + i, **t} for i, (kind, t) in enumerate(tables.items())]})
     assert [type(t) for t in problem.targets] == [TARGETS[k] for k in tables]

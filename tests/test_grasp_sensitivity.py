@@ -131,3 +131,16 @@ def test_a_designed_gripper_holds_the_asked_force_in_its_scene(tmp_path):
     held = json.loads(pulled.output)["max_force"]
     assert held >= 9.0
     assert held == pytest.approx(target["achieved"], rel=1e-9)  # designed.toml reproduces the design
+
+
+def test_bad_hold_targets_are_named():
+    from softrigid.io.targets import parse_targets
+
+    table = {"type": "hold", "scene": "paper_power_cylinder", "direction": [1.0, 0.0, 0.0], "force": 9.0}
+    problem = parse_targets({"design": "paper_power", "targets": [table]})
+    assert problem.targets[0].force == 9.0 and problem.targets[0].scene.objects[0].name == "cylinder"
+    for change, where in (({"force": -1.0}, r"targets\[0\]\.force"), ({"direction": [0.0, 0.0, 0.0]},
+                          r"targets\[0\]\.direction"), ({"scene": "no_such_scene"}, r"targets\[0\]\.scene"),
+                          ({"object": "cube"}, r"targets\[0\]\.object")):
+        with pytest.raises(DesignError, match=where):
+            parse_targets({"design": "paper_power", "targets": [{**table, **change}]})
