@@ -3,9 +3,14 @@ the built-in power scene alone, and with the derivatives of its largest force wi
 ten fields carried along the path (design.grasp_sensitivity.resist_sensitivities), in one
 process; CPU time (``time.process_time``) and wall clock, the fastest of ``--repeats``.
 
-    python benchmarks/bench_sensitivity.py [--scene paper_power_cylinder] [--repeats 1] [--fields N]
+    python benchmarks/bench_sensitivity.py [--scene paper_power_cylinder] [--repeats 1] [--fields N] [--no-design]
 
-Issue 23's target: the sensitivities for 10 fields in under 2x the time of the resist alone.
+Then the design of the built-in hold target (``softrigid design paper_power_hold``: the power
+gripper's joint moduli for 9 N sideways on the cylinder), timed as a whole, and its designed
+gripper pulled again by ``resist`` in the scene (the independent check).
+
+Issue 23's targets: the sensitivities for 10 fields in under 2x the time of the resist alone;
+the hold-target design in under 2 minutes.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ def main() -> None:
     ap.add_argument("--scene", default="paper_power_cylinder")
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--fields", type=int, default=len(FIELDS))
+    ap.add_argument("--no-design", action="store_true")
     args = ap.parse_args()
     names = FIELDS[:args.fields]
     fields = scene_fields(args.scene, names)
@@ -53,6 +59,21 @@ def main() -> None:
         print(f"  {s.field:<36s} {s.value:>11.5g}  " +
               (f"d max_force {d['d_max_force']:.6g} N per unit" if d["differentiable"] else
                f"not differentiable: {s.reason}"))
+    if args.no_design:
+        return
+    from softrigid.design import designed_gripper, synthesize
+    from softrigid.design.hold import designed_scene
+    from softrigid.io.targets import load_targets, resolve_target_path
+
+    problem = load_targets(resolve_target_path("paper_power_hold"))
+    result, (c2, w2) = _timed(lambda: synthesize(problem), 1)
+    designed, _ = designed_gripper(result)
+    (target,) = problem.targets
+    check = resist(designed_scene(target.scene, designed, [m.joint.nominal_value for m in designed.fingers[0].modules]),
+                   target.direction)
+    print(f"design paper_power_hold: {c2:.1f} s CPU ({w2:.1f} s wall; target < 2 min), {result.evaluated} designs, "
+          f"moduli {[round(v / 1e6, 3) for v in result.discrete]} MPa: achieved {result.achieved[0]:.4g} N "
+          f"(asked {target.force:g} N); the designed gripper pulled again: {check.max_force:.4g} N")
 
 
 if __name__ == "__main__":

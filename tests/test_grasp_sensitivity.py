@@ -139,6 +139,8 @@ def test_bad_hold_targets_are_named():
     table = {"type": "hold", "scene": "paper_power_cylinder", "direction": [1.0, 0.0, 0.0], "force": 9.0}
     problem = parse_targets({"design": "paper_power", "targets": [table]})
     assert problem.targets[0].force == 9.0 and problem.targets[0].scene.objects[0].name == "cylinder"
+    both = parse_targets({"design": "paper_power", "targets": [{**table, "scene": [SCENE, "ycb_tuna_can"]}]})
+    assert [s.name for s in both.targets[0].scenes] == ["paper-power-cylinder", "ycb-tuna-can"]  # the worst counts
     for change, where in (({"force": -1.0}, r"targets\[0\]\.force"), ({"direction": [0.0, 0.0, 0.0]},
                           r"targets\[0\]\.direction"), ({"scene": "no_such_scene"}, r"targets\[0\]\.scene"),
                           ({"object": "cube"}, r"targets\[0\]\.object")):

@@ -417,11 +417,13 @@ class Hold(Target):
     law and motor; its gripper replaced by the design), holds at least ``force`` N along
     ``direction`` (palm frame) on ``object`` (default: the scene's first free object):
     ``resist``'s largest force (:mod:`softrigid.design.hold`). Residual ``max(0, 1 - F /
-    force)``: zero once held. The scene is read from the file's ``scene`` (a scene file
-    beside the target file, or a built-in scene) by :mod:`softrigid.io.targets`.
+    force)``: zero once held. Given several scenes (``scene = [...]``: one gripper for a set
+    of objects) the residual is the worst hold's, ``max(0, 1 - min F / force)``; a weighted sum
+    is several ``hold`` targets. The scenes are read from the file's ``scene`` (scene files
+    beside the target file, or built-in scenes) by :mod:`softrigid.io.targets`.
     """
 
-    scene: Any = None
+    scenes: tuple = ()
     direction: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
     force: float = 1.0
     object: Optional[str] = None
@@ -431,14 +433,20 @@ class Hold(Target):
     expensive: ClassVar[bool] = True
     display_unit: ClassVar[tuple[float, str]] = (1.0, "N")
 
+    @property
+    def scene(self):
+        """The first scene."""
+        return self.scenes[0]
+
     @classmethod
     def parse(cls, table, path, chain, weight=1.0):
         from ..model.scene import Scene
 
-        scene = table.get("scene")
-        if not isinstance(scene, Scene):
+        scenes = table.get("scene")
+        scenes = tuple(scenes) if isinstance(scenes, (list, tuple)) else (scenes,)
+        if not scenes or not all(isinstance(s, Scene) for s in scenes):
             raise DesignError(f"{path}.scene", "is required: a scene file (beside the target file) or a built-in "
-                                               "scene, whose gripper is the design being designed")
+                                               "scene, or a list of them, whose gripper is the design being designed")
         d = _vec(table, "direction", path, 3)
         if not np.linalg.norm(d) > 0:
             raise DesignError(f"{path}.direction", "must not be zero")
@@ -446,35 +454,42 @@ class Hold(Target):
         if not force > 0:
             raise DesignError(f"{path}.force", f"must be a positive force in N, got {force:g}")
         name = table.get("object")
-        if name is not None and name not in [o.name for o in scene.objects]:
-            raise DesignError(f"{path}.object", f"no object {name!r} in the scene")
-        return cls(scene, d / np.linalg.norm(d), force, name, weight=weight)
+        if name is not None and any(name not in [o.name for o in s.objects] for s in scenes):
+            raise DesignError(f"{path}.object", f"no object {name!r} in every scene")
+        return cls(scenes, d / np.linalg.norm(d), force, name, weight=weight)
 
-    def residual(self, problem, moduli):
+    def _forces(self, problem, moduli) -> list:
         from .hold import hold_force
 
+        return [hold_force(s, problem.model.gripper, moduli, self.direction, self.object) for s in self.scenes]
+
+    def residual(self, problem, moduli):
         moduli = np.atleast_2d(moduli)
-        forces = np.array([np.nan if f is None else f for f in
-                           (hold_force(self.scene, problem.model.gripper, m, self.direction, self.object)
-                            for m in moduli)])
-        ok = np.isfinite(forces)
-        r = np.where(ok, np.maximum(0.0, 1.0 - np.nan_to_num(forces) / self.force), 1.0)
-        return r[:, None], ok, forces
+        forces = np.array([[np.nan if f is None else f for f in self._forces(problem, m)] for m in moduli])
+        ok = np.all(np.isfinite(forces), axis=1)
+        worst = np.min(np.nan_to_num(forces), axis=1)
+        r = np.where(ok, np.maximum(0.0, 1.0 - worst / self.force), 1.0)
+        return r[:, None], ok, worst
 
     def sensitivity(self, problem, moduli):
         from .hold import hold_gradient
 
-        force, grad = hold_gradient(self.scene, problem.model.gripper, moduli, self.direction, self.object)
+        forces = self._forces(problem, moduli)
+        if any(f is None for f in forces):
+            return None
+        k = int(np.argmin(forces))  # the worst hold's
+        if forces[k] >= self.force:  # held everywhere: the residual is zero around
+            return np.zeros((1, len(moduli)))
+        force, grad = hold_gradient(self.scenes[k], problem.model.gripper, moduli, self.direction, self.object)
         if force is None or grad is None:
             return None
-        if force >= self.force:  # held: the residual is zero around
-            return np.zeros((1, len(moduli)))
         return (-grad * np.asarray(moduli, dtype=float) / self.force)[None]
 
     def describe(self):
         where = f" on {self.object}" if self.object else ""
-        return (f"hold at least {self.force:g} N along {np.round(self.direction, 4).tolist()}{where} in scene "
-                f"{self.scene.name or '(unnamed)'}")
+        names = ", ".join(s.name or "(unnamed)" for s in self.scenes)
+        return (f"hold at least {self.force:g} N along {np.round(self.direction, 4).tolist()}{where} in "
+                f"{'scene' if len(self.scenes) == 1 else 'every scene of'} {names}")
 
 
 TARGET_TYPES: tuple[str, ...] = tuple(TARGETS)

@@ -65,7 +65,7 @@ def parse_targets(data: Mapping[str, Any], source: str = "<targets>") -> DesignP
 
 def _with_scenes(data: Mapping[str, Any], source: str) -> Mapping[str, Any]:
     """The file's contents with each ``hold`` target's ``scene`` read (a scene file beside the
-    target file, or a path or built-in scene name)."""
+    target file, or a path or built-in scene name; or a list of them)."""
     items = data.get("targets")
     if not isinstance(items, list) or not any(isinstance(t, Mapping) and t.get("type") == "hold" for t in items):
         return data
@@ -73,14 +73,16 @@ def _with_scenes(data: Mapping[str, Any], source: str) -> Mapping[str, Any]:
 
     targets = []
     for i, t in enumerate(items):
-        if isinstance(t, Mapping) and t.get("type") == "hold" and isinstance(t.get("scene"), str):
-            name = t["scene"]
-            beside = Path(source).parent / name if source else None
-            try:
-                scene = load_scene(beside if beside is not None and beside.is_file() else name)
-            except DesignError as err:
-                raise DesignError(f"targets[{i}].scene", f"{name}: {err}") from None
-            t = {**t, "scene": scene}
+        names = t.get("scene") if isinstance(t, Mapping) and t.get("type") == "hold" else None
+        if isinstance(names, str) or (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+            scenes = []
+            for name in [names] if isinstance(names, str) else names:
+                beside = Path(source).parent / name if source else None
+                try:
+                    scenes.append(load_scene(beside if beside is not None and beside.is_file() else name))
+                except DesignError as err:
+                    raise DesignError(f"targets[{i}].scene", f"{name}: {err}") from None
+            t = {**t, "scene": scenes[0] if isinstance(names, str) else scenes}
         targets.append(t)
     return {**data, "targets": targets}
 
