@@ -11,6 +11,11 @@ gripper pulled again by ``resist`` in the scene (the independent check).
 
 Issue 23's targets: the sensitivities for 10 fields in under 2x the time of the resist alone;
 the hold-target design in under 2 minutes.
+
+Measured (2026-12-25, 2 cores shared with other jobs): resist alone 0.44 s CPU, with 10
+fields 3.66 s CPU (8.3x: 0.32 s CPU a field, two residual evaluations and two detections of
+contact candidates a field and step; the 2x target is not met); the hold design 16.1 s CPU
+(69 s wall), 6.22 / 1.75 / 1.75 MPa, 9.254 N achieved and 9.254 N pulled again.
 """
 
 from __future__ import annotations
@@ -72,7 +77,7 @@ def main() -> None:
     check = resist(designed_scene(target.scene, designed, [m.joint.nominal_value for m in designed.fingers[0].modules]),
                    target.direction)
     print(f"design paper_power_hold: {c2:.1f} s CPU ({w2:.1f} s wall; target < 2 min), {result.evaluated} designs, "
-          f"moduli {[round(v / 1e6, 3) for v in result.discrete]} MPa: achieved {result.achieved[0]:.4g} N "
+          f"moduli {[round(float(v) / 1e6, 3) for v in result.discrete]} MPa: achieved {result.achieved[0]:.4g} N "
           f"(asked {target.force:g} N); the designed gripper pulled again: {check.max_force:.4g} N")
 
 
