@@ -82,8 +82,10 @@ def test_pinch_sensitivities_match_differences_of_whole_closings(pinch, name):
         assert abs(s.d_normal_force["cube"]) < 1e-9
 
 
-def test_resist_sensitivity_of_the_largest_force_matches_differences_of_whole_pulls():
-    name = "scene.contact.friction"
+@pytest.mark.parametrize("name", FIELDS)
+def test_resist_sensitivity_of_the_largest_force_matches_differences_of_whole_pulls(name):
+    """Through the closing, the release (its ramped reaction) and the pull to its largest force
+    (measured: 1.5e-5 for the friction, 1.5e-4 for the modulus)."""
     fields = scene_fields(SCENE, [name])
     result, (s,) = resist_sensitivities(fields, [name], [1.0, 0.0, 0.0])
     assert s.d_max_force is not None, s.reason

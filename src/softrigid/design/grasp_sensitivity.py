@@ -231,7 +231,7 @@ class PathSolver(ContactSolver):
         before = p.n_u
         held = self._held_load()
         x = self._x(p.candidates, held)
-        last = getattr(self, "_last", None)
+        last = self._last
         reaction = np.zeros((len(self.names), len(p.solids), 4))
         mark = self.mark()
         try:
