@@ -60,7 +60,31 @@ def parse_targets(data: Mapping[str, Any], source: str = "<targets>") -> DesignP
     """The design problem of a target file's contents; ``source`` is the file's path (its
     folder is searched for the base design)."""
     check_target_keys(data)
-    return DesignProblem.from_dict(load_design(_base_design(data, source)), data, source)
+    return DesignProblem.from_dict(load_design(_base_design(data, source)), _with_scenes(data, source), source)
+
+
+def _with_scenes(data: Mapping[str, Any], source: str) -> Mapping[str, Any]:
+    """The file's contents with each ``hold`` target's ``scene`` read (a scene file beside the
+    target file, or a path or built-in scene name; or a list of them)."""
+    items = data.get("targets")
+    if not isinstance(items, list) or not any(isinstance(t, Mapping) and t.get("type") == "hold" for t in items):
+        return data
+    from .scene import load_scene
+
+    targets = []
+    for i, t in enumerate(items):
+        names = t.get("scene") if isinstance(t, Mapping) and t.get("type") == "hold" else None
+        if isinstance(names, str) or (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+            scenes = []
+            for name in [names] if isinstance(names, str) else names:
+                beside = Path(source).parent / name if source else None
+                try:
+                    scenes.append(load_scene(beside if beside is not None and beside.is_file() else name))
+                except DesignError as err:
+                    raise DesignError(f"targets[{i}].scene", f"{name}: {err}") from None
+            t = {**t, "scene": scenes[0] if isinstance(names, str) else scenes}
+        targets.append(t)
+    return {**data, "targets": targets}
 
 
 def _read(path: Path) -> dict:

@@ -1,0 +1,627 @@
+"""Exact sensitivities of a grasp and of its holding force, along the contact solver's path.
+
+A grasp is a path: the contact solver (:class:`~softrigid.contact.ContactSolver`) goes from
+one converged step to the next, and each step's residual ``r_k(x_k; s_k, p) = 0`` depends on
+its start ``s_k`` (the fingers' ``q``, the solids' poses and the contact points at the end of
+the step before: Coulomb friction acts on the slip over the step, so the path matters) and on
+a field ``p`` of the design or of the scene. Differentiating the converged step with its
+active contact set and its stick/slip states held (the solver's own semismooth Jacobian
+``J_k = dr_k/dx_k`` at ``x_k``):
+
+    dx_k/dp = -J_k^-1 (dr_k/dp + dr_k/ds_k ds_k/dp),     ds_k/dp from dx_{k-1}/dp,
+
+one linear solve per step and field (forward mode: the derivative follows the path as the
+state does, so a closing's last step, a release and every sample of a pull get theirs).
+The bracket is the derivative of the residual alone, by a central difference of its
+evaluation (never of a solve) at the step's end ``x_k``: the same step evaluated on the
+scene rebuilt at ``p +- h`` (``h = STEP * |p|``), started from ``s_k +- h ds_k/dp`` (its
+contact candidates found there by the solver's detection, matched to the step's by their
+keys). Its truncation error is ``O(h^2)`` (about 1e-8 relative).
+
+Where the output is not differentiable, the result says so instead of giving a number: a
+singular Jacobian (condition above :data:`~.sensitivity.SINGULAR`), a state change within
+``+-h`` of the field's value (the residual's one-sided differences disagree by more than
+:data:`~.sensitivity.KINK`: a contact opening or closing, a contact at the stick/slip limit),
+a contact of the step that detection does not find at the perturbed start, a limit point
+passed by the closing (the path jumps there), a step that did not converge.
+
+Assumptions stated where the user reads the result: the motor's tensions (tension control)
+and the pull's displacements are the same for every value of the field (the fields of the
+motor, which would change them, are not differentiated); a pull's largest force is the
+largest sampled force along the pull (``resist``), whose derivative is that sample's at its
+displacement (at a smooth largest force ``dF/du = 0``, so the sample's own displacement does
+not enter to first order; at a cusp, a state change at the peak, it is the derivative of
+the branch the sample lies on).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, replace
+from typing import Callable, Mapping, Optional, Sequence
+
+import numpy as np
+from scipy.linalg import lu_factor, lu_solve
+from scipy.linalg.lapack import dgecon
+
+from ..analysis.grasping import Grasp, Resistance, close_on, resist, solver_for
+from ..contact import BodyKind, ContactSolver, StepResult
+from ..contact.load import Pull, StepLoad
+from ..contact.records import candidate_key
+from ..errors import DesignError
+from ..mechanics.kernels import forward
+from ..model.scene import Scene
+from .sensitivity import KINK, SINGULAR, STEP, field_values
+
+__all__ = ["SceneFields", "PathSolver", "StepDerivative", "GraspSensitivity", "ResistSensitivity", "grasp_sensitivities",
+           "resist_sensitivities"]
+
+_ACTIVE = 1e-9  # N: a contact with a smaller normal force is open (the solver's records)
+FINER = (1e-2, 1e-4)
+"""Where the residual's one-sided differences at the field's step disagree, they are taken
+again at these fractions of it: a contact that closed within the step carries a small normal
+force, and a step of the field that moves its gap by more than that force's share of it
+crosses the law's kink at the fixed state (not a state change of the path). A disagreement
+at the finest is a state change."""
+
+
+@dataclass(frozen=True, eq=False)
+class SceneFields:
+    """A scene addressed by its fields: ``build({field: value})`` -> the validated
+    :class:`~softrigid.model.scene.Scene` (design fields by their field paths, scene fields as
+    ``scene.contact.friction``, ``scene.objects[0].position[1]``...; the fields not named keep
+    their values), ``values``: the scene's value of every field differentiated."""
+
+    build: Callable[[Mapping[str, float]], Scene]
+    values: Mapping[str, float]
+
+    def __post_init__(self) -> None:
+        values = field_values(self.values)
+        if not values:
+            raise DesignError("sensitivity", "name at least one field")
+        object.__setattr__(self, "values", values)
+
+    def scene(self, changes: Optional[Mapping[str, float]] = None) -> Scene:
+        return self.build(dict(changes or {}))
+
+
+def _angle(rot: np.ndarray, axis: np.ndarray) -> float:
+    """The angle (rad) of a rotation ``rot`` (3, 3) about the unit ``axis``:
+    ``vee(R - R^T) / 2 = sin(t) axis``, ``trace(R) - axis^T R axis = 2 cos(t)``."""
+    s = 0.5 * float(axis @ np.array([rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0], rot[1, 0] - rot[0, 1]]))
+    return math.atan2(s, 0.5 * (float(np.trace(rot)) - float(axis @ rot @ axis)))
+
+
+def _rotate(pose: np.ndarray, axis: np.ndarray, dx: np.ndarray) -> np.ndarray:
+    """``pose`` moved by ``dx`` = (translation (3,), rotation about ``axis`` (rad)), as the
+    solver's displacement of a free solid (rotation about its origin)."""
+    out = pose.copy()
+    c, s = math.cos(dx[3]), math.sin(dx[3])
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    out[:3, :3] = (np.eye(3) + s * k + (1 - c) * k @ k) @ pose[:3, :3]
+    out[:3, 3] = pose[:3, 3] + dx[:3]
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class StepDerivative:
+    """One converged step's derivatives (F fields): ``x`` its unknowns, ``dx`` (F, n) their
+    derivatives (NaN rows where ``reasons`` says why not), the candidates' keys and which
+    are active, per finger the fingertip's derivative ``d_tips`` (F, fingers, 3); ``base``:
+    the index of the first multiplier in ``x``."""
+
+    x: np.ndarray
+    dx: np.ndarray
+    base: int
+    keys: tuple
+    active: tuple[bool, ...]
+    bodies: tuple
+    d_tips: np.ndarray
+    reasons: tuple[str, ...]
+
+
+@functools.lru_cache(maxsize=1)
+def _threads():
+    """The process's thread pools (threadpoolctl): the algebra of a step (a few hundred
+    unknowns) runs on one BLAS thread, where more only wait on each other (on a loaded
+    machine a threaded solve of ten columns took 11 ms instead of 0.2 ms)."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def _factor(a: np.ndarray):
+    """The LU factors of ``a`` and its condition number (1-norm, LAPACK's estimate), or
+    (None, inf) where it is singular."""
+    try:
+        factors = lu_factor(a, check_finite=False)
+    except (ValueError, np.linalg.LinAlgError):
+        return None, np.inf
+    rcond, info = dgecon(factors[0], float(np.linalg.norm(a, 1)), norm="1")
+    cond = 1.0 / rcond if info == 0 and rcond > 0 else np.inf
+    return (factors if cond < SINGULAR else None), cond
+
+
+class PathSolver(ContactSolver):
+    """A :class:`~softrigid.contact.ContactSolver` that carries the derivatives of its state with
+    respect to the fields of ``fields`` along its path (see the module docstring): after each
+    converged step, ``derivative(result)`` gives that step's :class:`StepDerivative`.
+
+    ``mark``/``back`` and ``snapshot``/``restore`` carry the derivatives with the state."""
+
+    def __init__(self, fields: SceneFields, names: Sequence[str], steps: Optional[Mapping[str, float]] = None):
+        scene = fields.scene()
+        base = solver_for(scene)
+        super().__init__(base.problem.gripper, base.problem.solids, base.problem.options)
+        p = self.problem
+        self.names = tuple(names)
+        self.values = tuple(fields.values.get(n, 0.0) for n in self.names)
+        for n in self.names:
+            if n not in fields.values:
+                raise DesignError(n, f"has no value in the scene (fields: {', '.join(fields.values)})")
+            if list(self.names).count(n) > 1:
+                raise DesignError(n, "is named twice")
+        self.steps_h = []
+        shadows = []
+        for n in self.names:
+            v = fields.values[n]
+            h = float((steps or {}).get(n, STEP * (abs(v) if v != 0.0 else 1.0)))
+            pair = []
+            for side in (-1.0, 1.0):
+                try:
+                    other = solver_for(fields.scene({n: v + side * h})).problem
+                except DesignError as err:
+                    raise DesignError(n, f"the scene refuses its value {v + side * h:g} (a step of {h:g}): no "
+                                         f"derivative here ({err})") from None
+                if other.dof != p.dof or len(other.solids) != len(p.solids):
+                    raise DesignError(n, "changes the unknowns (the fingers' variables or the solids): no derivative "
+                                         "at fixed unknowns")
+                pair.append(other)
+            self.steps_h.append(h)
+            shadows.append(tuple(pair))
+        self._shadows = tuple(shadows)
+        self._fields = fields
+        self._finer: dict = {}  # (field, level) -> (h, the scenes' problems at p -+ h): _pair
+        nf = len(self.names)
+        # the state's derivatives: the fingers' q (F, n_q), each solid's pose (F, O, 4): translation, angle
+        self.d_q = np.zeros((nf, p.n_q))
+        self.d_pose = np.zeros((nf, len(p.solids), 4))
+        for j, (minus, plus) in enumerate(self._shadows):
+            for i, (a, b) in enumerate(zip(minus.solids, plus.solids)):
+                self.d_pose[j, i, :3] = (b.pose[:3, 3] - a.pose[:3, 3]) / (2 * self.steps_h[j])
+                self.d_pose[j, i, 3] = _angle(b.pose[:3, :3] @ a.pose[:3, :3].T, p.axis) / (2 * self.steps_h[j])
+        self.why = [""] * nf  # why a field has no derivative from here on ("" where it has)
+        self.d_external = np.zeros((nf, len(p.solids), 3))
+        self.d_moment = np.zeros((nf, len(p.solids)))
+        self._release = None  # while releasing: [the reaction's derivative (F, O, 4), steps, steps done]
+        self._last: Optional[StepDerivative] = None  # the last converged step's
+        self.derivatives: dict = {}  # id(StepResult) -> (it, StepDerivative)
+
+    # ------------------------------------------------------------------ the state's bookkeeping
+    def mark(self) -> tuple:
+        return super().mark() + (self.d_q, self.d_pose, tuple(self.why), self.d_external, self.d_moment)
+
+    def back(self, mark: tuple) -> None:
+        super().back(mark[:-5])
+        self.d_q, self.d_pose, why, self.d_external, self.d_moment = mark[-5:]
+        self.why = list(why)
+
+    def snapshot(self) -> "PathSolver":
+        kept = self._shadows, self.derivatives, self._finer, self._fields
+        self._shadows, self.derivatives, self._finer, self._fields = (), {}, {}, None
+        try:
+            out = super().snapshot()
+        finally:
+            self._shadows, self.derivatives, self._finer, self._fields = kept
+        out._shadows, out.derivatives, out._finer, out._fields = kept
+        return out
+
+    def derivative(self, result: StepResult) -> Optional[StepDerivative]:
+        kept = self.derivatives.get(id(result))
+        return None if kept is None or kept[0] is not result else kept[1]
+
+    # ------------------------------------------------------------------ steps
+    def release(self, names: Sequence[str], steps: int = 8) -> StepResult:
+        """:meth:`ContactSolver.release`, with the derivative of the fixture's reaction (the
+        release ramps it to zero over ``steps`` steps, ``(1 - k / steps)`` of it at the k-th:
+        those loads depend on the field). The reaction is the held solids' imbalance at the
+        held state with the fixture gone; its derivative that of the residual's rows."""
+        p = self.problem
+        before = p.n_u
+        held = self._held_load()
+        x = self._x(p.candidates, held)
+        last = self._last
+        reaction = np.zeros((len(self.names), len(p.solids), 4))
+        mark = self.mark()
+        try:
+            self.hold(False, names)
+            xr = np.concatenate([x[:p.n_q], np.zeros(p.n_u), x[p.n_q + before:]])
+            for j in range(len(self.names)):
+                if self.why[j]:
+                    continue
+                if last is None or last.dx.shape[1] != x.size:
+                    self.why[j] = "the state before the release has no derivative"
+                    continue
+                dxr = np.concatenate([last.dx[j, :p.n_q], np.zeros(p.n_u), last.dx[j, p.n_q + before:]])
+                rows = []
+                for s, shadow in zip((-1.0, 1.0), self._shadows[j]):
+                    r, why = self._shadow_residual(j, shadow, s, held, xr + s * self.steps_h[j] * dxr)
+                    if why:
+                        self.why[j] = why
+                        break
+                    rows.append(r)
+                if self.why[j]:
+                    continue
+                dr = (rows[1] - rows[0]) / (2 * self.steps_h[j])
+                for k, i in enumerate(p.free):
+                    reaction[j, i, :3] = self.d_external[j, i] - dr[p.n_q + 4 * k:p.n_q + 4 * k + 3]
+                    reaction[j, i, 3] = self.d_moment[j, i] - dr[p.n_q + 4 * k + 3]
+            why = list(self.why)
+        finally:
+            self.back(mark)
+        self.why = why
+        self._release = [reaction, int(steps), 0]
+        try:
+            return super().release(names, steps)
+        finally:
+            self._release = None
+
+    def step(self, tensions=None, external=None, travel=None, external_moment=None, pull=None) -> StepResult:
+        """:meth:`ContactSolver.step`, then (where it converged) the derivatives of its end."""
+        before = self.mark()
+        ext_from, mom_from, tens_from = self.external, self.external_moment, self.finger_tensions.copy()
+        res = super().step(tensions, external, travel, external_moment, pull)
+        if self._release is not None:
+            self._release[2] += 1
+        if not res.converged:
+            return res
+        with _threads().limit(limits=1, user_api="blas"):
+            self._after_step(res, before, ext_from, mom_from, tens_from, tensions, external, travel,
+                             external_moment, pull)
+        return res
+
+    def _after_step(self, res, before, ext_from, mom_from, tens_from, tensions, external, travel, external_moment,
+                    pull) -> None:
+        """The derivatives of a converged step's end (:meth:`step`'s arguments)."""
+        p = self.problem
+        if self._release is not None:  # the release's ramp: (1 - k / steps) of the reaction
+            reaction, steps, k = self._release
+            d_ext, d_mom = (1.0 - k / steps) * reaction[..., :3], (1.0 - k / steps) * reaction[..., 3]
+        elif external is None:  # the loads on the solids kept
+            d_ext, d_mom = self.d_external, self.d_moment
+        else:  # given: the same for every value of the field
+            d_ext, d_mom = np.zeros_like(self.d_external), np.zeros_like(self.d_moment)
+        pulled = None if pull is None else Pull(int(pull[0]), np.asarray(pull[1], float) /
+                                               np.linalg.norm(pull[1]), float(pull[2]))
+        end_t = tens_from if travel is not None else np.broadcast_to(np.asarray(tensions, float), (len(p.chains),))
+        load = StepLoad(tens_from, np.array(end_t, dtype=float), ext_from,
+                        ext_from if external is None else np.asarray(external, dtype=float), mom_from,
+                        mom_from if external_moment is None else np.asarray(external_moment, dtype=float),
+                        0.0, None if travel is None else float(travel), pulled)
+        self.d_external, self.d_moment = d_ext, d_mom
+        self._propagate(before, res, load)
+
+    def _base_residual(self, load: StepLoad, x: np.ndarray):
+        p = self.problem
+        size = p.size(load)
+        r, a = np.zeros(size), np.zeros((size, size))
+        data = p.data(load)
+        p.evaluate(data, 0, x, 1.0, r, a)
+        return r, a, data
+
+    def _pair(self, j: int, level: int) -> tuple[float, tuple]:
+        """Field ``j``'s difference step and its scenes at ``p -+ h``: the field's own (level 0),
+        or ``FINER[level - 1]`` times it (made on first use)."""
+        if level == 0:
+            return self.steps_h[j], self._shadows[j]
+        key = (j, level)
+        if key not in self._finer:
+            h = FINER[level - 1] * self.steps_h[j]
+            v = self.values[j]
+            self._finer[key] = (h, tuple(solver_for(self._fields.scene({self.names[j]: v + side * h})).problem
+                                         for side in (-1.0, 1.0)))
+        return self._finer[key]
+
+    def _bodies_of(self, shadow) -> dict:
+        """id(a body of this solver's problem) -> the same body of ``shadow``."""
+        p = self.problem
+        mine, theirs = p.fingers + p.solid_bodies, shadow.fingers + shadow.solid_bodies
+        if len(mine) != len(theirs) or any(a.label != b.label for a, b in zip(mine, theirs)):
+            raise DesignError(self.names[0], "changes the gripper's or the scene's bodies: no derivative")
+        return {id(a): b for a, b in zip(mine, theirs)}
+
+    def _shadow_residual(self, j: int, shadow, side: float, load: StepLoad, x: np.ndarray, start=None,
+                         prior=None, step: Optional[float] = None) -> tuple[Optional[np.ndarray], str]:
+        """The residual of the step ``load`` at ``x`` on the scene at ``p + side h`` (``shadow``
+        its problem), from the start perturbed by ``side h`` times the derivatives (the
+        current state's, or ``start`` = (q list, start poses, solids) of the step). Returns
+        (r, "") or (None, why)."""
+        p = self.problem
+        h = side * (self.steps_h[j] if step is None else step)
+        q0, poses0, solids0 = start if start is not None else (self.q, p.start_poses, p.solids)
+        prior = list(p.candidates) if prior is None else prior
+        q_start = np.concatenate(q0) + h * self.d_q[j]
+        poses = [_rotate(g, p.axis, h * self.d_pose[j, i]) for i, g in enumerate(poses0)]
+        shadow.solids = shadow.with_poses(poses)
+        shadow.solids = [replace(s, fixed=b.fixed) for s, b in zip(shadow.solids, solids0)]
+        shadow.start_poses = poses
+        shadow.free = [i for i, s in enumerate(shadow.solids) if not s.fixed]
+        shadow.n_u = 4 * len(shadow.free)
+        bodies = self._bodies_of(shadow)
+        base = p.n_q + p.n_u
+        mult = x[base:base + 3 * len(p.candidates)].reshape(-1, 3)
+        sticking = [bool(m[0] > _ACTIVE and float(np.linalg.norm(m[1:])) < p.options.friction * m[0] * (1 - 1e-6))
+                    for m in mult]
+        # the step's candidates as the solver finds them at the perturbed start (a line contact's
+        # ends polished from their detection points: those points enter the residual): from
+        # the candidates before (the ends from their face points), wider (a later round's),
+        # else afresh; of two with a key, the one nearer the step's own
+        options: dict = {}
+        x_start = np.concatenate([q_start, np.zeros(shadow.n_u)])
+        prior_here = [replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]) for c in prior]
+        for margin, fresh in ((1.0, False), (4.0, False), (4.0, True)):
+            shadow.candidates = [] if fresh else prior_here
+            for c in shadow.detect(x_start, margin * p.options.margin):
+                options.setdefault(candidate_key(c), []).append(c)
+            if all(candidate_key(c) in options for c in p.candidates):
+                break
+        cands = []
+        for c, stuck in zip(p.candidates, sticking):
+            near = options.get(candidate_key(c))
+            if near:
+                cands.append(min(near, key=lambda d: float(np.sum((d.start_a - c.start_a) ** 2))))
+            elif stuck:
+                return None, (f"{self.names[j]}: a sticking contact of the step ({c.a.label} on {c.b.label}) is not "
+                              "found at the perturbed start (a change of the contact set): no derivative")
+            else:
+                # an open or sliding contact not found so (a line contact's end at its face's edge
+                # is found as one point there): the step's own candidate, its start points
+                # unperturbed (a sliding contact's force is mu lambda_n along its slip, whose
+                # direction in the closing plane they do not change; an open one's rows read its gap)
+                cands.append(replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]))
+        shadow.candidates = cands
+        size = shadow.size(load)
+        r, a = np.zeros(size), np.zeros((size, size))
+        shadow_load = load
+        if np.any(self.d_external[j]) or np.any(self.d_moment[j]):
+            shadow_load = replace(load, external=load.external + h * self.d_external[j],
+                                  moment=load.moment + h * self.d_moment[j])
+        shadow.evaluate(shadow.data(shadow_load), 0, x, 1.0, r, a)
+        if not np.all(np.isfinite(r)):
+            return None, f"{self.names[j]}: the perturbed step cannot be evaluated: no derivative"
+        return r, ""
+
+    def _propagate(self, before: tuple, res: StepResult, load: StepLoad) -> None:
+        p = self.problem
+        after = self.mark()
+        q0, start_poses, solids0, free0, n_u0 = before[0], before[10], before[11], before[12], before[13]
+        cands = list(p.candidates)
+        # the step's unknowns at its end, from the state the step recorded
+        u = np.zeros((len(free0), 4))
+        for k, i in enumerate(free0):
+            u[k, :3] = res.solid_poses[i][:3, 3] - start_poses[i][:3, 3]
+            u[k, 3] = _angle(res.solid_poses[i][:3, :3] @ start_poses[i][:3, :3].T, p.axis)
+        lam = [self.multipliers.get(candidate_key(c), np.zeros(3)) for c in cands]
+        tail = [[float(np.max(res.finger_tensions))]] if load.position else []
+        if load.pull is not None:
+            tail.append([res.pull_force])
+        x = np.concatenate([np.concatenate(res.q), u.ravel()] + [np.asarray(v, float) for v in lam] +
+                           [np.asarray(t, float) for t in tail])
+        p.start_poses, p.solids, p.free, p.n_u = start_poses, solids0, free0, n_u0
+        try:
+            r, a, data = self._base_residual(load, x)
+            finite = bool(np.all(np.isfinite(r)) and np.all(np.isfinite(a)))
+            factors, cond = _factor(a) if finite else (None, np.inf)
+            if factors is not None and float(np.max(np.abs(r) / p.scale(load), initial=0.0)) > 1e-8:
+                # one Newton step: an open contact's multipliers (kept from before) to zero
+                x = x - lu_solve(factors, r)
+                r, a, data = self._base_residual(load, x)
+                finite = bool(np.all(np.isfinite(r)) and np.all(np.isfinite(a)))
+                factors, cond = _factor(a) if finite else (None, np.inf)
+            n_f = len(self.names)
+            dx = np.full((n_f, x.size), np.nan)
+            reasons = list(self.why)
+            rhs = {}  # field -> dr/dp (its central difference)
+            base = p.n_q + p.n_u
+            mult = x[base:base + 3 * len(cands)].reshape(-1, 3)
+            active = tuple(bool(m[0] > _ACTIVE) for m in mult)
+            for j in range(n_f):
+                if reasons[j]:
+                    continue
+                if not cond < SINGULAR:
+                    reasons[j] = f"the contact Jacobian is singular (condition number {cond:.3g}): no derivative"
+                    continue
+                start = (q0, start_poses, solids0)
+                for level in range(len(FINER) + 1):  # the field's step, then finer ones past a kink of the step
+                    h, shadows = self._pair(j, level)
+                    rs, why = [], ""
+                    for side, shadow in zip((-1.0, 1.0), shadows):
+                        rj, why = self._shadow_residual(j, shadow, side, load, x, start=start, prior=before[14], step=h)
+                        if why:
+                            break
+                        rs.append(rj)
+                    if why:
+                        reasons[j] = why
+                        break
+                    fwd, bwd = (rs[1] - r) / h, (r - rs[0]) / h
+                    scale = max(float(np.abs(fwd).max()), float(np.abs(bwd).max()))
+                    noise = 1e-9 * max(1.0, float(np.abs(rs[0]).max()), float(np.abs(rs[1]).max())) / h
+                    if not float(np.abs(fwd - bwd).max()) > KINK * scale + noise:  # (a field the step does not read: 0)
+                        break
+                else:
+                    reasons[j] = (f"{self.names[j]}: a state change within {h:g} of its value at tension "
+                                  f"{res.tension:.4g} N (a contact opening or closing, or at the stick/slip limit: "
+                                  "the residual's one-sided differences disagree): no derivative")
+                if reasons[j]:
+                    continue
+                rhs[j] = (rs[1] - rs[0]) / (2 * h)
+            if rhs:  # dx/dp = -J^-1 dr/dp, every field at once on the one factorisation
+                columns = list(rhs)
+                dx[columns] = -lu_solve(factors, np.stack([rhs[j] for j in columns], axis=1)).T
+        finally:
+            self.back(after)
+        # the state's derivatives for the next step; the fingertips'
+        d_q = self.d_q.copy()
+        d_pose = self.d_pose.copy()
+        d_tips = np.full((n_f, len(p.chains), 3), np.nan)
+        for j in range(n_f):
+            self.why[j] = reasons[j]
+            if reasons[j]:
+                continue
+            d_q[j] = dx[j, :p.n_q]
+            for k, i in enumerate(free0):
+                d_pose[j, i] += dx[j, p.n_q + 4 * k:p.n_q + 4 * k + 4]
+            h = self.steps_h[j]
+            for f, chain in enumerate(p.chains):
+                s, e = p.q_start[f], p.q_start[f + 1]
+                tips = []
+                for side, shadow in zip((-1.0, 1.0), self._shadows[j]):
+                    c = shadow.chains[f]
+                    tips.append(forward(c, res.q[f] + side * h * dx[j, s:e]).pose(c.tip_frame)[:3, 3])
+                d_tips[j, f] = (tips[1] - tips[0]) / (2 * h)
+        self.d_q, self.d_pose = d_q, d_pose
+        bodies = tuple((c.a, c.b) for c in cands)
+        d = StepDerivative(x, dx, base, tuple(candidate_key(c) for c in cands), active, bodies, d_tips, tuple(reasons))
+        self._last = d
+        self.derivatives[id(res)] = (res, d)
+
+
+# ============================================================================ the results
+@dataclass(frozen=True, eq=False)
+class GraspSensitivity:
+    """The derivatives of a grasp's last step with respect to one field: ``d_normal_force``
+    {object: N per unit} (the fingers' total normal force on it), ``d_tip_position`` {finger:
+    (3,) m per unit}, or None with ``reason`` where not differentiable."""
+
+    field: str
+    value: float
+    step: float
+    normal_force: Mapping[str, float]
+    d_normal_force: Optional[Mapping[str, float]]
+    d_tip_position: Optional[Mapping[str, np.ndarray]]
+    reason: str = ""
+
+    def to_dict(self) -> dict:
+        ok = self.d_normal_force is not None
+        return {"field": self.field, "value": self.value, "step": self.step,
+                "normal_force": dict(self.normal_force),
+                "d_normal_force": dict(self.d_normal_force) if ok else None,
+                "d_tip_position": {n: [float(v) for v in t] for n, t in self.d_tip_position.items()} if ok else None,
+                "differentiable": ok, "reason": self.reason}
+
+
+def _object_forces(d: StepDerivative, objects: Sequence[str], j: Optional[int]) -> dict:
+    """Per object, the fingers' total normal force on it at the step (``j`` None) or its
+    derivative for field ``j``."""
+    out = {o: 0.0 for o in objects}
+    for c, ((a, b), on) in enumerate(zip(d.bodies, d.active)):
+        if not on or b.kind != BodyKind.SOLID or a.kind == BodyKind.SOLID or b.label not in out:
+            continue
+        v = d.x[d.base + 3 * c] if j is None else d.dx[j, d.base + 3 * c]
+        out[b.label] += float(v)
+    return out
+
+
+def grasp_sensitivities(fields: SceneFields, names: Sequence[str], *, closing: Optional[dict] = None,
+                        steps: Optional[Mapping[str, float]] = None) -> tuple[Grasp, PathSolver, list[GraspSensitivity]]:
+    """Close the scene (``close_on``, its arguments in ``closing``) carrying the derivatives with
+    respect to ``names``; the grasp, its solver and each field's :class:`GraspSensitivity` at
+    the last step."""
+    scene = fields.scene()
+    solver = PathSolver(fields, names, steps)
+    solver, grasp = close_on(scene, solver=solver, **(closing or {}))
+    return grasp, solver, _grasp_records(scene, grasp, solver)
+
+
+def _grasp_records(scene: Scene, grasp: Grasp, solver: PathSolver) -> list[GraspSensitivity]:
+    last = grasp.steps[-1] if grasp.steps else None
+    d = solver.derivative(last) if last is not None and last.converged else None
+    objects = [o.name for o in scene.objects]
+    out = []
+    for j, name in enumerate(solver.names):
+        value, h = solver.values[j], solver.steps_h[j]
+        if d is None:
+            out.append(GraspSensitivity(name, value, h, {}, None, None,
+                                        "the grasp's last step did not converge: no derivative"))
+            continue
+        forces = _object_forces(d, objects, None)
+        why = d.reasons[j] or ("the closing passed a limit point (the path jumps there): no derivative"
+                               if grasp.events else "")
+        if why:
+            out.append(GraspSensitivity(name, value, h, forces, None, None, why))
+            continue
+        out.append(GraspSensitivity(name, value, h, forces, _object_forces(d, objects, j),
+                                    {f: d.d_tips[j, k].copy() for k, f in enumerate(grasp.finger_names)}))
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class ResistSensitivity:
+    """The derivative of ``resist``'s largest force (displacement control) with respect to one
+    field: ``d_max_force`` N per unit of the field, or None with ``reason``. ``at``: what was
+    differentiated (the largest sampled force along the pull, at its displacement)."""
+
+    field: str
+    value: float
+    step: float
+    max_force: float
+    d_max_force: Optional[float]
+    reason: str = ""
+    at: str = ""
+
+    def to_dict(self) -> dict:
+        return {"field": self.field, "value": self.value, "step": self.step, "max_force": self.max_force,
+                "d_max_force": self.d_max_force, "differentiable": self.d_max_force is not None,
+                "reason": self.reason, "at": self.at}
+
+
+def resist_sensitivities(fields: SceneFields, names: Sequence[str], direction: Sequence[float], *,
+                         hold: str = "torque", object_name: Optional[str] = None,
+                         steps: Optional[Mapping[str, float]] = None,
+                         **options) -> tuple[Resistance, list[ResistSensitivity]]:
+    """``resist`` (displacement control; ``options`` its other arguments) on the scene, carrying
+    the derivatives with respect to ``names``; the result and each field's
+    :class:`ResistSensitivity` of its largest force.
+
+    The largest force is the largest sampled pull force; its derivative is that sample's at
+    its displacement, by the derivatives carried along the closing, the release and the pull
+    (see the module docstring). Not differentiable where the path to that sample is not (a
+    state change, a limit point of the closing), where the pull found no force (0 N), or
+    where the search stopped at its limit (``failure == "none"``: ``max_force`` is then the
+    search's bound, not the grasp's).
+
+    Raises:
+        DesignError: for ``hold="position"`` (the held travel depends on the field: not
+            carried) or a force-controlled search (its largest force is a bisection's load).
+    """
+    if hold != "torque":
+        raise DesignError("hold", "sensitivities of resist are carried with the motor holding its torque only")
+    if options.get("control", "displacement") != "displacement":
+        raise DesignError("control", "sensitivities of resist need displacement control (a force-controlled "
+                                     "search's largest force is the bisection's load, not a state's)")
+    scene = fields.scene()
+    solver = PathSolver(fields, names, steps)
+    closing = close_on(scene, solver=solver)
+    result = resist(scene, direction, hold=hold, object_name=object_name, closing=closing, **options)
+    peak = None
+    for res, d in solver.derivatives.values():
+        if res.converged and res.pull_force == result.max_force and d.x.size and result.max_force > 0:
+            peak = d
+    at = ("the largest sampled pull force, at "
+          f"{1e3 * (result.peak_displacement or 0.0):.4g} mm along the pull (its displacement held)")
+    out = []
+    for j, name in enumerate(solver.names):
+        value, h = solver.values[j], solver.steps_h[j]
+        why = ""
+        if closing[1].events:
+            why = "the closing passed a limit point (the path jumps there): no derivative"
+        elif result.failure == "none":
+            why = "the search stopped at its limit (max_force or max_displacement), not at the grasp's: no derivative"
+        elif peak is None:
+            why = "no pull step holds the largest force: no derivative"
+        elif peak.reasons[j]:
+            why = peak.reasons[j]
+        d = None if why else float(peak.dx[j, -1])  # the pull's force: the last unknown
+        out.append(ResistSensitivity(name, value, h, float(result.max_force), d, why, at))
+    return result, out
