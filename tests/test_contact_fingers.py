@@ -275,3 +275,44 @@ def test_unequal_fingers_stop_where_a_second_contact_opens_between_the_tips():
     last = [s for s in grasp.steps if s.converged][-1]
     assert last.tension >= 20.0 and last.max_penetration < 1e-6
     assert {(c.finger, c.body, c.object, c.state) for c in last.contacts} == {("left", "link:2", "right", "slip")}
+
+
+@pytest.mark.parametrize("whose", ["a's corner", "b's corner"])
+def test_a_corner_slid_past_the_face_it_pressed_is_as_far_as_coal_says(whose):
+    """A corner found on the other box's face, kept along that face's normal over a step, that
+    slides past the face's edge within the step: the separating-axis gap along the normal (the
+    face's plane) falls below the distance there (a force where the boxes are apart: the
+    pinch at full torque stopped on such a phantom self-contact). The support contact's gap is
+    the corner's distance to the other box then: against coal's GJK (independent), for corners
+    over the face (the plane's gap), at its edge and past it, apart and pressed (compliance
+    overlap), continuous through the edge."""
+    from softrigid.contact.pairs import _support_contact
+    from softrigid.geometry import Box, distance
+
+    box = Box((0.025, 0.016, 0.015))
+    ga = _pose(0.0, 0.0, 0.0)
+    # b turned 0.3 rad, its lowest corner over a's top face (a's +y face: the normal a -> b +y)
+    rot = _pose(0.3, 0.0, 0.0)[:3, :3]
+    corner_local = np.array([-0.0125, -0.008, 0.0])  # b's corner lowest along y at this turn
+    gaps = []
+    for x in (0.004, 0.0124, 0.0125, 0.0126, 0.0135, 0.016):  # a's face ends at x = 12.5 mm
+        for lift in (1e-4, -1e-9):
+            gb = np.eye(4)
+            gb[:3, :3] = rot
+            gb[:3, 3] = np.array([x, 0.008 + lift, 0.0]) - rot @ corner_local
+            if whose == "a's corner":  # the same pair seen from b: b's face... a's corner on b's face
+                out = _support_contact(box, gb, box, ga, np.array([0.0, -1.0, 0.0]), gb[:3, 3] + rot @ corner_local)
+                ref = distance(box, gb, box, ga)
+            else:
+                out = _support_contact(box, ga, box, gb, np.array([0.0, 1.0, 0.0]), np.array([x, 0.008, 0.0]))
+                ref = distance(box, ga, box, gb)
+            if lift > 0:
+                assert out.gap == pytest.approx(ref.gap, abs=1e-9)  # coal's tolerance
+                assert np.allclose(out.point_b - out.point_a, out.gap * out.normal, atol=1e-9)
+            else:  # pressed over the face: the plane's overlap; past the edge: apart by the corner's distance
+                expected = -1e-9 if x <= 0.0125 else ref.gap
+                assert out.gap == pytest.approx(expected, abs=1e-9)
+            gaps.append((x, lift, out.gap))
+    # continuous through the face's edge (12.5 mm): 0.1 mm either side moves the gap by < 0.1 mm
+    apart = [g for x, lift, g in gaps if lift > 0]
+    assert max(abs(np.diff(apart[1:4]))) < 1.1e-4

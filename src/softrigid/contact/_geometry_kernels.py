@@ -195,7 +195,41 @@ def support_contact(rot_a, org_a, half_a, rot_b, org_b, half_b, normal, hint, ou
     box_support(rot_b, org_b, half_b, minus, out_a, out_b)
     box_support(rot_a, org_a, half_a, out_n, out_b, out_a)
     box_support(rot_b, org_b, half_b, minus, out_a, out_b)
-    return out_n[0] * (out_b[0] - out_a[0]) + out_n[1] * (out_b[1] - out_a[1]) + out_n[2] * (out_b[2] - out_a[2])
+    gap = out_n[0] * (out_b[0] - out_a[0]) + out_n[1] * (out_b[1] - out_a[1]) + out_n[2] * (out_b[2] - out_a[2])
+    # a corner past the edge of the face it was on (the two points no longer on one line along
+    # the face's normal): the plane's gap is then below the distance (a corner pressing on the
+    # face's plane beyond the face: a force where the bodies are apart); the corner's signed
+    # distance to the other box instead, the same at the face's edge, exact past it
+    lateral = 0.0
+    for i in range(3):
+        lateral += (out_b[i] - out_a[i] - gap * out_n[i]) ** 2
+    if lateral <= 1e-24:
+        return gap
+    a_face = False
+    for i in range(3):
+        if abs(rot_a[0, i] * out_n[0] + rot_a[1, i] * out_n[1] + rot_a[2, i] * out_n[2]) > 1.0 - 1e-12:
+            a_face = True
+    b_face = False
+    for i in range(3):
+        if abs(rot_b[0, i] * out_n[0] + rot_b[1, i] * out_n[1] + rot_b[2, i] * out_n[2]) > 1.0 - 1e-12:
+            b_face = True
+    if a_face == b_face:  # two edges or corners along a kept normal, or two faces flat on each other
+        return gap
+    # the nearer of the two corners' distances to the other box (two convex sections: the
+    # distance is a vertex's to the other; these two are the ones at the contact)
+    point_a, normal_a = np.empty(3), np.empty(3)
+    point_b, normal_b = np.empty(3), np.empty(3)
+    gap_a = point_gap(BOX, half_b, rot_b, org_b, out_a, 0.0, point_b, normal_a)  # a's point to b
+    gap_b = point_gap(BOX, half_a, rot_a, org_a, out_b, 0.0, point_a, normal_b)  # b's point to a
+    if gap_a <= gap_b:
+        gap = gap_a
+        for i in range(3):
+            out_b[i], out_n[i] = point_b[i], normal_a[i]
+    else:
+        gap = gap_b
+        for i in range(3):
+            out_a[i], out_n[i] = point_a[i], -normal_b[i]
+    return gap
 
 
 @njit(cache=True)

@@ -267,11 +267,12 @@ class PathSolver(ContactSolver):
         finally:
             self._release = None
 
-    def step(self, tensions=None, external=None, travel=None, external_moment=None, pull=None) -> StepResult:
+    def step(self, tensions=None, external=None, travel=None, external_moment=None, pull=None,
+             budget=None) -> StepResult:
         """:meth:`ContactSolver.step`, then (where it converged) the derivatives of its end."""
         before = self.mark()
         ext_from, mom_from, tens_from = self.external, self.external_moment, self.finger_tensions.copy()
-        res = super().step(tensions, external, travel, external_moment, pull)
+        res = super().step(tensions, external, travel, external_moment, pull, budget)
         if self._release is not None:
             self._release[2] += 1
         if not res.converged:
