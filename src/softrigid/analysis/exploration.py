@@ -54,12 +54,18 @@ Array = NDArray[np.float64]
 
 METRICS = ("meeting_tension", "meeting_height", "tip_position", "path_length", "tip_path", "curl",
            "manipulability", "stiffness", "stable")
-"""The metrics a closing sweep gives (see the module docstring)."""
+"""The metrics a closing sweep gives by default (see the module docstring)."""
+LIMIT_METRIC = "limit_tension"
+"""The opt-in metric of each finger's limit (buckling) tension (~0.2 s a finger per design)."""
+LIMIT_TENSION_MAX = 125.0
+"""N: where the limit-tension search stops: the tendon tension of the paper's drive at stall
+(about 2.5 N*m on a 10 mm pulley shared by two tendons); NaN beyond."""
 GRIPPER_METRICS = ("meeting_tension", "meeting_height")
 """Metrics of the gripper (two fingers meeting), the others are per finger."""
 GRASP_METRIC = "grasp"
 """The opt-in metric of a closing on a scene's objects (:func:`grasp_metrics`; ~1 s per design)."""
 GRASP_COLUMNS = ("grasp_converged", "grasp_tension", "grasp_contacts", "grasp_normal_force")
+KNOWN_METRICS = METRICS + (LIMIT_METRIC, GRASP_METRIC)
 
 EXPLORE_SOLVER = SolverOptions(backend="compiled", predictor=False, threads=1, max_evaluations=40)
 """Solver settings of explorations: the compiled kernel whatever the batch size (one backend:
@@ -137,12 +143,18 @@ class Behaviour:
         tension_max: N, the last motor tension of the closing sweep (> 0).
         steps: number of tension steps after the unloaded state: the sweep solves at
             ``linspace(0, tension_max, steps + 1)``.
-        metrics: names from :data:`METRICS` (default: all), and ``"grasp"`` (opt-in, with a scene).
+        metrics: names from :data:`METRICS` (default: all of them), and the opt-in
+            ``"limit_tension"`` and ``"grasp"`` (with a scene).
+        contact: close each design with contact (the palm, the other fingers and the finger's own
+            parts as bodies: :mod:`softrigid.analysis.exploration_contact`); False: the
+            contact-free closing of every design (fingers may pass through the palm and each
+            other; such rows are flagged not ``physical``).
     """
 
     tension_max: float = 20.0
     steps: int = 20
     metrics: tuple[str, ...] = METRICS
+    contact: bool = True
 
     def __post_init__(self) -> None:
         if not (isinstance(self.tension_max, (int, float)) and not isinstance(self.tension_max, bool)
@@ -152,11 +164,13 @@ class Behaviour:
             raise DesignError("behaviour.steps", f"must be a whole number from 1 to 10000, got {self.steps!r}")
         metrics = tuple(self.metrics)
         for i, m in enumerate(metrics):
-            if m not in METRICS + (GRASP_METRIC,):
+            if m not in KNOWN_METRICS:
                 raise DesignError(f"behaviour.metrics[{i}]", f"unknown metric {m!r}; known: "
-                                                             f"{', '.join(METRICS + (GRASP_METRIC,))}")
+                                                             f"{', '.join(KNOWN_METRICS)}")
         if not metrics:
             raise DesignError("behaviour.metrics", "must name at least one metric")
+        if not isinstance(self.contact, bool):
+            raise DesignError("behaviour.contact", f"must be true or false, got {self.contact!r}")
         object.__setattr__(self, "metrics", metrics)
 
     @property
@@ -200,11 +214,17 @@ def _interpolate_meeting(distance: Array, gap: float, ok: Array, tensions: Array
 def meeting(sweeps: Sequence[ClosingSweep], all_chains: Sequence[FingerLike], gap: float) -> tuple[Array, Array]:
     """Meeting tension (B,) N and height (B,) m of the fingertips (see the module docstring).
 
-    ``sweeps``: the selected fingers' sweeps (one or two), ``all_chains``: every finger of the
-    gripper (two: the mid-plane lies between their bases). NaN where the fingertips do not meet.
+    ``sweeps``: the closed fingers' sweeps (one, or every finger), ``all_chains``: every finger
+    of the gripper (two or more). Every finger closed: the fingertips meet when each is within
+    ``gap / 2`` of their centroid (for two: their distance falls to ``gap``). One finger closed:
+    its fingertip within ``gap / 2`` of the mid-plane between the two finger bases, or, of three
+    or more fingers, of the palm-normal (y) axis through the bases' centroid (the other fingers
+    taken as its images). NaN where the fingertips do not meet.
     """
-    if len(all_chains) != 2 or len(sweeps) not in (1, 2):
-        raise DesignError("behaviour.metrics", "the meeting metrics need a gripper of two fingers")
+    n = len(all_chains)
+    if n < 2 or len(sweeps) not in (1, n):
+        raise DesignError("behaviour.metrics", "the meeting metrics need a gripper of two or more fingers, "
+                                               "closed one or all")
     tensions = sweeps[0].tensions
     ok = np.cumprod(np.all([s.converged for s in sweeps], axis=0), axis=0).astype(bool)
     if len(sweeps) == 2:
@@ -212,13 +232,30 @@ def meeting(sweeps: Sequence[ClosingSweep], all_chains: Sequence[FingerLike], ga
         distance = _norm3(a - b)
         heights = 0.5 * (a[..., 1] + b[..., 1])
         return _interpolate_meeting(distance, gap, ok, tensions, heights)
-    b0, b1 = _model(all_chains[0]).base_pose[:3, 3], _model(all_chains[1]).base_pose[:3, 3]
-    normal = (b1 - b0) / np.linalg.norm(b1 - b0)
-    mid = 0.5 * (b0 + b1)
+    if len(sweeps) == n:  # three or more, all closed: twice the farthest fingertip's distance to the centroid
+        tips = [s.tip_positions for s in sweeps]
+        centre = tips[0]
+        for t in tips[1:]:
+            centre = centre + t
+        centre = centre / n
+        distance = 2.0 * _norm3(tips[0] - centre)
+        heights = tips[0][..., 1]
+        for t in tips[1:]:
+            distance = np.maximum(distance, 2.0 * _norm3(t - centre))
+            heights = heights + t[..., 1]
+        return _interpolate_meeting(distance, gap, ok, tensions, heights / n)
     tip = sweeps[0].tip_positions
-    own_side = 1.0 if sweeps[0].chain.finger.name == _model(all_chains[0]).name else -1.0
-    # twice the distance to the mid-plane: the fingertip distance of a mirror-image pair
-    distance = 2.0 * own_side * ((mid - tip) @ normal)
+    bases = np.array([_model(c).base_pose[:3, 3] for c in all_chains])
+    if n == 2:
+        b0, b1 = bases
+        normal = (b1 - b0) / np.linalg.norm(b1 - b0)
+        mid = 0.5 * (b0 + b1)
+        own_side = 1.0 if sweeps[0].chain.finger.name == _model(all_chains[0]).name else -1.0
+        # twice the distance to the mid-plane: the fingertip distance of a mirror-image pair
+        distance = 2.0 * own_side * ((mid - tip) @ normal)
+    else:  # twice the distance to the axis: the fingertips' distance to their centroid, by symmetry
+        off = tip - bases.mean(axis=0)
+        distance = 2.0 * np.sqrt(off[..., 0] * off[..., 0] + off[..., 2] * off[..., 2])
     return _interpolate_meeting(distance, gap, ok, tensions, tip[..., 1])
 
 
@@ -251,7 +288,7 @@ def linear_ellipsoid_axes(chain: Chain, q: Array, joint_values: Optional[Array],
 
 def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[FingerLike], behaviour: Behaviour, gravity: Array,
                   joint_values: Sequence[Optional[Array]], size: int, threads: Optional[int] = 1) -> dict[str, Array]:
-    """The behaviour's metric columns of ``size`` designs.
+    """The behaviour's metric columns of ``size`` designs closed free (contact-free batched sweeps).
 
     Args:
         chains: the fingers to close (a subset of ``all_chains``, the gripper's fingers: chains or
@@ -264,20 +301,34 @@ def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[FingerLike], beh
     Returns:
         ``{column: (size,) or (size, S * 3) array}`` (see the module docstring for the names).
     """
-    tensions = behaviour.tensions
+    return closing_metrics(free_sweeps(chains, behaviour, gravity, joint_values, threads), all_chains, behaviour,
+                           gravity, joint_values, size)
+
+
+def free_sweeps(chains: Sequence[Chain], behaviour: Behaviour, gravity: Array, joint_values: Sequence[Optional[Array]],
+                threads: Optional[int] = 1) -> list[ClosingSweep]:
+    """The contact-free closing sweep of each chain (:func:`sweep_batch`, the exploration's solver)."""
     options = replace(EXPLORE_SOLVER, threads=threads)
-    sweeps = [sweep_batch(c, tensions, np.asarray(gravity, dtype=float), jv, options, "stable" in behaviour.metrics)
-              for c, jv in zip(chains, joint_values)]
+    return [sweep_batch(c, behaviour.tensions, np.asarray(gravity, dtype=float), jv, options,
+                        "stable" in behaviour.metrics) for c, jv in zip(chains, joint_values)]
+
+
+def closing_metrics(sweeps: Sequence[ClosingSweep], all_chains: Sequence[FingerLike], behaviour: Behaviour,
+                    gravity: Array, joint_values: Sequence[Optional[Array]], size: int) -> dict[str, Array]:
+    """The behaviour's metric columns read off closing sweeps of ``size`` designs (one sweep per
+    closed finger, in the order of ``joint_values``): free sweeps or the states of closings with
+    contact (:func:`softrigid.analysis.closing.as_sweeps`)."""
     out: dict[str, Array] = {}
     want = set(behaviour.metrics)
-    if want & set(GRIPPER_METRICS) and len(all_chains) == 2:
+    if want & set(GRIPPER_METRICS) and len(all_chains) >= 2:
         t, h = meeting([_flat(s, size) for s in sweeps], all_chains, meeting_gap(all_chains))
         if "meeting_tension" in want:
             out["meeting_tension"] = t
         if "meeting_height" in want:
             out["meeting_height"] = h
     converged = np.ones(size, dtype=bool)
-    for chain, sweep, jv in zip(chains, sweeps, joint_values):
+    for sweep, jv in zip(sweeps, joint_values):
+        chain = sweep.chain
         s = _flat(sweep, size)
         name = chain.finger.name
         ok = np.all(s.converged, axis=0)
@@ -309,7 +360,23 @@ def sweep_metrics(chains: Sequence[Chain], all_chains: Sequence[FingerLike], beh
                     out[f"{name}.stiffness_linear_{i}"] = k_axes[:, i]
         if "stable" in want:
             out[f"{name}.stable"] = s.stable[-1].astype(bool)
+        if LIMIT_METRIC in want:
+            out[f"{name}.limit_tension"] = limit_tensions(chain, gravity, None if jv is None else np.asarray(jv), size)
     out["converged"] = converged
+    return out
+
+
+def limit_tensions(chain: Chain, gravity: Array, joint_values: Optional[Array], size: int) -> Array:
+    """(size,) N: the finger's limit (buckling) tension of each design
+    (:func:`softrigid.mechanics.limits.limit_tension` of its free closing, searched up to
+    :data:`LIMIT_TENSION_MAX`); NaN where the tangent stays positive definite up to there."""
+    from ..mechanics.limits import limit_tension
+
+    out = np.full(size, np.nan)
+    for b in range(size):
+        point = limit_tension(chain, gravity, LIMIT_TENSION_MAX, None if joint_values is None else joint_values[b])
+        if point is not None:
+            out[b] = float(point.tension)
     return out
 
 
@@ -332,7 +399,7 @@ def metric_columns(chains: Sequence[Chain], all_chains: Sequence[FingerLike], be
     """The column names :func:`sweep_metrics` gives, in its order."""
     want = set(behaviour.metrics)
     names = []
-    if want & set(GRIPPER_METRICS) and len(all_chains) == 2:
+    if want & set(GRIPPER_METRICS) and len(all_chains) >= 2:
         names += [m for m in GRIPPER_METRICS if m in want]
     for c in chains:
         n = c.finger.name
@@ -352,6 +419,8 @@ def metric_columns(chains: Sequence[Chain], all_chains: Sequence[FingerLike], be
                 names.append(f"{n}.stiffness_linear_{i}")
         if "stable" in want:
             names.append(f"{n}.stable")
+        if LIMIT_METRIC in want:
+            names.append(f"{n}.limit_tension")
     if GRASP_METRIC in want:
         names += list(GRASP_COLUMNS)
     return names + ["converged"]

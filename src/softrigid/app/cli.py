@@ -752,12 +752,14 @@ def view(source: str, host: str, port: int, no_browser: bool, catalogue: Optiona
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
               help="Local processes (1: this process); ignored with --scheduler.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def explore(space: str, out: Optional[Path], scheduler: Optional[str], workers: int, as_json: bool) -> None:
+@click.option("--no-contact", is_flag=True, help="Close contact-free (fingers may pass through the palm and each other).")
+def explore(space: str, out: Optional[Path], scheduler: Optional[str], workers: int, as_json: bool,
+            no_contact: bool) -> None:
     """Explore a design space (a space file or a built-in name): closing metrics of every design."""
     from ..io.space import load_space
     from .explore import run_exploration
 
-    sp = load_space(space)
+    sp = load_space(space).without_contact() if no_contact else load_space(space)
     out = out or Path(f"{Path(space).stem}-explore")
     bar = []
 
@@ -783,7 +785,7 @@ def explore(space: str, out: Optional[Path], scheduler: Optional[str], workers: 
     run = summary["run"]
     click.echo(f"{summary['designs']} designs ({summary['converged']} converged, {summary['invalid']} refused) "
                f"in {out}; computed {run['designs_computed']} ({run['where']}, {run['workers']} worker(s)) in "
-               f"{run['elapsed_s']:.1f} s, {run['chunks_kept']} chunks kept from before")
+               f"{run['elapsed_s']:.1f} s, {run['chunks_kept']} chunks kept from before; {summary['contact']['note']}")
     for name, st in summary["metrics"].items():
         if st.get("finite"):
             click.echo(f"  {name:36s} {st['min']:12.5g} .. {st['max']:12.5g}  (median {st['median']:.5g})")

@@ -21,8 +21,8 @@ from typing import Callable, Optional, Sequence, Union
 
 import numpy as np
 
-from ..design.explore import (DESIGN_ID, INVALID, ChunkStore, chunk_ranges, evaluate_chunk, pareto_front,
-                              require_arrow)
+from ..design.explore import (CONTACT_SECONDS, DESIGN_ID, INVALID, ChunkStore, chunk_ranges, evaluate_chunk,
+                              pareto_front, require_arrow)
 from ..errors import DesignError, MissingDependencyError, OutputError
 from ..io.space import Space
 
@@ -30,16 +30,18 @@ Progress = Callable[[int, int], None]
 """``progress(designs done, designs in all)``, called as chunks finish."""
 
 
-def timed_chunk(space: Space, start: int, stop: int, threads: Optional[int] = 1) -> tuple[int, int, dict, float, float]:
-    """A chunk's columns, the seconds it took where it ran and the CPU seconds its process spent
-    on it (the task a worker runs, on ``threads`` threads: 1 in a pool or Dask worker)."""
+def timed_chunk(space: Space, start: int, stop: int, threads: Optional[int] = 1) -> tuple:
+    """A chunk's columns, the seconds it took where it ran, the CPU seconds its process spent
+    on it and the seconds of them in the contact solver's closings (the task a worker runs, on
+    ``threads`` threads: 1 in a pool or Dask worker)."""
     if threads == 1:  # a pool or Dask worker: one core, numba's parallel loops too
         import numba
 
         numba.set_num_threads(1)
-    t, c = time.perf_counter(), time.process_time()
+    t, c, k = time.perf_counter(), time.process_time(), list(CONTACT_SECONDS)
     columns = evaluate_chunk(space, start, stop, threads)
-    return start, stop, columns, time.perf_counter() - t, time.process_time() - c
+    return (start, stop, columns, time.perf_counter() - t, time.process_time() - c,
+            (CONTACT_SECONDS[0] - k[0], CONTACT_SECONDS[1] - k[1]))
 
 
 def pin_to_one_core(index: int) -> None:
@@ -144,7 +146,7 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
     if progress:
         progress(done, count)
     start = time.perf_counter()
-    busy = cpu = 0.0
+    busy = cpu = checking = closing = 0.0
     pending: set[Future] = set()
     queue = list(todo)
     try:
@@ -154,9 +156,11 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
                 pending.add(executor.submit(timed_chunk, space, a, b, threads))
             finished_now, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished_now:
-                a, b, columns, seconds, cpu_seconds = f.result()
+                a, b, columns, seconds, cpu_seconds, contact_seconds = f.result()
                 store.write(a, b, columns)
                 busy += seconds
+                checking += contact_seconds[0]
+                closing += contact_seconds[1]
                 cpu += cpu_seconds
                 done += b - a
                 if progress:
@@ -181,7 +185,9 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
            "designs_per_second": computed / elapsed if computed and elapsed > 0 else None,
            "task_overhead": (1.0 - busy / (elapsed * slots)) if computed and elapsed > 0 else None,
            "compute_cpu_s": cpu,
-           "designs_per_cpu_second": computed / cpu if computed and cpu > 0 else None}
+           "designs_per_cpu_second": computed / cpu if computed and cpu > 0 else None,
+           "contact_check_s": checking, "contact_closing_s": closing,
+           "contact_share": (checking + closing) / busy if computed and busy > 0 else None}
     return finish(space, store, run)
 
 
@@ -199,7 +205,7 @@ def scalar_columns(table) -> dict[str, np.ndarray]:
 
 
 def _metric_names(space: Space, columns: Sequence[str]) -> list[str]:
-    skip = {DESIGN_ID, INVALID, "converged", *space.fields}
+    skip = {DESIGN_ID, INVALID, "converged", "physical", *space.fields}
     return [c for c in columns if c not in skip and not c.endswith(".converged") and not c.endswith(".stable")]
 
 
@@ -237,11 +243,12 @@ def finish(space: Space, store: ChunkStore, run: dict) -> dict:
     invalid = table.column(INVALID).is_valid() if table.num_rows else None
     n_invalid = int(np.sum(invalid.to_numpy(zero_copy_only=False))) if invalid is not None else 0
     pareto = space.pareto or _default_pareto(metrics)
+    valid = physically_valid(cols, invalid.to_numpy(zero_copy_only=False) if invalid is not None else None)
     front = None
     if pareto is not None:
         x, y, goals = pareto
-        idx = pareto_front(cols[x], cols[y], goals)
-        front = {"x": x, "y": y, "goals": list(goals), "size": int(len(idx)),
+        idx = valid_front(cols, pareto, valid)
+        front = {"x": x, "y": y, "goals": list(goals), "size": int(len(idx)), "over": "physical",
                  "design_ids": cols[DESIGN_ID][idx][:1000].tolist()}
     out = Path(store.folder)
     summary = {
@@ -250,13 +257,13 @@ def finish(space: Space, store: ChunkStore, run: dict) -> dict:
         "converged": int(np.sum(cols["converged"])), "invalid": n_invalid,
         "variables": {f: _stats(cols[f]) for f in space.fields},
         "metrics": {m: _stats(cols[m]) for m in metrics},
-        "pareto": front, "run": run,
+        "contact": contact_summary(space, cols, valid), "pareto": front, "run": run,
         "files": {"dataset": str(store.chunks), "summary": str(out / "summary.json"),
                   "scatter_matrix": str(out / "scatter_matrix.png"), "pareto": str(out / "pareto.png")},
     }
     plot_scatter_matrix(cols, list(space.scatter) or metrics[:5], out / "scatter_matrix.png")
     if front is not None:
-        plot_pareto(cols, pareto, out / "pareto.png")
+        plot_pareto(cols, pareto, out / "pareto.png", valid)
     else:
         summary["files"].pop("pareto")
     try:
@@ -299,16 +306,49 @@ def plot_scatter_matrix(cols: dict, names: Sequence[str], path: Path) -> None:
     save(fig, path, svg=False, dpi=110)
 
 
-def plot_pareto(cols: dict, pareto: tuple, path: Path) -> None:
-    """Every design (at most 5000 shown) and the Pareto front of two metrics."""
+def physically_valid(cols: dict, invalid: Optional[np.ndarray]) -> np.ndarray:
+    """(designs,) bool: the rows that describe a physically valid gripper: accepted by the design,
+    converged, and passing through nothing (``physical``: see
+    :mod:`softrigid.analysis.exploration_contact`)."""
+    n = len(cols[DESIGN_ID])
+    ok = np.asarray(cols.get("physical", np.ones(n, dtype=bool)), dtype=bool) & np.asarray(cols["converged"], dtype=bool)
+    return ok if invalid is None else ok & ~np.asarray(invalid, dtype=bool)
+
+
+def valid_front(cols: dict, pareto: tuple, valid: np.ndarray) -> np.ndarray:
+    """Row indices of the Pareto front of two metrics over the physically valid rows only."""
+    x, y, goals = pareto
+    rows = np.flatnonzero(valid)
+    return rows[pareto_front(cols[x][rows], cols[y][rows], goals)]
+
+
+def contact_summary(space: Space, cols: dict, valid: np.ndarray) -> dict:
+    """What the summary says of contact: the mode, how many rows touched and how many are valid."""
+    on = space.behaviour.contact
+    touched = int(np.sum(np.isfinite(cols["contact_tension"]))) if "contact_tension" in cols else 0
+    note = ("closed with contact (palm, other fingers, own parts)" if on else
+            "closed contact-free (behaviour.contact = false / --no-contact): rows whose fingers touch are "
+            "not physical and left out of the Pareto front")
+    return {"mode": "contact" if on else "contact-free", "touched": touched, "physical": int(np.sum(valid)),
+            "note": note}
+
+
+def plot_pareto(cols: dict, pareto: tuple, path: Path, valid: Optional[np.ndarray] = None) -> None:
+    """Every design (at most 5000 shown) and the Pareto front of two metrics over the physically
+    valid rows (``valid``; default all)."""
     from .plotting import _pyplot, save
 
     plt = _pyplot()
     x, y, goals = pareto
     pick = _subsample(len(cols[DESIGN_ID]))
-    front = pareto_front(cols[x], cols[y], goals)
+    valid = np.ones(len(cols[DESIGN_ID]), dtype=bool) if valid is None else valid
+    front = valid_front(cols, pareto, valid)
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
-    ax.plot(cols[x][pick], cols[y][pick], ".", ms=2, color="0.6", label="designs")
+    ok = pick[valid[pick]]
+    bad = pick[~valid[pick]]
+    ax.plot(cols[x][ok], cols[y][ok], ".", ms=2, color="0.6", label="designs")
+    if len(bad):
+        ax.plot(cols[x][bad], cols[y][bad], "x", ms=2, color="0.85", label="not physical (left out)")
     ax.plot(cols[x][front], cols[y][front], "o-", ms=3, color="tab:red", label=f"Pareto front ({len(front)})")
     ax.set_xlabel(f"{x} ({goals[0]})")
     ax.set_ylabel(f"{y} ({goals[1]})")

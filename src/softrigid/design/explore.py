@@ -39,7 +39,8 @@ from typing import Any, Mapping, Optional, Protocol, Sequence, Union
 import numpy as np
 from numpy.typing import NDArray
 
-from ..analysis.exploration import GRASP_METRIC, Behaviour, grasp_metrics, metric_columns, sweep_metrics
+from ..analysis.exploration import GRASP_METRIC, Behaviour, closing_metrics, free_sweeps, grasp_metrics, metric_columns
+from ..analysis.exploration_contact import CONTACT_COLUMNS, contact_metrics
 from ..errors import DesignError, MissingDependencyError, OutputError
 from ..mechanics.chain import Chain
 from ..model import Gripper
@@ -134,15 +135,14 @@ _CHAINS_MAX = 256
 
 
 def _compiled(space: ExplorationSpace, key: tuple, assignments: Mapping[str, float]):
-    """(gripper, chains) of a layout combination, cached per process: chains of the fingers the
-    space closes (all, or ``space.finger``), None for the others (half the build of a one-finger
-    space of continuous layout variables, where every design is a combination)."""
+    """(gripper, chains) of a layout combination, cached per process: every finger's chain (the
+    other fingers are bodies of a finger's closing, and their free paths are checked for contact
+    with it)."""
     k = (space.fingerprint, key)
     hit = _CHAINS.get(k)
     if hit is None:
         gripper = space.gripper_for(assignments)
-        hit = (gripper, tuple(Chain.from_finger(f) if space.finger in (None, f.name) else None
-                              for f in gripper.fingers))
+        hit = (gripper, tuple(Chain.from_finger(f) for f in gripper.fingers))
         if len(_CHAINS) >= _CHAINS_MAX:
             _CHAINS.pop(next(iter(_CHAINS)))
         _CHAINS[k] = hit
@@ -154,11 +154,23 @@ def _empty_columns(names: Sequence[str], size: int, path_width: int) -> dict[str
     for n in names:
         if n.endswith(".tip_path"):
             out[n] = np.full((size, path_width), np.nan)
-        elif n in ("converged", "grasp_converged") or n.endswith(".converged") or n.endswith(".stable"):
+        elif n in ("converged", "grasp_converged", "physical") or n.endswith(".converged") or n.endswith(".stable"):
             out[n] = np.zeros(size, dtype=bool)
+        elif n == "contact_bodies":
+            out[n] = np.full(size, None, dtype=object)
         else:
             out[n] = np.full(size, np.nan)
     return out
+
+
+CONTACT_SECONDS = [0.0, 0.0]
+"""Seconds this process has spent checking free paths for contact and in the contact solver's
+closings (the run's contact share, ``summary.json`` ``run``)."""
+
+
+def _columns(space: ExplorationSpace, selected, all_chains) -> list[str]:
+    names = metric_columns(selected, all_chains, space.behaviour)
+    return names[:-1] + list(CONTACT_COLUMNS) + names[-1:]
 
 
 def evaluate_chunk(space: ExplorationSpace, start: int, stop: int, threads: Optional[int] = 1) -> dict[str, np.ndarray]:
@@ -198,7 +210,6 @@ def evaluate_chunk(space: ExplorationSpace, start: int, stop: int, threads: Opti
             except DesignError as err:
                 invalid[rows] = f"behaviour.scene: {err}"
                 continue
-        selected = [c for c in chains if c is not None]
         joint_values = []  # (rows, n_modules) of every finger
         for f, finger in enumerate(gripper.fingers):
             nominal = [m.joint.nominal_value for m in finger.modules]  # Chain.nominal_joint_values
@@ -209,10 +220,17 @@ def evaluate_chunk(space: ExplorationSpace, start: int, stop: int, threads: Opti
                     if finger_index == f:
                         jv[:, module] = mod
             joint_values.append(jv)
-        got = sweep_metrics(selected, gripper.fingers, space.behaviour, np.asarray(gripper.gravity),
-                            [jv for c, jv in zip(chains, joint_values) if c is not None], len(rows), threads)
+        chosen = [f for f, finger in enumerate(gripper.fingers) if space.finger in (None, finger.name)]
+        gravity = np.asarray(gripper.gravity)
+        sweeps = free_sweeps(chains, space.behaviour, gravity, joint_values, threads)
+        free = closing_metrics([sweeps[f] for f in chosen], gripper.fingers, space.behaviour, gravity,
+                               [joint_values[f] for f in chosen], len(rows))
+        got, checking, spent = contact_metrics(gripper, chains, chosen, space.behaviour, joint_values, sweeps, free,
+                                               len(rows))
+        CONTACT_SECONDS[0] += checking
+        CONTACT_SECONDS[1] += spent
         if metrics is None:
-            metrics = _empty_columns(metric_columns(selected, gripper.fingers, space.behaviour), size, width)
+            metrics = _empty_columns(_columns(space, [chains[f] for f in chosen], gripper.fingers), size, width)
         for name, col in got.items():
             metrics[name][rows] = col
         if grasping:
@@ -225,7 +243,7 @@ def evaluate_chunk(space: ExplorationSpace, start: int, stop: int, threads: Opti
     if metrics is None:  # every design refused: the columns of the base design, empty
         gripper, chains = space.base
         selected = [c for c in chains if space.finger is None or c.finger.name == space.finger]
-        metrics = _empty_columns(metric_columns(selected, chains, space.behaviour), size, width)
+        metrics = _empty_columns(_columns(space, selected, chains), size, width)
     columns.update(metrics)
     columns[INVALID] = invalid
     return columns

@@ -18,7 +18,8 @@ values = [0.004, 0.005, 0.006]
 [behaviour]
 tension_max = 20.0              # N
 steps = 20
-# metrics = [...]               # optional; default: all (softrigid.analysis.exploration.METRICS)
+# metrics = [...]               # optional; default: softrigid.analysis.exploration.METRICS
+# contact = true                # default: closings with contact; false: contact-free (the old exploration)
 [figures]                       # optional
 # scatter = ["meeting_tension", "meeting_height", "left.curl"]
 # pareto = { x = "meeting_tension", y = "meeting_height", goals = ["min", "max"] }
@@ -30,7 +31,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass, field as dataclass_field
+from dataclasses import dataclass, field as dataclass_field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Mapping, Optional, Union
@@ -230,7 +231,7 @@ class Space:
                              "finger": self.finger, "chunk_size": self.chunk_size,
                              "variables": [[v.field, v.low, v.high, v.values, v.scale] for v in self.variables],
                              "behaviour": [self.behaviour.tension_max, self.behaviour.steps,
-                                           list(self.behaviour.metrics)]},
+                                           list(self.behaviour.metrics), self.behaviour.contact]},
                 "catalogue": [cat.setting.tolist(), cat.youngs_modulus.tolist()],
                 "scene": None if self.scene is None else repr((self.scene.objects, self.scene.contact, self.scene.motor))}
         return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
@@ -239,7 +240,12 @@ class Space:
         """What a results folder records of its space (a rerun must match it)."""
         return {"fingerprint": self.fingerprint, "designs": self.design_count, "chunk_size": self.chunk_size,
                 "sampling": self.sampling, "seed": self.seed, "variables": list(self.fields),
-                "design": self.document.source, "space": self.source}
+                "design": self.document.source, "space": self.source, "contact": self.behaviour.contact}
+
+    def without_contact(self) -> "Space":
+        """This space closed contact-free (``behaviour.contact = false``: ``explore --no-contact``)."""
+        return replace(self, behaviour=replace(self.behaviour, contact=False),
+                       tables={**self.tables, "behaviour": {**self.tables.get("behaviour", {}), "contact": False}})
 
 
 def resolve_space_path(space: Union[str, Path]) -> Path:
@@ -283,7 +289,7 @@ def parse_space(data: Mapping[str, Any], folder: Union[str, Path] = ".", source:
         raise DesignError("variables", "give at least one [[variables]] table (field and range or values)")
     parsed = tuple(Variable.from_table(t, f"variables[{i}]") for i, t in enumerate(variables))
     b = data.get("behaviour", {})
-    check_keys(b, {"tension_max", "steps", "metrics", "scene"}, "behaviour")
+    check_keys(b, {"tension_max", "steps", "metrics", "scene", "contact"}, "behaviour")
     scene = None
     if "scene" in b:
         from .scene import load_scene
@@ -298,7 +304,7 @@ def parse_space(data: Mapping[str, Any], folder: Union[str, Path] = ".", source:
     metrics = b.get("metrics", list(METRICS))
     if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
         raise DesignError("behaviour.metrics", f"must be a list of metric names, got {kind(metrics)}")
-    behaviour = Behaviour(b.get("tension_max", 20.0), b.get("steps", 20), tuple(metrics))
+    behaviour = Behaviour(b.get("tension_max", 20.0), b.get("steps", 20), tuple(metrics), b.get("contact", True))
     finger = data.get("finger")
     if finger is not None and not isinstance(finger, str):
         raise DesignError("finger", f"must be a finger name, got {kind(finger)}")
