@@ -34,8 +34,10 @@ def space(**over):
          "variables": [{"field": "materials.tpu_622.youngs_modulus", "range": [2.0e6, 8.0e6], "scale": "log"},
                        {"field": "materials.tpu_302.youngs_modulus", "range": [1.5e6, 6.0e6]},
                        {"field": "fingers[*].tendon_offset", "values": [0.005, 0.006]}],
-         "behaviour": {"tension_max": 20.0, "steps": 20}}
+         "behaviour": {"tension_max": 20.0, "steps": 20, "contact": False}}
     t.update(over)
+    if "behaviour" in over:  # the chunking, resume and metric checks here are of the contact-free closing
+        t["behaviour"] = {"contact": False, **over["behaviour"]}  # (tests/test_explore_contact.py: with contact)
     return parse_space(t)
 
 
@@ -357,11 +359,13 @@ def test_cli_explore_json_and_exit_codes(tmp_path):
     spec.write_text('design = "paper_power"\nfinger = "left"\nsamples = 8\n[[variables]]\n'
                     'field = "materials.tpu_302.youngs_modulus"\nrange = [2.0e6, 5.0e6]\n'
                     '[behaviour]\nsteps = 10\nmetrics = ["curl", "tip_position"]\n')
-    r = CliRunner().invoke(main, ["explore", str(spec), "--out", str(tmp_path / "o"), "--json"])
+    r = CliRunner().invoke(main, ["explore", str(spec), "--out", str(tmp_path / "o"), "--json", "--no-contact"])
     assert r.exit_code == 0, r.output
     summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["contact"]["mode"] == "contact-free"
+    assert json.loads((tmp_path / "o" / "manifest.json").read_text())["contact"] is False
     assert summary["designs"] == 8 and set(summary["metrics"]) == {"left.tip_x", "left.tip_y", "left.tip_z",
-                                                                   "left.curl"}
+                                                                   "left.curl", "contact_tension", "penetration"}
     bad = tmp_path / "bad.toml"
     bad.write_text(spec.read_text().replace("tpu_302", "tpu_999"))
     r = CliRunner().invoke(main, ["explore", str(bad), "--out", str(tmp_path / "o2")])
@@ -396,7 +400,7 @@ def test_a_spring_rate_is_a_modulus_variable_and_matches_the_full_build(tmp_path
     (tmp_path / "pins.toml").write_text(PIN_FINGER)
     s = parse_space({"design": "pins.toml", "samples": 4, "variables": [
         {"field": "joints.pin.stiffness", "range": [0.02, 0.1], "scale": "log"}],
-        "behaviour": {"tension_max": 2.0, "steps": 8}}, tmp_path)
+        "behaviour": {"tension_max": 2.0, "steps": 8, "contact": False}}, tmp_path)
     assert s.modulus_targets == (((0, 0), (0, 1), (0, 2)),)
     fast = evaluate_chunk(s, 0, 4)
     assert "meeting_tension" not in fast  # one finger in the gripper: nothing to meet
@@ -413,7 +417,7 @@ def test_a_material_with_its_own_shear_modulus_is_built_in_full(tmp_path):
     s = parse_space({"design": "g.toml", "samples": 3, "finger": "left", "variables": [
         {"field": "materials.tpu_622.youngs_modulus", "range": [3e6, 6e6]},
         {"field": "materials.tpu_302.youngs_modulus", "range": [2e6, 4e6]}],
-        "behaviour": {"tension_max": 10.0, "steps": 5}}, tmp_path)
+        "behaviour": {"tension_max": 10.0, "steps": 5, "contact": False}}, tmp_path)
     # E no longer scales G: the stiffness rows do not scale as one, so the shortcut does not apply
     assert s.modulus_targets[0] is None and s.modulus_targets[1] == ((0, 1), (0, 2), (1, 1), (1, 2))
     fast = evaluate_chunk(s, 0, 3)
@@ -429,7 +433,7 @@ def test_a_killed_command_resumes_where_it_stopped(tmp_path):
     spec = tmp_path / "s.toml"
     spec.write_text('design = "paper_power"\nfinger = "left"\nsamples = 48\nchunk_size = 4\nseed = 2\n'
                     '[[variables]]\nfield = "materials.tpu_302.youngs_modulus"\nrange = [2.0e6, 5.0e6]\n'
-                    '[behaviour]\nsteps = 10\n')
+                    '[behaviour]\nsteps = 10\ncontact = false\n')
     cmd = [sys.executable, "-m", "softrigid.app.cli", "explore", str(spec), "--out", str(tmp_path / "o")]
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(Path(__file__).parents[1] / "src"),
                                                                    os.environ.get("PYTHONPATH")])))
@@ -497,7 +501,7 @@ def test_the_design_sweep_path_equals_the_per_step_solve_path(monkeypatch):
         assert fast.keys() == ref.keys()
         assert np.all(fast["converged"]) and np.all(ref["converged"])
         for name, col in ref.items():
-            if name == "invalid":
+            if name in ("invalid", "contact_bodies"):
                 assert list(fast[name]) == list(col)
             elif col.dtype == bool:  # converged and stable flags
                 assert np.array_equal(fast[name], col), name
@@ -540,7 +544,7 @@ def test_the_opt_in_grasp_metric_is_the_grasp_commands_closing():
     designs = scene_path("paper_power_cylinder").parent / "designs"
     s = parse_space({"design": "paper_power_wide.toml", "samples": 2, "sampling": "grid", "finger": "left",
                      "variables": [{"field": "materials.tpu_302.youngs_modulus", "values": [3.02e6, 2.2e6]}],
-                     "behaviour": {"tension_max": 12.0, "steps": 12, "metrics": ["grasp"],
+                     "behaviour": {"tension_max": 12.0, "steps": 12, "metrics": ["grasp"], "contact": False,
                                    "scene": "paper_power_cylinder"}}, designs)
     got = evaluate_chunk(s, 0, 2)
     # design 0 is the scene's own design: the closing of `softrigid grasp` on the scene file

@@ -5,15 +5,18 @@ per finger, each design with its own joint values (Young's moduli of soft joints
 rates of revolute ones; ``(B, n_modules)``). Every finger closes along the same motor
 tensions ``(S,)`` (the differential puts the motor's tension in every tendon; without an
 object the fingers are independent), warm-started step to step, and the metrics are read
-off the sweeps:
+off the sweeps (or, with contact, off the contact solver's closing:
+:mod:`softrigid.analysis.exploration_contact`):
 
 =====================  =====================================================================
 metric                 columns (SI units)
 =====================  =====================================================================
 ``meeting_tension``    ``meeting_tension`` (N): the motor tension at which the fingertips meet
-                       (two fingers: their distance falls to ``gap``; one finger of a two-finger
-                       gripper: its fingertip comes within ``gap / 2`` of the mid-plane between
-                       the finger bases), linear in the step; NaN if they do not meet
+                       (each within ``gap / 2`` of their centroid: for two fingers their distance
+                       falls to ``gap``; one finger closed: its fingertip within ``gap / 2`` of
+                       the mid-plane between two finger bases, or of the palm-normal axis
+                       through the bases' centroid for three or more), linear in the step; NaN
+                       if they do not meet (:func:`meeting`)
 ``meeting_height``     ``meeting_height`` (m): palm-frame y of the fingertips there (their mean)
 ``tip_position``       ``<finger>.tip_x``, ``.tip_y``, ``.tip_z`` (m): fingertip at the last step
 ``path_length``        ``<finger>.path_length`` (m): length of the fingertip's polyline path
@@ -25,6 +28,8 @@ metric                 columns (SI units)
 ``stiffness``          ``<finger>.stiffness_linear_0..2`` (N/m): principal fingertip stiffnesses,
                        descending, at the last step (joint stiffness alone, the ``"paper"`` model)
 ``stable``             ``<finger>.stable``: the last step's equilibrium is stable
+``limit_tension``      ``<finger>.limit_tension`` (N), opt-in: the finger's limit (buckling)
+                       tension (:func:`limit_tensions`); NaN if none up to 125 N
 =====================  =====================================================================
 
 and always ``<finger>.converged`` (every step converged) and ``converged`` (every finger).

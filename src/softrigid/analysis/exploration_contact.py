@@ -126,7 +126,8 @@ def contact_metrics(gripper: Gripper, chains: Sequence[Chain], chosen: Sequence[
     :func:`~.exploration.closing_metrics`): rows whose free path touches are closed again with
     contact when ``behaviour.contact`` (see the module docstring). Returns the columns (the
     free ones replaced where closed with contact, and :data:`CONTACT_COLUMNS`), the seconds spent
-    checking the free paths for contact and those spent in the contact solver's closings."""
+    checking the free paths for contact and those spent in the contact solver's closings (CPU
+    seconds of this process)."""
     import time
 
     tensions = behaviour.tensions
@@ -141,20 +142,20 @@ def contact_metrics(gripper: Gripper, chains: Sequence[Chain], chosen: Sequence[
     gap = meeting_gap(chains)
     spent = checking = 0.0
     for b in range(size):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         k, overlap, who = first_contact(problem, gripper, sweeps, b)
-        checking += time.perf_counter() - t0
+        checking += time.process_time() - t0
         if k < 0:
             continue
         contact_tension[b], bodies[b] = tensions[k], who
         if not behaviour.contact:
             penetration[b], physical[b] = overlap, False
             continue
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fingers = tuple(f.with_joint_stiffness(jv[b]) for f, jv in zip(gripper.fingers, joint_values))
         closing = close_with_contact(replace(gripper, fingers=fingers), float(behaviour.tension_max),
                                      int(behaviour.steps), DEFAULT_FRICTION)
-        spent += time.perf_counter() - t0
+        spent += time.process_time() - t0
         states = closing.states
         path = _padded(as_sweeps(chains, states, tensions[:len(states)]), len(tensions))
         got = closing_metrics([path[f] for f in chosen], chains, behaviour, np.asarray(gripper.gravity),

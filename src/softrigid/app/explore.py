@@ -187,7 +187,7 @@ def run_exploration(space: Space, out: Union[str, Path], scheduler: Optional[str
            "compute_cpu_s": cpu,
            "designs_per_cpu_second": computed / cpu if computed and cpu > 0 else None,
            "contact_check_s": checking, "contact_closing_s": closing,
-           "contact_share": (checking + closing) / busy if computed and busy > 0 else None}
+           "contact_share": (checking + closing) / cpu if computed and cpu > 0 else None}
     return finish(space, store, run)
 
 

@@ -164,8 +164,8 @@ def _empty_columns(names: Sequence[str], size: int, path_width: int) -> dict[str
 
 
 CONTACT_SECONDS = [0.0, 0.0]
-"""Seconds this process has spent checking free paths for contact and in the contact solver's
-closings (the run's contact share, ``summary.json`` ``run``)."""
+"""CPU seconds this process has spent checking free paths for contact and in the contact solver's
+closings (the run's contact share of its CPU seconds, ``summary.json`` ``run``)."""
 
 
 def _columns(space: ExplorationSpace, selected, all_chains) -> list[str]:
