@@ -82,16 +82,16 @@ def first_contact(problem, gripper: Gripper, sweeps: Sequence[ClosingSweep], mem
 def _padded(sweeps: list[ClosingSweep], size: int) -> list[ClosingSweep]:
     """Sweeps of a closing stopped before its last step, the last state repeated (not converged)
     up to ``size`` states."""
+    def longer(a: np.ndarray, extra: int, fill=None) -> np.ndarray:
+        tail = np.repeat(a[-1:], extra, axis=0) if fill is None else np.full((extra,) + a.shape[1:], fill, a.dtype)
+        return np.concatenate([a, tail])
+
     out = []
     for s in sweeps:
-        extra = size - s.q.shape[0]
-        if extra <= 0:
-            out.append(s)
-            continue
-        rep = lambda a, fill=None: np.concatenate([a, np.repeat(a[-1:], extra, axis=0) if fill is None
-                                                   else np.full((extra,) + a.shape[1:], fill, dtype=a.dtype)])
-        out.append(ClosingSweep(s.chain, rep(s.tensions), rep(s.q), rep(s.converged, False), rep(s.stable, False),
-                                rep(s.iterations, 0), rep(s.tip_positions), s.messages + ("",) * extra))
+        n = size - s.q.shape[0]
+        out.append(s if n <= 0 else ClosingSweep(
+            s.chain, longer(s.tensions, n), longer(s.q, n), longer(s.converged, n, False), longer(s.stable, n, False),
+            longer(s.iterations, n, 0), longer(s.tip_positions, n), s.messages + ("",) * n))
     return out
 
 

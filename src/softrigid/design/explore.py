@@ -19,8 +19,11 @@ rate: each scales the stiffness rows of the modules using it) share one compiled
 solved in one batch with per-design joint values (one ``statics.sweep_designs`` call per finger,
 :func:`softrigid.analysis.exploration.sweep_batch`); any other variable changes the layout, and
 each distinct combination of such values is built in full (design document -> validated gripper
--> chains of the fingers the space closes). A combination the design refuses marks its designs
-``invalid`` with the reason.
+-> chains of its fingers). A combination the design refuses marks its designs ``invalid`` with
+the reason. Every finger is swept (the others are bodies of a finger's closing); along the free
+paths the posed bodies are checked for contact, and with ``behaviour.contact`` the designs that
+touch are closed again by the contact solver
+(:mod:`softrigid.analysis.exploration_contact`).
 
 The chunk store (:class:`ChunkStore`) keeps one Parquet file per finished chunk, named by its
 design-id range and written atomically (a temporary name, then a rename), next to a manifest of
@@ -175,8 +178,8 @@ def _columns(space: ExplorationSpace, selected, all_chains) -> list[str]:
 
 def evaluate_chunk(space: ExplorationSpace, start: int, stop: int, threads: Optional[int] = 1) -> dict[str, np.ndarray]:
     """The result columns of designs ``start .. stop - 1``: ``design_id``, one column per variable
-    (its field path), the metric columns (:func:`softrigid.analysis.exploration.sweep_metrics`)
-    and ``invalid`` (why the design refused the values; None for valid designs). ``threads``: of
+    (its field path), the metric columns (:func:`softrigid.analysis.exploration.closing_metrics`,
+    with contact :func:`softrigid.analysis.exploration_contact.contact_metrics`) and ``invalid`` (why the design refused the values; None for valid designs). ``threads``: of
     the sweeps (1: a worker is one core; None: the machine's cores).
 
     A design's numbers depend on its id alone, not on the chunk (see the module docstring)."""
