@@ -702,12 +702,17 @@ def export(design: str, fmt: Optional[str], out: Path, catalogue: Optional[Path]
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("softrigid-paper"),
               show_default=True, help="Folder for the figures and the report.")
 @click.option("--table-1/--no-table-1", "table_one", default=True, show_default=True,
-              help="Also predict Table I (grasps on the paper's objects; a few minutes).")
-def paper(out: Path, table_one: bool) -> None:
+              help="Also predict Table I at the full motor torque, with its band (many closings: minutes).")
+@click.option("--table-1-steps", "steps", type=click.IntRange(1, 10000), default=100, show_default=True,
+              help="Closing steps of each Table I closing up to the full torque's tension.")
+@click.option("--band/--no-band", default=True, show_default=True, help="Table I's band over the assumptions' ranges.")
+@click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True, help="Processes for Table I.")
+def paper(out: Path, table_one: bool, steps: int, band: bool, workers: int) -> None:
     """Regenerate the paper's Section III figures and Table I, and a report comparing them with the paper."""
     from .paper import run_paper
 
-    run_paper(_out_dir(out), echo=click.echo, table_one=table_one)
+    run_paper(_out_dir(out), echo=click.echo, table_one=table_one,
+              table_one_options={"steps": steps, "band_values": band, "workers": workers})
 
 
 @main.command()

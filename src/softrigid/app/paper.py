@@ -47,9 +47,12 @@ def closing_to_contact(example: str, tension_max: float = 30.0, steps: int = 120
     return model, sweeps
 
 
-def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = True) -> dict:
+def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = True, table_one_options=None) -> dict:
     """Compute the Section III results, write figures, ``section3.json`` and ``report.md``;
-    with ``table_one`` also the Table I predictions (``table1.json`` and a report section)."""
+    with ``table_one`` also the Table I predictions at the full motor torque (``table1.json``,
+    the tornado chart ``table1_tornado.png`` and a report section); ``table_one_options``:
+    keyword arguments of :func:`.table1.predict_table_one` (``steps``, ``workers``, ``rows``,
+    ``assumptions``, ``band_values``, ``sensitivity``)."""
     from .report import write_report
     from .plotting import (_pyplot, closing_view, draw_ellipse, draw_ellipsoid_3d, draw_ellipsoid_shadow, draw_finger,
                            draw_finger_3d, draw_palm, equal_3d, horizontal_span, label_axes, save, scale_for, scale_text,
@@ -205,8 +208,13 @@ def run_paper(out: Path, echo: Callable[[str], None] = print, table_one: bool = 
     report = _report(summary)
     if table_one:
         from .table1 import predict_table_one, table_one_markdown
+        from .table1_band import plot_tornado
 
-        table = predict_table_one(echo)
+        table = predict_table_one(echo, **(table_one_options or {}))
+        if any(row.get("band") for row in table["rows"]):
+            written = plot_tornado(table, out / "table1_tornado.png")
+            figs += written
+            table["figures"] = [p.name for p in written]
         (out / "table1.json").write_text(json.dumps(table, indent=1))
         report = report.rstrip() + "\n\n" + table_one_markdown(table)
         summary["table1"] = table

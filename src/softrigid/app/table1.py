@@ -2,44 +2,43 @@
 
 The paper measures (Table I) the largest payload of the power grasp on an 85 mm cylinder
 (43.0 N) and the largest horizontal resistive forces of the power grasp (50 N) and of
-the pinch grasp on a 25 mm cube (10.5 N). It does not give the tendon tension (the motor
-torque) of the tests, the pulley radius, the friction, the finger spacing or the
-directions of the pulls; the built-in scenes state what they assume
-(``paper_power_cylinder``, ``paper_pinch_cube``), and here:
+the pinch grasp on a 25 mm cube (10.5 N), "with the maximum motor torque" (Section IV-C) of
+its Dynamixel MX-28T. It does not give the pulley radius, the friction, the finger spacing,
+the joint sections, the tendon's friction in its holes or the directions of the pulls; the
+built-in scenes state what they assume (``paper_power_cylinder``, ``paper_pinch_cube``), and here:
 
+* the drive: the full motor torque, 2.5 N*m (the MX-28T's stall torque at 12 V, its maker's
+  figure), on a 10 mm pulley whose pull a two-output differential shares equally: 125 N per
+  tendon (``[motor] control = "torque"``, applied here over the scenes' own 12 N / 10 N
+  tension drive, which keeps the tests and tutorials fast), reached in 100 closing steps;
 * payload: a pull on the object away from the palm, along the fingers' rest direction
   (palm +y: the gripper holding the object under it);
 * horizontal: a pull along the palm z axis, across the fingers' closing plane and along
   the cylinder's axis (where only friction holds); the in-plane horizontal pull (palm x,
   toward a finger) is reported beside it for the power grasp;
 * the motor holds its torque (tension control) after closing; the object, held in place
-  while the fingers close, is then released.
+  while the fingers close, is then released;
+* the band: each assumption of :data:`softrigid.app.table1_band.RANGES` varied alone over
+  its stated range, the others nominal.
 
-Nothing is tuned to the measurements: each prediction is given at the scene's closing
-tension and at two and four times it, with the motor torque that tension needs for
-pulley radii of 5, 10 and 20 mm, and at friction 0.3 and 0.8 beside the scene's 0.5.
+Nothing is tuned to the measurements. The predictions at the scenes' own closing tension
+(and at two and four times it, and at friction 0.3 and 0.8) are kept beside them.
 """
 
 from __future__ import annotations
 
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 from ..analysis.grasping import close_on, resist
 from ..io.scene import load_scene
+from . import table1_band as band
 
-ROWS = (
-    # key, scene, direction, measured (N), description
-    ("power_payload", "paper_power_cylinder", (0.0, 1.0, 0.0), 43.0, "power grasp, payload (pull away from the palm)"),
-    ("power_horizontal", "paper_power_cylinder", (0.0, 0.0, 1.0), 50.0,
-     "power grasp, horizontal resistive force (along palm z)"),
-    ("pinch_horizontal", "paper_pinch_cube", (0.0, 0.0, 1.0), 10.5,
-     "pinch grasp, horizontal resistive force (along palm z)"),
-)
-EXTRA = (("power_in_plane", "paper_power_cylinder", (1.0, 0.0, 0.0), None,
-          "power grasp, in-plane horizontal force (along palm x, toward a finger)"),)
+ROWS = tuple((r.key, r.scene, r.direction, r.measured, r.description) for r in band.ROWS)
+EXTRA = tuple((r.key, r.scene, r.direction, r.measured, r.description) for r in band.EXTRA)
 TENSION_FACTORS = (1.0, 2.0, 4.0)
 FRICTIONS = (0.3, 0.8)
 PULLEY_RADII = (0.005, 0.010, 0.020)
+LIMIT_MARGIN = 0.98  # "what holds then": the prediction at this fraction of the first limit tension
 
 
 def _predict(scene, direction, tension: float, friction: Optional[float] = None) -> dict:
@@ -55,21 +54,62 @@ def _predict(scene, direction, tension: float, friction: Optional[float] = None)
             "capacity": None if held.capacity is None else list(held.capacity), "message": held.message}
 
 
-def predict_table_one(echo: Callable[[str], None] = print, sensitivity: bool = True) -> dict:
-    """Every row of Table I: the prediction at the scene's tension, and (``sensitivity``)
-    at other tensions and frictions. Returns a JSON-ready dict."""
-    out = {"assumptions": __doc__.split("\n\n", 1)[1].strip(), "rows": []}
-    for key, name, direction, measured, text in ROWS + EXTRA:
-        scene = load_scene(name)
-        tension = float(scene.motor.tension_max)
-        echo(f"Table I: {text} ...")
-        row = {"key": key, "scene": name, "description": text, "direction": list(direction), "measured": measured,
-               "pulley_radius": scene.motor.pulley_radius, "stall_torque": scene.motor.stall_torque}
-        nominal = _predict(scene, direction, tension)
-        row["predicted"] = nominal
-        if sensitivity and measured is not None:
-            row["tension_sweep"] = [nominal] + [_predict(scene, direction, f * tension) for f in TENSION_FACTORS[1:]]
-            row["friction_sweep"] = [_predict(scene, direction, tension, mu) for mu in FRICTIONS]
+def _first_limit(p: dict) -> Optional[float]:
+    """The lowest tension (N) at which the nominal closing passed a limit point or a free
+    finger's joints buckle, below the full torque's tension; None if none."""
+    c = p["closing"]
+    found = [e["tension"] for e in c["events"]] + [t for t in c["free_finger_limit_tensions"] if t is not None]
+    found = [t for t in found if t < p["tension"]]
+    return min(found) if found else None
+
+
+def predict_table_one(echo: Callable[[str], None] = print, sensitivity: bool = True, band_values: bool = True,
+                      steps: int = band.STEPS, workers: int = 1, rows: Optional[Sequence[str]] = None,
+                      assumptions: Optional[Sequence[band.Assumption]] = None) -> dict:
+    """Every row of Table I at the full motor torque (``steps`` closing steps), with
+    (``band_values``) its band over the assumptions' ranges, and (``sensitivity``) the
+    predictions at the scene's own tension, twice and four times it, and other frictions.
+
+    ``rows`` (keys, default all, the in-plane pull included) and ``assumptions`` (default
+    all) choose a subset; ``workers`` processes run the closings (1: in order). Where the
+    nominal closing passes a limit point (or a free finger's joints buckle) below the full
+    torque's tension, the row is also predicted at :data:`LIMIT_MARGIN` of that tension
+    (``at_limit``). Returns a JSON-ready dict."""
+    chosen = [band.ROW_BY_KEY[k] for k in (rows if rows is not None else band.ROW_BY_KEY)]
+    measured = [r.key for r in chosen if r.measured is not None]
+    kinds = tuple(band.Assumption) if assumptions is None else tuple(assumptions)
+    jobs = band.nominal_variants([r.key for r in chosen])
+    if band_values and measured:
+        jobs += band.band_variants(measured, kinds)
+    results = band.run_variants(jobs, steps, workers, echo)
+    nominal = {r["row"]: r for r in results if r["assumption"] is None}
+    variants = [r for r in results if r["assumption"] is not None]
+    limits = {key: _first_limit(p) for key, p in nominal.items()}
+    again = [band.Variant((key,), tension=LIMIT_MARGIN * t) for key, t in limits.items() if t is not None]
+    at_limit = {r["row"]: r for r in band.run_variants(again, steps, workers, echo)} if again else {}
+    out = {"assumptions": __doc__.split("\n\n", 1)[1].strip(), "rows": [], "steps": int(steps),
+           "drive": {"control": "torque", "torque_max": band.TORQUE_MAX, "pulley_radius": band.PULLEY_RADIUS,
+                     "outputs": nominal[chosen[0].key]["outputs"], "tension": nominal[chosen[0].key]["tension"]},
+           "ranges": [{"assumption": r.assumption.value, "nominal": r.nominal, "values": list(r.values),
+                       "unit_shown": r.unit, "scale_shown": r.shown, "why": r.why} for r in band.RANGES
+                      if r.assumption in kinds]}
+    for r in chosen:
+        scene = load_scene(r.scene)
+        row = {"key": r.key, "scene": r.scene, "description": r.description, "direction": list(r.direction),
+               "measured": r.measured, "pulley_radius": band.PULLEY_RADIUS, "stall_torque": scene.motor.stall_torque,
+               "predicted": nominal[r.key], "limit_tension": limits[r.key]}
+        if r.key in at_limit:
+            row["at_limit"] = at_limit[r.key]
+        if band_values and r.measured is not None:
+            row["band"] = band.summarize_band(r, nominal[r.key], variants)
+            row["variants"] = [v for v in variants if v["row"] == r.key]
+        if sensitivity and r.measured is not None:
+            echo(f"Table I at the scene's tension: {r.description} ...")
+            tension = float(scene.motor.tension_max)
+            base = _predict(scene, r.direction, tension)
+            row["at_scene_tension"] = base
+            row["tension_sweep"] = [base] + [_predict(scene, r.direction, f * tension) for f in TENSION_FACTORS[1:]]
+            row["friction_sweep"] = [_predict(scene, r.direction, tension, mu) for mu in FRICTIONS]
         out["rows"].append(row)
     return out
 
@@ -93,33 +133,95 @@ def _certified(p: dict) -> str:
     return f"no (not held at {p['failed_at']:.3g} N)"
 
 
-def table_one_markdown(table: dict) -> str:
-    """The report section: measured, predicted, ratio, assumptions, sensitivities."""
-    def fmt(x):
-        return "-" if x is None else f"{x:.3g}"
+def _fmt(x) -> str:
+    return "-" if x is None else f"{x:.3g}"
 
-    lines = ["## Table I: what the grasps hold", "",
-             "| test | measured (N) | predicted (N) | ratio | failure | certified | closing tension (N) |",
-             "|---|---|---|---|---|---|---|"]
+
+def _held(p: dict) -> str:
+    """A prediction in words: the force, or that the closing or the pull failed and why."""
+    if p["max_force"] is None:
+        return f"failed ({p['failure']}: {p.get('message', '')})".replace("|", "/")
+    return f"{p['max_force']:.3g}"
+
+
+def _limits_text(row: dict) -> list[str]:
+    """What the nominal closing met on its way to the full torque: limit points, the free
+    fingers' limit tensions, and what holds just below the first."""
+    p, c = row["predicted"], row["predicted"]["closing"]
+    lines = []
+    for e in c["events"]:
+        lines.append(f"* {row['key']}: the closing passed a limit point at {e['tension']:.4g} N per tendon "
+                     f"({e['torque']:.3g} N*m): the gripper jumped to the equilibrium at {e['target']:.4g} N, a "
+                     f"fingertip moving {1e3 * e['tip_jump']:.3g} mm; {e['cause']}")
+    free = [t for t in c["free_finger_limit_tensions"] if t is not None]
+    if free:
+        lines.append(f"* {row['key']}: a free finger's joints buckle (limit point of its closing without the object) "
+                     f"at {min(free):.4g} N, below the full torque's {p['tension']:.4g} N")
+    if not c["converged"]:
+        lines.append(f"* {row['key']}: the closing found no equilibrium beyond {c['reached']['tension']:.4g} N "
+                     f"({c['reached']['torque']:.3g} N*m): {c['message']}")
+    if "at_limit" in row:
+        q = row["at_limit"]
+        lines.append(f"* {row['key']}: just below the first limit, at {q['tension']:.4g} N ({q['torque']:.3g} N*m), "
+                     f"the grasp holds {_held(q)} N ({q['failure']})")
+    return lines
+
+
+def _full_torque_markdown(table: dict) -> list[str]:
+    d = table["drive"]
+    lines = ["## Table I: what the grasps hold at the full motor torque", "",
+             f"Motor torque {d['torque_max']:g} N*m (the MX-28T's stall torque at 12 V) on a {1e3 * d['pulley_radius']:g} mm "
+             f"pulley, its pull shared by the differential's {d['outputs']} outputs: {d['tension']:.4g} N per tendon, "
+             f"reached in {table['steps']} closing steps (torque control). The band is the lowest and highest "
+             "prediction over the nominal one and each assumption varied alone over its range (below).", "",
+             "| test | measured (N) | predicted (N) | band (N) | ratio | band / measured | failure | certified | "
+             "motor torque (N*m) | tension (N) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for row in table["rows"]:
-        p = row["predicted"]
-        ratio = (p["max_force"] / row["measured"]) if (row["measured"] and p["max_force"] is not None) else None
-        lines.append(f"| {row['description']} | {fmt(row['measured'])} | {fmt(p['max_force'])} | {fmt(ratio)} | "
-                     f"{p['failure']} | {_certified(p)} | {p['tension']:.3g} |")
-    lines += ["", "How the predictions move with the closing tension (the motor torque it needs is the tension "
-                  "times the pulley radius) and with friction:", "",
-              "| test | tension (N) | torque at r = 5 / 10 / 20 mm (N*m) | predicted (N) | failure | certified |",
-              "|---|---|---|---|---|---|"]
-    for row in table["rows"]:
-        for p in row.get("tension_sweep", []):
-            torques = " / ".join(f"{p['tension'] * r:.3g}" for r in PULLEY_RADII)
-            lines.append(f"| {row['key']} | {p['tension']:.3g} | {torques} | {fmt(p['max_force'])} | {p['failure']} | "
-                         f"{_certified(p)} |")
-    lines += ["", "| test | friction | predicted (N) | failure | certified |", "|---|---|---|---|---|"]
-    for row in table["rows"]:
-        for p in [row["predicted"]] + row.get("friction_sweep", []):
-            lines.append(f"| {row['key']} | {p['friction']:.3g} | {fmt(p['max_force'])} | {p['failure']} | "
-                         f"{_certified(p)} |")
+        p, b = row["predicted"], row.get("band")
+        span = f"{_fmt(b['low'])} - {_fmt(b['high'])}" if b else "-"
+        ratios = f"{_fmt(b['ratio_low'])} - {_fmt(b['ratio_high'])}" if b else "-"
+        ratio = b["ratio"] if b else None
+        lines.append(f"| {row['description']} | {_fmt(row['measured'])} | {_held(p)} | {span} | {_fmt(ratio)} | "
+                     f"{ratios} | {p['failure']} | {_certified(p) if p['max_force'] is not None else '-'} | "
+                     f"{p['torque']:.3g} | {p['tension']:.4g} |")
+    limits = [t for row in table["rows"] for t in _limits_text(row)]
+    lines += ["", "On the way to the full torque:", ""]
+    lines += limits or ["* no limit point: every nominal closing reached the full torque's tension on one branch, "
+                        "and no free finger's joints buckle below it"]
+    if any(row.get("band") for row in table["rows"]):
+        lines += ["", "Which assumption moves each row most (each bar from the prediction at the nominal value to "
+                      "that at one end of the range; a failed closing or pull is an x):", "",
+                  "![Table I tornado](table1_tornado.png)", "",
+                  "| test | assumption | value | tension (N) | motor torque (N*m) | predicted (N) | failure |",
+                  "|---|---|---|---|---|---|---|"]
+        for row in table["rows"]:
+            for bar in (row.get("band") or {}).get("tornado", []):
+                for v in bar["values"]:
+                    lines.append(f"| {row['key']} | {bar['assumption']} | {v['text']} | {v['tension']:.4g} | "
+                                 f"{v['torque']:.3g} | {_held_short(v)} | {v['failure']} |")
+        failed = [(row["key"], v) for row in table["rows"] for v in row.get("variants", []) if v["max_force"] is None]
+        if failed:
+            lines += ["", "Variants without a prediction:", ""]
+            lines += [f"* {key}, {v['label']}: {v['failure']}: {v.get('message', '')}" for key, v in failed]
+    lines += ["", "The assumed ranges (what the paper does not give; each varied alone, the others nominal):", ""]
+    lines += [f"* {r['assumption']}: nominal {r['nominal'] * r['scale_shown']:g}{' ' + r['unit_shown'] if r['unit_shown'] else ''}; "
+              f"{r['why']}"
+              for r in table["ranges"]]
+    return lines
+
+
+def _held_short(v: dict) -> str:
+    return "failed" if v["max_force"] is None else f"{v['max_force']:.3g}"
+
+
+def table_one_markdown(table: dict) -> str:
+    """The report section: at the full motor torque, measured, predicted, band, ratio, the
+    limit points met, the tornado chart and the assumptions; then the predictions at the
+    scenes' own tension and their sensitivities (where computed)."""
+    lines = _full_torque_markdown(table)
+    scene_rows = [row for row in table["rows"] if "at_scene_tension" in row]
+    if scene_rows:
+        lines += _scene_tension_markdown(scene_rows)
     lines += ["", "Each prediction is a pull under displacement control, as on a testing machine: the object is "
                   "moved along the pull in steps and the force that holds it there is solved for, so that the path "
                   "goes through the largest force (where a rising force has no equilibrium beyond). A prediction is "
@@ -127,9 +229,39 @@ def table_one_markdown(table: dict) -> str:
                   "every contact slipping at what friction holds at its normal forces (a linear program over the "
                   "Coulomb cones, where the contact normals do no work along the pull: across the closing plane). "
                   "softrigid's docs/resist.md tells how force control (raising the force itself, `resist --control "
-                  "force`) stalled below these values on the payload and in-plane pulls."]
+                  "force`) stalled below these values on the payload and in-plane pulls.",
+              "", "Assumptions (none tuned to the measurements):", "", table["assumptions"], ""]
+    return "\n".join(lines)
+
+
+def _scene_tension_markdown(rows: list) -> list[str]:
+    """The predictions at the scenes' own closing tension (12 N power, 10 N pinch), twice and
+    four times it, and at other frictions."""
+    lines = ["", "### At the scenes' own closing tension", "",
+             "The built-in scenes close at 12 N (power) and 10 N (pinch), a tenth of the full torque's tension; "
+             "how the predictions move with the closing tension (the motor torque it needs is the tension times the "
+             "differential's outputs times the pulley radius) and with friction:", "",
+             "| test | measured (N) | predicted (N) | ratio | failure | certified | closing tension (N) |",
+             "|---|---|---|---|---|---|---|"]
+    for row in rows:
+        p = row["at_scene_tension"]
+        ratio = (p["max_force"] / row["measured"]) if (row["measured"] and p["max_force"] is not None) else None
+        lines.append(f"| {row['description']} | {_fmt(row['measured'])} | {_fmt(p['max_force'])} | {_fmt(ratio)} | "
+                     f"{p['failure']} | {_certified(p)} | {p['tension']:.3g} |")
+    lines += ["", "| test | tension (N) | motor torque at r = 5 / 10 / 20 mm, 2 outputs (N*m) | predicted (N) | failure "
+                  "| certified |", "|---|---|---|---|---|---|"]
+    for row in rows:
+        for p in row.get("tension_sweep", []):
+            torques = " / ".join(f"{2 * p['tension'] * r:.3g}" for r in PULLEY_RADII)
+            lines.append(f"| {row['key']} | {p['tension']:.3g} | {torques} | {_fmt(p['max_force'])} | {p['failure']} | "
+                         f"{_certified(p)} |")
+    lines += ["", "| test | friction | predicted (N) | failure | certified |", "|---|---|---|---|---|"]
+    for row in rows:
+        for p in [row["at_scene_tension"]] + row.get("friction_sweep", []):
+            lines.append(f"| {row['key']} | {p['friction']:.3g} | {_fmt(p['max_force'])} | {p['failure']} | "
+                         f"{_certified(p)} |")
     rates = []
-    for row in table["rows"]:
+    for row in rows:
         caps = [(p["tension"], p["capacity"][1]) for p in row.get("tension_sweep", []) if p.get("capacity")]
         if row["measured"] and caps:
             per = [c / t for t, c in caps]
@@ -140,13 +272,4 @@ def table_one_markdown(table: dict) -> str:
     if rates:
         lines += ["", "What friction can hold across the plane at the normal forces of the held state grows about "
                       "linearly with the closing tension:", ""] + [f"* {r}" for r in rates]
-    lines += ["", "Assumptions (none tuned to the measurements):", "", table["assumptions"], "",
-              "The stall torque of the paper's drive (Dynamixel MX-28T, about 2.5 N*m at 12 V) would allow "
-              "125-500 N of tension for 20-5 mm pulleys; the tests' motor torque is not in the paper. The predicted "
-              "forces grow with the closing tension, so the ratio to the measurement says which tension the "
-              "experiment would have needed under these assumptions, not how good the model is. At the scenes' "
-              "12 N (power) and 10 N (pinch) the tension mostly bends the soft joints: each finger presses on the "
-              "object with about 1 N (power: 0.53 N at each end of a phalanx's line contact, the palm 4.1 N; pinch: "
-              "0.32 N at each end), hence the small forces held.", ""]
-    return "\n".join(lines)
-
+    return lines
