@@ -101,23 +101,32 @@ def test_a_pinch_pulled_out_of_its_plane_holds_at_most_friction_times_the_normal
 
 
 def test_table_one_reports_measured_predicted_and_ratio(monkeypatch):
-    """The report section's arithmetic (the predictions themselves are the resist tests above)."""
-    from softrigid.app import table1
+    """The report section's arithmetic at the scenes' own tension (the predictions themselves
+    are the resist tests above; the full-torque part is tests/test_table1.py)."""
+    from softrigid.app import table1, table1_band
 
     def fake(scene, direction, tension, friction=None):
         return {"tension": tension, "friction": 0.5 if friction is None else friction,
                 "max_force": 2.0 * tension, "failure": "slip"}
 
+    def full(variant, steps):
+        return [{"row": key, "assumption": None, "value": None, "label": "nominal", "max_force": 30.0,
+                 "failure": "slip", "tension": 125.0, "torque": 2.5, "pulley_radius": 0.01, "outputs": 2,
+                 "closing": {"converged": True, "events": [], "free_finger_limit_tensions": [None, None],
+                             "reached": {"tension": 125.0, "torque": 2.5}, "message": ""}} for key in variant.rows]
+
     monkeypatch.setattr(table1, "_predict", fake)
-    table = table1.predict_table_one(echo=lambda _: None)
+    monkeypatch.setattr(table1_band, "run_variant", full)
+    table = table1.predict_table_one(echo=lambda _: None, band_values=False)
     keys = [r["key"] for r in table["rows"]]
     assert keys == ["power_payload", "power_horizontal", "pinch_horizontal", "power_in_plane"]
     power = table["rows"][0]
     assert [p["tension"] for p in power["tension_sweep"]] == [12.0, 24.0, 48.0]
     assert [p["friction"] for p in power["friction_sweep"]] == [0.3, 0.8]
+    assert power["predicted"]["tension"] == 125.0 and power["at_scene_tension"]["tension"] == 12.0
     text = table1.table_one_markdown(table)
-    assert "| power grasp, payload (pull away from the palm) | 43 | 24 | 0.558 | slip | - | 12 |" in text
-    assert "0.06 / 0.12 / 0.24" in text  # the motor torque of 12 N on 5, 10, 20 mm pulleys
+    assert "| power grasp, payload (pull away from the palm) | 43 | 24 | 0.558 | slip | - | 12 | 0.24 |" in text
+    assert "0.12 / 0.24 / 0.48" in text  # the motor torque of 12 N per tendon, 2 outputs, on 5, 10, 20 mm pulleys
 
 
 def _record(obj, point, normal, lam_n, finger="f", body="link:0", other=None):

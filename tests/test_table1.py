@@ -158,9 +158,9 @@ def test_a_variant_is_the_scenes_own_closing_and_pull_at_the_same_tension():
 
 
 def test_the_pool_gives_the_sequential_results():
-    jobs = [band.Variant(("pinch_horizontal",), band.Assumption.FRICTION, mu, tension=4.0) for mu in (0.3, 0.8)]
-    seq = band.run_variants(jobs, steps=8, echo=lambda _: None)
-    pool = band.run_variants(jobs, steps=8, workers=2, echo=lambda _: None)
+    jobs = [band.Variant(("pinch_horizontal",), band.Assumption.FRICTION, mu, tension=10.0) for mu in (0.3, 0.8)]
+    seq = band.run_variants(jobs, steps=10, echo=lambda _: None)
+    pool = band.run_variants(jobs, steps=10, workers=2, echo=lambda _: None)
     assert [r["max_force"] for r in pool] == [r["max_force"] for r in seq]
     assert seq[0]["max_force"] < seq[1]["max_force"]  # more friction holds more across the plane
     assert np.isfinite(seq[0]["max_force"])

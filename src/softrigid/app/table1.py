@@ -187,7 +187,8 @@ def _full_torque_markdown(table: dict) -> list[str]:
     limits = [t for row in table["rows"] for t in _limits_text(row)]
     lines += ["", "On the way to the full torque:", ""]
     lines += limits or ["* no limit point: every nominal closing reached the full torque's tension on one branch, "
-                        "and no free finger's joints buckle below it"]
+                        "and no free finger's joints buckle below it (the free closing, without the object, has "
+                        "no limit point up to it or to where the tendon holes across a joint meet)"]
     if any(row.get("band") for row in table["rows"]):
         lines += ["", "Which assumption moves each row most (each bar from the prediction at the nominal value to "
                       "that at one end of the range; a failed closing or pull is an x):", "",
@@ -241,13 +242,14 @@ def _scene_tension_markdown(rows: list) -> list[str]:
              "The built-in scenes close at 12 N (power) and 10 N (pinch), a tenth of the full torque's tension; "
              "how the predictions move with the closing tension (the motor torque it needs is the tension times the "
              "differential's outputs times the pulley radius) and with friction:", "",
-             "| test | measured (N) | predicted (N) | ratio | failure | certified | closing tension (N) |",
-             "|---|---|---|---|---|---|---|"]
+             "| test | measured (N) | predicted (N) | ratio | failure | certified | closing tension (N) | "
+             "motor torque, 10 mm pulley (N*m) |", "|---|---|---|---|---|---|---|---|"]
     for row in rows:
         p = row["at_scene_tension"]
         ratio = (p["max_force"] / row["measured"]) if (row["measured"] and p["max_force"] is not None) else None
+        torque = 2 * p["tension"] * band.PULLEY_RADIUS
         lines.append(f"| {row['description']} | {_fmt(row['measured'])} | {_fmt(p['max_force'])} | {_fmt(ratio)} | "
-                     f"{p['failure']} | {_certified(p)} | {p['tension']:.3g} |")
+                     f"{p['failure']} | {_certified(p)} | {p['tension']:.3g} | {torque:.3g} |")
     lines += ["", "| test | tension (N) | motor torque at r = 5 / 10 / 20 mm, 2 outputs (N*m) | predicted (N) | failure "
                   "| certified |", "|---|---|---|---|---|---|"]
     for row in rows:
