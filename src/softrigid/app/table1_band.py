@@ -148,7 +148,7 @@ def full_torque_scene(scene, steps: int = STEPS, assumption: Optional[Assumption
     assumption changed to ``value``; with ``tension`` (N) tension control to it instead, the
     pulley kept (so that the motor torque it needs is known)."""
     from ..model.scene import Motor
-    from ..model.parts import Section, SoftJoint
+    from ..model.parts import Section
 
     radius = value if assumption is Assumption.PULLEY_RADIUS else PULLEY_RADIUS
     stall = scene.motor.stall_torque
@@ -166,11 +166,11 @@ def full_torque_scene(scene, steps: int = STEPS, assumption: Optional[Assumption
                                                   *f.base_position[1:])) for f in gripper.fingers)
         scene = replace(scene, gripper=replace(gripper, fingers=fingers))
     elif assumption is Assumption.JOINT_SECTION:
-        def thinner(m):
-            j = m.joint
-            if not isinstance(j, SoftJoint):
+        def thinner(m):  # a joint with a rectangular section (a soft one) gets the thickness
+            section = getattr(m.joint, "section", None)
+            if section is None or section.half_width is None:
                 return m
-            return replace(m, joint=replace(j, section=Section.rectangle(2.0 * j.section.half_width, value)))
+            return replace(m, joint=replace(m.joint, section=Section.rectangle(2.0 * section.half_width, value)))
         fingers = tuple(replace(f, modules=tuple(thinner(m) for m in f.modules)) for f in gripper.fingers)
         scene = replace(scene, gripper=replace(gripper, fingers=fingers))
     elif assumption is Assumption.TENDON_FRICTION:
@@ -251,19 +251,20 @@ def band_variants(rows: Sequence[str] = tuple(r.key for r in ROWS),
                   assumptions: Sequence[Assumption] = tuple(Assumption)) -> list[Variant]:
     """The band's jobs: each assumption at each of its range's values, one closing per
     scene of ``rows`` (its rows pulled from it)."""
-    scenes: dict = {}
-    for key in rows:
-        scenes.setdefault(ROW_BY_KEY[key].scene, []).append(key)
-    return [Variant(tuple(keys), a, v) for keys in scenes.values() for a in assumptions
-            for v in RANGE_OF[a].values]
+    return [Variant(keys, a, v) for keys in _by_scene(rows) for a in assumptions for v in RANGE_OF[a].values]
 
 
 def nominal_variants(rows: Sequence[str]) -> list[Variant]:
     """The nominal closings: one per scene of ``rows``."""
+    return [Variant(keys) for keys in _by_scene(rows)]
+
+
+def _by_scene(rows: Sequence[str]) -> list[tuple[str, ...]]:
+    """The rows grouped by their scene (in order): the rows of a group share a closing."""
     scenes: dict = {}
     for key in rows:
         scenes.setdefault(ROW_BY_KEY[key].scene, []).append(key)
-    return [Variant(tuple(keys)) for keys in scenes.values()]
+    return [tuple(keys) for keys in scenes.values()]
 
 
 def _job(args):
