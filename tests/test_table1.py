@@ -139,7 +139,34 @@ def test_a_limit_below_full_torque_is_said_and_predicted_below_it(monkeypatch):
     assert [c.tension for c in calls] == [None, pytest.approx(table1.LIMIT_MARGIN * 80.0)]
     text = table1.table_one_markdown(table)
     assert "passed a limit point at 80 N per tendon (1.6 N*m)" in text
-    assert "just below the first limit, at 78.4 N" in text
+    assert "what holds then: just below the first limit (or the last equilibrium), at 78.4 N per tendon" in text
+
+
+def test_a_closing_that_stops_is_failed_and_predicted_at_its_last_equilibrium(monkeypatch):
+    calls = []
+
+    def fake(variant, steps):
+        calls.append(variant)
+        out = [_result(key, force=None if variant.tension is None else 3.0,
+                       failure="closing failed" if variant.tension is None else "slip") for key in variant.rows]
+        for r in out:
+            if variant.tension is not None:
+                r["tension"], r["torque"] = variant.tension, variant.tension * 2 * 0.01
+            r["closing"]["converged"] = variant.tension is not None
+            r["closing"]["reached"] = {"tension": 82.5, "torque": 1.65}
+            r["closing"]["message"] = "Newton did not converge"
+            r["message"] = "the closing stopped at 82.5 N (1.65 N*m) of 125 N: Newton did not converge"
+        return out
+
+    monkeypatch.setattr(band, "run_variant", fake)
+    table = table1.predict_table_one(echo=lambda _: None, sensitivity=False, band_values=False,
+                                     rows=["pinch_horizontal"])
+    assert [c.tension for c in calls] == [None, pytest.approx(table1.LIMIT_MARGIN * 82.5)]
+    assert table["rows"][0]["predicted"]["max_force"] is None
+    text = table1.table_one_markdown(table)
+    assert "| failed (closing failed: the closing stopped at 82.5 N (1.65 N*m) of 125 N: Newton did not converge)" in text
+    assert "the closing found no equilibrium beyond 82.5 N (1.65 N*m): Newton did not converge" in text
+    assert "at 80.85 N per tendon" in text and "holds 3 N (slip)" in text
 
 
 def test_a_variant_is_the_scenes_own_closing_and_pull_at_the_same_tension():

@@ -11,6 +11,14 @@ built-in scenes state what they assume (``paper_power_cylinder``, ``paper_pinch_
   figure), on a 10 mm pulley whose pull a two-output differential shares equally: 125 N per
   tendon (``[motor] control = "torque"``, applied here over the scenes' own 12 N / 10 N
   tension drive, which keeps the tests and tutorials fast), reached in 100 closing steps;
+* the scenes (each file states why): power, the paper_power modules (E = 6.22, 3.02, 3.02 MPa)
+  with the finger bases 111 mm apart (5 mm between the 85 mm cylinder and each phalanx at
+  rest), the cylinder 100 mm long, 0.25 kg, on the palm, its axis along palm z; pinch, the
+  paper_pinch modules (E = 1.75, 6.22, 6.22 MPa) with the bases 51 mm apart (5 mm to the
+  25 mm cube), the cube 0.015 kg at the distal phalanges' mid-length; both: soft joints
+  10 mm long of a 15 mm x 8 mm TPU section, phalanges 25 x 16 x 15 mm of 5 g, the tendon
+  6 mm from the joints' axes with no friction in its holes, Coulomb friction 0.5 on the
+  object, rigid contact;
 * payload: a pull on the object away from the palm, along the fingers' rest direction
   (palm +y: the gripper holding the object under it);
 * horizontal: a pull along the palm z axis, across the fingers' closing plane and along
@@ -38,7 +46,7 @@ EXTRA = tuple((r.key, r.scene, r.direction, r.measured, r.description) for r in 
 TENSION_FACTORS = (1.0, 2.0, 4.0)
 FRICTIONS = (0.3, 0.8)
 PULLEY_RADII = (0.005, 0.010, 0.020)
-LIMIT_MARGIN = 0.98  # "what holds then": the prediction at this fraction of the first limit tension
+LIMIT_MARGIN = 0.98  # "what holds then": the prediction at this fraction of the first limit (or last) tension
 
 
 def _predict(scene, direction, tension: float, friction: Optional[float] = None) -> dict:
@@ -55,10 +63,13 @@ def _predict(scene, direction, tension: float, friction: Optional[float] = None)
 
 
 def _first_limit(p: dict) -> Optional[float]:
-    """The lowest tension (N) at which the nominal closing passed a limit point or a free
-    finger's joints buckle, below the full torque's tension; None if none."""
+    """The lowest tension (N) at which the nominal closing passed a limit point, a free
+    finger's joints buckle, or the closing found no equilibrium beyond (its last one), below
+    the full torque's tension; None if none."""
     c = p["closing"]
     found = [e["tension"] for e in c["events"]] + [t for t in c["free_finger_limit_tensions"] if t is not None]
+    if not c["converged"] and c["reached"]["tension"] > 0:
+        found.append(c["reached"]["tension"])
     found = [t for t in found if t < p["tension"]]
     return min(found) if found else None
 
@@ -72,9 +83,10 @@ def predict_table_one(echo: Callable[[str], None] = print, sensitivity: bool = T
 
     ``rows`` (keys, default all, the in-plane pull included) and ``assumptions`` (default
     all) choose a subset; ``workers`` processes run the closings (1: in order). Where the
-    nominal closing passes a limit point (or a free finger's joints buckle) below the full
-    torque's tension, the row is also predicted at :data:`LIMIT_MARGIN` of that tension
-    (``at_limit``). Returns a JSON-ready dict."""
+    nominal closing passes a limit point, a free finger's joints buckle or the closing stops
+    (no equilibrium beyond its last) below the full torque's tension, the row is also
+    predicted at :data:`LIMIT_MARGIN` of the lowest such tension (``at_limit``), in tension
+    control. Returns a JSON-ready dict."""
     chosen = [band.ROW_BY_KEY[k] for k in (rows if rows is not None else band.ROW_BY_KEY)]
     measured = [r.key for r in chosen if r.measured is not None]
     kinds = tuple(band.Assumption) if assumptions is None else tuple(assumptions)
@@ -162,8 +174,9 @@ def _limits_text(row: dict) -> list[str]:
                      f"({c['reached']['torque']:.3g} N*m): {c['message']}")
     if "at_limit" in row:
         q = row["at_limit"]
-        lines.append(f"* {row['key']}: just below the first limit, at {q['tension']:.4g} N ({q['torque']:.3g} N*m), "
-                     f"the grasp holds {_held(q)} N ({q['failure']})")
+        lines.append(f"* {row['key']}: what holds then: just below the first limit (or the last equilibrium), at "
+                     f"{q['tension']:.4g} N per tendon ({q['torque']:.3g} N*m), the grasp holds {_held(q)} N "
+                     f"({q['failure']})")
     return lines
 
 
