@@ -13,6 +13,13 @@
 
 Wall-clock and process CPU times (numba's cache warmed by a short closing first); on this
 shared machine the wall clock is the larger.
+
+Measured 2026-12-25 on this 2-core machine shared by about ten processes (load 8-10), numba's
+cache warm: the three rows at 100 steps in 1017 s wall, 294 s CPU (power closing 123 s, its
+pulls 3.4 s payload and 165 s horizontal; the pinch closing stopped at 82.5 N after 726 s);
+at 25 steps 243 s wall, 91 s CPU. The power predictions at 25 steps are those at 100 within
+0.01 % (38.44 N payload, 20.54 N horizontal); the pinch closing stops at 90 N at 25 steps.
+Issue 22's target (three rows under 30 s) waits on the faster contact evaluation.
 """
 
 from __future__ import annotations
@@ -42,8 +49,8 @@ def show(results) -> None:
         events = ", ".join(f"{e['tension']:.4g} N ({e['torque']:.3g} N*m)" for e in c["events"]) or "none"
         force = "failed" if r["max_force"] is None else f"{r['max_force']:.4g} N"
         print(f"  {r['row']:18s} {r['label']:28s} {r['torque']:.3g} N*m {r['tension']:7.4g} N/tendon  "
-              f"held {force:>9s} ({r['failure']}; {r.get('message', '')[:80]})  limit points: {events}; "
-              f"closing {c['seconds']:.1f} s, pull {r['pull_seconds']:.1f} s")
+              f"held {force:>9s} ({r['failure']})  limit points: {events}; closing {c['seconds']:.1f} s, "
+              f"pull {r['pull_seconds']:.1f} s\n    {r.get('message', '')}")
 
 
 def main() -> None:
