@@ -10,7 +10,8 @@ built-in scenes state what they assume (``paper_power_cylinder``, ``paper_pinch_
 * the drive: the full motor torque, 2.5 N*m (the MX-28T's stall torque at 12 V, its maker's
   figure), on a 10 mm pulley whose pull a two-output differential shares equally: 125 N per
   tendon (``[motor] control = "torque"``, applied here over the scenes' own 12 N / 10 N
-  tension drive, which keeps the tests and tutorials fast), reached in 100 closing steps;
+  tension drive, which keeps the tests and tutorials fast), reached in the closing steps
+  stated above (100 by default);
 * the scenes (each file states why): power, the paper_power modules (E = 6.22, 3.02, 3.02 MPa)
   with the finger bases 111 mm apart (5 mm between the 85 mm cylinder and each phalanx at
   rest), the cylinder 100 mm long, 0.25 kg, on the palm, its axis along palm z; pinch, the
@@ -174,9 +175,10 @@ def _limits_text(row: dict) -> list[str]:
                      f"({c['reached']['torque']:.3g} N*m): {c['message']}")
     if "at_limit" in row:
         q = row["at_limit"]
+        held = f"the grasp holds {q['max_force']:.3g} N ({q['failure']})" if q["max_force"] is not None else \
+            f"no prediction either: {_held(q)}"
         lines.append(f"* {row['key']}: what holds then: just below the first limit (or the last equilibrium), at "
-                     f"{q['tension']:.4g} N per tendon ({q['torque']:.3g} N*m), the grasp holds {_held(q)} N "
-                     f"({q['failure']})")
+                     f"{q['tension']:.4g} N per tendon ({q['torque']:.3g} N*m), {held}")
     return lines
 
 
@@ -191,8 +193,8 @@ def _full_torque_markdown(table: dict) -> list[str]:
              "motor torque (N*m) | tension (N) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for row in table["rows"]:
         p, b = row["predicted"], row.get("band")
-        span = f"{_fmt(b['low'])} - {_fmt(b['high'])}" if b else "-"
-        ratios = f"{_fmt(b['ratio_low'])} - {_fmt(b['ratio_high'])}" if b else "-"
+        span = f"{_fmt(b['low'])} - {_fmt(b['high'])}" if b and b["low"] is not None else "-"
+        ratios = f"{_fmt(b['ratio_low'])} - {_fmt(b['ratio_high'])}" if b and b["low"] is not None else "-"
         ratio = b["ratio"] if b else None
         lines.append(f"| {row['description']} | {_fmt(row['measured'])} | {_held(p)} | {span} | {_fmt(ratio)} | "
                      f"{ratios} | {p['failure']} | {_certified(p) if p['max_force'] is not None else '-'} | "

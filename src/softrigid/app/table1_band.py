@@ -337,11 +337,15 @@ def plot_tornado(table: dict, path) -> list:
         nominal = row["predicted"]["max_force"]
         bars = list(reversed(row["band"]["tornado"]))  # largest swing at the top
         for y, bar in enumerate(bars):
+            failed = 0
             for v in bar["values"]:
                 if v["max_force"] is None or nominal is None:
-                    ax.plot([nominal or 0.0], [y], "x", color="k")
-                    ax.annotate(f"{v['text']}: {v['failure']}", (nominal or 0.0, y), fontsize=7,
-                                xytext=(6, -9), textcoords="offset points")
+                    at = nominal or 0.0
+                    ax.plot([at], [y], "x", color="k")
+                    what = v["failure"] if v["max_force"] is None else f"{v['max_force']:.3g} N"
+                    ax.annotate(f"{v['text']}: {what}", (at, y), fontsize=7, xytext=(6, 4 - 10 * failed),
+                                textcoords="offset points")
+                    failed += 1
                     continue
                 left, width = min(v["max_force"], nominal), abs(v["max_force"] - nominal)
                 color = "tab:blue" if v["value"] < bar["nominal"] else "tab:orange"
@@ -352,6 +356,9 @@ def plot_tornado(table: dict, path) -> list:
         ax.set_yticks(range(len(bars)), [b["assumption"].replace("_", " ") for b in bars], fontsize=8)
         if nominal is not None:
             ax.axvline(nominal, color="k", lw=1.0, label=f"predicted, nominal: {nominal:.3g} N")
+        else:
+            ax.text(0.5, 0.85, f"nominal: {row['predicted']['failure']} (no prediction at full torque)",
+                    transform=ax.transAxes, ha="center", fontsize=8)
         if row["measured"]:
             ax.axvline(row["measured"], color="tab:red", lw=1.2, ls="--", label=f"measured: {row['measured']:.3g} N")
         ax.set_xlabel("force held (N)")
