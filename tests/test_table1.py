@@ -191,3 +191,38 @@ def test_the_pool_gives_the_sequential_results():
     assert [r["max_force"] for r in pool] == [r["max_force"] for r in seq]
     assert seq[0]["max_force"] < seq[1]["max_force"]  # more friction holds more across the plane
     assert np.isfinite(seq[0]["max_force"])
+
+
+def test_the_paper_command_passes_the_table_one_options(monkeypatch, tmp_path):
+    from click.testing import CliRunner
+
+    from softrigid.app import paper
+    from softrigid.app.cli import main
+
+    seen = {}
+    monkeypatch.setattr(paper, "run_paper", lambda out, echo, table_one, table_one_options: seen.update(
+        table_one=table_one, **table_one_options))
+    res = CliRunner().invoke(main, ["paper", "--out", str(tmp_path), "--table-1-steps", "25", "--no-band",
+                                    "--workers", "2"])
+    assert res.exit_code == 0, res.output
+    assert seen == {"table_one": True, "steps": 25, "band_values": False, "workers": 2}
+
+
+def test_run_paper_writes_the_chart_and_names_it_in_the_report_and_json(monkeypatch, tmp_path):
+    """The paper command's Table I output (the closings stood in for: their arithmetic is
+    tested above, the closings against the scenes' own)."""
+    from softrigid.app.paper import run_paper
+
+    def fake(variant, steps):
+        return [_result(key, None if variant.assumption is None else variant.assumption.value, variant.value,
+                        15.0 if variant.value == 0.8 else 10.0) for key in variant.rows]
+
+    monkeypatch.setattr(band, "run_variant", fake)
+    summary = run_paper(tmp_path, echo=lambda _: None, table_one_options={
+        "sensitivity": False, "rows": ["pinch_horizontal"], "assumptions": [band.Assumption.FRICTION]})
+    data = json.loads((tmp_path / "table1.json").read_text())
+    assert data["figures"] == ["table1_tornado.png", "table1_tornado.svg"]
+    assert (tmp_path / "table1_tornado.png").stat().st_size > 10_000
+    assert data["rows"][0]["band"]["high"] == 15.0 and summary["table1"]["drive"]["tension"] == 125.0
+    report = (tmp_path / "report.md").read_text()
+    assert "![Table I tornado](table1_tornado.png)" in report and "| 2.5 | 125 |" in report
