@@ -17,7 +17,7 @@ def run(*args):
 def test_solve_json_has_the_documented_keys_and_agrees_with_the_library():
     res = run("solve", "paper_power", "--tension", "15", "--json")
     assert res.exit_code == 0, res.output
-    out = json.loads(res.output)
+    out = json.loads(res.stdout)
     assert [f["name"] for f in out["fingers"]] == ["left", "right"]
     left, right = out["fingers"]
     assert set(left) == {"name", "tension", "q", "tip_position", "tip_rotation", "converged", "iterations",
@@ -33,7 +33,7 @@ def test_solve_with_tip_load_and_one_finger():
     res = run("solve", "paper_pinch", "--tension", "5", "--tip-force", "0", "-0.5", "0", "--tip-moment", "0", "0.05", "0",
               "--finger", "right", "--no-gravity", "--json")
     assert res.exit_code == 0, res.output
-    fingers = json.loads(res.output)["fingers"]
+    fingers = json.loads(res.stdout)["fingers"]
     assert [f["name"] for f in fingers] == ["right"]
     # a lateral moment twists the finger out of its plane
     assert abs(fingers[0]["tip_position"][2]) > 1e-4

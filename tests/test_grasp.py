@@ -376,7 +376,7 @@ def test_analyze_command_on_a_scene(tmp_path):
 
     run = CliRunner().invoke(main, ["analyze", "paper_power_cylinder", "--scene", "--json"])
     assert run.exit_code == 0, run.output
-    data = json.loads(run.output)
+    data = json.loads(run.stdout)
     assert data["step"] == 39 and data["object"] == "cylinder" and len(data["computed_contacts"]) == 4
     assert np.array(data["geometric_stiffness"]["added"]).shape == (6, 6)
     assert {"contacts", "grasp_matrix", "hand_jacobian", "grasp_stiffness", "grasp_stiffness_underactuated",

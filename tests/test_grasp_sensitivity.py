@@ -99,7 +99,7 @@ def test_resist_sensitivity_of_the_largest_force_matches_differences_of_whole_pu
 def test_grasp_command_gives_the_sensitivity_records():
     out = CliRunner().invoke(main, ["grasp", SCENE, "--sensitivity", "scene.contact.friction", "--json"])
     assert out.exit_code == 0, out.output
-    (record,) = json.loads(out.output)["sensitivity"]
+    (record,) = json.loads(out.stdout)["sensitivity"]
     assert record["field"] == "scene.contact.friction" and record["value"] == 0.5 and record["differentiable"]
     assert set(record["d_normal_force"]) == {"cylinder"}
     assert set(record["d_tip_position"]) == {"left", "right"}
@@ -130,7 +130,7 @@ def test_a_designed_gripper_holds_the_asked_force_in_its_scene(tmp_path):
     (tmp_path / "scene.toml").write_text("\n".join(lines))
     pulled = CliRunner().invoke(main, ["resist", str(tmp_path / "scene.toml"), "--direction", "1", "0", "0", "--json"])
     assert pulled.exit_code == 0, pulled.output
-    held = json.loads(pulled.output)["max_force"]
+    held = json.loads(pulled.stdout)["max_force"]
     assert held >= 9.0
     assert held == pytest.approx(target["achieved"], rel=1e-9)  # designed.toml reproduces the design
 

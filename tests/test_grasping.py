@@ -26,7 +26,7 @@ def off_centre_scene(dx: float, control: str = "tension") -> object:
 def test_grasp_json_follows_the_contract():
     res = CliRunner().invoke(main, ["grasp", "paper_power_cylinder", "--tension-max", "8", "--steps", "8", "--json"])
     assert res.exit_code == 0, res.output
-    data = json.loads(res.output)
+    data = json.loads(res.stdout)
     step = data["steps"][-1]
     assert set(step) >= {"tension", "converged", "fingers", "contacts", "objects"}
     assert set(step["fingers"][0]) == {"name", "tension", "tendon_travel", "q", "tip_position", "links"}
@@ -44,7 +44,7 @@ def test_grasp_release_lets_the_cylinder_go_onto_the_palm():
     (a contact of the object on the palm, carrying its weight and the fingers' push down);
     held (the default), no such contact (two fixed solids)."""
     args = ["grasp", "paper_power_cylinder", "--tension-max", "8", "--steps", "16", "--json"]
-    held, released = (json.loads(CliRunner().invoke(main, args + extra).output)["steps"][-1] for extra in ([], ["--release"]))
+    held, released = (json.loads(CliRunner().invoke(main, args + extra).stdout)["steps"][-1] for extra in ([], ["--release"]))
     assert not [c for c in held["contacts"] if c["object"] == "palm"]
     palm = [c for c in released["contacts"] if c["object"] == "palm"]
     assert len(palm) == 1 and palm[0]["finger"] == "" and palm[0]["body"] == "cylinder"
