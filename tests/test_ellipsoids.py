@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from softrigid.mechanics import statics
+from softrigid.mechanics import position, statics
 from softrigid.mechanics.chain import Chain
 from softrigid.analysis.ellipsoids import dof_modes, fingertip_ellipsoids, joint_metric_scale
 from softrigid.errors import DesignError
@@ -55,7 +55,7 @@ def test_tangent_compliance_predicts_a_resolved_equilibrium_to_second_order(mode
         if model == "tension-held":
             new = statics.solve(chain, 2.0, (0.0, -9.81, 0.0), load, q0=eq.q).raise_if_failed()
         else:
-            new = statics.solve_at_tendon_length(chain, length, (0.0, -9.81, 0.0), load, q0=eq.q,
+            new = position.solve_at_tendon_length(chain, length, (0.0, -9.81, 0.0), load, q0=eq.q,
                                                  tension0=2.0).raise_if_failed()
         moved = new.tip_position - eq.tip_position
         predicted = c[3:, 3:] @ (size * direction)

@@ -214,7 +214,8 @@ def test_object_inside_a_soft_joint_the_palm_or_another_object():
     # a 4 mm ball between the right finger's links 0 and 1, 1 mm into the outer face of joint 1 (x = 0.049)
     small = BASE.replace("radius = 0.02", "radius = 0.004")
     err = error_of(small.replace("position = [0.0, 0.06, 0.0]", "position = [0.052, 0.04, 0.0]"))
-    assert err.reason == '"ball" starts inside finger "right" joint 1 (overlap 1 mm)'
+    # (the joint's first of its two pieces: the bodies contact sees, softrigid.model.solids)
+    assert err.reason == '"ball" starts inside finger "right" joint 1 piece 0 (overlap 1 mm)'
     err = error_of(BASE.replace("position = [0.0, 0.06, 0.0]", "position = [0.0, 0.015, 0.0]"))
     assert err.reason == '"ball" starts inside palm (overlap 5 mm)'
     err = error_of(BASE + '[[objects]]\nname = "ball2"\nshape = "sphere"\nradius = 0.01\nposition = [0.0, 0.07, 0.0]\n')
@@ -236,14 +237,17 @@ def test_builtin_designs_overlap_the_paper_cylinder():
 def test_rest_bodies_compose_along_the_finger():
     g = load_design("paper_power")
     bodies = {b.label: b for b in rest_bodies(g)}
-    assert len(bodies) == 1 + 2 * 6
-    # right finger: base at x = 0.045, local x = palm +y; joint 10 mm, link 25 mm
+    assert len(bodies) == 1 + 2 * 9  # the palm; per finger 3 links and 3 joints of 2 pieces
+    # right finger: base at x = 0.045, local x = palm +y; joint 10 mm (2 pieces of 5), link 25 mm
     for m in range(3):
         y0 = 0.035 * m
-        np.testing.assert_allclose(bodies[f'finger "right" joint {m}'].pose[:3, 3], [0.045, y0 + 0.005, 0.0], atol=1e-15)
+        for k in range(2):
+            np.testing.assert_allclose(bodies[f'finger "right" joint {m} piece {k}'].pose[:3, 3],
+                                       [0.045, y0 + 0.0025 + 0.005 * k, 0.0], atol=1e-15)
         np.testing.assert_allclose(bodies[f'finger "right" link {m}'].pose[:3, 3], [0.045, y0 + 0.0225, 0.0], atol=1e-15)
     assert bodies['finger "left" link 2'].shape == Box((0.025, 0.016, 0.015))
-    assert bodies['finger "left" joint 2'].shape == Box((0.010, 0.008, 0.015))
+    size = bodies['finger "left" joint 2 piece 1'].shape.size
+    np.testing.assert_allclose(size, (0.005, 0.008, 0.015), rtol=0, atol=1e-17)
     np.testing.assert_allclose(bodies['finger "left" link 2'].pose[:3, 0], [0.0, 1.0, 0.0], atol=1e-15)
 
 
@@ -265,7 +269,14 @@ def test_rest_bodies_match_the_kinematics_at_rest():
         np.testing.assert_allclose(links[m].pose[:3, :3], expected[:3, :3], atol=1e-12)
         np.testing.assert_allclose(links[m].pose[:3, 3], expected[:3, 3] + expected[:3, 0] * 0.0125, atol=1e-12)
     pieces = [b for b in bodies if b.kind == "joint" and b.module == 0]
-    assert len(pieces) == math.ceil(0.2 / math.radians(5))  # 20 1/m over 10 mm: 11.5 degrees, 3 pieces
+    # the joint's two rod pieces (its pieces = 2), each along its chord on its mid-section frame
+    assert len(pieces) == 2
+    for k, (b, e) in enumerate(zip(pieces, chain.joint_elements(0))):
+        middle = state.section(int(e), 0.5 * chain.lengths[e])[0][0]
+        np.testing.assert_allclose(b.pose[:3, :3], middle[:3, :3], atol=1e-12)
+        ends = state.element_bases[e, :3, 3], state.element_tips[e, :3, 3]
+        np.testing.assert_allclose(b.pose[:3, 3], 0.5 * (ends[0] + ends[1]), atol=1e-12)
+        assert b.shape.size[0] == pytest.approx(np.linalg.norm(ends[1] - ends[0]), rel=1e-12)
 
 
 # ----------------------------------------------------------------------------- palm

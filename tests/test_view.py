@@ -26,7 +26,8 @@ from softrigid.geometry import Box, Capsule, Cylinder, Sphere, volume
 from softrigid.io.design import load_design, loads_design, dump_design
 from softrigid.io.scene import load_scene
 from softrigid.mechanics.kinematics import element_twists
-from softrigid.mechanics.statics import SolverOptions, solve_at_tendon_length, tendon_length
+from softrigid.mechanics.position import solve_at_tendon_length
+from softrigid.mechanics.statics import SolverOptions, tendon_length
 from softrigid.mechanics.kinematics import forward
 
 trimesh = pytest.importorskip("trimesh")

@@ -22,6 +22,7 @@ from ..analysis.gripper import ClosingSweep
 from ..analysis.view import GripperView, direction_label, fingertip_travel, gripper_view, meeting_step, pad_gap
 from ..mechanics.chain import Chain
 from ..mechanics.kinematics import forward
+from ..model.solids import joint_section_size
 
 Array = NDArray[np.float64]
 
@@ -94,16 +95,6 @@ class BodySolid:
 _SECTION = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])  # (y, z) signs
 
 
-def _joint_size(joint) -> tuple[float, float]:
-    """(thickness along local y, width along z) m of a soft joint's solid; a custom section
-    (no outline) as a square of its area."""
-    size = joint.outer_size
-    if size is not None:
-        return size
-    side = float(np.sqrt(joint.section.area))
-    return side, side
-
-
 def finger_solids(chain: Chain, q, samples: int = 6) -> list[BodySolid]:
     """The posed solids of a finger at joint variables ``q`` (n,): links and soft joints
     (each joint's section at ``samples`` intervals along each of its rod elements)."""
@@ -114,7 +105,7 @@ def finger_solids(chain: Chain, q, samples: int = 6) -> list[BodySolid]:
     for m, module in enumerate(chain.finger.modules):
         elements = [e for e in chain.joint_elements(m) if not chain.is_revolute[e]]
         if elements:
-            t, w = _joint_size(module.joint)
+            t, w = joint_section_size(module.joint)  # the one model (model.solids)
             local = np.column_stack([np.zeros(4), 0.5 * t * _SECTION[:, 0], 0.5 * w * _SECTION[:, 1], np.ones(4)])
             poses = []
             for k, e in enumerate(elements):

@@ -1,14 +1,21 @@
 """What ``softrigid view`` shows, without a browser: from the page's controls to the bodies'
 poses and meshes (:class:`ViewModel`); :mod:`softrigid.app.viewer` puts them on the page.
 
-A *design* is solved finger by finger (:func:`softrigid.mechanics.statics.solve`, the
-compiled backend, warm-started from the last shape): with the motor in tension control
-every tendon carries the motor's tension (the differential); in travel control the motor
-holds the sum of the tendon travels and the one tension that gives it is found by secant
-steps on the fingers' solves (Brent's method where they fail). A *scene* follows the motor with the contact solver
-(:class:`softrigid.contact.ContactSolver`) from its current state to the new
-command, in steps no larger than the scene's own (friction depends on the path); a change
-of the design (a joint's modulus, the strain model) closes it again from rest.
+A *design* closes with contact by default (:attr:`Controls.contact`), as ``softrigid
+close`` does: it is the scene of the design and no object (the palm a fixed solid, the
+fingers' phalanges and soft-joint pieces bodies of each other and of their own finger;
+friction :data:`~softrigid.analysis.closing.DEFAULT_FRICTION`, in
+:data:`CONTACT_STEPS` motor steps up to :attr:`ViewModel.tension_max`), followed as a scene
+is. With contact off the fingers are solved alone and may pass through each other and the
+palm (the readout says so): finger by finger (:func:`softrigid.mechanics.statics.solve`,
+warm-started from the last shape) in tension control, every tendon at the motor's tension
+(the differential); in travel control by the one position-control solve of free fingers
+(:func:`softrigid.mechanics.position.solve_at_travel`: the fingers and the one tension with
+the sum of the tendon travels held). A *scene* (and a design with contact) follows the
+motor with the contact solver (:class:`softrigid.contact.ContactSolver`, its own travel row
+in travel control) from its current state to the new command, in steps no larger than the
+scene's own (friction depends on the path); a change of the design (a joint's modulus, the
+strain model) closes it again from rest.
 
 Units: SI everywhere (m, N, Pa), palm frame. The meshes are in metres.
 
@@ -48,9 +55,10 @@ from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Plane, Shape, Sphere
 from ..mechanics.chain import Chain
 from ..mechanics.kinematics import KinematicState, forward
 from ..mechanics.kernels import tendon_points as _tendon_points
+from ..mechanics.position import rest_length, solve_at_travel
 from ..mechanics.statics import SolverOptions, solve, tendon_length
 from ..model import Gripper, SoftJoint
-from ..model.scene import Scene
+from ..model.scene import ContactSettings, Motor, Scene
 from ..se3 import lie
 
 Array = NDArray[np.float64]
@@ -66,9 +74,12 @@ DEFAULT_TENSION_MAX = 30.0
 """Top of the tension control for a design (N): the demo's closing."""
 ELLIPSOID_SIZE = 0.02
 """Drawn length (m) of an ellipsoid's largest finite semi-axis; the others in proportion."""
-TRAVEL_TOLERANCE = 1e-11
-"""m: how close the travel control gets to its command (the solves' own precision is about
-1e-12 m at the fingertip)."""
+CONTACT_STEPS = 60
+"""Motor steps from zero to :attr:`ViewModel.tension_max` of a design's closing with contact
+(the demo's; 0.5 N each at its 30 N)."""
+CONTACT_OFF = ("contact off: each finger alone; the fingers may pass through each other, "
+               "the palm and their own parts")
+"""What the readout says of a design's closing without contact."""
 _OPTIONS = SolverOptions(backend="compiled")
 
 
@@ -89,6 +100,10 @@ class Controls:
             per soft joint) or ``"polynomial"`` (Legendre strain of degree ``strain_order``).
         strain_order: pieces or degree, as above.
         ellipsoid: ``""`` (none) or one of :data:`ELLIPSOIDS`, at every fingertip.
+        contact: a design's closing with contact (the default: the palm, the other fingers
+            and the finger's own parts are bodies, as ``softrigid close``); ``False``: every
+            finger alone (the contact-free closing, which may pass through them; the only one
+            that takes a ``tip_force``). A scene always has contact.
     """
 
     control: str = "tension"
@@ -99,6 +114,7 @@ class Controls:
     strain_model: str = "as designed"
     strain_order: int = 2
     ellipsoid: str = ""
+    contact: bool = True
 
 
 def _number(field_name: str, value, unit: str) -> float:
@@ -301,6 +317,9 @@ class ViewFrame:
         contacts: a scene's contacts (forces on the objects).
         ellipsoids: finger name -> the fingertip ellipsoid asked for.
         seconds: the time of the update (solve and meshes).
+        motor_travel: m, the sum of the tendon travels.
+        contact: whether the shape was solved with contact (a scene's, a design's by
+            default); ``False``: the fingers alone (:data:`CONTACT_OFF`).
     """
 
     status: str
@@ -315,6 +334,7 @@ class ViewFrame:
     ellipsoids: dict[str, Ellipsoid] = field(default_factory=dict)
     seconds: float = 0.0
     motor_travel: float = 0.0
+    contact: bool = True
 
     @property
     def ok(self) -> bool:
@@ -351,6 +371,7 @@ class ViewModel:
         self._command = (self.motor_control, 0.0)
         self._rest_lengths: dict[int, float] = {}
         self._step = None  # a scene's last converged step
+        self._design_scene: Optional[Scene] = None
         self.frame: ViewFrame = self._rest_frame()
 
     # ------------------------------------------------------------------ what the page needs
@@ -450,13 +471,33 @@ class ViewModel:
         or the solve does not converge. Never raises for bad input."""
         start = time.perf_counter()
         try:
-            frame = self._scene_frame(controls) if self.scene is not None else self._design_frame(controls)
+            frame = self._scene_frame(controls) if self._with_contact(controls) else self._design_frame(controls)
         except DesignError as err:
             return self.frame.but("bad input", str(err), time.perf_counter() - start)
         if frame.ok:
             self.frame = replace(frame, seconds=time.perf_counter() - start)
             return self.frame
         return self.frame.but(frame.status, frame.message, time.perf_counter() - start)
+
+    def _with_contact(self, controls: Controls) -> bool:
+        """Whether ``controls`` close with contact: a scene always, a design unless switched off."""
+        if not isinstance(controls.contact, (bool, np.bool_)):
+            raise DesignError("contact", f"must be true or false, got {controls.contact!r}")
+        return self.scene is not None or bool(controls.contact)
+
+    def contact_scene(self) -> Scene:
+        """The scene closed with contact: a scene's own; for a design, the design with no
+        object (the palm and the fingers the bodies, as ``softrigid close``), friction
+        :data:`~softrigid.analysis.closing.DEFAULT_FRICTION`, :data:`CONTACT_STEPS` motor
+        steps up to :attr:`tension_max`."""
+        if self.scene is not None:
+            return self.scene
+        if self._design_scene is None:
+            from ..analysis.closing import DEFAULT_FRICTION
+
+            self._design_scene = Scene(self.gripper, (), ContactSettings(DEFAULT_FRICTION),
+                                       Motor("tension", self.tension_max, steps=CONTACT_STEPS))
+        return self._design_scene
 
     def edited(self, controls: Optional[Controls] = None) -> Gripper:
         """The design with the (last good, by default) controls' joint values and strain model."""
@@ -483,17 +524,20 @@ class ViewModel:
     def _travel(self, chain: Chain, state: KinematicState) -> float:
         """A finger's tendon travel (m): its tendon's rest length minus the length in ``state``."""
         if id(chain) not in self._rest_lengths:
-            self._rest_lengths[id(chain)] = float(tendon_length(chain, forward(chain, chain.rest_q)))
+            self._rest_lengths[id(chain)] = rest_length(chain)
         return self._rest_lengths[id(chain)] - float(tendon_length(chain, state))
+
+    def _tip_loads(self, model: CompiledGripper, controls: Controls) -> list:
+        force = tuple(_number(f"tip_force[{i}]", v, "N") for i, v in enumerate(controls.tip_force))
+        return [tip_loads(chain, force, None) if any(force) else [] for chain in model.chains]
 
     def _solve_tension(self, model: CompiledGripper, controls: Controls, tension: float, q0: Sequence[Array]):
         """Every finger at the motor tension: ``(equilibria, motor travel m, message)``."""
         tensions = model.gripper.tensions(tension)
-        force = tuple(_number(f"tip_force[{i}]", v, "N") for i, v in enumerate(controls.tip_force))
         g = np.asarray(model.gripper.gravity)
         eqs, travel, message = [], 0.0, ""
-        for chain, t, q, values in zip(model.chains, tensions, q0, self._values(controls)):
-            loads = tip_loads(chain, force, None) if any(force) else []
+        for chain, t, q, values, loads in zip(model.chains, tensions, q0, self._values(controls),
+                                              self._tip_loads(model, controls)):
             eq = solve(chain, t, g, loads, joint_values=values, q0=q, options=self.options)
             if not bool(eq.converged):  # warm start from far away: from rest instead
                 eq = solve(chain, t, g, loads, joint_values=values, options=self.options)
@@ -504,72 +548,25 @@ class ViewModel:
         return eqs, (travel if not message else np.nan), message
 
     def _solve_travel(self, model: CompiledGripper, controls: Controls, q0: Sequence[Array]):
-        """The motor tension whose travel is ``controls.travel``: ``(equilibria, tension, message)``.
-
-        Secant steps on the travel's excess from the last tension (a slider moves a little:
-        three or four finger solves, each warm-started), to ``|travel - target| <=``
-        :data:`TRAVEL_TOLERANCE`; where they do not get there, the tension is bracketed and
-        found by Brent's method.
-        """
-        from scipy.optimize import brentq
-
+        """The fingers with the motor holding ``controls.travel``: ``(equilibria, tension,
+        message)``, by the one position-control solve of free fingers
+        (:func:`~softrigid.mechanics.position.solve_at_travel`), warm-started from the last
+        shape and tension (from rest where that fails). Where the loads alone pull the tendons
+        in further (no tension holds the travel: they go slack) the shape is the one at
+        tension 0."""
         target = _travel_command(controls)
-        if target == 0:
+        loads, values = self._tip_loads(model, controls), self._values(controls)
+        g = model.gripper.gravity
+        last = float(self.frame.fingers[0].tension) if self.frame.fingers and self.frame.ok else 0.0
+        held = solve_at_travel(model.chains, target, g, loads, values, q0, last, self.options)
+        if not held.converged and not held.slack:
+            held = solve_at_travel(model.chains, target, g, loads, values, None, 0.0, self.options)
+        if held.slack:
             eqs, _, message = self._solve_tension(model, controls, 0.0, q0)
             return eqs, 0.0, message
-        warm = list(q0)
-        solved: dict[float, list] = {}
-
-        def excess(t):
-            eqs, travel, message = self._solve_tension(model, controls, t, warm)
-            if message:
-                raise _NoEquilibrium(f"at tension {t:.4g} N: {message}")
-            warm[:] = [e.q for e in eqs]
-            solved.clear()
-            solved[t] = eqs
-            return travel - target
-
-        try:  # secant steps from the last tension
-            t0 = max(0.5, float(self.frame.fingers[0].tension) if self.frame.fingers else 0.5)
-            t1 = 1.02 * t0
-            f0, f1 = excess(t0), excess(t1)
-            for _ in range(12):
-                if abs(f1) <= TRAVEL_TOLERANCE:
-                    return solved[t1], t1, ""
-                if f1 == f0:
-                    break
-                t2 = t1 - f1 * (t1 - t0) / (f1 - f0)
-                if not 0.0 <= t2 <= 4.0 * max(t1, 1.0):
-                    break
-                t0, f0, t1, f1 = t1, f1, t2, excess(t2)
-        except _NoEquilibrium:
-            pass
-        try:
-            if excess(0.0) >= 0:  # loads alone pull the tendon in this far
-                return solved[0.0], 0.0, ""
-            # bracket the tension: grow from the last one; where a tension has no equilibrium
-            # (the finger cannot close that far) come back halfway to the last good one
-            low = 0.0
-            high = max(0.5, 1.2 * float(self.frame.fingers[0].tension) if self.frame.fingers else 0.5)
-            for _ in range(60):
-                try:
-                    above = excess(high) >= 0
-                except _NoEquilibrium as err:
-                    if high - low < 1e-6 * max(high, 1.0):
-                        return [], np.nan, f"the fingers cannot pull the tendons in by {1e3 * target:.4g} mm: {err}"
-                    high = 0.5 * (low + high)
-                    continue
-                if above:
-                    break
-                low, high = high, 1.5 * high
-            else:
-                return [], np.nan, f"no tension up to {high:.4g} N pulls the tendons in by {1e3 * target:.4g} mm"
-            tension = brentq(excess, low, high, xtol=1e-12, rtol=1e-12, maxiter=100)
-        except _NoEquilibrium as err:
-            return [], np.nan, str(err)
-        if tension not in solved:
-            excess(tension)
-        return solved[tension], tension, ""
+        if not held.converged:
+            return [], np.nan, held.message
+        return list(held.equilibria), held.tension, ""
 
     def _design_frame(self, controls: Controls) -> ViewFrame:
         _check_choices(controls)
@@ -587,6 +584,7 @@ class ViewModel:
         frame = self._shape(model.chains, [e.q for e in eqs], tensions, controls,
                             iterations=[int(e.iterations) for e in eqs], residuals=[float(e.residual) for e in eqs],
                             states=[e.state for e in eqs])
+        frame = replace(frame, contact=False)
         if controls.ellipsoid:
             frame = replace(frame, ellipsoids={e.chain.finger.name: getattr(fingertip_ellipsoids(e), controls.ellipsoid)
                                                for e in eqs})
@@ -623,12 +621,14 @@ class ViewModel:
         from ..analysis.grasp import step_equilibria
         from ..analysis.grasping import solver_for
 
-        scene = self.scene
+        scene = self.contact_scene()
         _check_choices(controls)
         force = [_number(f"tip_force[{i}]", v, "N") for i, v in enumerate(controls.tip_force)]
         if any(force):
             raise DesignError("tip_force", "a scene's fingers are loaded by their contacts: a fingertip load applies "
-                                           "when viewing a design")
+                                           "when viewing a design" if self.scene is not None else
+                              "with contact the fingers are loaded by their contacts: a fingertip load applies "
+                              "with contact off")
         if controls.control == "tension":
             target = _number("tension", controls.tension, "N")
             scene.gripper.tensions(target)  # the command line's check and message
@@ -661,14 +661,14 @@ class ViewModel:
         if result is not None and not result.converged:
             if good is not None:  # the last good shape is the solver's: the last step that converged
                 reached = replace(controls, **{controls.control: now})
-                self.frame = self._scene_step_frame(solver, good, reached, rebuilt)
+                self.frame = self._scene_step_frame(scene, solver, good, reached, rebuilt)
                 self._step = good
             return replace(self.frame, status="no equilibrium",
                            message=f"{result.message}; the shape is the last equilibrium, "
                                    f"{'tension' if controls.control == 'tension' else 'travel'} "
                                    f"{now if controls.control == 'tension' else 1e3 * now:.4g} "
                                    f"{'N' if controls.control == 'tension' else 'mm'}")
-        frame = self._scene_step_frame(solver, result, controls, rebuilt)
+        frame = self._scene_step_frame(scene, solver, result, controls, rebuilt)
         self._step = result if result is not None else (None if rebuilt else self._step)
         if controls.ellipsoid and self._step is not None:
             eqs, _ = step_equilibria(solver, self._step)
@@ -676,20 +676,17 @@ class ViewModel:
                                                for n, e in eqs.items()})
         return frame
 
-    def _scene_step_frame(self, solver: ContactSolver, result, controls: Controls, rebuilt: bool) -> ViewFrame:
+    def _scene_step_frame(self, scene: Scene, solver: ContactSolver, result, controls: Controls,
+                          rebuilt: bool) -> ViewFrame:
         p = solver.problem
         if result is None:  # the command did not move: the solver's current state
             frame = self._shape(p.chains, solver.q, solver.finger_tensions, controls)
             names = [s.name for s in p.solids]
-            return replace(frame, object_poses={o.name: p.solids[names.index(o.name)].pose for o in self.scene.objects},
+            return replace(frame, object_poses={o.name: p.solids[names.index(o.name)].pose for o in scene.objects},
                            contacts=() if rebuilt else self.frame.contacts)
         frame = self._shape(p.chains, result.q, result.finger_tensions, controls)
-        objects = {o.name: result.solid_poses[i] for i, o in enumerate(self.scene.objects)}
+        objects = {o.name: result.solid_poses[i] for i, o in enumerate(scene.objects)}
         return replace(frame, object_poses=objects, contacts=result.contacts)
-
-
-class _NoEquilibrium(Exception):
-    pass
 
 
 # ============================================================================ camera

@@ -10,7 +10,10 @@ finite semi-axis drawn 20 mm long; the readout gives the values).
 
 Controls: the motor (tension N, or the travel of the motor, mm: the sum of the tendon
 travels), each joint's Young's modulus (MPa) or infill (%, from the catalogue; the two
-follow each other), a fingertip force (N, designs only), the strain model; the view is
+follow each other), *contact* (a design's closing with contact, the default, as ``softrigid
+close``: the palm, the other fingers and the finger's own parts are bodies; unchecked, the
+fingers are solved alone and the readout says that they may pass through each other), a
+fingertip force (N, designs with contact off only), the strain model; the view is
 recomputed as they move (updates coalesce: only the latest request is computed). *Play
 closing* animates the motor from zero to the control's value. *Save design* writes the
 edited design (TOML, :func:`softrigid.io.design.dump_design`); *Export* writes STL, 3MF
@@ -33,8 +36,8 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..errors import DesignError, MissingDependencyError, OutputError
-from .view_model import (ELLIPSOIDS, MOTOR_CONTROLS, STRAIN_MODELS, Controls, ViewFrame, ViewModel, camera_framing,
-                         ellipsoid_drawing)
+from .view_model import (CONTACT_OFF, ELLIPSOIDS, MOTOR_CONTROLS, STRAIN_MODELS, Controls, ViewFrame, ViewModel,
+                         camera_framing, ellipsoid_drawing)
 
 COLORS = {"palm": (110, 110, 120), "link": (120, 150, 200), "joint": (235, 150, 60), "object": (110, 190, 120),
           "tendon": (200, 30, 30), "contact": (250, 210, 20), "ellipsoid": (170, 90, 220)}
@@ -245,13 +248,15 @@ class Viewer:
         else:
             status = f"**no equilibrium**: {frame.message}; showing the last good shape"
         lines = [f"status: {status}", "", f"update: {1e3 * frame.seconds:.1f} ms"
-                 + (f", motor travel {1e3 * frame.motor_travel:.3f} mm" if frame.fingers else ""), ""]
+                 + (f", motor travel {1e3 * frame.motor_travel:.3f} mm" if frame.fingers else ""), "",
+                 ("with contact: the palm, the other fingers and the fingers' own parts are bodies"
+                  if frame.contact else f"**{CONTACT_OFF}**"), ""]
         for f in frame.fingers:
             x, y, z = 1e3 * f.tip_position
             lines.append(f"- {f.name} fingertip: [{x:.2f}, {y:.2f}, {z:.2f}] mm; tension {f.tension:.3f} N, "
                          f"tendon travel {1e3 * f.travel:.3f} mm" + (f", {f.iterations} Newton iterations, "
                                                                      f"residual {f.residual:.2g}"
-                                                                     if not self.model.is_scene else ""))
+                                                                     if not frame.contact else ""))
         if frame.contacts:
             total = sum(c.normal_force for c in frame.contacts)
             lines.append(f"- {len(frame.contacts)} contacts, total normal force {total:.3f} N")
@@ -270,6 +275,9 @@ class Viewer:
                                            initial_value=0.0)
             top = max(round(1e3 * model.travel_max, 3), 1.0)
             self._travel = gui.add_slider("travel (mm)", min=0.0, max=top, step=0.001, initial_value=0.0)
+            self._contact = gui.add_checkbox("contact", True, disabled=model.is_scene,
+                                             hint="the palm, the other fingers and the fingers' own parts are bodies "
+                                                  "(a scene always has contact); unchecked: each finger alone")
             self._play = gui.add_button("Play closing")
         self._joint_inputs: list[list[tuple]] = []
         cat = model.catalogue
@@ -292,7 +300,8 @@ class Viewer:
                 self._joint_inputs.append(row)
         with gui.add_folder("Load and model", expand_by_default=False):
             self._tip_force = gui.add_vector3("tip force (N)", (0.0, 0.0, 0.0), step=0.1, disabled=model.is_scene,
-                                              hint="a dead force at every fingertip, palm frame (designs only)")
+                                              hint="a dead force at every fingertip, palm frame (designs with contact "
+                                                   "off only)")
             self._strain = gui.add_dropdown("strain model", STRAIN_MODELS, initial_value=STRAIN_MODELS[0])
             self._order = gui.add_number("pieces / degree", 2, step=1)
         with gui.add_folder("Display", expand_by_default=False):
@@ -305,8 +314,8 @@ class Viewer:
             self._export_dir = gui.add_text("export folder", str(self.out_dir / f"{self.name}-export"))
             stl, tmf, mjcf = gui.add_button("Export STL"), gui.add_button("Export 3MF"), gui.add_button("Export MJCF")
             self._files = gui.add_markdown("")
-        for handle in (self._control, self._tension, self._travel, self._tip_force, self._strain, self._order,
-                       self._show_ellipsoid, self._ellipsoid):
+        for handle in (self._control, self._tension, self._travel, self._contact, self._tip_force, self._strain,
+                       self._order, self._show_ellipsoid, self._ellipsoid):
             handle.on_update(self._changed)
         self._force_scale.on_update(lambda event: self._show(self.last_frame) if event.client is not None else None)
         for f, row in enumerate(self._joint_inputs):
@@ -358,7 +367,8 @@ class Viewer:
                         joint_values=values, tip_force=tuple(self._tip_force.value),
                         strain_model=self._strain.value,
                         strain_order=int(order) if float(order).is_integer() else order,
-                        ellipsoid=self._ellipsoid.value if self._show_ellipsoid.value else "")
+                        ellipsoid=self._ellipsoid.value if self._show_ellipsoid.value else "",
+                        contact=bool(self._contact.value))
 
     def _changed(self, event) -> None:
         if event.client is None or self._playing:

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Optional, Sequence
@@ -16,6 +15,7 @@ from ..mechanics.chain import Chain
 from ..mechanics.kernels import section_pose
 from ..mechanics.kinematics import KinematicState
 from ..mechanics.statics import SolverOptions
+from ..model.solids import joint_section_size, link_box_pose, piece_box
 from .kinds import BodyKind
 
 Array = NDArray[np.float64]
@@ -107,6 +107,8 @@ class Body:
 
 
 def finger_bodies(chains: Sequence[Chain]) -> list[Body]:
+    """The bodies of the fingers ``chains``: every soft-joint piece (one a rod element) and
+    every phalanx, the one model of a finger's solids (:mod:`softrigid.model.solids`)."""
     out = []
     for f, chain in enumerate(chains):
         for m, module in enumerate(chain.finger.modules):
@@ -122,14 +124,9 @@ def finger_bodies(chains: Sequence[Chain]) -> list[Body]:
 
 
 def joint_section(chain: Chain, e: int) -> tuple[float, float]:
-    joint = chain.finger.modules[int(chain.element_module[e])].joint
-    section = getattr(joint, "section", None)
-    thickness = float(getattr(section, "thickness", 0.0) or 0.0)
-    width = float(getattr(section, "width", 0.0) or 0.0)
-    if not thickness or not width:  # a circle or custom section: a square of equal area
-        side = float(np.sqrt(getattr(section, "area", 1e-6)))
-        thickness, width = thickness or side, width or side
-    return thickness, width
+    """``(thickness, width)`` (m) of the soft-joint piece of element ``e``:
+    :func:`softrigid.model.solids.joint_section_size` of its joint."""
+    return joint_section_size(chain.finger.modules[int(chain.element_module[e])].joint)
 
 
 def body_geometry(body: Body, chain: Optional[Chain], state: Optional[KinematicState], solids) -> tuple:
@@ -138,20 +135,12 @@ def body_geometry(body: Body, chain: Optional[Chain], state: Optional[KinematicS
         s = solids[body.solid]
         return solid_shape(body, s.shape), s.pose
     if body.kind == BodyKind.LINK:
-        pose = state.pose(chain.link_frames[body.module])
-        centre = pose.copy()
-        centre[:3, 3] = pose[:3, 0] * (0.5 * body.size[0]) + pose[:3, 3]
-        return body.box, centre
+        return body.box, link_box_pose(state.pose(chain.link_frames[body.module]), body.size[0])
+    # the piece's section swept along its chord, on its mid-section frame (model.solids)
     e = body.element
-    thickness, width = body.section
-    # the piece's section swept along its chord: a box between its end sections (the
-    # element's base and tip), on the mid-section frame (the arc's sag, l^2 kappa / 8, is
-    # within the section's rounding)
-    start, end = state.element_bases[e, :3, 3], state.element_tips[e, :3, 3]
-    chord = math.sqrt((end[0] - start[0]) ** 2 + (end[1] - start[1]) ** 2 + (end[2] - start[2]) ** 2)
-    centre = section_pose(state, e, 0.5 * chain.lengths[e])
-    centre[:3, 3] = 0.5 * (start + end)
-    return fast_box((max(chord, 1e-6), thickness, width)), centre
+    size, centre = piece_box(state.element_bases[e], state.element_tips[e], section_pose(state, e, 0.5 * chain.lengths[e]),
+                             body.section)
+    return fast_box(size), centre
 
 
 def solid_bodies(solids: Sequence[Solid]) -> list[Body]:

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..errors import DesignError
 from ..model import Finger, RevoluteJoint, SoftJoint
+from ..model.solids import joint_pieces
 
 LAW_LINEAR = 0
 """``dof_law`` of a variable with the linear law ``K (q - q*)`` (eq. 25)."""
@@ -261,7 +262,7 @@ def _soft_elements(joint: SoftJoint, m: int):
     fixed[list(modes)] = 0.0
     sigma = np.diag(joint.section_stiffness())[list(modes)]
     polynomial = joint.strain_model == "polynomial"
-    count = joint.substeps if polynomial else joint.pieces
+    count = joint_pieces(joint)  # the one rule of model.solids (a piece is a body of contact)
     piece = joint.length / count
     pieces = [_Piece(piece, basis, fixed, rest[list(modes)], joint.mass_per_length, m, False) for _ in range(count)]
     diag, rest_q, dof_length, angular = [], [], [], []

@@ -774,51 +774,6 @@ def _load_arrays(chain: Chain, loads: Sequence[Wrench], size: int):
     return load_elem, load_point, np.ascontiguousarray(lf), np.ascontiguousarray(lm), follower
 
 
-def solve_at_tendon_length(chain: Chain, length: float, gravity: ArrayLike = (0.0, 0.0, 0.0),
-                           loads: Sequence[Wrench] = (), q0: Optional[ArrayLike] = None, tension0: float = 0.0,
-                           options: SolverOptions = SolverOptions()) -> Equilibrium:
-    """Equilibrium with the motor holding the tendon length (position control); one problem.
-
-    The one driver on ``x = (q, T)``: ``r(q, T) = 0`` and ``l(q) = l_0 + lam (length - l_0)``
-    (``l_0`` the length at the start, ``lam`` the driver's load factor), with the
-    bordered tangent ``[[dr/dq, -dl/dq], [dl/dq^T, 0]]``. ``length`` is in the units of
-    :func:`tendon_length` (the straight runs plus pulley terms); start from ``q0`` and
-    ``tension0`` (a nearby tension-held equilibrium is a good start). The result's
-    ``tension`` is the tension the motor must hold; a negative one means the tendon
-    would go slack, and is reported as not converged. Runs interpreted on the numpy
-    reference forces.
-    """
-    n = chain.dof
-    q = np.array(chain.rest_q if q0 is None else q0, dtype=float)
-    start = float(tendon_length(chain, forward(chain, q)))
-    gravity = np.asarray(gravity, dtype=float)
-    scale = np.concatenate([residual_scale(chain, np.ones(n)), [1e-10 / (1e-12 * max(abs(length), 1e-3))]])
-
-    def evaluate(data, k, x, lam, r, a):
-        f = generalized_forces(chain, x[:n], x[n], gravity, loads, tangent=True)
-        grad = tendon_gradient(chain, x[:n])
-        r[:n] = f.residual
-        r[n] = float(tendon_length(chain, forward(chain, x[:n]))) - (start + lam * (length - start))
-        a[:n, :n], a[:n, n], a[n, :n], a[n, n] = f.tangent, -grad, grad, 0.0
-
-    x = np.concatenate([q, [float(tension0)]])[None]
-    settings = options.settings
-    lam, its, steps, status, cause, r, a = driver.drive_batch(driver.drive, evaluate, driver.lapack_solve, None, x,
-                                                              scale[None], settings, 0)
-    q, t = x[0, :n], float(x[0, n])
-    f = generalized_forces(chain, q, t, gravity, loads, tangent=True)
-    rs = float(np.abs(r[0] * scale).max())
-    converged = bool(status[0] == driver.STATUS_CONVERGED) and rs <= options.tolerance and t >= 0.0
-    message = "" if converged else ("the tendon would go slack (negative tension)" if t < 0
-                                    else driver.status_message(status, cause, lam, settings,
-                                                               f"tendon length {length:.6g} m"))
-    kt = -f.tangent
-    eig = _min_real_eigenvalue(kt)
-    return Equilibrium(chain, q, np.asarray(converged), np.asarray(its[0]), np.asarray(steps[0]),
-                       np.asarray(np.abs(f.residual).max()), np.asarray(rs), np.asarray(eig), np.asarray(eig > 0),
-                       np.asarray(t), message, kt, chain.stiffness)
-
-
 def _min_real_eigenvalue(kt: Array) -> Array:
     """Smallest real part of the eigenvalues of each (n, n) matrix; NaN where it is not finite."""
     finite = np.all(np.isfinite(kt), axis=(-2, -1))

@@ -3,8 +3,8 @@
 Immutable, validated descriptions (the solver that uses them is elsewhere). Every
 constructor raises :class:`softrigid.errors.DesignError` naming the field.
 
-:func:`rest_bodies` poses the gripper's solids (palm, soft-joint and phalanx boxes) at the
-rest shape, and :func:`start_overlaps` / :func:`check_clear` find objects that start
+:func:`rest_bodies` poses the gripper's solids (palm, soft-joint and phalanx boxes, the one
+model of :mod:`softrigid.model.solids`) at the rest shape, and :func:`start_overlaps` / :func:`check_clear` find objects that start
 inside one of them.
 """
 
@@ -18,12 +18,13 @@ import numpy as np
 
 from ..se3.lie import exp as _exp
 from ..errors import DesignError
-from ..geometry import Box, Cylinder, Plane, Shape, centroid, check_shape, distance, inertia as solid_inertia
+from ..geometry import Box, Plane, Shape, centroid, check_shape, distance, inertia as solid_inertia
 from ._checks import (
     MAX_LENGTH, MAX_MASS, MAX_ORIENTATION, matrix, name as _name, non_negative, positive, text, vector, whole,
 )
 from .assembly import Gripper, rotation_from_rpy
 from .parts import RevoluteJoint, SoftJoint
+from .solids import joint_pieces, joint_section_size, link_box_pose, piece_box
 
 RESERVED_NAMES = ("palm",)
 CONTACT_MODELS = ("rigid", "compliant")
@@ -344,29 +345,16 @@ class Body:
     pose: np.ndarray
 
 
-_X_FROM_Z = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # Ry(90 deg): local z -> x
-
-
-def _joint_shape(joint: SoftJoint, length: float) -> Optional[tuple[Shape, np.ndarray]]:
-    """The solid of a soft-joint piece of ``length`` along local x, and its offset from the piece centre."""
-    s = joint.section
-    if s.half_height is None or s.half_width is None:
-        return None  # a custom section has no known outline
-    if s.shape == "circle":
-        return Cylinder(s.half_height, length), _X_FROM_Z
-    return Box((length, 2.0 * s.half_height, 2.0 * s.half_width)), np.eye(3)
-
-
-def rest_bodies(gripper: Gripper, max_piece_angle: float = math.radians(5.0)) -> tuple[Body, ...]:
+def rest_bodies(gripper: Gripper) -> tuple[Body, ...]:
     """The palm and every finger's soft-joint and phalanx solids at the rest shape, palm frame.
 
-    A phalanx is a box ``length x height x width`` from its proximal end along local x. A
-    soft joint is a box ``length x thickness x width`` (a cylinder for a circular section)
-    along its local x; a joint with a curved rest strain (rest curvature, shear) is split
-    into pieces along the rest arc ``exp(X rest_strain)``, each bending at most
-    ``max_piece_angle``, each a straight box of the piece's length (an approximation of the
-    curved solid, exact for straight joints). Revolute joints turn by their rest angle and
-    have no solid; joints with a custom section have none either.
+    The one model of a finger's solids (:mod:`softrigid.model.solids`), the bodies contact
+    sees (``softrigid.contact.body_geometry``) at the rest state: a phalanx is a box
+    ``length x height x width`` from its proximal end along local x; a soft joint is cut into
+    the pieces its rod is solved in (:func:`~.solids.joint_pieces`), each a box of the
+    joint's section size (:func:`~.solids.joint_section_size`) along the piece's chord on its
+    mid-section frame, the pieces following the rest arc ``exp(X rest_strain)``. Revolute
+    joints turn by their rest angle and have no solid.
     """
     bodies: list[Body] = []
     if gripper.palm is not None:
@@ -379,45 +367,22 @@ def rest_bodies(gripper: Gripper, max_piece_angle: float = math.radians(5.0)) ->
                 g = g @ _exp(np.array([0.0, 0.0, joint.rest_angle, 0.0, 0.0, 0.0]))
             elif isinstance(joint, SoftJoint):
                 rest = np.asarray(joint.rest_strain, dtype=float)
-                angle = float(np.linalg.norm(rest[:3])) * joint.length
-                straight = angle == 0.0 and rest[4] == 0.0 and rest[5] == 0.0
-                pieces = max(1, math.ceil(angle / max_piece_angle))
+                pieces = joint_pieces(joint)
                 step = joint.length / pieces
-                piece_length = step * float(np.linalg.norm(rest[3:]))
+                section = joint_section_size(joint)
                 for k in range(pieces):
-                    solid = _joint_shape(joint, piece_length)
-                    if solid is None:
-                        break
-                    centre = g @ _exp(rest, (k + 0.5) * step)
-                    if not straight:  # align the piece with its chord
-                        a, b = g @ _exp(rest, k * step), g @ _exp(rest, (k + 1) * step)
-                        centre = _chord_frame(a, b, centre)
-                    offset = np.eye(4)
-                    offset[:3, :3] = solid[1]
+                    tip = g @ _exp(rest, step)
+                    size, pose = piece_box(g, tip, g @ _exp(rest, 0.5 * step), section)
                     bodies.append(Body(f'finger "{finger.name}" joint {m}' + (f" piece {k}" if pieces > 1 else ""),
-                                       "joint", finger.name, m, solid[0], centre @ offset))
-                g = g @ _exp(rest, joint.length)
+                                       "joint", finger.name, m, Box(size), pose))
+                    g = tip
             link = module.link
             if link is not None:
-                centre = g.copy()
-                centre[:3, 3] += g[:3, 0] * (link.length / 2)
                 bodies.append(Body(f'finger "{finger.name}" link {m}', "link", finger.name, m,
-                                   Box((link.length, link.height, link.width)), centre))
+                                   Box((link.length, link.height, link.width)), link_box_pose(g, link.length)))
                 g = g.copy()
                 g[:3, 3] += g[:3, 0] * link.length
     return tuple(bodies)
-
-
-def _chord_frame(a: np.ndarray, b: np.ndarray, mid: np.ndarray) -> np.ndarray:
-    """A frame at the chord's midpoint, x along the chord a -> b, y as close as can be to mid's y."""
-    x = b[:3, 3] - a[:3, 3]
-    x = x / np.linalg.norm(x)
-    y = mid[:3, 1] - (mid[:3, 1] @ x) * x
-    y = y / np.linalg.norm(y)
-    out = np.eye(4)
-    out[:3, :3] = np.column_stack([x, y, np.cross(x, y)])
-    out[:3, 3] = 0.5 * (a[:3, 3] + b[:3, 3])
-    return out
 
 
 def start_overlaps(scene: Scene, tolerance: float = OVERLAP_TOLERANCE) -> list[tuple[int, str, float]]:
