@@ -20,14 +20,14 @@ from click.testing import CliRunner
 
 from softrigid.analysis.gripper import CompiledGripper, solve_gripper
 from softrigid.app.cli import main
-from softrigid.app.view_model import (Controls, ViewModel, camera_framing, edited_gripper, ellipsoid_drawing,
+from softrigid.app.view_model import (CONTACT_OFF, Controls, ViewModel, camera_framing, edited_gripper, ellipsoid_drawing,
                                       joint_abscissae, load_view_source, section_outline, shape_mesh)
 from softrigid.geometry import Box, Capsule, Cylinder, Sphere, volume
 from softrigid.io.design import load_design, loads_design, dump_design
 from softrigid.io.scene import load_scene
 from softrigid.mechanics.kinematics import element_twists
 from softrigid.mechanics.position import solve_at_tendon_length
-from softrigid.mechanics.statics import SolverOptions, tendon_length
+from softrigid.mechanics.statics import SolverOptions, solve, tendon_length
 from softrigid.mechanics.kinematics import forward
 
 trimesh = pytest.importorskip("trimesh")
@@ -62,7 +62,7 @@ def _frames_by_expm(chain, q):
 
 
 def test_phalanges_are_the_printable_boxes_on_the_solved_link_frames(model, power):
-    frame = model.update(Controls(tension=8.0))
+    frame = model.update(Controls(tension=8.0, contact=False))
     assert frame.ok, frame.message
     bodies = {b.name: b for b in model.bodies()}
     for chain, f in zip(model._model(Controls()).chains, frame.fingers):
@@ -84,7 +84,7 @@ def test_phalanges_are_the_printable_boxes_on_the_solved_link_frames(model, powe
 
 
 def test_soft_joint_sweep_passes_through_the_solved_rod(model):
-    frame = model.update(Controls(tension=12.0, tip_force=(0.5, 0.0, 0.3)))
+    frame = model.update(Controls(tension=12.0, tip_force=(0.5, 0.0, 0.3), contact=False))
     assert frame.ok, frame.message
     for chain, q in zip(model._model(Controls()).chains, model._q[model._key(Controls())]):
         _, section = _frames_by_expm(chain, q)
@@ -127,7 +127,7 @@ def test_shape_meshes_have_the_shapes_volumes():
 
 def test_modulus_control_equals_the_rebuilt_design(power, model):
     values = ((6.22e6, 2.4e6, 1.75e6), (6.22e6, 2.4e6, 1.75e6))
-    frame = model.update(Controls(tension=10.0, joint_values=values))
+    frame = model.update(Controls(tension=10.0, joint_values=values, contact=False))
     assert frame.ok
     rebuilt = CompiledGripper.from_gripper(edited_gripper(power, Controls(joint_values=values)))
     # the material of the edited joint, not a scaled stiffness: E in the joints themselves
@@ -138,35 +138,94 @@ def test_modulus_control_equals_the_rebuilt_design(power, model):
         assert np.allclose(f.tip_position, eqs[f.name].tip_position, atol=1e-9)
 
 
-@pytest.mark.parametrize("method", ["secant", "brent"])
-def test_travel_control_equals_the_position_controlled_solve(power, method, monkeypatch):
-    import softrigid.app.view_model as vm
-
-    if method == "brent":  # secant steps that never get close enough: the bracket and Brent's method
-        monkeypatch.setattr(vm, "TRAVEL_TOLERANCE", -1.0)
+def test_travel_control_is_the_position_controlled_solve(power):
     model = ViewModel(power)
-    assert model.update(Controls(tension=3.0)).ok  # the secant starts from the last tension
-    frame = model.update(Controls(control="travel", travel=0.010))
+    assert model.update(Controls(tension=3.0, contact=False)).ok  # warm-started from the last shape and tension
+    frame = model.update(Controls(control="travel", travel=0.010, contact=False))
     assert frame.ok, frame.message
-    # the motor holds the sum of the tendon travels: 10 mm, to 1e-11 m (secant) or to Brent's
-    # 1e-12 N on T times the tendon's compliance (about 1e-3 m/N); asserted with 100x margin
-    assert frame.motor_travel == pytest.approx(0.010, abs=1e-9)
-    chain = model._model(Controls()).chains[0]
-    rest = float(tendon_length(chain, forward(chain, chain.rest_q)))
-    share = frame.fingers[0].travel
-    # the other formulation: Newton on (q, T) with the tendon length held (one finger; the
-    # two fingers are mirror images so they share the travel equally)
-    assert share == pytest.approx(0.005, abs=1e-9)
-    eq = solve_at_tendon_length(chain, rest - share, power.gravity, tension0=5.0)
-    assert bool(eq.converged)
-    assert frame.fingers[0].tension == pytest.approx(float(eq.tension), rel=1e-7)
-    assert np.allclose(frame.fingers[0].tip_position, eq.tip_position, atol=1e-9)
+    assert not frame.contact
+    # the motor holds the sum of the tendon travels: 10 mm, to the travel row's tolerance
+    # (1e-9 of its scale, 1e-12 m times the tendon's length over 0.1 m: ~3e-12 m)
+    assert frame.motor_travel == pytest.approx(0.010, abs=1e-11)
+    # the two fingers are mirror images: they share the travel equally
+    assert frame.fingers[0].travel == pytest.approx(0.005, abs=1e-11)
+    # the other formulation: each finger solved alone with its tendon at the tension found
+    # (the tension-held Newton on q, of scaled residual 1e-12): the same shape, the same
+    # travel (the tension's error times the tendon's compliance, about 1e-3 m/N)
+    chains = model._model(Controls()).chains
+    for chain, f in zip(chains, frame.fingers):
+        eq = solve(chain, f.tension, power.gravity, options=SolverOptions(tolerance=1e-12))
+        assert bool(eq.converged)
+        assert np.allclose(f.tip_position, eq.tip_position, atol=1e-9)
+        rest = float(tendon_length(chain, forward(chain, chain.rest_q)))
+        assert rest - float(tendon_length(chain, eq.state)) == pytest.approx(f.travel, abs=1e-10)
+    # one finger, its tendon's length held: the same solve of one finger
+    rest = float(tendon_length(chains[0], forward(chains[0], chains[0].rest_q)))
+    eq = solve_at_tendon_length(chains[0], rest - 0.005, power.gravity, tension0=5.0)
+    assert bool(eq.converged) and float(eq.tension) == pytest.approx(frame.fingers[0].tension, rel=1e-9)
+
+
+def _distal_gap(power, frame) -> float:
+    """Signed distance (m) between the two fingers' distal phalanges (their boxes) in ``frame``."""
+    from softrigid.geometry import distance
+    from softrigid.model.solids import link_box_pose
+
+    link = power.fingers[0].modules[2].link
+    box = Box((link.length, link.height, link.width))
+    poses = [link_box_pose(frame.link_poses[f"{name}/link2"], link.length) for name in ("left", "right")]
+    return distance(box, poses[0], box, poses[1]).gap
+
+
+def test_a_design_closes_with_contact_by_default(power):
+    from softrigid.analysis.closing import close_with_contact
+
+    model = ViewModel(power)
+    frame = model.update(Controls(tension=10.0))
+    assert frame.ok and frame.contact, frame.message
+    # `softrigid close`'s closing (the palm and the fingers bodies, friction 0.5) in the same
+    # motor steps (0.5 N: CONTACT_STEPS over the 30 N range): the same path, to round-off
+    closing = close_with_contact(power, 10.0, 20)
+    last = closing.states[-1]
+    for f, finger in enumerate(frame.fingers):
+        assert np.allclose(finger.tip_position, last.tip_positions[f], atol=1e-12)
+    assert len(frame.contacts) == len(last.contacts) == 2  # the fingertips press on each other
+    # the distal phalanges touch within the contact's compliance (1e-9 m/N times the 0.07 N
+    # normal force: 7e-11 m); without contact they pass 6.3 mm into each other, and say so
+    assert -1e-9 * max(c.normal_force for c in frame.contacts) * 1.01 < _distal_gap(power, frame) <= 1e-12
+    free = model.update(Controls(tension=10.0, contact=False))
+    assert free.ok and not free.contact and _distal_gap(power, free) < -6e-3
+    # the design edited in the page: closed again from rest with contact, as the edited design
+    values = ((6.22e6, 2.4e6, 1.75e6), (6.22e6, 2.4e6, 1.75e6))
+    edited = model.update(Controls(tension=10.0, joint_values=values))
+    assert edited.ok and edited.contact
+    again = close_with_contact(edited_gripper(power, Controls(joint_values=values)), 10.0, 20).states[-1]
+    for f, finger in enumerate(edited.fingers):
+        assert np.allclose(finger.tip_position, again.tip_positions[f], atol=1e-12)
+    # a fingertip load is for the fingers alone: refused with contact, with the reason
+    refused = model.update(Controls(tension=10.0, tip_force=(1.0, 0.0, 0.0)))
+    assert refused.status == "bad input" and refused.message.startswith("tip_force:")
+    assert "with contact off" in refused.message
+
+
+def test_travel_control_with_contact_is_the_free_one_before_anything_touches(power):
+    model = ViewModel(power)
+    for travel in (0.003, 0.006):  # up to 5.4 N: the fingertips have not met (they do by 10 N)
+        held = model.update(Controls(control="travel", travel=travel))
+        free = model.update(Controls(control="travel", travel=travel, contact=False))
+        assert held.ok and free.ok and held.contact and not free.contact
+        assert not held.contacts
+        # the contact solver's travel row and the free fingers' position solve: the same
+        # equilibrium, both to a scaled residual of 1e-9 (measured: 2e-11 m, 1e-8 relative)
+        assert held.motor_travel == pytest.approx(travel, abs=1e-11)
+        assert held.fingers[0].tension == pytest.approx(free.fingers[0].tension, rel=1e-6)
+        for a, b in zip(held.fingers, free.fingers):
+            assert np.allclose(a.tip_position, b.tip_position, atol=1e-9)
 
 
 def test_strain_model_control(model):
-    a = model.update(Controls(tension=10.0, strain_model="pcs", strain_order=4))
-    b = model.update(Controls(tension=10.0, strain_model="polynomial", strain_order=3))
-    c = model.update(Controls(tension=10.0))
+    a = model.update(Controls(tension=10.0, strain_model="pcs", strain_order=4, contact=False))
+    b = model.update(Controls(tension=10.0, strain_model="polynomial", strain_order=3, contact=False))
+    c = model.update(Controls(tension=10.0, contact=False))
     assert a.ok and b.ok and c.ok
     # three discretisations of the same rod: within 0.15 % of the finger's 105 mm length
     # (the design file's statement for 2 pieces; validation/output/report.md)
@@ -196,21 +255,21 @@ def test_a_refused_control_keeps_the_last_good_shape_with_the_cli_message(model)
 
 
 def test_no_equilibrium_keeps_the_last_good_shape(model):
-    good = model.update(Controls(tension=20.0))
+    good = model.update(Controls(tension=20.0, contact=False))
     assert good.ok
     # past about 46 N the tendon holes of the paper's finger meet (the solver says so)
-    bad = model.update(Controls(tension=80.0))
+    bad = model.update(Controls(tension=80.0, contact=False))
     assert bad.status == "no equilibrium"
     assert "tendon holes" in bad.message and "did not converge" in bad.message
     assert bad.controls == good.controls
     for name, pose in good.link_poses.items():
         assert np.array_equal(bad.link_poses[name], pose)
-    again = model.update(Controls(tension=20.0))
+    again = model.update(Controls(tension=20.0, contact=False))
     assert again.ok and np.allclose(again.fingers[0].tip_position, good.fingers[0].tip_position, atol=1e-9)
 
 
 def test_ellipsoids_on_demand(model):
-    frame = model.update(Controls(tension=8.0, ellipsoid="stiffness_linear"))
+    frame = model.update(Controls(tension=8.0, ellipsoid="stiffness_linear", contact=False))
     assert set(frame.ellipsoids) == {"left", "right"}
     e = frame.ellipsoids["left"]
     assert np.allclose(e.center, frame.fingers[0].tip_position, atol=1e-12)
@@ -222,7 +281,7 @@ def test_ellipsoids_on_demand(model):
     assert np.allclose(ratio, np.maximum(e.semi_axes[finite] / e.semi_axes[finite].max(), 1e-3), rtol=1e-12)
     assert np.linalg.det(rotation) == pytest.approx(1.0, abs=1e-12)
     assert np.allclose(np.abs(rotation), np.abs(e.axes), atol=1e-12)
-    assert not model.update(Controls(tension=8.0)).ellipsoids
+    assert not model.update(Controls(tension=8.0, contact=False)).ellipsoids
 
 
 def test_camera_sees_every_body(model):
@@ -298,9 +357,14 @@ def test_viewer_saves_and_exports_the_edited_design(tmp_path, power):
     viewer = Viewer(model, "127.0.0.1", 0 or _free_port(), "paper-power", out_dir=tmp_path)
     try:
         values = ((6.22e6, 2.4e6, 1.75e6), (6.22e6, 2.4e6, 1.75e6))
-        frame = viewer._apply(Controls(tension=10.0, joint_values=values))
+        frame = viewer._apply(Controls(tension=10.0, joint_values=values, contact=False))
         assert frame.ok and viewer.last_frame is frame
         assert "left fingertip:" in viewer._readout.content and "converged" in viewer._readout.content
+        assert CONTACT_OFF in viewer._readout.content  # the page says the fingers may pass through each other
+        assert viewer.controls().contact  # the page's switch: on by default
+        viewer._contact.value = False
+        assert not viewer.controls().contact
+        viewer._contact.value = True
         viewer._save_as.value = str(tmp_path / "edited.toml")
         [path] = viewer.save_design()
         saved = loads_design(path.read_text())
@@ -366,6 +430,7 @@ def test_the_other_motor_control_follows_the_solved_state(tmp_path, power, monke
         count = viewer.updates
         frame = viewer._apply(Controls(tension=10.0))
         assert frame.ok and frame.motor_travel > 0.005  # millimetres of travel at 10 N
+        assert frame.contact and "with contact" in viewer._readout.content and CONTACT_OFF not in viewer._readout.content
         assert viewer._travel.value == pytest.approx(1e3 * frame.motor_travel, abs=5e-4)
         assert viewer._tension.value == 0.0  # the control in command is the user's (set from Python here)
         # setting it from the server asks for no solve: nothing pending, one update only

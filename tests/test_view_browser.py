@@ -249,6 +249,18 @@ def test_view_in_chromium(server, tmp_path):
             # the fingers curl: a visible share of the 1200 x 800 pixels changes (> 0.5 %)
             assert changed > 0.005, changed
 
+            # a design closes with contact by default (the readout says so); unchecked, the
+            # fingers are solved alone, the page says they may pass through each other, and
+            # the fingertips move on (they no longer press on each other)
+            assert "with contact" in _page_text(page) and "contact off" not in _page_text(page)
+            target = page.locator("label", has_text=re.compile(r"^\s*contact\s*$")).first.get_attribute("for")
+            page.locator(f'[id="{target}"]').click()
+            _wait(lambda: "contact off" in _page_text(page), 60, "the contact-off notice")
+            tip1b, tension1b = _wait(lambda: (lambda r: r if np.linalg.norm(r[0] - tip1) > 1.0 else None)(_readout(page)),
+                                     30, "the fingertips to move on without contact")
+            assert tension1b == tension1
+            tip1 = tip1b
+
             # a bad modulus typed in the page is refused with the command line's message
             page.locator("text=Joints").first.click()
             field = _control(page, "left joint 1 E (MPa)")

@@ -638,25 +638,27 @@ class ViewModel:
             size = self.travel_max / scene.motor.steps
         gripper = edited_gripper(scene.gripper, controls)
         key = (controls.joint_values, self._key(controls))
-        if self._solver is None or key != self._solver_key:
+
+        def from_rest():
             solver = solver_for(replace(scene, gripper=gripper))
             solver.hold(True)  # the objects are held while the fingers close on them (as `softrigid grasp`)
-            start, rebuilt = (controls.control, 0.0), True
+            return solver
+
+        if self._solver is None or key != self._solver_key:
+            solver, start, rebuilt = from_rest(), (controls.control, 0.0), True
         else:
             solver, start, rebuilt = self._solver, self._command, False
         mode, now = start
         if mode != controls.control:  # the motor's other command, at the current state
             now = solver.travel if controls.control == "travel" else float(np.max(solver.finger_tensions))
-        count = max(1, int(math.ceil(abs(target - now) / size - 1e-9)))
-        result = good = None
-        for value in np.linspace(now, target, count + 1)[1:]:
-            if controls.control == "tension":
-                result = solver.step(tensions=scene.gripper.tensions(value))
-            else:
-                result = solver.step(travel=value)
-            if not result.converged:
-                break
-            now, good = float(value), result
+        result, good, now = _follow(solver, scene, controls.control, now, target, size)
+        if result is not None and not result.converged and not rebuilt:
+            # no equilibrium on from the current state (a path of the page's own steps): the
+            # closing from rest in the scene's steps, as `softrigid close` / `grasp` do
+            fresh = from_rest()
+            retried = _follow(fresh, scene, controls.control, 0.0, target, size)
+            if retried[0] is None or retried[0].converged:
+                solver, (result, good, now), rebuilt = fresh, retried, True
         self._solver, self._solver_key, self._command = solver, key, (controls.control, now)
         if result is not None and not result.converged:
             if good is not None:  # the last good shape is the solver's: the last step that converged
@@ -687,6 +689,23 @@ class ViewModel:
         frame = self._shape(p.chains, result.q, result.finger_tensions, controls)
         objects = {o.name: result.solid_poses[i] for i, o in enumerate(scene.objects)}
         return replace(frame, object_poses=objects, contacts=result.contacts)
+
+
+def _follow(solver: ContactSolver, scene: Scene, control: str, now: float, target: float, size: float):
+    """Step ``solver`` from the motor command ``now`` to ``target`` (N or m, ``control``) in
+    steps no larger than ``size``; stops at the first step without equilibrium. Returns
+    ``(the last step's result or None, the last converged one or None, the command reached)``."""
+    count = max(1, int(math.ceil(abs(target - now) / size - 1e-9)))
+    result = good = None
+    for value in np.linspace(now, target, count + 1)[1:]:
+        if control == "tension":
+            result = solver.step(tensions=scene.gripper.tensions(value))
+        else:
+            result = solver.step(travel=value)
+        if not result.converged:
+            break
+        now, good = float(value), result
+    return result, good, now
 
 
 # ============================================================================ camera
