@@ -10,8 +10,6 @@ geoms, and the design file's section dimensions.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import scipy.linalg

@@ -20,8 +20,10 @@ from click.testing import CliRunner
 
 from softrigid.analysis.gripper import CompiledGripper, solve_gripper
 from softrigid.app.cli import main
-from softrigid.app.view_model import (CONTACT_OFF, Controls, ViewModel, camera_framing, edited_gripper, ellipsoid_drawing,
-                                      joint_abscissae, load_view_source, section_outline, shape_mesh)
+from softrigid.app.view_model import (CONTACT_OFF, Controls, ViewModel, camera_framing, edited_gripper,
+                                      ellipsoid_drawing, joint_abscissae, load_view_source, section_outline,
+                                      shape_mesh)
+from softrigid.errors import DesignError
 from softrigid.geometry import Box, Capsule, Cylinder, Sphere, volume
 from softrigid.io.design import load_design, loads_design, dump_design
 from softrigid.io.scene import load_scene
@@ -205,6 +207,17 @@ def test_a_design_closes_with_contact_by_default(power):
     refused = model.update(Controls(tension=10.0, tip_force=(1.0, 0.0, 0.0)))
     assert refused.status == "bad input" and refused.message.startswith("tip_force:")
     assert "with contact off" in refused.message
+
+
+def test_contact_off_from_the_start_is_for_designs(power):
+    model = ViewModel(power, contact=False)  # `softrigid view DESIGN --no-contact`
+    assert not model.frame.contact and not model.frame.controls.contact
+    assert not model.update(model.frame.controls).contact
+    with pytest.raises(DesignError, match="a scene always has contact"):
+        ViewModel(load_scene("paper_power_cylinder"), contact=False)
+    result = CliRunner().invoke(main, ["view", "paper_power_cylinder", "--no-contact", "--no-browser"])
+    assert result.exit_code == 1 and "--no-contact: a scene's objects are touched" in result.output  # as close's
+    assert model.update(Controls(contact="yes")).message.startswith("contact: must be true or false")
 
 
 def test_travel_control_with_contact_is_the_free_one_before_anything_touches(power):

@@ -256,8 +256,11 @@ def test_view_in_chromium(server, tmp_path):
             target = page.locator("label", has_text=re.compile(r"^\s*contact\s*$")).first.get_attribute("for")
             page.locator(f'[id="{target}"]').click()
             _wait(lambda: "contact off" in _page_text(page), 60, "the contact-off notice")
-            tip1b, tension1b = _wait(lambda: (lambda r: r if np.linalg.norm(r[0] - tip1) > 1.0 else None)(_readout(page)),
-                                     30, "the fingertips to move on without contact")
+            def moved_on():
+                r = _readout(page)
+                return r if np.linalg.norm(r[0] - tip1) > 1.0 else None
+
+            tip1b, tension1b = _wait(moved_on, 30, "the fingertips to move on without contact")
             assert tension1b == tension1
             tip1 = tip1b
 

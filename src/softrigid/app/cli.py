@@ -730,8 +730,14 @@ def demo(out: Path, tension_max: float, steps: int) -> None:
 @click.option("--no-browser", is_flag=True, help="Do not open a browser.")
 @click.option("--catalogue", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
               help="Infill calibration of the joints' infill controls and the 3MF; default the SAMPLE table.")
-def view(source: str, host: str, port: int, no_browser: bool, catalogue: Optional[Path]) -> None:
-    """Interactive 3D view of DESIGN or SCENE in the browser; prints its URL, serves until Ctrl-C."""
+@click.option("--no-contact", is_flag=True,
+              help="A design starts with contact off: each finger alone, passing through the palm and the other "
+                   "fingers (the page's 'contact' switch turns it on).")
+def view(source: str, host: str, port: int, no_browser: bool, catalogue: Optional[Path], no_contact: bool) -> None:
+    """Interactive 3D view of DESIGN or SCENE in the browser; prints its URL, serves until Ctrl-C.
+
+    A design closes with contact by default, as `close` does (the palm, the other fingers and
+    the finger's own parts are bodies); --no-contact or the page's switch: each finger alone."""
     from .view_model import ViewModel, load_view_source
     from .viewer import serve
 
@@ -739,7 +745,10 @@ def view(source: str, host: str, port: int, no_browser: bool, catalogue: Optiona
         model, name = load_view_source(source)
     except DesignError as err:
         raise _Failure(f"{source}: {err}", EXIT_BAD_INPUT) from None
-    serve(ViewModel(model, _catalogue(catalogue)), host, port, name, not no_browser,
+    if no_contact and hasattr(model, "objects"):
+        raise click.BadParameter("a scene's objects are touched through contact: a scene always has contact",
+                                 param_hint="--no-contact")
+    serve(ViewModel(model, _catalogue(catalogue), contact=not no_contact), host, port, name, not no_browser,
           lambda line: click.echo(line) or sys.stdout.flush())
 
 

@@ -354,11 +354,19 @@ class ViewModel:
         source: a :class:`~softrigid.model.Gripper` or a :class:`~softrigid.model.scene.Scene`.
         catalogue: the infill calibration for the joints' infill controls and the 3MF.
         options: solver settings for a design (default: the compiled backend).
+        contact: a design's closing starts with contact (the default) or without
+            (:attr:`Controls.contact` of the first shape; the page's switch changes it). A
+            scene always has contact.
     """
 
     def __init__(self, source: Union[Gripper, Scene], catalogue: Optional[Catalogue] = None,
-                 options: SolverOptions = _OPTIONS):
+                 options: SolverOptions = _OPTIONS, contact: bool = True):
         from ..design import SAMPLE_CATALOGUE
+
+        if isinstance(source, Scene) and not contact:
+            raise DesignError("contact", "a scene's objects are touched through contact: a scene always has contact "
+                                         "(contact off is for a design)")
+        self.contact = bool(contact)
 
         self.scene: Optional[Scene] = source if isinstance(source, Scene) else None
         self.gripper: Gripper = source.gripper if isinstance(source, Scene) else source
@@ -613,8 +621,9 @@ class ViewModel:
     def _rest_frame(self) -> ViewFrame:
         model = self._model(Controls())
         frame = self._shape(model.chains, [c.rest_q for c in model.chains], np.zeros(len(model.chains)),
-                            replace(Controls(), control=self.motor_control))
-        return replace(frame, object_poses={o.name: o.pose for o in (self.scene.objects if self.scene else ())})
+                            replace(Controls(), control=self.motor_control, contact=self.contact))
+        return replace(frame, object_poses={o.name: o.pose for o in (self.scene.objects if self.scene else ())},
+                       contact=self.contact)
 
     # ------------------------------------------------------------------ scenes
     def _scene_frame(self, controls: Controls) -> ViewFrame:

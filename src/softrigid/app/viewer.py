@@ -275,7 +275,7 @@ class Viewer:
                                            initial_value=0.0)
             top = max(round(1e3 * model.travel_max, 3), 1.0)
             self._travel = gui.add_slider("travel (mm)", min=0.0, max=top, step=0.001, initial_value=0.0)
-            self._contact = gui.add_checkbox("contact", True, disabled=model.is_scene,
+            self._contact = gui.add_checkbox("contact", bool(model.frame.controls.contact), disabled=model.is_scene,
                                              hint="the palm, the other fingers and the fingers' own parts are bodies "
                                                   "(a scene always has contact); unchecked: each finger alone")
             self._play = gui.add_button("Play closing")

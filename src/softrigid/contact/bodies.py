@@ -138,8 +138,8 @@ def body_geometry(body: Body, chain: Optional[Chain], state: Optional[KinematicS
         return body.box, link_box_pose(state.pose(chain.link_frames[body.module]), body.size[0])
     # the piece's section swept along its chord, on its mid-section frame (model.solids)
     e = body.element
-    size, centre = piece_box(state.element_bases[e], state.element_tips[e], section_pose(state, e, 0.5 * chain.lengths[e]),
-                             body.section)
+    middle = section_pose(state, e, 0.5 * chain.lengths[e])
+    size, centre = piece_box(state.element_bases[e], state.element_tips[e], middle, body.section)
     return fast_box(size), centre
 
 

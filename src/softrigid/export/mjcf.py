@@ -57,7 +57,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..errors import DesignError
-from ..model import Finger, Gripper, RevoluteJoint, SoftJoint
+from ..model import Finger, Gripper, RevoluteJoint
 from ..model.solids import joint_section_size
 from ._output import output_dir, writing
 from .lumped import HINGE_PLACEMENTS, lumped_gripper
@@ -112,7 +112,7 @@ def _pieces(original: Finger, hinge: str) -> tuple[list[float], list[tuple[int, 
     raw = []
     for i, m in enumerate(mods):
         lj = m.joint.rest_length
-        size = joint_section_size(m.joint) if isinstance(m.joint, SoftJoint) else None  # model.solids
+        size = joint_section_size(m.joint)  # the one model of the solids (None for a revolute joint)
         if lj > 0 and size is not None:
             raw.append((starts[i], lj, size[0], size[1], f"joint{i}"))
         if m.link is not None:

@@ -100,8 +100,8 @@ def solve_at_travel(chains: Sequence[Chain], travel: float, gravity: ArrayLike =
     kscales, evaluators = [], []
     for chain, finger_loads, v in zip(chains, loads, values):
         kscale = chain.stiffness_scale(None if v is None else np.asarray(v, dtype=float))[None]
-        flat = [Wrench(w.frame, np.asarray(w.force, dtype=float)[None], np.asarray(w.moment, dtype=float)[None], w.point,
-                       w.follower) for w in finger_loads]
+        flat = [Wrench(w.frame, np.asarray(w.force, dtype=float)[None], np.asarray(w.moment, dtype=float)[None],
+                       w.point, w.follower) for w in finger_loads]
         backend = backend_for(options.backend, 1, chain.n_element_dof)
         g = gravity[None]
         evaluators.append(tuple(evaluator(chain, backend, np.array([t]), g, flat, kscale) for t in (0.0, 1.0)))

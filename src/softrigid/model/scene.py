@@ -4,8 +4,8 @@ Immutable, validated descriptions (the solver that uses them is elsewhere). Ever
 constructor raises :class:`softrigid.errors.DesignError` naming the field.
 
 :func:`rest_bodies` poses the gripper's solids (palm, soft-joint and phalanx boxes, the one
-model of :mod:`softrigid.model.solids`) at the rest shape, and :func:`start_overlaps` / :func:`check_clear` find objects that start
-inside one of them.
+model of :mod:`softrigid.model.solids`) at the rest shape, and :func:`start_overlaps` /
+:func:`check_clear` find objects that start inside one of them.
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ Positions in m, poses (4, 4) in the frame of the poses given (the palm frame for
 from __future__ import annotations
 
 import math
-from typing import Union
+from typing import Optional, Union
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,9 +34,12 @@ MIN_CHORD = 1e-6
 """m: the shortest box a piece becomes (a piece whose ends meet)."""
 
 
-def joint_section_size(joint: SoftJoint) -> tuple[float, float]:
+def joint_section_size(joint: Union[SoftJoint, RevoluteJoint]) -> Optional[tuple[float, float]]:
     """``(thickness along local y, width along local z)`` (m) of a soft joint's solid: its outer
-    size, or the square of its area for a custom section (see the module docstring)."""
+    size, or the square of its area for a custom section (see the module docstring); ``None``
+    for a revolute joint (no solid)."""
+    if isinstance(joint, RevoluteJoint):
+        return None
     size = joint.outer_size
     if size is not None:
         return float(size[0]), float(size[1])
