@@ -59,6 +59,7 @@ from ..mechanics.position import rest_length, solve_at_travel
 from ..mechanics.statics import SolverOptions, solve, tendon_length
 from ..model import Gripper, SoftJoint
 from ..model.scene import ContactSettings, Motor, Scene
+from ..model.solids import joint_section_size
 from ..se3 import lie
 
 Array = NDArray[np.float64]
@@ -213,17 +214,16 @@ def shape_mesh(shape: Shape, plane_size: float = 0.2) -> tuple[Array, NDArray[np
 def section_outline(joint: SoftJoint) -> Array:
     """Corners ``(K, 2)`` (local y, z; m) of a soft joint's section, counter-clockwise about +x.
 
-    A rectangle's four corners; a circle as a :data:`CIRCLE_SIDES`-gon inscribed in it; a
-    custom section (no outline) as the square of its area.
+    A circle (the printed solid) as a :data:`CIRCLE_SIDES`-gon inscribed in it; otherwise the
+    section of the one model of a finger's solids
+    (:func:`softrigid.model.solids.joint_section_size`): a rectangle's four corners, a custom
+    section (no outline) as the square of its area.
     """
     s = joint.section
     if s.shape == "circle":
         a = 2.0 * np.pi * np.arange(CIRCLE_SIDES) / CIRCLE_SIDES
         return s.half_height * np.column_stack([np.cos(a), np.sin(a)])
-    if s.half_height is not None and s.half_width is not None:
-        h, w = s.half_height, s.half_width
-    else:
-        h = w = 0.5 * math.sqrt(s.area)
+    h, w = (0.5 * x for x in joint_section_size(joint))
     return np.array([[-h, -w], [h, -w], [h, w], [-h, w]])
 
 

@@ -60,6 +60,14 @@ def rest_length(chain: Chain) -> float:
     return float(tendon_length(chain, forward(chain, chain.rest_q)))
 
 
+def travel_row(chain: Chain, q: ArrayLike, rest: float) -> tuple[float, Array]:
+    """A finger's part of the travel row at ``q`` (n,): its tendon travel ``rest - l(q)`` (m;
+    ``rest`` its :func:`rest_length`) and that travel's gradient ``-dl/dq`` (n,), geometric
+    (the holes' friction changes the tendon's forces, not its length)."""
+    q = np.asarray(q, dtype=float)
+    return rest - float(tendon_length(chain, forward(chain, q))), -tendon_gradient(chain, q)
+
+
 def solve_at_travel(chains: Sequence[Chain], travel: float, gravity: ArrayLike = (0.0, 0.0, 0.0),
                     loads: Optional[Sequence[Sequence[Wrench]]] = None,
                     joint_values: Optional[Sequence[Optional[ArrayLike]]] = None,
@@ -131,8 +139,8 @@ def solve_at_travel(chains: Sequence[Chain], travel: float, gravity: ArrayLike =
             r[s] = r0 + t * unit
             a[s, s] = a0 + t * (a1 - a0)
             a[s, n] = unit
-            a[n, s] = -tendon_gradient(chain, q)
-            r[n] += rests[f] - float(tendon_length(chain, forward(chain, q)))
+            moved, a[n, s] = travel_row(chain, q, rests[f])
+            r[n] += moved
 
     xs = x[None].copy()
     settings = options.settings
@@ -178,4 +186,4 @@ def solve_at_tendon_length(chain: Chain, length: float, gravity: ArrayLike = (0.
     return held.equilibria[0]
 
 
-__all__ = ["HeldTravel", "rest_length", "solve_at_travel", "solve_at_tendon_length"]
+__all__ = ["HeldTravel", "rest_length", "travel_row", "solve_at_travel", "solve_at_tendon_length"]
