@@ -7,11 +7,13 @@ Per update, as the page does it (:meth:`softrigid.app.viewer.Viewer._apply`): th
 meshes (:meth:`ViewModel.update`: every finger warm-started from the last shape, the compiled
 backend; the phalanx poses, the swept soft joints, the tendons, the readouts), then the scene
 update (:meth:`Viewer._show`: poses, joint vertices and tendon points packed into viser's
-messages, the readout). Cases: a tension slider dragged in small steps (0 to 30 N), the same
-with the fingertip ellipsoids shown, the travel control dragged (Brent's method on the
-tension: about ten finger solves per update), a joint's modulus changed at 10 N, and the
-strain model switched (a new chain, new joint meshes). A scene (``--scene``): the motor moved
-by one of the scene's steps (the contact solver, interpreted). The server listens on
+messages, the readout). Cases, contact off (each finger alone): a tension slider dragged in
+small steps (0 to 30 N), the same with the fingertip ellipsoids shown, the travel control
+dragged (the one position-control solve, mechanics.position.solve_at_travel: Newton on the
+fingers and the tension), a joint's modulus changed at 10 N, and the strain model switched (a
+new chain, new joint meshes); with contact (a design's default: the palm and the fingers are
+bodies, the contact solver in the design's 0.5 N steps): the tension and the travel dragged. A
+scene (``--scene``): the motor moved by one of the scene's steps (the contact solver). The server listens on
 127.0.0.1 with no browser connected (the messages are packed and queued as for a client).
 Wall-clock medians and 90th percentiles, one process, this machine.
 """
@@ -69,24 +71,32 @@ def main() -> None:
     source, name = load_view_source(args.design)
     viewer = Viewer(ViewModel(source), "127.0.0.1", _free_port(), name)
     try:
-        viewer.model.update(Controls(tension=1.0))  # the compiled kernel loaded from its cache
+        viewer.model.update(Controls(tension=1.0, contact=False))  # the compiled kernel loaded from its cache
         n = args.updates
         tensions = np.linspace(0.0, 30.0, n)
         print(f"softrigid view updates, design {args.design} ({len(source.fingers)} fingers); wall-clock per update")
         print(f"{'case':<38} {'count':>5}")
-        report("tension dragged 0..30 N", *measure(viewer, [Controls(tension=t) for t in tensions]))
+        report("contact off: tension dragged 0..30 N",
+               *measure(viewer, [Controls(tension=t, contact=False) for t in tensions]))
         report("  with the stiffness ellipsoids",
-               *measure(viewer, [Controls(tension=t, ellipsoid="stiffness_linear") for t in tensions]))
+               *measure(viewer, [Controls(tension=t, ellipsoid="stiffness_linear", contact=False) for t in tensions]))
         top = viewer.model.travel_max
-        report(f"travel dragged 0..{1e3 * top:.1f} mm",
-               *measure(viewer, [Controls(control="travel", travel=x) for x in np.linspace(0.0, top, n // 2)]))
+        travels = np.linspace(0.0, top, n // 2)
+        report(f"  travel dragged 0..{1e3 * top:.1f} mm",
+               *measure(viewer, [Controls(control="travel", travel=x, contact=False) for x in travels]))
         values = viewer.model.design_values()
         moduli = np.linspace(1.75e6, 6.22e6, n // 4)
-        edits = [Controls(tension=10.0, joint_values=tuple((v[0], e, v[2]) for v in values)) for e in moduli]
-        report("joint 1 modulus 1.75..6.22 MPa at 10 N", *measure(viewer, edits))
-        switch = [Controls(tension=10.0, strain_model=m, strain_order=k)
+        edits = [Controls(tension=10.0, joint_values=tuple((v[0], e, v[2]) for v in values), contact=False)
+                 for e in moduli]
+        report("  joint 1 modulus 1.75..6.22 MPa at 10 N", *measure(viewer, edits))
+        switch = [Controls(tension=10.0, strain_model=m, strain_order=k, contact=False)
                   for _ in range(5) for m, k in (("pcs", 3), ("polynomial", 2), ("as designed", 2))]
-        report("strain model switched at 10 N", *measure(viewer, switch))
+        report("  strain model switched at 10 N", *measure(viewer, switch))
+        viewer.model.reset()
+        report("with contact: tension dragged 0..30 N", *measure(viewer, [Controls(tension=t) for t in tensions]))
+        viewer.model.reset()
+        report(f"  travel dragged 0..{1e3 * top:.1f} mm",
+               *measure(viewer, [Controls(control="travel", travel=x) for x in travels]))
     finally:
         viewer.close()
     if args.scene:
