@@ -380,6 +380,7 @@ class ViewModel:
         self._rest_lengths: dict[int, float] = {}
         self._step = None  # a scene's last converged step
         self._design_scene: Optional[Scene] = None
+        self._unreached: Optional[tuple] = None  # (key, control, command, reached, why): no equilibrium there
         self.frame: ViewFrame = self._rest_frame()
 
     # ------------------------------------------------------------------ what the page needs
@@ -660,6 +661,11 @@ class ViewModel:
         mode, now = start
         if mode != controls.control:  # the motor's other command, at the current state
             now = solver.travel if controls.control == "travel" else float(np.max(solver.finger_tensions))
+        beyond = self._unreached is not None and self._unreached[:2] == (key, controls.control) \
+            and target >= self._unreached[2] and now >= self._unreached[3]
+        if beyond:  # no equilibrium there from rest nor on from here (a failed step costs seconds)
+            return replace(self.frame, status="no equilibrium",
+                           message=f"{self._unreached[4]}; the shape is the last equilibrium")
         result, good, now = _follow(solver, scene, controls.control, now, target, size)
         if result is not None and not result.converged and not rebuilt:
             # no equilibrium on from the current state (a path of the page's own steps): the
@@ -668,6 +674,8 @@ class ViewModel:
             retried = _follow(fresh, scene, controls.control, 0.0, target, size)
             if retried[0] is None or retried[0].converged:
                 solver, (result, good, now), rebuilt = fresh, retried, True
+        if result is not None and not result.converged:  # neither from rest nor on from here
+            self._unreached = (key, controls.control, target, now, result.message)
         self._solver, self._solver_key, self._command = solver, key, (controls.control, now)
         if result is not None and not result.converged:
             if good is not None:  # the last good shape is the solver's: the last step that converged
