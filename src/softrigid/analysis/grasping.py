@@ -189,7 +189,10 @@ def close_on(scene: Scene, tension_max: Optional[float] = None, steps: Optional[
                 elif jumped:  # the travel path found no limit point: Newton's step was a plain one
                     solver.back(after)
                 else:
-                    res = replace(res, message=f"{res.message}; {why}")
+                    # no way round in travel control either: the step once more with the solver's
+                    # whole budget (a step Newton solves slowly, not one it cycles on)
+                    again = solver.step(tensions=scene.gripper.tensions(value))
+                    res = again if again.converged else replace(res, message=f"{res.message}; {why}")
         if res.converged:
             travels.append(solver.travel)
         grip = {n: sum(c.normal_force for c in res.contacts if c.object == n) for n in held}
@@ -231,7 +234,8 @@ STEP_BUDGET = 100
 (``ContactSolver.step``'s ``budget``) where a failed step is followed in travel control
 (``through_limits``): a step Newton has not solved within this many is one it cycles on (a
 stick/slip kink, a limit point), and the exact solve, then the travel path, take it over at
-once (the solver's own 1,500 evaluations cost 3 s there and gain nothing)."""
+once (the solver's own 1,500 evaluations cost 3 s there and gain nothing); where neither
+gets past, the step is tried once more with the whole budget before the closing stops."""
 
 JUMP = 4.0
 """A tension step whose tendon travel grows by more than this many times the last step's is
