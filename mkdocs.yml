@@ -76,6 +76,7 @@ nav:
       - Calibration and catalogues: calibration.md
       - Exports (STL, 3MF, MJCF): export.md
       - The 3D viewer: view.md
+      - The YCB gallery (Fig. 6): gallery.md
   - Reference:
       - Design file: design-file.md
       - Scene file: scene-file.md

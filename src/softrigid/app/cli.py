@@ -790,6 +790,7 @@ def explore(space: str, out: Optional[Path], scheduler: Optional[str], workers: 
 
 
 from . import cli_grasp  # noqa: E402,F401 - registers the grasp and resist commands on main
+from . import cli_gallery  # noqa: E402,F401 - registers the gallery command on main
 
 if __name__ == "__main__":  # pragma: no cover
     main()
