@@ -45,6 +45,7 @@ def meshes(args) -> None:
     rng = np.random.default_rng(0)
     coarse = ConvexMesh.from_points(fine.vertices[rng.choice(len(fine.vertices), 1000, replace=False)])
     base = load_scene("paper_power_cylinder")
+    close_on(base, tension_max=1.0, steps=1)  # the kernels loaded before timing (not counted)
     times = {}
     for label, mesh in (("coarse", coarse), ("fine", fine)):
         lowest = float(mesh.vertices[:, 1].min())

@@ -1,8 +1,8 @@
 """Faceted objects grasped as their smooth twins: the YCB tuna fish can's hull against the analytic
 cylinder of its size, icospheres (2,562 and 10,242 vertices) against the sphere, the power gripper
 closing on each at the same tensions. The tendon travel within 3 % and each finger's normal force
-within 5 % (the issue's tolerances; the hulls' facets depart from the smooth surfaces by their
-sagitta, 9 um on the can, 40 and 10 um on the icospheres, against closings of 5 mm)."""
+within 5 % (the issue's tolerances; an icosphere's facets depart from the sphere by their sagitta,
+about 40 and 10 um here, against closings of 5 mm)."""
 
 from dataclasses import replace
 
@@ -45,17 +45,26 @@ def tuna():
     return scene, replace(scene, objects=(cylinder,))
 
 
-@pytest.mark.parametrize("tension,steps", [
-    (7.8, 13),  # the highest tension the can's hull reaches on the 0.6 N steps of ycb_tuna_can's closing
-    pytest.param(12.0, 20, marks=pytest.mark.xfail(strict=True, reason=(
-        "the hull's closing stops at 8.1-8.4 N: its side is not a cylinder (the lids' rims: 0.37 mm lower at "
-        "one edge of a phalanx than at the other), so each finger touches it at one edge of its middle "
-        "phalanx and twists (torsion of the soft joints), where Newton fails; the analytic cylinder's line "
-        "contacts do not twist the fingers"))),
-])
-def test_tuna_can_as_its_cylinder(tuna, tension, steps):
+_EDGE = ("the can's hull is not a cylinder (the lids' rims: its slices at the two edges of a phalanx, 15 mm "
+         "apart, differ by 0.37 mm in height): each finger touches it at one edge of its middle phalanx, off the "
+         "fingers' plane, and twists (the cylinder gives two line ends), where Newton fails at 8.4 N")
+
+
+@pytest.fixture(scope="module")
+def tuna_closed(tuna):
+    """Both closed to 7.8 N, 13 of ycb_tuna_can's 0.6 N steps: the highest the hull reaches."""
     mesh, smooth = tuna
-    _agree(_close(mesh, tension, steps), _close(smooth, tension, steps))
+    return _close(mesh, 7.8, 13), _close(smooth, 7.8, 13)
+
+
+def test_tuna_can_as_its_cylinder(tuna_closed):
+    _agree(*tuna_closed)
+
+
+@pytest.mark.xfail(strict=True, reason="the hull's closing stops at 7.8 N of 12 N: " + _EDGE)
+def test_tuna_can_reaches_12_newtons(tuna):
+    mesh, smooth = tuna
+    _agree(_close(mesh, 12.0, 20), _close(smooth, 12.0, 20))
 
 
 def _ball(subdivisions):
