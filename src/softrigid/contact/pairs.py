@@ -9,7 +9,7 @@ from typing import Optional
 import numpy as np
 from numpy.typing import NDArray
 
-from ..geometry import Box, Capsule, Cylinder, Proximity, Shape, Sphere, distance
+from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Proximity, Shape, Sphere, distance, mesh_face_gap
 from ..geometry.points import point_gap, primitive, separation
 from ._geometry_kernels import POINT_RADIUS, box_contact, face_normal, smooth_on_face
 from .bodies import _SMOOTH, Body
@@ -162,6 +162,10 @@ def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
     prox = distance(sa, ga, sb, gb) if prox is None else prox
     if side == 0 and not isinstance(sa, Box):
         return prox
+    if isinstance(sa, Box) and isinstance(sb, ConvexMesh) and len(sb.vertices) <= SMOOTHED_UP_TO:
+        on_face = _mesh_on_face(sa, ga, sb, gb, side, prox)
+        if on_face is not None:
+            return on_face
     z = ga[:3, 2]
     point = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z + side * _half_width(sa) * z
     if isinstance(sa, Box):
@@ -187,6 +191,28 @@ def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
         normal = np.empty(3)
         face_normal(rot_a, org_a, half, point, np.ascontiguousarray(edge.normal, dtype=float), normal)
     return type(prox)(edge.gap, point, edge.point_b, normal)
+
+
+SMOOTHED_UP_TO = 16384
+"""Meshes of up to this many vertices are measured on a phalanx's face by :func:`_mesh_on_face`
+(measured: the die pinched at 125 N holds with it, and fails at the first step without it;
+a 10,242-vertex icosphere's closing takes 90 s with it, 8.4 s without, and a 40,962-vertex
+one is left to the general distance)."""
+
+
+def _mesh_on_face(box: Box, ga: Array, mesh: ConvexMesh, gb: Array, side: int, prox) -> Optional[Proximity]:
+    """A convex mesh on the face of ``box`` that the pair's normal leaves (one across the
+    gripper plane, local x or y, within 60 deg of it), smoothed over the facets
+    (:func:`softrigid.geometry.mesh_face_gap`): a polyhedron rolling on a phalanx has a
+    contact that moves continuously across a facet turning through flush with the face,
+    where a single vertex's jumps (and Newton cycles between them). None where the mesh's
+    point is not over that face (its edge is nearest: the general distance)."""
+    along = ga[:3, :3].T @ prox.normal
+    axis = 0 if abs(along[0]) >= abs(along[1]) else 1
+    if abs(along[axis]) < 0.5:
+        return None
+    found = mesh_face_gap(box, ga, axis, math.copysign(1.0, along[axis]), mesh, gb, side, prox.point_b)
+    return None if found is None else Proximity(*found)
 
 
 def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4):

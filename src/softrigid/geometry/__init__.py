@@ -6,6 +6,7 @@ witness points and normal of two posed shapes (closed forms for spheres, planes 
 capsule pairs, ``coal``'s GJK/EPA for the other convex pairs).
 """
 
+from .faces import mesh_face_gap
 from .proximity import Proximity, distance, distances, method, part_distances
 from .shapes import (
     SHAPE_TYPES,
@@ -29,5 +30,5 @@ from .shapes import (
 __all__ = [
     "Sphere", "Cylinder", "Capsule", "Box", "Plane", "ConvexMesh", "Compound", "Shape", "SHAPE_TYPES", "check_shape",
     "volume", "centroid", "inertia", "bounding_radius", "support", "read_mesh",
-    "Proximity", "distance", "distances", "part_distances", "method",
+    "Proximity", "distance", "distances", "part_distances", "method", "mesh_face_gap",
 ]

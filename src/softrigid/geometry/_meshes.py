@@ -100,6 +100,8 @@ class MeshIndex:
         used = np.unique(f)  # vertices on no face (inside the hull) are never a support vertex
         self.starts = used[_spread(v[used], min(_STARTS, len(used)))]
         self.extent = float(np.ptp(v, axis=0).max())
+        lengths = np.linalg.norm(v[edges[:, 0]] - v[edges[:, 1]], axis=1)
+        self.facet_width = float(np.median(lengths[self.face_edges].min(axis=1)))  # m: a face's shortest edge, median
         for a in (self.edges, self.face_edges, self.normals, self.face_radius, self.indptr, self.indices, self.starts):
             a.setflags(write=False)
 
