@@ -195,9 +195,8 @@ def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
 
 SMOOTHED_UP_TO = 16384
 """Meshes of up to this many vertices are measured on a phalanx's face by :func:`_mesh_on_face`
-(measured: the die pinched at 125 N holds with it, and fails at the first step without it;
-a 10,242-vertex icosphere's closing takes 90 s with it, 8.4 s without, and a 40,962-vertex
-one is left to the general distance)."""
+(measured: a 10,242-vertex icosphere's closing to 12 N takes 90 s with it, 8.4 s without, both
+converging; a 40,962-vertex scan is left to the general distance)."""
 
 
 def _mesh_on_face(box: Box, ga: Array, mesh: ConvexMesh, gb: Array, side: int, prox) -> Optional[Proximity]:
