@@ -607,7 +607,7 @@ def explore(space: str, out: Optional[Path], scheduler: Optional[str], workers: 
             click.echo(f"  {name:36s} {st['min']:12.5g} .. {st['max']:12.5g}  (median {st['median']:.5g})")
 
 
-from . import cli_analyze, cli_grasp  # noqa: E402,F401 - register analyze, grasp and resist on main
+from . import cli_analyze, cli_gallery, cli_grasp  # noqa: E402,F401 - register analyze, gallery, grasp and resist on main
 
 if __name__ == "__main__":  # pragma: no cover
     main()
