@@ -4,6 +4,7 @@ closing on each at the same tensions. The tendon travel within 3 % and each fing
 within 5 % (the issue's tolerances; an icosphere's facets depart from the sphere by their sagitta,
 about 40 and 10 um here, against closings of 5 mm)."""
 
+import os
 from dataclasses import replace
 
 import numpy as np
@@ -69,6 +70,8 @@ def test_tuna_can_forces_as_its_cylinder(tuna_closed):
     _agree(*tuna_closed)
 
 
+@pytest.mark.skipif(not os.environ.get("SOFTRIGID_SLOW_TESTS"),
+                    reason="its failing closing takes > 2 min (SOFTRIGID_SLOW_TESTS=1 runs it)")
 @pytest.mark.xfail(strict=True, reason="the hull's closing stops near 8 N of 12 N: " + _EDGE)
 def test_tuna_can_reaches_12_newtons(tuna):
     mesh, smooth = tuna
