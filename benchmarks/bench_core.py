@@ -8,7 +8,7 @@ tendon tension 2 N, gravity; the peers solve the same finger (benchmarks/peers; 
 geometry is that of the peers' scripts, 15 x 4 mm joints, within 1e-9 m of softrigid).
 Also the built-in default model (six modes, two pieces: 36 variables). All timings are wall-clock on this machine, in one
 run, so that the ratios compare like with like. The batched rows solve 10^4 designs (random moduli) at once with 1 and
-2 threads; the sweep rows run the exploration's kernel (:func:`softrigid.mechanics.statics.sweep_designs`): 10^4 designs
+2 threads; the sweep rows run the exploration's kernel (:func:`softrigid.mechanics.sweeps.sweep_designs`): 10^4 designs
 x 20 tension steps, each step warm-started, and extrapolate its rate to 10^6 designs. On a machine shared with other
 work the wall-clock rates fall; the bracketed figures use the process CPU time instead (what the rate would be with
 the cores free).
@@ -29,7 +29,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "peers"))
 
-from softrigid.mechanics import statics  # noqa: E402
+from softrigid.mechanics import statics, sweeps  # noqa: E402
 from softrigid.mechanics.chain import Chain  # noqa: E402
 from softrigid.analysis.gripper import closing_sweep  # noqa: E402
 from softrigid.io.design import load_design  # noqa: E402
@@ -108,11 +108,11 @@ def main() -> None:
     # the exploration's kernel: designs x a 20-step tension sweep, each step warm-started
     sweep_tensions = np.linspace(TENSION / 20, TENSION, 20)
     designs = rng.uniform(1.5e6, 7.0e6, size=(args.sweep_designs, 3))
-    stack = statics.DesignStack.from_joint_values(chain, designs)
-    statics.sweep_designs(statics.DesignStack.from_joint_values(chain, designs[:8]), sweep_tensions, g)
+    stack = sweeps.DesignStack.from_joint_values(chain, designs)
+    sweeps.sweep_designs(sweeps.DesignStack.from_joint_values(chain, designs[:8]), sweep_tensions, g)
     for threads in (1, 2):
         t0, c0 = time.perf_counter(), time.process_time()
-        swept = statics.sweep_designs(stack, sweep_tensions, g, threads=threads)
+        swept = sweeps.sweep_designs(stack, sweep_tensions, g, threads=threads)
         t_sw, cpu = time.perf_counter() - t0, time.process_time() - c0
         rate = args.sweep_designs / t_sw
         free = threads * args.sweep_designs / cpu

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from softrigid.errors import DesignError
-from softrigid.mechanics import statics
+from softrigid.mechanics import statics, sweeps
 from softrigid.mechanics.chain import Chain
 from softrigid.model import Finger, Material, Module, RevoluteJoint, RigidLink, Section, SoftJoint, Tendon
 
@@ -123,7 +123,7 @@ def test_design_sweep_equals_solving_each_design_alone():
     chains = _design_chains()
     tensions = np.linspace(0.1, 2.0, 6)
     gravity = (0.0, -9.81, 0.0)
-    sweep = statics.sweep_designs(statics.DesignStack.from_chains(chains), tensions, gravity)
+    sweep = sweeps.sweep_designs(sweeps.DesignStack.from_chains(chains), tensions, gravity)
     assert sweep.converged.all() and sweep.q.shape == (5, 6, chains[0].dof)
     for k, chain in enumerate(chains):
         for s, (q, pose, travel) in enumerate(_one_by_one(chain, tensions, gravity)):
@@ -141,8 +141,8 @@ def test_design_sweep_over_moduli_equals_the_stack_of_chains_and_does_not_depend
     chain = Chain.from_finger(soft_finger())
     values = np.random.default_rng(4).uniform(1.5e6, 7e6, size=(40, 3))
     tensions = np.linspace(0.0, 1.5, 4)
-    fast = statics.sweep_designs(statics.DesignStack.from_joint_values(chain, values), tensions, threads=2)
-    one = statics.sweep_designs(statics.DesignStack.from_joint_values(chain, values), tensions, threads=1)
+    fast = sweeps.sweep_designs(sweeps.DesignStack.from_joint_values(chain, values), tensions, threads=2)
+    one = sweeps.sweep_designs(sweeps.DesignStack.from_joint_values(chain, values), tensions, threads=1)
     assert np.array_equal(fast.q, one.q) and np.array_equal(fast.iterations, one.iterations)
     for k in (0, 17, 39):  # a design with its moduli in the chain itself: the same numbers
         from dataclasses import replace
@@ -150,7 +150,7 @@ def test_design_sweep_over_moduli_equals_the_stack_of_chains_and_does_not_depend
         finger = chain.finger
         modules = tuple(replace(m, joint=replace(m.joint, material=m.joint.material.with_youngs_modulus(v)))
                         for m, v in zip(finger.modules, values[k]))
-        own = statics.sweep_designs(statics.DesignStack.from_chains([Chain.from_finger(replace(finger, modules=modules))]),
+        own = sweeps.sweep_designs(sweeps.DesignStack.from_chains([Chain.from_finger(replace(finger, modules=modules))]),
                                     tensions)
         # K from the modulus or K scaled by the modulus ratio: equal to rounding, the same starts and
         # both solved to the scaled tolerance 1e-10 (curvature ~1e-10 / 10 mm = 1e-8 /m)
@@ -163,22 +163,22 @@ def test_design_sweep_bad_input_is_named():
     chain = Chain.from_finger(soft_finger())
     other = Chain.from_finger(soft_finger(modes=ALL_MODES))
     with pytest.raises(DesignError, match=r"chains\[1\]"):
-        statics.DesignStack.from_chains([chain, other])
-    stack = statics.DesignStack.from_joint_values(chain, np.full((3, 3), 3e6))
+        sweeps.DesignStack.from_chains([chain, other])
+    stack = sweeps.DesignStack.from_joint_values(chain, np.full((3, 3), 3e6))
     with pytest.raises(DesignError, match="tensions"):
-        statics.sweep_designs(stack, [1.0, -1.0])
+        sweeps.sweep_designs(stack, [1.0, -1.0])
     with pytest.raises(DesignError, match="tensions"):
-        statics.sweep_designs(stack, np.ones((2, 4)))
+        sweeps.sweep_designs(stack, np.ones((2, 4)))
     with pytest.raises(DesignError, match="joint_values"):
-        statics.DesignStack.from_joint_values(chain, np.full(3, 3e6))
+        sweeps.DesignStack.from_joint_values(chain, np.full(3, 3e6))
 
 
 def test_a_failed_sweep_step_is_flagged_and_named():
     chain = Chain.from_finger(soft_finger())
-    stack = statics.DesignStack.from_joint_values(chain, np.full((2, 3), 3e6))
+    stack = sweeps.DesignStack.from_joint_values(chain, np.full((2, 3), 3e6))
     # one Newton iteration and one load step cannot take the finger from rest to 2 N within 1e-10
     options = statics.SolverOptions(max_iterations=1, max_load_steps=1)
-    sweep = statics.sweep_designs(stack, [[0.0, 0.0], [0.0, 2.0]], options=options)
+    sweep = sweeps.sweep_designs(stack, [[0.0, 0.0], [0.0, 2.0]], options=options)
     assert sweep.converged.tolist() == [[True, True], [True, False]]
     assert "design 1, step 1" in sweep.message
     assert np.array_equal(sweep.q[0, 1], chain.rest_q)  # no tension, no gravity: the rest shape
@@ -209,7 +209,7 @@ def test_design_sweep_of_polynomial_joints_equals_the_reference():
     chain = Chain.from_finger(replace(finger, modules=modules))
     assert chain.reduction is not None
     tensions = np.linspace(0.2, 1.5, 4)
-    sweep = statics.sweep_designs(statics.DesignStack.from_chains([chain]), tensions, (0.0, -9.81, 0.0))
+    sweep = sweeps.sweep_designs(sweeps.DesignStack.from_chains([chain]), tensions, (0.0, -9.81, 0.0))
     assert sweep.converged.all()
     for s, (q, pose, travel) in enumerate(_one_by_one(chain, tensions, (0.0, -9.81, 0.0))):
         assert np.allclose(sweep.tip_pose[0, s], pose, rtol=0, atol=3e-10)  # as in the sweep test above

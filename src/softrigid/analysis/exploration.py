@@ -50,7 +50,8 @@ from numpy.typing import NDArray
 from ..errors import DesignError
 from ..mechanics.chain import Chain
 from ..mechanics.kinematics import forward
-from ..mechanics.statics import DesignStack, SolverOptions, residual_and_tangent, sweep_designs
+from ..mechanics.statics import SolverOptions, residual_and_tangent
+from ..mechanics.sweeps import DesignStack, sweep_designs
 from ..model import Finger
 from .ellipsoids import joint_metric_factor
 from .gripper import ClosingSweep
@@ -89,8 +90,8 @@ def sweep_batch(chain: Chain, tensions: Array, gravity: Array, joint_values: Opt
     """Closing sweeps of a batch of designs of one chain: tensions (S,) N (non-decreasing),
     gravity (3,) m/s^2, joint_values (B, n_modules) or None (the chain's own; no batch axis).
 
-    One :func:`~softrigid.mechanics.statics.sweep_designs` call (a
-    :class:`~softrigid.mechanics.statics.DesignStack` of the chain and the joint values): each
+    One :func:`~softrigid.mechanics.sweeps.sweep_designs` call (a
+    :class:`~softrigid.mechanics.sweeps.DesignStack` of the chain and the joint values): each
     member is warm-started step to step on the compiled driver and goes on past its own
     failure from its last converged state. ``stable`` is evaluated at the last step only
     (:func:`last_step_stable`; the earlier steps' flags are False): it is the one step the

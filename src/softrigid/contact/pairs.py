@@ -15,7 +15,6 @@ from ._geometry_kernels import (
     POINT_RADIUS,
     box_contact,
     box_face_normal,
-    box_support,
     face_normal,
     smooth_on_face,
     support_contact,
@@ -286,16 +285,6 @@ def _separation(sa, ga, sb, gb) -> float:
 def _finger_boxes(a: Body, sa, b: Body, sb) -> bool:
     """Whether a pair is two boxes of fingers (phalanges, joint pieces): both move."""
     return a.kind != BodyKind.SOLID and b.kind != BodyKind.SOLID and isinstance(sa, Box) and isinstance(sb, Box)
-
-
-def _box_support(box: Box, g: Array, n: Array, hint: Array) -> Array:
-    """The point (3,) of ``box`` at pose ``g`` (4, 4) furthest along the unit ``n`` (3,);
-    where that is an edge or a face (``n`` across it within 1e-9), its point nearest to
-    ``hint`` (3,). Palm frame, m (:func:`._geometry_kernels.box_support`)."""
-    out = np.empty(3)
-    box_support(np.ascontiguousarray(g[:3, :3]), np.ascontiguousarray(g[:3, 3]), box.half,
-                np.ascontiguousarray(n, dtype=float), np.ascontiguousarray(hint, dtype=float), out)
-    return out
 
 
 def _face_normal(ga: Array, gb: Array, normal: Array) -> Array:

@@ -16,7 +16,7 @@ A variable maps a unit coordinate to its value (``Variable.at``: linear or log r
 Evaluation of a chunk of designs ``[start, stop)`` (:func:`evaluate_chunk`): designs that differ
 only in *modulus variables* (a material's Young's modulus or infill, a revolute joint's spring
 rate: each scales the stiffness rows of the modules using it) share one compiled chain and are
-solved in one batch with per-design joint values (one ``statics.sweep_designs`` call per finger,
+solved in one batch with per-design joint values (one ``sweeps.sweep_designs`` call per finger,
 :func:`softrigid.analysis.exploration.sweep_batch`); any other variable changes the layout, and
 each distinct combination of such values is built in full (design document -> validated gripper
 -> chains of its fingers). A combination the design refuses marks its designs ``invalid`` with

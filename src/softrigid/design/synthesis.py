@@ -291,7 +291,7 @@ def synthesize(problem: DesignProblem, catalogue: Catalogue = SAMPLE_CATALOGUE,
             block = ((r[1:] - r[0]) / step).T
         if not nf:
             return block
-        r0, (ulo, uhi), cols = fun(x), fields.bounds_u, []
+        r0, uhi, cols = fun(x), fields.bounds_u[1], []
         for k in range(nf):
             u = x[n:].copy()
             h = field_step if u[k] + field_step <= uhi[k] else -field_step
