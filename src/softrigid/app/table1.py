@@ -58,9 +58,7 @@ def _predict(scene, direction, tension: float, friction: Optional[float] = None)
                 "max_force": None, "failure": "closing failed", "message": grasp.steps[-1].message}
     held = resist(scene, direction, friction=friction, closing=closing)
     return {"tension": tension, "friction": friction if friction is not None else scene.contact.friction,
-            "max_force": held.max_force, "failure": held.failure, "certified": held.certified,
-            "control": held.control, "peak_displacement": held.peak_displacement, "failed_at": held.failed_at,
-            "capacity": None if held.capacity is None else list(held.capacity), "message": held.message}
+            **band.pull_record(held)}
 
 
 def _first_limit(p: dict) -> Optional[float]:

@@ -196,6 +196,11 @@ def _pull(scene, row: Row, closing) -> dict:
         return {"max_force": None, "failure": "closing failed", "message": str(e)}
     if held.failure == "loss of equilibrium" and not held.history:
         return {"max_force": None, "failure": "release failed", "message": held.message}
+    return pull_record(held)
+
+
+def pull_record(held) -> dict:
+    """What a row reports of a pull (:class:`~softrigid.analysis.grasping.Resistance`)."""
     return {"max_force": float(held.max_force), "failure": held.failure, "certified": bool(held.certified),
             "control": held.control, "peak_displacement": held.peak_displacement, "failed_at": held.failed_at,
             "capacity": None if held.capacity is None else [float(c) for c in held.capacity], "message": held.message}
