@@ -435,8 +435,10 @@ def test_a_killed_command_resumes_where_it_stopped(tmp_path):
                     '[[variables]]\nfield = "materials.tpu_302.youngs_modulus"\nrange = [2.0e6, 5.0e6]\n'
                     '[behaviour]\nsteps = 10\ncontact = false\n')
     cmd = [sys.executable, "-m", "softrigid.app.cli", "explore", str(spec), "--out", str(tmp_path / "o")]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(Path(__file__).parents[1] / "src"),
-                                                                   os.environ.get("PYTHONPATH")])))
+    import softrigid  # the child imports the softrigid imported here (its numba cache is warm)
+
+    root = str(Path(softrigid.__file__).resolve().parents[1])
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])))
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     chunks = tmp_path / "o" / "chunks"
     deadline = time.monotonic() + RUN_TIMEOUT

@@ -39,6 +39,16 @@ playwright_api = pytest.importorskip("playwright.sync_api", reason="Playwright f
 pytest.importorskip("viser", reason="viser is not installed (pip install 'softrigid[view]')")
 
 
+def _same_package_env() -> dict:
+    """The environment of a child process that imports the softrigid this test imports (the installed
+    one under CI: its numba cache is the one the suite warmed, where a fresh ``src`` would compile
+    every kernel again, ~95 s on 2 cores)."""
+    import softrigid
+
+    root = str(Path(softrigid.__file__).resolve().parents[1])
+    return dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])))
+
+
 def _free_port() -> int:
     import socket
 
@@ -50,9 +60,7 @@ def _free_port() -> int:
 @pytest.fixture
 def server():
     """`softrigid view paper_power` on 127.0.0.1; yields (process, url); Ctrl-C at the end."""
-    env = dict(os.environ)
-    src = str(Path(__file__).resolve().parents[1] / "src")
-    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
+    env = _same_package_env()
     proc = subprocess.Popen([sys.executable, "-m", "softrigid.app.cli", "view", "paper_power", "--host", "127.0.0.1",
                              "--port", str(_free_port()), "--no-browser"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
@@ -120,8 +128,7 @@ def _page_text(page) -> str:
 
 
 def test_a_page_opened_while_the_viewer_starts_says_it_is_loading(tmp_path):
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1] / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    env = _same_package_env()
     proc = subprocess.Popen([sys.executable, "-c", SLOW_START, str(_free_port()), str(FIRST_SOLVE_DELAY)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
