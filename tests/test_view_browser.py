@@ -84,14 +84,16 @@ from softrigid.app.view_model import ViewModel
 from softrigid.app.viewer import Viewer
 from softrigid.io.design import load_design
 
-port, delay = int(sys.argv[1]), float(sys.argv[2])
+port, release = int(sys.argv[1]), sys.argv[2]
 model = ViewModel(load_design("paper_power"))
 update, first = model.update, [True]
 
-def slow(controls):  # the first solve takes `delay` s longer: a page opened meanwhile sees it load
+def slow(controls):  # the first solve waits for the test (at most 300 s): a page opened meanwhile sees it load
     if first[0]:
         first[0] = False
-        time.sleep(delay)
+        end = time.monotonic() + 300.0
+        while not os.path.exists(release) and time.monotonic() < end:
+            time.sleep(0.05)
     return update(controls)
 
 model.update = slow
@@ -112,10 +114,12 @@ try:
 except KeyboardInterrupt:
     os._exit(0)
 """
-"""A viewer whose first solve is slowed down by a few seconds, on 127.0.0.1 (argv: port, delay s)."""
+"""A viewer whose first solve waits until a file exists (the test creates it once the page said it is
+loading), on 127.0.0.1 (argv: port, that file's path)."""
 
-FIRST_SOLVE_DELAY = 12.0
-"""s: longer than the page takes to connect here (2-5 s in software WebGL on 2 busy cores)."""
+PAGE_SECONDS = 120.0
+"""s: the longest wait for the page to show a state (2-5 s in software WebGL on 2 quiet cores, 14 s seen
+beside four other jobs)."""
 
 
 def _launch(p, tmp_path):
@@ -129,12 +133,12 @@ def _page_text(page) -> str:
 
 def test_a_page_opened_while_the_viewer_starts_says_it_is_loading(tmp_path):
     env = _same_package_env()
-    proc = subprocess.Popen([sys.executable, "-c", SLOW_START, str(_free_port()), str(FIRST_SOLVE_DELAY)],
+    release = tmp_path / "release"
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_START, str(_free_port()), str(release)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         url = proc.stdout.readline().strip()
         assert re.fullmatch(r"http://127\.0\.0\.1:\d+/", url), (url, proc.stderr.read() if proc.poll() else "")
-        start = time.monotonic()
         with playwright_api.sync_playwright() as p:
             context = _launch(p, tmp_path)
             try:
@@ -142,13 +146,11 @@ def test_a_page_opened_while_the_viewer_starts_says_it_is_loading(tmp_path):
                 page.goto(url)
                 # before the first shape: the control panel says it is loading (not an empty panel)
                 text = _wait(lambda: (lambda t: t if "loading" in t else None)(_page_text(page)),
-                             FIRST_SOLVE_DELAY, "the loading state")
-                assert time.monotonic() - start < FIRST_SOLVE_DELAY  # seen while the first solve runs
+                             PAGE_SECONDS, "the loading state")
                 assert "status: loading" in text and "converged" not in text, text
                 page.screenshot(path=str(tmp_path / "loading.png"))
-                # then the readout replaces it
-                _wait(lambda: page.get_by_text("status: converged").count() > 0, 60 + FIRST_SOLVE_DELAY,
-                      "the first equilibrium")
+                release.write_text("")  # the first solve may now run: the readout replaces the loading state
+                _wait(lambda: page.get_by_text("status: converged").count() > 0, PAGE_SECONDS, "the first equilibrium")
                 assert "loading" not in _page_text(page)
                 page.screenshot(path=str(tmp_path / "loaded.png"))
             finally:
