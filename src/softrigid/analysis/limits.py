@@ -30,6 +30,14 @@ from ..mechanics.kinematics import closing_angles, forward
 TRAVEL_STEPS = 400
 """The most travel steps tried through one limit point."""
 
+HALVINGS = 4
+"""How many times in a row a travel step is halved before the path is given up: in travel
+control the path has no fold to creep up to, so a step of a sixteenth of the last one tried
+that finds no equilibrium from the last state (Newton failing at its load factor 0: a
+stick/slip kink, not a limit point) gains nothing from still smaller ones, each costing a whole
+Newton budget and an exact solve (the demo's power closing spent 40 s of 54 s in 14 such
+halvings before this cap; the step then converged in tension control with the whole budget)."""
+
 REFINEMENTS = 2
 """How many times the steps around the largest tension are walked again, each time a tenth as
 long, once the tension falls (the limit tension is then the parabola's vertex through the
@@ -87,14 +95,17 @@ def through_limit(solver: ContactSolver, tensions: Sequence[float], step: int, l
     states = [solver.mark()]  # the solver at each sample (by reference: solver.mark)
     why = f"no equilibrium past tension {peak:.4g} N in travel control either"
     landed = None
+    halved = 0  # the halvings since the last equilibrium on the path
     for _ in range(TRAVEL_STEPS):
         res = solver.step(travel=solver.travel + h)
         if not res.converged:
             h *= 0.5
-            if h < smallest:
+            halved += 1
+            if h < smallest or halved > HALVINGS:
                 why = f"no equilibrium past tension {peak:.4g} N in travel control either: {res.message}"
                 break
             continue
+        halved = 0
         tension = float(res.tension)
         if not fell:
             samples.append((solver.travel, tension, [q.copy() for q in res.q], res.tip_positions.copy(), res.contacts))
