@@ -3,7 +3,9 @@ derivatives carried along the contact solver's path) against central finite diff
 whole runs on the built-in power scene, and the command lines' JSON.
 
 The reference: central differences of whole closings (``close_on``) and pulls (``resist``)
-at a relative step H = 1e-3 of the field. Their truncation is about H^2 relative for an
+at a relative step H = 1e-3 of the field (the derivatives carried use forward differences
+of the residual at 1e-4 of the field: measured within 3e-5 of the central ones on the
+benchmark's ten fields). Their truncation is about H^2 relative for an
 output whose scale of variation is the field's size (1e-6); the contact solver's tolerance
 (a residual of about 1e-10 of the loads) over 2 H adds about 1e-7. Measured agreement: 2e-5
 (normal force and fingertips to the friction and to a modulus), 1.5e-5 (the largest pull
@@ -76,10 +78,13 @@ def test_pinch_sensitivities_match_differences_of_whole_closings(pinch, name):
     fd_force, fd_tips = (fp - fm) / (2 * h), (tp - tm) / (2 * h)
     tips = np.array([s.d_tip_position[f] for f in grasp.finger_names])
     assert np.max(np.abs(tips - fd_tips)) <= 1e-3 * np.max(np.abs(fd_tips))
-    if abs(fd_force) > 1e-6:  # (the cube's sideways position leaves the grip unchanged: 1e-15 both)
+    if abs(fd_force) > 1e-6:
         assert s.d_normal_force["cube"] == pytest.approx(fd_force, rel=1e-3)
     else:
-        assert abs(s.d_normal_force["cube"]) < 1e-9
+        # the cube's sideways position leaves the symmetric grip unchanged (1e-15 by whole
+        # closings); the residual's forward difference keeps its truncation h F'' / 2 there
+        # (measured 2e-9 N/m at h = 1e-4 m), against 1e2..1e3 N/m for the fields that matter
+        assert abs(s.d_normal_force["cube"]) < 1e-6
 
 
 @pytest.mark.parametrize("name", FIELDS)
@@ -148,3 +153,52 @@ def test_bad_hold_targets_are_named():
                           ({"object": "cube"}, r"targets\[0\]\.object")):
         with pytest.raises(DesignError, match=where):
             parse_targets({"design": "paper_power", "targets": [{**table, **change}]})
+
+
+def _torque_scene(tmp_path):
+    """The power scene driven by torque: 0.24 N*m on a 10 mm pulley through the two-output
+    differential, 12 N a tendon (the tension-controlled scene's largest)."""
+    from softrigid.io.scene import resolve_scene_path
+
+    path = resolve_scene_path(SCENE)
+    text = path.read_text()
+    head = text.rsplit("[motor]", 1)[0]  # (the last: the comments name it too)
+    head = head.replace('design = "designs/', f'design = "{path.parent}/designs/')
+    motor = ('[motor]\ncontrol = "torque"\ntorque_max = 0.24\npulley_radius = 0.01\nstall_torque = 2.5\n'
+             'steps = 40\n')
+    (tmp_path / "torque.toml").write_text(head + motor)
+    return str(tmp_path / "torque.toml")
+
+
+MOTOR = ["scene.motor.torque_max", "scene.motor.pulley_radius"]
+
+
+def test_motor_fields_match_differences_of_whole_closings(tmp_path):
+    """The motor's torque and pulley radius set every tendon's tension (torque / (outputs *
+    radius)), which the closing steps to: their derivatives carried as the tensions'."""
+    scene = _torque_scene(tmp_path)
+    fields = scene_fields(scene, MOTOR)
+    grasp, _, sens = grasp_sensitivities(fields, MOTOR)
+    for s in sens:
+        assert s.d_normal_force is not None, s.reason
+        v = fields.values[s.field]
+        fp, fm = [_outputs(close_on(fields.scene({s.field: v + k * H * v}))[1])[0] for k in (1, -1)]
+        assert s.d_normal_force["cylinder"] == pytest.approx((fp - fm) / (2 * H * v), rel=1e-3)
+    torque, radius = sens
+    # d/dr = -(torque / r) d/dtorque: the tension is all they change
+    assert radius.d_normal_force["cylinder"] == pytest.approx(
+        -torque.value / radius.value * torque.d_normal_force["cylinder"], rel=1e-4)
+
+
+def test_the_motor_tension_given_to_the_closing_leaves_the_motor_field_out():
+    """``grasp --tension-max``: the closing steps to the given tension, so the motor's own
+    largest tension changes nothing (exactly 0), where the scene's closing follows it."""
+    name = "scene.motor.tension_max"
+    fields = scene_fields(SCENE, [name])
+    _, _, (given,) = grasp_sensitivities(fields, [name], closing={"tension_max": 12.0})
+    assert given.d_normal_force == {"cylinder": 0.0} and not np.any(given.d_tip_position["left"])
+    result, (own,) = resist_sensitivities(fields, [name], [1.0, 0.0, 0.0])
+    v = fields.values[name]
+    plus, minus = [resist(fields.scene({name: v + k * H * v}), [1.0, 0.0, 0.0]) for k in (1, -1)]
+    assert plus.peak_displacement == minus.peak_displacement == result.peak_displacement
+    assert own.d_max_force == pytest.approx((plus.max_force - minus.max_force) / (2 * H * v), rel=1e-3)

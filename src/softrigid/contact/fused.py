@@ -100,22 +100,36 @@ class FusedEvaluation:
                        axis, masses, coms, turn)  # turn: options.turn_damping's factor, at each call
         # the candidates: their integers (kind, finger, element, solids a and b, primitive, side)
         # and their floats, a row each
+        # (what of a candidate's row stays with its bodies, feature and shape: kept per problem,
+        # as the same pairs come back step after step)
+        known_rows = self._plan_rows
+        if len(known_rows) > 4096:
+            known_rows.clear()
         ints = np.full((7, n_c), -1, dtype=np.int64)
         offsets, lengths, halves = np.zeros((n_c, 4, 4)), np.zeros(n_c), np.zeros((n_c, 3))
         prim_dims, prim_radii, prim_lengths = np.zeros((n_c, 3)), np.zeros(n_c), np.zeros(n_c)
         face_points, face_axes = np.zeros((n_c, 3)), np.zeros((n_c, 3))
         for c, (kind, cand, shape) in enumerate(rows):
-            ints[[0, 3, 4, 6], c] = kind, cand.a.solid, cand.b.solid, cand.side
-            ints[5, c], prim_dims[c] = primitive(shape)
-            if kind == FACE_END:
-                ints[1:3, c] = cand.a.finger, cand.a.element
-                offsets[c] = self.chains[cand.a.finger].link_frames[cand.a.module].offset
-                lengths[c], halves[c] = cand.a.size[0], cand.a.box.half
-                face_points[c], face_axes[c] = cand.face_a
+            key = (kind, id(cand.a), id(cand.b), cand.side, id(shape))
+            row = known_rows.get(key)
+            if row is None or row[0] is not cand.a or row[1] is not cand.b or row[2] is not shape:
+                ints[[0, 3, 4, 6], c] = kind, cand.a.solid, cand.b.solid, cand.side
+                ints[5, c], prim_dims[c] = primitive(shape)
+                if kind == FACE_END:
+                    ints[1:3, c] = cand.a.finger, cand.a.element
+                    offsets[c] = self.chains[cand.a.finger].link_frames[cand.a.module].offset
+                    lengths[c], halves[c] = cand.a.size[0], cand.a.box.half
+                else:
+                    prim_radii[c] = shape.radius
+                    prim_lengths[c] = 0.0 if isinstance(shape, Sphere) else shape.length
+                    halves[c] = self.solids[cand.b.solid].shape.half
+                row = known_rows[key] = (cand.a, cand.b, shape, ints[:, c].copy(), offsets[c].copy(), lengths[c],
+                                         halves[c].copy(), prim_dims[c].copy(), prim_radii[c], prim_lengths[c])
             else:
-                prim_radii[c] = shape.radius
-                prim_lengths[c] = 0.0 if isinstance(shape, Sphere) else shape.length
-                halves[c] = self.solids[cand.b.solid].shape.half
+                (ints[:, c], offsets[c], lengths[c], halves[c], prim_dims[c], prim_radii[c],
+                 prim_lengths[c]) = row[3:]
+            if kind == FACE_END:
+                face_points[c], face_axes[c] = cand.face_a
         cands = [cand for _, cand, _ in rows]
         vectors = np.array([(c.normal, c.local_a, c.start_a, c.start_b, c.local_b) for c in cands],
                            dtype=float).reshape(n_c, 5, 3).transpose(1, 0, 2).copy()

@@ -56,7 +56,7 @@ from typing import Optional, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from ..geometry import Box, Proximity, bounding_radius
+from ..geometry import Box, Proximity, bounding_radius, distance
 from ..mechanics.chain import Chain, Frame
 from ..mechanics.gripper import CompiledGripper
 from ..mechanics.kernels import (
@@ -96,8 +96,8 @@ from .frames import _axis_rotation, _cross, _local, _norm, _start, _world
 from .fused import FusedEvaluation
 from .geometry import PosedGeometry
 from .load import StepData, StepLoad
-from .kinds import BodyKind, Feature, is_corner_of_a
-from .pairs import _finger_boxes, _radius_along, _roll, _smooth_at
+from .kinds import BodyKind, Feature, is_corner_of_a, is_line_end
+from .pairs import _contact, _finger_boxes, _line_contact, _radius_along, _roll, _smooth_above_face, _smooth_at
 from .records import Candidate
 
 Array = NDArray[np.float64]
@@ -174,6 +174,7 @@ class ContactProblem(Detection, FusedEvaluation):
         # (the solids' shapes, fixed flags (which are free), masses and centres; the plan's
         # fingers' and solids' arrays)
         self._plan_static = None
+        self._plan_rows: dict = {}  # (kind, ids of the bodies, side, id of the shape) -> a candidate's static row: _make_plan
         self._fused_last = None  # (the plan, x) of the last evaluation by evaluate_common: its buffers hold x's
 
     # ------------------------------------------------------------------ unknowns
@@ -225,6 +226,54 @@ class ContactProblem(Detection, FusedEvaluation):
             poses = self.solid_poses(u)
             last = self._posed = (key, self.start_poses, self.solids, poses, self.with_poses(poses))
         return last[3], last[4]
+
+    def remeasured(self, x: Array, candidates: Sequence[Candidate]) -> Optional[list[Candidate]]:
+        """``candidates`` (of this problem's bodies) measured again at the bodies' unknowns ``x``
+        as :meth:`detect` measures them there (their points, normal, tangents and face points),
+        one to one and without the search over the body pairs (the set of contacts held): a
+        phalanx's line contact end from its face point, the closest points of a pair that is
+        not two finger boxes nor a line contact. None where one is not of those kinds, or its
+        end rolled off its face (then :meth:`detect`)."""
+        if not candidates:
+            return []
+        qs, u, _ = self.split(x)
+        # (the kinematics and the geometry made afresh, not the last ones kept: the same
+        # computation at every x, so that two problems measured at one x agree to the bit)
+        states = [forward(chain, q.copy()) for chain, q in zip(self.chains, qs)]
+        solids = self.solid_poses(u)
+        solids = self.with_poses(solids)
+        geo = PosedGeometry(self, states, solids)
+        out = []
+        for c in candidates:
+            sa, ga = geo[id(c.a)]
+            sb, gb = geo[id(c.b)]
+            if is_line_end(c.side) and c.face_a is not None and c.a.kind != BodyKind.SOLID and c.b.kind == BodyKind.SOLID:
+                end = geo.face_end(c)
+                if end is None:
+                    return None
+                out.append(self._candidate(c.a, c.b, c.side, end, states, solids, shape_a=sa, pose_a=ga))
+                continue
+            if c.side != Feature.CLOSEST or _finger_boxes(c.a, sa, c.b, sb):
+                return None
+            prox = _smooth_above_face(sa, ga, sb, gb)
+            if prox is None:
+                prox = distance(sa, ga, sb, gb)
+            if _line_contact(sa, ga, sb, gb, prox):
+                return None
+            gap = prox.gap if prox.gap > 0.0 else _contact(sa, ga, sb, gb, 0, prox).gap
+            out.append(self._candidate(c.a, c.b, 0, prox, states, solids, gap))
+        return out
+
+    def law_residual(self, values: Array, x: Array, friction: float, compliance: float) -> Array:
+        """The contacts' law rows of the residual at ``x`` (3 C,: the normal and the two friction
+        equations of each candidate, :func:`._row_kernels.law_rows`) from the records ``values``
+        (C, 3: each contact's gap and slip, m), the Coulomb coefficient ``friction`` and the
+        ``compliance`` (m/N)."""
+        base = self.n_q + self.n_u
+        r, a = np.zeros(x.size), np.zeros((x.size, x.size))
+        law_rows(base, np.ascontiguousarray(values, dtype=float), np.zeros((len(values), 3, 0)), x, self.options.rho,
+                 float(compliance), float(friction), r, a)
+        return r[base:base + 3 * len(values)]
 
     # ------------------------------------------------------------------ geometry
     def kinematics(self, finger: int, q: Array) -> KinematicState:

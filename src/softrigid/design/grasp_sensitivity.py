@@ -11,27 +11,38 @@ active contact set and its stick/slip states held (the solver's own semismooth J
     dx_k/dp = -J_k^-1 (dr_k/dp + dr_k/ds_k ds_k/dp),     ds_k/dp from dx_{k-1}/dp,
 
 one linear solve per step and field (forward mode: the derivative follows the path as the
-state does, so a closing's last step, a release and every sample of a pull get theirs).
-The bracket is the derivative of the residual alone, by a central difference of its
-evaluation (never of a solve) at the step's end ``x_k``: the same step evaluated on the
-scene rebuilt at ``p +- h`` (``h = STEP * |p|``), started from ``s_k +- h ds_k/dp`` (its
-contact candidates found there by the solver's detection, matched to the step's by their
-keys). Its truncation error is ``O(h^2)`` (about 1e-8 relative).
+state does, so a closing's last step, a release and every sample of a pull get theirs; every
+field's on the one factorisation of ``J_k``). The bracket is the derivative of the residual
+alone, by a forward difference of its evaluation (never of a solve) at the step's end ``x_k``:
+the same step evaluated on the scene rebuilt at ``p + h`` (``h = STEP * |p|``), started from
+``s_k + h ds_k/dp``, its active contacts measured again there one to one
+(``ContactProblem.remeasured``: the contact set held, no search over the body pairs; where a
+contact is not of the kinds measured so, the solver's detection, matched by the candidates'
+keys), against the same evaluation at ``p`` (its contacts measured the same way at ``s_k``, so
+that a field that changes nothing gives exactly 0). One evaluation a field and step. Its
+truncation error is ``O(h)``: measured within 3e-5 (relative) of the central difference at
+``p +- h`` on the ten fields of ``benchmarks/bench_sensitivity.py``; smaller steps lose more
+to the evaluation's own rounding (1e-5: 2.4e-4, 1e-6: 1.2e-3).
 
 Where the output is not differentiable, the result says so instead of giving a number: a
 singular Jacobian (condition above :data:`~.sensitivity.SINGULAR`), a state change within
-``+-h`` of the field's value (the residual's one-sided differences disagree by more than
-:data:`~.sensitivity.KINK`: a contact opening or closing, a contact at the stick/slip limit),
-a contact of the step that detection does not find at the perturbed start, a limit point
-passed by the closing (the path jumps there), a step that did not converge.
+``+-h`` of the field's value (the contact law's one-sided differences disagree by more than
+:data:`~.sensitivity.KINK`: its rows at ``p + h`` from the shadow's records (gaps, slips), at
+``p - h`` from the records extrapolated there, which are smooth at a fixed contact set where
+the law is not: a contact opening or closing, a contact at the stick/slip limit), a contact
+of the step that detection does not find at the perturbed start, a limit point passed by the
+closing (the path jumps there), a step that did not converge.
 
-Assumptions stated where the user reads the result: the motor's tensions (tension control)
-and the pull's displacements are the same for every value of the field (the fields of the
-motor, which would change them, are not differentiated); a pull's largest force is the
-largest sampled force along the pull (``resist``), whose derivative is that sample's at its
-displacement (at a smooth largest force ``dF/du = 0``, so the sample's own displacement does
-not enter to first order; at a cusp, a state change at the peak, it is the derivative of
-the branch the sample lies on).
+Assumptions stated where the user reads the result: the pull's displacements are the same
+for every value of the field; the motor's fields (``scene.motor.tension_max``, or
+``torque_max`` and ``pulley_radius`` under torque control: ``torque_max / (outputs *
+pulley_radius)``; ``travel_max`` under position control) change every tension (travel) the
+path is given in proportion to the motor's largest, as ``close_on`` steps it and ``resist``
+holds it (a closing given its own largest tension leaves them out: 0); a pull's largest
+force is the largest sampled force along the pull (``resist``), whose derivative is that
+sample's at its displacement (at a smooth largest force ``dF/du = 0``, so the sample's own
+displacement does not enter to first order; at a cusp, a state change at the peak, it is
+the derivative of the branch the sample lies on).
 """
 
 from __future__ import annotations
@@ -46,7 +57,7 @@ from scipy.linalg import lu_factor, lu_solve
 from scipy.linalg.lapack import dgecon
 
 from ..analysis.grasping import Grasp, Resistance, close_on, resist, solver_for
-from ..contact import BodyKind, ContactSolver, StepResult
+from ..contact import BodyKind, Candidate, ContactSolver, Solid, StepResult
 from ..contact.load import Pull, StepLoad
 from ..contact.records import candidate_key
 from ..errors import DesignError
@@ -104,12 +115,21 @@ def _rotate(pose: np.ndarray, axis: np.ndarray, dx: np.ndarray) -> np.ndarray:
     return out
 
 
+def _rebodied(c: Candidate, bodies: Mapping[int, object]) -> Candidate:
+    """The candidate ``c`` on the bodies ``bodies[id(c.a)]``, ``bodies[id(c.b)]`` (another
+    scene's same bodies; a shallow copy: its arrays are shared, never written)."""
+    out = object.__new__(Candidate)
+    out.__dict__.update(c.__dict__)
+    out.__dict__["a"], out.__dict__["b"] = bodies[id(c.a)], bodies[id(c.b)]
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class StepDerivative:
     """One converged step's derivatives (F fields): ``x`` its unknowns, ``dx`` (F, n) their
     derivatives (NaN rows where ``reasons`` says why not), the candidates' keys and which
-    are active, per finger the fingertip's derivative ``d_tips`` (F, fingers, 3); ``base``:
-    the index of the first multiplier in ``x``."""
+    are active, per finger the fingertip's derivative ``d_tips`` (F, fingers, 3; made on first
+    use by ``tips``); ``base``: the index of the first multiplier in ``x``."""
 
     x: np.ndarray
     dx: np.ndarray
@@ -117,8 +137,12 @@ class StepDerivative:
     keys: tuple
     active: tuple[bool, ...]
     bodies: tuple
-    d_tips: np.ndarray
+    tips: Callable[[], np.ndarray]
     reasons: tuple[str, ...]
+
+    @functools.cached_property
+    def d_tips(self) -> np.ndarray:
+        return self.tips()
 
 
 @functools.lru_cache(maxsize=1)
@@ -143,14 +167,51 @@ def _factor(a: np.ndarray):
     return (factors if cond < SINGULAR else None), cond
 
 
+def _motor_top(motor) -> float:
+    """What a motor's closing scales its steps' tensions (or travels) by: its largest tension
+    (N; derived ``torque_max / (outputs * pulley_radius)`` under torque control) or travel (m)."""
+    return float(motor.tension_max if motor.tension_controlled else motor.travel_max)
+
+
+@dataclass(frozen=True, eq=False)
+class _Shadow:
+    """A field's scene at ``p + h``: its contact problem (its state set by
+    :meth:`PathSolver._shadow_residual`) and ``motor``: ``d ln(top) / dp`` of the motor's
+    largest tension (or travel), which every given tension (travel) of the path follows."""
+
+    h: float
+    problem: object
+    motor: float
+    fingers_same: bool = False  # the fingers' own rows the same as the reference's (the field not theirs)
+
+
+def _same_fingers(a, b) -> bool:
+    """Whether two contact problems' fingers have the same rows at every state (their chains'
+    arrays as the evaluation reads them, the gravity): a field that changes neither changes
+    a step without contacts nor free solids."""
+    if not np.array_equal(a.gravity, b.gravity) or len(a.chains) != len(b.chains):
+        return False
+    for c, d in zip(a.chains, b.chains):
+        if (c.reduction is None) != (d.reduction is None) or not all(
+                np.array_equal(u, v) for u, v in zip(c.layout + (c.stiffness, c.rest_q), d.layout + (d.stiffness, d.rest_q))):
+            return False
+        if c.reduction is not None and not np.array_equal(c.reduction, d.reduction):
+            return False
+    return True
+
+
 class PathSolver(ContactSolver):
     """A :class:`~softrigid.contact.ContactSolver` that carries the derivatives of its state with
     respect to the fields of ``fields`` along its path (see the module docstring): after each
     converged step, ``derivative(result)`` gives that step's :class:`StepDerivative`.
 
+    ``motor``: whether the path's given tensions (or travels) follow the scene's motor (its
+    largest tension, as ``close_on`` and ``resist`` step them); False where the closing's
+    largest tension is given instead (the motor's fields then change nothing).
     ``mark``/``back`` and ``snapshot``/``restore`` carry the derivatives with the state."""
 
-    def __init__(self, fields: SceneFields, names: Sequence[str], steps: Optional[Mapping[str, float]] = None):
+    def __init__(self, fields: SceneFields, names: Sequence[str], steps: Optional[Mapping[str, float]] = None,
+                 motor: bool = True):
         scene = fields.scene()
         base = solver_for(scene)
         super().__init__(base.problem.gripper, base.problem.solids, base.problem.options)
@@ -162,41 +223,50 @@ class PathSolver(ContactSolver):
                 raise DesignError(n, f"has no value in the scene (fields: {', '.join(fields.values)})")
             if list(self.names).count(n) > 1:
                 raise DesignError(n, "is named twice")
-        self.steps_h = []
-        shadows = []
-        for n in self.names:
-            v = fields.values[n]
-            h = float((steps or {}).get(n, STEP * (abs(v) if v != 0.0 else 1.0)))
-            pair = []
-            for side in (-1.0, 1.0):
-                try:
-                    other = solver_for(fields.scene({n: v + side * h})).problem
-                except DesignError as err:
-                    raise DesignError(n, f"the scene refuses its value {v + side * h:g} (a step of {h:g}): no "
-                                         f"derivative here ({err})") from None
-                if other.dof != p.dof or len(other.solids) != len(p.solids):
-                    raise DesignError(n, "changes the unknowns (the fingers' variables or the solids): no derivative "
-                                         "at fixed unknowns")
-                pair.append(other)
-            self.steps_h.append(h)
-            shadows.append(tuple(pair))
-        self._shadows = tuple(shadows)
         self._fields = fields
-        self._finer: dict = {}  # (field, level) -> (h, the scenes' problems at p -+ h): _pair
+        self._top = _motor_top(scene.motor)
+        self._motor_position = not scene.motor.tension_controlled
+        self._motor = bool(motor)
+        self.steps_h = [float((steps or {}).get(n, STEP * (abs(v) if v != 0.0 else 1.0)))
+                        for n, v in zip(self.names, self.values)]
+        self._shadows = tuple(self._shadow_at(j, h) for j, h in enumerate(self.steps_h))
+        # the scene at the fields' values, evaluated as the shadows are: what they are differenced against
+        self._here = _Shadow(0.0, solver_for(fields.scene()).problem, 0.0)
+        self._finer: dict = {}  # (field, level) -> its _Shadow at a finer step: _shadow
+        self._minus: dict = {}  # field -> its scene's chains at p - h (the fingertips' central differences)
+        self._body_maps: dict = {}  # id(a shadow's problem) -> (it, _bodies_of)
         nf = len(self.names)
         # the state's derivatives: the fingers' q (F, n_q), each solid's pose (F, O, 4): translation, angle
         self.d_q = np.zeros((nf, p.n_q))
         self.d_pose = np.zeros((nf, len(p.solids), 4))
-        for j, (minus, plus) in enumerate(self._shadows):
-            for i, (a, b) in enumerate(zip(minus.solids, plus.solids)):
-                self.d_pose[j, i, :3] = (b.pose[:3, 3] - a.pose[:3, 3]) / (2 * self.steps_h[j])
-                self.d_pose[j, i, 3] = _angle(b.pose[:3, :3] @ a.pose[:3, :3].T, p.axis) / (2 * self.steps_h[j])
+        for j, shadow in enumerate(self._shadows):
+            for i, (a, b) in enumerate(zip(p.solids, shadow.problem.solids)):
+                self.d_pose[j, i, :3] = (b.pose[:3, 3] - a.pose[:3, 3]) / shadow.h
+                self.d_pose[j, i, 3] = _angle(b.pose[:3, :3] @ a.pose[:3, :3].T, p.axis) / shadow.h
         self.why = [""] * nf  # why a field has no derivative from here on ("" where it has)
         self.d_external = np.zeros((nf, len(p.solids), 3))
         self.d_moment = np.zeros((nf, len(p.solids)))
         self._release = None  # while releasing: [the reaction's derivative (F, O, 4), steps, steps done]
         self._last: Optional[StepDerivative] = None  # the last converged step's
         self.derivatives: dict = {}  # id(StepResult) -> (it, StepDerivative)
+
+    def _shadow_at(self, j: int, h: float) -> _Shadow:
+        """Field ``j``'s scene at ``p + h``, checked to keep the unknowns."""
+        n, v = self.names[j], self.values[j]
+        try:
+            scene = self._fields.scene({n: v + h})
+            other = solver_for(scene).problem
+        except DesignError as err:
+            raise DesignError(n, f"the scene refuses its value {v + h:g} (a step of {h:g}): no derivative "
+                                 f"here ({err})") from None
+        p = self.problem
+        if other.dof != p.dof or len(other.solids) != len(p.solids):
+            raise DesignError(n, "changes the unknowns (the fingers' variables or the solids): no derivative at "
+                                 "fixed unknowns")
+        if (not scene.motor.tension_controlled) != self._motor_position:
+            raise DesignError(n, "changes the motor's control: no derivative")
+        motor = (_motor_top(scene.motor) - self._top) / (h * self._top) if self._motor else 0.0
+        return _Shadow(h, other, motor, not motor and _same_fingers(p, other))
 
     # ------------------------------------------------------------------ the state's bookkeeping
     def mark(self) -> tuple:
@@ -208,13 +278,19 @@ class PathSolver(ContactSolver):
         self.why = list(why)
 
     def snapshot(self) -> "PathSolver":
-        kept = self._shadows, self.derivatives, self._finer, self._fields
-        self._shadows, self.derivatives, self._finer, self._fields = (), {}, {}, None
+        # shared, not copied: the scenes and what was derived (immutable; a step's derivative
+        # makes its fingertips' from the scenes)
+        names = ("_shadows", "derivatives", "_finer", "_fields", "_minus", "_body_maps", "_last", "_here")
+        kept = [getattr(self, n) for n in names]
+        for n, empty in zip(names, ((), {}, {}, None, {}, {}, None, None)):
+            setattr(self, n, empty)
         try:
             out = super().snapshot()
         finally:
-            self._shadows, self.derivatives, self._finer, self._fields = kept
-        out._shadows, out.derivatives, out._finer, out._fields = kept
+            for n, v in zip(names, kept):
+                setattr(self, n, v)
+        for n, v in zip(names, kept):
+            setattr(out, n, v)
         return out
 
     def derivative(self, result: StepResult) -> Optional[StepDerivative]:
@@ -237,23 +313,25 @@ class PathSolver(ContactSolver):
         try:
             self.hold(False, names)
             xr = np.concatenate([x[:p.n_q], np.zeros(p.n_u), x[p.n_q + before:]])
-            for j in range(len(self.names)):
+            start = (self.q, p.start_poses, p.solids)
+            r0 = None
+            for j, shadow in enumerate(self._shadows):
                 if self.why[j]:
                     continue
                 if last is None or last.dx.shape[1] != x.size:
                     self.why[j] = "the state before the release has no derivative"
                     continue
                 dxr = np.concatenate([last.dx[j, :p.n_q], np.zeros(p.n_u), last.dx[j, p.n_q + before:]])
-                rows = []
-                for s, shadow in zip((-1.0, 1.0), self._shadows[j]):
-                    r, why = self._shadow_residual(j, shadow, s, held, xr + s * self.steps_h[j] * dxr)
-                    if why:
-                        self.why[j] = why
-                        break
-                    rows.append(r)
-                if self.why[j]:
+                r, _, why = self._shadow_residual(j, shadow, held, xr + shadow.h * dxr, start, p.candidates)
+                if why:
+                    self.why[j] = why
                     continue
-                dr = (rows[1] - rows[0]) / (2 * self.steps_h[j])
+                if r0 is None:
+                    r0 = self._reference(held, xr, start, p.candidates)
+                if isinstance(r0, str):
+                    self.why[j] = r0
+                    continue
+                dr = (r - r0[0]) / shadow.h
                 for k, i in enumerate(p.free):
                     reaction[j, i, :3] = self.d_external[j, i] - dr[p.n_q + 4 * k:p.n_q + 4 * k + 3]
                     reaction[j, i, 3] = self.d_moment[j, i] - dr[p.n_q + 4 * k + 3]
@@ -301,6 +379,11 @@ class PathSolver(ContactSolver):
                         mom_from if external_moment is None else np.asarray(external_moment, dtype=float),
                         0.0, None if travel is None else float(travel), pulled)
         self.d_external, self.d_moment = d_ext, d_mom
+        if load.position != self._motor_position:  # a limit point followed in travel under tension control
+            for j, shadow in enumerate(self._shadows):
+                if shadow.motor and not self.why[j]:
+                    self.why[j] = (f"{self.names[j]}: a step in the other control than the motor's (a limit point "
+                                   "followed): the motor field's derivative is not carried")
         self._propagate(before, res, load)
 
     def _base_residual(self, load: StepLoad, x: np.ndarray):
@@ -311,87 +394,146 @@ class PathSolver(ContactSolver):
         p.evaluate(data, 0, x, 1.0, r, a)
         return r, a, data
 
-    def _pair(self, j: int, level: int) -> tuple[float, tuple]:
-        """Field ``j``'s difference step and its scenes at ``p -+ h``: the field's own (level 0),
-        or ``FINER[level - 1]`` times it (made on first use)."""
+    def _shadow(self, j: int, level: int) -> _Shadow:
+        """Field ``j``'s scene at ``p + h``: the field's own step (level 0), or ``FINER[level -
+        1]`` times it (made on first use)."""
         if level == 0:
-            return self.steps_h[j], self._shadows[j]
+            return self._shadows[j]
         key = (j, level)
         if key not in self._finer:
-            h = FINER[level - 1] * self.steps_h[j]
-            v = self.values[j]
-            self._finer[key] = (h, tuple(solver_for(self._fields.scene({self.names[j]: v + side * h})).problem
-                                         for side in (-1.0, 1.0)))
+            self._finer[key] = self._shadow_at(j, FINER[level - 1] * self.steps_h[j])
         return self._finer[key]
 
     def _bodies_of(self, shadow) -> dict:
-        """id(a body of this solver's problem) -> the same body of ``shadow``."""
+        """id(a body of this solver's problem) -> the same body of ``shadow`` (a problem)."""
+        known = self._body_maps.get(id(shadow))
+        if known is not None and known[0] is shadow:
+            return known[1]
         p = self.problem
         mine, theirs = p.fingers + p.solid_bodies, shadow.fingers + shadow.solid_bodies
         if len(mine) != len(theirs) or any(a.label != b.label for a, b in zip(mine, theirs)):
             raise DesignError(self.names[0], "changes the gripper's or the scene's bodies: no derivative")
-        return {id(a): b for a, b in zip(mine, theirs)}
+        out = {id(a): b for a, b in zip(mine, theirs)}
+        self._body_maps[id(shadow)] = (shadow, out)
+        return out
 
-    def _shadow_residual(self, j: int, shadow, side: float, load: StepLoad, x: np.ndarray, start=None,
-                         prior=None, step: Optional[float] = None) -> tuple[Optional[np.ndarray], str]:
-        """The residual of the step ``load`` at ``x`` on the scene at ``p + side h`` (``shadow``
-        its problem), from the start perturbed by ``side h`` times the derivatives (the
-        current state's, or ``start`` = (q list, start poses, solids) of the step). Returns
-        (r, "") or (None, why)."""
+    def _shadow_residual(self, j: int, shadow: _Shadow, load: StepLoad, x: np.ndarray, start: tuple,
+                         cands: Sequence, prior: Optional[Sequence] = None):
+        """The residual of the step ``load`` at ``x`` with the candidates ``cands`` (the
+        step's: its contact set held) on the scene at ``p + h`` (``shadow``), from the start
+        ``start`` = (q list, start poses, solids) moved by ``h`` times the derivatives: the
+        candidates measured again there one to one (``ContactProblem.remeasured``: no search),
+        or where that does not hold found by the solver's detection (from ``prior``, the
+        candidates before the step) and matched by their keys. Returns (r, the evaluation's
+        data, "") or (None, None, why)."""
         p = self.problem
-        h = side * (self.steps_h[j] if step is None else step)
-        q0, poses0, solids0 = start if start is not None else (self.q, p.start_poses, p.solids)
-        prior = list(p.candidates) if prior is None else prior
+        other, h = shadow.problem, shadow.h
+        q0, poses0, solids0 = start
         q_start = np.concatenate(q0) + h * self.d_q[j]
-        poses = [_rotate(g, p.axis, h * self.d_pose[j, i]) for i, g in enumerate(poses0)]
-        shadow.solids = shadow.with_poses(poses)
-        shadow.solids = [replace(s, fixed=b.fixed) for s, b in zip(shadow.solids, solids0)]
-        shadow.start_poses = poses
-        shadow.free = [i for i, s in enumerate(shadow.solids) if not s.fixed]
-        shadow.n_u = 4 * len(shadow.free)
-        bodies = self._bodies_of(shadow)
+        poses = [g if not d.any() else _rotate(g, p.axis, h * d) for g, d in zip(poses0, self.d_pose[j])]
+        other.solids = [Solid(s.name, s.shape, g, b.fixed, s.mass, s.center_of_mass)
+                        for s, g, b in zip(other.solids, poses, solids0)]
+        other.start_poses = poses
+        other.free = [i for i, s in enumerate(other.solids) if not s.fixed]
+        other.n_u = 4 * len(other.free)
+        bodies = self._bodies_of(other)
+        here = [_rebodied(c, bodies) for c in cands]
+        x_start = np.concatenate([q_start, np.zeros(other.n_u)])
         base = p.n_q + p.n_u
-        mult = x[base:base + 3 * len(p.candidates)].reshape(-1, 3)
-        sticking = [bool(m[0] > _ACTIVE and float(np.linalg.norm(m[1:])) < p.options.friction * m[0] * (1 - 1e-6))
-                    for m in mult]
-        # the step's candidates as the solver finds them at the perturbed start (a line contact's
-        # ends polished from their detection points: those points enter the residual): from
-        # the candidates before (the ends from their face points), wider (a later round's),
-        # else afresh; of two with a key, the one nearer the step's own
+        mult = x[base:base + 3 * len(cands)].reshape(-1, 3)
+        # the active contacts measured again (an open one's rows read its multipliers and its
+        # gap at x, not its start: it stays the step's)
+        active = [k for k, m in enumerate(mult) if m[0] > _ACTIVE]
+        measured = other.remeasured(x_start, [here[k] for k in active])
+        if measured is not None:
+            for k, c in zip(active, measured):
+                here[k] = c
+            measured = here
+        else:
+            sticking = [bool(m[0] > _ACTIVE and float(np.linalg.norm(m[1:])) < p.options.friction * m[0] * (1 - 1e-6))
+                        for m in mult]
+            measured, why = self._by_detection(j, other, x_start, cands, sticking, list(cands) if prior is None else prior,
+                                           bodies)
+            if why:
+                return None, None, why
+        other.candidates = measured
+        if shadow.motor:  # the given tensions (or travel) follow the motor's largest
+            if load.position:
+                load = replace(load, travel=load.travel * (1.0 + h * shadow.motor))
+            else:
+                load = replace(load, tensions=load.tensions * (1.0 + h * shadow.motor))
+        if np.any(self.d_external[j]) or np.any(self.d_moment[j]):
+            load = replace(load, external=load.external + h * self.d_external[j],
+                           moment=load.moment + h * self.d_moment[j])
+        size = other.size(load)
+        r, a = np.zeros(size), np.zeros((size, size))
+        data = other.data(load)
+        other.evaluate(data, 0, x, 1.0, r, a)
+        if not np.all(np.isfinite(r)):
+            return None, None, f"{self.names[j]}: the perturbed step cannot be evaluated: no derivative"
+        return r, data, ""
+
+    def _reference(self, load: StepLoad, x: np.ndarray, start: tuple, cands: Sequence, prior: Optional[Sequence] = None):
+        """:meth:`_shadow_residual` at the fields' values (the scene built and its candidates
+        measured again at the start as the shadows' are): what the shadows' residuals are
+        differenced against, so that a field that changes nothing gives exactly 0 and the
+        differences hold no mismatch between a measurement and the step's own detection.
+        Returns (r, data) or why not."""
+        r, data, why = self._shadow_residual(0, self._here, load, x, start, cands, prior)
+        return why if why else (r, data)
+
+    def _by_detection(self, j: int, other, x_start: np.ndarray, cands: Sequence, sticking: Sequence[bool],
+                  prior: Sequence, bodies: dict):
+        """The step's candidates ``cands`` as the solver's detection finds them on ``other`` at
+        ``x_start`` (a line contact's ends polished from their detection points: those points
+        enter the residual): from the candidates ``prior`` (the ends from their face points),
+        wider (a later round's), else afresh; of two with a key, the one nearer the step's
+        own (``sticking``: which of ``cands`` stick). Returns (the candidates, "") or (None, why)."""
+        p = self.problem
         options: dict = {}
-        x_start = np.concatenate([q_start, np.zeros(shadow.n_u)])
-        prior_here = [replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]) for c in prior]
+        prior_here = [_rebodied(c, bodies) for c in prior]
         for margin, fresh in ((1.0, False), (4.0, False), (4.0, True)):
-            shadow.candidates = [] if fresh else prior_here
-            for c in shadow.detect(x_start, margin * p.options.margin):
+            other.candidates = [] if fresh else prior_here
+            for c in other.detect(x_start, margin * p.options.margin):
                 options.setdefault(candidate_key(c), []).append(c)
-            if all(candidate_key(c) in options for c in p.candidates):
+            if all(candidate_key(c) in options for c in cands):
                 break
-        cands = []
-        for c, stuck in zip(p.candidates, sticking):
+        out = []
+        for c, stuck in zip(cands, sticking):
             near = options.get(candidate_key(c))
             if near:
-                cands.append(min(near, key=lambda d: float(np.sum((d.start_a - c.start_a) ** 2))))
-            elif stuck:
+                out.append(min(near, key=lambda d: float(np.sum((d.start_a - c.start_a) ** 2))))
+                continue
+            if stuck:
                 return None, (f"{self.names[j]}: a sticking contact of the step ({c.a.label} on {c.b.label}) is not "
                               "found at the perturbed start (a change of the contact set): no derivative")
-            else:
-                # an open or sliding contact not found so (a line contact's end at its face's edge
-                # is found as one point there): the step's own candidate, its start points
-                # unperturbed (a sliding contact's force is mu lambda_n along its slip, whose
-                # direction in the closing plane they do not change; an open one's rows read its gap)
-                cands.append(replace(c, a=bodies[id(c.a)], b=bodies[id(c.b)]))
-        shadow.candidates = cands
-        size = shadow.size(load)
-        r, a = np.zeros(size), np.zeros((size, size))
-        shadow_load = load
-        if np.any(self.d_external[j]) or np.any(self.d_moment[j]):
-            shadow_load = replace(load, external=load.external + h * self.d_external[j],
-                                  moment=load.moment + h * self.d_moment[j])
-        shadow.evaluate(shadow.data(shadow_load), 0, x, 1.0, r, a)
-        if not np.all(np.isfinite(r)):
-            return None, f"{self.names[j]}: the perturbed step cannot be evaluated: no derivative"
-        return r, ""
+            # an open or sliding contact not found so (a line contact's end at its face's edge
+            # is found as one point there): the step's own candidate, its start points
+            # unperturbed (a sliding contact's force is mu lambda_n along its slip, whose
+            # direction in the closing plane they do not change; an open one's rows read its gap)
+            out.append(_rebodied(c, bodies))
+        return out, ""
+
+    def _kinked(self, shadow: _Shadow, values: np.ndarray, shifted: np.ndarray, x: np.ndarray) -> bool:
+        """Whether the contact law has a kink between ``p - h`` and ``p + h`` at ``x`` (a
+        contact opening or closing, or at the stick/slip limit): its rows' one-sided
+        differences disagree, the rows at ``p + h`` from the records ``shifted`` (C, 3) of the
+        shadow's evaluation, those at ``p - h`` from the records extrapolated to there
+        (``2 v - v+``: the records, gaps and slips, are smooth in the field at a fixed
+        contact set; the law is not)."""
+        if not len(values):
+            return False
+        p, o = self.problem, self.problem.options
+        po = shadow.problem.options
+        here = p.law_residual(values, x, o.friction, o.compliance)
+        plus = p.law_residual(shifted, x, po.friction, po.compliance)
+        minus = p.law_residual(2.0 * values - shifted, x, 2.0 * o.friction - po.friction,
+                               2.0 * o.compliance - po.compliance)
+        h = shadow.h
+        fwd, bwd = (plus - here) / h, (here - minus) / h
+        scale = max(float(np.abs(fwd).max()), float(np.abs(bwd).max()))
+        noise = 1e-9 * max(1.0, float(np.abs(plus).max()), float(np.abs(minus).max())) / h
+        return bool(float(np.abs(fwd - bwd).max()) > KINK * scale + noise)  # (a field the law does not read: 0)
 
     def _propagate(self, before: tuple, res: StepResult, load: StepLoad) -> None:
         p = self.problem
@@ -423,49 +565,49 @@ class PathSolver(ContactSolver):
             n_f = len(self.names)
             dx = np.full((n_f, x.size), np.nan)
             reasons = list(self.why)
-            rhs = {}  # field -> dr/dp (its central difference)
+            rhs = {}  # field -> dr/dp (its forward difference)
             base = p.n_q + p.n_u
             mult = x[base:base + 3 * len(cands)].reshape(-1, 3)
             active = tuple(bool(m[0] > _ACTIVE) for m in mult)
+            start = (q0, start_poses, solids0)
+            reference = None  # the residual at the field's value with the candidates measured as the shadows'
             for j in range(n_f):
                 if reasons[j]:
                     continue
                 if not cond < SINGULAR:
                     reasons[j] = f"the contact Jacobian is singular (condition number {cond:.3g}): no derivative"
                     continue
-                start = (q0, start_poses, solids0)
+                if not cands and not p.n_u and self._shadows[j].fingers_same:
+                    rhs[j] = np.zeros(x.size)  # the residual is the fingers' alone, which the field leaves
+                    continue
+                if reference is None:
+                    reference = self._reference(load, x, start, cands, before[14])
+                if isinstance(reference, str):
+                    reasons[j] = reference
+                    continue
                 for level in range(len(FINER) + 1):  # the field's step, then finer ones past a kink of the step
-                    h, shadows = self._pair(j, level)
-                    rs, why = [], ""
-                    for side, shadow in zip((-1.0, 1.0), shadows):
-                        rj, why = self._shadow_residual(j, shadow, side, load, x, start=start, prior=before[14], step=h)
-                        if why:
-                            break
-                        rs.append(rj)
+                    shadow = self._shadow(j, level)
+                    rj, shifted, why = self._shadow_residual(j, shadow, load, x, start, cands, before[14])
                     if why:
                         reasons[j] = why
                         break
-                    fwd, bwd = (rs[1] - r) / h, (r - rs[0]) / h
-                    scale = max(float(np.abs(fwd).max()), float(np.abs(bwd).max()))
-                    noise = 1e-9 * max(1.0, float(np.abs(rs[0]).max()), float(np.abs(rs[1]).max())) / h
-                    if not float(np.abs(fwd - bwd).max()) > KINK * scale + noise:  # (a field the step does not read: 0)
+                    if not self._kinked(shadow, reference[1].values, shifted.values, x):
                         break
                 else:
-                    reasons[j] = (f"{self.names[j]}: a state change within {h:g} of its value at tension "
+                    reasons[j] = (f"{self.names[j]}: a state change within {shadow.h:g} of its value at tension "
                                   f"{res.tension:.4g} N (a contact opening or closing, or at the stick/slip limit: "
                                   "the residual's one-sided differences disagree): no derivative")
                 if reasons[j]:
                     continue
-                rhs[j] = (rs[1] - rs[0]) / (2 * h)
+                rhs[j] = (rj - reference[0]) / shadow.h
             if rhs:  # dx/dp = -J^-1 dr/dp, every field at once on the one factorisation
                 columns = list(rhs)
                 dx[columns] = -lu_solve(factors, np.stack([rhs[j] for j in columns], axis=1)).T
         finally:
             self.back(after)
-        # the state's derivatives for the next step; the fingertips'
+        # the state's derivatives for the next step
         d_q = self.d_q.copy()
         d_pose = self.d_pose.copy()
-        d_tips = np.full((n_f, len(p.chains), 3), np.nan)
         for j in range(n_f):
             self.why[j] = reasons[j]
             if reasons[j]:
@@ -473,19 +615,36 @@ class PathSolver(ContactSolver):
             d_q[j] = dx[j, :p.n_q]
             for k, i in enumerate(free0):
                 d_pose[j, i] += dx[j, p.n_q + 4 * k:p.n_q + 4 * k + 4]
-            h = self.steps_h[j]
-            for f, chain in enumerate(p.chains):
-                s, e = p.q_start[f], p.q_start[f + 1]
-                tips = []
-                for side, shadow in zip((-1.0, 1.0), self._shadows[j]):
-                    c = shadow.chains[f]
-                    tips.append(forward(c, res.q[f] + side * h * dx[j, s:e]).pose(c.tip_frame)[:3, 3])
-                d_tips[j, f] = (tips[1] - tips[0]) / (2 * h)
         self.d_q, self.d_pose = d_q, d_pose
         bodies = tuple((c.a, c.b) for c in cands)
-        d = StepDerivative(x, dx, base, tuple(candidate_key(c) for c in cands), active, bodies, d_tips, tuple(reasons))
+        q = [np.array(v, dtype=float) for v in res.q]
+        d = StepDerivative(x, dx, base, tuple(candidate_key(c) for c in cands), active, bodies,
+                           functools.partial(self._tips, q, dx, tuple(reasons)), tuple(reasons))
         self._last = d
         self.derivatives[id(res)] = (res, d)
+
+    def _tips(self, q: Sequence[np.ndarray], dx: np.ndarray, reasons: tuple) -> np.ndarray:
+        """The fingertips' derivatives (F, fingers, 3) at a step's end ``q`` (per finger) of the
+        unknowns' derivatives ``dx``: the central difference of the fingertip along
+        ``(q + t dq, p + t)`` (the chains of the scenes at ``p +- h``; NaN where no derivative)."""
+        p = self.problem
+        out = np.full((len(self.names), len(p.chains), 3), np.nan)
+        for j, shadow in enumerate(self._shadows):
+            if reasons[j]:
+                continue
+            h = shadow.h
+            if j not in self._minus:
+                try:
+                    self._minus[j] = solver_for(self._fields.scene({self.names[j]: self.values[j] - h})).problem.chains
+                except DesignError:  # the field at a bound of its values: the forward difference
+                    self._minus[j] = None
+            minus, back = (self._minus[j], -1.0) if self._minus[j] is not None else (p.chains, 0.0)
+            for f in range(len(p.chains)):
+                s, e = p.q_start[f], p.q_start[f + 1]
+                ends = [forward(c, q[f] + side * h * dx[j, s:e]).pose(c.tip_frame)[:3, 3]
+                        for side, c in ((back, minus[f]), (1.0, shadow.problem.chains[f]))]
+                out[j, f] = (ends[1] - ends[0]) / ((1.0 - back) * h)
+        return out
 
 
 # ============================================================================ the results
@@ -530,8 +689,10 @@ def grasp_sensitivities(fields: SceneFields, names: Sequence[str], *, closing: O
     respect to ``names``; the grasp, its solver and each field's :class:`GraspSensitivity` at
     the last step."""
     scene = fields.scene()
-    solver = PathSolver(fields, names, steps)
-    solver, grasp = close_on(scene, solver=solver, **(closing or {}))
+    closing = dict(closing or {})
+    given = closing.get("tension_max") is not None or closing.get("travel_max") is not None
+    solver = PathSolver(fields, names, steps, motor=not given)
+    solver, grasp = close_on(scene, solver=solver, **closing)
     return grasp, solver, _grasp_records(scene, grasp, solver)
 
 
