@@ -12,10 +12,17 @@ gripper pulled again by ``resist`` in the scene (the independent check).
 Issue 23's targets: the sensitivities for 10 fields in under 2x the time of the resist alone;
 the hold-target design in under 2 minutes.
 
-Measured (2026-12-25, 2 cores shared with other jobs): resist alone 0.44 s CPU, with 10
-fields 3.66 s CPU (8.3x: 0.32 s CPU a field, two residual evaluations and two detections of
-contact candidates a field and step; the 2x target is not met); the hold design 16.1 s CPU
-(69 s wall), 6.22 / 1.75 / 1.75 MPa, 9.254 N achieved and 9.254 N pulled again.
+Measured (2026-12-25, 2 cores shared with other jobs, load 5-7), before and after in one
+session: resist alone 0.34-0.37 s CPU; with 10 fields 2.88 s CPU before (8.6x: 0.25 s CPU a
+field, two residual evaluations and two detections of contact candidates a field and step),
+1.21 s CPU after (3.3x: 0.08 s CPU a field, one evaluation a field and step, the step's
+active contacts measured again without detection; the 2x target is not met: per field and
+step about 0.45 ms of evaluation, 0.27 ms of it the compiled call, and 0.45 ms of measuring
+the contacts again in Python). The derivatives agree with the central version's within 3e-5
+(but ``scene.objects[0].position[1]``, whose derivative is 0 to the noise of both, -0.017
+and 0.012 N/m against 838 N/m sideways; whole pulls give 3e-6 and -2e-5 at two steps). The
+hold design 6.5 s CPU (13 s wall; 16.1 s CPU before), 6.22 / 1.75 / 1.75 MPa, 9.254 N
+achieved and 9.254 N pulled again.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ state does, so a closing's last step, a release and every sample of a pull get t
 field's on the one factorisation of ``J_k``). The bracket is the derivative of the residual
 alone, by a forward difference of its evaluation (never of a solve) at the step's end ``x_k``:
 the same step evaluated on the scene rebuilt at ``p + h`` (``h = STEP * |p|``), started from
-``s_k + h ds_k/dp``, its active contacts measured again there one to one
+``s_k + h ds_k/dp`` (:data:`ZERO_STEP` for a field at 0), its active contacts measured again there one to one
 (``ContactProblem.remeasured``: the contact set held, no search over the body pairs; where a
 contact is not of the kinds measured so, the solver's detection, matched by the candidates'
 keys), against the same evaluation at ``p`` (its contacts measured the same way at ``s_k``, so
@@ -69,6 +69,11 @@ __all__ = ["SceneFields", "PathSolver", "StepDerivative", "GraspSensitivity", "R
            "resist_sensitivities"]
 
 _ACTIVE = 1e-9  # N: a contact with a smaller normal force is open (the solver's records)
+ZERO_STEP = 1e-6
+"""The difference step of a field at 0, in its units (it has no scale of its own: 1 um of an
+object's position, 1 urad of an angle): below the gaps of the contacts kept open within the
+detection's margin, which a step of ``STEP`` (0.1 mm) crosses at most steps of a grasp (the
+power cylinder's sideways position: 61 of 68)."""
 FINER = (1e-2, 1e-4)
 """Where the residual's one-sided differences at the field's step disagree, they are taken
 again at these fractions of it: a contact that closed within the step carries a small normal
@@ -227,7 +232,7 @@ class PathSolver(ContactSolver):
         self._top = _motor_top(scene.motor)
         self._motor_position = not scene.motor.tension_controlled
         self._motor = bool(motor)
-        self.steps_h = [float((steps or {}).get(n, STEP * (abs(v) if v != 0.0 else 1.0)))
+        self.steps_h = [float((steps or {}).get(n, STEP * abs(v) if v != 0.0 else ZERO_STEP))
                         for n, v in zip(self.names, self.values)]
         self._shadows = tuple(self._shadow_at(j, h) for j, h in enumerate(self.steps_h))
         # the scene at the fields' values, evaluated as the shadows are: what they are differenced against
