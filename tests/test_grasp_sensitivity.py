@@ -82,8 +82,9 @@ def test_pinch_sensitivities_match_differences_of_whole_closings(pinch, name):
         assert s.d_normal_force["cube"] == pytest.approx(fd_force, rel=1e-3)
     else:
         # the cube's sideways position leaves the symmetric grip unchanged (1e-15 by whole
-        # closings); the residual's forward difference keeps its truncation h F'' / 2 there
-        # (measured 2e-9 N/m at h = 1e-4 m), against 1e2..1e3 N/m for the fields that matter
+        # closings); the carried derivative gives 2e-9 N/m (the same at steps of 1e-4 and
+        # 1e-6 m of the residual's forward difference), 1e-11 of the 1e2..1e3 N/m of the
+        # fields that matter: zero below the 1e-6 N/m this test takes as zero above
         assert abs(s.d_normal_force["cube"]) < 1e-6
 
 
