@@ -117,6 +117,9 @@ def test_a_field_the_scene_does_not_have_is_named():
         scene_fields(SCENE, ["scene.contact.frixion"])
     with pytest.raises(DesignError, match=r"materials.tpu_999"):
         scene_fields(SCENE, ["materials.tpu_999.youngs_modulus"])
+    # a motor field the scene's control does not have: the fields it has are named
+    with pytest.raises(DesignError, match=r"scene.motor.torque_max: .*control = 'tension'\) has tension_max"):
+        scene_fields(SCENE, ["scene.motor.torque_max"])
 
 
 def test_a_designed_gripper_holds_the_asked_force_in_its_scene(tmp_path):

@@ -2,7 +2,8 @@
 hold targets of ``design``): design fields by the field paths ``explore`` uses (the scene's
 gripper, ``materials.tpu_622.youngs_modulus``, ``fingers[*].tendon_offset``...), scene fields
 as ``scene.`` and the scene file's path (``scene.contact.friction``,
-``scene.objects[0].position[1]``, ``scene.objects[0].mass``)."""
+``scene.objects[0].position[1]``, ``scene.objects[0].mass``, the motor's
+``scene.motor.tension_max``, or ``scene.motor.torque_max`` and ``scene.motor.pulley_radius``)."""
 
 from __future__ import annotations
 
@@ -55,7 +56,17 @@ def scene_fields(scene: str, names: Sequence[str]) -> SceneFields:
         if "*" in n:
             raise DesignError(n, "a scene field names one number (no [*])")
         keys[n] = parse_field(n[len(SCENE):])
-        node, last = _at(data, keys[n], n)
+        try:
+            node, last = _at(data, keys[n], n)
+        except DesignError as err:
+            motor = data.get("motor")
+            if keys[n][:1] == ("motor",) and isinstance(motor, dict):
+                have = [k for k, v in motor.items() if isinstance(v, (int, float)) and not isinstance(v, bool)]
+                raise DesignError(n, f"{err.reason}: the scene's [motor] (control = {motor.get('control')!r}) has "
+                                     f"{', '.join(have)} (torque_max and pulley_radius set the tension under "
+                                     "control = 'torque', tension_max under 'tension', travel_max under "
+                                     "'position')") from None
+            raise
         values[n] = float(node[last])
     designed = _field_design(design_ref, design_names) if design_names else None
     if designed is not None:
