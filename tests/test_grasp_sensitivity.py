@@ -182,7 +182,7 @@ def test_motor_fields_match_differences_of_whole_closings(tmp_path):
     radius)), which the closing steps to: their derivatives carried as the tensions'."""
     scene = _torque_scene(tmp_path)
     fields = scene_fields(scene, MOTOR)
-    grasp, _, sens = grasp_sensitivities(fields, MOTOR)
+    _, _, sens = grasp_sensitivities(fields, MOTOR)
     for s in sens:
         assert s.d_normal_force is not None, s.reason
         v = fields.values[s.field]

@@ -174,7 +174,7 @@ class ContactProblem(Detection, FusedEvaluation):
         # (the solids' shapes, fixed flags (which are free), masses and centres; the plan's
         # fingers' and solids' arrays)
         self._plan_static = None
-        self._plan_rows: dict = {}  # (kind, ids of the bodies, side, id of the shape) -> a candidate's static row: _make_plan
+        self._plan_rows: dict = {}  # (kind, the bodies' ids, side, the shape's id) -> a candidate's row: _make_plan
         self._fused_last = None  # (the plan, x) of the last evaluation by evaluate_common: its buffers hold x's
 
     # ------------------------------------------------------------------ unknowns
@@ -240,14 +240,14 @@ class ContactProblem(Detection, FusedEvaluation):
         # (the kinematics and the geometry made afresh, not the last ones kept: the same
         # computation at every x, so that two problems measured at one x agree to the bit)
         states = [forward(chain, q.copy()) for chain, q in zip(self.chains, qs)]
-        solids = self.solid_poses(u)
-        solids = self.with_poses(solids)
+        solids = self.with_poses(self.solid_poses(u))
         geo = PosedGeometry(self, states, solids)
         out = []
         for c in candidates:
             sa, ga = geo[id(c.a)]
             sb, gb = geo[id(c.b)]
-            if is_line_end(c.side) and c.face_a is not None and c.a.kind != BodyKind.SOLID and c.b.kind == BodyKind.SOLID:
+            finger_face = c.a.kind != BodyKind.SOLID and c.b.kind == BodyKind.SOLID and c.face_a is not None
+            if is_line_end(c.side) and finger_face:
                 end = geo.face_end(c)
                 if end is None:
                     return None
