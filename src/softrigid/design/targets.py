@@ -59,7 +59,7 @@ from ..mechanics.kinematics import closing_angles, forward
 from ..mechanics.statics import SolverOptions, solve
 from ..model import Gripper, Joint
 
-DESIGN_SOLVER = SolverOptions(max_iterations=15, max_load_steps=12, min_load_step=1e-2)
+DESIGN_SOLVER = SolverOptions(max_iterations=15, max_load_steps=12, min_load_step=1e-2, backend="compiled")
 """Designs that do not converge quickly are penalised, not chased: a failed solve costs
 at most a few dozen iterations."""
 
