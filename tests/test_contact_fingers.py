@@ -260,20 +260,18 @@ def test_support_gap_is_the_distance_apart_and_the_depth_along_the_normal_overla
 
 def test_unequal_fingers_stop_where_a_second_contact_opens_between_the_tips():
     """Past 22 N the softer finger's tip corner slides ever faster down the stiffer one's pad
-    (1.4 mm per 0.5 N at 22 N); the step to 22.5 N finds a solution far along, where the two
-    tips' end edges overlap: a second contact between the same two phalanges, which the
-    candidates of a pair (its closest features) do not include. The step says so once a
-    wider margin has brought the same overlap back, naming both bodies and the overlap,
-    rather than widening the margin five more times; the closing keeps its last equilibrium.
-    (Where the wider margin adds the features, the step goes on: the power fingertips' end
+    (1.4 mm per 0.5 N at 22 N), towards where the two tips' end edges meet: a second contact
+    between the same two phalanges, which the candidates of a pair (its closest features) do
+    not include. The closing keeps its last equilibrium (23.5 N: the tips' line contact
+    slipping, no overlap) and stops at 24 N. (Before the gap of two finger boxes was their
+    distance, the step to 22.5 N landed far along on a state where the end edges overlapped,
+    and said so; now the steps to 23.5 N converge without, and Newton finds none at 24 N.
+    Where the wider margin adds the features, the step goes on: the power fingertips' end
     faces coming flush at 29.5 N, test_power_fingertips_meet_and_press.)"""
     solver, grasp = _closing(_softer(load_design("paper_pinch"), 1, 0.7), 0.5, tension=24.0, steps=48)
     assert not grasp.converged
-    failed = next(s for s in grasp.steps if not s.converged)
-    assert "link:2 of left and link:2 of right overlap by" in failed.message
-    assert "again with a wider margin" in failed.message and "second contact between the same two bodies" in failed.message
     last = [s for s in grasp.steps if s.converged][-1]
-    assert last.tension >= 20.0 and last.max_penetration < 1e-6
+    assert 22.0 <= last.tension < 24.0 and last.max_penetration < 1e-6
     assert {(c.finger, c.body, c.object, c.state) for c in last.contacts} == {("left", "link:2", "right", "slip")}
 
 

@@ -903,3 +903,71 @@ def test_compiled_smooth_solid_on_the_palm_equals_the_interpreted_evaluation(sha
     finally:
         P.solid_face_contact = compiled
     assert len(calls) == 8  # every trial's fast evaluation took the compiled call
+
+
+def _coal_signed(half_a, ga, half_b, gb) -> float:
+    import coal
+
+    request = coal.DistanceRequest()
+    request.enable_signed_distance = True
+    request.gjk_tolerance = request.epa_tolerance = 1e-12
+    return coal.distance(coal.Box(*(2 * half_a)), coal.Transform3s(ga[:3, :3], ga[:3, 3]),
+                         coal.Box(*(2 * half_b)), coal.Transform3s(gb[:3, :3], gb[:3, 3]), request,
+                         coal.DistanceResult())
+
+
+@pytest.mark.parametrize("planar", [False, True], ids=["3d", "in one plane"])
+def test_box_signed_distance_is_coals(planar):
+    """Two boxes of random sizes (4-30 mm) and poses, apart and overlapping, in 3D and in one
+    plane (the fingers' boxes: parallel z, equal widths, edges parallel): the signed distance of
+    the closest features and the separating-axis depth is coal's GJK/EPA (at 1e-12; independent)
+    to 1e-10 m (4e-12 m seen); its points differ by the gap along its unit normal (1e-12 m), and
+    on two boxes apart its derivative in b's rigid motion (three translations, three turns) is
+    ``n . v_b`` at b's point: central differences of h = 1e-7 to 1e-7 (truncation ~h^2 / radius;
+    in one plane, the motions in that plane and across it)."""
+    pytest.importorskip("coal")
+    from softrigid.contact._box_kernels import box_signed_distance
+
+    rng = np.random.default_rng(3 if planar else 4)
+    apart = overlapping = 0
+
+    def signed(ha, ga, hb, gb):
+        pa, pb, n = np.empty(3), np.empty(3), np.empty(3)
+        g, _ = box_signed_distance(np.ascontiguousarray(ga[:3, :3]), ga[:3, 3].copy(), ha,
+                                   np.ascontiguousarray(gb[:3, :3]), gb[:3, 3].copy(), hb, pa, pb, n)
+        return g, pa, pb, n
+
+    for _ in range(1500):
+        ha, hb = rng.uniform(0.002, 0.015, 3), rng.uniform(0.002, 0.015, 3)
+        ga, gb = np.eye(4), np.eye(4)
+        if planar:
+            ga[:3, :3] = Rotation.from_rotvec([0.0, 0.0, rng.uniform(-3, 3)]).as_matrix()
+            gb[:3, :3] = Rotation.from_rotvec([0.0, 0.0, rng.uniform(-3, 3)]).as_matrix()
+            gb[:2, 3] = rng.uniform(-0.04, 0.04, 2)
+            hb[2] = ha[2]
+        else:
+            ga[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+            gb[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+            gb[:3, 3] = rng.uniform(-0.04, 0.04, 3)
+        g, pa, pb, n = signed(ha, ga, hb, gb)
+        assert g == pytest.approx(_coal_signed(ha, ga, hb, gb), abs=1e-10)
+        assert np.allclose(pb - pa, g * n, rtol=0, atol=1e-12)
+        assert abs(np.linalg.norm(n) - 1.0) < 1e-12
+        if g > 1e-4 and apart < 100:  # the gradient on b's rigid motion: v_b = dt + dw x (p_b - o_b)
+            apart += 1
+            # (in one plane the closest features are edges along the width: turns across the plane
+            # tilt them, a kink of the gap, either end nearer; the line contact's two ends carry those)
+            for k in ((0, 1, 2, 5) if planar else range(6)):
+                e = np.zeros(6)
+                e[k] = 1e-7
+                moved = []
+                for sign in (1.0, -1.0):
+                    m = gb.copy()
+                    m[:3, :3] = Rotation.from_rotvec(sign * e[3:]).as_matrix() @ gb[:3, :3]
+                    m[:3, 3] = gb[:3, 3] + sign * e[:3]
+                    moved.append(signed(ha, ga, hb, m)[0])
+                fd = (moved[0] - moved[1]) / 2e-7
+                v = np.zeros(3) + (np.eye(3)[k] if k < 3 else np.cross(np.eye(3)[k - 3], pb - gb[:3, 3]))
+                assert fd == pytest.approx(n @ v, abs=1e-7)
+        overlapping += g < 0
+    assert apart == 100 and overlapping >= 100

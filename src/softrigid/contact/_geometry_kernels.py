@@ -24,6 +24,7 @@ from numba import njit
 
 from ..geometry.points import BOX, CAPSULE, CYLINDER, SPHERE, point_gap, separation
 from ..mechanics.kernels import mul44, section_into
+from ._box_kernels import box_signed_distance, box_support
 
 POINT_RADIUS = 1e-9  # the radius of the probe ball of pairs._POINT (m)
 
@@ -136,23 +137,6 @@ def box_contact(kind, dims, rot_b, org_b, rot_a, org_a, half, point, normal, ite
 
 
 @njit(cache=True)
-def box_support(rot, origin, half, n, hint, out):
-    """The point ``out`` (3,) of a box (half sizes ``half`` (3,), pose ``rot`` (3, 3),
-    ``origin`` (3,)) furthest along the unit ``n`` (3,); where that is an edge or a face
-    (``n`` across it within 1e-9), its point nearest to ``hint`` (3,). World frame, m."""
-    local = np.empty(3)
-    for i in range(3):
-        n_i = rot[0, i] * n[0] + rot[1, i] * n[1] + rot[2, i] * n[2]
-        if abs(n_i) > 1e-9:
-            local[i] = half[i] if n_i > 0.0 else -half[i]
-        else:
-            h = rot[0, i] * (hint[0] - origin[0]) + rot[1, i] * (hint[1] - origin[1]) + rot[2, i] * (hint[2] - origin[2])
-            local[i] = min(max(h, -half[i]), half[i])
-    for i in range(3):
-        out[i] = rot[i, 0] * local[0] + rot[i, 1] * local[1] + rot[i, 2] * local[2] + origin[i]
-
-
-@njit(cache=True)
 def box_face_normal(rot_a, rot_b, normal, out):
     """The outward normal ``out`` (3,) of a face of box a (rotation ``rot_a``), or minus one
     of box b's (``rot_b``), within 10 mrad of the unit ``normal`` (3,) from a to b (the first
@@ -180,56 +164,80 @@ def box_face_normal(rot_a, rot_b, normal, out):
 
 
 @njit(cache=True)
-def support_contact(rot_a, org_a, half_a, rot_b, org_b, half_b, normal, hint, out_a, out_b, out_n):
-    """Gap (m) of two boxes along the unit ``normal`` (3,) from a to b (made a face's where
-    within 10 mrad of one: :func:`box_face_normal`, written to ``out_n``): the separating-axis
-    gap ``min_b n.y - max_a n.y`` between a's support point nearest ``hint`` (3,) and b's
-    nearest to it, each found twice (a's face, where b's corner is on it: the point facing
-    that corner). Writes a's and b's points ``out_a``, ``out_b`` (3,). World frame, m;
-    :func:`softrigid.contact.pairs._support_contact`."""
-    box_face_normal(rot_a, rot_b, normal, out_n)
+def _support_gap(rot_a, org_a, half_a, rot_b, org_b, half_b, normal, hint, out_a, out_b, out_n):
+    """The separating-axis gap ``min_b n.y - max_a n.x`` (m) of two boxes along the unit
+    ``normal`` (3,) from a to b (copied to ``out_n``), between a's support point nearest
+    ``hint`` (3,) and b's nearest to it, each found twice (a's face, where b's corner is on
+    it: the point facing that corner), written to ``out_a``, ``out_b`` (3,)."""
     minus = np.empty(3)
     for i in range(3):
-        minus[i] = -out_n[i]
+        out_n[i] = normal[i]
+        minus[i] = -normal[i]
     box_support(rot_a, org_a, half_a, out_n, hint, out_a)
     box_support(rot_b, org_b, half_b, minus, out_a, out_b)
     box_support(rot_a, org_a, half_a, out_n, out_b, out_a)
     box_support(rot_b, org_b, half_b, minus, out_a, out_b)
-    gap = out_n[0] * (out_b[0] - out_a[0]) + out_n[1] * (out_b[1] - out_a[1]) + out_n[2] * (out_b[2] - out_a[2])
-    # a corner past the edge of the face it was on (the two points no longer on one line along
-    # the face's normal): the plane's gap is then below the distance (a corner pressing on the
-    # face's plane beyond the face: a force where the bodies are apart); the corner's signed
-    # distance to the other box instead, the same at the face's edge, exact past it
-    lateral = 0.0
-    for i in range(3):
-        lateral += (out_b[i] - out_a[i] - gap * out_n[i]) ** 2
-    if lateral <= 1e-24:
+    return out_n[0] * (out_b[0] - out_a[0]) + out_n[1] * (out_b[1] - out_a[1]) + out_n[2] * (out_b[2] - out_a[2])
+
+
+KEPT_GAP = 1e-6
+"""m: two finger boxes' gap along the normal kept from detection stands while they are within
+this of touching and it is within this of their signed distance (plus :data:`KEPT_DEPTH` times
+their penetration depth): two
+corners or edges pressed on each other, where any direction of their normal cones holds and
+the one they met along stays put (mirror-symmetric fingertips need it; near touching, the
+closest points' direction is no normal). Past it the kept normal has turned off the contact
+within the step (a phantom contact of bodies apart, or a corner pressed through a face turned
+away) and the signed distance is the gap. Converged contacts overlap by their compliance's
+``c lambda_n``, 1e-9 m/N (1e-7 m at 100 N): a micrometre leaves them to the kept normal."""
+
+KEPT_DEPTH = 10.0
+"""Overlapping, the kept normal's gap stands while it is within this factor of the penetration
+depth (:data:`KEPT_GAP`): corners pressed along a direction of their normal cones are deeper
+along it than along the nearer face, by 1 / cos of the angle between (up to 84 degrees: two
+fingertips' corners pressed in a Newton iterate). A face turned away within the step puts the
+kept normal's gap far below (0.6 mm for 30 mrad over 20 mm, against a depth of nanometres)."""
+
+
+KEPT_THROUGH = 1e-4
+"""m: two finger boxes overlapping by more than this are a Newton iterate passing them through
+each other (a converged contact overlaps by nanometres): their least translation, out of the
+fingers' plane or through the far side, is no contact's normal there; the kept one is."""
+
+
+@njit(cache=True)
+def support_contact(rot_a, org_a, half_a, rot_b, org_b, half_b, normal, hint, out_a, out_b, out_n):
+    """Gap (m) of two boxes (half sizes ``half_a``, ``half_b`` (3,), poses ``rot_a``, ``org_a``,
+    ``rot_b``, ``org_b``), a's and b's points ``out_a``, ``out_b`` (3,) and the unit normal
+    ``out_n`` (3,) from a to b, at any poses (recomputed at each evaluation of a step:
+    :func:`softrigid.contact.pairs._support_contact`). Within :data:`KEPT_GAP` of touching,
+    the separating-axis gap along the unit ``normal`` (3,) kept from detection
+    (:func:`_kept_contact`), the support points nearest ``hint`` (3,) (an end of a line
+    contact across the width), where it is within :data:`KEPT_GAP` (and :data:`KEPT_DEPTH`
+    times the depth) of their signed distance (:func:`._box_kernels.box_signed_distance`; it
+    is never above it), or overlapping by more than :data:`KEPT_THROUGH`; else that distance
+    (apart) or minus the penetration depth, along its own normal, which turns with the boxes.
+    World frame, m."""
+    exact = np.empty(3)
+    distance, _ = box_signed_distance(rot_a, org_a, half_a, rot_b, org_b, half_b, out_a, out_b, exact)
+    gap = _kept_contact(rot_a, org_a, half_a, rot_b, org_b, half_b, normal, hint, out_a, out_b, out_n)
+    if distance <= KEPT_GAP and distance - gap <= KEPT_GAP + (KEPT_DEPTH - 1.0) * max(-distance, 0.0):
         return gap
-    a_face = False
-    for i in range(3):
-        if abs(rot_a[0, i] * out_n[0] + rot_a[1, i] * out_n[1] + rot_a[2, i] * out_n[2]) > 1.0 - 1e-12:
-            a_face = True
-    b_face = False
-    for i in range(3):
-        if abs(rot_b[0, i] * out_n[0] + rot_b[1, i] * out_n[1] + rot_b[2, i] * out_n[2]) > 1.0 - 1e-12:
-            b_face = True
-    if a_face == b_face:  # two edges or corners along a kept normal, or two faces flat on each other
+    if distance < -KEPT_THROUGH:  # a trial step's boxes passing through each other: the normal they met along
         return gap
-    # the nearer of the two corners' distances to the other box (two convex sections: the
-    # distance is a vertex's to the other; these two are the ones at the contact)
-    point_a, normal_a = np.empty(3), np.empty(3)
-    point_b, normal_b = np.empty(3), np.empty(3)
-    gap_a = point_gap(BOX, half_b, rot_b, org_b, out_a, 0.0, point_b, normal_a)  # a's point to b
-    gap_b = point_gap(BOX, half_a, rot_a, org_a, out_b, 0.0, point_a, normal_b)  # b's point to a
-    if gap_a <= gap_b:
-        gap = gap_a
-        for i in range(3):
-            out_b[i], out_n[i] = point_b[i], normal_a[i]
-    else:
-        gap = gap_b
-        for i in range(3):
-            out_a[i], out_n[i] = point_a[i], -normal_b[i]
-    return gap
+    return _support_gap(rot_a, org_a, half_a, rot_b, org_b, half_b, exact, hint, out_a, out_b, out_n)
+
+
+@njit(cache=True)
+def _kept_contact(rot_a, org_a, half_a, rot_b, org_b, half_b, normal, hint, out_a, out_b, out_n):
+    """Gap (m) of two boxes along the unit ``normal`` (3,) from a to b (made a face's where
+    within 10 mrad of one: :func:`box_face_normal`, written to ``out_n``): the separating-axis
+    gap ``min_b n.y - max_a n.x`` between a's support point nearest ``hint`` (3,) and b's
+    nearest to it (:func:`_support_gap`), written to ``out_a``, ``out_b`` (3,). A lower bound
+    of their signed distance, equal to it where ``normal`` is the closest points' (a corner
+    on a face, two corners along their line)."""
+    box_face_normal(rot_a, rot_b, normal, out_n)
+    return _support_gap(rot_a, org_a, half_a, rot_b, org_b, half_b, out_n, hint, out_a, out_b, out_n)
 
 
 @njit(cache=True)

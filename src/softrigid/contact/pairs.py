@@ -317,19 +317,22 @@ def _corner_on_face(box: Box, g: Array, face: Array, corner: Array) -> Proximity
 
 
 def _support_contact(sa: Box, ga: Array, sb: Box, gb: Array, normal: Array, hint: Array) -> Proximity:
-    """Gap, points and normal of two boxes along a given unit ``normal`` (3,) from a to b:
-    the separating-axis gap ``min_b n.y - max_a n.y`` (m), between a's support point
-    nearest ``hint`` (3,) and b's nearest to it (material points of each: the gap's
-    derivative is ``n.(v_b - v_a)`` at them; ``point_b - point_a = gap * normal`` but
-    where two corners have slid apart across the normal within a step).
-
-    It equals the distance where ``normal`` is the closest points' (two corners, a corner
-    on a face), and stays smooth and of one sign convention through an overlap, where a
-    point's distance to a box turns to the nearest face's (across the width, for fingers
-    in one plane: a point on a's side face is on b's), and the least translation to the
-    face of either box with the smaller depth. An overlap along ``normal`` bounds the
-    penetration (the least translation is no longer than it). A ``normal`` within 10 mrad
-    of a face's is that face's now (a corner on a face: it turns with the face; on a's,
+    """Gap, points and normal of two finger boxes at their poses, from the unit ``normal`` (3,)
+    from a to b kept from detection (:func:`._geometry_kernels.support_contact`): the
+    separating-axis gap ``min_b n.y - max_a n.y`` (m) along it, between a's support point
+    nearest ``hint`` (3,) and b's nearest to it (material points of each: the gap's derivative
+    is ``n.(v_b - v_a)`` at them), where that is within ``KEPT_GAP`` (1 um, and a factor of the
+    penetration depth overlapping) of the boxes' signed distance; else that signed distance
+    (:func:`._box_kernels.box_signed_distance`: closest features apart, the separating-axis
+    depth overlapping, against coal to ~4e-12 m) along its own normal, with the support points
+    along it nearest ``hint``. The kept normal is never above the distance (a separating axis
+    bounds it); it equals it where ``normal`` is the closest points' (a corner on a face, two
+    corners along their line), and stays put where two corners or edges press on each other
+    (any direction of their normal cones holds: mirror-symmetric fingertips meet so). Where
+    the boxes turn relative to each other within a step, the gap along the kept normal falls
+    below their distance (0.6 mm for 30 mrad over 20 mm: a force where they are apart, the
+    pinch's phantom self-contact at full torque); the distance is the gap then. A ``normal``
+    within 10 mrad of a face's is that face's now (a corner on a face: it turns with the face;
     :meth:`ContactProblem._rolling` carries that in the Jacobian)."""
     point_a, point_b, out_n = np.empty(3), np.empty(3), np.empty(3)
     gap = support_contact(np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]), sa.half,

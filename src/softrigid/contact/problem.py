@@ -372,7 +372,9 @@ class ContactProblem(Detection, FusedEvaluation):
                 continue  # a free smooth solid on a fixed box's face (an object on the palm): in one compiled call
             prox = geo.contact(cand)
             n = prox.normal
-            if n @ cand.normal < 0.5:  # the bodies passed through each other in a trial step
+            # the bodies passed through each other in a trial step (but two finger boxes apart: their
+            # distance's normal, which turns with their closest features)
+            if n @ cand.normal < 0.5 and not (prox.gap > 0.0 and _finger_boxes(cand.a, sa, cand.b, sb)):
                 raise FloatingPointError("a contact normal turned by more than 60 degrees in one step")
             if self.fast and cand.a.kind != BodyKind.SOLID and cand.b.kind == BodyKind.SOLID and cand.b.solid not in self.free \
                     and isinstance(sa, Box):
@@ -564,7 +566,12 @@ class ContactProblem(Detection, FusedEvaluation):
         if not isinstance(sa, Box) or (cand.a.kind == BodyKind.SOLID and not flat_solid):
             return
         if _finger_boxes(cand.a, sa, cand.b, sb) and np.abs(ga[:3, :3].T @ prox.normal).max() < 1.0 - 1e-12:
-            return  # two finger boxes along a normal kept over the step (_support_contact): not a's face's
+            # two finger boxes along a normal that is not a's face's (_support_contact): b's face's
+            # (a's corner on it) slides on and turns with b, seen from b; else a corner's or an
+            # edge's, kept over the step (or the distance's of two apart: no force at a solution)
+            if np.abs(gb[:3, :3].T @ prox.normal).max() > 1.0 - 1e-12:
+                self._rolling(self._swapped(cand), sb, gb, sa, ga, prox.swapped(), -force_b, states, jac_b, jac_a, a)
+            return
         rho, t, edge = _roll(sa, ga, sb, gb, prox)
         if rho is None:
             if self._edge_on_flat(cand, sa, ga, sb, gb, prox):
