@@ -177,8 +177,14 @@ def box_distance(rot_a, org_a, half_a, rot_b, org_b, half_b, out_a, out_b, out_n
     cross = np.empty(3)
     for ea in range(12):
         _edge(rot_a, org_a, half_a, ea // 4, ea % 4, sa, da)
+        la = half_a[ea // 4]
         for eb in range(12):
             _edge(rot_b, org_b, half_b, eb // 4, eb % 4, sb, db)
+            # the edges' middles apart by more than their half lengths and the best so far: no nearer
+            mid = math.sqrt((sb[0] + 0.5 * db[0] - sa[0] - 0.5 * da[0]) ** 2 + (sb[1] + 0.5 * db[1] - sa[1] - 0.5 * da[1]) ** 2
+                            + (sb[2] + 0.5 * db[2] - sa[2] - 0.5 * da[2]) ** 2)
+            if mid - la - half_b[eb // 4] > best:
+                continue
             dsq = _segments(sa, da, sb, db, p, q)
             if dsq < best * best:
                 best = math.sqrt(dsq)

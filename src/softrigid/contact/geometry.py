@@ -169,6 +169,12 @@ class PosedGeometry(dict):
                                        _world(self.problem._attachment(cand.b, self.states, self.solids), cand.local_b))
             hint = _world(self.problem._attachment(cand.a, self.states, self.solids), cand.local_a)
             return _support_contact(sa, ga, sb, gb, cand.normal, hint)
+        if cand.a.kind != BodyKind.SOLID and isinstance(sa, Box) and isinstance(sb, Box) and cand.b.kind == BodyKind.SOLID:
+            # a finger's box on a box object (a cube pinched): as two finger boxes, their distance
+            # but near touching (a phalanx's corner passing over the object's edge: the point gap
+            # of the corner switches faces there, a turn of 90 degrees within the compliance)
+            hint = _world(self.problem._attachment(cand.a, self.states, self.solids), cand.local_a)
+            return _support_contact(sa, ga, sb, gb, cand.normal, hint)
         if cand.side != Feature.CLOSEST and cand.face_a is not None and isinstance(sa, Box) and \
                 isinstance(sb, (Cylinder, Sphere, Capsule)):
             # _contact from the face point (8 Newton steps), compiled with its moves to that end
