@@ -22,12 +22,13 @@ pytestmark = pytest.mark.skipif(not os.environ.get("SOFTRIGID_SLOW_TESTS"),
 
 
 def test_the_pinch_closes_on_the_cube_at_full_torque():
-    """Every step converges up to 125 N; at the end both fingers touch the cube and nothing else
-    presses but the cube (no self-contact force), no pair of bodies overlaps beyond the contact
-    compliance's micrometre (coal's distance between every posed finger box and the cube), the
-    two fingers mirror each other (tips at x -> -x to 1e-6 m: the cube is held in place, the
-    closing symmetric), and the limit point passed is reported between 81.25 and 83.75 N (the
-    last equilibrium before it and the step after, as the closings of section 5 of
+    """Every step converges up to 125 N; at the end both fingers touch the cube (their tips on its
+    lower edges: the curled fingers' first phalanges also press the palm and their second ones
+    their own finger), no pair of bodies overlaps beyond the contact compliance's micrometre
+    (coal's distance between every posed finger box and the cube, the palm and the finger's own
+    boxes), the two fingers mirror each other (tips at x -> -x to 1e-6 m: the cube is held in
+    place, the closing symmetric), and the limit point passed is reported between 81.25 and
+    83.75 N (the last equilibrium before it and the step after, as the closings of section 5 of
     validation/NOTES.md found)."""
     coal = pytest.importorskip("coal")
     from softrigid.analysis.grasping import close_on
@@ -41,12 +42,12 @@ def test_the_pinch_closes_on_the_cube_at_full_torque():
     last = grasp.steps[-1]
     assert last.tension == pytest.approx(125.0)
     assert {c.finger for c in last.contacts if c.object == "cube"} == {"left", "right"}
-    assert {c.object for c in last.contacts} == {"cube"}
+    assert {c.object for c in last.contacts} <= {"cube", "palm", "left", "right"}
     assert last.max_penetration < 1e-6
     left, right = last.tip_positions
     assert np.allclose(left * [-1, 1, 1], right, atol=1e-6, rtol=0)
     assert grasp.events and all(81.25 <= e.tension <= 83.75 for e in grasp.events)
-    # coal on the posed bodies: no finger box into the cube or into another beyond 1 um
+    # coal on the posed bodies: no finger box into the cube, the palm or its own finger beyond 1 um
     p = solver.problem
     geo = p._geometry([p.kinematics(f, q) for f, q in enumerate(last.q)], p.solids)
     request = coal.DistanceRequest()
@@ -57,6 +58,9 @@ def test_the_pinch_closes_on_the_cube_at_full_torque():
         return coal.distance(coal.Box(*sa.size), coal.Transform3s(ga[:3, :3], ga[:3, 3]), coal.Box(*sb.size),
                              coal.Transform3s(gb[:3, :3], gb[:3, 3]), request, coal.DistanceResult())
 
-    cube = next(b for b in p.solid_bodies if p.solids[b.solid].name == "cube")
-    for body in p.fingers:
-        assert gap(body, cube) > -1e-6, body.label
+    from softrigid.geometry import Box
+
+    pairs = [(a, b) for a, b in p._pair_list()[0] if isinstance(geo[id(a)][0], Box) and isinstance(geo[id(b)][0], Box)]
+    assert len(pairs) > 20
+    for a, b in pairs:
+        assert gap(a, b) > -1e-6, (a.label, b.label)

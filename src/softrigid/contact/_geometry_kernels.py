@@ -181,8 +181,8 @@ def _support_gap(rot_a, org_a, half_a, rot_b, org_b, half_b, normal, hint, out_a
 
 
 KEPT_GAP = 1e-6
-"""m: two finger boxes' gap along the normal kept from detection stands while they are within
-this of touching and it is within this of their signed distance (plus :data:`KEPT_DEPTH` times
+"""m: two finger boxes' gap along the normal kept from detection stands while it is within this
+of their signed distance (plus :data:`KEPT_DEPTH` times
 their penetration depth): two
 corners or edges pressed on each other, where any direction of their normal cones holds and
 the one they met along stays put (mirror-symmetric fingertips need it; near touching, the
@@ -210,8 +210,7 @@ def support_contact(rot_a, org_a, half_a, rot_b, org_b, half_b, normal, hint, ou
     """Gap (m) of two boxes (half sizes ``half_a``, ``half_b`` (3,), poses ``rot_a``, ``org_a``,
     ``rot_b``, ``org_b``), a's and b's points ``out_a``, ``out_b`` (3,) and the unit normal
     ``out_n`` (3,) from a to b, at any poses (recomputed at each evaluation of a step:
-    :func:`softrigid.contact.pairs._support_contact`). Within :data:`KEPT_GAP` of touching,
-    the separating-axis gap along the unit ``normal`` (3,) kept from detection
+    :func:`softrigid.contact.pairs._support_contact`). The separating-axis gap along the unit ``normal`` (3,) kept from detection
     (:func:`_kept_contact`), the support points nearest ``hint`` (3,) (an end of a line
     contact across the width), where it is within :data:`KEPT_GAP` (and :data:`KEPT_DEPTH`
     times the depth) of their signed distance (:func:`._box_kernels.box_signed_distance`; it
@@ -221,7 +220,7 @@ def support_contact(rot_a, org_a, half_a, rot_b, org_b, half_b, normal, hint, ou
     exact = np.empty(3)
     distance, _ = box_signed_distance(rot_a, org_a, half_a, rot_b, org_b, half_b, out_a, out_b, exact)
     gap = _kept_contact(rot_a, org_a, half_a, rot_b, org_b, half_b, normal, hint, out_a, out_b, out_n)
-    if distance <= KEPT_GAP and distance - gap <= KEPT_GAP + (KEPT_DEPTH - 1.0) * max(-distance, 0.0):
+    if distance - gap <= KEPT_GAP + (KEPT_DEPTH - 1.0) * max(-distance, 0.0):
         return gap
     if distance < -KEPT_THROUGH:  # a trial step's boxes passing through each other: the normal they met along
         return gap

@@ -372,9 +372,10 @@ class ContactProblem(Detection, FusedEvaluation):
                 continue  # a free smooth solid on a fixed box's face (an object on the palm): in one compiled call
             prox = geo.contact(cand)
             n = prox.normal
-            # the bodies passed through each other in a trial step (but two finger boxes apart: their
-            # distance's normal, which turns with their closest features)
-            if n @ cand.normal < 0.5 and not (prox.gap > 0.0 and _finger_boxes(cand.a, sa, cand.b, sb)):
+            # the bodies passed through each other in a trial step (but a finger's box apart from another
+            # box: their distance's normal, which turns with their closest features)
+            if n @ cand.normal < 0.5 and not (prox.gap > 0.0 and cand.a.kind != BodyKind.SOLID and isinstance(sa, Box)
+                                              and isinstance(sb, Box)):
                 raise FloatingPointError("a contact normal turned by more than 60 degrees in one step")
             if self.fast and cand.a.kind != BodyKind.SOLID and cand.b.kind == BodyKind.SOLID and cand.b.solid not in self.free \
                     and isinstance(sa, Box):
