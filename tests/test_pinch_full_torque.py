@@ -7,7 +7,7 @@ the distal phalanges' tip corners reach the cube's lower edge (a phalanx's corne
 object's edge, whose point gap switched faces there). The closing passes that as a limit point (the
 tips snap past the edge, followed in travel control) and reaches 125 N.
 
-The closing takes ~45 s of CPU (9,400 residual evaluations, most around the limit point; 3 min wall
+The closing takes ~48 s of CPU (9,800 residual evaluations, most around the limit point; 4 min wall
 on the shared 2-core machine): run with ``SOFTRIGID_SLOW_TESTS=1``.
 """
 
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 pytestmark = pytest.mark.skipif(not os.environ.get("SOFTRIGID_SLOW_TESTS"),
-                                reason="the full-torque pinch closing takes ~45 s CPU, 3 min on 2 shared cores "
+                                reason="the full-torque pinch closing takes ~48 s CPU, 4 min on 2 shared cores "
                                        "(SOFTRIGID_SLOW_TESTS=1 runs it)")
 
 
@@ -26,7 +26,7 @@ def test_the_pinch_closes_on_the_cube_at_full_torque():
     lower edges: the curled fingers' first phalanges also press the palm and their second ones
     their own finger), no pair of bodies overlaps beyond the contact compliance's micrometre
     (coal's distance between every posed finger box and the cube, the palm and the finger's own
-    boxes), the two fingers mirror each other (tips at x -> -x to 1e-6 m: the cube is held in
+    boxes; every pair that presses touching by coal within 1 um), the two fingers mirror each other (tips at x -> -x to 1e-6 m: the cube is held in
     place, the closing symmetric), and the limit point passed is reported between 81.25 and
     83.75 N (the last equilibrium before it and the step after, as the closings of section 5 of
     validation/NOTES.md found)."""
@@ -64,3 +64,11 @@ def test_the_pinch_closes_on_the_cube_at_full_torque():
     assert len(pairs) > 20
     for a, b in pairs:
         assert gap(a, b) > -1e-6, (a.label, b.label)
+    # and every pair of boxes that presses touches by coal (no force across a gap: a phantom contact)
+    from softrigid.contact.records import candidate_key
+
+    pressed = [c for c in p.candidates if solver.multipliers.get(candidate_key(c), np.zeros(3))[0] > 1e-9
+               and isinstance(geo[id(c.a)][0], Box) and isinstance(geo[id(c.b)][0], Box)]
+    assert {c.b.label for c in pressed} >= {"cube"}
+    for c in pressed:
+        assert gap(c.a, c.b) < 1e-6, (c.a.label, c.b.label)
