@@ -8,8 +8,9 @@ primitive: that polish, the point gap and :func:`face_normal` in one call
 (``pairs._contact``); :func:`face_contact` the same from a line contact's face point.
 :func:`smooth_on_face` is a smooth solid on a box's face (an object on the palm),
 :func:`roll_geometry` the rolling geometry of a contact on a box's face.
-:func:`support_contact` is two boxes' contact along a given normal (two finger boxes:
-``pairs._support_contact``, with :func:`box_support` and :func:`box_face_normal`).
+:func:`support_contact` is two boxes' contact (two finger boxes, a finger's box on a box object:
+``pairs._support_contact``): their signed distance (:mod:`._box_kernels`) or, near it, their gap
+along the normal kept from detection (:func:`box_support`, :func:`box_face_normal`).
 :func:`sphere_bounds` and :func:`separations` are the culling of contact detection over all
 its pairs in one call each, :func:`joint_pieces` and :func:`link_boxes` the boxes of a
 finger's joint pieces and phalanges at a state in one call each.
