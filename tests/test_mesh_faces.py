@@ -1,5 +1,6 @@
 """A convex mesh on a phalanx's face (geometry.mesh_face_gap): the smoothed gap against trimesh's
-own slice of the mesh and the least vertex height, its derivative against finite differences."""
+own slice of the mesh and the least vertex height, its derivative against finite differences, its
+rolling radius against the rate its point moves (finite differences) and a fine prism's radius."""
 
 import math
 
@@ -52,7 +53,7 @@ def test_slice_against_trimesh_section(angle):
         origin = g[:3, 3] + side * BOX.half[2] * g[:3, 2]
         section = np.asarray(tm.section(plane_origin=origin, plane_normal=g[:3, 2]).vertices)
         exact = float(np.min((section - g[:3, 3]) @ n)) - BOX.half[1]  # the slice's lowest height over the face
-        gap, pa, pb, normal = mesh_face_gap(BOX, g, 1, 1.0, mesh, np.eye(4), side)
+        gap, pa, pb, normal, _ = mesh_face_gap(BOX, g, 1, 1.0, mesh, np.eye(4), side)
         # a smooth minimum: below the least height by at most ell log K (K: the slice's points
         # near the minimum; 2 on a facet flush with the face), and never above it
         assert exact - 2 * ell * math.log(2) - 1e-12 <= gap <= exact + 1e-12
@@ -66,7 +67,7 @@ def test_icosphere_face_contact():
     mesh = _sphere()
     for angle in (0.0, 0.013, 0.05):
         g = _box_under(mesh, angle, 5e-4, shift=0.0)
-        gap, pa, pb, _ = mesh_face_gap(BOX, g, 1, 1.0, mesh, np.eye(4), 0)
+        gap, pa, pb, _, _ = mesh_face_gap(BOX, g, 1, 1.0, mesh, np.eye(4), 0)
         heights = (mesh.vertices - g[:3, 3]) @ g[:3, 1] - BOX.half[1]
         assert heights.min() - 3 * _ell(mesh) * math.log(3) <= gap <= heights.min() + 1e-12
         assert gap == pytest.approx(5e-4, abs=3 * _ell(mesh))
@@ -88,7 +89,7 @@ def test_gap_derivative_is_the_points(angle, side):
     motions in the slice's plane for a slice (the can's end, side 1: x, y and about z)."""
     mesh = _sphere() if side == 0 else _can()
     g = _box_under(mesh, angle, 2e-4, shift=0.0 if side == 0 else 0.003)
-    gap0, _, pb, n = mesh_face_gap(BOX, g, 1, 1.0, mesh, np.eye(4), side)
+    gap0, _, pb, n, _ = mesh_face_gap(BOX, g, 1, 1.0, mesh, np.eye(4), side)
     h = 1e-7
     for twist in (np.eye(6) if side == 0 else np.eye(6)[[0, 1, 5]]):
         v, w = twist[:3], twist[3:]
@@ -110,3 +111,47 @@ def test_off_the_face_is_none():
     mesh = _can()
     g = _box_under(mesh, 0.0, 1e-3, shift=0.06)  # the box 60 mm along its length away: the mesh is past its end
     assert mesh_face_gap(BOX, g, 1, 1.0, mesh, np.eye(4), 0) is None
+
+
+def _turned(angle: float, about: np.ndarray) -> np.ndarray:
+    """The rigid motion turning by ``angle`` about the axis along z through ``about`` (3,)."""
+    c, s = math.cos(angle), math.sin(angle)
+    g = np.eye(4)
+    g[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+    g[:3, 3] = about - g[:3, :3] @ about
+    return g
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.013, 0.031, 0.05])
+def test_radius_is_the_rate_of_the_point(angle):
+    """The radius is the rate (m/rad) at which the mesh's point moves along the face's tangent
+    (the box's x) as the mesh turns about the box's z through that point (central differences:
+    every height changes by its point's distance along the tangent times the turn; within 0.5 %:
+    the points where the mesh's edges cross the face's sides slide along their edges as it turns,
+    which the variance leaves out)."""
+    mesh = _sphere()
+    g = _box_under(mesh, angle, 2e-4, shift=0.0)
+    *_, pb, _, radius = mesh_face_gap(BOX, g, 1, 1.0, mesh, np.eye(4), 0)
+    h = 1e-7
+    along = [float(g[:3, 0] @ mesh_face_gap(BOX, g, 1, 1.0, mesh, _turned(sign * h, pb), 0)[2])
+             for sign in (-1.0, 1.0)]
+    assert abs(along[1] - along[0]) / (2 * h) == pytest.approx(radius, rel=5e-3, abs=1e-6)
+
+
+def test_radius_of_a_fine_prism_is_its_circle():
+    """A 180-gon prism (radius 42.5 mm, facets 1.5 mm: the YCB tuna fish can's hull's facet size) on
+    the face at any turn rolls as its circle: the radius within 0.2 % of 42.5 mm over the face
+    (its ripple), within 25 % over a slice at the face's edge (the slice's points where the
+    triangulated facets' diagonals cross it are not evenly spread); a cube's edge under the face:
+    under 1 mm (sharp)."""
+    t = np.linspace(0, 2 * np.pi, 180, endpoint=False)
+    v = np.vstack([np.column_stack([0.0425 * np.cos(t), 0.0425 * np.sin(t), np.full(180, z)]) for z in (-0.017, 0.017)])
+    prism = ConvexMesh.from_points(v)
+    for angle in np.linspace(0.0, 2 * np.pi / 180, 5):
+        for side, within in ((0, 0.002), (1, 0.25)):
+            radius = mesh_face_gap(BOX, _box_under(prism, angle, 1e-4, shift=0.0), 1, 1.0, prism, np.eye(4), side)[4]
+            assert radius == pytest.approx(0.0425, rel=within)
+    cube = ConvexMesh.from_points(np.array([[x, y, z] for x in (-0.02, 0.02) for y in (-0.02, 0.02)
+                                            for z in (-0.02, 0.02)]) @ np.array(_turned(0.4, np.zeros(3))[:3, :3]).T)
+    radius = mesh_face_gap(BOX, _box_under(cube, 0.0, 1e-4, shift=0.0), 1, 1.0, cube, np.eye(4), 0)[4]
+    assert 0.0 <= radius < 1e-3  # sharp against its 40 mm (the nearest other points' weights are not 0)

@@ -8,8 +8,8 @@ from typing import Optional
 import numpy as np
 from numpy.typing import NDArray
 
-from ..geometry import Box, Capsule, Cylinder, Proximity, Sphere, distance
-from ..geometry.points import primitive
+from ..geometry import Box, Capsule, ConvexMesh, Cylinder, Proximity, Sphere, distance
+from ..geometry.points import SPHERE, primitive
 from ._geometry_kernels import face_contact, joint_pieces, link_boxes, roll_geometry
 from .bodies import _NO_TANGENT, Body, body_geometry, fast_box
 from .frames import _world
@@ -137,12 +137,18 @@ class PosedGeometry(dict):
         if on_face is not None:
             self.on_face[id(cand)] = on_face
 
-    def roll(self, curved: "Body", point_c: Array, flat: "Body", point_f: Array, normal: Array):
+    def roll(self, curved: "Body", point_c: Array, flat: "Body", point_f: Array, normal: Array,
+             radius: Optional[float] = None):
         """:func:`._geometry_kernels.roll_geometry` (``_roll`` compiled) of a face of box ``flat``
         at its point ``point_f`` (3,) on the primitive ``curved`` at ``point_c`` (3,), the unit
         ``normal`` (3,) from the box: ``(rho, state, t)``, b's radius (m) and the face's unit
-        tangent (3,) where it rolls (``state`` 2), else ``(0.0, state, zeros)``."""
-        kind, dims = primitive(self[id(curved)][0])
+        tangent (3,) where it rolls (``state`` 2), else ``(0.0, state, zeros)``. ``radius``: a
+        convex mesh's radius there where it is smoothed on that face (its contact's
+        ``Proximity.radius``): it rolls as a sphere of that radius would."""
+        if radius is not None and isinstance(self[id(curved)][0], ConvexMesh):
+            kind, dims = SPHERE, np.array([float(radius), 0.0, 0.0])
+        else:
+            kind, dims = primitive(self[id(curved)][0])
         t = np.empty(3)
         rho, state = roll_geometry(kind, dims, *self.frame(id(curved)), point_c, *self.frame(id(flat)),
                                    self[id(flat)][0].half, point_f, normal, t)

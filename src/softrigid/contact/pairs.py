@@ -92,7 +92,10 @@ def _roll(sa: Box, ga: Array, sb, gb: Array, prox) -> tuple[Optional[float], Opt
     n0, n1, n2 = prox.normal.tolist()
     t0, t1, t2 = z1 * n2 - z2 * n1, z2 * n0 - z0 * n2, z0 * n1 - z1 * n0
     size = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-    rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal, (t0, t1, t2, size))
+    if isinstance(sb, ConvexMesh) and prox.radius is not None:  # a mesh smoothed on a's face (_mesh_on_face)
+        rho = prox.radius if size >= 1e-12 else None
+    else:
+        rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal, (t0, t1, t2, size))
     if rho is None or size < 1e-9:
         return rho, None, False
     t0, t1, t2 = t0 / size, t1 / size, t2 / size
@@ -150,14 +153,47 @@ def _half_width(shape) -> float:
 
 def _line_contact(sa, ga, sb, gb, prox) -> bool:
     """Whether the gap stays the same along a's width through its closest point (parallel
-    features: a line contact across the width, as in a planar grasp)."""
+    features: a line contact across the width, as in a planar grasp); a convex mesh under a
+    box's face: whether its gap is linear across the width (:func:`_ruled_across`)."""
     h = _half_width(sa)
     if h <= 0.0:
         return False
+    if isinstance(sa, Box) and isinstance(sb, ConvexMesh) and len(sb.vertices) <= SMOOTHED_UP_TO:
+        ruled = _ruled_across(sa, ga, sb, gb, prox)
+        if ruled is not None:
+            return ruled
     z = ga[:3, 2]
     mid = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z
     # within a tilt of 1 mrad across the width (each end then gets its own exact gap)
     return all(abs(_point_distance(mid + s * h * z, sb, gb).gap - prox.gap) <= 1e-3 * h for s in (-1.0, 1.0))
+
+
+def _ruled_across(box: Box, ga: Array, mesh: ConvexMesh, gb: Array, prox) -> Optional[bool]:
+    """Whether a convex mesh's gap under a face of ``box`` is linear across the face's width
+    ``2 h``: its smoothed slices' gaps (:func:`_mesh_on_face`) at the width's two ends and its
+    middle (a slice of the face, of no width) within :data:`RULED` of a line (their second
+    difference ``D``; the gap between the ends' line and the mesh then differs by at most
+    ``D / 2``, 37 um on a phalanx 15 mm wide: a side flatter across the width than a radius of
+    100 half widths, where a ball of the gallery's, 73 mm across, has ``D = h^2 / r`` = 1.5 mm).
+    A cylinder lying along the width (equal ends), or a ruled side tilted under it: a slightly
+    conical can (the YCB tuna fish can's hull, 0.35 mm wider at one edge of a phalanx than at
+    the other, its slices 20 um off a line across 15 mm: a scan), lowest at an end. Its contact is then the line's two ends, each with its own
+    exact gap, the higher one open: as the finger twists (its joints' torsion) that end
+    closes, where a single smoothed point at the lower end would jump across the face's width
+    within a twist of its facet smoothing (well under 1 mrad) and Newton cycle. None where the
+    mesh is not over the face (the general test)."""
+    h = _half_width(box)
+    ends = [_mesh_on_face(box, ga, mesh, gb, side, prox) for side in (-1, 1)]
+    thin = Box((box.size[0], box.size[1], 1e-9 * h))
+    middle = _mesh_on_face(thin, ga, mesh, gb, 1, prox)
+    if middle is None or any(e is None for e in ends):
+        return None
+    return abs(ends[0].gap + ends[1].gap - 2.0 * middle.gap) <= RULED * h
+
+
+RULED = 1e-2
+"""The largest second difference of a mesh's gap across a face's width (times its half width)
+for which :func:`_ruled_across` makes the contact a line's two ends."""
 
 
 def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
@@ -218,7 +254,10 @@ def _mesh_on_face(box: Box, ga: Array, mesh: ConvexMesh, gb: Array, side: int, p
     if abs(along[axis]) < 0.5:
         return None
     found = mesh_face_gap(box, ga, axis, math.copysign(1.0, along[axis]), mesh, gb, side, prox.point_b)
-    return None if found is None else Proximity(*found)
+    if found is None:
+        return None
+    gap, point_a, point_b, normal, radius = found
+    return Proximity(gap, point_a, point_b, normal, radius=radius)
 
 
 def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4):

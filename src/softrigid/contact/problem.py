@@ -378,7 +378,7 @@ class ContactProblem(Detection, FusedEvaluation):
                     and isinstance(sa, Box):
                 # a finger's body on a fixed solid: the steps below in one compiled call (but
                 # a's edge rolling over b: there the interpreted ones)
-                rho_b, rolls, t = geo.roll(cand.b, prox.point_b, cand.a, prox.point_a, n)
+                rho_b, rolls, t = geo.roll(cand.b, prox.point_b, cand.a, prox.point_a, n, prox.radius)
                 if rolls != 3:
                     f, e = cand.a.finger, cand.a.element
                     state = states[f]

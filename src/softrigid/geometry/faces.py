@@ -22,8 +22,12 @@ ends). :func:`mesh_face_gap` gives the contact smoothed over a length ``ell`` of
   facet's width), as the pressure of a flat facet on a flat face moves between its edges.
 
 ``ell`` is :data:`SMOOTHING` times the mesh's facet width (the median of its faces' shortest
-edges: 1.8 mm on the YCB tuna fish can's hull, ell 9 um; the hull's departure from the can's
-cylinder, a 1.8 mm facet's sagitta on its 42.8 mm radius, is 9 um).
+edges: 1.8 mm on the YCB tuna fish can's hull, ell 36 um, four times the sagitta of a 1.8 mm
+facet on the can's 42.8 mm radius, 9 um). On a faceted circle the weights then spread over a
+few vertices and the point moves as on the circle (a 180-gon of the can's size and facets rolls
+on a face with the circle's radius to 0.1 %, ``tests/test_mesh_faces.py``); with a length of one
+sagitta it moved in jerks (its rolling radius from 0.6 to 1.4 times the circle's), a contact
+whose moment jumps as the fingers close, where Newton stalled at high tendon tensions.
 """
 
 from __future__ import annotations
@@ -35,8 +39,9 @@ import numpy as np
 
 from .shapes import Box, ConvexMesh
 
-SMOOTHING = 5e-3
-"""The smoothing length of :func:`mesh_face_gap` relative to the mesh's facet width."""
+SMOOTHING = 2e-2
+"""The smoothing length of :func:`mesh_face_gap` relative to the mesh's facet width (see the
+module docstring: four facet sagittas on the tuna can's hull)."""
 
 
 def mesh_face_gap(box: Box, pose_box: np.ndarray, axis: int, sign: float, mesh: ConvexMesh, pose_mesh: np.ndarray,
@@ -48,9 +53,17 @@ def mesh_face_gap(box: Box, pose_box: np.ndarray, axis: int, sign: float, mesh: 
     box's width (local z = side * half width). ``hint`` (3,) world: a point of the mesh near the
     contact (its closest point; default its support point toward the face).
 
-    Returns ``(gap, point_a, point_b, normal)`` (m; world; ``point_a`` on the face's plane under
-    the mesh's point ``point_b``; ``normal`` the face's outward normal), or None where the mesh is
-    over no point of the face (of that edge, ``side`` +-1).
+    Returns ``(gap, point_a, point_b, normal, radius)`` (m; world; ``point_a`` on the face's plane
+    under the mesh's point ``point_b``; ``normal`` the face's outward normal; ``radius`` the rate
+    (m/rad) at which the mesh's point moves along the face's tangent across its width as the face
+    turns about the box's z: the smoothed mesh's radius of curvature there), or None where the
+    mesh is over no point of the face (of that edge, ``side`` +-1).
+
+    ``radius``: turning the face by ``d theta`` changes each point's height by its coordinate
+    ``s_k`` along the tangent times ``d theta``, and the weighted point's ``s`` by
+    ``Var_w(s) / ell`` times ``d theta`` (the weights' derivative): 0 at a vertex alone (a
+    corner, which stays where it is), the circle's radius on a finely faceted circle (weights
+    spread over many vertices), larger while the point crosses a facet turning through flush.
     """
     from ._meshes import mesh_index
 
@@ -107,12 +120,14 @@ def mesh_face_gap(box: Box, pose_box: np.ndarray, axis: int, sign: float, mesh: 
     total = float(w.sum())
     gap = low - ell * math.log(total)
     point = (w @ x) / total
+    spread = x[:, other] - point[other]
+    radius = float((w @ (spread * spread)) / total) / ell
     on_face = point.copy()
     on_face[axis] = sign * half[axis]
     n_world = rot_a @ up
     point_a = rot_a @ on_face + org_a
     # the force's line of action through the weighted point, the mesh's point at the smooth minimum's height
-    return gap, point_a, point_a + gap * n_world, n_world
+    return gap, point_a, point_a + gap * n_world, n_world, radius
 
 
 _ALL = 4096

@@ -35,6 +35,10 @@ class Proximity:
 
         part_a, part_b: for a :class:`~.shapes.Compound`, the index of its part that the
             witness point is on (``None`` for any other shape).
+        radius: for a convex mesh's contact smoothed on a box's face
+            (:func:`~.faces.mesh_face_gap`): the mesh's radius of curvature there (m) along the
+            face's tangent across its width, the rate at which b's point moves along the face
+            as the face turns (``None`` otherwise: the shapes' own curvature).
 
     ``point_b - point_a = gap * normal`` (up to round-off).
     """
@@ -45,6 +49,7 @@ class Proximity:
     normal: np.ndarray
     part_a: Optional[int] = None
     part_b: Optional[int] = None
+    radius: Optional[float] = None
 
     def swapped(self) -> "Proximity":
         """The same proximity seen from b to a."""
