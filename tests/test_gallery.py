@@ -31,13 +31,14 @@ def test_at_least_ten_shapes():
 
 @pytest.mark.parametrize("entry", [o for o in OBJECTS if not o.decompose], ids=lambda o: o.ycb)
 def test_placement(entry):
-    """Each object as the module says: centred between the fingers, on the palm (power: its lowest
+    """Each object as the module says: centred between the fingers (its hull's centroid, or the
+    part of it the fingers close on: ``across``), on the palm (power: its lowest
     point 0.1 mm above y = 0) or at the distal phalanges' mid-height (pinch), narrower than the
     open gripper across the fingers (the scene loader refuses one that starts inside a body)."""
     scene = gallery_scene(entry, steps=2)
     obj = scene.objects[0]
     world = obj.shape.vertices @ obj.rotation.T + np.asarray(obj.position)
-    assert obj.position[0] == 0.0 and obj.position[2] == 0.0
+    assert obj.position[0] == 0.0 and obj.position[2] == entry.across
     if entry.hand == Hand.POWER:
         assert world[:, 1].min() == pytest.approx(PALM_CLEARANCE, abs=1e-12)
     else:
@@ -91,3 +92,14 @@ def test_cli_list():
     assert len(result.output.strip().splitlines()) == len(OBJECTS) and "025_mug (power" in result.output
     bad = CliRunner().invoke(main, ["gallery", "--objects", "007,nothing"])
     assert bad.exit_code != 0 and "not in the gallery" in bad.output
+
+
+def test_mug_body_between_the_fingers():
+    """The mug's body, not its hull's centroid (pulled toward the handle), is centred between the
+    fingers: the middle of its extents along palm z at its bottom and at its rim within 0.5 mm of 0."""
+    entry = next(o for o in OBJECTS if o.ycb == "025_mug")
+    obj = gallery_scene(entry, steps=2).objects[0]
+    world = obj.shape.vertices @ obj.rotation.T + np.asarray(obj.position)
+    for height in (0.005, 0.08):  # the bottom, the rim (the handle between)
+        band = world[np.abs(world[:, 1] - height) < 0.003]
+        assert 0.5 * (band[:, 2].min() + band[:, 2].max()) == pytest.approx(0.0, abs=5e-4)

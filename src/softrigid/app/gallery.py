@@ -76,7 +76,9 @@ HORIZONTAL = (0.0, 0.0, 1.0)
 class GalleryObject:
     """One object of the gallery: the YCB name, the gripper, its turn ``rpy`` (rad, the scene
     file's convention) from the YCB model's axes, its mass (kg), whether it is decomposed into
-    convex parts (CoACD), and how it is placed and why (``placement``)."""
+    convex parts (CoACD), how it is placed and why (``placement``), and ``across`` (m): the palm z
+    of its hull's centroid (0: the centroid between the fingers; else the part the fingers close
+    on is, such as a mug's body beside its handle)."""
 
     ycb: str
     hand: Hand
@@ -84,6 +86,7 @@ class GalleryObject:
     mass: float
     placement: str
     decompose: bool = False
+    across: float = 0.0
 
 
 _H = math.pi / 2
@@ -96,9 +99,11 @@ OBJECTS = (
                   "standing, its 60 mm side between the fingers, its 102 mm length along palm z: a rounded box"),
     GalleryObject("025_mug", Hand.POWER, (0.0, -_H, -_H), 0.118,
                   "standing on its bottom, the handle along palm z (out of the fingers' plane), the 93 mm body "
-                  "between the fingers; its convex hull: the hull's fill between handle and body lies beyond the "
-                  "fingers' 15 mm width (decompose = true would make the handle a part of its own, but CoACD "
-                  "takes minutes on this 8k-vertex scan)"),
+                  "between the fingers, its axis in their plane (the hull's centroid 5.3 mm from it toward the "
+                  "handle: the middle of the body's extents along palm z at its bottom and at its rim); its convex "
+                  "hull: the hull's fill between handle and body lies beyond the fingers' 15 mm width (decompose = "
+                  "true would make the handle a part of its own, but CoACD takes minutes on this 8k-vertex scan)",
+                  across=0.0053),
     GalleryObject("077_rubiks_cube", Hand.POWER, (0.0, 0.0, 1.1), 0.252,
                   "turned 63 deg about its z so that its faces meet the fingers: a 58 mm cube"),
     GalleryObject("061_foam_brick", Hand.POWER, (0.0, 0.0, 0.0), 0.028,
@@ -163,9 +168,9 @@ def gallery_scene(entry: GalleryObject, steps: int = 40):
     probe = parse_scene(_scene_data(entry, (0.0, 1.0, 0.0), steps), base, check_start=False).objects[0]
     if entry.hand == Hand.POWER:
         lowest = min(_lowest(shape, probe.rotation) for shape in _convex_parts(probe.shape))
-        position = (0.0, PALM_CLEARANCE - lowest, 0.0)
+        position = (0.0, PALM_CLEARANCE - lowest, entry.across)
     else:
-        position = (0.0, PINCH_HEIGHT, 0.0)
+        position = (0.0, PINCH_HEIGHT, entry.across)
     return parse_scene(_scene_data(entry, position, steps), base)
 
 
