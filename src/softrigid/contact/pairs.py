@@ -86,13 +86,16 @@ def _roll(sa: Box, ga: Array, sb, gb: Array, prox) -> tuple[Optional[float], Opt
     at ``gb`` (:meth:`ContactProblem._rolling`): b's radius of curvature ``rho`` (m) along
     the face's unit tangent ``t = z x n`` (3,) (``rho`` None where b is flat there; ``t``
     None where ``n`` is along a's z) and whether a's point is on an edge of the face across
-    ``t`` (within 1e-9 of a's half size along a's axis most along ``t``)."""
+    ``t`` (within 1e-9 of a's half size along a's axis most along ``t``). A convex mesh smoothed
+    on a's face (``prox.radius``): its radius there, and never on an edge (its normal is the
+    face's, turning with a, up to the face's edge)."""
     rot = ga[:3, :3].tolist()
     z0, z1, z2 = rot[0][2], rot[1][2], rot[2][2]
     n0, n1, n2 = prox.normal.tolist()
     t0, t1, t2 = z1 * n2 - z2 * n1, z2 * n0 - z0 * n2, z0 * n1 - z1 * n0
     size = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-    if isinstance(sb, ConvexMesh) and prox.radius is not None:  # a mesh smoothed on a's face (_mesh_on_face)
+    smoothed = isinstance(sb, ConvexMesh) and prox.radius is not None  # a mesh smoothed on a's face (_mesh_on_face)
+    if smoothed:
         rho = prox.radius if size >= 1e-12 else None
     else:
         rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal, (t0, t1, t2, size))
@@ -106,7 +109,7 @@ def _roll(sa: Box, ga: Array, sb, gb: Array, prox) -> tuple[Optional[float], Opt
         if along > top:
             i, top = k, along
     local_i = rot[0][i] * d0 + rot[1][i] * d1 + rot[2][i] * d2
-    return rho, np.array([t0, t1, t2]), bool(abs(local_i) >= sa.half[i] * (1 - 1e-9))
+    return rho, np.array([t0, t1, t2]), bool(abs(local_i) >= sa.half[i] * (1 - 1e-9)) and not smoothed
 
 
 def _radius_along(shape, pose, point, z_a, normal, tangent=None) -> Optional[float]:
@@ -238,8 +241,9 @@ def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
 
 SMOOTHED_UP_TO = 16384
 """Meshes of up to this many vertices are measured on a phalanx's face by :func:`_mesh_on_face`
-(measured: a 10,242-vertex icosphere's closing to 12 N takes 90 s with it, 8.4 s without, both
-converging; a 40,962-vertex scan is left to the general distance)."""
+(measured: a 10,242-vertex icosphere's closing to 12 N in 20 steps, in tests/test_mesh_grasps.py,
+11 s with it and its rolling radius, 90 s with it before its rolling radius, 8.4 s without; a
+40,962-vertex scan is left to the general distance)."""
 
 
 def _mesh_on_face(box: Box, ga: Array, mesh: ConvexMesh, gb: Array, side: int, prox) -> Optional[Proximity]:
