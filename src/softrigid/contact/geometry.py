@@ -194,6 +194,6 @@ class PosedGeometry(dict):
         prox = self.pairs.get(key)
         if prox is None:
             prox = self.pairs[key] = distance(sa, ga, sb, gb)
-        return _contact(sa, ga, sb, gb, cand.side, prox)
+        return _contact(sa, ga, sb, gb, cand.side, prox, toward=cand.normal)
 
 

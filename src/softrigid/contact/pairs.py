@@ -199,17 +199,19 @@ RULED = 1e-2
 for which :func:`_ruled_across` makes the contact a line's two ends."""
 
 
-def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
+def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4, toward=None):
     """Gap, witness points and normal of one contact: the closest points (``side = 0``) or
     one end of a line contact across a's width (``side = -1, +1``): the closest points
     moved to that edge of a, with b's own closest point and normal to it. The line's
     ends follow the closest points along a's length: no switching between corners and
-    faces as a phalanx rolls on an object. ``prox``: the pair's :func:`distance`, if known."""
+    faces as a phalanx rolls on an object. ``prox``: the pair's :func:`distance`, if known;
+    ``toward`` (3,): for a convex mesh on a's face, the normal that picks the face (a candidate's
+    at detection, so that its face stays the same over a step; default ``prox``'s)."""
     prox = distance(sa, ga, sb, gb) if prox is None else prox
     if side == 0 and not isinstance(sa, Box):
         return prox
     if isinstance(sa, Box) and isinstance(sb, ConvexMesh) and len(sb.vertices) <= SMOOTHED_UP_TO:
-        on_face = _mesh_on_face(sa, ga, sb, gb, side, prox)
+        on_face = _mesh_on_face(sa, ga, sb, gb, side, prox, toward)
         if on_face is not None:
             return on_face
     z = ga[:3, 2]
@@ -246,14 +248,18 @@ SMOOTHED_UP_TO = 16384
 40,962-vertex scan is left to the general distance)."""
 
 
-def _mesh_on_face(box: Box, ga: Array, mesh: ConvexMesh, gb: Array, side: int, prox) -> Optional[Proximity]:
+def _mesh_on_face(box: Box, ga: Array, mesh: ConvexMesh, gb: Array, side: int, prox,
+                  toward: Optional[Array] = None) -> Optional[Proximity]:
     """A convex mesh on the face of ``box`` that the pair's normal leaves (one across the
     gripper plane, local x or y, within 60 deg of it), smoothed over the facets
     (:func:`softrigid.geometry.mesh_face_gap`): a polyhedron rolling on a phalanx has a
     contact that moves continuously across a facet turning through flush with the face,
     where a single vertex's jumps (and Newton cycles between them). None where the mesh's
-    point is not over that face (its edge is nearest: the general distance)."""
-    along = ga[:3, :3].T @ prox.normal
+    point is not over that face (its edge is nearest: the general distance). ``toward`` (3,):
+    the normal that picks the face (default the pair's; a candidate's own at detection keeps its
+    face over a step, where the pair's closest points may turn to another face of the box near
+    its corner: a normal jump of 90 degrees within a step)."""
+    along = ga[:3, :3].T @ (prox.normal if toward is None else np.asarray(toward, dtype=float))
     axis = 0 if abs(along[0]) >= abs(along[1]) else 1
     if abs(along[axis]) < 0.5:
         return None
