@@ -86,13 +86,19 @@ def _roll(sa: Box, ga: Array, sb, gb: Array, prox) -> tuple[Optional[float], Opt
     at ``gb`` (:meth:`ContactProblem._rolling`): b's radius of curvature ``rho`` (m) along
     the face's unit tangent ``t = z x n`` (3,) (``rho`` None where b is flat there; ``t``
     None where ``n`` is along a's z) and whether a's point is on an edge of the face across
-    ``t`` (within 1e-9 of a's half size along a's axis most along ``t``)."""
+    ``t`` (within 1e-9 of a's half size along a's axis most along ``t``). A convex mesh smoothed
+    on a's face (``prox.radius``): its radius there, and never on an edge (its normal is the
+    face's, turning with a, up to the face's edge)."""
     rot = ga[:3, :3].tolist()
     z0, z1, z2 = rot[0][2], rot[1][2], rot[2][2]
     n0, n1, n2 = prox.normal.tolist()
     t0, t1, t2 = z1 * n2 - z2 * n1, z2 * n0 - z0 * n2, z0 * n1 - z1 * n0
     size = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-    rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal, (t0, t1, t2, size))
+    smoothed = isinstance(sb, ConvexMesh) and prox.radius is not None  # a mesh smoothed on a's face (_mesh_on_face)
+    if smoothed:
+        rho = prox.radius if size >= 1e-12 else None
+    else:
+        rho = _radius_along(sb, gb, prox.point_b, ga[:3, 2], prox.normal, (t0, t1, t2, size))
     if rho is None or size < 1e-9:
         return rho, None, False
     t0, t1, t2 = t0 / size, t1 / size, t2 / size
@@ -103,7 +109,7 @@ def _roll(sa: Box, ga: Array, sb, gb: Array, prox) -> tuple[Optional[float], Opt
         if along > top:
             i, top = k, along
     local_i = rot[0][i] * d0 + rot[1][i] * d1 + rot[2][i] * d2
-    return rho, np.array([t0, t1, t2]), bool(abs(local_i) >= sa.half[i] * (1 - 1e-9))
+    return rho, np.array([t0, t1, t2]), bool(abs(local_i) >= sa.half[i] * (1 - 1e-9)) and not smoothed
 
 
 def _radius_along(shape, pose, point, z_a, normal, tangent=None) -> Optional[float]:
@@ -150,27 +156,62 @@ def _half_width(shape) -> float:
 
 def _line_contact(sa, ga, sb, gb, prox) -> bool:
     """Whether the gap stays the same along a's width through its closest point (parallel
-    features: a line contact across the width, as in a planar grasp)."""
+    features: a line contact across the width, as in a planar grasp); a convex mesh under a
+    box's face: whether its gap is linear across the width (:func:`_ruled_across`)."""
     h = _half_width(sa)
     if h <= 0.0:
         return False
+    if isinstance(sa, Box) and isinstance(sb, ConvexMesh) and len(sb.vertices) <= SMOOTHED_UP_TO:
+        ruled = _ruled_across(sa, ga, sb, gb, prox)
+        if ruled is not None:
+            return ruled
     z = ga[:3, 2]
     mid = prox.point_a - float(z @ (prox.point_a - ga[:3, 3])) * z
     # within a tilt of 1 mrad across the width (each end then gets its own exact gap)
     return all(abs(_point_distance(mid + s * h * z, sb, gb).gap - prox.gap) <= 1e-3 * h for s in (-1.0, 1.0))
 
 
-def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
+def _ruled_across(box: Box, ga: Array, mesh: ConvexMesh, gb: Array, prox) -> Optional[bool]:
+    """Whether a convex mesh's gap under a face of ``box`` is linear across the face's width
+    ``2 h``: its smoothed slices' gaps (:func:`_mesh_on_face`) at the width's two ends and its
+    middle (a slice of the face, of no width) within :data:`RULED` of a line (their second
+    difference ``D``; the gap between the ends' line and the mesh then differs by at most
+    ``D / 2``, 37 um on a phalanx 15 mm wide: a side flatter across the width than a radius of
+    100 half widths, where a ball of the gallery's, 73 mm across, has ``D = h^2 / r`` = 1.5 mm).
+    A cylinder lying along the width (equal ends), or a ruled side tilted under it: a slightly
+    conical can (the YCB tuna fish can's hull, 0.35 mm wider at one edge of a phalanx than at
+    the other, its slices 20 um off a line across 15 mm: a scan), lowest at an end. Its contact is then the line's two ends, each with its own
+    exact gap, the higher one open: as the finger twists (its joints' torsion) that end
+    closes, where a single smoothed point at the lower end would jump across the face's width
+    within a twist of its facet smoothing (well under 1 mrad) and Newton cycle. None where the
+    mesh is not over the face (the general test)."""
+    h = _half_width(box)
+    ends = [_mesh_on_face(box, ga, mesh, gb, side, prox) for side in (-1, 1)]
+    thin = Box((box.size[0], box.size[1], 1e-9 * h))
+    middle = _mesh_on_face(thin, ga, mesh, gb, 1, prox)
+    if middle is None or any(e is None for e in ends):
+        return None
+    return abs(ends[0].gap + ends[1].gap - 2.0 * middle.gap) <= RULED * h
+
+
+RULED = 1e-2
+"""The largest second difference of a mesh's gap across a face's width (times its half width)
+for which :func:`_ruled_across` makes the contact a line's two ends."""
+
+
+def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4, toward=None):
     """Gap, witness points and normal of one contact: the closest points (``side = 0``) or
     one end of a line contact across a's width (``side = -1, +1``): the closest points
     moved to that edge of a, with b's own closest point and normal to it. The line's
     ends follow the closest points along a's length: no switching between corners and
-    faces as a phalanx rolls on an object. ``prox``: the pair's :func:`distance`, if known."""
+    faces as a phalanx rolls on an object. ``prox``: the pair's :func:`distance`, if known;
+    ``toward`` (3,): for a convex mesh on a's face, the normal that picks the face (a candidate's
+    at detection, so that its face stays the same over a step; default ``prox``'s)."""
     prox = distance(sa, ga, sb, gb) if prox is None else prox
     if side == 0 and not isinstance(sa, Box):
         return prox
     if isinstance(sa, Box) and isinstance(sb, ConvexMesh) and len(sb.vertices) <= SMOOTHED_UP_TO:
-        on_face = _mesh_on_face(sa, ga, sb, gb, side, prox)
+        on_face = _mesh_on_face(sa, ga, sb, gb, side, prox, toward)
         if on_face is not None:
             return on_face
     z = ga[:3, 2]
@@ -202,23 +243,31 @@ def _contact(sa, ga, sb, gb, side: int, prox=None, iterations: int = 4):
 
 SMOOTHED_UP_TO = 16384
 """Meshes of up to this many vertices are measured on a phalanx's face by :func:`_mesh_on_face`
-(measured: a 10,242-vertex icosphere's closing to 12 N takes 90 s with it, 8.4 s without, both
-converging; a 40,962-vertex scan is left to the general distance)."""
+(measured: a 10,242-vertex icosphere's closing to 12 N in 20 steps, in tests/test_mesh_grasps.py,
+11 s with it and its rolling radius, 90 s with it before its rolling radius, 8.4 s without; a
+40,962-vertex scan is left to the general distance)."""
 
 
-def _mesh_on_face(box: Box, ga: Array, mesh: ConvexMesh, gb: Array, side: int, prox) -> Optional[Proximity]:
+def _mesh_on_face(box: Box, ga: Array, mesh: ConvexMesh, gb: Array, side: int, prox,
+                  toward: Optional[Array] = None) -> Optional[Proximity]:
     """A convex mesh on the face of ``box`` that the pair's normal leaves (one across the
     gripper plane, local x or y, within 60 deg of it), smoothed over the facets
     (:func:`softrigid.geometry.mesh_face_gap`): a polyhedron rolling on a phalanx has a
     contact that moves continuously across a facet turning through flush with the face,
     where a single vertex's jumps (and Newton cycles between them). None where the mesh's
-    point is not over that face (its edge is nearest: the general distance)."""
-    along = ga[:3, :3].T @ prox.normal
+    point is not over that face (its edge is nearest: the general distance). ``toward`` (3,):
+    the normal that picks the face (default the pair's; a candidate's own at detection keeps its
+    face over a step, where the pair's closest points may turn to another face of the box near
+    its corner: a normal jump of 90 degrees within a step)."""
+    along = ga[:3, :3].T @ (prox.normal if toward is None else np.asarray(toward, dtype=float))
     axis = 0 if abs(along[0]) >= abs(along[1]) else 1
     if abs(along[axis]) < 0.5:
         return None
     found = mesh_face_gap(box, ga, axis, math.copysign(1.0, along[axis]), mesh, gb, side, prox.point_b)
-    return None if found is None else Proximity(*found)
+    if found is None:
+        return None
+    gap, point_a, point_b, normal, radius = found
+    return Proximity(gap, point_a, point_b, normal, radius=radius)
 
 
 def _polish(box: Box, ga, sb, gb, point, normal, iterations: int = 4):
