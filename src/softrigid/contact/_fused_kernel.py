@@ -20,7 +20,7 @@ import math
 from types import FunctionType
 
 import numpy as np
-from numba import njit
+from ..jit import njit  # numba's, one specialisation per kernel (softrigid.jit)
 
 from ..mechanics import driver
 from ..mechanics.kernels import load_forces as finger_forces  # (its tendon forces: the tension's column)

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from ..jit import njit  # numba's, one specialisation per kernel (softrigid.jit)
 
 from ..geometry.points import BOX, CAPSULE, CYLINDER, SPHERE, point_gap, separation
 from ..mechanics.kernels import mul44, section_into

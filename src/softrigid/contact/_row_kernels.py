@@ -16,7 +16,7 @@ object on the palm.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ..jit import njit  # numba's, one specialisation per kernel (softrigid.jit)
 
 from ..mechanics.kernels import point_velocity
 from ._geometry_kernels import (

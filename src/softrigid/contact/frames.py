@@ -11,6 +11,14 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 
+def _jacobian(state, element: int) -> Array:
+    """``state.element_jacobian(element)`` (read-only, cached) as a writeable copy, for the
+    compiled kernels: the fused evaluation passes them its own (writeable) buffers, and numba
+    compiles a kernel again for a read-only array (another type), so that the kernels take
+    one type from every caller (a 6 x n copy, well under a microsecond)."""
+    return np.array(state.element_jacobian(element))
+
+
 def _at(p: Array) -> Array:
     g = np.eye(4)
     g[:3, 3] = p

@@ -13,6 +13,7 @@ from ..geometry.points import primitive
 from ._fused_kernel import FACE_END, ON_FACE, evaluate_common
 from ._row_kernels import finger_face_contact, solid_on_face_contact
 from .bodies import _NO_PULL, _SMOOTH
+from .frames import _jacobian
 from .geometry import PosedGeometry
 from .load import StepData
 from .kinds import BodyKind, Feature, is_line_end
@@ -172,7 +173,7 @@ class FusedEvaluation:
         status, gap = finger_face_contact(
             kind, dims, *geo.frame(id(cand.b)), *geo.frame(id(cand.a)), sa.half, cand.face_a[0], cand.face_a[1],
             float(cand.side), cand.normal, free, self.n_q + self.n_u + 3 * c, int(self.q_start[f]),
-            state.element_jacobian(e), state.element_tips[e], cand.local_a, cand.start_a, cand.start_b, cand.local_b,
+            _jacobian(state, e), state.element_tips[e], cand.local_a, cand.start_a, cand.start_b, cand.local_b,
             cand.tangents, mult[c], c, data.values, data.rows,
             self.n_q + 4 * self.free.index(cand.b.solid) if free else -1, self.axis, out_a, out_b, out_n, load_point,
             load_force, r, a)

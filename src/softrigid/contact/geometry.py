@@ -145,7 +145,7 @@ class PosedGeometry(dict):
         kind, dims = primitive(self[id(curved)][0])
         t = np.empty(3)
         rho, state = roll_geometry(kind, dims, *self.frame(id(curved)), point_c, *self.frame(id(flat)),
-                                   self[id(flat)][0].half, point_f, normal, t)
+                                   np.array(self[id(flat)][0].half), point_f, normal, t)  # (writeable: one kernel type)
         return (float(rho), state, t) if state == 2 else (0.0, state, _NO_TANGENT)
 
     def face_end(self, cand: "Candidate"):

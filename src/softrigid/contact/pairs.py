@@ -332,8 +332,9 @@ def _support_contact(sa: Box, ga: Array, sb: Box, gb: Array, normal: Array, hint
     of a face's is that face's now (a corner on a face: it turns with the face; on a's,
     :meth:`ContactProblem._rolling` carries that in the Jacobian)."""
     point_a, point_b, out_n = np.empty(3), np.empty(3), np.empty(3)
-    gap = support_contact(np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]), sa.half,
-                          np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]), sb.half,
+    # (the halves copied writeable: the compiled callers of point_gap pass writeable ones, one kernel type)
+    gap = support_contact(np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]), np.array(sa.half),
+                          np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]), np.array(sb.half),
                           np.ascontiguousarray(normal, dtype=float), np.ascontiguousarray(hint, dtype=float),
                           point_a, point_b, out_n)
     return Proximity(float(gap), point_a, point_b, out_n)

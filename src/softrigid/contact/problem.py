@@ -92,7 +92,7 @@ from .bodies import (
     solid_bodies,
 )
 from .detect import Detection
-from .frames import _axis_rotation, _cross, _local, _norm, _start, _world
+from .frames import _axis_rotation, _cross, _jacobian, _local, _norm, _start, _world
 from .fused import FusedEvaluation
 from .geometry import PosedGeometry
 from .load import StepData, StepLoad
@@ -295,7 +295,7 @@ class ContactProblem(Detection, FusedEvaluation):
             return slice(self.n_q + 4 * k, self.n_q + 4 * k + 4), j
         state = states[body.finger]
         # v + w x p of every column of the element's spatial Jacobian (KinematicState.point_jacobian)
-        spatial = state.element_jacobian(body.element)
+        spatial = _jacobian(state, body.element)
         jac = np.empty((3, spatial.shape[1]))
         point_jacobian(spatial, point, jac)
         f = body.finger
@@ -383,7 +383,7 @@ class ContactProblem(Detection, FusedEvaluation):
                     f, e = cand.a.finger, cand.a.element
                     state = states[f]
                     load_point, load_force = np.empty(3), np.empty(3)
-                    finger_contact(row, int(self.q_start[f]), state.element_jacobian(e), state.element_tips[e],
+                    finger_contact(row, int(self.q_start[f]), _jacobian(state, e), state.element_tips[e],
                                    cand.local_a, cand.start_a, cand.start_b,
                                    _world(solids[cand.b.solid].pose, cand.local_b), prox.point_a, float(prox.gap), n,
                                    cand.tangents, mult[c], c, rolls == 2, rho_b, t, data.values, data.rows, load_point,
@@ -400,7 +400,7 @@ class ContactProblem(Detection, FusedEvaluation):
                     state = states[f]
                     load_point, load_force = np.empty(3), np.empty(3)
                     pose_b = solids[cand.b.solid].pose
-                    finger_free_contact(row, int(self.q_start[f]), state.element_jacobian(e), state.element_tips[e],
+                    finger_free_contact(row, int(self.q_start[f]), _jacobian(state, e), state.element_tips[e],
                                         cand.local_a, cand.start_a, cand.start_b, _world(pose_b, cand.local_b),
                                         prox.point_a, prox.point_b, float(prox.gap), n, cand.tangents, mult[c],
                                         c, rolls == 2, rho_b, t, data.values, data.rows,
@@ -552,7 +552,7 @@ class ContactProblem(Detection, FusedEvaluation):
             j[:, 3] = self.axis
             return slice(self.n_q + 4 * k, self.n_q + 4 * k + 4), j
         f = body.finger
-        jac = states[f].element_jacobian(body.element)[:3]
+        jac = _jacobian(states[f], body.element)[:3]
         return slice(self.q_start[f], self.q_start[f + 1]), jac
 
     def _rolling(self, cand, sa, ga, sb, gb, prox, force_b, states, jac_a, jac_b, a, flat_solid: bool = False) -> None:

@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from ..jit import njit  # numba's, one specialisation per kernel (softrigid.jit)
 
 _GRID = 36  # angle samples bracketing the (at most 4) edge-rim critical angles
 

@@ -15,7 +15,7 @@ A :class:`MeshIndex` is built once per :class:`~.shapes.ConvexMesh` (kept by
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ..jit import njit  # numba's, one specialisation per kernel (softrigid.jit)
 
 _STARTS = 64
 """Vertices spread over the mesh (farthest-point order) among which the climb starts."""

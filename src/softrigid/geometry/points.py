@@ -18,7 +18,7 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from numba import njit
+from ..jit import njit  # numba's, one specialisation per kernel (softrigid.jit)
 
 from .shapes import Box, Capsule, Cylinder, Sphere
 

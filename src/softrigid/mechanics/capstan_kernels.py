@@ -6,7 +6,7 @@ loops, called from the statics kernel (:func:`softrigid.mechanics.compiled._eval
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ..jit import njit  # numba's, one specialisation per kernel (softrigid.jit)
 
 from .capstan import WRAP_EPSILON
 

@@ -306,6 +306,14 @@ ELEMENT_BUILDERS = {SoftJoint: _soft_elements, RevoluteJoint: _revolute_elements
 stiffness diagonal, rest values, dof lengths, dof angular)`` of its generalized coordinates."""
 
 
+def _block_diagonal(blocks):
+    """scipy's ``block_diag`` of ``blocks``, imported where a finger needs a reduction
+    (its import costs about half a second of a command's start: ``softrigid solve`` needs none)."""
+    from scipy.linalg import block_diag
+
+    return block_diag(*blocks)
+
+
 def _build_elements(finger: Finger) -> dict:
     """Elements, their variables, the generalized coordinates and the reduction between them."""
     pieces, red_blocks, diag, rest_q, dof_length, angular, groups = [], [], [], [], [], [], []
@@ -333,8 +341,6 @@ def _build_elements(finger: Finger) -> dict:
         idx = np.flatnonzero(p.basis.any(axis=1))
         modes[e, : len(idx)] = idx
     dof_element = np.repeat(np.arange(len(pieces)), sizes).astype(np.int64)
-    from scipy.linalg import block_diag
-
     bases = tuple(p.basis for p in pieces)
     return dict(
         lengths=np.array([p.length for p in pieces], dtype=float),
@@ -343,7 +349,7 @@ def _build_elements(finger: Finger) -> dict:
         dof_slices=tuple(slice(int(s), int(s) + n) for s, n in zip(starts, sizes)),
         dof_element=dof_element,
         element_rest_q=np.concatenate([p.element_rest for p in pieces]).astype(float),
-        reduction=block_diag(*red_blocks) if reduced else None,
+        reduction=_block_diagonal(red_blocks) if reduced else None,
         rest_q=np.asarray(rest_q, dtype=float),
         dof_length=np.asarray(dof_length, dtype=float),
         dof_angular=np.asarray(angular, dtype=bool),

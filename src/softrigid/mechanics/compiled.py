@@ -10,7 +10,9 @@ installed; the first call compiles (cached on disk afterwards).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from ..jit import njit  # numba's, one specialisation per kernel (softrigid.jit)
 
 from ..se3 import series as _series
 from . import driver as _driver
@@ -879,7 +881,7 @@ def statics_member_ws(data, k, q, lam, r, a):
     """:func:`statics_member` with its workspace carried in the data, ``data[12]``
     (:func:`_member_workspace_size` floats; one per thread): no allocation, and no
     reference counting, per evaluation."""
-    _member_into(data, k, q, lam, r, a, data[12])
+    _member_into(data[:12], k, q, lam, r, a, data[12])  # (statics_member's data: one specialisation of both)
 
 
 @_kernel
@@ -1019,8 +1021,17 @@ def drive_batch(data, x, scale, settings, first=0, threads=None):
     """The compiled :func:`softrigid.mechanics.driver.drive_batch` of the statics, its
     members split in contiguous chunks over ``threads`` threads (default: the machine's
     cores; the kernel releases the GIL). The members are independent: the result does
-    not depend on the number of threads."""
+    not depend on the number of threads.
+
+    One member runs :func:`softrigid.mechanics.driver.drive` interpreted with the compiled
+    evaluator and solver (:func:`statics_member`, :func:`gauss_solve`: the contact solver's
+    arrangement, the same numbers): a 61-step closing sweep of a paper finger then takes
+    0.09 s instead of 0.055 s (CPU, measured), and a command that solves one member at a
+    time (``close``, the demo's sweeps) does not compile the driver (about 20 s of a first
+    run's compilation on two cores); batches still run it compiled."""
     batch = x.shape[0]
+    if batch == 1:
+        return _driver.drive_batch(_driver.drive, statics_member, gauss_solve, data, x, scale, settings, first)
     if batch < 16 or threads == 1:
         return _drive_chunk_ws(_with_workspace(data), x, scale, settings, first)
     import os

@@ -728,10 +728,16 @@ def compiled_data(chain: Chain, tension, gravity, kscale, load_elem, load_point,
     """The data of :func:`softrigid.mechanics.compiled.statics_member` for B members: ``tension``
     (B,) N, ``gravity`` (B, 3) m/s^2, ``kscale`` (B, n), and L loads (see :func:`_load_arrays`):
     ``load_elem`` (L,) int, ``load_point`` (L, 3) m in the element-tip frame, ``load_force``,
-    ``load_moment`` (B, L, 3) N, N*m, ``follower`` (L,) bool; contiguous float arrays."""
-    return (chain.layout, tension, gravity, kscale, load_elem, load_point, load_force, load_moment, follower,
-            np.zeros((0, 0)) if chain.reduction is None else np.ascontiguousarray(chain.reduction),
-            np.ascontiguousarray(chain.stiffness), np.ascontiguousarray(chain.rest_q))
+    ``load_moment`` (B, L, 3) N, N*m, ``follower`` (L,) bool; contiguous float arrays.
+
+    Every array is contiguous and writeable (a read-only one copied: a broadcast view, a frozen
+    value's): numba compiles a kernel once per argument type, and a read-only array is another
+    type, so that these data keep the kernel to one specialisation whoever made them."""
+    own = lambda x, dtype=float: np.require(x, dtype, ["C", "W"])
+    return (chain.layout, own(tension), own(gravity), own(kscale), own(load_elem, np.int64), own(load_point),
+            own(load_force), own(load_moment), own(follower, np.bool_),
+            np.zeros((0, 0)) if chain.reduction is None else own(chain.reduction), own(chain.stiffness),
+            own(chain.rest_q))
 
 
 COMPILED_MIN_WORK = 64
