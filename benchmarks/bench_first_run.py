@@ -1,7 +1,7 @@
 """Benchmark of a command's start (prints figures; not a test): the first ``softrigid demo`` of a
 fresh install, the next one, and ``softrigid solve paper_power --json`` as a process.
 
-    python benchmarks/bench_first_run.py [--no-cold] [--repeats 5] [--kernels]
+    python benchmarks/bench_first_run.py [--no-cold] [--repeats 5] [--kernels] [--cache DIR]
 
 Each command runs as its own process (``python -m softrigid ...``, the softrigid this script
 imports), with numba's disk cache in a temporary folder (``NUMBA_CACHE_DIR``):
@@ -19,6 +19,9 @@ for a core; the CPU time is what the command costs. The load average is printed 
 after. Python's own bytecode cache is on for the children (as after ``pip install``) even
 where ``PYTHONDONTWRITEBYTECODE`` is set for this process.
 
+``--cache DIR``: numba's cache in ``DIR`` (emptied first) instead of a temporary folder, kept
+warm for later runs (of ``benchmarks/bench_grasp.py``, say: ``NUMBA_CACHE_DIR=DIR``).
+
 ``--kernels``: the cold demo's compilations, the kernels taking the longest first (numba's
 ``numba:compile`` events recorded in the child: each kernel's own time, its callees' not).
 """
@@ -28,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -89,11 +93,14 @@ def main() -> None:
     parser.add_argument("--no-cold", action="store_true", help="skip the cold demo (minutes)")
     parser.add_argument("--repeats", type=int, default=5, help="runs of the solve process")
     parser.add_argument("--kernels", action="store_true", help="list the cold demo's compilations")
+    parser.add_argument("--cache", type=Path, default=None, help="numba's cache folder (emptied first, kept)")
     a = parser.parse_args()
     print(f"softrigid {Path(softrigid.__file__).parent}, {os.cpu_count()} cores, load average {load()}")
     with tempfile.TemporaryDirectory(prefix="softrigid-first-run-") as tmp:
-        cache, out = Path(tmp) / "numba-cache", Path(tmp) / "demo-output"
-        cache.mkdir()
+        cache, out = a.cache or Path(tmp) / "numba-cache", Path(tmp) / "demo-output"
+        if cache.exists():
+            shutil.rmtree(cache)
+        cache.mkdir(parents=True)
         demo = ["demo", "--out", str(out)]
         if not a.no_cold:
             record = Path(tmp) / "compilations.json" if a.kernels else None

@@ -4,6 +4,7 @@ one 3-vector), and a free solid's turn about the plane normal."""
 from __future__ import annotations
 
 import math
+import weakref
 
 import numpy as np
 from numpy.typing import NDArray
@@ -12,11 +13,20 @@ Array = NDArray[np.float64]
 
 
 def _jacobian(state, element: int) -> Array:
-    """``state.element_jacobian(element)`` (read-only, cached) as a writeable copy, for the
-    compiled kernels: the fused evaluation passes them its own (writeable) buffers, and numba
-    compiles a kernel again for a read-only array (another type), so that the kernels take
-    one type from every caller (a 6 x n copy, well under a microsecond)."""
-    return np.array(state.element_jacobian(element))
+    """``state.element_jacobian(element)`` (read-only) as a writeable copy, made once per state
+    and element, for the compiled kernels (which only read it): the fused evaluation passes
+    them its own (writeable) buffers, and numba compiles a kernel again for a read-only array
+    (another type), so that the kernels take one type from every caller."""
+    known = _WRITEABLE.get(state)
+    if known is None:
+        known = _WRITEABLE[state] = {}
+    jac = known.get(element)
+    if jac is None:
+        jac = known[element] = np.array(state.element_jacobian(element))
+    return jac
+
+
+_WRITEABLE = weakref.WeakKeyDictionary()  # KinematicState -> {element: writeable copy of its Jacobian}
 
 
 def _at(p: Array) -> Array:

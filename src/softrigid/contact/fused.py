@@ -171,7 +171,7 @@ class FusedEvaluation:
         kind, dims = primitive(sb)
         out_a, out_b, out_n, load_point, load_force = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
         status, gap = finger_face_contact(
-            kind, dims, *geo.frame(id(cand.b)), *geo.frame(id(cand.a)), sa.half, cand.face_a[0], cand.face_a[1],
+            kind, dims, *geo.frame(id(cand.b)), *geo.frame(id(cand.a)), np.array(sa.half), cand.face_a[0], cand.face_a[1],
             float(cand.side), cand.normal, free, self.n_q + self.n_u + 3 * c, int(self.q_start[f]),
             _jacobian(state, e), state.element_tips[e], cand.local_a, cand.start_a, cand.start_b, cand.local_b,
             cand.tangents, mult[c], c, data.values, data.rows,
@@ -197,9 +197,10 @@ class FusedEvaluation:
         kind, dims = primitive(sa)
         out_a, out_b, out_n = np.empty(3), np.empty(3), np.empty(3)
         rot_a, org_a = geo.frame(id(cand.a))
+        # (the box's read-only half copied: evaluate_common passes writeable ones, one kernel type)
         status, gap = solid_on_face_contact(
             kind, dims, sa.radius, 0.0 if isinstance(sa, Sphere) else sa.length, rot_a, org_a,
-            *geo.frame(id(cand.b)), sb.half, cand.normal, self.n_q + self.n_u + 3 * c,
+            *geo.frame(id(cand.b)), np.array(sb.half), cand.normal, self.n_q + self.n_u + 3 * c,
             self.n_q + 4 * self.free.index(cand.a.solid), self.axis, cand.local_a, cand.start_a, cand.start_b,
             cand.local_b, cand.tangents, mult[c], c, data.values, data.rows, out_a, out_b, out_n, r, a)
         if status == 3:
