@@ -174,7 +174,7 @@ class PosedGeometry(dict):
             # _contact from the face point (8 Newton steps), compiled with its moves to that end
             kind, dims = primitive(sb)
             point_a, point_b, normal = np.empty(3), np.empty(3), np.empty(3)
-            gap, inside = face_contact(kind, dims, *self.frame(id(cand.b)), *self.frame(id(cand.a)), sa.half,
+            gap, inside = face_contact(kind, dims, *self.frame(id(cand.b)), *self.frame(id(cand.a)), np.array(sa.half),
                                        cand.face_a[0], cand.face_a[1], float(cand.side), 8, point_a, point_b, normal)
             # still inside that face along its length (not rolled onto an edge, maybe past it): done
             self.on_face[id(cand)] = bool(inside)

@@ -49,7 +49,7 @@ def _smooth_on_face(sa, ga: Array, box: Box, gb: Array, normal: Array, side: int
     point_a, point_b, out_n = np.empty(3), np.empty(3), np.empty(3)
     found, gap = smooth_on_face(kind, sa.radius, 0.0 if isinstance(sa, Sphere) else sa.length,
                                 np.ascontiguousarray(ga[:3, :3]), np.ascontiguousarray(ga[:3, 3]),
-                                np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]), box.half,
+                                np.ascontiguousarray(gb[:3, :3]), np.ascontiguousarray(gb[:3, 3]), np.array(box.half),
                                 np.ascontiguousarray(normal, dtype=float), side, point_a, point_b, out_n)
     return Proximity(float(gap), point_a, point_b, out_n) if found else None
 
