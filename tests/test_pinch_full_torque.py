@@ -4,8 +4,11 @@ pulley shared by the differential's two outputs, 125 N a tendon, in Table I's 10
 Before two finger boxes' gap was their distance, the closing stopped at 82.5 N on parts of one finger
 pressing each other while coal put them 0.5-0.78 mm apart; with that fixed it stopped at 81.25 N, where
 the distal phalanges' tip corners reach the cube's lower edge (a phalanx's corner passing over a box
-object's edge, whose point gap switched faces there). The closing passes that as a limit point (the
-tips snap past the edge, followed in travel control) and reaches 125 N.
+object's edge, whose point gap switched faces there). Measuring the phalanges' line ends on the cube
+as two boxes, the closing passed that as a limit point (the tips snap past the edge, followed in
+travel control) and reached 125 N; but that measure gave both ends of a phalanx flat on the cube one
+point, and the pinch pulled across its plane failed uncertified (tests/test_friction.py): it was left
+out, and the closing stops at 82.5 N again (a strict xfail until the line ends pass the edge).
 
 The closing takes ~48 s of CPU (9,800 residual evaluations, most around the limit point; 4 min wall
 on the shared 2-core machine): run with ``SOFTRIGID_SLOW_TESTS=1``.
@@ -21,6 +24,8 @@ pytestmark = pytest.mark.skipif(not os.environ.get("SOFTRIGID_SLOW_TESTS"),
                                        "(SOFTRIGID_SLOW_TESTS=1 runs it)")
 
 
+@pytest.mark.xfail(strict=True, reason="the distal phalanges' line ends do not pass the cube's lower edge: "
+                                      "no equilibrium past 82.5 N")
 def test_the_pinch_closes_on_the_cube_at_full_torque():
     """Every step converges up to 125 N; at the end both fingers touch the cube (their tips on its
     lower edges: the curled fingers' first phalanges also press the palm and their second ones

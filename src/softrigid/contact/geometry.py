@@ -13,7 +13,7 @@ from ..geometry.points import SPHERE, primitive
 from ._geometry_kernels import face_contact, joint_pieces, link_boxes, roll_geometry
 from .bodies import _NO_TANGENT, Body, body_geometry, fast_box
 from .frames import _world
-from .kinds import BodyKind, Feature, is_corner_of_a, is_corner_of_b
+from .kinds import BodyKind, Feature, is_corner_of_a, is_corner_of_b, is_line_end
 from .pairs import (
     _contact,
     _corner_on_face,
@@ -175,10 +175,14 @@ class PosedGeometry(dict):
                                        _world(self.problem._attachment(cand.b, self.states, self.solids), cand.local_b))
             hint = _world(self.problem._attachment(cand.a, self.states, self.solids), cand.local_a)
             return _support_contact(sa, ga, sb, gb, cand.normal, hint)
-        if cand.a.kind != BodyKind.SOLID and isinstance(sa, Box) and isinstance(sb, Box) and cand.b.kind == BodyKind.SOLID:
+        if cand.a.kind != BodyKind.SOLID and isinstance(sa, Box) and isinstance(sb, Box) and cand.b.kind == BodyKind.SOLID \
+                and not is_line_end(cand.side):
             # a finger's box on a box object (a cube pinched): as two finger boxes, their distance
             # but near touching (a phalanx's corner passing over the object's edge: the point gap
-            # of the corner switches faces there, a turn of 90 degrees within the compliance)
+            # of the corner switches faces there, a turn of 90 degrees within the compliance);
+            # not a line contact's end (a phalanx's face flat on the object's: each end its own
+            # point, below; the support contact gives both ends one point, and a pinch pulled
+            # across its plane then holds no moment: tests/test_friction.py)
             hint = _world(self.problem._attachment(cand.a, self.states, self.solids), cand.local_a)
             return _support_contact(sa, ga, sb, gb, cand.normal, hint)
         if cand.side != Feature.CLOSEST and cand.face_a is not None and isinstance(sa, Box) and \
